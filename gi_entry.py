@@ -1,0 +1,27 @@
+"""Console entry points, outside the `gi` package on purpose.
+
+PyGObject also installs a top-level module named `gi`. If it shadows this project's `gi`,
+`from gi.cli import main` would fail with a confusing ImportError; this module checks first and
+says what happened in one line.
+"""
+
+import sys
+
+
+def _load_cli():
+    try:
+        import gi
+    except ImportError as err:
+        sys.exit(f"gi-bake: cannot import the gi package ({err}): reinstall gi-toolkit")
+    if not getattr(gi, "__gi_toolkit__", False):
+        sys.exit(
+            f"gi-bake: the module 'gi' at {getattr(gi, '__file__', '?')} is not gi-toolkit "
+            "(PyGObject also installs 'gi'): install gi-toolkit in its own virtual environment"
+        )
+    from gi import cli
+
+    return cli
+
+
+def bake() -> None:
+    sys.exit(_load_cli().main())
