@@ -28,6 +28,9 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     os.close(fd)
     try:
         yield Path(tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; outputs get the usual mode
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -77,7 +80,8 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
     return np.ascontiguousarray(pixels, dtype=np.float32)
 
 
-def write_exr(path: str | os.PathLike, pixels: np.ndarray) -> None:
+def write_exr(path: str | os.PathLike, pixels: np.ndarray,
+              channel_names: list[str] | None = None) -> None:
     """Write an H×W×C float32 array as a float EXR, atomically."""
     oiio = _oiio()
     pixels = np.ascontiguousarray(pixels, dtype=np.float32)
@@ -85,6 +89,8 @@ def write_exr(path: str | os.PathLike, pixels: np.ndarray) -> None:
         pixels = pixels[:, :, None]
     h, w, c = pixels.shape
     spec = oiio.ImageSpec(w, h, c, oiio.FLOAT)
+    if channel_names is not None:
+        spec.channelnames = tuple(channel_names)
     with atomic_path(path) as tmp:
         out = oiio.ImageOutput.create(str(tmp))
         if out is None or not out.open(str(tmp), spec):

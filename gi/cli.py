@@ -1,0 +1,135 @@
+"""`gi-bake`: the command line. Each subcommand is a thin call into the Python API.
+
+Errors a user can cause are `GiError`s: printed as one line, exit status 1. Ctrl-C exits 130
+with nothing half-written (every output is renamed into place only when complete).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+from .errors import GiError
+
+
+def _warn(msg: str) -> None:
+    print(f"gi-bake: warning: {msg}", file=sys.stderr)
+
+
+def _info(msg: str, quiet: bool = False) -> None:
+    if not quiet:
+        print(msg, file=sys.stderr)
+
+
+def cmd_devices(args: argparse.Namespace) -> int:
+    from .runtime import device_label, list_devices, select_device
+
+    devices = list_devices()
+    chosen = select_device(args.device)
+    for i, d in enumerate(devices):
+        mark = "*" if d.int_ptr == chosen.int_ptr else " "
+        kind = "GPU" if d.type & 4 else "CPU" if d.type & 2 else "other"
+        print(f"{mark} {i}: {device_label(d)} [{kind}, {d.max_compute_units} compute units, "
+              f"{d.global_mem_size / 2**30:.1f} GiB, {d.version.strip()}]")
+    print(f"using {device_label(chosen)} (override with --device or GI_DEVICE: index or name)")
+    return 0
+
+
+def _run_sh(env, args: argparse.Namespace, out_dir: Path | None) -> int:
+    from .runtime import get_runtime
+    from .sh_environment import compute_sh, write_sh_outputs
+
+    if env.repaired:
+        _warn(f"{env.repaired} texels were NaN, Inf or negative and were set to 0")
+    rt = get_runtime(args.device)
+    result = compute_sh(rt, env, args.lmax, args.window, args.method)
+    if out_dir is not None:
+        files = write_sh_outputs(rt, result, out_dir, args.alm_size, args.alm)
+        _info(f"wrote {', '.join(str(f) for f in files)}", args.json)
+    if args.json:
+        print(json.dumps(result.to_json()))
+    else:
+        _info(f"{env.layout.kind} {env.layout.n}, lmax {result.lmax}, window {result.window_name},"
+              f" projected in {1e3 * result.timings['projection_s']:.1f} ms on {rt.label}")
+    return 0
+
+
+def cmd_sh(args: argparse.Namespace) -> int:
+    from .envmap import load_envmap
+
+    env = load_envmap(args.envmap, args.layout)
+    out_dir = Path(args.output) if args.output else (None if args.json else Path("."))
+    return _run_sh(env, args, out_dir)
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from .envmap import sky
+    from .envmap_layout import Layout
+
+    # The embedded default environment: a blue sky over black ground with a sun 1e5 times as
+    # bright as the zenith (the brief's HDR case), projected and windowed automatically.
+    env = sky(Layout("equirect", 256), sun_radiance=1e5)
+    out = Path(args.output)
+    code = _run_sh(env, args, out)
+    _info(f"demo outputs are in {out.resolve()} (open preview.png)")
+    return code
+
+
+def _add_sh_options(p: argparse.ArgumentParser, lmax: int, window: str) -> None:
+    p.add_argument("--lmax", type=int, default=lmax, help="SH band limit, 0..8")
+    p.add_argument("--window", default=window, choices=["none", "hann", "lanczos", "auto"],
+                   help="deringing window (auto: the mildest that keeps E >= 0)")
+    p.add_argument("--method", default="onthefly", choices=["onthefly", "table"],
+                   help="evaluate Y_lm per texel, or read the paper's Y_lm dw table")
+    p.add_argument("--alm", default="analytic", choices=["analytic", "numeric"],
+                   help="A_lm table: Ahat_l Y_lm(n), or the paper's eq. 9 sum")
+    p.add_argument("--alm-size", type=int, default=64, help="A_lm normal-map side M")
+    p.add_argument("--json", action="store_true",
+                   help="print sh.json to stdout (and nothing else there)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="gi-bake", description=__doc__.splitlines()[0])
+    parser.add_argument("--device", default=None,
+                        help="OpenCL device: index or name substring (default: $GI_DEVICE, "
+                             "else a GPU, else the CPU)")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("devices", help="list OpenCL devices and the one gi uses")
+    p.set_defaults(func=cmd_devices)
+
+    p = sub.add_parser("sh", help="SH coefficients and irradiance of an environment map")
+    p.add_argument("envmap", help=".exr or .hdr: equirect 2N x N, paraboloid N x 2N, cube strip")
+    p.add_argument("--layout", default="auto",
+                   choices=["auto", "equirect", "cube", "paraboloid"])
+    p.add_argument("-o", "--output", default=None, help="output folder (default: .)")
+    _add_sh_options(p, lmax=2, window="none")
+    p.set_defaults(func=cmd_sh)
+
+    p = sub.add_parser("demo", help="run gi on its embedded default environment")
+    p.add_argument("-o", "--output", default="gi-demo", help="output folder")
+    _add_sh_options(p, lmax=2, window="auto")
+    p.set_defaults(func=cmd_demo)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except GiError as err:
+        print(f"gi-bake: error: {err}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("gi-bake: interrupted; finished outputs are intact, none is half-written",
+              file=sys.stderr)
+        return 130
+    except Exception as err:  # a bug in gi, not the user's input: one line unless debugging
+        if os.environ.get("GI_DEBUG"):
+            raise
+        print(f"gi-bake: internal error: {type(err).__name__}: {err} "
+              "(set GI_DEBUG=1 for the traceback, and please report it)", file=sys.stderr)
+        return 70
