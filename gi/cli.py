@@ -57,9 +57,18 @@ def _run_sh(env, args: argparse.Namespace, out_dir: Path | None) -> int:
     return 0
 
 
+def _check_sh_args(args: argparse.Namespace) -> None:
+    from .sh_basis import check_lmax
+
+    check_lmax(args.lmax)
+    if not 2 <= args.alm_size <= 4096:
+        raise GiError(f"--alm-size {args.alm_size} is out of range: use 2..4096")
+
+
 def cmd_sh(args: argparse.Namespace) -> int:
     from .envmap import load_envmap
 
+    _check_sh_args(args)
     env = load_envmap(args.envmap, args.layout)
     out_dir = Path(args.output) if args.output else (None if args.json else Path("."))
     return _run_sh(env, args, out_dir)
@@ -71,6 +80,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     # The embedded default environment: a blue sky over black ground with a sun 1e5 times as
     # bright as the zenith (the brief's HDR case), projected and windowed automatically.
+    _check_sh_args(args)
     env = sky(Layout("equirect", 256), sun_radiance=1e5)
     out = Path(args.output)
     code = _run_sh(env, args, out)
