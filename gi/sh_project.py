@@ -10,6 +10,8 @@ Two methods give the same sums (kernels/sh_project.cl):
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pyopencl as cl
 
@@ -22,37 +24,47 @@ from .sh_tables import layout_defines, ylm_dw_table
 METHODS = ("onthefly", "table")
 
 
-def launch_shape(rt: Runtime) -> tuple[int, int | None, bool]:
-    """(global size, local size, work-group reduction) for the projection on this device.
+@dataclass(frozen=True)
+class Launch:
+    """How the reduction is spread over the device (kernels/sh_project.cl)."""
 
-    CPUs: a few work-items per core, each summing a long strided run (PoCL runs work-groups on
-    threads; nothing is gained by local-memory trees there). GPUs: 64-wide groups, 4 per
-    compute unit, reduced in local memory so the partials stay few.
-    """
+    global_size: int
+    local_size: int | None  # None: the runtime picks
+    wg_reduce: bool  # reduce each work-group in local memory before writing partials
+    simd: bool  # 8 texels a step in float8 (needs a row width that is a multiple of 8)
+
+
+def default_launch(rt: Runtime, layout: Layout) -> Launch:
+    """CPUs: 32 work-items per core, each summing a contiguous run in float8 (PoCL runs
+    work-groups on threads and does not vectorise across work-items, so SIMD is written out).
+    GPUs: 64-wide groups, 4 per compute unit, one texel per work-item step, reduced in local
+    memory so the partials stay few."""
     units = max(int(rt.device.max_compute_units), 1)
+    row = 2 * layout.n if layout.kind == "equirect" else layout.n
     if rt.is_cpu:
-        return units * 8, None, False
-    return units * 4 * 64, 64, True
+        return Launch(units * 32, None, False, row % 8 == 0)
+    return Launch(units * 4 * 64, 64, True, False)
 
 
 class Projector:
     """Projects maps of one layout to L_lm at one lmax; keeps the program and scratch buffers."""
 
-    def __init__(self, rt: Runtime, layout: Layout, lmax: int, method: str = "onthefly"):
+    def __init__(self, rt: Runtime, layout: Layout, lmax: int, method: str = "onthefly",
+                 launch: Launch | None = None):
         if method not in METHODS:
             raise GiError(f"unknown projection method {method!r}: use {' or '.join(METHODS)}")
         self.rt, self.layout, self.lmax, self.method = rt, layout, check_lmax(lmax), method
         self.k = coeff_count(self.lmax)
+        self.launch = launch or default_launch(rt, layout)
         defines = layout_defines(layout, self.lmax) | {
             "PROJECT_FROM_TABLE": int(method == "table"),
+            "PROJECT_WG_REDUCE": int(self.launch.wg_reduce),
+            "PROJECT_SIMD": int(self.launch.simd),
         }
-        self.global_size, self.local_size, wg_reduce = launch_shape(rt)
-        defines["PROJECT_WG_REDUCE"] = int(wg_reduce)
         self.program = get_program(rt, "sh_project.cl", defines)
-        self.n_partials = (
-            self.global_size // self.local_size if wg_reduce else self.global_size
-        )
-        self.wg_reduce = wg_reduce
+        lsize = self.launch.local_size
+        self.n_partials = (self.launch.global_size // lsize if self.launch.wg_reduce
+                           else self.launch.global_size)
         self.partial = device_buffer(rt, 4 * 3 * self.k * self.n_partials)
         self.out = device_buffer(rt, 4 * 3 * self.k)
         self.table = None
@@ -65,12 +77,11 @@ class Projector:
         args = [rgb, np.uint32(self.layout.n)]
         if self.table is not None:
             args.append(self.table)
-        if self.wg_reduce:
-            args.append(cl.LocalMemory(4 * self.local_size))
+        if self.launch.wg_reduce:
+            args.append(cl.LocalMemory(4 * self.launch.local_size))
         args.append(self.partial)
-        q = self.rt.queue
-        self.program.sh_project(q, (self.global_size,), self.local_size and (self.local_size,),
-                                *args)
+        q, lsize = self.rt.queue, self.launch.local_size
+        self.program.sh_project(q, (self.launch.global_size,), lsize and (lsize,), *args)
         return self.program.sh_project_finish(q, (3 * self.k,), None, self.partial,
                                               np.uint32(self.n_partials), self.out)
 

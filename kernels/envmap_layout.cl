@@ -7,8 +7,10 @@
 // Solid angles are integrals of the layout's Jacobian over the texel, evaluated without the
 // cancellation that corner formulas suffer in float32 (a 512^2 texel is ~1e-5 of the corner
 // terms, so their differences would lose 2-3 digits):
-// - cube and paraboloid interior texels: Gauss-Legendre of the smooth Jacobian, exact to
-//   float32 rounding (see gl_split);
+// - cube and paraboloid whole texels: for N >= ENV_MIDPOINT_MIN_N the midpoint rule with its
+//   h^2/24 Laplacian correction (error ~0.2 h^4 relative: < 1e-8 there); below it 3x3
+//   Gauss-Legendre (error O(h^6), sub-squares for tiny maps, see gl_split). Both exact to
+//   float32 rounding;
 // - paraboloid rim texels: Green's theorem over (texel ∩ unit disk), closed form per edge;
 // - equirect rows: (sin b0 - sin b1) da written as 2 cos(b) sin(db/2) da.
 // Rim texels keep ~eps/h relative accuracy (1e-5 at N = 512), where the terms are O(h).
@@ -23,44 +25,71 @@
 __constant float GL3_X[3] = {-0.38729833462074170f, 0.0f, 0.38729833462074170f};
 __constant float GL3_W[3] = {0.27777777777777778f, 0.44444444444444444f, 0.27777777777777778f};
 
-// Each texel is integrated as GL_SPLIT(n)^2 sub-squares of 3x3 Gauss-Legendre points: one for
+#define ENV_MIDPOINT_MIN_N 128u
+
+// Each texel is integrated as gl_split(n)^2 sub-squares of 3x3 Gauss-Legendre points: one for
 // n >= 16, more for tiny maps, whose big texels would otherwise see the O(h^6) error term.
 inline int gl_split(uint n)
 {
     return n >= 16u ? 1 : (int)((16u + n - 1u) / n);
 }
 
-// Integral of f over the square of side h centred on (sc, tc), f a Jacobian below.
-#define GL3_SQUARE(f, sc, tc, h, n, result)                                                  \
+// Whole-texel solid angles, for T = float and float8 (SIMD written out, see sh_basis.cl).
+//   paraboloid (inverse stereographic) Jacobian f = 4 / q^2,     q = 1 + s^2 + t^2,
+//     Laplacian f = 32 (2 r^2 - 1) / q^4        -> mean over the texel = f (1 + h^2 (2r^2-1) / (3q^2))
+//   cube face Jacobian g = q^(-3/2),             q = 1 + x^2 + y^2,
+//     Laplacian g = (9 r^2 - 6) q^(-7/2)        -> mean over the texel = g (1 + h^2 (3r^2-2) / (8q^2))
+#define DEFINE_WHOLE_TEXEL(T, S)                                                             \
+    inline T paraboloid_jacobian##S(const T s, const T t)                                    \
+    {                                                                                        \
+        const T q = 1.0f + s * s + t * t;                                                    \
+        return 4.0f / (q * q);                                                               \
+    }                                                                                        \
+    inline T cube_jacobian##S(const T x, const T y)                                          \
+    {                                                                                        \
+        const T q = 1.0f + x * x + y * y;                                                    \
+        return rsqrt(q * q * q);                                                             \
+    }                                                                                        \
+    inline T paraboloid_whole_dw##S(const T s, const T t, const float h, const uint n)       \
+    {                                                                                        \
+        if (n >= ENV_MIDPOINT_MIN_N) {                                                       \
+            const T r2 = s * s + t * t;                                                      \
+            const T iq2 = 1.0f / ((1.0f + r2) * (1.0f + r2));                                \
+            return (4.0f * h * h) * iq2 * (1.0f + (h * h / 3.0f) * (2.0f * r2 - 1.0f) * iq2); \
+        }                                                                                    \
+        GL3_SQUARE(T, paraboloid_jacobian##S, s, t, h, n);                                   \
+    }                                                                                        \
+    inline T cube_whole_dw##S(const T x, const T y, const float h, const uint n)             \
+    {                                                                                        \
+        if (n >= ENV_MIDPOINT_MIN_N) {                                                       \
+            const T r2 = x * x + y * y;                                                      \
+            const T q = 1.0f + r2;                                                           \
+            return (h * h) * rsqrt(q * q * q) *                                              \
+                   (1.0f + (h * h / 8.0f) * (3.0f * r2 - 2.0f) / (q * q));                    \
+        }                                                                                    \
+        GL3_SQUARE(T, cube_jacobian##S, x, y, h, n);                                         \
+    }
+
+// Returns the integral of f over the square of side h centred on (sc, tc).
+#define GL3_SQUARE(T, f, sc, tc, h, n)                                                       \
     do {                                                                                     \
         const int split_ = gl_split(n);                                                      \
         const float sub_ = (h) / (float)split_;                                              \
-        float acc_ = 0.0f;                                                                   \
+        T acc_ = 0.0f;                                                                       \
         for (int u_ = 0; u_ < split_; ++u_)                                                  \
             for (int v_ = 0; v_ < split_; ++v_) {                                            \
-                const float cs_ = (sc) - 0.5f * (h) + sub_ * (u_ + 0.5f);                    \
-                const float ct_ = (tc) - 0.5f * (h) + sub_ * (v_ + 0.5f);                    \
+                const T cs_ = (sc) - 0.5f * (h) + sub_ * (u_ + 0.5f);                        \
+                const T ct_ = (tc) - 0.5f * (h) + sub_ * (v_ + 0.5f);                        \
                 for (int a_ = 0; a_ < 3; ++a_)                                               \
                     for (int b_ = 0; b_ < 3; ++b_)                                           \
                         acc_ += GL3_W[a_] * GL3_W[b_] *                                      \
                                 f(cs_ + sub_ * GL3_X[a_], ct_ + sub_ * GL3_X[b_]);           \
             }                                                                                \
-        (result) = acc_ * sub_ * sub_;                                                       \
+        return acc_ * sub_ * sub_;                                                           \
     } while (0)
 
-// Paraboloid (inverse stereographic) Jacobian: d omega = 4 / (1 + s^2 + t^2)^2 ds dt.
-inline float paraboloid_jacobian(float s, float t)
-{
-    const float q = 1.0f + s * s + t * t;
-    return 4.0f / (q * q);
-}
-
-// Cube face at distance 1: d omega = (1 + x^2 + y^2)^(-3/2) dx dy.
-inline float cube_jacobian(float x, float y)
-{
-    const float q = 1.0f + x * x + y * y;
-    return rsqrt(q * q * q);
-}
+DEFINE_WHOLE_TEXEL(float, )
+DEFINE_WHOLE_TEXEL(float8, 8)
 
 // Green's theorem term of edge p0 -> p1 for the paraboloid measure:
 //   integral over the edge of 2 (x dy - y dx) / (1 + |p|^2)
@@ -169,10 +198,14 @@ inline float paraboloid_solid_angle(uint i, uint j, uint n)
         return 0.0f; // wholly outside the disk
     if (far_s * far_s + far_t * far_t > 1.0f)
         return paraboloid_rim_solid_angle(s0, s1, t0, t1);
-    float dw;
-    GL3_SQUARE(paraboloid_jacobian, s0 + 0.5f * h, t0 + 0.5f * h, h, n, dw);
-    return dw;
+    return paraboloid_whole_dw(h * (i + 0.5f) - 1.0f, 1.0f - h * (j + 0.5f), h, n);
 }
+
+// env_texel(t, n, &dw): direction and solid angle of texel t.
+// env_chunk8(c, n, &x, &y, &z, &dw): the same for texels 8c .. 8c+7, which lie in one row when
+// the row width is a multiple of 8. Returns 1 when done, 0 when the chunk has no solid angle
+// (outside the paraboloid disk), 2 when it is cut by the rim: then use env_texel per texel.
+#define ENV_LANES ((float8)(0.0f, 1.0f, 2.0f, 3.0f, 4.0f, 5.0f, 6.0f, 7.0f))
 
 #if ENV_LAYOUT == 0
 inline float3 env_texel(uint t, uint n, float *dw)
@@ -181,7 +214,50 @@ inline float3 env_texel(uint t, uint n, float *dw)
     *dw = paraboloid_solid_angle(r % n, r / n, n);
     return paraboloid_direction(r % n, r / n, side, n);
 }
+
+inline int env_chunk8(uint c, uint n, float8 *x, float8 *y, float8 *z, float8 *dw)
+{
+    const uint t0 = 8u * c, side = t0 / (n * n), r = t0 % (n * n);
+    const uint j = r / n, i0 = r % n;
+    const float h = 2.0f / (float)n;
+    const float s_lo = h * i0 - 1.0f, s_hi = h * (i0 + 8u) - 1.0f;
+    const float t_hi = 1.0f - h * j, t_lo = t_hi - h;
+    const float far_s = fmax(fabs(s_lo), fabs(s_hi)), far_t = fmax(fabs(t_lo), fabs(t_hi));
+    const float near_s = (s_lo < 0.0f && s_hi > 0.0f) ? 0.0f : fmin(fabs(s_lo), fabs(s_hi));
+    const float near_t = (t_lo < 0.0f && t_hi > 0.0f) ? 0.0f : fmin(fabs(t_lo), fabs(t_hi));
+    if (near_s * near_s + near_t * near_t >= 1.0f)
+        return 0;
+    if (far_s * far_s + far_t * far_t > 1.0f)
+        return 2;
+    // Every texel whole: the same expressions as paraboloid_direction/_solid_angle, 8 at once.
+    const float8 s = h * ((float)i0 + ENV_LANES + 0.5f) - 1.0f;
+    const float t = 1.0f - h * (j + 0.5f);
+    *dw = paraboloid_whole_dw8(s, (float8)(t), h, n);
+    const float8 q = 1.0f + s * s + t * t;
+    const float8 zz = fmax(1.0f - s * s - t * t, 0.0f);
+    *x = 2.0f * s / q;
+    *y = 2.0f * t / q;
+    *z = (side == 0 ? zz : -zz) / q;
+    return 1;
+}
 #elif ENV_LAYOUT == 1
+// The unit direction of face coordinates (sc, tc) of `face`, scalar or float8.
+#define CUBE_DIRECTION(T, face, sc, tc, x, y, z)                                              \
+    do {                                                                                     \
+        switch (face) {                                                                      \
+        case 0: x = 1.0f; y = -(tc); z = -(sc); break;                                       \
+        case 1: x = -1.0f; y = -(tc); z = (sc); break;                                       \
+        case 2: x = (sc); y = 1.0f; z = (tc); break;                                         \
+        case 3: x = (sc); y = -1.0f; z = -(tc); break;                                       \
+        case 4: x = (sc); y = -(tc); z = 1.0f; break;                                        \
+        default: x = -(sc); y = -(tc); z = -1.0f; break;                                     \
+        }                                                                                    \
+        const T k_ = rsqrt(x * x + y * y + z * z);                                           \
+        x *= k_;                                                                             \
+        y *= k_;                                                                             \
+        z *= k_;                                                                             \
+    } while (0)
+
 // Cube, OpenGL/KTX face order +X, -X, +Y, -Y, +Z, -Z with the OpenGL face orientation:
 // sc = 2(i+1/2)/N - 1, tc = 2(j+1/2)/N - 1 (row 0 is t = 0).
 inline float3 env_texel(uint t, uint n, float *dw)
@@ -190,17 +266,22 @@ inline float3 env_texel(uint t, uint n, float *dw)
     const uint j = r / n, i = r % n;
     const float h = 2.0f / (float)n;
     const float sc = h * (i + 0.5f) - 1.0f, tc = h * (j + 0.5f) - 1.0f;
-    GL3_SQUARE(cube_jacobian, sc, tc, h, n, *dw);
-    float3 d;
-    switch (face) {
-    case 0: d = (float3)(1.0f, -tc, -sc); break;
-    case 1: d = (float3)(-1.0f, -tc, sc); break;
-    case 2: d = (float3)(sc, 1.0f, tc); break;
-    case 3: d = (float3)(sc, -1.0f, -tc); break;
-    case 4: d = (float3)(sc, -tc, 1.0f); break;
-    default: d = (float3)(-sc, -tc, -1.0f); break;
-    }
-    return normalize(d);
+    *dw = cube_whole_dw(sc, tc, h, n);
+    float x, y, z;
+    CUBE_DIRECTION(float, face, sc, tc, x, y, z);
+    return (float3)(x, y, z);
+}
+
+inline int env_chunk8(uint c, uint n, float8 *x, float8 *y, float8 *z, float8 *dw)
+{
+    const uint t0 = 8u * c, face = t0 / (n * n), r = t0 % (n * n);
+    const uint j = r / n, i0 = r % n;
+    const float h = 2.0f / (float)n;
+    const float8 sc = h * ((float)i0 + ENV_LANES + 0.5f) - 1.0f;
+    const float tc = h * (j + 0.5f) - 1.0f;
+    *dw = cube_whole_dw8(sc, (float8)(tc), h, n);
+    CUBE_DIRECTION(float8, face, sc, tc, *x, *y, *z);
+    return 1;
 }
 #elif ENV_LAYOUT == 2
 // Equirect W = 2N by H = N, as three.js reads it: u = (i+1/2)/W, v = (j+1/2)/H,
@@ -216,6 +297,20 @@ inline float3 env_texel(uint t, uint n, float *dw)
     const float cb = sinpi(fmin(v, 1.0f - v));
     *dw = 2.0f * cb * sinpi(0.5f / (float)n) * (2.0f * ENV_PI / (float)w);
     return (float3)(cb * cospi(two_u), cospi(v), cb * sinpi(two_u));
+}
+
+inline int env_chunk8(uint c, uint n, float8 *x, float8 *y, float8 *z, float8 *dw)
+{
+    const uint w = 2u * n, t0 = 8u * c;
+    const uint j = t0 / w, i0 = t0 % w;
+    const float v = (j + 0.5f) / (float)n;
+    const float8 two_u = (2.0f * ((float)i0 + ENV_LANES) + 1.0f) / (float)w - 1.0f;
+    const float cb = sinpi(fmin(v, 1.0f - v));
+    *dw = (float8)(2.0f * cb * sinpi(0.5f / (float)n) * (2.0f * ENV_PI / (float)w));
+    *x = cb * cospi(two_u);
+    *y = (float8)(cospi(v));
+    *z = cb * sinpi(two_u);
+    return 1;
 }
 #else
 #error "ENV_LAYOUT must be 0, 1 or 2"

@@ -15,49 +15,63 @@
 //   Q_lm = a_lm (z Q_{l-1,m} - b_lm Q_{l-2,m}),
 //     a_lm = sqrt((4l^2-1)/(l^2-m^2)),  b_lm = sqrt(((l-1)^2-m^2)/(4(l-1)^2-1))
 // Every Q_lm stays below sqrt((2l+1)/4pi) in size, so float32 keeps ~1e-7 relative accuracy.
+// The loops have constant trip counts and are unrolled, so every sqrt above is folded at
+// compile time. The same code is instantiated for float and for float8 (8 directions at once:
+// PoCL does not vectorise across work-items, so SIMD is written out).
 
 #ifndef SH_LMAX
 #error "SH_LMAX must be defined"
 #endif
 #define SH_K ((SH_LMAX + 1) * (SH_LMAX + 1))
 
-// y[k] = Y_k(d) for a unit direction d.
-inline void sh_eval(float3 d, float *y)
-{
-    float cm = 1.0f, sm = 0.0f;       // Re, Im of (x + iy)^m
-    float qmm = 0.28209479177387814f; // Q_mm, starting at Q_00 = 1/sqrt(4 pi)
-    for (int m = 0; m <= SH_LMAX; ++m) {
-        if (m > 0) {
-            const float c = cm * d.x - sm * d.y;
-            sm = sm * d.x + cm * d.y;
-            cm = c;
-            qmm *= sqrt((2.0f * m + 1.0f) / (2.0f * m));
-        }
-        const float wc = (m == 0) ? 1.0f : 1.41421356237309515f * cm;
-        const float ws = 1.41421356237309515f * sm;
-        float q2 = 0.0f, q1 = qmm; // Q_{l-2,m}, Q_{l-1,m}
-        for (int l = m; l <= SH_LMAX; ++l) {
-            float q;
-            if (l == m) {
-                q = qmm;
-            } else if (l == m + 1) {
-                q = sqrt(2.0f * m + 3.0f) * d.z * qmm;
-            } else {
-                const float l2 = (float)(l * l), m2 = (float)(m * m), lp = (float)((l - 1) * (l - 1));
-                const float a = sqrt((4.0f * l2 - 1.0f) / (l2 - m2));
-                const float b = sqrt((lp - m2) / (4.0f * lp - 1.0f));
-                q = a * (d.z * q1 - b * q2);
-            }
-            if (l > m) {
-                q2 = q1;
-                q1 = q;
-            }
-            const int k0 = l * (l + 1);
-            y[k0 + m] = q * wc;
-            if (m > 0)
-                y[k0 - m] = q * ws;
-        }
+#define DEFINE_SH_EVAL(T, NAME)                                                              \
+    inline void NAME(const T x, const T y, const T z, T *out)                                \
+    {                                                                                        \
+        T cm = (T)(1.0f), sm = (T)(0.0f); /* Re, Im of (x + iy)^m */                         \
+        T qmm = (T)(0.28209479177387814f); /* Q_mm, from Q_00 = 1/sqrt(4 pi) */              \
+        _Pragma("unroll") for (int m = 0; m <= SH_LMAX; ++m)                                 \
+        {                                                                                    \
+            if (m > 0) {                                                                     \
+                const T c = cm * x - sm * y;                                                 \
+                sm = sm * x + cm * y;                                                        \
+                cm = c;                                                                      \
+                qmm *= sqrt((2.0f * m + 1.0f) / (2.0f * m));                                 \
+            }                                                                                \
+            const T wc = (m == 0) ? (T)(1.0f) : 1.41421356237309515f * cm;                   \
+            const T ws = 1.41421356237309515f * sm;                                          \
+            T q2 = (T)(0.0f), q1 = qmm; /* Q_{l-2,m}, Q_{l-1,m} */                           \
+            _Pragma("unroll") for (int l = m; l <= SH_LMAX; ++l)                             \
+            {                                                                                \
+                T q;                                                                         \
+                if (l == m) {                                                                \
+                    q = qmm;                                                                 \
+                } else if (l == m + 1) {                                                     \
+                    q = sqrt(2.0f * m + 3.0f) * z * qmm;                                     \
+                } else {                                                                     \
+                    const float l2 = (float)(l * l), m2 = (float)(m * m);                    \
+                    const float lp = (float)((l - 1) * (l - 1));                             \
+                    const float a = sqrt((4.0f * l2 - 1.0f) / (l2 - m2));                    \
+                    const float b = sqrt((lp - m2) / (4.0f * lp - 1.0f));                    \
+                    q = a * (z * q1 - b * q2);                                               \
+                }                                                                            \
+                if (l > m) {                                                                 \
+                    q2 = q1;                                                                 \
+                    q1 = q;                                                                  \
+                }                                                                            \
+                out[l * (l + 1) + m] = q * wc;                                               \
+                if (m > 0)                                                                   \
+                    out[l * (l + 1) - m] = q * ws;                                           \
+            }                                                                                \
+        }                                                                                    \
     }
+
+DEFINE_SH_EVAL(float, sh_eval_xyz)
+DEFINE_SH_EVAL(float8, sh_eval8)
+
+// y[k] = Y_k(d) for a unit direction d.
+inline void sh_eval(const float3 d, float *y)
+{
+    sh_eval_xyz(d.x, d.y, d.z, y);
 }
 
 // Files that #include this one for sh_eval define SH_BASIS_NO_KERNELS first.
