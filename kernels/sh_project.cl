@@ -62,6 +62,7 @@ __kernel void sh_project(__global const float *rgb, const uint n,
     for (uint c = gid * per; c < c_end; ++c) {
         float8 y[SH_K];
 #if PROJECT_FROM_TABLE
+#pragma unroll
         for (int k = 0; k < SH_K; ++k)
             y[k] = vload8(c, table + (size_t)k * count);
 #else
@@ -83,6 +84,7 @@ __kernel void sh_project(__global const float *rgb, const uint n,
             dw = vload8(0, ldw);
         }
         sh_eval8(x, yy, z, y);
+#pragma unroll
         for (int k = 0; k < SH_K; ++k)
             y[k] *= dw;
 #endif
@@ -92,6 +94,7 @@ __kernel void sh_project(__global const float *rgb, const uint n,
         const float8 r = (float8)(p.s0, p.s3, p.s6, q.s1, q.s4, q.s7, o.s2, o.s5);
         const float8 g = (float8)(p.s1, p.s4, p.s7, q.s2, q.s5, o.s0, o.s3, o.s6);
         const float8 b = (float8)(p.s2, p.s5, q.s0, q.s3, q.s6, o.s1, o.s4, o.s7);
+#pragma unroll
         for (int k = 0; k < SH_K; ++k) {
             block[3 * k + 0] += r * y[k];
             block[3 * k + 1] += g * y[k];
