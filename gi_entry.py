@@ -12,10 +12,10 @@ def _load_cli():
     try:
         import gi
     except ImportError as err:
-        sys.exit(f"gi-bake: cannot import the gi package ({err}): reinstall gi-toolkit")
+        sys.exit(f"gi: cannot import the gi package ({err}): reinstall gi-toolkit")
     if not getattr(gi, "__gi_toolkit__", False):
         sys.exit(
-            f"gi-bake: the module 'gi' at {getattr(gi, '__file__', '?')} is not gi-toolkit "
+            f"gi: the module 'gi' at {getattr(gi, '__file__', '?')} is not gi-toolkit "
             "(PyGObject also installs 'gi'): install gi-toolkit in its own virtual environment"
         )
     from gi import cli
@@ -25,3 +25,10 @@ def _load_cli():
 
 def bake() -> None:
     sys.exit(_load_cli().main())
+
+
+def view() -> None:
+    _load_cli()  # the same check: the viewer imports gi too
+    from viewer.main import main
+
+    sys.exit(main())

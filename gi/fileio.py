@@ -56,13 +56,10 @@ def _oiio():
     return oiio
 
 
-def read_image(path: str | os.PathLike) -> np.ndarray:
-    """A float32 H×W×3 linear RGB array from an .exr or .hdr file."""
-    path = Path(path)
+def _read_pixels(path: Path) -> np.ndarray:
+    """H×W×C float32 pixels of an image file, or a one-line GiError."""
     if not path.is_file():
         raise GiError(f"{path}: no such file")
-    if path.suffix.lower() not in (".exr", ".hdr"):
-        raise GiError(f"{path}: unsupported image type {path.suffix!r}: give an .exr or .hdr file")
     oiio = _oiio()
     buf = oiio.ImageBuf(str(path))
     if buf.has_error:
@@ -70,6 +67,15 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
     pixels = buf.get_pixels(oiio.FLOAT)
     if buf.has_error or pixels is None or pixels.ndim != 3:
         raise GiError(f"{path}: cannot read image ({_first_line(buf.geterror()) or 'no pixels'})")
+    return pixels
+
+
+def read_image(path: str | os.PathLike) -> np.ndarray:
+    """A float32 H×W×3 linear RGB array from an .exr or .hdr file."""
+    path = Path(path)
+    if path.suffix.lower() not in (".exr", ".hdr"):
+        raise GiError(f"{path}: unsupported image type {path.suffix!r}: give an .exr or .hdr file")
+    pixels = _read_pixels(path)
     channels = pixels.shape[2]
     if channels == 1:
         pixels = np.repeat(pixels, 3, axis=2)
@@ -77,6 +83,15 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
         pixels = pixels[:, :, :3]
     else:
         raise GiError(f"{path}: {channels} channels: an environment map needs 1, 3 or 4")
+    return np.ascontiguousarray(pixels, dtype=np.float32)
+
+
+def read_image_channels(path: str | os.PathLike, channels: int) -> np.ndarray:
+    """A float32 H×W×channels array from a file that must have exactly that many channels."""
+    path = Path(path)
+    pixels = _read_pixels(path)
+    if pixels.shape[2] != channels:
+        raise GiError(f"{path}: {pixels.shape[2]} channels where {channels} were expected")
     return np.ascontiguousarray(pixels, dtype=np.float32)
 
 

@@ -1,0 +1,96 @@
+"""gi-view (headless EGL): the SH sphere shows E(n) = sum L_lm A_lm(n) at each pixel's normal."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from gi.envmap import sky
+from gi.envmap_layout import Layout
+from gi.preview import tonemap
+from gi.runtime import get_runtime
+from gi.sh_environment import compute_sh, write_sh_outputs
+from gi.sh_irradiance import irradiance_f64
+
+moderngl = pytest.importorskip("moderngl")
+
+
+@pytest.fixture(scope="module")
+def sh_folder(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("sh")
+    env = sky(Layout("equirect", 64), sun_radiance=2e3, sun_cos_radius=0.99,
+              sun_direction=(0.5, 0.6, 0.6))
+    rt = get_runtime()
+    write_sh_outputs(rt, compute_sh(rt, env, 2, "none"), folder, alm_size=64)
+    return folder
+
+
+def _sphere_normals(camera, w, h):
+    """Normal at each pixel's ray-unit-sphere hit (float64), and which pixels hit well inside."""
+    origin, d = camera.rays(w, h)
+    b = d @ origin
+    disc = b * b - (origin @ origin - 1.0)
+    hit = disc > 0
+    t = -b - np.sqrt(np.maximum(disc, 0))
+    n = origin + t[..., None] * d
+    # away from the silhouette, where a pixel covers both sphere and background
+    inner = hit & (-(d * n).sum(-1) > 0.2)
+    return n, inner
+
+
+def test_sphere_pixels_are_the_tone_mapped_irradiance(sh_folder):
+    from viewer.camera import Camera
+    from viewer.main import render_offscreen
+    from viewer.sh_sphere import load_sh_scene
+
+    w, h = 160, 120
+    cam = Camera((0.4, 0.8, 2.8), (0, 0, 0), (0, 1, 0))
+    image = render_offscreen(sh_folder, (w, h), cam)
+    n, inner = _sphere_normals(cam, w, h)
+    scene = load_sh_scene(sh_folder)
+    e = irradiance_f64(scene.coeffs, 2, n[inner])
+    expected = tonemap(e / np.pi, scene.default_exposure)
+    # within 1/255 after tone mapping (the issue's bound); A_lm is bilinear on a 64^2 map.
+    assert np.abs(image[inner].astype(int) - expected.astype(int)).max() <= 1
+    assert expected.std() > 10  # the test image is not flat: the sun side is brighter
+    assert np.all(image[~hit_with_margin(cam, w, h)] == 0)  # background stays black
+
+
+def hit_with_margin(camera, w, h):
+    """Pixels whose centre ray passes within 0.05 of the sphere (the rest must be background)."""
+    origin, d = camera.rays(w, h)
+    b = d @ origin
+    return b * b - (origin @ origin - 1.0) > -0.1
+
+
+def test_gi_view_screenshot_cli(sh_folder, tmp_path):
+    out = tmp_path / "shot.png"
+    r = subprocess.run([sys.executable, "-c", "import gi_entry; gi_entry.view()", str(sh_folder),
+                        "--screenshot", str(out), "--size", "64,48"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    from PIL import Image
+
+    assert Image.open(out).size == (64, 48)
+
+
+def test_folder_without_outputs_is_one_line(tmp_path):
+    r = subprocess.run([sys.executable, "-c", "import gi_entry; gi_entry.view()", str(tmp_path),
+                        "--screenshot", str(tmp_path / "x.png")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 1
+    assert len(r.stderr.strip().splitlines()) == 1 and "no sh.json" in r.stderr
+
+
+def test_broken_sh_json_is_one_line(sh_folder, tmp_path):
+    import shutil
+
+    shutil.copy(sh_folder / "alm_rgba.exr", tmp_path)
+    (tmp_path / "sh.json").write_text(json.dumps({"lmax": 2, "coefficients": [[1, 2]]}))
+    from gi.errors import GiError
+    from viewer.sh_sphere import load_sh_scene
+
+    with pytest.raises(GiError, match="sh.json"):
+        load_sh_scene(tmp_path)

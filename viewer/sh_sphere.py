@@ -1,0 +1,153 @@
+"""A sphere lit by SH irradiance, shaded in the fragment shader as the paper's §5.2.4 does:
+
+    E(n) = sum_k L_k A_k(n)      (eq. 8)
+
+with A_k read from the packed A_lm texture (`alm_rgba.exr`: four coefficients per RGBA texel,
+the normal map's +Z side left of its -Z side, see docs/conventions.md) at the normal's
+paraboloid coordinates, and L_k (`sh.json`) as uniforms. Shown as albedo * E / pi, exposed,
+Reinhard tone curve, sRGB: the same display chain as gi's preview PNGs.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gi.errors import GiError
+
+VERTEX = """
+#version 330
+uniform mat4 mvp;
+in vec3 in_position;
+out vec3 v_normal;
+void main() {
+    v_normal = in_position;  // unit sphere at the origin: the normal is the position
+    gl_Position = mvp * vec4(in_position, 1.0);
+}
+"""
+
+FRAGMENT = """
+#version 330
+uniform sampler2D alm;
+uniform int groups;
+uniform int m;
+uniform int k_count;
+uniform vec3 coeffs[81];
+uniform vec3 albedo;
+uniform float exposure;
+in vec3 v_normal;
+out vec4 frag;
+
+// Texture coordinate of normal n in group g: paraboloid (s, t) = n.xy / (1 + |n.z|), clamped
+// half a texel inside its side so bilinear filtering never mixes the two sides or two groups.
+vec2 alm_uv(vec3 n, int g) {
+    float side = n.z >= 0.0 ? 0.0 : 1.0;
+    vec2 st = n.xy / (1.0 + abs(n.z));
+    float x = clamp((st.x + 1.0) * 0.5 * float(m), 0.5, float(m) - 0.5);
+    float y = clamp((1.0 - st.y) * 0.5 * float(m), 0.5, float(m) - 0.5);
+    return vec2((side * float(m) + x) / (2.0 * float(m)), (float(g * m) + y) / float(groups * m));
+}
+
+vec3 srgb(vec3 x) {
+    return mix(12.92 * x, 1.055 * pow(x, vec3(1.0 / 2.4)) - 0.055, step(0.0031308, x));
+}
+
+void main() {
+    vec3 n = normalize(v_normal);
+    vec3 e = vec3(0.0);
+    for (int g = 0; g < groups; ++g) {
+        vec4 a = texture(alm, alm_uv(n, g));
+        for (int c = 0; c < 4; ++c) {
+            int k = 4 * g + c;
+            if (k < k_count) e += a[c] * coeffs[k];
+        }
+    }
+    vec3 x = max(albedo * e / 3.14159265358979 * exposure, 0.0);
+    frag = vec4(srgb(x / (1.0 + x)), 1.0);
+}
+"""
+
+
+@dataclass(frozen=True)
+class SHScene:
+    coeffs: np.ndarray  # (K, 3) radiance L_lm, window applied (as in sh.json)
+    alm_rgba: np.ndarray  # (G*M, 2M, 4) float32
+    m: int
+
+    @property
+    def default_exposure(self) -> float:
+        """1 / the mean radiance a white sphere sends out (L_00 / sqrt(4 pi)): display only."""
+        mean = float(np.mean(self.coeffs[0])) / np.sqrt(4 * np.pi)
+        return 1.0 / mean if mean > 0 else 1.0
+
+
+def load_sh_scene(folder: str | Path) -> SHScene:
+    folder = Path(folder)
+    sh_path, alm_path = folder / "sh.json", folder / "alm_rgba.exr"
+    for p in (sh_path, alm_path):
+        if not p.is_file():
+            raise GiError(f"{folder}: no {p.name} here: give a folder written by `gi-bake sh` "
+                          "or `gi-bake demo`")
+    try:
+        data = json.loads(sh_path.read_text())
+        coeffs = np.asarray(data["coefficients"], float).reshape(-1, 3)
+        lmax = int(data["lmax"])
+    except (ValueError, KeyError, TypeError) as err:
+        raise GiError(f"{sh_path}: not an sh.json file ({err})") from None
+    if len(coeffs) != (lmax + 1) ** 2 or not np.all(np.isfinite(coeffs)):
+        raise GiError(f"{sh_path}: expected {(lmax + 1) ** 2} finite coefficients")
+    from gi.fileio import read_image_channels
+
+    tex = read_image_channels(alm_path, 4)
+    groups = -(-len(coeffs) // 4)
+    m = tex.shape[1] // 2
+    if tex.shape[0] != groups * m or tex.shape[1] != 2 * m:
+        raise GiError(f"{alm_path}: a {tex.shape[1]}x{tex.shape[0]} texture does not hold "
+                      f"{len(coeffs)} coefficients")
+    return SHScene(coeffs, tex, m)
+
+
+def uv_sphere(rings: int = 96, segments: int = 192) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices (V, 3), triangle indices (F, 3)) of a unit sphere."""
+    theta = np.linspace(0, np.pi, rings + 1)
+    phi = np.linspace(0, 2 * np.pi, segments + 1)
+    t, p = np.meshgrid(theta, phi, indexing="ij")
+    v = np.stack([np.sin(t) * np.cos(p), np.cos(t), np.sin(t) * np.sin(p)], axis=-1)
+    i = np.arange(rings)[:, None] * (segments + 1) + np.arange(segments)[None, :]
+    quads = np.stack([i, i + segments + 1, i + 1, i + 1, i + segments + 1, i + segments + 2], -1)
+    return v.reshape(-1, 3).astype(np.float32), quads.reshape(-1, 3).astype(np.int32)
+
+
+class SHSphereRenderer:
+    """GL resources for drawing one SHScene; `draw(mvp)` into the bound framebuffer."""
+
+    def __init__(self, ctx, scene: SHScene, exposure: float | None = None,
+                 albedo=(1.0, 1.0, 1.0)):
+        self.ctx = ctx
+        self.program = ctx.program(vertex_shader=VERTEX, fragment_shader=FRAGMENT)
+        h, w, _ = scene.alm_rgba.shape
+        self.texture = ctx.texture((w, h), 4, np.ascontiguousarray(scene.alm_rgba).tobytes(),
+                                   dtype="f4")
+        self.texture.repeat_x = self.texture.repeat_y = False
+        verts, faces = uv_sphere()
+        self.vao = ctx.vertex_array(self.program, [(ctx.buffer(verts.tobytes()), "3f",
+                                                    "in_position")],
+                                    index_buffer=ctx.buffer(faces.tobytes()))
+        coeffs = np.zeros((81, 3), np.float32)
+        coeffs[: len(scene.coeffs)] = scene.coeffs
+        self.program["coeffs"].write(coeffs.tobytes())
+        self.program["k_count"].value = len(scene.coeffs)
+        self.program["groups"].value = -(-len(scene.coeffs) // 4)
+        self.program["m"].value = scene.m
+        self.program["albedo"].value = tuple(float(a) for a in albedo)
+        self.exposure = scene.default_exposure if exposure is None else exposure
+
+    def draw(self, mvp: bytes) -> None:
+        self.program["mvp"].write(mvp)
+        self.program["exposure"].value = float(self.exposure)
+        self.texture.use(0)
+        self.program["alm"].value = 0
+        self.vao.render()
