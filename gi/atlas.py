@@ -83,6 +83,8 @@ def rasterize(rt: Runtime, scene: Scene, layout: AtlasLayout) -> Atlas:
     if n:
         prg.atlas_cover(q, (n,), None, uv_buf, np.uint32(n), np.int32(w), np.int32(h), key,
                         cover)
+    if n:
+        _give_orphans_a_texel(rt, layout, key)
     outs = {name: device_buffer(rt, size * w * h) for name, size in
             (("tri", 4), ("bary", 12), ("pos", 12), ("nrm", 12), ("alb", 12), ("emi", 12),
              ("cov", 4))}
@@ -104,6 +106,79 @@ def rasterize(rt: Runtime, scene: Scene, layout: AtlasLayout) -> Atlas:
     _apply_textures(scene, atlas)
     atlas.seconds = time.perf_counter() - t0
     return atlas
+
+
+_ID_MASK = 0xFFFFFF
+
+
+def _texel_hash(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """kernels/atlas.cl's texel_hash, in uint32 arithmetic."""
+    h = (x.astype(np.uint32) * np.uint32(0x9E3779B1)) ^ (y.astype(np.uint32) *
+                                                        np.uint32(0x85EBCA77))
+    h ^= h >> np.uint32(15)
+    h *= np.uint32(0x2C1B3C6D)
+    h ^= h >> np.uint32(12)
+    return h & np.uint32(_ID_MASK)
+
+
+def clipped_area(tri: np.ndarray, x: int, y: int) -> float:
+    """Area of a UV triangle (3, 2) inside texel (x, y), float64 (Sutherland-Hodgman)."""
+    poly = [p - (x, y) for p in tri]
+    for axis, keep_low in ((0, False), (1, False), (0, True), (1, True)):
+        out = []
+        for i, p in enumerate(poly):
+            q = poly[(i + 1) % len(poly)]
+            dp = (1.0 - p[axis]) if keep_low else p[axis]
+            dq = (1.0 - q[axis]) if keep_low else q[axis]
+            if dp >= 0:
+                out.append(p)
+            if (dp >= 0) != (dq >= 0):
+                out.append(p + (q - p) * (dp / (dp - dq)))
+        poly = out
+        if not poly:
+            return 0.0
+    pts = np.array(poly)
+    return 0.5 * abs(np.dot(pts[:, 0], np.roll(pts[:, 1], -1))
+                     - np.dot(pts[:, 1], np.roll(pts[:, 0], -1)))
+
+
+def _give_orphans_a_texel(rt: Runtime, layout: AtlasLayout, key_buf) -> None:
+    """A triangle that touches texels but won none (thin strips sharing a texel column) takes
+    its best texel from an owner that keeps at least one other. In id order: deterministic."""
+    w, h = layout.width, layout.height
+    key = np.empty(w * h, np.uint32)
+    cl.enqueue_copy(rt.queue, key, key_buf)
+    filled = np.nonzero(key)[0]
+    ys, xs = np.divmod(filled, w)
+    owner = (key[filled] & np.uint32(_ID_MASK)) ^ _texel_hash(xs, ys)
+    counts = np.bincount(owner.astype(np.int64), minlength=len(layout.uv))
+    e1 = layout.uv[:, 1] - layout.uv[:, 0]
+    e2 = layout.uv[:, 2] - layout.uv[:, 0]
+    area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    orphans = np.nonzero((counts == 0) & (area > 1e-9))[0]
+    if not len(orphans):
+        return
+    owner_of = dict(zip(filled.tolist(), owner.tolist()))
+    for t in orphans:
+        tri = layout.uv[t]
+        lo = np.clip(np.floor(tri.min(axis=0)).astype(int), 0, [w - 1, h - 1])
+        hi = np.clip(np.floor(tri.max(axis=0)).astype(int), 0, [w - 1, h - 1])
+        bids = sorted(((clipped_area(tri, x, y), y * w + x)
+                       for y in range(lo[1], hi[1] + 1) for x in range(lo[0], hi[0] + 1)),
+                      reverse=True)
+        for share, texel in bids:
+            current = owner_of.get(texel)
+            if share <= 0 or (current is not None and counts[current] < 2):
+                continue
+            if current is not None:
+                counts[current] -= 1
+            counts[t] += 1
+            owner_of[texel] = int(t)
+            y, x = divmod(texel, w)
+            key[texel] = (np.uint32(255) << np.uint32(24)) | (
+                np.uint32(t) ^ _texel_hash(np.array([x]), np.array([y]))[0])
+            break
+    cl.enqueue_copy(rt.queue, key_buf, key)
 
 
 def _apply_textures(scene: Scene, atlas: Atlas) -> None:
@@ -145,3 +220,26 @@ def sample_bilinear(image: np.ndarray, st: np.ndarray) -> np.ndarray:
 def overlapping_texels(atlas: Atlas, tolerance: float = 0.02) -> int:
     """Texels covered more than once (coverage sum > 1): overlapping UVs."""
     return int(np.count_nonzero(atlas.coverage > 1.0 + tolerance))
+
+
+def build_atlases(rt: Runtime, scene: Scene, settings, progress=None) -> list[Atlas]:
+    """Unwrap (gi.atlas_uv) and rasterise every atlas of the scene. A mesh's own TEXCOORD_1
+    that turns out to overlap (a texel covered twice) is re-unwrapped, with a warning."""
+    from dataclasses import replace
+
+    from .atlas_uv import lightmap_layouts, xatlas_layout
+
+    atlases = []
+    for layout in lightmap_layouts(scene, settings, progress):
+        atlas = rasterize(rt, scene, layout)
+        overlap = overlapping_texels(atlas)
+        if layout.method == "texcoord1" and overlap:
+            mesh_id = int(layout.mesh_ids[0])
+            name = scene.meshes[mesh_id].name
+            relaid = xatlas_layout([(mesh_id, scene.meshes[mesh_id])], settings)
+            relaid.warnings = layout.warnings + [
+                f"mesh {name!r} has overlapping second UVs ({overlap} texels): re-unwrapping it"]
+            relaid = replace(relaid, seconds=layout.seconds)
+            atlas = rasterize(rt, scene, relaid)
+        atlases.append(atlas)
+    return atlases

@@ -88,6 +88,82 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return code
 
 
+def _uv_settings(args: argparse.Namespace, scene):
+    from .atlas_uv import DEFAULT_RESOLUTION, UVSettings
+
+    cfg = scene.settings
+    density = args.texel_density if args.texel_density is not None else cfg.get("texel_density")
+    resolution = args.resolution or cfg.get("resolution") or DEFAULT_RESOLUTION
+    if args.resolution:
+        density = None if args.texel_density is None else density  # the flag wins
+    per_object = (args.atlas or cfg.get("atlas", "shared")) == "per-object"
+    return UVSettings(density, int(resolution), int(args.padding or cfg.get("padding", 2)),
+                      per_object).check()
+
+
+def _load(spec: str):
+    from .scene_file import load_scene
+
+    scene = load_scene(spec)
+    for w in scene.warnings:
+        _warn(w)
+    return scene
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    from .atlas_report import scene_summary
+
+    from .scene_file import load_scene
+
+    scene = load_scene(args.scene)  # its warnings are part of the summary
+    for line in scene_summary(scene, _uv_settings(args, scene)):
+        print(line)
+    return 0
+
+
+def cmd_atlas(args: argparse.Namespace) -> int:
+    from .atlas import build_atlases
+    from .atlas_report import atlas_record, write_atlas_json, write_atlas_outputs
+    from .runtime import get_runtime
+    from .seams import find_seams
+
+    scene = _load(args.scene)
+    settings = _uv_settings(args, scene)
+    rt = get_runtime(args.device)
+    out = Path(args.output)
+    atlases = build_atlases(rt, scene, settings)
+    records = []
+    for i, atlas in enumerate(atlases):
+        layout = atlas.layout
+        for w in layout.warnings:
+            _warn(w)
+        seams = find_seams(scene, layout)
+        record = atlas_record(atlas, seams)
+        if record["overlapping_texels"]:
+            _warn(f"atlas {i}: {record['overlapping_texels']} texels are covered twice "
+                  "(overlapping UVs)")
+        suffix = f"_{i}" if len(atlases) > 1 else ""
+        write_atlas_outputs(atlas, out, suffix)
+        records.append(record)
+        _info(f"atlas{suffix or ''}: {layout.width}x{layout.height}, {record['charts']} charts, "
+              f"{100 * record['texel_utilization']:.0f}% of texels used, {len(seams)} seam "
+              f"edges; unwrap {layout.seconds:.2f} s ({layout.method}), rasterise "
+              f"{atlas.seconds:.2f} s")
+    write_atlas_json(out / "atlas.json", scene, records)
+    _info(f"wrote the atlases to {out.resolve()} (charts.png shows the charts)")
+    return 0
+
+
+def _add_atlas_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scene", help="a .gltf/.glb/.obj/.ply, a .toml scene file or builtin:NAME")
+    p.add_argument("--texel-density", type=float, default=None, help="texels per metre")
+    p.add_argument("--resolution", type=int, default=None,
+                   help="atlas side in texels (default 512) when no density is given")
+    p.add_argument("--padding", type=int, default=None, help="texels between charts (>= 2)")
+    p.add_argument("--atlas", choices=["shared", "per-object"], default=None,
+                   help="one atlas for all static meshes, or one each")
+
+
 def _add_sh_options(p: argparse.ArgumentParser, lmax: int, window: str) -> None:
     p.add_argument("--lmax", type=int, default=lmax, help="SH band limit, 0..8")
     p.add_argument("--window", default=window, choices=["none", "hann", "lanczos", "auto"],
@@ -118,6 +194,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", default=None, help="output folder (default: .)")
     _add_sh_options(p, lmax=2, window="none")
     p.set_defaults(func=cmd_sh)
+
+    p = sub.add_parser("info", help="what a scene holds and what its atlas will need")
+    _add_atlas_options(p)
+    p.set_defaults(func=cmd_info)
+
+    p = sub.add_parser("atlas", help="lightmap UVs and the position/normal/... atlases")
+    _add_atlas_options(p)
+    p.add_argument("-o", "--output", default="atlas", help="output folder")
+    p.set_defaults(func=cmd_atlas)
 
     p = sub.add_parser("demo", help="run gi on its embedded default environment")
     p.add_argument("-o", "--output", default="gi-demo", help="output folder")

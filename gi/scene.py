@@ -165,4 +165,10 @@ def clean_mesh(mesh: Mesh, warnings: list[str]) -> Mesh | None:
     if n.shape != v.shape or not np.isfinite(n[mesh.faces]).all():
         n = vertex_normals(mesh.positions, mesh.faces)
     mesh.normals = normalize_rows(n)
+    p = mesh.positions[mesh.faces]
+    winding = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    against = np.einsum("ij,ij->i", winding, mesh.normals[mesh.faces].sum(axis=1)) < 0
+    if against.mean() > 0.5:
+        warnings.append(f"mesh {mesh.name!r}: the normals of {int(against.sum())} of "
+                        f"{len(against)} triangles point against their winding (flipped?)")
     return mesh

@@ -40,8 +40,8 @@ def load_scene_file(path: str | Path) -> Scene:
             scene = _load_obj(path)
         else:
             scene = _load_ply(path)
-    except GiError:
-        raise
+    except GiError as err:
+        raise GiError(f"{path}: {err}") from None
     except Exception as err:  # trimesh and the decoders raise many kinds on broken files
         text = str(err).strip().splitlines()
         raise GiError(f"{path}: cannot read {suffix[1:]} ({type(err).__name__}"

@@ -5,7 +5,12 @@
 // touches, slivers included, gets the triangle's exact clipped area (triangle ∩ texel, by
 // Sutherland-Hodgman) as coverage. Texels shared by several triangles are resolved
 // deterministically whatever the order work-items run in: atomic_max of the key
-// (coverage in 8 bits << 24 | (0xFFFFFF - id)) keeps the largest coverage, then the lowest id.
+// (share in 8 bits << 24 | (id ^ texel_hash)) keeps the largest share. The share is the clipped
+// area over the triangle's largest clipped area in any texel, so every triangle bids the most
+// for its best texels: slivers and small triangles keep texels of their own where "most area
+// wins" would give them all to big neighbours. Ties go by id ^ texel_hash, a pseudo-random but
+// fixed order per texel, so two thin triangles sharing a row of texels split it between them
+// instead of the lower id taking all; the hash is undone when the key is read.
 // Coverage sums in 1/65536 fixed point with atomic_add (integer: order-independent).
 //
 // Pass 2, atlas_resolve (a work-item per texel): the sample point is the texel centre if it
@@ -14,6 +19,15 @@
 
 #define KEY_ID_MASK 0xFFFFFFu
 #define COVER_ONE 65536.0f
+
+inline uint texel_hash(int x, int y)
+{
+    uint h = (uint)x * 0x9E3779B1u ^ (uint)y * 0x85EBCA77u;
+    h ^= h >> 15;
+    h *= 0x2C1B3C6Du;
+    h ^= h >> 12;
+    return h & KEY_ID_MASK;
+}
 
 // Area of triangle (a, b, c) clipped to the unit square [0, 1]^2. The caller moves the
 // triangle to the texel's corner first: the shoelace sum in atlas coordinates (~1e3) would
@@ -64,22 +78,27 @@ __kernel void atlas_cover(__global const float *uv, const uint n_tris, const int
     const int x0 = max((int)floor(lo.x), 0), x1 = min((int)floor(hi.x), width - 1);
     const int y0 = max((int)floor(lo.y), 0), y1 = min((int)floor(hi.y), height - 1);
     const float2 e1 = b - a, e2 = c - a;
-    const uint id_bits = KEY_ID_MASK - tri;
     if (fabs(e1.x * e2.y - e1.y * e2.x) < 1e-12f) {
-        // zero area in UV: still gets the texel its centroid is in (conservative)
+        // zero area in UV: still gets the texel its centroid is in (conservative), lowest bid
         const float2 g = (a + b + c) / 3.0f;
         const int gx = clamp((int)floor(g.x), 0, width - 1), gy = clamp((int)floor(g.y), 0, height - 1);
-        atomic_max(&key[gy * width + gx], id_bits);
+        atomic_max(&key[gy * width + gx], (1u << 24) | (tri ^ texel_hash(gx, gy)));
         return;
     }
+    float best = 0.0f;
+    for (int y = y0; y <= y1; ++y)
+        for (int x = x0; x <= x1; ++x) {
+            const float2 corner = (float2)((float)x, (float)y);
+            best = fmax(best, clipped_area(a - corner, b - corner, c - corner));
+        }
     for (int y = y0; y <= y1; ++y)
         for (int x = x0; x <= x1; ++x) {
             const float2 corner = (float2)((float)x, (float)y);
             const float area = clipped_area(a - corner, b - corner, c - corner);
             if (area <= 0.0f)
                 continue; // the bounding box reaches this texel, the triangle does not
-            const uint q = (uint)min(255.0f, area * 255.0f + 0.5f);
-            atomic_max(&key[y * width + x], (q << 24) | id_bits);
+            const uint q = 1u + (uint)min(254.0f, area / best * 254.0f + 0.5f); // 0: empty
+            atomic_max(&key[y * width + x], (q << 24) | (tri ^ texel_hash(x, y)));
             atomic_add(&cover[y * width + x], (int)(area * COVER_ONE + 0.5f));
         }
 }
@@ -144,7 +163,7 @@ __kernel void atlas_resolve(__global const uint *key, __global const int *cover,
         vstore3((float3)(0.0f), t, emission_out);
         return;
     }
-    const int tri = (int)(KEY_ID_MASK - (k & KEY_ID_MASK));
+    const int tri = (int)((k & KEY_ID_MASK) ^ texel_hash(x, y));
     const float2 a = vload2(3 * tri, uv), b = vload2(3 * tri + 1, uv), c = vload2(3 * tri + 2, uv);
     const float2 e1 = b - a, e2 = c - a;
     float3 w;

@@ -1,0 +1,68 @@
+"""TOML scene files: what glTF cannot say, and their errors."""
+
+import numpy as np
+import pytest
+
+from gi.errors import GiError
+from gi.scene_file import load_scene
+
+
+def _write(tmp_path, text, name="scene.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_full_scene_file(tmp_path):
+    path = _write(tmp_path, """
+scene = "builtin:room"
+[environment]
+constant = [0.5, 0.6, 0.7]
+intensity = 2.0
+[sun]
+elevation = 90
+irradiance = 1000
+[probes]
+positions = [[1, 1, 1], [2, 1, 2]]
+[dynamic]
+meshes = ["table"]
+[bake]
+texel_density = 25
+bounces = "auto"
+directions = 128
+""")
+    scene = load_scene(path)
+    assert scene.environment.kind == "constant" and scene.environment.intensity == 2.0
+    sun = scene.lights[-1]
+    assert sun.intensity == 1000 and np.allclose(sun.direction, [0, -1, 0], atol=1e-12)
+    assert scene.probes.shape == (2, 3)
+    assert {m.name for m in scene.dynamic_meshes} == {"table", "vase"}
+    assert scene.settings == {"texel_density": 25, "bounces": "auto", "directions": 128}
+
+
+def test_environment_map_relative_to_the_file(tmp_path):
+    from gi.fileio import write_exr
+
+    write_exr(tmp_path / "sky.exr", np.ones((8, 16, 3), np.float32))
+    scene = load_scene(_write(tmp_path, 'scene = "builtin:furnace"\n[environment]\nmap = "sky.exr"\n'))
+    assert scene.environment.kind == "map"
+    assert scene.environment.map_path == str(tmp_path / "sky.exr")
+
+
+@pytest.mark.parametrize("text,words", [
+    ("scene = ", "not valid TOML"),
+    ("[bake]\ndirections = 3\n", "say which scene"),
+    ('scene = "builtin:cornell"\ncolour = 1\n', "unknown key 'colour'"),
+    ('scene = "builtin:cornell"\n[bake]\nsamples = 3\n', "unknown bake setting 'samples'"),
+    ('scene = "builtin:cornell"\n[bake]\nbounces = 1.5\n', "bounces"),
+    ('scene = "builtin:cornell"\n[dynamic]\nmeshes = ["teapot"]\n', "'teapot' is not in the scene"),
+    ('scene = "builtin:cornell"\n[environment]\nmap = "none.hdr"\n', "does not exist"),
+    ('scene = "builtin:cornell"\n[sun]\nirradiance = 5\n', "direction"),
+    ('scene = "builtin:cornell"\n[sun]\ndirection = [0, 0, 0]\n', "must not be zero"),
+    ('scene = "builtin:cornell"\n[environment]\nconstant = [1, 2]\n', "three numbers"),
+    ('scene = "missing.glb"\n', "no such file"),
+])
+def test_scene_file_errors_are_one_line(tmp_path, text, words):
+    with pytest.raises(GiError) as err:
+        load_scene(_write(tmp_path, text))
+    assert words in str(err.value) and "\n" not in str(err.value)
