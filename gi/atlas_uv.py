@@ -21,7 +21,7 @@ import numpy as np
 from .errors import GiError
 from .scene import Mesh, Scene
 
-XATLAS_MAX_TRIANGLES = 40_000
+XATLAS_MAX_TRIANGLES = 30_000
 DEFAULT_RESOLUTION = 512
 MAX_ATLAS_SIDE = 16384
 

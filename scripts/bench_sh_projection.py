@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import platform
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -24,21 +23,12 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from gi.envmap_layout import Layout, directions, solid_angles  # noqa: E402
+from benchlib import command_line, median_time  # noqa: E402
 from gi.fileio import write_text_atomic  # noqa: E402
 from gi.runtime import get_runtime, to_device  # noqa: E402
 from gi.sh_basis import basis_f64, coeff_count  # noqa: E402
 from gi.sh_irradiance import alm_table_analytic, alm_table_numeric  # noqa: E402
 from gi.sh_project import Projector, project_f64  # noqa: E402
-
-
-def median_time(fn, repeat: int) -> float:
-    fn()  # warm up (builds, caches, page faults)
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return float(np.median(times))
 
 
 def copy_bandwidth(rt, nbytes: int = 256 << 20) -> float:
@@ -133,9 +123,8 @@ def main() -> None:
     sizes = [int(s) for s in args.sizes.split(",")]
     lmaxes = [int(s) for s in args.lmax.split(",")]
     rt, bw, rows, alm = bench(sizes, lmaxes, args.repeat)
-    command = "python scripts/bench_sh_projection.py" + "".join(
-        f" {a}" for a in sys.argv[1:] if not a.startswith("--write"))
-    text = report(rt, bw, rows, alm, command.replace("  ", " "))
+    command = command_line("bench_sh_projection.py", sys.argv[1:])
+    text = report(rt, bw, rows, alm, command)
     print(text)
     if args.write:
         write_text_atomic(args.write, text)
