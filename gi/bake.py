@@ -1,0 +1,222 @@
+"""The GI bake (paper §6), top to bottom:
+
+    scene -> atlas (gi.atlas) -> BVH (gi.trace) -> direct light (gi.direct)
+          -> gather record, traced once (gi.gather) -> bounces over the record -> lightmap
+
+A lightmap texel holds the irradiance E it receives (linear RGB); a diffuse surface sends out
+Le + rho E / pi. `bounces` counts indirect bounces: 0 is direct light only (the sun, lamps,
+area lights and the environment), each more one more gather over the record. `auto` bounces
+until the last one added less than `tolerance` of the energy, then adds the geometric tail
+that the last two bounces imply (exact for an integrating sphere).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .atlas import Atlas, build_atlases, triangle_arrays
+from .atlas_uv import DEFAULT_RESOLUTION, UVSettings
+from .dilate import dilate
+from .direct import direct_light, emitters
+from .errors import GiError
+from .gather import ESTIMATORS, bounce, environment_params, trace_record
+from .runtime import Runtime, to_device
+from .scene import Scene
+from .trace import build_bvh
+
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+
+
+@dataclass(frozen=True)
+class BakeSettings:
+    texel_density: float | None = None
+    resolution: int = DEFAULT_RESOLUTION
+    padding: int = 2
+    directions: int = 256
+    bounces: int | str = 3  # or "auto"
+    estimator: str = "cosine"  # or "uniform", the paper's eq. 11
+    light_samples: int = 16  # area-light samples per texel
+    seed: int = 1
+    tolerance: float = 1e-3  # for auto bounces
+    max_bounces: int = 200
+
+    def check(self) -> "BakeSettings":
+        if self.directions < 1:
+            raise GiError(f"--directions {self.directions}: at least 1 gather direction")
+        if self.directions > 65536:
+            raise GiError(f"--directions {self.directions} is absurd: use at most 65536")
+        if self.bounces != "auto" and (not isinstance(self.bounces, int) or self.bounces < 0):
+            raise GiError(f"--bounces {self.bounces!r}: a whole number >= 0 or auto")
+        if self.estimator not in ESTIMATORS:
+            raise GiError(f"--estimator {self.estimator!r}: use cosine or uniform")
+        if self.light_samples < 0:
+            raise GiError("--light-samples must be >= 0")
+        if not 0 < self.tolerance < 1:
+            raise GiError("--tolerance must be in (0, 1)")
+        self.uv_settings()
+        return self
+
+    def uv_settings(self) -> UVSettings:
+        return UVSettings(self.texel_density, self.resolution, self.padding).check()
+
+
+@dataclass
+class Samples:
+    """The filled texels of the atlas, compacted: what the kernels work on."""
+
+    texel: np.ndarray  # (T,) flat atlas index
+    position: np.ndarray  # (T, 3) float32
+    normal: np.ndarray  # (T, 3) unit shading normal
+    geo_normal: np.ndarray  # (T, 3) the face normal, turned to the shading normal's side
+    albedo: np.ndarray  # (T, 3)
+    emission: np.ndarray  # (T, 3)
+    position_buf: object = None
+    normal_buf: object = None
+    geo_normal_buf: object = None
+
+
+def texel_samples(rt: Runtime, scene: Scene, atlas: Atlas) -> Samples:
+    mask = atlas.mask.ravel()
+    texel = np.nonzero(mask)[0]
+    pos, _, _ = triangle_arrays(scene, atlas.layout)
+    tri = atlas.triangle.ravel()[texel]
+    face = np.cross(pos[tri, 1] - pos[tri, 0], pos[tri, 2] - pos[tri, 0])
+    face /= np.maximum(np.linalg.norm(face, axis=1, keepdims=True), 1e-30)
+    shade = atlas.normal.reshape(-1, 3)[texel].astype(np.float64)
+    # a texel's rays leave on the side its shading normal faces
+    face = np.where((np.einsum("ij,ij->i", face, shade) < 0)[:, None], -face, face)
+    s = Samples(texel, atlas.position.reshape(-1, 3)[texel].copy(), shade.astype(np.float32),
+                face.astype(np.float32), atlas.albedo.reshape(-1, 3)[texel].copy(),
+                atlas.emission.reshape(-1, 3)[texel].copy())
+    s.position_buf = to_device(rt, s.position)
+    s.normal_buf = to_device(rt, s.normal)
+    s.geo_normal_buf = to_device(rt, s.geo_normal)
+    return s
+
+
+def ray_offset(scene: Scene, samples: Samples) -> float:
+    """Self-intersection offset: 1e-5 of the scene's size, and never under 64 float32 ulps of
+    the largest coordinate, so 1 mm and 10 km scenes bake alike."""
+    extent = float(np.abs(samples.position).max()) if len(samples.position) else 1.0
+    return max(1e-5 * scene.size, 64 * np.finfo(np.float32).eps * extent)
+
+
+def has_light(scene: Scene) -> bool:
+    static_emission = any(scene.materials[m.material].emits for m in scene.static_meshes)
+    return bool(scene.lights) or static_emission or not scene.environment.is_black
+
+
+@dataclass
+class BakeResult:
+    scene: Scene
+    atlas: Atlas
+    samples: Samples
+    settings: BakeSettings
+    irradiance: np.ndarray  # (T, 3) E at each texel sample
+    direct: np.ndarray  # (T, 3) the direct part (bounces = 0)
+    std_error: np.ndarray  # (T,) standard error of E's luminance
+    bounces_run: int
+    converged: bool | None  # auto bounces: whether the tolerance was met
+    timings: dict = field(default_factory=dict)
+    rays: dict = field(default_factory=dict)
+
+    def image(self, values: np.ndarray, dilate_rt: Runtime | None = None) -> np.ndarray:
+        """(H, W, C) atlas image of per-texel values, gutters dilated when a runtime is given."""
+        h, w = self.atlas.layout.height, self.atlas.layout.width
+        out = np.zeros((h * w,) + values.shape[1:], np.float32)
+        out[self.samples.texel] = values
+        out = out.reshape((h, w) + values.shape[1:])
+        if dilate_rt is not None:
+            img = out if out.ndim == 3 else out[..., None]
+            img, _ = dilate(dilate_rt, img, self.atlas.mask, self.settings.padding + 1)
+            out = img if out.ndim == 3 else img[..., 0]
+        return out
+
+    @property
+    def radiance(self) -> np.ndarray:
+        """(T, 3) outgoing radiance Le + rho E / pi."""
+        return self.samples.emission + self.samples.albedo * self.irradiance / np.pi
+
+
+def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None) -> BakeResult:
+    settings.check()
+    if not scene.static_meshes:
+        raise GiError("the scene has no static meshes to bake (all are dynamic)")
+    if not has_light(scene):
+        raise GiError("the scene has no light: no lamps, no emissive surfaces and a black "
+                      "environment would bake a black lightmap; add a light or a sky")
+    timings: dict[str, float] = {}
+    t = time.perf_counter()
+    atlas = build_atlases(rt, scene, settings.uv_settings())[0]
+    timings["atlas_s"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    samples = texel_samples(rt, scene, atlas)
+    tri_pos, _, tri_mat = triangle_arrays(scene, atlas.layout)
+    bvh = build_bvh(rt, tri_pos)
+    eps = ray_offset(scene, samples)
+    timings["bvh_s"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    em = emitters(scene, tri_pos, tri_mat)
+    e_direct, var_direct = direct_light(rt, bvh, samples, eps, scene, em,
+                                        settings.light_samples if len(em.rows) else 0,
+                                        settings.seed)
+    timings["direct_s"] = time.perf_counter() - t
+    count = len(samples.texel)
+    rays = {"direct": count * (len(scene.lights) + (settings.light_samples if len(em.rows)
+                                                      else 0))}
+
+    t = time.perf_counter()
+    two_sided = np.array([m.double_sided for m in scene.materials], np.uint8)[tri_mat]
+    record = trace_record(rt, bvh, samples, atlas.layout, two_sided, eps, settings.directions,
+                          settings.estimator, settings.seed,
+                          progress and (lambda a, b: progress("trace", a, b)))
+    timings["trace_s"] = time.perf_counter() - t
+    rays["gather"] = count * settings.directions
+
+    t = time.perf_counter()
+    env = environment_params(scene.environment)
+    zero = np.zeros((atlas.layout.height * atlas.layout.width, 3), np.float32)
+
+    def gather(e_prev):
+        if e_prev is None:
+            b = zero
+        else:
+            b = np.zeros_like(zero)
+            b[samples.texel] = samples.albedo * e_prev / np.pi
+            b, _ = dilate(rt, b.reshape(atlas.layout.height, atlas.layout.width, 3),
+                          atlas.mask, settings.padding + 1)
+        return bounce(rt, record, samples, settings.directions, settings.estimator,
+                      settings.seed, env, b.reshape(-1, 3), e_direct)
+
+    e, var_gather = gather(None)  # bounces = 0: direct light and the environment
+    direct_total = e.copy()
+    auto = settings.bounces == "auto"
+    limit = settings.max_bounces if auto else settings.bounces
+    run, converged, prev_step = 0, None, None
+    while run < limit:
+        e_next, var_gather = gather(e)
+        increment = e_next - e
+        step = float(np.abs(increment).sum(axis=0) @ LUMINANCE)
+        total = float(np.abs(e_next).sum(axis=0) @ LUMINANCE)
+        e, run = e_next, run + 1
+        if progress:
+            progress("bounce", run, limit if not auto else run)
+        if auto:
+            if total == 0 or step <= settings.tolerance * total:
+                converged = True
+                if prev_step and 0 < step < prev_step:  # the geometric tail still to come
+                    r = step / prev_step
+                    e = e + increment * (r / (1 - r))
+                break
+            prev_step = step
+    if auto and converged is None:
+        converged = False
+    timings["bounces_s"] = time.perf_counter() - t
+    std = np.sqrt(np.maximum(var_direct + var_gather, 0.0))
+    return BakeResult(scene, atlas, samples, settings, e, direct_total, std, run, converged,
+                      timings, rays)

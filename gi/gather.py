@@ -1,0 +1,88 @@
+"""The Monte Carlo gather (paper §6.4, eq. 11; kernels/gather.cl): trace once, bounce many.
+
+`trace_record` casts every texel's N directions once and records where each lands (4 bytes a
+ray); `bounce` turns a radiosity atlas B = rho E / pi into the next irradiance by reading that
+record, so every bounce after the first costs a gather, not a trace.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyopencl as cl
+
+from .envmap import load_envmap
+from .envmap_layout import direction_to_texel, equirect_directions
+from .errors import GiError
+from .runtime import Runtime, check_allocation, device_buffer, get_program, to_device
+from .scene import Environment
+
+ESTIMATORS = {"cosine": 0, "uniform": 1}
+ENV_MAP_HEIGHT = 256
+
+
+def environment_params(env: Environment) -> tuple[np.ndarray, np.ndarray]:
+    """(16 floats for kernels/environment.cl, the equirect map or one dummy texel)."""
+    p = np.zeros(16, np.float32)
+    kind = {"none": 0, "constant": 1, "gradient": 2, "map": 3}[env.kind]
+    p[0], p[3] = kind, env.intensity
+    p[4:7], p[7:10], p[10:13], p[13:16] = env.color, env.zenith, env.horizon, env.ground
+    image = np.zeros((1, 3), np.float32)
+    if kind == 3:
+        src = load_envmap(env.map_path)
+        height = min(ENV_MAP_HEIGHT, max(src.layout.n, 8))
+        d = equirect_directions(height)
+        image = src.texels[direction_to_texel(src.layout, d)].reshape(-1, 3)
+        p[1], p[2] = 2 * height, height
+    return p, np.ascontiguousarray(image, np.float32)
+
+
+def record_bytes(texels: int, directions: int) -> int:
+    return 4 * texels * directions
+
+
+def trace_record(rt: Runtime, bvh, samples, layout, two_sided: np.ndarray, eps: float,
+                 directions: int, estimator: str, seed: int, progress=None) -> cl.Buffer:
+    """The (T, N) record of where each gather ray lands, on the device."""
+    count = len(samples.position)
+    need = record_bytes(count, directions)
+    check_allocation(rt, need, "--directions or --resolution")
+    prg = get_program(rt, "gather.cl")
+    record = device_buffer(rt, need)
+    order = to_device(rt, np.ascontiguousarray(bvh.order, np.uint32))
+    tri_uv = to_device(rt, layout.uv.astype(np.float32))
+    sided = to_device(rt, np.ascontiguousarray(two_sided, np.uint8))
+    chunk = max(1024, -(-count // 32))  # 32 units, so progress can be shown
+    for first in range(0, count, chunk):
+        n = min(chunk, count - first)
+        prg.gather_trace(rt.queue, (n,), None, *bvh.kernel_args(), order, tri_uv, sided,
+                         samples.position_buf, samples.geo_normal_buf, samples.normal_buf,
+                         np.uint32(first), np.uint32(n), np.float32(eps), np.uint32(directions),
+                         np.int32(ESTIMATORS[estimator]), np.uint32(seed), np.int32(layout.width),
+                         np.int32(layout.height), record)
+        if progress:
+            rt.queue.finish()
+            progress(first + n, count)
+    rt.queue.finish()
+    return record
+
+
+def bounce(rt: Runtime, record: cl.Buffer, samples, directions: int, estimator: str,
+           seed: int, env: tuple[np.ndarray, np.ndarray], radiosity: np.ndarray,
+           e_direct: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(E, variance of its gather estimate) from the record and B = rho E_prev / pi."""
+    if estimator not in ESTIMATORS:
+        raise GiError(f"unknown estimator {estimator!r}: use cosine or uniform")
+    count = len(samples.position)
+    prg = get_program(rt, "gather.cl")
+    e = np.empty((count, 3), np.float32)
+    var = np.empty(count, np.float32)
+    e_buf, v_buf = device_buffer(rt, e.nbytes), device_buffer(rt, var.nbytes)
+    prg.gather_bounce(rt.queue, (count,), None, record, samples.normal_buf, np.uint32(count),
+                      np.uint32(directions), np.int32(ESTIMATORS[estimator]), np.uint32(seed),
+                      to_device(rt, env[0]), to_device(rt, env[1]),
+                      to_device(rt, np.ascontiguousarray(radiosity, np.float32)),
+                      to_device(rt, np.ascontiguousarray(e_direct, np.float32)), e_buf, v_buf)
+    cl.enqueue_copy(rt.queue, e, e_buf)
+    cl.enqueue_copy(rt.queue, var, v_buf)
+    return e, var
+

@@ -1,0 +1,109 @@
+"""Ray casting on the device (kernels/trace.cl): LBVH build and traversal.
+
+The host computes the Morton codes of the triangle centroids and sorts them (numpy); the
+device builds the tree (Karras 2012) and its boxes in parallel. `trace` casts one ray per
+work-item and returns hits in the caller's triangle numbering.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pyopencl as cl
+
+from .errors import GiError
+from .runtime import Runtime, check_allocation, device_buffer, get_program, to_device
+
+NODE_BYTES = 64  # 12 floats (two child boxes) + 2 child indices + 2 pad: kernels/trace.cl
+
+
+@dataclass
+class BVH:
+    nodes: cl.Buffer
+    tris: cl.Buffer  # sorted triangles, 3 float4 corners each
+    order: np.ndarray  # order[sorted index] = the caller's triangle index
+    count: int
+    seconds: float  # build time
+
+    def kernel_args(self):
+        return self.nodes, self.tris, np.int32(self.count)
+
+
+def _expand_bits(v: np.ndarray) -> np.ndarray:
+    """Spread the low 10 bits of v so that two zero bits follow each (Morton interleave)."""
+    v = v.astype(np.uint32)
+    v = (v * np.uint32(0x00010001)) & np.uint32(0xFF0000FF)
+    v = (v * np.uint32(0x00000101)) & np.uint32(0x0F00F00F)
+    v = (v * np.uint32(0x00000011)) & np.uint32(0xC30C30C3)
+    v = (v * np.uint32(0x00000005)) & np.uint32(0x49249249)
+    return v
+
+
+def morton_codes(centroids: np.ndarray) -> np.ndarray:
+    lo, hi = centroids.min(axis=0), centroids.max(axis=0)
+    span = np.where(hi > lo, hi - lo, 1.0)
+    q = np.clip(((centroids - lo) / span * 1023.0).astype(np.int64), 0, 1023)
+    return (_expand_bits(q[:, 0]) << np.uint32(2)) | (_expand_bits(q[:, 1]) << np.uint32(1)) \
+        | _expand_bits(q[:, 2])
+
+
+def build_bvh(rt: Runtime, triangles: np.ndarray) -> BVH:
+    """BVH over (F, 3, 3) world-space triangles."""
+    t0 = time.perf_counter()
+    tris = np.asarray(triangles, np.float64).reshape(-1, 3, 3)
+    n = len(tris)
+    if n == 0:
+        raise GiError("nothing to trace: the scene has no static triangles")
+    if not np.all(np.isfinite(tris)):
+        raise GiError("triangle corners must be finite to build the ray-casting BVH")
+    check_allocation(rt, max(n - 1, 1) * NODE_BYTES + n * 48, "the triangle count")
+    codes = morton_codes(tris.mean(axis=1))
+    order = np.argsort(codes, kind="stable")
+    codes = np.ascontiguousarray(codes[order], np.uint32)
+    sorted_tris = np.zeros((n, 3, 4), np.float32)
+    sorted_tris[..., :3] = tris[order]
+    prg = get_program(rt, "trace.cl")
+    q = rt.queue
+    nodes = device_buffer(rt, max(n - 1, 1) * NODE_BYTES)
+    tri_buf = to_device(rt, sorted_tris)
+    if n > 1:
+        parent = device_buffer(rt, 4 * (2 * n - 1))
+        visits = device_buffer(rt, 4 * (n - 1))
+        cl.enqueue_fill_buffer(q, visits, np.int32(0), 0, 4 * (n - 1))
+        code_buf = to_device(rt, codes)
+        prg.bvh_internal(q, (n - 1,), None, code_buf, np.int32(n), nodes, parent)
+        prg.bvh_bounds(q, (n,), None, tri_buf, np.int32(n), nodes, parent, visits)
+    q.finish()
+    return BVH(nodes, tri_buf, order, n, time.perf_counter() - t0)
+
+
+@dataclass
+class Hits:
+    t: np.ndarray  # (R,) distance, inf for a miss
+    triangle: np.ndarray  # (R,) the caller's triangle index, -1 for a miss
+    uv: np.ndarray  # (R, 2) barycentrics of corners 1 and 2
+
+
+def trace(rt: Runtime, bvh: BVH, origins: np.ndarray, directions: np.ndarray,
+          t_min: float = 0.0, t_max: float = -1.0, any_hit: bool = False) -> Hits:
+    org = np.ascontiguousarray(origins, np.float32).reshape(-1, 3)
+    dirs = np.ascontiguousarray(directions, np.float32).reshape(-1, 3)
+    count = len(org)
+    t = np.empty(count, np.float32)
+    tri = np.empty(count, np.int32)
+    uv = np.empty((count, 2), np.float32)
+    if count == 0:
+        return Hits(t, tri, uv)
+    prg = get_program(rt, "trace.cl")
+    bufs = [device_buffer(rt, a.nbytes) for a in (t, tri, uv)]
+    prg.trace_rays(rt.queue, (count,), None, *bvh.kernel_args(), to_device(rt, org),
+                   to_device(rt, dirs), np.uint32(count), np.float32(t_min), np.float32(t_max),
+                   np.int32(any_hit), *bufs)
+    for a, b in zip((t, tri, uv), bufs):
+        cl.enqueue_copy(rt.queue, a, b)
+    hit = tri >= 0
+    tri[hit] = bvh.order[tri[hit]]
+    t = np.where(hit, t, np.inf).astype(np.float32)
+    return Hits(t, tri, uv)

@@ -1,0 +1,111 @@
+// Direct light per texel (paper §6.2, by shadow rays): the sun and other directional lights,
+// point and spot lights (inverse square, the KHR_lights_punctual spot falloff), and emissive
+// triangles as area lights sampled by power (next-event estimation). Host twin: gi/direct.py.
+// The environment's direct light comes through the gather's misses (gather.cl).
+//
+// Units (docs/conventions.md): directional E = I cos(theta); point/spot E = I cos(theta) / d^2
+// (times the spot's angular attenuation); an area light of radiance Le gives
+// E = integral Le cos(theta_x) cos(theta_y) / d^2 dA.
+
+#define TRACE_NO_KERNELS
+#include "trace.cl"
+#include "sampling.cl"
+
+// lights: 16 floats each: kind (0 directional, 1 point, 2 spot), rgb = colour x intensity,
+// position, direction (the way light travels), cos inner, cos outer, range (<= 0: none).
+// emitters: 16 floats each: v0, v1, v2, Le rgb, area, two-sided flag; cdf: their power CDF.
+// Per texel out: E (rgb) and the variance of its area-light estimate (luminance).
+__kernel void direct_light(__global const BVHNode *nodes, __global const float4 *tris,
+                           const int n_tris, __global const float *pos, __global const float *geo_n,
+                           __global const float *shade_n, const uint count, const float eps,
+                           __global const float *lights, const int n_lights,
+                           __global const float *emitters, __global const float *cdf,
+                           const int n_emitters, const int samples,
+                           const uint seed, __global float *e_out, __global float *var_out)
+{
+    const uint i = get_global_id(0);
+    if (i >= count)
+        return;
+    const float3 p = vload3(i, pos), ng = vload3(i, geo_n), n = vload3(i, shade_n);
+    const float3 org = p + ng * eps;
+    float3 e = (float3)(0.0f);
+    for (int l = 0; l < n_lights; ++l) {
+        __global const float *L = lights + 16 * l;
+        const int kind = (int)L[0];
+        const float3 rgb = (float3)(L[1], L[2], L[3]);
+        const float3 lp = (float3)(L[4], L[5], L[6]), ld = (float3)(L[7], L[8], L[9]);
+        float3 w; // towards the light
+        float dist = TRACE_INF, falloff = 1.0f;
+        if (kind == 0) {
+            w = -ld;
+        } else {
+            const float3 to = lp - org;
+            dist = length(to);
+            if (!(dist > 0.0f))
+                continue;
+            w = to / dist;
+            falloff = 1.0f / (dist * dist);
+            if (L[12] > 0.0f && dist > L[12])
+                continue; // past the light's range
+            if (kind == 2) { // KHR_lights_punctual's angular attenuation
+                const float scale = 1.0f / fmax(0.001f, L[10] - L[11]);
+                const float a = clamp(dot(ld, -w) * scale - L[11] * scale, 0.0f, 1.0f);
+                falloff *= a * a;
+            }
+        }
+        const float cos_x = dot(n, w);
+        if (cos_x <= 0.0f || falloff <= 0.0f)
+            continue;
+        const Hit h = trace_ray(nodes, tris, n_tris, org, w, 0.0f,
+                                kind == 0 ? TRACE_INF : dist * (1.0f - 1e-5f), 1);
+        if (h.tri < 0)
+            e += rgb * (cos_x * falloff);
+    }
+    float mean = 0.0f, m2 = 0.0f; // Welford's running variance of the luminance estimate
+    float3 acc = (float3)(0.0f);
+    for (int s = 0; s < samples && n_emitters > 0; ++s) {
+        const uint h0 = hash3(seed, i, 2u * (uint)s), h1 = hash3(seed ^ 0x9E3779B9u, i, 2u * (uint)s + 1u);
+        // pick an emitter by power: binary search the CDF
+        const float u = to_unit(h0);
+        int lo = 0, hi = n_emitters - 1;
+        while (lo < hi) {
+            const int mid = (lo + hi) / 2;
+            if (cdf[mid] > u)
+                hi = mid;
+            else
+                lo = mid + 1;
+        }
+        __global const float *E = emitters + 16 * lo;
+        const float p_pick = cdf[lo] - (lo > 0 ? cdf[lo - 1] : 0.0f);
+        float r1 = sqrt(to_unit(h1)), r2 = to_unit(pcg_hash(h1));
+        const float3 a = (float3)(E[0], E[1], E[2]), b = (float3)(E[3], E[4], E[5]);
+        const float3 c = (float3)(E[6], E[7], E[8]);
+        const float3 y = a * (1.0f - r1) + b * (r1 * (1.0f - r2)) + c * (r1 * r2);
+        const float3 ny = normalize(cross(b - a, c - a));
+        const float3 to = y - org;
+        const float d2 = dot(to, to), d = sqrt(d2);
+        float3 sample = (float3)(0.0f);
+        if (d > 0.0f && p_pick > 0.0f) {
+            const float3 w = to / d;
+            const float cos_x = dot(n, w);
+            float cos_y = -dot(ny, w);
+            if (E[13] > 0.5f)
+                cos_y = fabs(cos_y);
+            if (cos_x > 0.0f && cos_y > 0.0f) {
+                const Hit hit = trace_ray(nodes, tris, n_tris, org, w, 0.0f, d * (1.0f - 1e-4f), 1);
+                if (hit.tri < 0) // pdf of y: p_pick / area
+                    sample = (float3)(E[9], E[10], E[11]) * (cos_x * cos_y / d2 * E[12] / p_pick);
+            }
+        }
+        acc += sample;
+        const float lum = 0.2126f * sample.x + 0.7152f * sample.y + 0.0722f * sample.z;
+        const float delta = lum - mean;
+        mean += delta / (float)(s + 1);
+        m2 += delta * (lum - mean);
+    }
+    if (samples > 0 && n_emitters > 0)
+        e += acc / (float)samples;
+    vstore3(e, i, e_out);
+    // variance of the mean of `samples` draws
+    var_out[i] = (samples > 1 && n_emitters > 0) ? m2 / ((float)(samples - 1) * samples) : 0.0f;
+}

@@ -1,0 +1,105 @@
+// The Monte Carlo gather (paper §6.4, eq. 11), traced once and bounced many times.
+// Host twin: gi/gather.py.
+//
+// gather_trace: for each texel, n directions over the hemisphere (cosine-weighted, or uniform
+// over the sphere as the paper's eq. 11 has it), stratified (a Hammersley set) and decorrelated
+// between texels (a per-texel shift from a hash of the seed); each ray's landing place is
+// recorded: the atlas texel it hits, GATHER_MISS (the environment) or GATHER_BLACK (the back of
+// a one-sided surface, or a direction below the horizon, which carries nothing).
+// gather_bounce: E(x) = E_direct(x) + estimate over the record of the radiance each ray brings:
+//   cosine:  E = pi/N sum L_j                      (pdf cos/pi)
+//   uniform: E = 4 pi/N sum L_j max(n . w_j, 0)   (eq. 11: pdf 1/4pi)
+// where L_j is the environment for a miss and B = rho E_prev / pi at the hit texel. Emitters
+// add no Le here: direct.cl samples them as area lights, and counting both would double them.
+// Directions are regenerated from (seed, texel, j), so the record holds 4 bytes a ray.
+
+#define TRACE_NO_KERNELS
+#include "trace.cl"
+#include "sampling.cl"
+#include "environment.cl"
+
+#define GATHER_MISS 0xFFFFFFFFu
+#define GATHER_BLACK 0xFFFFFFFEu
+
+inline float3 gather_direction(uint seed, uint i, uint j, uint n_dirs, float3 n, int sphere)
+{
+    const float2 shift = (float2)(to_unit(hash3(seed, i, 0xA5115EEDu)),
+                                  to_unit(hash3(seed, i, 0x0B5E55EDu)));
+    const float2 u = hammersley(j, n_dirs, shift);
+    return sphere ? sphere_direction(u) : cosine_direction(u, n);
+}
+
+// tri_uv: the layout's triangles' lightmap UVs in texels (6 floats each); order maps the BVH's
+// sorted triangles to layout triangles; two_sided: 1 where the material is double-sided.
+__kernel void gather_trace(__global const BVHNode *nodes, __global const float4 *tris,
+                           const int n_tris, __global const uint *order,
+                           __global const float *tri_uv, __global const uchar *two_sided,
+                           __global const float *pos, __global const float *geo_n,
+                           __global const float *shade_n, const uint first, const uint count,
+                           const float eps, const uint n_dirs, const int sphere,
+                           const uint seed, const int width, const int height,
+                           __global uint *record)
+{
+    const uint i = first + get_global_id(0);
+    if (i >= first + count)
+        return;
+    const float3 p = vload3(i, pos), ng = vload3(i, geo_n), n = vload3(i, shade_n);
+    const float3 org = p + ng * eps;
+    for (uint j = 0; j < n_dirs; ++j) {
+        const float3 w = gather_direction(seed, i, j, n_dirs, n, sphere);
+        uint out = GATHER_BLACK;
+        if (dot(w, n) > 0.0f) {
+            const Hit h = trace_ray(nodes, tris, n_tris, org, w, 0.0f, TRACE_INF, 0);
+            if (h.tri < 0) {
+                out = GATHER_MISS;
+            } else {
+                const float4 a = tris[3 * h.tri], b = tris[3 * h.tri + 1], c = tris[3 * h.tri + 2];
+                const float3 face = cross(b.xyz - a.xyz, c.xyz - a.xyz);
+                const uint t = order[h.tri];
+                if (dot(face, w) < 0.0f || two_sided[t]) {
+                    const float2 u0 = vload2(3 * t, tri_uv), u1 = vload2(3 * t + 1, tri_uv);
+                    const float2 u2 = vload2(3 * t + 2, tri_uv);
+                    const float2 uv = u0 * (1.0f - h.u - h.v) + u1 * h.u + u2 * h.v;
+                    const int x = clamp((int)floor(uv.x), 0, width - 1);
+                    const int y = clamp((int)floor(uv.y), 0, height - 1);
+                    out = (uint)(y * width + x);
+                }
+            }
+        }
+        record[(size_t)i * n_dirs + j] = out;
+    }
+}
+
+// radiosity: B = rho E / pi over the whole atlas (W x H x 3, gutters dilated).
+__kernel void gather_bounce(__global const uint *record, __global const float *shade_n,
+                            const uint count, const uint n_dirs, const int sphere,
+                            const uint seed, __global const float *env_params,
+                            __global const float *env_map, __global const float *radiosity,
+                            __global const float *e_direct, __global float *e_out,
+                            __global float *var_out)
+{
+    const uint i = get_global_id(0);
+    if (i >= count)
+        return;
+    const EnvParams env = env_unpack(env_params);
+    const float3 n = vload3(i, shade_n);
+    float3 acc = (float3)(0.0f);
+    float mean = 0.0f, m2 = 0.0f;
+    for (uint j = 0; j < n_dirs; ++j) {
+        const uint r = record[(size_t)i * n_dirs + j];
+        float3 y = (float3)(0.0f);
+        if (r != GATHER_BLACK) {
+            const float3 w = gather_direction(seed, i, j, n_dirs, n, sphere);
+            const float3 radiance = (r == GATHER_MISS) ? environment_radiance(&env, env_map, w)
+                                                       : vload3(r, radiosity);
+            y = sphere ? radiance * (4.0f * M_PI_F * fmax(dot(n, w), 0.0f)) : radiance * M_PI_F;
+        }
+        acc += y;
+        const float lum = 0.2126f * y.x + 0.7152f * y.y + 0.0722f * y.z;
+        const float delta = lum - mean;
+        mean += delta / (float)(j + 1);
+        m2 += delta * (lum - mean);
+    }
+    vstore3(vload3(i, e_direct) + acc / (float)n_dirs, i, e_out);
+    var_out[i] = n_dirs > 1 ? m2 / ((float)(n_dirs - 1) * n_dirs) : 0.0f;
+}

@@ -1,0 +1,67 @@
+// Random numbers and directions for the bake, all deterministic functions of (seed, texel,
+// sample) so the same settings give the same lightmap bit for bit on a device.
+
+// PCG hash (Jarzynski and Olano 2020, "Hash functions for GPU rendering").
+inline uint pcg_hash(uint v)
+{
+    const uint state = v * 747796405u + 2891336453u;
+    const uint word = ((state >> ((state >> 28u) + 4u)) ^ state) * 277803737u;
+    return (word >> 22u) ^ word;
+}
+
+inline uint hash3(uint a, uint b, uint c)
+{
+    return pcg_hash(a ^ pcg_hash(b ^ pcg_hash(c)));
+}
+
+// uniform float in [0, 1) from the top 24 bits
+inline float to_unit(uint h)
+{
+    return (float)(h >> 8) * (1.0f / 16777216.0f);
+}
+
+inline float radical_inverse2(uint i)
+{
+    i = (i << 16) | (i >> 16);
+    i = ((i & 0x55555555u) << 1) | ((i & 0xAAAAAAAAu) >> 1);
+    i = ((i & 0x33333333u) << 2) | ((i & 0xCCCCCCCCu) >> 2);
+    i = ((i & 0x0F0F0F0Fu) << 4) | ((i & 0xF0F0F0F0u) >> 4);
+    i = ((i & 0x00FF00FFu) << 8) | ((i & 0xFF00FF00u) >> 8);
+    return (float)(i >> 8) * (1.0f / 16777216.0f);
+}
+
+// Point j of an n-point Hammersley set, shifted by a per-texel offset (Cranley-Patterson
+// rotation): stratified within a texel, decorrelated between texels.
+inline float2 hammersley(uint j, uint n, float2 shift)
+{
+    float2 p = (float2)(((float)j + 0.5f) / (float)n, radical_inverse2(j)) + shift;
+    return p - floor(p);
+}
+
+// Orthonormal basis around unit n (Duff et al. 2017, "Building an orthonormal basis, revisited").
+inline void onb(float3 n, float3 *t, float3 *b)
+{
+    const float s = copysign(1.0f, n.z);
+    const float a = -1.0f / (s + n.z);
+    const float c = n.x * n.y * a;
+    *t = (float3)(1.0f + s * n.x * n.x * a, s * c, -s * n.x);
+    *b = (float3)(c, s + n.y * n.y * a, -n.y);
+}
+
+// Cosine-weighted hemisphere direction around n (pdf cos/pi).
+inline float3 cosine_direction(float2 u, float3 n)
+{
+    float3 t, b;
+    onb(n, &t, &b);
+    const float r = sqrt(u.x), phi = 2.0f * M_PI_F * u.y;
+    const float z = sqrt(fmax(1.0f - u.x, 0.0f));
+    return normalize(r * cos(phi) * t + r * sin(phi) * b + z * n);
+}
+
+// Uniform sphere direction (pdf 1/4pi): the paper's eq. 11 sampling.
+inline float3 sphere_direction(float2 u)
+{
+    const float z = 1.0f - 2.0f * u.x, r = sqrt(fmax(1.0f - z * z, 0.0f));
+    const float phi = 2.0f * M_PI_F * u.y;
+    return (float3)(r * cos(phi), r * sin(phi), z);
+}

@@ -1,0 +1,260 @@
+// Ray casting (paper §6.3, by rays instead of depth peeling): an LBVH built on the device and
+// its traversal, with a watertight ray-triangle test. Host twin: gi/trace.py.
+//
+// Build (Karras 2012, "Maximizing parallelism in the construction of BVHs"): triangles sorted by
+// the 30-bit Morton code of their centroid (the host sorts); bvh_internal makes internal node i
+// of the n-1 from the codes alone (a work-item each); bvh_bounds walks up from each leaf and the
+// second child to arrive at a node writes its box (atomic counters), so the build is O(n) work
+// in parallel. Node i stores the boxes of both children, so one visit tests two boxes.
+//
+// Intersection: Woop, Benthin and Wald 2013, "Watertight ray/triangle intersection": the ray is
+// sheared so it runs along +z and edge functions are evaluated in that frame; an edge shared by
+// two triangles gets the same edge function in both with opposite signs, so no ray slips
+// between them.
+
+#define LEAF_BIT 0x80000000u
+#define TRACE_INF 3.0e38f
+
+typedef struct {
+    float lo_l[3], hi_l[3], lo_r[3], hi_r[3];
+    uint left, right; // child index, LEAF_BIT set for a leaf (then: a sorted triangle index)
+    uint pad[2];
+} BVHNode;
+
+// --- build --------------------------------------------------------------------------------
+
+inline int bvh_delta(__global const uint *codes, int n, int i, int j)
+{
+    if (j < 0 || j >= n)
+        return -1;
+    const uint a = codes[i], b = codes[j];
+    return a != b ? (int)clz(a ^ b) : 32 + (int)clz((uint)i ^ (uint)j);
+}
+
+__kernel void bvh_internal(__global const uint *codes, const int n, __global BVHNode *nodes,
+                           __global uint *parent /* n-1 internal, then n leaves */)
+{
+    const int i = get_global_id(0);
+    if (i >= n - 1)
+        return;
+    const int d = (bvh_delta(codes, n, i, i + 1) - bvh_delta(codes, n, i, i - 1)) >= 0 ? 1 : -1;
+    const int delta_min = bvh_delta(codes, n, i, i - d);
+    int l_max = 2;
+    while (bvh_delta(codes, n, i, i + l_max * d) > delta_min)
+        l_max *= 2;
+    int l = 0;
+    for (int t = l_max / 2; t >= 1; t /= 2)
+        if (bvh_delta(codes, n, i, i + (l + t) * d) > delta_min)
+            l += t;
+    const int j = i + l * d;
+    const int delta_node = bvh_delta(codes, n, i, j);
+    int s = 0;
+    for (int t = (l + 1) / 2;; t = (t + 1) / 2) {
+        if (bvh_delta(codes, n, i, i + (s + t) * d) > delta_node)
+            s += t;
+        if (t == 1)
+            break;
+    }
+    const int gamma = i + s * d + min(d, 0);
+    const int lo = min(i, j), hi = max(i, j);
+    const uint left = (lo == gamma) ? (LEAF_BIT | (uint)gamma) : (uint)gamma;
+    const uint right = (hi == gamma + 1) ? (LEAF_BIT | (uint)(gamma + 1)) : (uint)(gamma + 1);
+    nodes[i].left = left;
+    nodes[i].right = right;
+    parent[(left & LEAF_BIT) ? (n - 1) + (left & ~LEAF_BIT) : left] = (uint)i;
+    parent[(right & LEAF_BIT) ? (n - 1) + (right & ~LEAF_BIT) : right] = (uint)i;
+}
+
+inline void write_box(__global BVHNode *node, int right_side, float3 lo, float3 hi)
+{
+    __global float *l = right_side ? node->lo_r : node->lo_l;
+    __global float *h = right_side ? node->hi_r : node->hi_l;
+    l[0] = lo.x, l[1] = lo.y, l[2] = lo.z;
+    h[0] = hi.x, h[1] = hi.y, h[2] = hi.z;
+}
+
+// tris: sorted triangles, 3 float4 corners each (w unused).
+__kernel void bvh_bounds(__global const float4 *tris, const int n, __global BVHNode *nodes,
+                         __global const uint *parent, volatile __global int *visits)
+{
+    const int leaf = get_global_id(0);
+    if (leaf >= n)
+        return;
+    const float4 a = tris[3 * leaf], b = tris[3 * leaf + 1], c = tris[3 * leaf + 2];
+    float3 lo = fmin(a.xyz, fmin(b.xyz, c.xyz)), hi = fmax(a.xyz, fmax(b.xyz, c.xyz));
+    uint child = LEAF_BIT | (uint)leaf;
+    if (n == 1)
+        return;
+    uint node = parent[(n - 1) + leaf];
+    for (;;) {
+        __global BVHNode *p = &nodes[node];
+        write_box(p, p->right == child, lo, hi);
+        mem_fence(CLK_GLOBAL_MEM_FENCE);
+        if (atomic_inc(&visits[node]) == 0)
+            return; // the sibling's box is not there yet: its work-item carries on
+        mem_fence(CLK_GLOBAL_MEM_FENCE);
+        const volatile __global float *q = (const volatile __global float *)p;
+        lo = fmin((float3)(q[0], q[1], q[2]), (float3)(q[6], q[7], q[8]));
+        hi = fmax((float3)(q[3], q[4], q[5]), (float3)(q[9], q[10], q[11]));
+        if (node == 0)
+            return;
+        child = node;
+        node = parent[node];
+    }
+}
+
+// --- traversal ----------------------------------------------------------------------------
+
+typedef struct {
+    float3 org, dir, inv_dir;
+    int kx, ky, kz;
+    float sx, sy, sz;
+} Ray;
+
+inline Ray make_ray(float3 org, float3 dir)
+{
+    Ray r;
+    r.org = org;
+    r.dir = dir;
+    r.inv_dir = (float3)(1.0f) / dir; // +-inf for zero components: the slab test copes
+    const float3 ad = fabs(dir);
+    r.kz = (ad.x > ad.y) ? (ad.x > ad.z ? 0 : 2) : (ad.y > ad.z ? 1 : 2);
+    r.kx = (r.kz + 1) % 3;
+    r.ky = (r.kx + 1) % 3;
+    const float dz = r.kz == 0 ? dir.x : (r.kz == 1 ? dir.y : dir.z);
+    if (dz < 0.0f) { // keep the winding: swap kx and ky
+        const int t = r.kx;
+        r.kx = r.ky;
+        r.ky = t;
+    }
+    const float dx = r.kx == 0 ? dir.x : (r.kx == 1 ? dir.y : dir.z);
+    const float dy = r.ky == 0 ? dir.x : (r.ky == 1 ? dir.y : dir.z);
+    r.sx = dx / dz;
+    r.sy = dy / dz;
+    r.sz = 1.0f / dz;
+    return r;
+}
+
+inline float comp(float3 v, int k)
+{
+    return k == 0 ? v.x : (k == 1 ? v.y : v.z);
+}
+
+// Woop et al. 2013. Returns t in (t_min, t_max) or -1; barycentrics of corners 1 and 2 in *bu, *bv.
+inline float intersect_triangle(const Ray *r, float3 v0, float3 v1, float3 v2, float t_min,
+                                float t_max, float *bu, float *bv)
+{
+    const float3 a = v0 - r->org, b = v1 - r->org, c = v2 - r->org;
+    const float az = comp(a, r->kz), bz = comp(b, r->kz), cz = comp(c, r->kz);
+    const float ax = comp(a, r->kx) - r->sx * az, ay = comp(a, r->ky) - r->sy * az;
+    const float bx = comp(b, r->kx) - r->sx * bz, by = comp(b, r->ky) - r->sy * bz;
+    const float cx = comp(c, r->kx) - r->sx * cz, cy = comp(c, r->ky) - r->sy * cz;
+    const float u = cx * by - cy * bx;
+    const float v = ax * cy - ay * cx;
+    const float w = bx * ay - by * ax;
+    if ((u < 0.0f || v < 0.0f || w < 0.0f) && (u > 0.0f || v > 0.0f || w > 0.0f))
+        return -1.0f;
+    const float det = u + v + w;
+    if (det == 0.0f)
+        return -1.0f;
+    const float t_scaled = (u * az + v * bz + w * cz) * r->sz;
+    const float t = t_scaled / det;
+    if (!(t > t_min && t < t_max))
+        return -1.0f;
+    *bu = v / det;
+    *bv = w / det;
+    return t;
+}
+
+inline int box_hit(const Ray *r, __global const float *lo, __global const float *hi,
+                   float t_max, float *t_near)
+{
+    const float3 t0 = ((float3)(lo[0], lo[1], lo[2]) - r->org) * r->inv_dir;
+    const float3 t1 = ((float3)(hi[0], hi[1], hi[2]) - r->org) * r->inv_dir;
+    const float3 tn = fmin(t0, t1), tf = fmax(t0, t1);
+    const float enter = fmax(fmax(tn.x, tn.y), fmax(tn.z, 0.0f));
+    const float leave = fmin(fmin(tf.x, tf.y), fmin(tf.z, t_max));
+    *t_near = enter;
+    return enter <= leave * 1.00000024f; // a ulp of slack: boxes must not lose grazing rays
+}
+
+typedef struct {
+    float t;   // TRACE_INF for a miss
+    int tri;   // sorted triangle index, -1 for a miss
+    float u, v;
+} Hit;
+
+#define TRACE_STACK 96
+
+// Closest hit in (t_min, t_max), or any hit when any_hit is set (shadow rays).
+inline Hit trace_ray(__global const BVHNode *nodes, __global const float4 *tris, int n,
+                     float3 org, float3 dir, float t_min, float t_max, int any_hit)
+{
+    Ray r = make_ray(org, dir);
+    Hit hit;
+    hit.t = t_max;
+    hit.tri = -1;
+    hit.u = hit.v = 0.0f;
+    uint stack[TRACE_STACK];
+    int top = 0;
+    uint current = (n == 1) ? (LEAF_BIT | 0u) : 0u;
+    for (;;) {
+        if (current & LEAF_BIT) {
+            const uint t = current & ~LEAF_BIT;
+            float bu, bv;
+            const float d = intersect_triangle(&r, tris[3 * t].xyz, tris[3 * t + 1].xyz,
+                                               tris[3 * t + 2].xyz, t_min, hit.t, &bu, &bv);
+            if (d >= 0.0f) {
+                hit.t = d;
+                hit.tri = (int)t;
+                hit.u = bu;
+                hit.v = bv;
+                if (any_hit)
+                    break;
+            }
+            if (top == 0)
+                break;
+            current = stack[--top];
+            continue;
+        }
+        __global const BVHNode *node = &nodes[current];
+        float tl, tr;
+        const int hl = box_hit(&r, node->lo_l, node->hi_l, hit.t, &tl);
+        const int hr = box_hit(&r, node->lo_r, node->hi_r, hit.t, &tr);
+        if (hl && hr) {
+            const int left_first = tl <= tr;
+            if (top < TRACE_STACK)
+                stack[top++] = left_first ? node->right : node->left;
+            current = left_first ? node->left : node->right;
+        } else if (hl || hr) {
+            current = hl ? node->left : node->right;
+        } else {
+            if (top == 0)
+                break;
+            current = stack[--top];
+        }
+    }
+    if (hit.tri < 0)
+        hit.t = TRACE_INF;
+    return hit;
+}
+
+#ifndef TRACE_NO_KERNELS
+// One ray per work-item: origins and directions (3 floats each) in, hits out (for tests and
+// the benchmark). t_max < 0 means unbounded; any_hit != 0 asks only whether something is hit.
+__kernel void trace_rays(__global const BVHNode *nodes, __global const float4 *tris,
+                         const int n, __global const float *org, __global const float *dir,
+                         const uint count, const float t_min, const float t_max,
+                         const int any_hit, __global float *t_out, __global int *tri_out,
+                         __global float *uv_out)
+{
+    const uint i = get_global_id(0);
+    if (i >= count)
+        return;
+    const Hit h = trace_ray(nodes, tris, n, vload3(i, org), vload3(i, dir), t_min,
+                            t_max < 0.0f ? TRACE_INF : t_max, any_hit);
+    t_out[i] = h.t;
+    tri_out[i] = h.tri;
+    vstore2((float2)(h.u, h.v), i, uv_out);
+}
+#endif
