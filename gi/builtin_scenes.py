@@ -173,7 +173,8 @@ def cornell() -> Scene:
         quads = [np.array(q) * mm for q in block]
         centre = np.concatenate(quads).mean(axis=0)
         meshes.append(_flat_mesh(name, quads, 0, outward_from=centre))
-    return Scene("cornell", meshes, materials)
+    return Scene("cornell", meshes, materials,
+                  camera=((0.278, 0.273, -0.8), (0.278, 0.273, 0.28)))  # the Cornell camera
 
 
 def room(sun_elevation: float = 35.0, sun_azimuth: float = 20.0, sun: float = 60000.0) -> Scene:
@@ -247,7 +248,8 @@ def room(sun_elevation: float = 35.0, sun_azimuth: float = 20.0, sun: float = 60
                       horizon=np.array([6000.0, 6000.0, 6000.0]),
                       ground=np.array([1500.0, 1400.0, 1200.0]))
     probes = np.array([[3.0, 0.95, 2.5]])
-    return Scene("room", meshes, materials, lights, env, probes)
+    return Scene("room", meshes, materials, lights, env, probes,
+                 camera=((5.6, 1.9, 0.4), (2.0, 0.6, 3.6)))
 
 
 def _orient_boxes(mesh: Mesh, parts) -> None:
@@ -276,13 +278,15 @@ def sphere_interior(albedo: float = 0.5, emission: float = 1.0, radius: float = 
     if not 0 <= albedo < 1:
         raise GiError(f"builtin:sphere-interior albedo {albedo} must be in [0, 1)")
     mat = Material("wall", np.full(3, albedo), np.full(3, emission))
-    return Scene("sphere-interior", [_sphere("sphere", radius, 4, 0, inward=True)], [mat])
+    return Scene("sphere-interior", [_sphere("sphere", radius, 4, 0, inward=True)], [mat],
+                 camera=((0.0, 0.0, 0.9 * radius), (0.0, 0.0, -radius)))
 
 
 def furnace(albedo: float = 0.8, radiance: float = 1.0) -> Scene:
     mat = Material("grey", np.full(3, albedo), np.zeros(3))
     return Scene("furnace", [_sphere("sphere", 1.0, 3, 0, inward=False)], [mat],
-                 environment=Environment("constant", color=np.full(3, radiance)))
+                 environment=Environment("constant", color=np.full(3, radiance)),
+                 camera=((0.0, 0.8, 3.2), (0.0, 0.0, 0.0)))
 
 
 def plane_sky(light: str = "sky", radiance: float = 1.0, irradiance: float = 1.0,

@@ -95,6 +95,7 @@ class Scene:
     probes: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # requested positions
     settings: dict = field(default_factory=dict)  # bake settings from a scene file
     warnings: list[str] = field(default_factory=list)  # what the loader repaired or ignored
+    camera: tuple | None = None  # (eye, target) for previews; None: framed from the bounds
 
     @property
     def static_meshes(self) -> list[Mesh]:
@@ -114,6 +115,14 @@ class Scene:
             return np.zeros((2, 3))
         pts = np.concatenate([m.positions for m in self.meshes])
         return np.stack([pts.min(axis=0), pts.max(axis=0)])
+
+    def view(self) -> tuple[np.ndarray, np.ndarray]:
+        """(eye, target) of the preview camera."""
+        if self.camera is not None:
+            return np.asarray(self.camera[0], float), np.asarray(self.camera[1], float)
+        lo, hi = self.bounds()
+        centre = (lo + hi) / 2
+        return centre + np.array([0.55, 0.45, 1.0]) * self.size * 0.9, centre
 
     @property
     def size(self) -> float:

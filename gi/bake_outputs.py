@@ -1,0 +1,139 @@
+"""A bake's outputs in `-o DIR`, each written atomically (docs/bake.md):
+
+lightmap.exr (E), direct.exr (E with bounces = 0), radiance.exr (Le + rho E / pi),
+error.exr (relative standard error), baked.glb, baked_unlit.glb, texels.npz (for
+`gi-bake sample`), report.json and preview.png.
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+
+from .atlas import triangle_arrays
+from .bake import LUMINANCE, BakeResult
+from .fileio import write_bytes_atomic, write_exr, write_json_atomic, write_png
+from .gltf_export import baked_glb
+from .preview import tonemap
+from .runtime import Runtime
+
+
+def relative_error(result: BakeResult) -> np.ndarray:
+    lum = result.irradiance @ LUMINANCE
+    return np.where(lum > 0, result.std_error / np.maximum(lum, 1e-30), 0.0)
+
+
+def report(result: BakeResult, rt: Runtime, extra_timings: dict) -> dict:
+    t = result.timings
+    rel = relative_error(result)
+    rays_gather, rays_direct = result.rays["gather"], result.rays["direct"]
+    layout = result.atlas.layout
+    s = result.settings
+    return {
+        "scene": result.scene.name,
+        "device": rt.label,
+        "settings": {"resolution": [layout.width, layout.height],
+                     "texel_density": s.texel_density, "directions": s.directions,
+                     "bounces": s.bounces, "estimator": s.estimator,
+                     "light_samples": s.light_samples, "seed": s.seed,
+                     "tolerance": s.tolerance},
+        "passes": {
+            "atlas": {"ran": True, "seconds": round(t["atlas_s"], 4), "method": layout.method,
+                      "charts": layout.chart_count, "texels": int(len(result.samples.texel))},
+            "bvh": {"ran": True, "seconds": round(t["bvh_s"], 4)},
+            "direct": {"ran": True, "seconds": round(t["direct_s"], 4), "rays": rays_direct,
+                       "lights": len(result.scene.lights)},
+            "trace": {"ran": True, "seconds": round(t["trace_s"], 4), "rays": rays_gather,
+                      "mrays_per_s": round(rays_gather / max(t["trace_s"], 1e-9) / 1e6, 3)},
+            "bounces": {"ran": True, "seconds": round(t["bounces_s"], 4),
+                        "count": result.bounces_run, "converged": result.converged},
+            **{k: {"ran": True, "seconds": round(v, 4)} for k, v in extra_timings.items()},
+        },
+        "rays": rays_gather + rays_direct,
+        "error": {"relative_standard_error_mean": float(rel.mean()) if len(rel) else 0.0,
+                  "relative_standard_error_p95": float(np.percentile(rel, 95)) if len(rel)
+                  else 0.0},
+        "warnings": result.scene.warnings + layout.warnings,
+    }
+
+
+def glb_meshes(result: BakeResult) -> list[dict]:
+    """Unindexed triangles of each static mesh with its lightmap UVs (normalised)."""
+    scene, layout = result.scene, result.atlas.layout
+    pos, nrm, mat = triangle_arrays(scene, layout)
+    uv = layout.uv / [layout.width, layout.height]
+    out = []
+    for mesh_id in np.unique(layout.mesh_ids):
+        sel = layout.mesh_ids == mesh_id
+        mesh = scene.meshes[mesh_id]
+        m = scene.materials[mesh.material]
+        out.append({"name": mesh.name, "positions": pos[sel].reshape(-1, 3),
+                    "normals": nrm[sel].reshape(-1, 3), "uv1": uv[sel].reshape(-1, 2),
+                    "albedo": m.albedo, "emission": m.emission, "double_sided": m.double_sided})
+    return out
+
+
+def exposure_for(radiance: np.ndarray) -> float:
+    level = float(np.mean(radiance @ LUMINANCE)) if len(radiance) else 0.0
+    return 0.8 / level if level > 0 else 1.0
+
+
+def preview(result: BakeResult, radiance_img: np.ndarray, size=(640, 480)) -> np.ndarray:
+    """A rendered view (EGL, headless) of the lightmapped scene."""
+    from viewer.lightmap_mesh import render_lightmapped
+
+    meshes = glb_meshes(result)
+    positions = np.concatenate([m["positions"] for m in meshes])
+    uv = np.concatenate([m["uv1"] for m in meshes])
+    eye, target = result.scene.view()
+    return render_lightmapped(positions, uv, radiance_img, eye, target, size,
+                              exposure_for(result.radiance))
+
+
+def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path,
+                       timings: dict | None = None, warn=None) -> list[Path]:
+    import time
+
+    out = Path(out)
+    t0 = time.perf_counter()
+    lightmap = result.image(result.irradiance, rt)
+    radiance = result.image(result.radiance, rt)
+    files = {"lightmap.exr": lightmap, "direct.exr": result.image(result.direct, rt),
+             "radiance.exr": radiance, "error.exr": result.image(relative_error(result), rt)}
+    written = []
+    for name, img in files.items():
+        write_exr(out / name, img)
+        written.append(out / name)
+    exposure = exposure_for(result.radiance)
+    radiance8 = tonemap(radiance, exposure)
+    meshes = glb_meshes(result)
+    for name, unlit in (("baked.glb", False), ("baked_unlit.glb", True)):
+        write_bytes_atomic(out / name, baked_glb(meshes, lightmap, radiance8, unlit))
+        written.append(out / name)
+    layout = result.atlas.layout
+    pos, _, _ = triangle_arrays(result.scene, layout)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, texel=result.samples.texel, position=result.samples.position,
+                        width=layout.width, height=layout.height,
+                        triangle=result.atlas.triangle.ravel()[result.samples.texel],
+                        tri_uv=layout.uv.astype(np.float32), tri_pos=pos.astype(np.float32))
+    write_bytes_atomic(out / "texels.npz", buf.getvalue())
+    written.append(out / "texels.npz")
+    t1 = time.perf_counter()
+    try:
+        image = preview(result, radiance)
+    except Exception as err:  # no EGL: show the radiance atlas instead of a rendered view
+        if warn:
+            warn(f"no OpenGL for the preview ({type(err).__name__}): preview.png shows the "
+                 "lightmap atlas instead")
+        image = radiance8
+    write_png(out / "preview.png", image)
+    written.append(out / "preview.png")
+    t2 = time.perf_counter()
+    extra = dict(timings or {})
+    extra.update({"outputs": t1 - t0, "preview": t2 - t1})
+    write_json_atomic(out / "report.json", report(result, rt, extra))
+    written.append(out / "report.json")
+    return written
