@@ -202,14 +202,19 @@ def xatlas_layout(group: list[tuple[int, Mesh]], settings: UVSettings) -> AtlasL
 def _xatlas_pack(meshes: list[Mesh], settings: UVSettings, density: float, resolution: int):
     import xatlas
 
+    # xatlas has absolute epsilons: hand it the meshes scaled to a unit box (UVs do not
+    # change under uniform scale) so 1 mm and 10 km scenes unwrap alike
+    pts = np.concatenate([m.positions for m in meshes])
+    centre = (pts.min(axis=0) + pts.max(axis=0)) / 2
+    scale = float(np.ptp(pts, axis=0).max()) or 1.0
     atlas = xatlas.Atlas()
     for mesh in meshes:
-        atlas.add_mesh(mesh.positions.astype(np.float32), mesh.faces.astype(np.uint32),
-                       mesh.normals.astype(np.float32))
+        atlas.add_mesh(((mesh.positions - centre) / scale).astype(np.float32),
+                       mesh.faces.astype(np.uint32), mesh.normals.astype(np.float32))
     pack = xatlas.PackOptions()
     pack.padding = settings.padding
     pack.bilinear = True
-    pack.texels_per_unit = float(density)
+    pack.texels_per_unit = float(density * scale)
     pack.resolution = int(resolution)
     atlas.generate(xatlas.ChartOptions(), pack)
     return atlas

@@ -75,17 +75,112 @@ def cmd_sh(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
+    """The embedded default scene (the Cornell box) baked, and the SH of the default sky."""
     from .envmap import sky
     from .envmap_layout import Layout
 
-    # The embedded default environment: a blue sky over black ground with a sun 1e5 times as
-    # bright as the zenith (the brief's HDR case), projected and windowed automatically.
-    _check_sh_args(args)
-    env = sky(Layout("equirect", 256), sun_radiance=1e5)
     out = Path(args.output)
-    code = _run_sh(env, args, out)
-    _info(f"demo outputs are in {out.resolve()} (open preview.png)")
+    args.scene = DEMO_SCENE
+    code = cmd_bake(args)
+    # The SH side: a blue sky over black ground with a sun 1e5 times the zenith (the brief's
+    # HDR case), projected and windowed automatically.
+    sh_args = argparse.Namespace(lmax=2, window="auto", method="onthefly", alm="analytic",
+                                 alm_size=64, json=False, device=args.device)
+    _run_sh(sky(Layout("equirect", 256), sun_radiance=1e5), sh_args, out / "sh")
+    _info(f"demo outputs are in {out.resolve()}: open preview.png (the bake) and "
+          "sh/preview.png (the SH irradiance of a sky); `gi-view DIR` shows the bake, `gi-view DIR/sh` the SH")
     return code
+
+
+DEMO_SCENE = "builtin:cornell"
+
+
+def _bake_settings(args: argparse.Namespace, scene):
+    from .bake import BakeSettings
+
+    cfg = scene.settings
+    uv = _uv_settings(args, scene)
+    bounces = args.bounces if args.bounces is not None else cfg.get("bounces", 3)
+    if isinstance(bounces, str) and bounces != "auto":
+        try:
+            bounces = int(bounces)
+        except ValueError:
+            raise GiError(f"--bounces {bounces!r}: a whole number or auto") from None
+    return BakeSettings(
+        texel_density=uv.texel_density, resolution=uv.resolution, padding=uv.padding,
+        directions=args.directions if args.directions is not None
+        else int(cfg.get("directions", 256)),
+        bounces=bounces, estimator=args.estimator, light_samples=args.light_samples,
+        seed=args.seed if args.seed is not None else int(cfg.get("seed", 1)),
+    ).check()
+
+
+class _Progress:
+    """A one-line progress bar on stderr for passes that take more than a moment."""
+
+    def __init__(self, quiet: bool):
+        import time
+
+        self.quiet, self.start, self.last = quiet or not sys.stderr.isatty(), time.time(), ""
+
+    def __call__(self, what: str, done: int, total: int) -> None:
+        if self.quiet:
+            return
+        width = 30
+        filled = int(width * done / max(total, 1))
+        line = f"\r{what:7s} [{'#' * filled}{'.' * (width - filled)}] {done}/{total}"
+        if line != self.last:
+            sys.stderr.write(line + ("\n" if done >= total and what != "bounce" else ""))
+            sys.stderr.flush()
+            self.last = line
+
+
+def cmd_bake(args: argparse.Namespace) -> int:
+    import time
+
+    from .bake import bake
+    from .bake_outputs import write_bake_outputs
+    from .runtime import get_runtime
+
+    t0 = time.perf_counter()
+    scene = _load(args.scene)
+    settings = _bake_settings(args, scene)
+    rt = get_runtime(args.device)
+    load_s = time.perf_counter() - t0
+    result = bake(rt, scene, settings, _Progress(args.quiet))
+    for w in result.atlas.layout.warnings:
+        _warn(w)
+    if result.converged is False:
+        _warn(f"auto bounces stopped at {result.bounces_run} without meeting the tolerance")
+    out = Path(args.output)
+    write_bake_outputs(rt, result, out, {"load": load_s}, _warn)
+    t = result.timings
+    _info(f"baked {scene.name}: {result.atlas.layout.width}x{result.atlas.layout.height} "
+          f"atlas, {len(result.samples.texel)} texels, {settings.directions} directions, "
+          f"{result.bounces_run} bounces in {time.perf_counter() - t0:.1f} s (trace "
+          f"{result.rays['gather'] / max(t['trace_s'], 1e-9) / 1e6:.1f} Mrays/s)")
+    _info(f"wrote {out.resolve()} (lightmap.exr, baked.glb, report.json, preview.png)")
+    return 0
+
+
+def cmd_sample(args: argparse.Namespace) -> int:
+    from .sample import sample_points
+
+    for row in sample_points(Path(args.folder), Path(args.points)):
+        print(",".join(f"{v:.6g}" for v in row))
+    return 0
+
+
+def _add_bake_options(p: argparse.ArgumentParser, scene: bool = True) -> None:
+    _add_atlas_options(p, scene)
+    p.add_argument("--directions", type=int, default=None, help="gather rays per texel (256)")
+    p.add_argument("--bounces", default=None, help="indirect bounces, or auto (default 3)")
+    p.add_argument("--estimator", choices=["cosine", "uniform"], default="cosine",
+                   help="gather sampling: cosine-weighted, or uniform as the paper's eq. 11")
+    p.add_argument("--light-samples", type=int, default=16,
+                   help="area-light samples per texel")
+    p.add_argument("--seed", type=int, default=None, help="random seed (same seed, same bake)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
 def _uv_settings(args: argparse.Namespace, scene):
@@ -154,8 +249,10 @@ def cmd_atlas(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_atlas_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scene", help="a .gltf/.glb/.obj/.ply, a .toml scene file or builtin:NAME")
+def _add_atlas_options(p: argparse.ArgumentParser, scene: bool = True) -> None:
+    if scene:
+        p.add_argument("scene", help="a .gltf/.glb/.obj/.ply, a .toml scene file or "
+                       "builtin:NAME")
     p.add_argument("--texel-density", type=float, default=None, help="texels per metre")
     p.add_argument("--resolution", type=int, default=None,
                    help="atlas side in texels (default 512) when no density is given")
@@ -204,10 +301,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", default="atlas", help="output folder")
     p.set_defaults(func=cmd_atlas)
 
-    p = sub.add_parser("demo", help="run gi on its embedded default environment")
+    p = sub.add_parser("bake", help="bake lightmaps: direct light, gather, bounces")
+    _add_bake_options(p)
+    p.add_argument("-o", "--output", default="bake", help="output folder")
+    p.set_defaults(func=cmd_bake)
+
+    p = sub.add_parser("sample", help="baked irradiance at points (CSV x,y,z in, CSV out)")
+    p.add_argument("folder", help="a folder written by gi-bake bake")
+    p.add_argument("--points", required=True, help="CSV with columns x,y,z")
+    p.set_defaults(func=cmd_sample)
+
+    p = sub.add_parser("demo", help="bake the embedded default scene (the Cornell box)")
     p.add_argument("-o", "--output", default="gi-demo", help="output folder")
-    _add_sh_options(p, lmax=2, window="auto")
-    p.set_defaults(func=cmd_demo)
+    _add_bake_options(p, scene=False)
+    p.set_defaults(func=cmd_demo, scene=None)
     return parser
 
 

@@ -77,7 +77,8 @@ def bounce(rt: Runtime, record: cl.Buffer, samples, directions: int, estimator: 
     e = np.empty((count, 3), np.float32)
     var = np.empty(count, np.float32)
     e_buf, v_buf = device_buffer(rt, e.nbytes), device_buffer(rt, var.nbytes)
-    prg.gather_bounce(rt.queue, (count,), None, record, samples.normal_buf, np.uint32(count),
+    prg.gather_bounce(rt.queue, (count,), None, record, samples.normal_buf,
+                      samples.geo_normal_buf, np.uint32(count),
                       np.uint32(directions), np.int32(ESTIMATORS[estimator]), np.uint32(seed),
                       to_device(rt, env[0]), to_device(rt, env[1]),
                       to_device(rt, np.ascontiguousarray(radiosity, np.float32)),

@@ -82,7 +82,10 @@ __kernel void direct_light(__global const BVHNode *nodes, __global const float4 
         const float3 c = (float3)(E[6], E[7], E[8]);
         const float3 y = a * (1.0f - r1) + b * (r1 * (1.0f - r2)) + c * (r1 * r2);
         const float3 ny = normalize(cross(b - a, c - a));
-        const float3 to = y - org;
+        // The geometry term is taken from the surface point itself, not the offset ray origin:
+        // from the origin, points on the texel's own plane would see cos_x = eps/d > 0 and a
+        // 1/d^4 spike; from p they rightly give 0.
+        const float3 to = y - p;
         const float d2 = dot(to, to), d = sqrt(d2);
         float3 sample = (float3)(0.0f);
         if (d > 0.0f && p_pick > 0.0f) {
@@ -92,7 +95,10 @@ __kernel void direct_light(__global const BVHNode *nodes, __global const float4 
             if (E[13] > 0.5f)
                 cos_y = fabs(cos_y);
             if (cos_x > 0.0f && cos_y > 0.0f) {
-                const Hit hit = trace_ray(nodes, tris, n_tris, org, w, 0.0f, d * (1.0f - 1e-4f), 1);
+                const float3 so = y - org;
+                const float sd = length(so);
+                const Hit hit = trace_ray(nodes, tris, n_tris, org, so / sd, 0.0f,
+                                          sd * (1.0f - 1e-4f), 1);
                 if (hit.tri < 0) // pdf of y: p_pick / area
                     sample = (float3)(E[9], E[10], E[11]) * (cos_x * cos_y / d2 * E[12] / p_pick);
             }

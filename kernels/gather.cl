@@ -12,6 +12,9 @@
 // where L_j is the environment for a miss and B = rho E_prev / pi at the hit texel. Emitters
 // add no Le here: direct.cl samples them as area lights, and counting both would double them.
 // Directions are regenerated from (seed, texel, j), so the record holds 4 bytes a ray.
+// A direction in the shading normal's hemisphere that dips below the triangle's own plane
+// (interpolated normals on a faceted mesh) would run into the surface it starts on; it is
+// mirrored about that plane (keeping its weight) instead of coming back black.
 
 #define TRACE_NO_KERNELS
 #include "trace.cl"
@@ -27,6 +30,13 @@ inline float3 gather_direction(uint seed, uint i, uint j, uint n_dirs, float3 n,
                                   to_unit(hash3(seed, i, 0x0B5E55EDu)));
     const float2 u = hammersley(j, n_dirs, shift);
     return sphere ? sphere_direction(u) : cosine_direction(u, n);
+}
+
+// The direction a ray actually takes: w, mirrored above the triangle's plane (normal ng).
+inline float3 ray_direction(float3 w, float3 ng)
+{
+    const float d = dot(w, ng);
+    return d < 0.0f ? w - 2.0f * d * ng : w;
 }
 
 // tri_uv: the layout's triangles' lightmap UVs in texels (6 floats each); order maps the BVH's
@@ -46,9 +56,10 @@ __kernel void gather_trace(__global const BVHNode *nodes, __global const float4 
     const float3 p = vload3(i, pos), ng = vload3(i, geo_n), n = vload3(i, shade_n);
     const float3 org = p + ng * eps;
     for (uint j = 0; j < n_dirs; ++j) {
-        const float3 w = gather_direction(seed, i, j, n_dirs, n, sphere);
+        const float3 ws = gather_direction(seed, i, j, n_dirs, n, sphere);
+        const float3 w = ray_direction(ws, ng);
         uint out = GATHER_BLACK;
-        if (dot(w, n) > 0.0f) {
+        if (dot(ws, n) > 0.0f) {
             const Hit h = trace_ray(nodes, tris, n_tris, org, w, 0.0f, TRACE_INF, 0);
             if (h.tri < 0) {
                 out = GATHER_MISS;
@@ -72,6 +83,7 @@ __kernel void gather_trace(__global const BVHNode *nodes, __global const float4 
 
 // radiosity: B = rho E / pi over the whole atlas (W x H x 3, gutters dilated).
 __kernel void gather_bounce(__global const uint *record, __global const float *shade_n,
+                            __global const float *geo_n,
                             const uint count, const uint n_dirs, const int sphere,
                             const uint seed, __global const float *env_params,
                             __global const float *env_map, __global const float *radiosity,
@@ -82,7 +94,7 @@ __kernel void gather_bounce(__global const uint *record, __global const float *s
     if (i >= count)
         return;
     const EnvParams env = env_unpack(env_params);
-    const float3 n = vload3(i, shade_n);
+    const float3 n = vload3(i, shade_n), ng = vload3(i, geo_n);
     float3 acc = (float3)(0.0f);
     float mean = 0.0f, m2 = 0.0f;
     for (uint j = 0; j < n_dirs; ++j) {
@@ -90,8 +102,9 @@ __kernel void gather_bounce(__global const uint *record, __global const float *s
         float3 y = (float3)(0.0f);
         if (r != GATHER_BLACK) {
             const float3 w = gather_direction(seed, i, j, n_dirs, n, sphere);
-            const float3 radiance = (r == GATHER_MISS) ? environment_radiance(&env, env_map, w)
-                                                       : vload3(r, radiosity);
+            const float3 radiance = (r == GATHER_MISS)
+                                        ? environment_radiance(&env, env_map, ray_direction(w, ng))
+                                        : vload3(r, radiosity);
             y = sphere ? radiance * (4.0f * M_PI_F * fmax(dot(n, w), 0.0f)) : radiance * M_PI_F;
         }
         acc += y;

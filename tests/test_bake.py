@@ -1,0 +1,168 @@
+"""The GI bake against closed forms: integrating sphere, furnace, point light, sky; the Cornell
+box's plausibility; determinism; eq. 11 against cosine sampling."""
+
+from math import pi
+
+import numpy as np
+import pytest
+
+from gi.atlas import triangle_arrays
+from gi.bake import LUMINANCE, BakeSettings, bake
+from gi.builtin_scenes import load_builtin
+from gi.errors import GiError
+from gi.scene import Environment
+
+
+def _bake(rt, spec, **kw):
+    settings = dict(resolution=64, directions=64, bounces=0)
+    settings.update(kw)
+    return bake(rt, load_builtin(spec), BakeSettings(**settings))
+
+
+@pytest.mark.parametrize("rho", [0.5, 0.9])
+def test_integrating_sphere_converges_to_le_over_one_minus_rho(rt, rho):
+    r = _bake(rt, f"builtin:sphere-interior?albedo={rho}&emission=1", bounces="auto")
+    assert r.converged
+    # Every gather ray hits the sphere, and on a sphere cos cos / d^2 = 1/(4R^2), so the
+    # estimate has no variance; what remains is the tolerance (1e-3) and texel sampling.
+    assert np.abs(r.radiance / (1 / (1 - rho)) - 1).max() < 0.02
+
+
+@pytest.mark.parametrize("bounces", [0, 1, 3])
+def test_integrating_sphere_truncated_sum(rt, bounces):
+    rho = 0.5
+    r = _bake(rt, f"builtin:sphere-interior?albedo={rho}&emission=1", bounces=bounces,
+              light_samples=64)
+    # bounces counts indirect bounces; the direct pass is light's first bounce, so light has
+    # bounced k = bounces + 1 times: L = Le (1 - rho^(k+1)) / (1 - rho).
+    k = bounces + 1
+    expected = (1 - rho ** (k + 1)) / (1 - rho)
+    # The area-light samples are noisy on a faceted sphere (cos cos / d^2 is 1/(4R^2) only on
+    # a true one): each texel within 5 of its reported standard errors (a 1-in-3.5-million
+    # event per texel for a normal error) plus 0.2% for the facets; the mean within 0.5%.
+    se = rho * r.std_error / pi
+    assert np.all(np.abs(r.radiance[:, 0] - expected) <= 5 * se + 0.002 * expected)
+    assert abs(r.radiance.mean() / expected - 1) < 0.005
+
+
+def test_furnace(rt):
+    r = _bake(rt, "builtin:furnace?albedo=0.8&radiance=1.5", bounces=2)
+    # a convex object sees only the uniform sky: E = pi L, every ray a miss (no variance)
+    assert np.abs(r.irradiance / (pi * 1.5) - 1).max() < 1e-5
+    assert np.all(r.std_error < 1e-5)
+
+
+def test_point_light_over_a_plane(rt):
+    intensity, h = 100.0, 2.0
+    r = _bake(rt, f"builtin:plane-sky?light=point&intensity={intensity}&height={h}",
+              resolution=96)
+    from gi.bake import ray_offset
+
+    p = r.samples.position.astype(float)
+    rr = np.hypot(p[:, 0], p[:, 2])
+    hh = h - ray_offset(r.scene, r.samples)  # rays leave from just above the plane
+    exact = intensity * hh / (hh * hh + rr * rr) ** 1.5
+    # a shadow ray per texel and no other light: the estimate is exact (the report's error
+    # is 0), so the bound is float32 arithmetic on the texel's own sample point
+    assert np.all(r.std_error == 0)
+    assert np.abs(r.irradiance[:, 0] / exact - 1).max() < 1e-4
+
+
+def test_sun_and_sky_over_a_plane(rt):
+    r = _bake(rt, "builtin:plane-sky?light=sun&irradiance=3&elevation=30")
+    assert np.allclose(r.irradiance, 3 * np.sin(np.radians(30)), rtol=1e-5)
+    r = _bake(rt, "builtin:plane-sky?light=sky&radiance=2")
+    # an upward plane under a uniform upper-hemisphere sky: E = pi L
+    assert np.allclose(r.irradiance, 2 * pi, rtol=1e-5)
+
+
+def test_uniform_sphere_estimator_agrees_with_cosine(rt):
+    # Paper eq. 11 (uniform directions, E = 4 pi/N sum L max(n.w, 0)) and cosine sampling
+    # (E = pi/N sum L) estimate the same integral: on the sky-lit plane the cosine estimate
+    # is exact and the uniform one scatters around it.
+    cos = _bake(rt, "builtin:plane-sky?light=sky&radiance=1", estimator="cosine")
+    uni = _bake(rt, "builtin:plane-sky?light=sky&radiance=1", estimator="uniform")
+    e = uni.irradiance @ LUMINANCE
+    se_mean = np.sqrt(np.sum(uni.std_error ** 2)) / len(e)
+    assert abs(e.mean() - pi) < 4 * se_mean + 1e-6
+    assert np.allclose(cos.irradiance, pi, rtol=1e-5)
+    # the per-texel errors the report estimates are real: ~95% within 2 SE
+    assert np.mean(np.abs(e - pi) <= 2 * uni.std_error) > 0.9
+
+
+@pytest.fixture(scope="module")
+def cornell(rt):
+    return bake(rt, load_builtin("builtin:cornell"),
+                BakeSettings(resolution=128, directions=128, bounces=3))
+
+
+def test_cornell_is_finite_and_bleeds_colour(cornell):
+    r = cornell
+    assert np.all(np.isfinite(r.irradiance)) and np.all(r.irradiance >= 0)
+    scene, layout = r.scene, r.atlas.layout
+    floor = [i for i, m in enumerate(scene.meshes) if m.name == "floor"][0]
+    tri = r.atlas.triangle.ravel()[r.samples.texel]
+    on_floor = layout.mesh_ids[tri] == floor
+    x = r.samples.position[:, 0]
+    near_red = on_floor & (x > 0.50)  # the red wall is at x = 0.55
+    near_green = on_floor & (x < 0.05)  # the green wall is at x = 0
+    red_ratio = lambda s: (r.irradiance[s, 0] / r.irradiance[s, 1]).mean()  # noqa: E731
+    assert red_ratio(near_red) > 1.15 * red_ratio(near_green)
+
+
+def test_cornell_energy_is_below_what_the_light_allows(cornell):
+    # Light power Phi = pi Le A; what all surfaces receive in total, summed over bounces, is
+    # at most Phi (1 + rho + rho^2 + ...) <= Phi / (1 - rho_max) per channel.
+    r = cornell
+    scene, layout = r.scene, r.atlas.layout
+    pos, _, mat = triangle_arrays(scene, layout)
+    world = 0.5 * np.linalg.norm(np.cross(pos[:, 1] - pos[:, 0], pos[:, 2] - pos[:, 0]), axis=1)
+    uv = layout.uv
+    texels = 0.5 * np.abs((uv[:, 1, 0] - uv[:, 0, 0]) * (uv[:, 2, 1] - uv[:, 0, 1])
+                          - (uv[:, 2, 0] - uv[:, 0, 0]) * (uv[:, 1, 1] - uv[:, 0, 1]))
+    tri = r.atlas.triangle.ravel()[r.samples.texel]
+    area = (world / np.maximum(texels, 1e-12))[tri] * r.atlas.coverage.ravel()[r.samples.texel]
+    received = (r.irradiance * area[:, None]).sum(axis=0)
+    light = next(m for m in scene.materials if m.emits)
+    light_mesh = next(m for m in scene.meshes if scene.materials[m.material].emits)
+    p = light_mesh.positions[light_mesh.faces]
+    a_light = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum()
+    phi = pi * light.emission * a_light
+    rho_max = max(m.albedo.max() for m in scene.materials if not m.emits)
+    assert np.all(received < phi / (1 - rho_max))
+    assert np.all(received > 0.3 * phi)  # and most of the light does land somewhere
+
+
+def test_same_seed_same_lightmap(rt):
+    a = _bake(rt, "builtin:cornell", bounces=1, directions=32, seed=7)
+    b = _bake(rt, "builtin:cornell", bounces=1, directions=32, seed=7)
+    c = _bake(rt, "builtin:cornell", bounces=1, directions=32, seed=8)
+    assert np.array_equal(a.irradiance, b.irradiance)
+    assert not np.array_equal(a.irradiance, c.irradiance)
+
+
+def test_a_scene_without_light_is_refused(rt):
+    scene = load_builtin("builtin:furnace")
+    scene.environment = Environment("none")
+    with pytest.raises(GiError, match="no light"):
+        bake(rt, scene, BakeSettings(resolution=32))
+
+
+def test_bad_settings(rt):
+    for kw, words in (({"directions": 0}, "directions"), ({"bounces": -1}, "bounces"),
+                      ({"bounces": "lots"}, "bounces"), ({"estimator": "x"}, "estimator"),
+                      ({"resolution": 10 ** 6}, "resolution")):
+        with pytest.raises(GiError, match=words):
+            BakeSettings(**kw).check()
+
+
+def test_tiny_and_huge_scenes_bake_alike(rt):
+    # the same furnace at 1 mm and at 10 km: self-intersection offsets scale with the scene
+    results = []
+    for scale in (1e-3, 1e4):
+        scene = load_builtin("builtin:furnace")
+        for m in scene.meshes:
+            m.positions = m.positions * scale
+        results.append(bake(rt, scene, BakeSettings(resolution=64, directions=32, bounces=1)))
+    for r in results:
+        assert np.abs(r.irradiance / pi - 1).max() < 1e-4  # no acne: every ray escapes
