@@ -14,10 +14,12 @@
 // Coverage sums in 1/65536 fixed point with atomic_add (integer: order-independent).
 //
 // Pass 2, atlas_resolve (a work-item per texel): the sample point is the texel centre if it
-// lies on the winning triangle, else the closest point of that triangle to it (so every sample
-// is on its triangle); position and shading normal interpolated there, the normal normalised.
+// lies on the winning triangle, else the closest point of that triangle to it, moved a hair
+// inside (SAMPLE_INSET), so every sample is on its triangle and none on an edge; position and
+// shading normal interpolated there, the normal normalised.
 
 #define KEY_ID_MASK 0xFFFFFFu
+#define SAMPLE_INSET 2e-3f
 #define COVER_ONE 65536.0f
 
 inline uint texel_hash(int x, int y)
@@ -171,6 +173,9 @@ __kernel void atlas_resolve(__global const uint *key, __global const int *cover,
         w = (float3)(1.0f / 3.0f);
     else
         w = closest_barycentric((float2)(x + 0.5f, y + 0.5f), a, b, c);
+    // Pull the sample 0.2% of the way to the centroid: a point exactly on an edge where two
+    // walls meet starts its rays in the other wall's plane, and they slip out of the corner.
+    w = w * (1.0f - SAMPLE_INSET) + SAMPLE_INSET / 3.0f;
     const float3 p0 = vload3(3 * tri, pos), p1 = vload3(3 * tri + 1, pos), p2 = vload3(3 * tri + 2, pos);
     const float3 n0 = vload3(3 * tri, nrm), n1 = vload3(3 * tri + 1, nrm), n2 = vload3(3 * tri + 2, nrm);
     float3 n = w.x * n0 + w.y * n1 + w.z * n2;

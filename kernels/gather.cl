@@ -95,24 +95,42 @@ __kernel void gather_bounce(__global const uint *record, __global const float *s
         return;
     const EnvParams env = env_unpack(env_params);
     const float3 n = vload3(i, shade_n), ng = vload3(i, geo_n);
+    const float3 lum_w = (float3)(0.2126f, 0.7152f, 0.0722f);
     float3 acc = (float3)(0.0f);
-    float mean = 0.0f, m2 = 0.0f;
+    // Sample variance of the luminance by shifted sums (shift = the first sample), which stay
+    // exact for constant samples where plain sums of squares would cancel.
+    float shift = 0.0f, sum = 0.0f, sum2 = 0.0f;
+    uint seen = 0; // samples that were not black
     for (uint j = 0; j < n_dirs; ++j) {
         const uint r = record[(size_t)i * n_dirs + j];
-        float3 y = (float3)(0.0f);
-        if (r != GATHER_BLACK) {
-            const float3 w = gather_direction(seed, i, j, n_dirs, n, sphere);
+        if (r == GATHER_BLACK)
+            continue;
+        float3 y;
+        if (sphere) {
+            const float3 w = gather_direction(seed, i, j, n_dirs, n, 1);
             const float3 radiance = (r == GATHER_MISS)
                                         ? environment_radiance(&env, env_map, ray_direction(w, ng))
                                         : vload3(r, radiosity);
-            y = sphere ? radiance * (4.0f * M_PI_F * fmax(dot(n, w), 0.0f)) : radiance * M_PI_F;
+            y = radiance * (4.0f * M_PI_F * fmax(dot(n, w), 0.0f));
+        } else if (r == GATHER_MISS) { // only a miss needs its direction back
+            const float3 w = gather_direction(seed, i, j, n_dirs, n, 0);
+            y = environment_radiance(&env, env_map, ray_direction(w, ng)) * M_PI_F;
+        } else {
+            y = vload3(r, radiosity) * M_PI_F;
         }
         acc += y;
-        const float lum = 0.2126f * y.x + 0.7152f * y.y + 0.0722f * y.z;
-        const float delta = lum - mean;
-        mean += delta / (float)(j + 1);
-        m2 += delta * (lum - mean);
+        const float l = dot(y, lum_w);
+        if (seen++ == 0)
+            shift = l;
+        sum += l - shift;
+        sum2 += (l - shift) * (l - shift);
     }
+    const float blacks = (float)(n_dirs - seen); // samples of 0, skipped above
+    sum -= blacks * shift;
+    sum2 += blacks * shift * shift;
     vstore3(vload3(i, e_direct) + acc / (float)n_dirs, i, e_out);
-    var_out[i] = n_dirs > 1 ? m2 / ((float)(n_dirs - 1) * n_dirs) : 0.0f;
+    // variance of the mean: (sum d^2 - (sum d)^2 / N) / ((N - 1) N), d = y - shift
+    var_out[i] = n_dirs > 1
+                     ? fmax(sum2 - sum * sum / (float)n_dirs, 0.0f) / ((float)(n_dirs - 1) * n_dirs)
+                     : 0.0f;
 }

@@ -106,8 +106,8 @@ __kernel void bvh_bounds(__global const float4 *tris, const int n, __global BVHN
 // --- traversal ----------------------------------------------------------------------------
 
 typedef struct {
-    float3 org, dir, inv_dir;
-    int kx, ky, kz;
+    float3 org, inv_dir, org_inv; // org_inv = org * inv_dir, for one fma per slab
+    uint4 perm;                   // (kx, ky, kz, 3): the axes in the sheared frame
     float sx, sy, sz;
 } Ray;
 
@@ -115,40 +115,35 @@ inline Ray make_ray(float3 org, float3 dir)
 {
     Ray r;
     r.org = org;
-    r.dir = dir;
     r.inv_dir = (float3)(1.0f) / dir; // +-inf for zero components: the slab test copes
+    r.org_inv = org * r.inv_dir;
     const float3 ad = fabs(dir);
-    r.kz = (ad.x > ad.y) ? (ad.x > ad.z ? 0 : 2) : (ad.y > ad.z ? 1 : 2);
-    r.kx = (r.kz + 1) % 3;
-    r.ky = (r.kx + 1) % 3;
-    const float dz = r.kz == 0 ? dir.x : (r.kz == 1 ? dir.y : dir.z);
-    if (dz < 0.0f) { // keep the winding: swap kx and ky
-        const int t = r.kx;
-        r.kx = r.ky;
-        r.ky = t;
+    const uint kz = (ad.x > ad.y) ? (ad.x > ad.z ? 0u : 2u) : (ad.y > ad.z ? 1u : 2u);
+    uint kx = (kz + 1u) % 3u, ky = (kx + 1u) % 3u;
+    const float4 d4 = (float4)(dir, 0.0f);
+    if (shuffle(d4, (uint4)(kz)).x < 0.0f) { // keep the winding: swap kx and ky
+        const uint t = kx;
+        kx = ky;
+        ky = t;
     }
-    const float dx = r.kx == 0 ? dir.x : (r.kx == 1 ? dir.y : dir.z);
-    const float dy = r.ky == 0 ? dir.x : (r.ky == 1 ? dir.y : dir.z);
-    r.sx = dx / dz;
-    r.sy = dy / dz;
-    r.sz = 1.0f / dz;
+    r.perm = (uint4)(kx, ky, kz, 3u);
+    const float4 pd = shuffle(d4, r.perm);
+    r.sx = pd.x / pd.z;
+    r.sy = pd.y / pd.z;
+    r.sz = 1.0f / pd.z;
     return r;
-}
-
-inline float comp(float3 v, int k)
-{
-    return k == 0 ? v.x : (k == 1 ? v.y : v.z);
 }
 
 // Woop et al. 2013. Returns t in (t_min, t_max) or -1; barycentrics of corners 1 and 2 in *bu, *bv.
 inline float intersect_triangle(const Ray *r, float3 v0, float3 v1, float3 v2, float t_min,
                                 float t_max, float *bu, float *bv)
 {
-    const float3 a = v0 - r->org, b = v1 - r->org, c = v2 - r->org;
-    const float az = comp(a, r->kz), bz = comp(b, r->kz), cz = comp(c, r->kz);
-    const float ax = comp(a, r->kx) - r->sx * az, ay = comp(a, r->ky) - r->sy * az;
-    const float bx = comp(b, r->kx) - r->sx * bz, by = comp(b, r->ky) - r->sy * bz;
-    const float cx = comp(c, r->kx) - r->sx * cz, cy = comp(c, r->ky) - r->sy * cz;
+    const float4 a = shuffle((float4)(v0 - r->org, 0.0f), r->perm);
+    const float4 b = shuffle((float4)(v1 - r->org, 0.0f), r->perm);
+    const float4 c = shuffle((float4)(v2 - r->org, 0.0f), r->perm);
+    const float ax = a.x - r->sx * a.z, ay = a.y - r->sy * a.z;
+    const float bx = b.x - r->sx * b.z, by = b.y - r->sy * b.z;
+    const float cx = c.x - r->sx * c.z, cy = c.y - r->sy * c.z;
     const float u = cx * by - cy * bx;
     const float v = ax * cy - ay * cx;
     const float w = bx * ay - by * ax;
@@ -157,8 +152,7 @@ inline float intersect_triangle(const Ray *r, float3 v0, float3 v1, float3 v2, f
     const float det = u + v + w;
     if (det == 0.0f)
         return -1.0f;
-    const float t_scaled = (u * az + v * bz + w * cz) * r->sz;
-    const float t = t_scaled / det;
+    const float t = (u * a.z + v * b.z + w * c.z) * r->sz / det;
     if (!(t > t_min && t < t_max))
         return -1.0f;
     *bu = v / det;
@@ -169,8 +163,8 @@ inline float intersect_triangle(const Ray *r, float3 v0, float3 v1, float3 v2, f
 inline int box_hit(const Ray *r, __global const float *lo, __global const float *hi,
                    float t_max, float *t_near)
 {
-    const float3 t0 = ((float3)(lo[0], lo[1], lo[2]) - r->org) * r->inv_dir;
-    const float3 t1 = ((float3)(hi[0], hi[1], hi[2]) - r->org) * r->inv_dir;
+    const float3 t0 = (float3)(lo[0], lo[1], lo[2]) * r->inv_dir - r->org_inv;
+    const float3 t1 = (float3)(hi[0], hi[1], hi[2]) * r->inv_dir - r->org_inv;
     const float3 tn = fmin(t0, t1), tf = fmax(t0, t1);
     const float enter = fmax(fmax(tn.x, tn.y), fmax(tn.z, 0.0f));
     const float leave = fmin(fmin(tf.x, tf.y), fmin(tf.z, t_max));
