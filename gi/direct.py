@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import pyopencl as cl
 
-from .runtime import Runtime, device_buffer, get_program, to_device
+from .runtime import Runtime, device_buffer, get_program, spread, to_device
 from .scene import Scene
 
 LIGHT_KIND = {"directional": 0, "point": 1, "spot": 2}
@@ -76,7 +76,7 @@ def direct_light(rt: Runtime, bvh, samples, eps: float, scene: Scene, em: Emitte
     var = np.empty(count, np.float32)
     e_buf, v_buf = device_buffer(rt, e.nbytes), device_buffer(rt, var.nbytes)
     dummy = np.zeros(16, np.float32)
-    prg.direct_light(rt.queue, (count,), None, *bvh.kernel_args(), samples.position_buf,
+    prg.direct_light(rt.queue, *spread(count), *bvh.kernel_args(), samples.position_buf,
                      samples.geo_normal_buf, samples.normal_buf, np.uint32(count),
                      np.float32(eps), to_device(rt, lights if len(lights) else dummy),
                      np.int32(len(lights)),

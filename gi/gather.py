@@ -13,7 +13,7 @@ import pyopencl as cl
 from .envmap import load_envmap
 from .envmap_layout import direction_to_texel, equirect_directions
 from .errors import GiError
-from .runtime import Runtime, check_allocation, device_buffer, get_program, to_device
+from .runtime import Runtime, check_allocation, device_buffer, get_program, spread, to_device
 from .scene import Environment
 
 ESTIMATORS = {"cosine": 0, "uniform": 1}
@@ -54,7 +54,7 @@ def trace_record(rt: Runtime, bvh, samples, layout, two_sided: np.ndarray, eps: 
     chunk = max(1024, -(-count // 32))  # 32 units, so progress can be shown
     for first in range(0, count, chunk):
         n = min(chunk, count - first)
-        prg.gather_trace(rt.queue, (n,), None, *bvh.kernel_args(), order, tri_uv, sided,
+        prg.gather_trace(rt.queue, *spread(n), *bvh.kernel_args(), order, tri_uv, sided,
                          samples.position_buf, samples.geo_normal_buf, samples.normal_buf,
                          np.uint32(first), np.uint32(n), np.float32(eps), np.uint32(directions),
                          np.int32(ESTIMATORS[estimator]), np.uint32(seed), np.int32(layout.width),
@@ -77,7 +77,7 @@ def bounce(rt: Runtime, record: cl.Buffer, samples, directions: int, estimator: 
     e = np.empty((count, 3), np.float32)
     var = np.empty(count, np.float32)
     e_buf, v_buf = device_buffer(rt, e.nbytes), device_buffer(rt, var.nbytes)
-    prg.gather_bounce(rt.queue, (count,), None, record, samples.normal_buf,
+    prg.gather_bounce(rt.queue, *spread(count), record, samples.normal_buf,
                       samples.geo_normal_buf, np.uint32(count),
                       np.uint32(directions), np.int32(ESTIMATORS[estimator]), np.uint32(seed),
                       to_device(rt, env[0]), to_device(rt, env[1]),

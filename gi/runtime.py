@@ -225,3 +225,9 @@ def to_device(rt: Runtime, array, writable: bool = False) -> cl.Buffer:
 
 def device_buffer(rt: Runtime, nbytes: int) -> cl.Buffer:
     return cl.Buffer(rt.context, cl.mem_flags.READ_WRITE, max(int(nbytes), 4))
+
+
+def spread(n: int, group: int = 8) -> tuple[tuple[int], tuple[int]]:
+    """(global, local) sizes for n work-items in small groups. Left to itself PoCL may put a
+    launch of an odd size into a few big groups and leave cores idle (measured: 2x slower)."""
+    return (-(-max(n, 1) // group) * group,), (group,)

@@ -14,7 +14,7 @@ import numpy as np
 import pyopencl as cl
 
 from .errors import GiError
-from .runtime import Runtime, check_allocation, device_buffer, get_program, to_device
+from .runtime import Runtime, check_allocation, device_buffer, get_program, spread, to_device
 
 NODE_BYTES = 64  # 12 floats (two child boxes) + 2 child indices + 2 pad: kernels/trace.cl
 
@@ -98,7 +98,7 @@ def trace(rt: Runtime, bvh: BVH, origins: np.ndarray, directions: np.ndarray,
         return Hits(t, tri, uv)
     prg = get_program(rt, "trace.cl")
     bufs = [device_buffer(rt, a.nbytes) for a in (t, tri, uv)]
-    prg.trace_rays(rt.queue, (count,), None, *bvh.kernel_args(), to_device(rt, org),
+    prg.trace_rays(rt.queue, *spread(count), *bvh.kernel_args(), to_device(rt, org),
                    to_device(rt, dirs), np.uint32(count), np.float32(t_min), np.float32(t_max),
                    np.int32(any_hit), *bufs)
     for a, b in zip((t, tri, uv), bufs):

@@ -24,12 +24,25 @@
 #define GATHER_MISS 0xFFFFFFFFu
 #define GATHER_BLACK 0xFFFFFFFEu
 
-inline float3 gather_direction(uint seed, uint i, uint j, uint n_dirs, float3 n, int sphere)
+// What a texel's directions share: its Hammersley shift and its tangent frame.
+typedef struct {
+    float2 shift;
+    float3 t, b, n;
+} TexelFrame;
+
+inline TexelFrame texel_frame(uint seed, uint i, float3 n)
 {
-    const float2 shift = (float2)(to_unit(hash3(seed, i, 0xA5115EEDu)),
-                                  to_unit(hash3(seed, i, 0x0B5E55EDu)));
-    const float2 u = hammersley(j, n_dirs, shift);
-    return sphere ? sphere_direction(u) : cosine_direction(u, n);
+    TexelFrame f;
+    f.shift = (float2)(to_unit(hash3(seed, i, 0xA5115EEDu)), to_unit(hash3(seed, i, 0x0B5E55EDu)));
+    f.n = n;
+    onb(n, &f.t, &f.b);
+    return f;
+}
+
+inline float3 gather_direction(const TexelFrame *f, uint j, uint n_dirs, int sphere)
+{
+    const float2 u = hammersley(j, n_dirs, f->shift);
+    return sphere ? sphere_direction(u) : cosine_direction(u, f->t, f->b, f->n);
 }
 
 // The direction a ray actually takes: w, mirrored above the triangle's plane (normal ng).
@@ -55,8 +68,9 @@ __kernel void gather_trace(__global const BVHNode *nodes, __global const float4 
         return;
     const float3 p = vload3(i, pos), ng = vload3(i, geo_n), n = vload3(i, shade_n);
     const float3 org = p + ng * eps;
+    const TexelFrame frame = texel_frame(seed, i, n);
     for (uint j = 0; j < n_dirs; ++j) {
-        const float3 ws = gather_direction(seed, i, j, n_dirs, n, sphere);
+        const float3 ws = gather_direction(&frame, j, n_dirs, sphere);
         const float3 w = ray_direction(ws, ng);
         uint out = GATHER_BLACK;
         if (dot(ws, n) > 0.0f) {
@@ -96,6 +110,7 @@ __kernel void gather_bounce(__global const uint *record, __global const float *s
     const EnvParams env = env_unpack(env_params);
     const float3 n = vload3(i, shade_n), ng = vload3(i, geo_n);
     const float3 lum_w = (float3)(0.2126f, 0.7152f, 0.0722f);
+    const TexelFrame frame = texel_frame(seed, i, n);
     float3 acc = (float3)(0.0f);
     // Sample variance of the luminance by shifted sums (shift = the first sample), which stay
     // exact for constant samples where plain sums of squares would cancel.
@@ -107,13 +122,13 @@ __kernel void gather_bounce(__global const uint *record, __global const float *s
             continue;
         float3 y;
         if (sphere) {
-            const float3 w = gather_direction(seed, i, j, n_dirs, n, 1);
+            const float3 w = gather_direction(&frame, j, n_dirs, 1);
             const float3 radiance = (r == GATHER_MISS)
                                         ? environment_radiance(&env, env_map, ray_direction(w, ng))
                                         : vload3(r, radiosity);
             y = radiance * (4.0f * M_PI_F * fmax(dot(n, w), 0.0f));
         } else if (r == GATHER_MISS) { // only a miss needs its direction back
-            const float3 w = gather_direction(seed, i, j, n_dirs, n, 0);
+            const float3 w = gather_direction(&frame, j, n_dirs, 0);
             y = environment_radiance(&env, env_map, ray_direction(w, ng)) * M_PI_F;
         } else {
             y = vload3(r, radiosity) * M_PI_F;
@@ -133,4 +148,20 @@ __kernel void gather_bounce(__global const uint *record, __global const float *s
     var_out[i] = n_dirs > 1
                      ? fmax(sum2 - sum * sum / (float)n_dirs, 0.0f) / ((float)(n_dirs - 1) * n_dirs)
                      : 0.0f;
+}
+
+// The rays gather_trace casts for every `stride`-th texel (origins and directions, n_dirs
+// each), for benchmarks that trace the very same rays with another ray tracer.
+__kernel void gather_rays(__global const float *pos, __global const float *geo_n,
+                          __global const float *shade_n, const uint stride, const float eps,
+                          const uint n_dirs, const int sphere, const uint seed,
+                          const uint total, __global float *org_out, __global float *dir_out)
+{
+    const uint k = get_global_id(0), i = (k / n_dirs) * stride, j = k % n_dirs;
+    if (k >= total)
+        return;
+    const float3 ng = vload3(i, geo_n), n = vload3(i, shade_n);
+    vstore3(vload3(i, pos) + ng * eps, k, org_out);
+    const TexelFrame frame = texel_frame(seed, i, n);
+    vstore3(ray_direction(gather_direction(&frame, j, n_dirs, sphere), ng), k, dir_out);
 }

@@ -48,14 +48,15 @@ inline void onb(float3 n, float3 *t, float3 *b)
     *b = (float3)(c, s + n.y * n.y * a, -n.y);
 }
 
-// Cosine-weighted hemisphere direction around n (pdf cos/pi).
-inline float3 cosine_direction(float2 u, float3 n)
+// Cosine-weighted hemisphere direction around n, with (t, b, n) an orthonormal basis
+// (pdf cos/pi). The result is unit to float32 rounding: no normalize needed.
+inline float3 cosine_direction(float2 u, float3 t, float3 b, float3 n)
 {
-    float3 t, b;
-    onb(n, &t, &b);
     const float r = sqrt(u.x), phi = 2.0f * M_PI_F * u.y;
     const float z = sqrt(fmax(1.0f - u.x, 0.0f));
-    return normalize(r * cos(phi) * t + r * sin(phi) * b + z * n);
+    float c;
+    const float sn = sincos(phi, &c);
+    return (r * c) * t + (r * sn) * b + z * n;
 }
 
 // Uniform sphere direction (pdf 1/4pi): the paper's eq. 11 sampling.
@@ -63,5 +64,7 @@ inline float3 sphere_direction(float2 u)
 {
     const float z = 1.0f - 2.0f * u.x, r = sqrt(fmax(1.0f - z * z, 0.0f));
     const float phi = 2.0f * M_PI_F * u.y;
-    return (float3)(r * cos(phi), r * sin(phi), z);
+    float c;
+    const float sn = sincos(phi, &c);
+    return (float3)(r * c, r * sn, z);
 }
