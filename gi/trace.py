@@ -17,6 +17,11 @@ from .errors import GiError
 from .runtime import Runtime, check_allocation, device_buffer, get_program, spread, to_device
 
 NODE_BYTES = 64  # 12 floats (two child boxes) + 2 child indices + 2 pad: kernels/trace.cl
+NODE4_BYTES = 128  # 6 float4 (four child boxes, SoA) + uint4 children + pad
+LEAF_BIT = np.uint32(0x80000000)
+EMPTY = np.uint32(0xFFFFFFFF)
+_NODE = np.dtype([("lo_l", "<f4", 3), ("hi_l", "<f4", 3), ("lo_r", "<f4", 3),
+                  ("hi_r", "<f4", 3), ("left", "<u4"), ("right", "<u4"), ("pad", "<u4", 2)])
 
 
 @dataclass
@@ -75,8 +80,55 @@ def build_bvh(rt: Runtime, triangles: np.ndarray) -> BVH:
         code_buf = to_device(rt, codes)
         prg.bvh_internal(q, (n - 1,), None, code_buf, np.int32(n), nodes, parent)
         prg.bvh_bounds(q, (n,), None, tri_buf, np.int32(n), nodes, parent, visits)
+        binary = np.empty(n - 1, _NODE)
+        cl.enqueue_copy(q, binary, nodes)
+        nodes = to_device(rt, collapse_to_bvh4(binary))
     q.finish()
     return BVH(nodes, tri_buf, order, n, time.perf_counter() - t0)
+
+
+def collapse_to_bvh4(binary: np.ndarray) -> np.ndarray:
+    """4-wide nodes from the binary LBVH: each takes the children of its binary node's
+    children (a leaf child stays as it is). Breadth first, vectorised per level."""
+    is_leaf = lambda c: (c & LEAF_BIT) != 0  # noqa: E731
+    out_nodes = []
+    frontier = np.array([0], np.int64)  # binary node ids that become BVH4 nodes
+    first_index = 0
+    while len(frontier):
+        m = len(frontier)
+        child = np.full((m, 4), EMPTY, np.uint32)
+        lo = np.full((m, 4, 3), np.inf, np.float32)
+        hi = np.full((m, 4, 3), -np.inf, np.float32)
+        node = binary[frontier]
+        for side, (c, l, h) in enumerate((("left", "lo_l", "hi_l"), ("right", "lo_r", "hi_r"))):
+            ref = node[c]
+            leaf = is_leaf(ref)
+            slot = 2 * side
+            # a leaf child keeps its own box in slot 2*side
+            child[leaf, slot] = ref[leaf]
+            lo[leaf, slot], hi[leaf, slot] = node[l][leaf], node[h][leaf]
+            # an inner child gives its two children to slots 2*side and 2*side + 1
+            inner = ~leaf
+            sub = binary[ref[inner].astype(np.int64)]
+            for k, (cc, ll, hh) in enumerate((("left", "lo_l", "hi_l"),
+                                              ("right", "lo_r", "hi_r"))):
+                child[inner, slot + k] = sub[cc]
+                lo[inner, slot + k], hi[inner, slot + k] = sub[ll], sub[hh]
+        # number the inner children in order: they are the next level's nodes
+        inner_slots = (child != EMPTY) & ((child & LEAF_BIT) == 0)
+        next_frontier = child[inner_slots].astype(np.int64)
+        base = first_index + m
+        numbers = base + np.arange(len(next_frontier))
+        child_out = child.copy()
+        child_out[inner_slots] = numbers.astype(np.uint32)
+        level = np.zeros((m, 32), np.float32)
+        level[:, 0:4], level[:, 4:8], level[:, 8:12] = lo[:, :, 0], lo[:, :, 1], lo[:, :, 2]
+        level[:, 12:16], level[:, 16:20], level[:, 20:24] = hi[:, :, 0], hi[:, :, 1], hi[:, :, 2]
+        level.view(np.uint32)[:, 24:28] = child_out
+        out_nodes.append(level)
+        first_index = base
+        frontier = next_frontier
+    return np.ascontiguousarray(np.concatenate(out_nodes))
 
 
 @dataclass

@@ -15,7 +15,7 @@
 // position, direction (the way light travels), cos inner, cos outer, range (<= 0: none).
 // emitters: 16 floats each: v0, v1, v2, Le rgb, area, two-sided flag; cdf: their power CDF.
 // Per texel out: E (rgb) and the variance of its area-light estimate (luminance).
-__kernel void direct_light(__global const BVHNode *nodes, __global const float4 *tris,
+__kernel void direct_light(__global const BVH4Node *nodes, __global const float4 *tris,
                            const int n_tris, __global const float *pos, __global const float *geo_n,
                            __global const float *shade_n, const uint count, const float eps,
                            __global const float *lights, const int n_lights,

@@ -54,7 +54,7 @@ inline float3 ray_direction(float3 w, float3 ng)
 
 // tri_uv: the layout's triangles' lightmap UVs in texels (6 floats each); order maps the BVH's
 // sorted triangles to layout triangles; two_sided: 1 where the material is double-sided.
-__kernel void gather_trace(__global const BVHNode *nodes, __global const float4 *tris,
+__kernel void gather_trace(__global const BVH4Node *nodes, __global const float4 *tris,
                            const int n_tris, __global const uint *order,
                            __global const float *tri_uv, __global const uchar *two_sided,
                            __global const float *pos, __global const float *geo_n,

@@ -5,7 +5,8 @@
 // the 30-bit Morton code of their centroid (the host sorts); bvh_internal makes internal node i
 // of the n-1 from the codes alone (a work-item each); bvh_bounds walks up from each leaf and the
 // second child to arrive at a node writes its box (atomic counters), so the build is O(n) work
-// in parallel. Node i stores the boxes of both children, so one visit tests two boxes.
+// in parallel. Node i stores the boxes of both children; the host then collapses the binary
+// tree into 4-wide nodes for traversal (BVH4Node below).
 //
 // Intersection: Woop, Benthin and Wald 2013, "Watertight ray/triangle intersection": the ray is
 // sheared so it runs along +z and edge functions are evaluated in that frame; an edge shared by
@@ -103,6 +104,20 @@ __kernel void bvh_bounds(__global const float4 *tris, const int n, __global BVHN
     }
 }
 
+// --- 4-wide nodes for traversal -----------------------------------------------------------
+// The host collapses the binary tree (gi/trace.py): each BVH4 node holds up to four children,
+// the grandchildren of a binary node, with their boxes in SoA float4s so one visit tests four
+// boxes with vector arithmetic (PoCL does not vectorise across work-items, so SIMD is written
+// out). An empty slot has an inverted box and child BVH4_EMPTY.
+
+#define BVH4_EMPTY 0xFFFFFFFFu
+
+typedef struct {
+    float4 lo_x, lo_y, lo_z, hi_x, hi_y, hi_z;
+    uint4 child; // LEAF_BIT | sorted triangle, a BVH4 node index, or BVH4_EMPTY
+    uint4 pad;
+} BVH4Node;
+
 // --- traversal ----------------------------------------------------------------------------
 
 typedef struct {
@@ -160,18 +175,6 @@ inline float intersect_triangle(const Ray *r, float3 v0, float3 v1, float3 v2, f
     return t;
 }
 
-inline int box_hit(const Ray *r, __global const float *lo, __global const float *hi,
-                   float t_max, float *t_near)
-{
-    const float3 t0 = (float3)(lo[0], lo[1], lo[2]) * r->inv_dir - r->org_inv;
-    const float3 t1 = (float3)(hi[0], hi[1], hi[2]) * r->inv_dir - r->org_inv;
-    const float3 tn = fmin(t0, t1), tf = fmax(t0, t1);
-    const float enter = fmax(fmax(tn.x, tn.y), fmax(tn.z, 0.0f));
-    const float leave = fmin(fmin(tf.x, tf.y), fmin(tf.z, t_max));
-    *t_near = enter;
-    return enter <= leave * 1.00000024f; // a ulp of slack: boxes must not lose grazing rays
-}
-
 typedef struct {
     float t;   // TRACE_INF for a miss
     int tri;   // sorted triangle index, -1 for a miss
@@ -180,8 +183,21 @@ typedef struct {
 
 #define TRACE_STACK 96
 
+inline void test_leaf(const Ray *r, __global const float4 *tris, uint t, float t_min, Hit *hit)
+{
+    float bu, bv;
+    const float d = intersect_triangle(r, tris[3 * t].xyz, tris[3 * t + 1].xyz,
+                                       tris[3 * t + 2].xyz, t_min, hit->t, &bu, &bv);
+    if (d >= 0.0f) {
+        hit->t = d;
+        hit->tri = (int)t;
+        hit->u = bu;
+        hit->v = bv;
+    }
+}
+
 // Closest hit in (t_min, t_max), or any hit when any_hit is set (shadow rays).
-inline Hit trace_ray(__global const BVHNode *nodes, __global const float4 *tris, int n,
+inline Hit trace_ray(__global const BVH4Node *nodes, __global const float4 *tris, int n,
                      float3 org, float3 dir, float t_min, float t_max, int any_hit)
 {
     Ray r = make_ray(org, dir);
@@ -189,39 +205,51 @@ inline Hit trace_ray(__global const BVHNode *nodes, __global const float4 *tris,
     hit.t = t_max;
     hit.tri = -1;
     hit.u = hit.v = 0.0f;
+    if (n == 1) {
+        test_leaf(&r, tris, 0u, t_min, &hit);
+        if (hit.tri < 0)
+            hit.t = TRACE_INF;
+        return hit;
+    }
+    const float4 ix = (float4)(r.inv_dir.x), iy = (float4)(r.inv_dir.y), iz = (float4)(r.inv_dir.z);
+    const float4 ox = (float4)(r.org_inv.x), oy = (float4)(r.org_inv.y), oz = (float4)(r.org_inv.z);
     uint stack[TRACE_STACK];
     int top = 0;
-    uint current = (n == 1) ? (LEAF_BIT | 0u) : 0u;
+    uint current = 0u;
     for (;;) {
-        if (current & LEAF_BIT) {
-            const uint t = current & ~LEAF_BIT;
-            float bu, bv;
-            const float d = intersect_triangle(&r, tris[3 * t].xyz, tris[3 * t + 1].xyz,
-                                               tris[3 * t + 2].xyz, t_min, hit.t, &bu, &bv);
-            if (d >= 0.0f) {
-                hit.t = d;
-                hit.tri = (int)t;
-                hit.u = bu;
-                hit.v = bv;
-                if (any_hit)
-                    break;
+        __global const BVH4Node *node = &nodes[current];
+        const float4 ax = node->lo_x * ix - ox, bx = node->hi_x * ix - ox;
+        const float4 ay = node->lo_y * iy - oy, by = node->hi_y * iy - oy;
+        const float4 az = node->lo_z * iz - oz, bz = node->hi_z * iz - oz;
+        const float4 enter = fmax(fmax(fmin(ax, bx), fmin(ay, by)), fmax(fmin(az, bz), (float4)(0.0f)));
+        const float4 leave = fmin(fmin(fmax(ax, bx), fmax(ay, by)),
+                                  fmin(fmax(az, bz), (float4)(hit.t)));
+        const int4 ok = isless(enter, leave * 1.00000024f) | isequal(enter, leave * 1.00000024f);
+        const uint4 child = node->child;
+        // visit leaves at once; queue inner children, the nearest last (popped first)
+        uint next = BVH4_EMPTY;
+        float next_t = TRACE_INF;
+        const float e[4] = {enter.x, enter.y, enter.z, enter.w};
+        const uint c[4] = {child.x, child.y, child.z, child.w};
+        const int k[4] = {ok.x, ok.y, ok.z, ok.w};
+        for (int q = 0; q < 4; ++q) {
+            if (!k[q] || c[q] == BVH4_EMPTY)
+                continue;
+            if (c[q] & LEAF_BIT) {
+                test_leaf(&r, tris, c[q] & ~LEAF_BIT, t_min, &hit);
+                if (any_hit && hit.tri >= 0)
+                    return hit;
+            } else if (e[q] < next_t) {
+                if (next != BVH4_EMPTY && top < TRACE_STACK)
+                    stack[top++] = next;
+                next = c[q];
+                next_t = e[q];
+            } else if (top < TRACE_STACK) {
+                stack[top++] = c[q];
             }
-            if (top == 0)
-                break;
-            current = stack[--top];
-            continue;
         }
-        __global const BVHNode *node = &nodes[current];
-        float tl, tr;
-        const int hl = box_hit(&r, node->lo_l, node->hi_l, hit.t, &tl);
-        const int hr = box_hit(&r, node->lo_r, node->hi_r, hit.t, &tr);
-        if (hl && hr) {
-            const int left_first = tl <= tr;
-            if (top < TRACE_STACK)
-                stack[top++] = left_first ? node->right : node->left;
-            current = left_first ? node->left : node->right;
-        } else if (hl || hr) {
-            current = hl ? node->left : node->right;
+        if (next != BVH4_EMPTY) {
+            current = next;
         } else {
             if (top == 0)
                 break;
@@ -236,7 +264,7 @@ inline Hit trace_ray(__global const BVHNode *nodes, __global const float4 *tris,
 #ifndef TRACE_NO_KERNELS
 // One ray per work-item: origins and directions (3 floats each) in, hits out (for tests and
 // the benchmark). t_max < 0 means unbounded; any_hit != 0 asks only whether something is hit.
-__kernel void trace_rays(__global const BVHNode *nodes, __global const float4 *tris,
+__kernel void trace_rays(__global const BVH4Node *nodes, __global const float4 *tris,
                          const int n, __global const float *org, __global const float *dir,
                          const uint count, const float t_min, const float t_max,
                          const int any_hit, __global float *t_out, __global int *tri_out,
