@@ -52,6 +52,9 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict) -> dict:
             **{k: {"ran": True, "seconds": round(v, 4)} for k, v in extra_timings.items()},
         },
         "rays": rays_gather + rays_direct,
+        "camera": {"eye": [float(v) for v in result.scene.view()[0]],
+                   "target": [float(v) for v in result.scene.view()[1]],
+                   "exposure": exposure_for(result.radiance)},
         "error": {"relative_standard_error_mean": float(rel.mean()) if len(rel) else 0.0,
                   "relative_standard_error_p95": float(np.percentile(rel, 95)) if len(rel)
                   else 0.0},

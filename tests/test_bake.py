@@ -166,3 +166,63 @@ def test_tiny_and_huge_scenes_bake_alike(rt):
         results.append(bake(rt, scene, BakeSettings(resolution=64, directions=32, bounces=1)))
     for r in results:
         assert np.abs(r.irradiance / pi - 1).max() < 1e-4  # no acne: every ray escapes
+
+
+def test_bake_command_writes_every_output(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    out = tmp_path / "bake"
+    r = subprocess.run([sys.executable, "-m", "gi", "bake", "builtin:cornell", "-o", str(out),
+                        "--resolution", "64", "--directions", "16", "--bounces", "1",
+                        "--light-samples", "4"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    for name in ("lightmap.exr", "direct.exr", "radiance.exr", "error.exr", "baked.glb",
+                 "baked_unlit.glb", "texels.npz", "report.json", "preview.png"):
+        assert (out / name).is_file(), name
+    report = json.loads((out / "report.json").read_text())
+    assert report["passes"]["trace"]["rays"] > 0 and report["passes"]["trace"]["mrays_per_s"] > 0
+    assert 0 <= report["error"]["relative_standard_error_mean"] < 1
+    assert report["settings"]["directions"] == 16 and report["passes"]["bounces"]["count"] == 1
+    from gi.fileio import read_image
+
+    assert np.all(np.isfinite(read_image(out / "lightmap.exr")))
+    # the .glb variants load back through gi's own glTF reader, lightmap UVs included
+    from gi.scene_file import load_scene
+
+    baked = load_scene(out / "baked.glb")
+    assert baked.triangle_count == 32 and all(m.uv1 is not None for m in baked.meshes)
+    unlit = load_scene(out / "baked_unlit.glb")
+    assert unlit.materials[0].albedo_texture is not None
+    # sample: the floor under the light is lit, and rows echo the points
+    pts = tmp_path / "points.csv"
+    pts.write_text("x,y,z\n0.4,0.0,0.18\n0.02,0.0,0.02\n")  # open floor; the front corner
+    r = subprocess.run([sys.executable, "-m", "gi", "sample", str(out), "--points", str(pts)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    rows = [list(map(float, line.split(","))) for line in r.stdout.strip().splitlines()]
+    assert len(rows) == 2 and rows[0][:3] == [0.4, 0.0, 0.18]
+    assert rows[0][3] > rows[1][3] > 0  # brighter under the lamp than near the open front
+    # the viewer renders the bake headless
+    shot = tmp_path / "shot.png"
+    r = subprocess.run([sys.executable, "-c", "import gi_entry; gi_entry.view()", str(out),
+                        "--screenshot", str(shot), "--size", "80,60"], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    from PIL import Image
+
+    assert np.asarray(Image.open(shot)).mean() > 5  # not black
+
+
+def test_bake_bad_input_is_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    for args, words in ((["builtin:cornell", "--directions", "0"], "directions"),
+                        (["builtin:cornell", "--bounces", "many"], "bounces"),
+                        (["builtin:cornell", "--resolution", "99999"], "resolution"),
+                        (["missing.glb"], "no such file")):
+        r = subprocess.run([sys.executable, "-m", "gi", "bake", *args, "-o", str(tmp_path / "o")],
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 1 and r.stderr.count("\n") == 1 and words in r.stderr, r.stderr

@@ -1,5 +1,7 @@
-"""`gi-view DIR`: show what gi computed. Today: the SH output of `gi-bake sh` / `gi-bake demo`,
-a sphere lit by E(n) = sum L_lm A_lm(n) from the A_lm texture (paper §5.2.4).
+"""`gi-view DIR`: show what gi computed, computing no lighting itself. A bake's folder
+(`gi-bake bake`/`demo`) shows the static scene with its outgoing radiance Le + rho E / pi
+sampled through the lightmap UVs; an SH folder (`gi-bake sh`, `DIR/sh` of the demo) shows a
+sphere lit by E(n) = sum L_lm A_lm(n) from the A_lm texture (paper §5.2.4).
 
 `--screenshot out.png` renders headless through EGL and exits; without it a window opens
 (GLFW): drag to orbit, scroll to zoom, +/- for exposure, Esc to quit.
@@ -17,6 +19,41 @@ from gi.errors import GiError
 
 from .camera import Camera, gl_matrix, parse_camera
 from .sh_sphere import SHSphereRenderer, load_sh_scene
+
+
+def load_view(folder, exposure: float | None):
+    """(make_renderer(ctx), default camera) for a bake folder or an SH folder."""
+    from pathlib import Path
+
+    folder = Path(folder)
+    if (folder / "radiance.exr").is_file() and (folder / "texels.npz").is_file():
+        return _bake_view(folder, exposure)
+    scene = load_sh_scene(folder)
+    return (lambda ctx: SHSphereRenderer(ctx, scene, exposure)), Camera()
+
+
+def _bake_view(folder, exposure: float | None):
+    import json
+
+    from gi.fileio import read_image
+
+    from .lightmap_mesh import LightmapMeshRenderer
+
+    radiance = read_image(folder / "radiance.exr")
+    try:
+        with np.load(folder / "texels.npz") as z:
+            tri_pos, tri_uv = z["tri_pos"], z["tri_uv"]
+            w, h = int(z["width"]), int(z["height"])
+        report = json.loads((folder / "report.json").read_text())
+    except (OSError, KeyError, ValueError) as err:
+        raise GiError(f"{folder}: the bake's files are broken ({err}): bake it again") from None
+    cam = report.get("camera", {})
+    camera = Camera(tuple(cam.get("eye", (0, 0, 3))), tuple(cam.get("target", (0, 0, 0))),
+                    (0.0, 1.0, 0.0), 50.0)
+    positions = tri_pos.reshape(-1, 3)
+    uv = (tri_uv / [w, h]).reshape(-1, 2)
+    exp = exposure if exposure is not None else float(cam.get("exposure", 1.0))
+    return (lambda ctx: LightmapMeshRenderer(ctx, positions, uv, radiance, exp)), camera
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -41,7 +78,7 @@ def render_offscreen(folder, size=(640, 480), camera: Camera | None = None,
     """(H, W, 3) uint8 sRGB image of the folder's SH sphere, rendered headless (EGL)."""
     import moderngl
 
-    scene = load_sh_scene(folder)
+    make_renderer, default_camera = load_view(folder, exposure)
     try:
         ctx = moderngl.create_standalone_context(backend="egl")
     except Exception as err:  # no EGL / no GPU driver at all
@@ -53,20 +90,25 @@ def render_offscreen(folder, size=(640, 480), camera: Camera | None = None,
         fbo.use()
         ctx.enable(moderngl.DEPTH_TEST)
         fbo.clear(0.0, 0.0, 0.0, 1.0)
-        renderer = SHSphereRenderer(ctx, scene, exposure)
-        cam = camera or Camera()
-        renderer.draw(gl_matrix(cam.projection(w / h) @ cam.view()))
+        renderer = make_renderer(ctx)
+        cam = camera or default_camera
+        renderer.draw(gl_matrix(_projection(cam, w / h) @ cam.view()))
         pixels = np.frombuffer(fbo.read(components=3), np.uint8).reshape(h, w, 3)
         return pixels[::-1].copy()  # GL rows run bottom to top
     finally:
         ctx.release()
 
 
+def _projection(cam: Camera, aspect: float) -> np.ndarray:
+    d = float(np.linalg.norm(np.subtract(cam.eye, cam.target))) or 1.0
+    return cam.projection(aspect, near=0.01 * d, far=1000.0 * d)
+
+
 def run_window(folder, size, camera: Camera | None, exposure: float | None) -> None:
     import glfw
     import moderngl
 
-    scene = load_sh_scene(folder)
+    make_renderer, default_camera = load_view(folder, exposure)
     if not glfw.init():
         raise GiError("cannot open a window (no display?): use --screenshot out.png headless")
     try:
@@ -78,15 +120,15 @@ def run_window(folder, size, camera: Camera | None, exposure: float | None) -> N
             raise GiError("cannot open a window (no display?): use --screenshot out.png")
         glfw.make_context_current(window)
         ctx = moderngl.create_context()
-        renderer = SHSphereRenderer(ctx, scene, exposure)
-        cam = camera or Camera()
-        eye = np.asarray(cam.eye, float)
-        radius = float(np.linalg.norm(eye))
-        yaw, pitch = np.arctan2(eye[0], eye[2]), np.arcsin(eye[1] / radius)
+        renderer = make_renderer(ctx)
+        cam = camera or default_camera
+        offset = np.asarray(cam.eye, float) - np.asarray(cam.target, float)
+        radius = float(np.linalg.norm(offset))
+        yaw, pitch = np.arctan2(offset[0], offset[2]), np.arcsin(offset[1] / radius)
         state = {"drag": None, "yaw": yaw, "pitch": pitch, "radius": radius}
 
         def on_scroll(_w, _dx, dy):
-            state["radius"] = float(np.clip(state["radius"] * 0.9 ** dy, 1.2, 50.0))
+            state["radius"] = float(np.clip(state["radius"] * 0.9 ** dy, 1e-3, 1e6))
 
         def on_key(_w, key, _sc, action, _mods):
             if action != glfw.PRESS:
@@ -111,13 +153,14 @@ def run_window(folder, size, camera: Camera | None, exposure: float | None) -> N
             else:
                 state["drag"] = None
             r, yw, pt = state["radius"], state["yaw"], state["pitch"]
-            eye = (r * np.cos(pt) * np.sin(yw), r * np.sin(pt), r * np.cos(pt) * np.cos(yw))
-            view_cam = Camera(eye, cam.target, cam.up, cam.fov_y_deg)
+            eye = np.asarray(cam.target) + (r * np.cos(pt) * np.sin(yw), r * np.sin(pt),
+                                            r * np.cos(pt) * np.cos(yw))
+            view_cam = Camera(tuple(eye), cam.target, cam.up, cam.fov_y_deg)
             w, h = glfw.get_framebuffer_size(window)
             ctx.viewport = (0, 0, w, h)
             ctx.enable(moderngl.DEPTH_TEST)
             ctx.clear(0.0, 0.0, 0.0, 1.0)
-            renderer.draw(gl_matrix(view_cam.projection(w / max(h, 1)) @ view_cam.view()))
+            renderer.draw(gl_matrix(_projection(view_cam, w / max(h, 1)) @ view_cam.view()))
             glfw.swap_buffers(window)
             glfw.poll_events()
     finally:
@@ -126,7 +169,7 @@ def run_window(folder, size, camera: Camera | None, exposure: float | None) -> N
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="gi-view", description=__doc__.splitlines()[0])
-    p.add_argument("folder", help="output folder of `gi-bake sh` or `gi-bake demo`")
+    p.add_argument("folder", help="output folder of `gi-bake bake`, `demo` or `sh`")
     p.add_argument("--screenshot", help="render headless (EGL) to this PNG and exit")
     p.add_argument("--size", type=_size, default=(640, 480), help="W,H (default 640,480)")
     p.add_argument("--camera", type=_camera, default=None, help="eye,target,up: nine numbers")

@@ -89,8 +89,8 @@ def load_sh_scene(folder: str | Path) -> SHScene:
     sh_path, alm_path = folder / "sh.json", folder / "alm_rgba.exr"
     for p in (sh_path, alm_path):
         if not p.is_file():
-            raise GiError(f"{folder}: no {p.name} here: give a folder written by `gi-bake sh` "
-                          "or `gi-bake demo`")
+            raise GiError(f"{folder}: no {p.name} (nor a bake's radiance.exr) here: give a "
+                          "folder written by `gi-bake bake`, `demo` or `sh`")
     try:
         data = json.loads(sh_path.read_text())
         coeffs = np.asarray(data["coefficients"], float).reshape(-1, 3)
