@@ -96,7 +96,18 @@ def run(resolutions, directions: int, bounces: int, sample_rays: int):
     return rt, rows
 
 
-def report(rt, rows, command: str, directions: int, bounces: int) -> str:
+def bvh_build_time(rt, subdivisions: int = 8) -> tuple[int, float]:
+    """(triangles, seconds) of building the BVH of an icosphere (8: 1.3 M triangles)."""
+    import trimesh
+
+    ico = trimesh.creation.icosphere(subdivisions=subdivisions)
+    tris = np.asarray(ico.vertices)[np.asarray(ico.faces)]
+    build_bvh(rt, tris[:1000])  # kernels built once
+    return len(tris), build_bvh(rt, tris).seconds
+
+
+def report(rt, rows, command: str, directions: int, bounces: int,
+           build: tuple[int, float]) -> str:
     lines = [
         "# Benchmark: the GI bake",
         "",
@@ -115,6 +126,8 @@ def report(rt, rows, command: str, directions: int, bounces: int) -> str:
             f"{r['atlas_s']:.2f} | {r['bvh_s']:.2f} | {r['direct_s']:.2f} | {r['trace_s']:.2f} "
             f"| {r['bounces_s']:.2f} | {r['mrays']:.2f} | {r['gi_mr']:.2f} | {r['em_mr']:.2f} | "
             f"{r['gi_mr'] / r['em_mr']:.2f} |")
+    lines += ["", f"BVH build of a {build[0]:,}-triangle icosphere: {build[1]:.2f} s (Morton codes "
+              "and sort on the host, tree and boxes on the device, 4-wide collapse)."]
     return "\n".join(lines) + "\n"
 
 
@@ -129,7 +142,7 @@ def main() -> None:
     res = [int(r) for r in args.resolutions.split(",")]
     rt, rows = run(res, args.directions, args.bounces, args.sample_rays)
     text = report(rt, rows, command_line("bench_bake.py", sys.argv[1:]), args.directions,
-                  args.bounces)
+                  args.bounces, bvh_build_time(rt))
     print(text)
     if args.write:
         write_text_atomic(args.write, text)
