@@ -83,16 +83,21 @@ def exposure_for(radiance: np.ndarray) -> float:
     return 0.8 / level if level > 0 else 1.0
 
 
-def preview(result: BakeResult, radiance_img: np.ndarray, size=(640, 480)) -> np.ndarray:
-    """A rendered view (EGL, headless) of the lightmapped scene."""
-    from viewer.lightmap_mesh import render_lightmapped
+def render_preview(folder: Path, png: Path, size=(640, 480)) -> None:
+    """Render a written bake folder with gi-view, headless, in a child process.
 
-    meshes = glb_meshes(result)
-    positions = np.concatenate([m["positions"] for m in meshes])
-    uv = np.concatenate([m["uv1"] for m in meshes])
-    eye, target = result.scene.view()
-    return render_lightmapped(positions, uv, radiance_img, eye, target, size,
-                              exposure_for(result.radiance))
+    A child process because OpenGL's software renderer (Mesa llvmpipe) and PoCL each bring
+    their own LLVM, and the two in one process can crash.
+    """
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-c", "import gi_entry; gi_entry.view()", str(folder),
+           "--screenshot", str(png), "--size", f"{size[0]},{size[1]}"]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    if r.returncode != 0:
+        lines = (r.stderr or "").strip().splitlines()
+        raise RuntimeError(lines[-1] if lines else f"exit status {r.returncode}")
 
 
 def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path,
@@ -125,18 +130,15 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path,
     write_bytes_atomic(out / "texels.npz", buf.getvalue())
     written.append(out / "texels.npz")
     t1 = time.perf_counter()
+    extra = dict(timings or {})
+    extra["outputs"] = t1 - t0
+    write_json_atomic(out / "report.json", report(result, rt, extra))  # the viewer reads it
     try:
-        image = preview(result, radiance)
+        render_preview(out, out / "preview.png")
     except Exception as err:  # no EGL: show the radiance atlas instead of a rendered view
         if warn:
-            warn(f"no OpenGL for the preview ({type(err).__name__}): preview.png shows the "
-                 "lightmap atlas instead")
-        image = radiance8
-    write_png(out / "preview.png", image)
-    written.append(out / "preview.png")
-    t2 = time.perf_counter()
-    extra = dict(timings or {})
-    extra.update({"outputs": t1 - t0, "preview": t2 - t1})
+            warn(f"no OpenGL for the preview ({err}): preview.png shows the lightmap atlas")
+        write_png(out / "preview.png", radiance8)
+    extra["preview"] = time.perf_counter() - t1
     write_json_atomic(out / "report.json", report(result, rt, extra))
-    written.append(out / "report.json")
-    return written
+    return written + [out / "preview.png", out / "report.json"]

@@ -14,7 +14,6 @@ from gi.runtime import get_runtime
 from gi.sh_environment import compute_sh, write_sh_outputs
 from gi.sh_irradiance import irradiance_f64
 
-moderngl = pytest.importorskip("moderngl")
 
 
 @pytest.fixture(scope="module")
@@ -40,14 +39,26 @@ def _sphere_normals(camera, w, h):
     return n, inner
 
 
-def test_sphere_pixels_are_the_tone_mapped_irradiance(sh_folder):
+def _screenshot(folder, out, size, camera: str | None = None):
+    """gi-view --screenshot in a child process (Mesa's LLVM and PoCL's must not share one)."""
+    cmd = [sys.executable, "-c", "import gi_entry; gi_entry.view()", str(folder),
+           "--screenshot", str(out), "--size", f"{size[0]},{size[1]}"]
+    if camera:
+        cmd += ["--camera", camera]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+
+
+def test_sphere_pixels_are_the_tone_mapped_irradiance(sh_folder, tmp_path):
+    from PIL import Image
+
     from viewer.camera import Camera
-    from viewer.main import render_offscreen
     from viewer.sh_sphere import load_sh_scene
 
     w, h = 160, 120
     cam = Camera((0.4, 0.8, 2.8), (0, 0, 0), (0, 1, 0))
-    image = render_offscreen(sh_folder, (w, h), cam)
+    r = _screenshot(sh_folder, tmp_path / "s.png", (w, h), "0.4,0.8,2.8,0,0,0,0,1,0")
+    assert r.returncode == 0, r.stderr
+    image = np.asarray(Image.open(tmp_path / "s.png").convert("RGB"))
     n, inner = _sphere_normals(cam, w, h)
     scene = load_sh_scene(sh_folder)
     e = irradiance_f64(scene.coeffs, 2, n[inner])
@@ -67,9 +78,7 @@ def hit_with_margin(camera, w, h):
 
 def test_gi_view_screenshot_cli(sh_folder, tmp_path):
     out = tmp_path / "shot.png"
-    r = subprocess.run([sys.executable, "-c", "import gi_entry; gi_entry.view()", str(sh_folder),
-                        "--screenshot", str(out), "--size", "64,48"],
-                       capture_output=True, text=True, timeout=120)
+    r = _screenshot(sh_folder, out, (64, 48))
     assert r.returncode == 0, r.stderr
     from PIL import Image
 
