@@ -111,6 +111,8 @@ def has_light(scene: Scene) -> bool:
 
 @dataclass
 class BakeResult:
+    """Everything the bake made; `bvh` and `two_sided` let probes be captured afterwards."""
+
     scene: Scene
     atlas: Atlas
     samples: Samples
@@ -122,6 +124,8 @@ class BakeResult:
     converged: bool | None  # auto bounces: whether the tolerance was met
     timings: dict = field(default_factory=dict)
     rays: dict = field(default_factory=dict)
+    bvh: object = None
+    two_sided: np.ndarray | None = None  # (F,) per layout triangle
 
     def image(self, values: np.ndarray, dilate_rt: Runtime | None = None) -> np.ndarray:
         """(H, W, C) atlas image of per-texel values, gutters dilated when a runtime is given."""
@@ -219,4 +223,4 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None) -> Ba
     timings["bounces_s"] = time.perf_counter() - t
     std = np.sqrt(np.maximum(var_direct + var_gather, 0.0))
     return BakeResult(scene, atlas, samples, settings, e, direct_total, std, run, converged,
-                      timings, rays)
+                      timings, rays, bvh, two_sided)

@@ -153,7 +153,19 @@ def cmd_bake(args: argparse.Namespace) -> int:
     if result.converged is False:
         _warn(f"auto bounces stopped at {result.bounces_run} without meeting the tolerance")
     out = Path(args.output)
-    write_bake_outputs(rt, result, out, {"load": load_s}, _warn)
+    t_probes = time.perf_counter()
+    from .probes import bake_probes, write_probes
+
+    probes = bake_probes(rt, result, out)
+    extra = {"load": load_s}
+    if probes is not None:
+        write_probes(out, probes)
+        extra["probes"] = time.perf_counter() - t_probes
+        inside = int(probes.inside.sum())
+        _info(f"probes: {len(probes.keys)} ({len(probes.recomputed)} captured, "
+              f"{len(probes.keys) - len(probes.recomputed)} unchanged and reused"
+              f"{f', {inside} inside geometry' if inside else ''})")
+    write_bake_outputs(rt, result, out, extra, _warn)
     t = result.timings
     _info(f"baked {scene.name}: {result.atlas.layout.width}x{result.atlas.layout.height} "
           f"atlas, {len(result.samples.texel)} texels, {settings.directions} directions, "

@@ -137,6 +137,32 @@ def probe_keys(base: str, positions: np.ndarray, size: int, lmax: int) -> list[s
     return out
 
 
+def bake_probes(rt, result, folder: Path, size: int = 128, lmax: int = 2,
+                grid_shape: tuple[int, int, int] | None = None) -> ProbeSet | None:
+    """Probes for a finished bake: a grid when the scene has dynamic meshes, plus the scene's
+    requested positions; unchanged probes of an earlier bake in `folder` are reused."""
+    from .capture import Capturer
+
+    scene = result.scene
+    grid = None
+    positions = [np.zeros((0, 3))]
+    if scene.dynamic_meshes:
+        bounds = np.stack([np.concatenate([m.positions for m in scene.static_meshes]).min(0),
+                           np.concatenate([m.positions for m in scene.static_meshes]).max(0)])
+        grid = grid_over(bounds, grid_shape)
+        positions.append(grid.positions())
+    if len(scene.probes):
+        positions.append(np.asarray(scene.probes, float).reshape(-1, 3))
+    positions = np.concatenate(positions)
+    if not len(positions):
+        return None
+    capturer = Capturer(rt, result.bvh, result.atlas.layout.uv, result.two_sided,
+                        result.image(result.radiance, rt), scene.environment, size, lmax)
+    keys = probe_keys(scene_key(scene, result.settings), positions, size, lmax)
+    cache = read_cache(Path(folder) / "probes.json")
+    return update_probes(capturer, positions, keys, cache, grid)
+
+
 def update_probes(capturer, positions: np.ndarray, keys: list[str],
                   cache: dict[str, tuple[np.ndarray, bool]], grid: ProbeGrid | None = None
                   ) -> ProbeSet:
