@@ -1,8 +1,10 @@
 """A bake's outputs in `-o DIR`, each written atomically (docs/bake.md):
 
 lightmap.exr (E), direct.exr (E with bounces = 0), radiance.exr (Le + rho E / pi),
-error.exr (relative standard error), baked.glb, baked_unlit.glb, texels.npz (for
-`gi-bake sample`), report.json and preview.png.
+error.exr (relative standard error), albedo.exr, emission.exr and chart.exr (the atlas, for the
+viewer's modes), alm_rgba.exr (the A_lm table for SH-lit objects), baked.glb,
+baked_unlit.glb, texels.npz (for `gi-bake sample` and `gi-view`), dynamic.npz (the dynamic
+meshes), report.json and preview.png.
 """
 
 from __future__ import annotations
@@ -14,10 +16,15 @@ import numpy as np
 
 from .atlas import triangle_arrays
 from .bake import LUMINANCE, BakeResult
+from .dilate import dilate
 from .fileio import write_bytes_atomic, write_exr, write_json_atomic, write_png
 from .gltf_export import baked_glb
 from .preview import tonemap
 from .runtime import Runtime
+from .probes import PROBE_LMAX
+from .sh_irradiance import alm_table_analytic, pack_rgba
+
+ALM_SIZE = 64  # the A_lm normal map's side for SH-lit objects in the viewer
 
 
 def relative_error(result: BakeResult) -> np.ndarray:
@@ -78,6 +85,21 @@ def glb_meshes(result: BakeResult) -> list[dict]:
     return out
 
 
+def dynamic_meshes(scene) -> bytes:
+    """The dynamic meshes as unindexed triangles, for the viewer to light with SH probes."""
+    arrays = {"count": np.array(len(scene.dynamic_meshes))}
+    for i, m in enumerate(scene.dynamic_meshes):
+        mat = scene.materials[m.material]
+        arrays[f"positions_{i}"] = m.positions[m.faces].reshape(-1, 3).astype(np.float32)
+        arrays[f"normals_{i}"] = m.normals[m.faces].reshape(-1, 3).astype(np.float32)
+        arrays[f"albedo_{i}"] = np.asarray(mat.albedo, np.float32)
+        arrays[f"emission_{i}"] = np.asarray(mat.emission, np.float32)
+        arrays[f"name_{i}"] = np.array(m.name)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    return buf.getvalue()
+
+
 def exposure_for(radiance: np.ndarray) -> float:
     level = float(np.mean(radiance @ LUMINANCE)) if len(radiance) else 0.0
     return 0.8 / level if level > 0 else 1.0
@@ -110,6 +132,13 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path,
     radiance = result.image(result.radiance, rt)
     files = {"lightmap.exr": lightmap, "direct.exr": result.image(result.direct, rt),
              "radiance.exr": radiance, "error.exr": result.image(relative_error(result), rt)}
+    mask = result.atlas.mask
+    chart = np.where(mask, result.atlas.layout.chart[np.maximum(result.atlas.triangle, 0)], -1)
+    files["albedo.exr"] = dilate(rt, result.atlas.albedo, mask, result.settings.padding + 1)[0]
+    files["emission.exr"] = dilate(rt, result.atlas.emission, mask,
+                                   result.settings.padding + 1)[0]
+    files["chart.exr"] = chart.astype(np.float32)
+    files["alm_rgba.exr"] = pack_rgba(alm_table_analytic(rt, ALM_SIZE, PROBE_LMAX), ALM_SIZE)
     written = []
     for name, img in files.items():
         write_exr(out / name, img)
@@ -129,6 +158,8 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path,
                         tri_uv=layout.uv.astype(np.float32), tri_pos=pos.astype(np.float32))
     write_bytes_atomic(out / "texels.npz", buf.getvalue())
     written.append(out / "texels.npz")
+    write_bytes_atomic(out / "dynamic.npz", dynamic_meshes(result.scene))
+    written.append(out / "dynamic.npz")
     t1 = time.perf_counter()
     extra = dict(timings or {})
     extra["outputs"] = t1 - t0

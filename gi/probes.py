@@ -27,6 +27,7 @@ from .scene import Scene
 from .sh_environment import CONVENTION
 
 INSIDE_FRACTION = 0.25
+PROBE_LMAX = 2  # the band limit of baked probes (three.js LightProbe: 2)
 
 
 @dataclass
@@ -137,7 +138,7 @@ def probe_keys(base: str, positions: np.ndarray, size: int, lmax: int) -> list[s
     return out
 
 
-def bake_probes(rt, result, folder: Path, size: int = 128, lmax: int = 2,
+def bake_probes(rt, result, folder: Path, size: int = 128, lmax: int = PROBE_LMAX,
                 grid_shape: tuple[int, int, int] | None = None) -> ProbeSet | None:
     """Probes for a finished bake: a grid when the scene has dynamic meshes, plus the scene's
     requested positions; unchanged probes of an earlier bake in `folder` are reused."""

@@ -90,7 +90,7 @@ def test_folder_without_outputs_is_one_line(tmp_path):
                         "--screenshot", str(tmp_path / "x.png")],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 1
-    assert len(r.stderr.strip().splitlines()) == 1 and "no sh.json" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "no lightmap.exr" in r.stderr
 
 
 def test_broken_sh_json_is_one_line(sh_folder, tmp_path):
@@ -103,3 +103,42 @@ def test_broken_sh_json_is_one_line(sh_folder, tmp_path):
 
     with pytest.raises(GiError, match="sh.json"):
         load_sh_scene(tmp_path)
+
+
+def _hand_made_bake(folder, irradiance=2.0, albedo=0.6, exposure=1.5):
+    """A bake folder written by hand: one 2 x 2 m plane facing +Y with a constant lightmap."""
+    from gi.fileio import write_exr, write_json_atomic
+
+    folder.mkdir(parents=True, exist_ok=True)
+    tri_pos = np.array([[[-1, 0, -1], [1, 0, 1], [1, 0, -1]],
+                        [[-1, 0, -1], [-1, 0, 1], [1, 0, 1]]], np.float32)
+    tri_uv = np.array([[[0, 0], [8, 8], [8, 0]], [[0, 0], [0, 8], [8, 8]]], np.float32)
+    np.savez(folder / "texels.npz", tri_pos=tri_pos, tri_uv=tri_uv, width=8, height=8,
+             texel=np.arange(64), position=np.zeros((64, 3), np.float32),
+             triangle=np.zeros(64, np.int32))
+    full = np.full((8, 8, 3), irradiance, np.float32)
+    for name, img in (("lightmap", full), ("direct", full * 0.5),
+                      ("albedo", np.full((8, 8, 3), albedo, np.float32)),
+                      ("emission", np.zeros((8, 8, 3), np.float32)),
+                      ("chart", np.zeros((8, 8, 1), np.float32))):
+        write_exr(folder / f"{name}.exr", img)
+    write_json_atomic(folder / "report.json", {"camera": {"eye": [0, 2, 0.01], "target":
+                                                          [0, 0, 0], "exposure": exposure}})
+    return folder
+
+
+@pytest.mark.parametrize("mode,factor", [("full", 1.0), ("direct", 0.5), ("lightmap", None)])
+def test_constant_lightmap_gives_the_expected_pixels(tmp_path, mode, factor):
+    from PIL import Image
+
+    folder = _hand_made_bake(tmp_path / "plane")
+    r = _screenshot(folder, tmp_path / "p.png", (64, 48)) if mode == "full" else \
+        subprocess.run([sys.executable, "-c", "import gi_entry; gi_entry.view()", str(folder),
+                        "--screenshot", str(tmp_path / "p.png"), "--size", "64,48", "--mode",
+                        mode], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    image = np.asarray(Image.open(tmp_path / "p.png").convert("RGB")).astype(int)
+    radiance = 2.0 / np.pi * (0.6 * factor if factor is not None else 1.0)
+    expected = tonemap(np.full((1, 3), radiance), 1.5)[0].astype(int)
+    centre = image[16:32, 24:40].reshape(-1, 3)  # the plane fills the middle of the view
+    assert np.abs(centre - expected).max() <= 1

@@ -1,10 +1,14 @@
-"""`gi-view DIR`: show what gi computed, computing no lighting itself. A bake's folder
-(`gi-bake bake`/`demo`) shows the static scene with its outgoing radiance Le + rho E / pi
-sampled through the lightmap UVs; an SH folder (`gi-bake sh`, `DIR/sh` of the demo) shows a
-sphere lit by E(n) = sum L_lm A_lm(n) from the A_lm texture (paper §5.2.4).
+"""`gi-view DIR | FILE.glb`: show what gi computed, computing no lighting itself.
 
-`--screenshot out.png` renders headless through EGL and exits; without it a window opens
-(GLFW): drag to orbit, scroll to zoom, +/- for exposure, Esc to quit.
+- a bake folder (`gi-bake bake`/`demo`): static meshes as albedo × E/π + emission from the
+  lightmap, dynamic meshes lit by the probe grid through the A_lm texture (viewer/bake_view.py);
+- a `baked.glb`: its static meshes and lightmap;
+- an SH folder (`gi-bake sh`, the demo's `sh/`): a sphere lit by E(n) = Σ L_lm A_lm(n).
+
+`--screenshot out.png` renders headless through EGL and exits. In a window (GLFW):
+drag to orbit, scroll to zoom, Tab for a fly camera (WASD, Q/E down/up, drag to look);
+1 full GI, 2 direct only, 3 lightmap only, 4 SH only; G texel grid; B chart borders;
++/- exposure; Esc quits.
 """
 
 from __future__ import annotations
@@ -12,48 +16,184 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from gi.errors import GiError
 
 from .camera import Camera, gl_matrix, parse_camera
-from .sh_sphere import SHSphereRenderer, load_sh_scene
 
 
-def load_view(folder, exposure: float | None):
-    """(make_renderer(ctx), default camera) for a bake folder or an SH folder."""
-    from pathlib import Path
+def load_view(source, exposure: float | None, mode: str = "full", grid: bool = False,
+              charts: bool = False):
+    """(make_renderer(ctx), default camera) for a bake folder, a baked .glb or an SH folder."""
+    from .bake_view import BakeRenderer, load_bake, load_glb
+    from .sh_sphere import SHSphereRenderer, load_sh_scene
 
-    folder = Path(folder)
-    if (folder / "radiance.exr").is_file() and (folder / "texels.npz").is_file():
-        return _bake_view(folder, exposure)
-    scene = load_sh_scene(folder)
-    return (lambda ctx: SHSphereRenderer(ctx, scene, exposure)), Camera()
+    path = Path(source)
+    if path.suffix.lower() == ".glb":
+        if not path.is_file():
+            raise GiError(f"{path}: no such file")
+        scene = load_glb(path)
+    elif (path / "lightmap.exr").is_file() or (path / "texels.npz").is_file():
+        scene = load_bake(path)
+    elif (path / "sh.json").is_file():
+        sh = load_sh_scene(path)
+        return (lambda ctx: SHSphereRenderer(ctx, sh, exposure)), Camera()
+    else:
+        raise GiError(f"{path}: no lightmap.exr (a bake) nor sh.json (SH) here: give a folder "
+                      "written by `gi-bake bake`, `demo` or `sh`, or a baked .glb")
+    if mode == "sh" and scene.alm_rgba is None:
+        raise GiError(f"{path}: no probes to show SH with (the bake had no dynamic meshes or "
+                      "probe positions)")
+    eye, target = scene.camera
+    return ((lambda ctx: BakeRenderer(ctx, scene, exposure, mode, grid, charts)),
+            Camera(tuple(eye), tuple(target), (0.0, 1.0, 0.0), 50.0))
 
 
-def _bake_view(folder, exposure: float | None):
-    import json
+def _projection(cam: Camera, aspect: float) -> np.ndarray:
+    d = float(np.linalg.norm(np.subtract(cam.eye, cam.target))) or 1.0
+    return cam.projection(aspect, near=0.01 * d, far=1000.0 * d)
 
-    from gi.fileio import read_image
 
-    from .lightmap_mesh import LightmapMeshRenderer
+def render_offscreen(source, size=(640, 480), camera: Camera | None = None,
+                     exposure: float | None = None, mode: str = "full", grid: bool = False,
+                     charts: bool = False, frames: int = 1) -> np.ndarray:
+    """(H, W, 3) uint8 sRGB image, rendered headless (EGL). `frames` > 1 draws that many times
+    (for the frame-rate benchmark) and returns the last."""
+    import moderngl
 
-    radiance = read_image(folder / "radiance.exr")
+    make_renderer, default_camera = load_view(source, exposure, mode, grid, charts)
     try:
-        with np.load(folder / "texels.npz") as z:
-            tri_pos, tri_uv = z["tri_pos"], z["tri_uv"]
-            w, h = int(z["width"]), int(z["height"])
-        report = json.loads((folder / "report.json").read_text())
-    except (OSError, KeyError, ValueError) as err:
-        raise GiError(f"{folder}: the bake's files are broken ({err}): bake it again") from None
-    cam = report.get("camera", {})
-    camera = Camera(tuple(cam.get("eye", (0, 0, 3))), tuple(cam.get("target", (0, 0, 0))),
-                    (0.0, 1.0, 0.0), 50.0)
-    positions = tri_pos.reshape(-1, 3)
-    uv = (tri_uv / [w, h]).reshape(-1, 2)
-    exp = exposure if exposure is not None else float(cam.get("exposure", 1.0))
-    return (lambda ctx: LightmapMeshRenderer(ctx, positions, uv, radiance, exp)), camera
+        ctx = moderngl.create_standalone_context(backend="egl")
+    except Exception as err:  # no EGL / no GPU driver at all
+        raise GiError(f"cannot create a headless OpenGL context through EGL ({err}): install "
+                      "Mesa's EGL (libegl1) or a GPU driver") from None
+    try:
+        w, h = size
+        fbo = ctx.framebuffer(ctx.renderbuffer((w, h)), ctx.depth_renderbuffer((w, h)))
+        fbo.use()
+        ctx.enable(moderngl.DEPTH_TEST)
+        renderer = make_renderer(ctx)
+        cam = camera or default_camera
+        mvp = gl_matrix(_projection(cam, w / h) @ cam.view())
+        for _ in range(max(frames, 1)):
+            fbo.clear(0.0, 0.0, 0.0, 1.0)
+            renderer.draw(mvp)
+        pixels = np.frombuffer(fbo.read(components=3), np.uint8).reshape(h, w, 3)
+        return pixels[::-1].copy()  # GL rows run bottom to top
+    finally:
+        ctx.release()
+
+
+class _Controls:
+    """Orbit (default) and fly cameras driven by GLFW input."""
+
+    def __init__(self, cam: Camera):
+        self.cam = cam
+        offset = np.asarray(cam.eye, float) - np.asarray(cam.target, float)
+        self.radius = float(np.linalg.norm(offset)) or 1.0
+        self.yaw = float(np.arctan2(offset[0], offset[2]))
+        self.pitch = float(np.arcsin(np.clip(offset[1] / self.radius, -1, 1)))
+        self.fly = False
+        self.eye = np.asarray(cam.eye, float)
+        self.drag = None
+
+    def look(self, dx: float, dy: float) -> None:
+        self.yaw -= 0.01 * dx
+        self.pitch = float(np.clip(self.pitch + (-0.01 if self.fly else 0.01) * dy, -1.5, 1.5))
+
+    def forward(self) -> np.ndarray:
+        return -np.array([np.cos(self.pitch) * np.sin(self.yaw), np.sin(self.pitch),
+                          np.cos(self.pitch) * np.cos(self.yaw)])
+
+    def camera(self) -> Camera:
+        if self.fly:
+            return Camera(tuple(self.eye), tuple(self.eye + self.forward()), self.cam.up,
+                          self.cam.fov_y_deg)
+        eye = np.asarray(self.cam.target) - self.radius * self.forward()
+        return Camera(tuple(eye), self.cam.target, self.cam.up, self.cam.fov_y_deg)
+
+    def toggle_fly(self) -> None:
+        self.eye = np.asarray(self.camera().eye, float)
+        self.fly = not self.fly
+
+
+def run_window(source, size, camera: Camera | None, exposure: float | None, mode: str,
+               grid: bool, charts: bool) -> None:
+    import glfw
+    import moderngl
+
+    make_renderer, default_camera = load_view(source, exposure, mode, grid, charts)
+    if not glfw.init():
+        raise GiError("cannot open a window (no display?): use --screenshot out.png headless")
+    try:
+        glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
+        glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
+        glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
+        window = glfw.create_window(size[0], size[1], f"gi-view {source}", None, None)
+        if not window:
+            raise GiError("cannot open a window (no display?): use --screenshot out.png")
+        glfw.make_context_current(window)
+        ctx = moderngl.create_context()
+        renderer = make_renderer(ctx)
+        controls = _Controls(camera or default_camera)
+        has_modes = hasattr(renderer, "mode")
+
+        def on_scroll(_w, _dx, dy):
+            controls.radius = float(np.clip(controls.radius * 0.9 ** dy, 1e-3, 1e6))
+
+        def on_key(_w, key, _sc, action, _mods):
+            if action != glfw.PRESS:
+                return
+            if key == glfw.KEY_ESCAPE:
+                glfw.set_window_should_close(window, True)
+            elif key in (glfw.KEY_EQUAL, glfw.KEY_KP_ADD):
+                renderer.exposure *= 1.5
+            elif key in (glfw.KEY_MINUS, glfw.KEY_KP_SUBTRACT):
+                renderer.exposure /= 1.5
+            elif key == glfw.KEY_TAB:
+                controls.toggle_fly()
+            elif has_modes and key in (glfw.KEY_1, glfw.KEY_2, glfw.KEY_3, glfw.KEY_4):
+                wanted = ("full", "direct", "lightmap", "sh")[key - glfw.KEY_1]
+                if wanted != "sh" or renderer.scene.alm_rgba is not None:
+                    renderer.mode = wanted
+            elif has_modes and key == glfw.KEY_G:
+                renderer.grid = not renderer.grid
+            elif has_modes and key == glfw.KEY_B:
+                renderer.charts = not renderer.charts
+
+        glfw.set_scroll_callback(window, on_scroll)
+        glfw.set_key_callback(window, on_key)
+        speed = 0.02 * controls.radius
+        while not glfw.window_should_close(window):
+            x, y = glfw.get_cursor_pos(window)
+            if glfw.get_mouse_button(window, glfw.MOUSE_BUTTON_LEFT) == glfw.PRESS:
+                if controls.drag is not None:
+                    controls.look(x - controls.drag[0], y - controls.drag[1])
+                controls.drag = (x, y)
+            else:
+                controls.drag = None
+            if controls.fly:
+                f = controls.forward()
+                right = np.cross(f, controls.cam.up)
+                right /= np.linalg.norm(right)
+                for key, step in ((glfw.KEY_W, f), (glfw.KEY_S, -f), (glfw.KEY_D, right),
+                                  (glfw.KEY_A, -right), (glfw.KEY_E, np.array([0, 1.0, 0])),
+                                  (glfw.KEY_Q, np.array([0, -1.0, 0]))):
+                    if glfw.get_key(window, key) == glfw.PRESS:
+                        controls.eye = controls.eye + speed * step
+            w, h = glfw.get_framebuffer_size(window)
+            ctx.viewport = (0, 0, w, h)
+            ctx.enable(moderngl.DEPTH_TEST)
+            ctx.clear(0.0, 0.0, 0.0, 1.0)
+            cam = controls.camera()
+            renderer.draw(gl_matrix(_projection(cam, w / max(h, 1)) @ cam.view()))
+            glfw.swap_buffers(window)
+            glfw.poll_events()
+    finally:
+        glfw.terminate()
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -73,118 +213,30 @@ def _camera(text: str) -> Camera:
         raise argparse.ArgumentTypeError(str(err)) from None
 
 
-def render_offscreen(folder, size=(640, 480), camera: Camera | None = None,
-                     exposure: float | None = None) -> np.ndarray:
-    """(H, W, 3) uint8 sRGB image of the folder's SH sphere, rendered headless (EGL)."""
-    import moderngl
-
-    make_renderer, default_camera = load_view(folder, exposure)
-    try:
-        ctx = moderngl.create_standalone_context(backend="egl")
-    except Exception as err:  # no EGL / no GPU driver at all
-        raise GiError(f"cannot create a headless OpenGL context through EGL ({err}): install "
-                      "Mesa's EGL (libegl1) or a GPU driver") from None
-    try:
-        w, h = size
-        fbo = ctx.framebuffer(ctx.renderbuffer((w, h)), ctx.depth_renderbuffer((w, h)))
-        fbo.use()
-        ctx.enable(moderngl.DEPTH_TEST)
-        fbo.clear(0.0, 0.0, 0.0, 1.0)
-        renderer = make_renderer(ctx)
-        cam = camera or default_camera
-        renderer.draw(gl_matrix(_projection(cam, w / h) @ cam.view()))
-        pixels = np.frombuffer(fbo.read(components=3), np.uint8).reshape(h, w, 3)
-        return pixels[::-1].copy()  # GL rows run bottom to top
-    finally:
-        ctx.release()
-
-
-def _projection(cam: Camera, aspect: float) -> np.ndarray:
-    d = float(np.linalg.norm(np.subtract(cam.eye, cam.target))) or 1.0
-    return cam.projection(aspect, near=0.01 * d, far=1000.0 * d)
-
-
-def run_window(folder, size, camera: Camera | None, exposure: float | None) -> None:
-    import glfw
-    import moderngl
-
-    make_renderer, default_camera = load_view(folder, exposure)
-    if not glfw.init():
-        raise GiError("cannot open a window (no display?): use --screenshot out.png headless")
-    try:
-        glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
-        glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
-        glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
-        window = glfw.create_window(size[0], size[1], f"gi-view {folder}", None, None)
-        if not window:
-            raise GiError("cannot open a window (no display?): use --screenshot out.png")
-        glfw.make_context_current(window)
-        ctx = moderngl.create_context()
-        renderer = make_renderer(ctx)
-        cam = camera or default_camera
-        offset = np.asarray(cam.eye, float) - np.asarray(cam.target, float)
-        radius = float(np.linalg.norm(offset))
-        yaw, pitch = np.arctan2(offset[0], offset[2]), np.arcsin(offset[1] / radius)
-        state = {"drag": None, "yaw": yaw, "pitch": pitch, "radius": radius}
-
-        def on_scroll(_w, _dx, dy):
-            state["radius"] = float(np.clip(state["radius"] * 0.9 ** dy, 1e-3, 1e6))
-
-        def on_key(_w, key, _sc, action, _mods):
-            if action != glfw.PRESS:
-                return
-            if key == glfw.KEY_ESCAPE:
-                glfw.set_window_should_close(window, True)
-            elif key in (glfw.KEY_EQUAL, glfw.KEY_KP_ADD):
-                renderer.exposure *= 1.5
-            elif key in (glfw.KEY_MINUS, glfw.KEY_KP_SUBTRACT):
-                renderer.exposure /= 1.5
-
-        glfw.set_scroll_callback(window, on_scroll)
-        glfw.set_key_callback(window, on_key)
-        while not glfw.window_should_close(window):
-            x, y = glfw.get_cursor_pos(window)
-            if glfw.get_mouse_button(window, glfw.MOUSE_BUTTON_LEFT) == glfw.PRESS:
-                if state["drag"] is not None:
-                    state["yaw"] -= 0.01 * (x - state["drag"][0])
-                    state["pitch"] = float(np.clip(state["pitch"] + 0.01 * (y - state["drag"][1]),
-                                                   -1.5, 1.5))
-                state["drag"] = (x, y)
-            else:
-                state["drag"] = None
-            r, yw, pt = state["radius"], state["yaw"], state["pitch"]
-            eye = np.asarray(cam.target) + (r * np.cos(pt) * np.sin(yw), r * np.sin(pt),
-                                            r * np.cos(pt) * np.cos(yw))
-            view_cam = Camera(tuple(eye), cam.target, cam.up, cam.fov_y_deg)
-            w, h = glfw.get_framebuffer_size(window)
-            ctx.viewport = (0, 0, w, h)
-            ctx.enable(moderngl.DEPTH_TEST)
-            ctx.clear(0.0, 0.0, 0.0, 1.0)
-            renderer.draw(gl_matrix(_projection(view_cam, w / max(h, 1)) @ view_cam.view()))
-            glfw.swap_buffers(window)
-            glfw.poll_events()
-    finally:
-        glfw.terminate()
-
-
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="gi-view", description=__doc__.splitlines()[0])
-    p.add_argument("folder", help="output folder of `gi-bake bake`, `demo` or `sh`")
+    p.add_argument("source", help="a folder of `gi-bake bake`, `demo` or `sh`, or a baked .glb")
     p.add_argument("--screenshot", help="render headless (EGL) to this PNG and exit")
     p.add_argument("--size", type=_size, default=(640, 480), help="W,H (default 640,480)")
     p.add_argument("--camera", type=_camera, default=None, help="eye,target,up: nine numbers")
     p.add_argument("--exposure", type=float, default=None,
-                   help="display exposure (default: 1 / mean outgoing radiance)")
+                   help="display exposure (default: from the bake)")
+    p.add_argument("--mode", choices=["full", "direct", "lightmap", "sh"], default="full",
+                   help="full GI, direct light only, the lightmap alone, or SH probes only")
+    p.add_argument("--grid", action="store_true", help="draw the lightmap's texel grid")
+    p.add_argument("--charts", action="store_true", help="draw the chart borders")
     args = p.parse_args(argv)
     try:
         if args.screenshot:
             from gi.fileio import write_png
 
-            write_png(args.screenshot, render_offscreen(args.folder, args.size, args.camera,
-                                                        args.exposure))
+            write_png(args.screenshot, render_offscreen(args.source, args.size, args.camera,
+                                                        args.exposure, args.mode, args.grid,
+                                                        args.charts))
             print(f"wrote {args.screenshot}", file=sys.stderr)
         else:
-            run_window(args.folder, args.size, args.camera, args.exposure)
+            run_window(args.source, args.size, args.camera, args.exposure, args.mode,
+                       args.grid, args.charts)
         return 0
     except GiError as err:
         print(f"gi-view: error: {err}", file=sys.stderr)

@@ -18,6 +18,8 @@ import numpy as np
 
 from gi.errors import GiError
 
+from .shaders import DISPLAY, SH_IRRADIANCE, set_sh_uniforms
+
 VERTEX = """
 #version 330
 uniform mat4 mvp;
@@ -31,42 +33,12 @@ void main() {
 
 FRAGMENT = """
 #version 330
-uniform sampler2D alm;
-uniform int groups;
-uniform int m;
-uniform int k_count;
-uniform vec3 coeffs[81];
+""" + SH_IRRADIANCE + DISPLAY + """
 uniform vec3 albedo;
-uniform float exposure;
 in vec3 v_normal;
 out vec4 frag;
-
-// Texture coordinate of normal n in group g: paraboloid (s, t) = n.xy / (1 + |n.z|), clamped
-// half a texel inside its side so bilinear filtering never mixes the two sides or two groups.
-vec2 alm_uv(vec3 n, int g) {
-    float side = n.z >= 0.0 ? 0.0 : 1.0;
-    vec2 st = n.xy / (1.0 + abs(n.z));
-    float x = clamp((st.x + 1.0) * 0.5 * float(m), 0.5, float(m) - 0.5);
-    float y = clamp((1.0 - st.y) * 0.5 * float(m), 0.5, float(m) - 0.5);
-    return vec2((side * float(m) + x) / (2.0 * float(m)), (float(g * m) + y) / float(groups * m));
-}
-
-vec3 srgb(vec3 x) {
-    return mix(12.92 * x, 1.055 * pow(x, vec3(1.0 / 2.4)) - 0.055, step(0.0031308, x));
-}
-
 void main() {
-    vec3 n = normalize(v_normal);
-    vec3 e = vec3(0.0);
-    for (int g = 0; g < groups; ++g) {
-        vec4 a = texture(alm, alm_uv(n, g));
-        for (int c = 0; c < 4; ++c) {
-            int k = 4 * g + c;
-            if (k < k_count) e += a[c] * coeffs[k];
-        }
-    }
-    vec3 x = max(albedo * e / 3.14159265358979 * exposure, 0.0);
-    frag = vec4(srgb(x / (1.0 + x)), 1.0);
+    frag = display(albedo * sh_irradiance(normalize(v_normal)) / 3.14159265358979);
 }
 """
 
@@ -136,12 +108,7 @@ class SHSphereRenderer:
         self.vao = ctx.vertex_array(self.program, [(ctx.buffer(verts.tobytes()), "3f",
                                                     "in_position")],
                                     index_buffer=ctx.buffer(faces.tobytes()))
-        coeffs = np.zeros((81, 3), np.float32)
-        coeffs[: len(scene.coeffs)] = scene.coeffs
-        self.program["coeffs"].write(coeffs.tobytes())
-        self.program["k_count"].value = len(scene.coeffs)
-        self.program["groups"].value = -(-len(scene.coeffs) // 4)
-        self.program["m"].value = scene.m
+        set_sh_uniforms(self.program, scene.coeffs, scene.m)
         self.program["albedo"].value = tuple(float(a) for a in albedo)
         self.exposure = scene.default_exposure if exposure is None else exposure
 

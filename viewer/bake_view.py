@@ -1,0 +1,325 @@
+"""A baked scene in the viewer: static meshes from their lightmaps, dynamic ones from probes.
+
+Static meshes: albedo × E/π + emission, E read bilinearly from the lightmap through the
+lightmap UVs (paper §6). Dynamic meshes: albedo × E(n)/π + emission with
+E(n) = Σ L_lm A_lm(n), A_lm read from its texture at the normal and L_lm as uniforms, from the
+probe grid at the object's centre (paper §5.2.4). Modes: full GI, direct only (the bake's
+bounces = 0 lightmap), lightmap only (E/π, white), SH only (every mesh lit by the probes);
+overlays: the texel grid and chart borders.
+
+Sources: a bake folder (`gi-bake bake`) or its `baked.glb` (static meshes and the RGBM
+lightmap only: no direct-only lightmap, no probes).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from gi.errors import GiError
+
+from .shaders import DISPLAY, SH_IRRADIANCE, set_sh_uniforms
+
+MODES = ("full", "direct", "lightmap", "sh")
+
+STATIC_VERTEX = """
+#version 330
+uniform mat4 mvp;
+in vec3 in_position;
+in vec3 in_normal;
+in vec2 in_uv;
+in vec3 in_albedo;    // per-vertex material, used when vertex_material = 1 (a .glb)
+in vec3 in_emission;
+out vec2 v_uv;
+out vec3 v_normal;
+out vec3 v_albedo;
+out vec3 v_emission;
+void main() {
+    v_uv = in_uv;
+    v_normal = in_normal;
+    v_albedo = in_albedo;
+    v_emission = in_emission;
+    gl_Position = mvp * vec4(in_position, 1.0);
+}
+"""
+
+STATIC_FRAGMENT = """
+#version 330
+""" + SH_IRRADIANCE + DISPLAY + """
+uniform sampler2D lightmap;   // E, full GI
+uniform sampler2D direct;     // E, bounces = 0
+uniform sampler2D albedo_map;
+uniform sampler2D emission_map;
+uniform sampler2D chart_map;  // chart id per texel, -1 in gutters (nearest)
+uniform vec2 atlas_size;
+uniform int mode;             // 0 full, 1 direct, 2 lightmap only, 3 SH only
+uniform int show_grid;
+uniform int show_charts;
+uniform int vertex_material;
+in vec2 v_uv;
+in vec3 v_normal;
+in vec3 v_albedo;
+in vec3 v_emission;
+out vec4 frag;
+const float PI = 3.14159265358979;
+void main() {
+    vec3 e = mode == 1 ? texture(direct, v_uv).rgb : texture(lightmap, v_uv).rgb;
+    if (mode == 3) e = sh_irradiance(normalize(v_normal));
+    vec3 rho = vertex_material == 1 ? v_albedo : texture(albedo_map, v_uv).rgb;
+    vec3 le = vertex_material == 1 ? v_emission : texture(emission_map, v_uv).rgb;
+    vec3 radiance = mode == 2 ? e / PI : rho * e / PI + le;
+    vec4 color = display(radiance);
+    vec2 t = v_uv * atlas_size;
+    if (show_grid == 1) {
+        vec2 f = abs(fract(t) - 0.5);
+        vec2 w = fwidth(t);
+        if (any(greaterThan(f, 0.5 - w))) color.rgb = mix(color.rgb, vec3(0.0), 0.6);
+    }
+    if (show_charts == 1) {
+        ivec2 c = ivec2(floor(t));
+        float id = texelFetch(chart_map, c, 0).r;
+        float right = texelFetch(chart_map, min(c + ivec2(1, 0), ivec2(atlas_size) - 1), 0).r;
+        float down = texelFetch(chart_map, min(c + ivec2(0, 1), ivec2(atlas_size) - 1), 0).r;
+        if (id != right || id != down) color.rgb = vec3(1.0, 0.1, 0.6);
+    }
+    frag = color;
+}
+"""
+
+DYNAMIC_VERTEX = """
+#version 330
+uniform mat4 mvp;
+in vec3 in_position;
+in vec3 in_normal;
+out vec3 v_normal;
+void main() {
+    v_normal = in_normal;
+    gl_Position = mvp * vec4(in_position, 1.0);
+}
+"""
+
+DYNAMIC_FRAGMENT = """
+#version 330
+""" + SH_IRRADIANCE + DISPLAY + """
+uniform vec3 albedo;
+uniform vec3 emission;
+in vec3 v_normal;
+out vec4 frag;
+void main() {
+    frag = display(albedo * sh_irradiance(normalize(v_normal)) / 3.14159265358979 + emission);
+}
+"""
+
+
+@dataclass
+class DynamicMesh:
+    name: str
+    positions: np.ndarray  # (3F, 3) unindexed
+    normals: np.ndarray
+    albedo: np.ndarray
+    emission: np.ndarray
+    coeffs: np.ndarray | None = None  # L_lm at its centre, from the probes
+
+
+@dataclass
+class BakeScene:
+    positions: np.ndarray  # (3F, 3) static triangles, unindexed
+    normals: np.ndarray
+    uv: np.ndarray  # (3F, 2) lightmap UVs, normalised
+    lightmap: np.ndarray  # (H, W, 3) E
+    direct: np.ndarray
+    albedo: np.ndarray
+    emission: np.ndarray
+    chart: np.ndarray  # (H, W) float chart id
+    camera: tuple  # (eye, target)
+    exposure: float
+    dynamic: list[DynamicMesh] = field(default_factory=list)
+    alm_rgba: np.ndarray | None = None
+    alm_m: int = 0
+    static_coeffs: np.ndarray | None = None  # L_lm for "SH only" on static meshes
+    vertex_albedo: np.ndarray | None = None  # (3F, 3): a .glb's materials per vertex
+    vertex_emission: np.ndarray | None = None
+
+
+def _read(path: Path):
+    from gi.fileio import read_image
+
+    if not path.is_file():
+        raise GiError(f"{path.parent}: no {path.name}: give a folder written by `gi-bake bake`")
+    return read_image(path)
+
+
+def load_bake(folder: Path) -> BakeScene:
+    from gi.fileio import read_image_channels
+
+    try:
+        with np.load(folder / "texels.npz") as z:
+            tri_pos, tri_uv = z["tri_pos"], z["tri_uv"]
+            w, h = int(z["width"]), int(z["height"])
+        report = json.loads((folder / "report.json").read_text())
+    except (OSError, KeyError, ValueError) as err:
+        raise GiError(f"{folder}: the bake's files are broken ({err}): bake it again") from None
+    lightmap = _read(folder / "lightmap.exr")
+    e1, e2 = tri_pos[:, 1] - tri_pos[:, 0], tri_pos[:, 2] - tri_pos[:, 0]
+    face_n = np.cross(e1, e2)
+    face_n /= np.maximum(np.linalg.norm(face_n, axis=1, keepdims=True), 1e-30)
+    cam = report.get("camera", {})
+    scene = BakeScene(
+        tri_pos.reshape(-1, 3), np.repeat(face_n, 3, axis=0), (tri_uv / [w, h]).reshape(-1, 2),
+        lightmap, _read(folder / "direct.exr"), _read(folder / "albedo.exr"),
+        _read(folder / "emission.exr"), read_image_channels(folder / "chart.exr", 1)[..., 0],
+        (tuple(cam.get("eye", (0, 0, 3))), tuple(cam.get("target", (0, 0, 0)))),
+        float(cam.get("exposure", 1.0)))
+    if (folder / "alm_rgba.exr").is_file() and (folder / "probes.json").is_file():
+        scene.alm_rgba = read_image_channels(folder / "alm_rgba.exr", 4)
+        scene.alm_m = scene.alm_rgba.shape[1] // 2
+        probes = _read_probes(folder / "probes.json")
+        if (folder / "dynamic.npz").is_file():
+            with np.load(folder / "dynamic.npz") as z:
+                for i in range(int(z["count"])):
+                    pos = z[f"positions_{i}"]
+                    centre = (pos.min(axis=0) + pos.max(axis=0)) / 2
+                    scene.dynamic.append(DynamicMesh(
+                        str(z[f"name_{i}"]), pos, z[f"normals_{i}"], z[f"albedo_{i}"],
+                        z[f"emission_{i}"], probes.irradiance_coeffs_at(centre)))
+        lo, hi = scene.positions.min(axis=0), scene.positions.max(axis=0)
+        scene.static_coeffs = probes.irradiance_coeffs_at((lo + hi) / 2)
+    return scene
+
+
+def _read_probes(path: Path):
+    """The probes of a bake as a gi.probes.ProbeSet (the viewer only interpolates them)."""
+    from gi.probes import ProbeGrid, ProbeSet
+
+    data = json.loads(path.read_text())
+    items = data["probes"]
+    grid = data.get("grid")
+    g = (ProbeGrid(np.asarray(grid["origin"]), np.asarray(grid["step"]), tuple(grid["shape"]))
+         if grid else None)
+    return ProbeSet(np.array([p["position"] for p in items]),
+                    np.array([p["coefficients"] for p in items]),
+                    np.array([p["inside"] for p in items], bool),
+                    [p["key"] for p in items], int(data["lmax"]), g)
+
+
+def load_glb(path: Path) -> BakeScene:
+    """A `baked.glb`: its static meshes and RGBM lightmap (gi's `extras.gi_lightmap`)."""
+    import io
+
+    from PIL import Image
+
+    from gi.scene_io import _split_glb
+    from gi.scene_file import load_scene
+
+    data = path.read_bytes()
+    tree, blob = _split_glb(data)
+    spec = next((m.get("extras", {}).get("gi_lightmap") for m in tree.get("materials", [])
+                 if m.get("extras", {}).get("gi_lightmap")), None)
+    if spec is None:
+        raise GiError(f"{path}: no gi lightmap in this glTF: give a baked.glb from `gi-bake bake`")
+    image = tree["images"][tree["textures"][spec["index"]]["source"]]
+    view = tree["bufferViews"][image["bufferView"]]
+    png = blob[view.get("byteOffset", 0): view.get("byteOffset", 0) + view["byteLength"]]
+    rgbm = np.asarray(Image.open(io.BytesIO(png)).convert("RGBA"), np.float32) / 255.0
+    lightmap = rgbm[..., :3] * rgbm[..., 3:] * float(spec["range"])
+    scene = load_scene(path)
+    pos, nrm, uv, alb, emi = [], [], [], [], []
+    for m in scene.meshes:
+        if m.uv1 is None:
+            continue
+        mat = scene.materials[m.material]
+        pos.append(m.positions[m.faces].reshape(-1, 3))
+        nrm.append(m.normals[m.faces].reshape(-1, 3))
+        uv.append(m.uv1[m.faces].reshape(-1, 2))
+        alb.append(np.tile(mat.albedo, (3 * len(m.faces), 1)))
+        emi.append(np.tile(mat.emission, (3 * len(m.faces), 1)))
+    positions = np.concatenate(pos)
+    lo, hi = positions.min(axis=0), positions.max(axis=0)
+    eye = (lo + hi) / 2 + np.array([0.55, 0.45, 1.0]) * np.linalg.norm(hi - lo) * 0.9
+    h, w = lightmap.shape[:2]
+    # per-vertex albedo/emission go through 1x1 "atlases": the glb keeps them per material
+    return BakeScene(positions, np.concatenate(nrm), np.concatenate(uv), lightmap, lightmap,
+                     np.ones((1, 1, 3), np.float32), np.zeros((1, 1, 3), np.float32),
+                     np.zeros((h, w), np.float32), (tuple(eye), tuple((lo + hi) / 2)),
+                     1.0 / max(float(lightmap.mean()) / np.pi, 1e-9),
+                     vertex_albedo=np.concatenate(alb), vertex_emission=np.concatenate(emi))
+
+
+class BakeRenderer:
+    """GL resources for a BakeScene; `draw(mvp)` into the bound framebuffer."""
+
+    def __init__(self, ctx, scene: BakeScene, exposure: float | None = None,
+                 mode: str = "full", grid: bool = False, charts: bool = False):
+        self.ctx, self.scene = ctx, scene
+        self.mode, self.grid, self.charts = mode, grid, charts
+        self.exposure = scene.exposure if exposure is None else exposure
+        self.static = ctx.program(vertex_shader=STATIC_VERTEX, fragment_shader=STATIC_FRAGMENT)
+        self.textures = {}
+        for unit, (name, img, comps) in enumerate((
+                ("lightmap", scene.lightmap, 3), ("direct", scene.direct, 3),
+                ("albedo_map", scene.albedo, 3), ("emission_map", scene.emission, 3),
+                ("chart_map", scene.chart, 1))):
+            h, w = img.shape[:2]
+            tex = ctx.texture((w, h), comps, np.ascontiguousarray(img, np.float32).tobytes(),
+                              dtype="f4")
+            tex.repeat_x = tex.repeat_y = False
+            if name == "chart_map":
+                import moderngl
+
+                tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            self.textures[name] = (unit, tex)
+        alm = scene.alm_rgba if scene.alm_rgba is not None else np.zeros((2, 4, 4), np.float32)
+        h, w = alm.shape[:2]
+        self.alm = ctx.texture((w, h), 4, np.ascontiguousarray(alm).tobytes(), dtype="f4")
+        self.alm.repeat_x = self.alm.repeat_y = False
+        n = len(scene.positions)
+        alb = scene.vertex_albedo if scene.vertex_albedo is not None else np.zeros((n, 3))
+        emi = scene.vertex_emission if scene.vertex_emission is not None else np.zeros((n, 3))
+        data = np.concatenate([scene.positions, scene.normals, scene.uv, alb, emi],
+                              axis=1).astype(np.float32)
+        self.static_vao = ctx.vertex_array(self.static, [(ctx.buffer(data.tobytes()),
+                                                          "3f 3f 2f 3f 3f", "in_position",
+                                                          "in_normal", "in_uv", "in_albedo",
+                                                          "in_emission")])
+        self.dynamic = ctx.program(vertex_shader=DYNAMIC_VERTEX,
+                                   fragment_shader=DYNAMIC_FRAGMENT)
+        self.dynamic_vaos = []
+        for mesh in scene.dynamic:
+            d = np.concatenate([mesh.positions, mesh.normals], axis=1).astype(np.float32)
+            vao = ctx.vertex_array(self.dynamic, [(ctx.buffer(d.tobytes()), "3f 3f",
+                                                   "in_position", "in_normal")])
+            self.dynamic_vaos.append((mesh, vao))
+
+    def _bind_sh(self, program, coeffs) -> None:
+        self.alm.use(5)
+        program["alm"].value = 5
+        set_sh_uniforms(program, coeffs if coeffs is not None else np.zeros((9, 3)),
+                        max(self.scene.alm_m, 1))
+
+    def draw(self, mvp: bytes) -> None:
+        p = self.static
+        p["mvp"].write(mvp)
+        p["exposure"].value = float(self.exposure)
+        for name, (unit, tex) in self.textures.items():
+            tex.use(unit)
+            p[name].value = unit
+        h, w = self.scene.lightmap.shape[:2]
+        p["atlas_size"].value = (float(w), float(h))
+        p["mode"].value = MODES.index(self.mode)
+        p["show_grid"].value = int(self.grid)
+        p["show_charts"].value = int(self.charts)
+        p["vertex_material"].value = int(self.scene.vertex_albedo is not None)
+        if "alm" in p:
+            self._bind_sh(p, self.scene.static_coeffs)
+        self.static_vao.render()
+        d = self.dynamic
+        for mesh, vao in self.dynamic_vaos:
+            d["mvp"].write(mvp)
+            d["exposure"].value = float(self.exposure)
+            d["albedo"].value = tuple(float(v) for v in mesh.albedo)
+            d["emission"].value = tuple(float(v) for v in mesh.emission)
+            self._bind_sh(d, mesh.coeffs)
+            vao.render()
