@@ -24,8 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from gi.atlas import rasterize  # noqa: E402
 from gi.atlas_uv import XATLAS_MAX_TRIANGLES, UVSettings, lightmap_layouts  # noqa: E402
 from gi.builtin_scenes import load_builtin  # noqa: E402
-from benchlib import command_line  # noqa: E402
-from gi.fileio import write_text_atomic  # noqa: E402
+from benchlib import command_line, publish  # noqa: E402
 from gi.runtime import get_runtime  # noqa: E402
 from gi.scene import Material, Mesh, Scene  # noqa: E402
 
@@ -95,9 +94,7 @@ def main() -> None:
     rt, rows = run(scenes, args.resolution)
     command = command_line("bench_atlas.py", sys.argv[1:])
     text = report(rt, rows, command)
-    print(text)
-    if args.write:
-        write_text_atomic(args.write, text)
+    publish(text, args.write)
 
 
 if __name__ == "__main__":

@@ -18,10 +18,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchlib import command_line  # noqa: E402
+from benchlib import command_line, publish  # noqa: E402
 from gi.bake import BakeSettings, bake, ray_offset  # noqa: E402
 from gi.builtin_scenes import load_builtin  # noqa: E402
-from gi.fileio import write_text_atomic  # noqa: E402
 from gi.runtime import device_buffer, get_program, get_runtime, spread  # noqa: E402
 from gi.trace import build_bvh  # noqa: E402
 
@@ -143,9 +142,7 @@ def main() -> None:
     rt, rows = run(res, args.directions, args.bounces, args.sample_rays)
     text = report(rt, rows, command_line("bench_bake.py", sys.argv[1:]), args.directions,
                   args.bounces, bvh_build_time(rt))
-    print(text)
-    if args.write:
-        write_text_atomic(args.write, text)
+    publish(text, args.write)
 
 
 if __name__ == "__main__":

@@ -21,13 +21,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchlib import command_line, median_time  # noqa: E402
+from benchlib import command_line, median_time, publish  # noqa: E402
 from gi.atlas import triangle_arrays  # noqa: E402
 from gi.bake import BakeSettings, bake  # noqa: E402
 from gi.builtin_scenes import load_builtin  # noqa: E402
 from gi.capture import Capturer  # noqa: E402
 from gi.envmap_layout import Layout, directions, solid_angles  # noqa: E402
-from gi.fileio import write_text_atomic  # noqa: E402
 from gi.runtime import get_runtime  # noqa: E402
 from gi.sh_basis import basis_f64  # noqa: E402
 
@@ -121,9 +120,7 @@ def main() -> None:
         "frames/s on a GeForce 6800.",
         "",
     ])
-    print(text)
-    if args.write:
-        write_text_atomic(args.write, text)
+    publish(text, args.write)
 
 
 if __name__ == "__main__":

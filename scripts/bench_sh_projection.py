@@ -23,8 +23,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from gi.envmap_layout import Layout, directions, solid_angles  # noqa: E402
-from benchlib import command_line, median_time  # noqa: E402
-from gi.fileio import write_text_atomic  # noqa: E402
+from benchlib import command_line, median_time, publish  # noqa: E402
 from gi.runtime import get_runtime, to_device  # noqa: E402
 from gi.sh_basis import basis_f64, coeff_count  # noqa: E402
 from gi.sh_irradiance import alm_table_analytic, alm_table_numeric  # noqa: E402
@@ -125,9 +124,7 @@ def main() -> None:
     rt, bw, rows, alm = bench(sizes, lmaxes, args.repeat)
     command = command_line("bench_sh_projection.py", sys.argv[1:])
     text = report(rt, bw, rows, alm, command)
-    print(text)
-    if args.write:
-        write_text_atomic(args.write, text)
+    publish(text, args.write)
 
 
 if __name__ == "__main__":

@@ -20,8 +20,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchlib import command_line  # noqa: E402
-from gi.fileio import write_text_atomic  # noqa: E402
+from benchlib import command_line, publish  # noqa: E402
 
 CHILD = """
 import json, sys, time
@@ -76,9 +75,7 @@ def main() -> None:
         "software rasteriser on 2 CPU cores.",
         "",
     ])
-    print(text)
-    if args.write:
-        write_text_atomic(args.write, text)
+    publish(text, args.write)
 
 
 if __name__ == "__main__":

@@ -29,3 +29,12 @@ def command_line(script: str, argv: list[str]) -> str:
         elif not a.startswith("--write="):
             out.append(a)
     return " ".join([f"python scripts/{script}", *out])
+
+
+def publish(text: str, path: str | None) -> None:
+    """Print a benchmark's table, and write it to `path` (atomically) when one is given."""
+    print(text)
+    if path:
+        from gi.fileio import write_text_atomic
+
+        write_text_atomic(path, text)
