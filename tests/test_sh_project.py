@@ -76,17 +76,18 @@ def test_unknown_method_refused(rt):
         Projector(rt, Layout("cube", 4), 2, "magic")
 
 
-@pytest.mark.parametrize("kind,n", [("paraboloid", 64), ("cube", 40), ("equirect", 50)])
-@pytest.mark.parametrize("path", ["simd", "scalar", "workgroup"])
+_PATHS = [(kind, n, path) for kind, n in (("paraboloid", 64), ("cube", 40), ("equirect", 52))
+          for path in ("simd", "scalar", "workgroup")
+          if path != "simd" or (2 * n if kind == "equirect" else n) % 8 == 0]
+
+
+@pytest.mark.parametrize("kind,n,path", _PATHS)
 def test_every_reduction_path_agrees(rt, kind, n, path):
-    # The CPU's float8 path, the scalar strided path and the GPU's local-memory tree all give
-    # the float64 answer (n = 50 and 40 are not multiples of 8 for some rows: scalar only).
+    # The CPU's float8 path (rows of a multiple of 8 texels), the scalar strided path and the
+    # GPU's local-memory tree all give the float64 answer.
     from gi.sh_project import Launch
 
     layout = Layout(kind, n)
-    row = 2 * n if kind == "equirect" else n
-    if path == "simd" and row % 8:
-        pytest.skip("rows of this size cannot take the float8 path")
     launch = {"simd": Launch(64, None, False, True), "scalar": Launch(48, None, False, False),
               "workgroup": Launch(256, 64, True, False)}[path]
     texels = np.random.default_rng(9).random((layout.texel_count, 3)).astype(np.float32)
