@@ -41,7 +41,7 @@ class BakeSettings:
     light_samples: int = 16  # area-light samples per texel
     seed: int = 1
     tolerance: float = 1e-3  # for auto bounces
-    max_bounces: int = 200
+    max_bounces: int = 1000  # auto: albedo 0.99 needs ~230 to meet 1e-3
 
     def check(self) -> "BakeSettings":
         if self.directions < 1:

@@ -13,6 +13,10 @@
 // two triangles gets the same edge function in both with opposite signs, so no ray slips
 // between them.
 
+// Watertightness needs a shared edge's function to come out as exact negatives in its two
+// triangles: no fused multiply-adds, which would round the two differently.
+#pragma OPENCL FP_CONTRACT OFF
+
 #define LEAF_BIT 0x80000000u
 #define TRACE_INF 3.0e38f
 
@@ -130,7 +134,10 @@ inline Ray make_ray(float3 org, float3 dir)
 {
     Ray r;
     r.org = org;
-    r.inv_dir = (float3)(1.0f) / dir; // +-inf for zero components: the slab test copes
+    // Zero components become +-1e-20, not +-0: with 1/0 = inf the fma form of the slab test
+    // (lo * inv - org * inv) makes inf - inf = NaN and loses axis-aligned rays.
+    const float3 safe = select(copysign((float3)(1e-20f), dir), dir, fabs(dir) > (float3)(1e-20f));
+    r.inv_dir = (float3)(1.0f) / safe;
     r.org_inv = org * r.inv_dir;
     const float3 ad = fabs(dir);
     const uint kz = (ad.x > ad.y) ? (ad.x > ad.z ? 0u : 2u) : (ad.y > ad.z ? 1u : 2u);

@@ -1,0 +1,70 @@
+"""Ray casting: the device BVH against brute force in float64, watertightness, axis rays."""
+
+import numpy as np
+import trimesh
+
+from gi.trace import build_bvh, trace
+
+
+def brute_force(tris, org, dirs):
+    """Closest hit t (inf for none) of every ray against every triangle, float64 Moller-Trumbore."""
+    v0, e1, e2 = tris[:, 0], tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
+    best = np.full(len(org), np.inf)
+    for o_chunk in range(0, len(org), 256):
+        o = org[o_chunk:o_chunk + 256, None, :]
+        d = dirs[o_chunk:o_chunk + 256, None, :]
+        p = np.cross(d, e2[None])
+        det = np.einsum("rtk,tk->rt", p, e1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / det
+            s = o - v0[None]
+            u = np.einsum("rtk,rtk->rt", s, p) * inv
+            q = np.cross(s, e1[None])
+            v = np.einsum("rtk,rtk->rt", d, q) * inv
+            t = np.einsum("tk,rtk->rt", e2, q) * inv
+            ok = (np.abs(det) > 1e-14) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
+        best[o_chunk:o_chunk + 256] = np.where(ok, t, np.inf).min(axis=1)
+    return best
+
+
+def test_bvh_matches_brute_force(rt):
+    rng = np.random.default_rng(0)
+    mesh = trimesh.creation.icosphere(subdivisions=2)
+    boxes = [trimesh.creation.box(extents=rng.uniform(0.1, 0.5, 3)).apply_translation(
+        rng.uniform(-2, 2, 3)) for _ in range(20)]
+    tris = np.concatenate([np.asarray(m.vertices)[np.asarray(m.faces)] for m in [mesh, *boxes]])
+    bvh = build_bvh(rt, tris)
+    org = rng.uniform(-3, 3, (3000, 3))
+    dirs = rng.normal(size=(3000, 3))
+    # a third of the rays run exactly along an axis (zero direction components)
+    axis = np.eye(3)[rng.integers(0, 3, 1000)] * rng.choice([-1, 1], (1000, 1))
+    dirs[:1000] = axis
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    got = trace(rt, bvh, org, dirs)
+    ref = brute_force(tris, org, dirs)
+    hit = np.isfinite(ref)
+    # the same rays hit; grazing edge cases may differ in which of two equal triangles wins,
+    # not in whether something is hit (allow 0.1% for float32 vs float64 at silhouettes)
+    assert np.mean(np.isfinite(got.t) == hit) > 0.999
+    both = hit & np.isfinite(got.t)
+    assert np.abs(got.t[both] - ref[both]).max() < 1e-4 * 6
+
+
+def test_watertight_through_edges_and_vertices(rt):
+    # rays from the centre of a closed mesh straight at its vertices and edge midpoints, where
+    # a non-watertight test lets rays slip between neighbouring triangles
+    mesh = trimesh.creation.icosphere(subdivisions=3)
+    v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    targets = np.concatenate([v, (v[f[:, 0]] + v[f[:, 1]]) / 2, (v[f[:, 1]] + v[f[:, 2]]) / 2])
+    bvh = build_bvh(rt, v[f])
+    h = trace(rt, bvh, np.zeros_like(targets), targets)
+    assert np.all(h.triangle >= 0)
+
+
+def test_any_hit_and_t_max(rt):
+    tri = np.array([[[-1, -1, 1], [1, -1, 1], [0, 1, 1.0]]])
+    bvh = build_bvh(rt, tri)
+    o = np.zeros((2, 3))
+    d = np.array([[0, 0, 1.0], [0, 0, 1.0]])
+    assert trace(rt, bvh, o, d, any_hit=True).triangle.tolist() == [0, 0]
+    assert trace(rt, bvh, o, d, t_max=0.5).triangle.tolist() == [-1, -1]
