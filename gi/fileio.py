@@ -61,13 +61,23 @@ def _read_pixels(path: Path) -> np.ndarray:
     if not path.is_file():
         raise GiError(f"{path}: no such file")
     oiio = _oiio()
-    buf = oiio.ImageBuf(str(path))
-    if buf.has_error:
-        raise GiError(f"{path}: cannot read image ({_first_line(buf.geterror())})")
-    pixels = buf.get_pixels(oiio.FLOAT)
-    if buf.has_error or pixels is None or pixels.ndim != 3:
-        raise GiError(f"{path}: cannot read image ({_first_line(buf.geterror()) or 'no pixels'})")
+    try:
+        buf = oiio.ImageBuf(str(path))
+        pixels = None if buf.has_error else buf.get_pixels(oiio.FLOAT)
+        problem = _error_text(buf) if buf.has_error or pixels is None else ""
+    except Exception as err:  # the reader's own failure on a mangled file
+        problem = f"{type(err).__name__}"
+        pixels = None
+    if problem or pixels is None or getattr(pixels, "ndim", 0) != 3:
+        raise GiError(f"{path}: cannot read image ({problem or 'no pixels'})")
     return pixels
+
+
+def _error_text(buf) -> str:
+    try:
+        return _first_line(buf.geterror())
+    except Exception:  # a message that is not even text (seen on corrupted EXR headers)
+        return "unreadable error message"
 
 
 def read_image(path: str | os.PathLike) -> np.ndarray:

@@ -1,0 +1,33 @@
+"""Nothing lost: an interrupted bake (SIGINT, SIGTERM) leaves the previous outputs intact."""
+
+import hashlib
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+
+def _digests(folder):
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in folder.iterdir()}
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_interrupted_bake_keeps_the_previous_outputs(tmp_path, sig):
+    out = tmp_path / "bake"
+    base = [sys.executable, "-m", "gi", "bake", "builtin:cornell", "-o", str(out), "--quiet"]
+    first = subprocess.run(base + ["--resolution", "64", "--directions", "16"],
+                           capture_output=True, text=True, timeout=300)
+    assert first.returncode == 0, first.stderr
+    before = _digests(out)
+    # a bake long enough to be stopped in the middle of its trace
+    slow = subprocess.Popen(base + ["--resolution", "512", "--directions", "2048"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)
+    slow.send_signal(sig)
+    _, err = slow.communicate(timeout=300)
+    assert slow.returncode == 130, err
+    assert "interrupted" in err and err.count("\n") == 1
+    assert _digests(out) == before  # every earlier output intact, nothing half-written
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no temporary files left
