@@ -126,6 +126,7 @@ class BakeResult:
     rays: dict = field(default_factory=dict)
     bvh: object = None
     two_sided: np.ndarray | None = None  # (F,) per layout triangle
+    plan: object = None  # the gi.plan.Plan it ran
 
     def image(self, values: np.ndarray, dilate_rt: Runtime | None = None) -> np.ndarray:
         """(H, W, C) atlas image of per-texel values, gutters dilated when a runtime is given."""
@@ -145,13 +146,18 @@ class BakeResult:
         return self.samples.emission + self.samples.albedo * self.irradiance / np.pi
 
 
-def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None) -> BakeResult:
+def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
+         plan=None) -> BakeResult:
+    """Bake by `plan` (gi.plan.make_plan of the scene by default: only the effects it has)."""
+    from .plan import environment_irradiance, make_plan
+
     settings.check()
     if not scene.static_meshes:
         raise GiError("the scene has no static meshes to bake (all are dynamic)")
     if not has_light(scene):
         raise GiError("the scene has no light: no lamps, no emissive surfaces and a black "
                       "environment would bake a black lightmap; add a light or a sky")
+    plan = plan or make_plan(scene, settings)
     timings: dict[str, float] = {}
     t = time.perf_counter()
     atlas = build_atlases(rt, scene, settings.uv_settings())[0]
@@ -166,13 +172,25 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None) -> Ba
 
     t = time.perf_counter()
     em = emitters(scene, tri_pos, tri_mat)
-    e_direct, var_direct = direct_light(rt, bvh, samples, eps, scene, em,
-                                        settings.light_samples if len(em.rows) else 0,
-                                        settings.seed)
+    light_samples = settings.light_samples if len(em.rows) and plan.area_lights else 0
+    e_direct, var_direct = direct_light(rt, bvh, samples, eps, scene, em, light_samples,
+                                        settings.seed, plan.shadows)
+    if plan.environment == "analytic":  # uniform, unoccluded: E = pi L
+        env = scene.environment
+        e_direct = e_direct + np.pi * np.asarray(env.color, np.float32) * env.intensity
+    elif plan.environment == "sh":
+        e_direct = e_direct + environment_irradiance(scene.environment, plan.env_lmax,
+                                                     samples.normal).astype(np.float32)
     timings["direct_s"] = time.perf_counter() - t
     count = len(samples.texel)
-    rays = {"direct": count * (len(scene.lights) + (settings.light_samples if len(em.rows)
-                                                      else 0))}
+    rays = {"direct": count * (len(scene.lights) + light_samples) if plan.shadows else 0}
+    if not plan.gather:
+        timings["trace_s"] = timings["bounces_s"] = 0.0
+        rays["gather"] = 0
+        return BakeResult(scene, atlas, samples, settings, e_direct, e_direct.copy(),
+                          np.sqrt(np.maximum(var_direct, 0)), 0, None, timings, rays, bvh,
+                          np.array([m.double_sided for m in scene.materials],
+                                   np.uint8)[tri_mat], plan)
 
     t = time.perf_counter()
     two_sided = np.array([m.double_sided for m in scene.materials], np.uint8)[tri_mat]
@@ -199,8 +217,8 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None) -> Ba
 
     e, var_gather = gather(None)  # bounces = 0: direct light and the environment
     direct_total = e.copy()
-    auto = settings.bounces == "auto"
-    limit = settings.max_bounces if auto else settings.bounces
+    auto = plan.bounces == "auto"
+    limit = settings.max_bounces if auto else plan.bounces
     run, converged, prev_step = 0, None, None
     while run < limit:
         e_next, var_gather = gather(e)
@@ -223,4 +241,4 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None) -> Ba
     timings["bounces_s"] = time.perf_counter() - t
     std = np.sqrt(np.maximum(var_direct + var_gather, 0.0))
     return BakeResult(scene, atlas, samples, settings, e, direct_total, std, run, converged,
-                      timings, rays, bvh, two_sided)
+                      timings, rays, bvh, two_sided, plan)

@@ -142,12 +142,15 @@ def cmd_bake(args: argparse.Namespace) -> int:
     from .bake_outputs import write_bake_outputs
     from .runtime import get_runtime
 
+    from .plan import make_plan
+
     t0 = time.perf_counter()
     scene = _load(args.scene)
     settings = _bake_settings(args, scene)
     rt = get_runtime(args.device)
     load_s = time.perf_counter() - t0
-    result = bake(rt, scene, settings, _Progress(args.quiet))
+    plan = make_plan(scene, settings, args.all_effects)
+    result = bake(rt, scene, settings, _Progress(args.quiet), plan)
     for w in result.atlas.layout.warnings:
         _warn(w)
     if result.converged is False:
@@ -156,7 +159,7 @@ def cmd_bake(args: argparse.Namespace) -> int:
     t_probes = time.perf_counter()
     from .probes import bake_probes, write_probes
 
-    probes = bake_probes(rt, result, out)
+    probes = bake_probes(rt, result, out) if plan.probes else None
     extra = {"load": load_s}
     if probes is not None:
         write_probes(out, probes)
@@ -172,6 +175,23 @@ def cmd_bake(args: argparse.Namespace) -> int:
           f"{result.bounces_run} bounces in {time.perf_counter() - t0:.1f} s (trace "
           f"{result.rays['gather'] / max(t['trace_s'], 1e-9) / 1e6:.1f} Mrays/s)")
     _info(f"wrote {out.resolve()} (lightmap.exr, baked.glb, report.json, preview.png)")
+    return 0
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    from .plan import estimate, make_plan
+    from .runtime import get_runtime
+
+    scene = _load(args.scene)
+    settings = _bake_settings(args, scene)
+    plan = make_plan(scene, settings, args.all_effects)
+    print(f"plan for {scene.name}:")
+    for line in plan.lines():
+        print("  " + line)
+    est = estimate(get_runtime(args.device), scene, settings, plan)
+    print(f"estimate: {est['texels']} texels, {est['rays']:,} rays, {est['memory_mib']} MiB on "
+          f"the device, about {est['seconds']} s of tracing at {est['rays_per_s']:,} rays/s "
+          "(measured now)")
     return 0
 
 
@@ -193,6 +213,8 @@ def _add_bake_options(p: argparse.ArgumentParser, scene: bool = True) -> None:
                    help="area-light samples per texel")
     p.add_argument("--seed", type=int, default=None, help="random seed (same seed, same bake)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument("--all-effects", action="store_true",
+                   help="simulate every effect, even those the plan proves absent")
 
 
 def _uv_settings(args: argparse.Namespace, scene):
@@ -317,6 +339,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_bake_options(p)
     p.add_argument("-o", "--output", default="bake", help="output folder")
     p.set_defaults(func=cmd_bake)
+
+    p = sub.add_parser("plan", help="which effects will be simulated, which skipped, and why")
+    _add_bake_options(p)
+    p.set_defaults(func=cmd_plan)
 
     p = sub.add_parser("sample", help="baked irradiance at points (CSV x,y,z in, CSV out)")
     p.add_argument("folder", help="a folder written by gi-bake bake")

@@ -67,7 +67,8 @@ def emitters(scene: Scene, triangles: np.ndarray, material: np.ndarray) -> Emitt
 
 
 def direct_light(rt: Runtime, bvh, samples, eps: float, scene: Scene, em: Emitters,
-                 light_samples: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+                 light_samples: int, seed: int, shadows: bool = True
+                 ) -> tuple[np.ndarray, np.ndarray]:
     """(E (T, 3), variance (T,)) of the direct light at the texel samples."""
     count = len(samples.position)
     lights = pack_lights(scene)
@@ -82,7 +83,8 @@ def direct_light(rt: Runtime, bvh, samples, eps: float, scene: Scene, em: Emitte
                      np.int32(len(lights)),
                      to_device(rt, em.rows if len(em.rows) else dummy),
                      to_device(rt, em.cdf if len(em.cdf) else dummy[:1]),
-                     np.int32(len(em.rows)), np.int32(light_samples), np.uint32(seed),
+                     np.int32(len(em.rows)), np.int32(light_samples), np.int32(shadows),
+                     np.uint32(seed),
                      e_buf, v_buf)
     cl.enqueue_copy(rt.queue, e, e_buf)
     cl.enqueue_copy(rt.queue, var, v_buf)

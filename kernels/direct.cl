@@ -1,7 +1,8 @@
 // Direct light per texel (paper §6.2, by shadow rays): the sun and other directional lights,
 // point and spot lights (inverse square, the KHR_lights_punctual spot falloff), and emissive
 // triangles as area lights sampled by power (next-event estimation). Host twin: gi/direct.py.
-// The environment's direct light comes through the gather's misses (gather.cl).
+// The environment's direct light comes through the gather's misses (gather.cl). With
+// shadows = 0 (the plan proved nothing can occlude) no shadow ray is cast.
 //
 // Units (docs/conventions.md): directional E = I cos(theta); point/spot E = I cos(theta) / d^2
 // (times the spot's angular attenuation); an area light of radiance Le gives
@@ -20,7 +21,7 @@ __kernel void direct_light(__global const BVH4Node *nodes, __global const float4
                            __global const float *shade_n, const uint count, const float eps,
                            __global const float *lights, const int n_lights,
                            __global const float *emitters, __global const float *cdf,
-                           const int n_emitters, const int samples,
+                           const int n_emitters, const int samples, const int shadows,
                            const uint seed, __global float *e_out, __global float *var_out)
 {
     const uint i = get_global_id(0);
@@ -56,9 +57,8 @@ __kernel void direct_light(__global const BVH4Node *nodes, __global const float4
         const float cos_x = dot(n, w);
         if (cos_x <= 0.0f || falloff <= 0.0f)
             continue;
-        const Hit h = trace_ray(nodes, tris, n_tris, org, w, 0.0f,
-                                kind == 0 ? TRACE_INF : dist * (1.0f - 1e-5f), 1);
-        if (h.tri < 0)
+        if (!shadows || trace_ray(nodes, tris, n_tris, org, w, 0.0f,
+                                  kind == 0 ? TRACE_INF : dist * (1.0f - 1e-5f), 1).tri < 0)
             e += rgb * (cos_x * falloff);
     }
     float mean = 0.0f, m2 = 0.0f; // Welford's running variance of the luminance estimate
@@ -97,9 +97,8 @@ __kernel void direct_light(__global const BVH4Node *nodes, __global const float4
             if (cos_x > 0.0f && cos_y > 0.0f) {
                 const float3 so = y - org;
                 const float sd = length(so);
-                const Hit hit = trace_ray(nodes, tris, n_tris, org, so / sd, 0.0f,
-                                          sd * (1.0f - 1e-4f), 1);
-                if (hit.tri < 0) // pdf of y: p_pick / area
+                if (!shadows || trace_ray(nodes, tris, n_tris, org, so / sd, 0.0f,
+                                          sd * (1.0f - 1e-4f), 1).tri < 0) // pdf: p_pick/area
                     sample = (float3)(E[9], E[10], E[11]) * (cos_x * cos_y / d2 * E[12] / p_pick);
             }
         }

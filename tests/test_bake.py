@@ -13,10 +13,14 @@ from gi.errors import GiError
 from gi.scene import Environment
 
 
-def _bake(rt, spec, **kw):
+def _bake(rt, spec, all_effects=False, **kw):
+    """Bake a built-in; `all_effects` turns off the plan's shortcuts so rays are traced."""
+    from gi.plan import make_plan
+
     settings = dict(resolution=64, directions=64, bounces=0)
     settings.update(kw)
-    return bake(rt, load_builtin(spec), BakeSettings(**settings))
+    scene, s = load_builtin(spec), BakeSettings(**settings)
+    return bake(rt, scene, s, plan=make_plan(scene, s, all_effects))
 
 
 @pytest.mark.parametrize("rho", [0.5, 0.9])
@@ -46,7 +50,11 @@ def test_integrating_sphere_truncated_sum(rt, bounces):
 
 
 def test_furnace(rt):
-    r = _bake(rt, "builtin:furnace?albedo=0.8&radiance=1.5", bounces=2)
+    from gi.plan import make_plan
+
+    scene = load_builtin("builtin:furnace?albedo=0.8&radiance=1.5")
+    settings = BakeSettings(resolution=64, directions=64, bounces=2)
+    r = bake(rt, scene, settings, plan=make_plan(scene, settings, all_effects=True))
     # a convex object sees only the uniform sky: E = pi L, every ray a miss (no variance)
     assert np.abs(r.irradiance / (pi * 1.5) - 1).max() < 1e-5
     assert np.all(r.std_error < 1e-5)
@@ -71,17 +79,27 @@ def test_point_light_over_a_plane(rt):
 def test_sun_and_sky_over_a_plane(rt):
     r = _bake(rt, "builtin:plane-sky?light=sun&irradiance=3&elevation=30")
     assert np.allclose(r.irradiance, 3 * np.sin(np.radians(30)), rtol=1e-5)
-    r = _bake(rt, "builtin:plane-sky?light=sky&radiance=2")
-    # an upward plane under a uniform upper-hemisphere sky: E = pi L
+    # an upward plane under a uniform upper-hemisphere sky: E = pi L. Sampled by the gather
+    # (all effects on), every cosine ray sees L: exact to float32
+    from gi.plan import make_plan
+
+    scene = load_builtin("builtin:plane-sky?light=sky&radiance=2")
+    settings = BakeSettings(resolution=64, directions=64, bounces=0)
+    r = bake(rt, scene, settings, plan=make_plan(scene, settings, all_effects=True))
     assert np.allclose(r.irradiance, 2 * pi, rtol=1e-5)
+    # planned, through the sky's SH (lmax 1 is exact for it) on a 512-row equirect: the
+    # midpoint quadrature errs by ~(pi/512)^2/24 relative, well under 1e-4
+    r = _bake(rt, "builtin:plane-sky?light=sky&radiance=2")
+    assert r.plan.environment == "sh" and r.rays["gather"] == 0
+    assert np.allclose(r.irradiance, 2 * pi, rtol=1e-4)
 
 
 def test_uniform_sphere_estimator_agrees_with_cosine(rt):
     # Paper eq. 11 (uniform directions, E = 4 pi/N sum L max(n.w, 0)) and cosine sampling
     # (E = pi/N sum L) estimate the same integral: on the sky-lit plane the cosine estimate
     # is exact and the uniform one scatters around it.
-    cos = _bake(rt, "builtin:plane-sky?light=sky&radiance=1", estimator="cosine")
-    uni = _bake(rt, "builtin:plane-sky?light=sky&radiance=1", estimator="uniform")
+    cos = _bake(rt, "builtin:plane-sky?light=sky&radiance=1", True, estimator="cosine")
+    uni = _bake(rt, "builtin:plane-sky?light=sky&radiance=1", True, estimator="uniform")
     e = uni.irradiance @ LUMINANCE
     se_mean = np.sqrt(np.sum(uni.std_error ** 2)) / len(e)
     assert abs(e.mean() - pi) < 4 * se_mean + 1e-6
@@ -158,12 +176,16 @@ def test_bad_settings(rt):
 
 def test_tiny_and_huge_scenes_bake_alike(rt):
     # the same furnace at 1 mm and at 10 km: self-intersection offsets scale with the scene
+    from gi.plan import make_plan
+
     results = []
     for scale in (1e-3, 1e4):
         scene = load_builtin("builtin:furnace")
         for m in scene.meshes:
             m.positions = m.positions * scale
-        results.append(bake(rt, scene, BakeSettings(resolution=64, directions=32, bounces=1)))
+        settings = BakeSettings(resolution=64, directions=32, bounces=1)
+        # every effect on, so rays are really traced from the scaled surfaces
+        results.append(bake(rt, scene, settings, plan=make_plan(scene, settings, True)))
     for r in results:
         assert np.abs(r.irradiance / pi - 1).max() < 1e-4  # no acne: every ray escapes
 
