@@ -127,6 +127,7 @@ class BakeResult:
     bvh: object = None
     two_sided: np.ndarray | None = None  # (F,) per layout triangle
     plan: object = None  # the gi.plan.Plan it ran
+    reused: list = field(default_factory=list)  # stages taken from the stage cache
 
     def image(self, values: np.ndarray, dilate_rt: Runtime | None = None) -> np.ndarray:
         """(H, W, C) atlas image of per-texel values, gutters dilated when a runtime is given."""
@@ -146,10 +147,54 @@ class BakeResult:
         return self.samples.emission + self.samples.albedo * self.irradiance / np.pi
 
 
+def _cached_atlas(rt: Runtime, scene: Scene, settings: BakeSettings, cache, reused: list):
+    """The atlas from the stage cache when its key matches, else built (and kept)."""
+    from .atlas_uv import AtlasLayout
+    from .stage_cache import atlas_key
+
+    key = atlas_key(scene, settings)
+    hit = cache.get("atlas", key) if cache else None
+    if hit is not None:
+        layout = AtlasLayout(int(hit["width"]), int(hit["height"]), hit["mesh_ids"],
+                             hit["face_ids"], hit["uv"], hit["chart"], str(hit["method"]))
+        atlas = Atlas(layout, hit["triangle"], hit["bary"], hit["position"], hit["normal"],
+                      np.zeros_like(hit["position"]), np.zeros_like(hit["position"]),
+                      hit["coverage"])
+        atlas_materials(scene, atlas)  # albedos are not in the key: always from the scene
+        reused.append("atlas")
+        return atlas, key
+    atlas = build_atlases(rt, scene, settings.uv_settings())[0]
+    if cache:
+        lay = atlas.layout
+        cache.put("atlas", key, dict(
+            width=lay.width, height=lay.height, mesh_ids=lay.mesh_ids, face_ids=lay.face_ids,
+            uv=lay.uv, chart=lay.chart, method=lay.method, triangle=atlas.triangle,
+            bary=atlas.bary, position=atlas.position, normal=atlas.normal,
+            coverage=atlas.coverage))
+    return atlas, key
+
+
+def atlas_materials(scene: Scene, atlas: Atlas) -> None:
+    """Fill the atlas's albedo and emission from the scene's materials (textures included)."""
+    from .atlas import _apply_textures
+
+    mask = atlas.mask
+    tri = atlas.triangle[mask]
+    mat = np.array([m.material for m in scene.meshes])[atlas.layout.mesh_ids[tri]]
+    albedo = np.array([m.albedo for m in scene.materials], np.float32)
+    emission = np.array([m.emission for m in scene.materials], np.float32)
+    atlas.albedo[mask] = albedo[mat]
+    atlas.emission[mask] = emission[mat]
+    _apply_textures(scene, atlas)
+
+
 def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
-         plan=None) -> BakeResult:
-    """Bake by `plan` (gi.plan.make_plan of the scene by default: only the effects it has)."""
+         plan=None, cache=None) -> BakeResult:
+    """Bake by `plan` (gi.plan.make_plan of the scene by default: only the effects it has).
+    With a gi.stage_cache.StageCache, the atlas and the gather record are reused when their
+    inputs are unchanged (BakeResult.reused says which)."""
     from .plan import environment_irradiance, make_plan
+    from .stage_cache import record_key
 
     settings.check()
     if not scene.static_meshes:
@@ -159,8 +204,9 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
                       "environment would bake a black lightmap; add a light or a sky")
     plan = plan or make_plan(scene, settings)
     timings: dict[str, float] = {}
+    reused: list[str] = []
     t = time.perf_counter()
-    atlas = build_atlases(rt, scene, settings.uv_settings())[0]
+    atlas, akey = _cached_atlas(rt, scene, settings, cache, reused)
     timings["atlas_s"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -190,15 +236,28 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
         return BakeResult(scene, atlas, samples, settings, e_direct, e_direct.copy(),
                           np.sqrt(np.maximum(var_direct, 0)), 0, None, timings, rays, bvh,
                           np.array([m.double_sided for m in scene.materials],
-                                   np.uint8)[tri_mat], plan)
+                                   np.uint8)[tri_mat], plan, reused)
 
     t = time.perf_counter()
     two_sided = np.array([m.double_sided for m in scene.materials], np.uint8)[tri_mat]
-    record = trace_record(rt, bvh, samples, atlas.layout, two_sided, eps, settings.directions,
-                          settings.estimator, settings.seed,
-                          progress and (lambda a, b: progress("trace", a, b)))
+    rkey = record_key(scene, settings, akey)
+    hit = cache.get("record", rkey) if cache else None
+    if hit is not None:
+        record = to_device(rt, hit["record"])
+        reused.append("record")
+        rays["gather"] = 0
+    else:
+        record = trace_record(rt, bvh, samples, atlas.layout, two_sided, eps,
+                              settings.directions, settings.estimator, settings.seed,
+                              progress and (lambda a, b: progress("trace", a, b)))
+        rays["gather"] = count * settings.directions
+        if cache:
+            import pyopencl as cl
+
+            host = np.empty(count * settings.directions, np.uint32)
+            cl.enqueue_copy(rt.queue, host, record)
+            cache.put("record", rkey, {"record": host})
     timings["trace_s"] = time.perf_counter() - t
-    rays["gather"] = count * settings.directions
 
     t = time.perf_counter()
     env = environment_params(scene.environment)
@@ -241,4 +300,4 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
     timings["bounces_s"] = time.perf_counter() - t
     std = np.sqrt(np.maximum(var_direct + var_gather, 0.0))
     return BakeResult(scene, atlas, samples, settings, e, direct_total, std, run, converged,
-                      timings, rays, bvh, two_sided, plan)
+                      timings, rays, bvh, two_sided, plan, reused)

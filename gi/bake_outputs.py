@@ -60,6 +60,8 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict) -> dict:
             **{k: {"ran": True, "seconds": round(v, 4)} for k, v in extra_timings.items()},
         },
         "plan": result.plan.to_json() if result.plan is not None else None,
+        "bake_key": getattr(result, "key", None),
+        "reused": list(result.reused),
         "rays": rays_gather + rays_direct,
         "camera": {"eye": [float(v) for v in result.scene.view()[0]],
                    "target": [float(v) for v in result.scene.view()[1]],

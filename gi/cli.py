@@ -150,12 +150,22 @@ def cmd_bake(args: argparse.Namespace) -> int:
     rt = get_runtime(args.device)
     load_s = time.perf_counter() - t0
     plan = make_plan(scene, settings, args.all_effects)
-    result = bake(rt, scene, settings, _Progress(args.quiet), plan)
+    out = Path(args.output)
+    from .stage_cache import StageCache, bake_key
+
+    key = bake_key(scene, settings, plan)
+    if _bake_is_current(out, key):
+        _info(f"{out.resolve()} is up to date: the scene and settings are unchanged, nothing "
+              "to do")
+        return 0
+    result = bake(rt, scene, settings, _Progress(args.quiet), plan, StageCache(out / ".gi-cache"))
+    result.key = key
     for w in result.atlas.layout.warnings:
         _warn(w)
     if result.converged is False:
         _warn(f"auto bounces stopped at {result.bounces_run} without meeting the tolerance")
-    out = Path(args.output)
+    if result.reused:
+        _info(f"reused from the last bake: {', '.join(result.reused)} (inputs unchanged)")
     t_probes = time.perf_counter()
     from .probes import bake_probes, write_probes
 
@@ -172,10 +182,25 @@ def cmd_bake(args: argparse.Namespace) -> int:
     t = result.timings
     _info(f"baked {scene.name}: {result.atlas.layout.width}x{result.atlas.layout.height} "
           f"atlas, {len(result.samples.texel)} texels, {settings.directions} directions, "
-          f"{result.bounces_run} bounces in {time.perf_counter() - t0:.1f} s (trace "
-          f"{result.rays['gather'] / max(t['trace_s'], 1e-9) / 1e6:.1f} Mrays/s)")
+          f"{result.bounces_run} bounces in {time.perf_counter() - t0:.1f} s ("
+          + ("the gather record reused" if "record" in result.reused else
+             f"trace {result.rays['gather'] / max(t['trace_s'], 1e-9) / 1e6:.1f} Mrays/s")
+          + ")")
     _info(f"wrote {out.resolve()} (lightmap.exr, baked.glb, report.json, preview.png)")
     return 0
+
+
+BAKE_OUTPUTS = ("lightmap.exr", "direct.exr", "radiance.exr", "error.exr", "baked.glb",
+                "baked_unlit.glb", "texels.npz", "report.json", "preview.png")
+
+
+def _bake_is_current(out: Path, key: str) -> bool:
+    """Whether `out` holds a complete bake made from exactly these inputs."""
+    try:
+        report = json.loads((out / "report.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return report.get("bake_key") == key and all((out / f).is_file() for f in BAKE_OUTPUTS)
 
 
 def cmd_plan(args: argparse.Namespace) -> int:

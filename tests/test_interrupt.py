@@ -10,7 +10,8 @@ import pytest
 
 
 def _digests(folder):
-    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in folder.iterdir()}
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in folder.rglob("*") if p.is_file()}
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
@@ -30,4 +31,5 @@ def test_interrupted_bake_keeps_the_previous_outputs(tmp_path, sig):
     assert slow.returncode == 130, err
     assert "interrupted" in err and err.count("\n") == 1
     assert _digests(out) == before  # every earlier output intact, nothing half-written
-    assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no temporary files left
+    # no temporary files left (they start with a dot; the stage cache is a folder)
+    assert not [p for p in out.rglob("*") if p.is_file() and p.name.startswith(".")]
