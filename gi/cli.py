@@ -220,6 +220,23 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from .runtime import get_runtime
+    from .scene_file import load_scene
+    from .sweep import parse_vary, sweep, table, write_sweep
+
+    vary = parse_vary(args.vary or [])
+    scene = _load(args.scene)
+    base = _bake_settings(args, scene)
+    rows, reference = sweep(get_runtime(args.device), args.scene,
+                            lambda: load_scene(args.scene), base, vary, args.reference,
+                            _Progress(args.quiet))
+    print(table(rows))
+    files = write_sweep(Path(args.output), args.scene, rows, reference)
+    _info(f"reference: {reference}; wrote {', '.join(str(f) for f in files)}")
+    return 0
+
+
 def cmd_sample(args: argparse.Namespace) -> int:
     from .sample import sample_points
 
@@ -368,6 +385,16 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plan", help="which effects will be simulated, which skipped, and why")
     _add_bake_options(p)
     p.set_defaults(func=cmd_plan)
+
+    p = sub.add_parser("sweep", help="what accuracy costs in time: a table and a Pareto plot")
+    _add_bake_options(p)
+    p.add_argument("--vary", action="append", metavar="NAME=V1,V2",
+                   help="directions, bounces, resolution or light_samples (repeatable)")
+    p.add_argument("--reference", choices=["auto", "analytic", "converged"], default="auto",
+                   help="the closed form of a built-in (auto when it has one), else a "
+                        "converged bake")
+    p.add_argument("-o", "--output", default="sweep", help="output folder")
+    p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("sample", help="baked irradiance at points (CSV x,y,z in, CSV out)")
     p.add_argument("folder", help="a folder written by gi-bake bake")
