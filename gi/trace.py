@@ -54,8 +54,12 @@ def morton_codes(centroids: np.ndarray) -> np.ndarray:
         | _expand_bits(q[:, 2])
 
 
+SAH_MAX_TRIANGLES = 12_000  # up to here a binned-SAH tree on the host; past it the LBVH
+
+
 def build_bvh(rt: Runtime, triangles: np.ndarray) -> BVH:
-    """BVH over (F, 3, 3) world-space triangles."""
+    """BVH over (F, 3, 3) world-space triangles: binned SAH for small scenes (a better tree,
+    ~0.5 s for 5k triangles in numpy), the device LBVH for large ones (1 M in ~1 s)."""
     t0 = time.perf_counter()
     tris = np.asarray(triangles, np.float64).reshape(-1, 3, 3)
     n = len(tris)
@@ -64,6 +68,17 @@ def build_bvh(rt: Runtime, triangles: np.ndarray) -> BVH:
     if not np.all(np.isfinite(tris)):
         raise GiError("triangle corners must be finite to build the ray-casting BVH")
     check_allocation(rt, max(n - 1, 1) * NODE_BYTES + n * 48, "the triangle count")
+    if 1 < n <= SAH_MAX_TRIANGLES:
+        left, right, box = sah_binary(tris)
+        binary = np.zeros(n - 1, _NODE)
+        binary["lo_l"], binary["hi_l"] = box[:, 0], box[:, 1]
+        binary["lo_r"], binary["hi_r"] = box[:, 2], box[:, 3]
+        binary["left"], binary["right"] = left, right
+        corners = np.zeros((n, 3, 4), np.float32)
+        corners[..., :3] = tris
+        nodes = to_device(rt, collapse_to_bvh4(binary))
+        rt.queue.finish()
+        return BVH(nodes, to_device(rt, corners), np.arange(n), n, time.perf_counter() - t0)
     codes = morton_codes(tris.mean(axis=1))
     order = np.argsort(codes, kind="stable")
     codes = np.ascontiguousarray(codes[order], np.uint32)
@@ -86,6 +101,60 @@ def build_bvh(rt: Runtime, triangles: np.ndarray) -> BVH:
     q.finish()
     return BVH(nodes, tri_buf, order, n, time.perf_counter() - t0)
 
+
+def sah_binary(tris: np.ndarray, bins: int = 16):
+    """A binary tree by binned SAH (16 bins on the longest centroid axis), one triangle a
+    leaf: (left, right, boxes (n-1, 4, 3): lo_l, hi_l, lo_r, hi_r) as bvh_internal makes."""
+    n = len(tris)
+    lo_t, hi_t = tris.min(axis=1), tris.max(axis=1)
+    cent = (lo_t + hi_t) / 2
+    nodes_left = np.zeros(n - 1, np.uint32); nodes_right = np.zeros(n - 1, np.uint32)
+    box = np.zeros((n - 1, 4, 3), np.float32)  # lo_l, hi_l, lo_r, hi_r
+    LEAF = np.uint32(0x80000000)
+    next_id = [1]
+    stack = [(0, np.arange(n))]
+    def bounds(idx):
+        return lo_t[idx].min(axis=0), hi_t[idx].max(axis=0)
+    def area(lo, hi):
+        d = np.maximum(hi - lo, 0)
+        return d[..., 0]*d[..., 1] + d[..., 1]*d[..., 2] + d[..., 2]*d[..., 0]
+    while stack:
+        node, idx = stack.pop()
+        c = cent[idx]
+        clo, chi = c.min(axis=0), c.max(axis=0)
+        axis = int(np.argmax(chi - clo))
+        span = chi[axis] - clo[axis]
+        split = None
+        if span > 0 and len(idx) > 2:
+            b = np.minimum(((c[:, axis] - clo[axis]) / span * bins).astype(int), bins - 1)
+            cnt = np.bincount(b, minlength=bins)
+            blo = np.full((bins, 3), np.inf); bhi = np.full((bins, 3), -np.inf)
+            np.minimum.at(blo, b, lo_t[idx]); np.maximum.at(bhi, b, hi_t[idx])
+            llo = np.minimum.accumulate(blo, axis=0); lhi = np.maximum.accumulate(bhi, axis=0)
+            rlo = np.minimum.accumulate(blo[::-1], axis=0)[::-1]; rhi = np.maximum.accumulate(bhi[::-1], axis=0)[::-1]
+            lc = np.cumsum(cnt); rc = len(idx) - lc
+            cost = area(llo[:-1], lhi[:-1]) * lc[:-1] + area(rlo[1:], rhi[1:]) * rc[:-1]
+            cost[(lc[:-1] == 0) | (rc[:-1] == 0)] = np.inf
+            k = int(np.argmin(cost))
+            if np.isfinite(cost[k]):
+                mask = b <= k
+                split = (idx[mask], idx[~mask])
+        if split is None:  # equal centroids or two triangles: halve in index order
+            order = idx[np.argsort(c[:, axis], kind="stable")]
+            h = len(order) // 2
+            split = (order[:h], order[h:])
+        children = []
+        for side, sub in enumerate(split):
+            lo, hi = bounds(sub)
+            box[node, 2 * side], box[node, 2 * side + 1] = lo, hi
+            if len(sub) == 1:
+                children.append(LEAF | np.uint32(sub[0]))
+            else:
+                cid = next_id[0]; next_id[0] += 1
+                children.append(np.uint32(cid))
+                stack.append((cid, sub))
+        nodes_left[node], nodes_right[node] = children
+    return nodes_left, nodes_right, box
 
 def collapse_to_bvh4(binary: np.ndarray) -> np.ndarray:
     """4-wide nodes from the binary LBVH: each takes the children of its binary node's

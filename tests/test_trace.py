@@ -68,3 +68,23 @@ def test_any_hit_and_t_max(rt):
     d = np.array([[0, 0, 1.0], [0, 0, 1.0]])
     assert trace(rt, bvh, o, d, any_hit=True).triangle.tolist() == [0, 0]
     assert trace(rt, bvh, o, d, t_max=0.5).triangle.tolist() == [-1, -1]
+
+
+def test_sah_and_lbvh_trees_give_the_same_hits(rt, monkeypatch):
+    # small scenes get a binned-SAH tree on the host, large ones the device LBVH: both must
+    # find the same closest hits
+    import gi.trace as trace_mod
+
+    rng = np.random.default_rng(4)
+    boxes = [trimesh.creation.box(extents=rng.uniform(0.1, 0.6, 3)).apply_translation(
+        rng.uniform(-2, 2, 3)) for _ in range(40)]
+    tris = np.concatenate([np.asarray(m.vertices)[np.asarray(m.faces)] for m in boxes])
+    org = rng.uniform(-3, 3, (4000, 3))
+    dirs = rng.normal(size=(4000, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    sah = trace(rt, build_bvh(rt, tris), org, dirs)
+    monkeypatch.setattr(trace_mod, "SAH_MAX_TRIANGLES", 0)
+    lbvh = trace(rt, build_bvh(rt, tris), org, dirs)
+    assert np.array_equal(np.isfinite(sah.t), np.isfinite(lbvh.t))
+    both = np.isfinite(sah.t)
+    assert np.allclose(sah.t[both], lbvh.t[both], rtol=1e-6)
