@@ -103,7 +103,7 @@ def rasterize(rt: Runtime, scene: Scene, layout: AtlasLayout) -> Atlas:
                   fetch("pos", np.float32, 3), fetch("nrm", np.float32, 3),
                   fetch("alb", np.float32, 3), fetch("emi", np.float32, 3),
                   fetch("cov", np.float32, 1))
-    _apply_textures(scene, atlas)
+    apply_textures(scene, atlas)
     atlas.seconds = time.perf_counter() - t0
     return atlas
 
@@ -181,7 +181,7 @@ def _give_orphans_a_texel(rt: Runtime, layout: AtlasLayout, key_buf) -> None:
     cl.enqueue_copy(rt.queue, key_buf, key)
 
 
-def _apply_textures(scene: Scene, atlas: Atlas) -> None:
+def apply_textures(scene: Scene, atlas: Atlas) -> None:
     """Multiply albedo/emission by their textures at each sample's texture coordinates."""
     layout = atlas.layout
     filled = np.nonzero(atlas.mask)

@@ -176,7 +176,7 @@ def _cached_atlas(rt: Runtime, scene: Scene, settings: BakeSettings, cache, reus
 
 def atlas_materials(scene: Scene, atlas: Atlas) -> None:
     """Fill the atlas's albedo and emission from the scene's materials (textures included)."""
-    from .atlas import _apply_textures
+    from .atlas import apply_textures
 
     mask = atlas.mask
     tri = atlas.triangle[mask]
@@ -185,7 +185,7 @@ def atlas_materials(scene: Scene, atlas: Atlas) -> None:
     emission = np.array([m.emission for m in scene.materials], np.float32)
     atlas.albedo[mask] = albedo[mat]
     atlas.emission[mask] = emission[mat]
-    _apply_textures(scene, atlas)
+    apply_textures(scene, atlas)
 
 
 def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
@@ -230,16 +230,15 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
     timings["direct_s"] = time.perf_counter() - t
     count = len(samples.texel)
     rays = {"direct": count * (len(scene.lights) + light_samples) if plan.shadows else 0}
+    two_sided = np.array([m.double_sided for m in scene.materials], np.uint8)[tri_mat]
     if not plan.gather:
         timings["trace_s"] = timings["bounces_s"] = 0.0
         rays["gather"] = 0
         return BakeResult(scene, atlas, samples, settings, e_direct, e_direct.copy(),
                           np.sqrt(np.maximum(var_direct, 0)), 0, None, timings, rays, bvh,
-                          np.array([m.double_sided for m in scene.materials],
-                                   np.uint8)[tri_mat], plan, reused)
+                          two_sided, plan, reused)
 
     t = time.perf_counter()
-    two_sided = np.array([m.double_sided for m in scene.materials], np.uint8)[tri_mat]
     rkey = record_key(scene, settings, akey)
     hit = cache.get("record", rkey) if cache else None
     if hit is not None:

@@ -179,14 +179,25 @@ def update_probes(capturer, positions: np.ndarray, keys: list[str],
     return ProbeSet(positions, coeffs, inside, list(keys), capturer.lmax, grid, stale)
 
 
+def read_probes(path: Path) -> ProbeSet:
+    """The ProbeSet a probes.json holds (raises OSError, ValueError or KeyError if broken)."""
+    data = json.loads(Path(path).read_text())
+    items, grid = data["probes"], data.get("grid")
+    g = (ProbeGrid(np.asarray(grid["origin"], float), np.asarray(grid["step"], float),
+                   tuple(grid["shape"])) if grid else None)
+    return ProbeSet(np.array([p["position"] for p in items], float).reshape(-1, 3),
+                    np.array([p["coefficients"] for p in items], float),
+                    np.array([p["inside"] for p in items], bool), [p["key"] for p in items],
+                    int(data["lmax"]), g)
+
+
 def read_cache(path: Path) -> dict[str, tuple[np.ndarray, bool]]:
     """Probes of an earlier bake (its probes.json), by key; nothing if unreadable."""
     try:
-        data = json.loads(path.read_text())
-        return {p["key"]: (np.asarray(p["coefficients"], float), bool(p["inside"]))
-                for p in data["probes"]}
+        probes = read_probes(path)
     except (OSError, ValueError, KeyError, TypeError):
         return {}
+    return {k: (c, bool(i)) for k, c, i in zip(probes.keys, probes.coeffs, probes.inside)}
 
 
 def write_probes(folder: Path, probes: ProbeSet) -> list[Path]:

@@ -27,6 +27,7 @@ from gi.bake import BakeSettings, bake  # noqa: E402
 from gi.builtin_scenes import load_builtin  # noqa: E402
 from gi.capture import Capturer  # noqa: E402
 from gi.envmap_layout import Layout, directions, solid_angles  # noqa: E402
+from gi.plan import environment_texels  # noqa: E402
 from gi.runtime import get_runtime  # noqa: E402
 from gi.sh_basis import basis_f64  # noqa: E402
 
@@ -44,16 +45,14 @@ def host_capture(result, radiance_img, position, layout, table):
     uv = result.atlas.layout.uv
     h, w = radiance_img.shape[:2]
 
-    env = result.scene.environment
-    up = np.clip(d[:, 1], 0, 1)[:, None]
-    sky = np.where(d[:, 1:2] > 0, env.horizon * (1 - up) + env.zenith * up, env.ground)
+    sky = environment_texels(result.scene.environment, layout)  # what a miss sees
     face = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
     two_sided = result.two_sided.astype(bool)
 
     def run():
         res = scene.run(org, d, output=1)
         hit = res["geomID"] >= 0
-        texels = sky.copy() if env.kind == "gradient" else np.zeros((len(d), 3))
+        texels = sky.copy()
         front = np.zeros(len(d), bool)
         front[hit] = (np.einsum("ij,ij->i", face[res["primID"][hit]], d[hit]) < 0) | \
             two_sided[res["primID"][hit]]

@@ -176,7 +176,12 @@ def load_bake(folder: Path) -> BakeScene:
     if (folder / "alm_rgba.exr").is_file() and (folder / "probes.json").is_file():
         scene.alm_rgba = read_image_channels(folder / "alm_rgba.exr", 4)
         scene.alm_m = scene.alm_rgba.shape[1] // 2
-        probes = _read_probes(folder / "probes.json")
+        from gi.probes import read_probes
+
+        try:
+            probes = read_probes(folder / "probes.json")
+        except (OSError, KeyError, ValueError) as err:
+            raise GiError(f"{folder}: probes.json is broken ({err}): bake it again") from None
         if (folder / "dynamic.npz").is_file():
             with np.load(folder / "dynamic.npz") as z:
                 for i in range(int(z["count"])):
@@ -188,21 +193,6 @@ def load_bake(folder: Path) -> BakeScene:
         lo, hi = scene.positions.min(axis=0), scene.positions.max(axis=0)
         scene.static_coeffs = probes.irradiance_coeffs_at((lo + hi) / 2)
     return scene
-
-
-def _read_probes(path: Path):
-    """The probes of a bake as a gi.probes.ProbeSet (the viewer only interpolates them)."""
-    from gi.probes import ProbeGrid, ProbeSet
-
-    data = json.loads(path.read_text())
-    items = data["probes"]
-    grid = data.get("grid")
-    g = (ProbeGrid(np.asarray(grid["origin"]), np.asarray(grid["step"]), tuple(grid["shape"]))
-         if grid else None)
-    return ProbeSet(np.array([p["position"] for p in items]),
-                    np.array([p["coefficients"] for p in items]),
-                    np.array([p["inside"] for p in items], bool),
-                    [p["key"] for p in items], int(data["lmax"]), g)
 
 
 def load_glb(path: Path) -> BakeScene:
