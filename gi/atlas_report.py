@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from .atlas import Atlas, atlas_memory, overlapping_texels
-from .atlas_uv import DEFAULT_RESOLUTION, UVSettings, _side_from_density
+from .atlas_uv import DEFAULT_RESOLUTION, UVSettings, side_from_density
 from .fileio import write_exr, write_json_atomic, write_png
 from .scene import Scene
 from .seams import Seams
@@ -38,7 +38,7 @@ def scene_summary(scene: Scene, settings: UVSettings) -> list[str]:
     if len(scene.probes):
         lines.append(f"probes: {len(scene.probes)} requested")
     if static:
-        side = (_side_from_density(static, settings.texel_density)
+        side = (side_from_density(static, settings.texel_density)
                 if settings.texel_density else settings.resolution or DEFAULT_RESOLUTION)
         lines.append(f"atlas: about {side}x{side} texels, {atlas_memory(side, side) / 2**20:.0f} "
                      "MiB to rasterise")

@@ -122,14 +122,14 @@ def _layout_group(group: list[tuple[int, Mesh]], settings: UVSettings, progress)
 def texcoord1_layout(mesh_id: int, mesh: Mesh, settings: UVSettings) -> AtlasLayout:
     side = settings.resolution
     if settings.texel_density is not None:
-        side = _side_from_density([mesh], settings.texel_density)
+        side = side_from_density([mesh], settings.texel_density)
     uv = mesh.uv1[mesh.faces] * side
     return AtlasLayout(side, side, np.full(len(mesh.faces), mesh_id),
                        np.arange(len(mesh.faces)), uv, _uv_charts(mesh.faces, mesh.uv1),
                        "texcoord1")
 
 
-def _side_from_density(meshes: list[Mesh], density: float) -> int:
+def side_from_density(meshes: list[Mesh], density: float) -> int:
     area = sum(_surface_area(m) for m in meshes)
     side = int(np.ceil(np.sqrt(area) * density * 1.3))  # ~75% packing efficiency
     if side > MAX_ATLAS_SIDE:
@@ -168,7 +168,7 @@ def xatlas_layout(group: list[tuple[int, Mesh]], settings: UVSettings) -> AtlasL
     until the charts fit one atlas."""
     meshes = [m for _, m in group]
     if settings.texel_density is not None:
-        _side_from_density(meshes, settings.texel_density)  # refuses absurd densities
+        side_from_density(meshes, settings.texel_density)  # refuses absurd densities
         atlas = _xatlas_pack(meshes, settings, settings.texel_density, 0)
         if atlas.atlas_count > 1:
             raise GiError("the charts do not fit one atlas: lower --texel-density")

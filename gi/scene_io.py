@@ -56,7 +56,7 @@ def load_scene_file(path: str | Path) -> Scene:
 _GLB_MAGIC, _JSON, _BIN = 0x46546C67, 0x4E4F534A, 0x004E4942
 
 
-def _split_glb(data: bytes) -> tuple[dict, bytes | None]:
+def split_glb(data: bytes) -> tuple[dict, bytes | None]:
     if len(data) < 20:
         raise GiError("the GLB is truncated")
     magic, version, length = struct.unpack_from("<III", data, 0)
@@ -80,7 +80,7 @@ def _split_glb(data: bytes) -> tuple[dict, bytes | None]:
     return tree, binary
 
 
-def _join_glb(tree: dict, binary: bytes | None) -> bytes:
+def join_glb(tree: dict, binary: bytes | None) -> bytes:
     text = json.dumps(tree).encode()
     text += b" " * (-len(text) % 4)
     chunks = struct.pack("<II", len(text), _JSON) + text
@@ -151,9 +151,9 @@ def _load_gltf(path: Path) -> Scene:
 
     raw = path.read_bytes()
     if path.suffix.lower() == ".glb":
-        tree, binary = _split_glb(raw)
+        tree, binary = split_glb(raw)
         tagged = _tag_gltf(tree)
-        tm = trimesh.load(io.BytesIO(_join_glb(tagged, binary)), file_type="glb",
+        tm = trimesh.load(io.BytesIO(join_glb(tagged, binary)), file_type="glb",
                           force="scene", merge_primitives=False)
     else:
         tree = json.loads(raw.decode("utf-8"))

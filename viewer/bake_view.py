@@ -201,11 +201,11 @@ def load_glb(path: Path) -> BakeScene:
 
     from PIL import Image
 
-    from gi.scene_io import _split_glb
+    from gi.scene_io import split_glb
     from gi.scene_file import load_scene
 
     data = path.read_bytes()
-    tree, blob = _split_glb(data)
+    tree, blob = split_glb(data)
     spec = next((m.get("extras", {}).get("gi_lightmap") for m in tree.get("materials", [])
                  if m.get("extras", {}).get("gi_lightmap")), None)
     if spec is None:
