@@ -351,7 +351,9 @@ def _add_sh_options(p: argparse.ArgumentParser, lmax: int, window: str) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="gi-bake", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="gi-bake", description="gi: precomputed diffuse global illumination on OpenCL — "
+        "SH irradiance environment maps and lightmap bakes (docs/ in the repository)")
     parser.add_argument("--device", default=None,
                         help="OpenCL device: index or name substring (default: $GI_DEVICE, "
                              "else a GPU, else the CPU)")
@@ -405,6 +407,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", default="gi-demo", help="output folder")
     _add_bake_options(p, scene=False)
     p.set_defaults(func=cmd_demo, scene=None)
+    for sub_parser in sub.choices.values():  # --device also after the subcommand
+        sub_parser.add_argument("--device", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
     return parser
 
 

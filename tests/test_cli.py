@@ -173,3 +173,11 @@ def test_pygobject_clash_is_one_line(tmp_path):
                        capture_output=True, text=True, env=env, cwd=tmp_path, timeout=60)
     assert r.returncode != 0
     assert len(r.stderr.strip().splitlines()) == 1 and "PyGObject" in r.stderr
+
+
+def test_device_option_before_or_after_the_subcommand():
+    for args in (["--device", "0", "devices"], ["devices", "--device", "0"]):
+        r = gi_bake(*args)
+        assert r.returncode == 0 and "using " in r.stdout
+    r = gi_bake("devices", "--device", "no-such-device")
+    assert r.returncode == 1 and "no OpenCL device matches" in r.stderr
