@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import GiError
-from .scene import Mesh, Scene
+from .scene import Mesh, Scene, triangle_areas
 
 XATLAS_MAX_TRIANGLES = 30_000
 DEFAULT_RESOLUTION = 512
@@ -138,9 +138,7 @@ def side_from_density(meshes: list[Mesh], density: float) -> int:
 
 
 def _surface_area(mesh: Mesh) -> float:
-    p = mesh.positions[mesh.faces]
-    return float(0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]),
-                                      axis=1).sum())
+    return float(triangle_areas(mesh.positions[mesh.faces]).sum())
 
 
 def _uv_charts(faces: np.ndarray, uv: np.ndarray) -> np.ndarray:
@@ -229,7 +227,7 @@ def triangle_pair_layout(group: list[tuple[int, Mesh]], settings: UVSettings,
     faces_total = sum(m.triangle_count for m in meshes)
     pad = settings.padding
     if settings.texel_density is not None:
-        areas = np.concatenate([_face_areas(m) for m in meshes])
+        areas = np.concatenate([triangle_areas(m.positions[m.faces]) for m in meshes])
         cell = int(np.clip(np.ceil(np.sqrt(2 * np.median(areas)) * settings.texel_density),
                            3, 64))
     else:
@@ -255,7 +253,3 @@ def triangle_pair_layout(group: list[tuple[int, Mesh]], settings: UVSettings,
         progress(faces_total, faces_total)
     return AtlasLayout(side, side, mesh_ids, face_ids, uv, k.copy(), "triangle-pairs")
 
-
-def _face_areas(mesh: Mesh) -> np.ndarray:
-    p = mesh.positions[mesh.faces]
-    return 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)

@@ -78,10 +78,10 @@ class Samples:
     geo_normal_buf: object = None
 
 
-def texel_samples(rt: Runtime, scene: Scene, atlas: Atlas) -> Samples:
+def texel_samples(rt: Runtime, atlas: Atlas, pos: np.ndarray) -> Samples:
+    """The atlas's filled texels; `pos` (F, 3, 3): the layout's triangle corners."""
     mask = atlas.mask.ravel()
     texel = np.nonzero(mask)[0]
-    pos, _, _ = triangle_arrays(scene, atlas.layout)
     tri = atlas.triangle.ravel()[texel]
     face = np.cross(pos[tri, 1] - pos[tri, 0], pos[tri, 2] - pos[tri, 0])
     face /= np.maximum(np.linalg.norm(face, axis=1, keepdims=True), 1e-30)
@@ -210,8 +210,8 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
     timings["atlas_s"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    samples = texel_samples(rt, scene, atlas)
     tri_pos, _, tri_mat = triangle_arrays(scene, atlas.layout)
+    samples = texel_samples(rt, atlas, tri_pos)
     bvh = build_bvh(rt, tri_pos)
     eps = ray_offset(scene, samples)
     timings["bvh_s"] = time.perf_counter() - t

@@ -73,10 +73,10 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict) -> dict:
     }
 
 
-def glb_meshes(result: BakeResult) -> list[dict]:
-    """Unindexed triangles of each static mesh with its lightmap UVs (normalised)."""
+def glb_meshes(result: BakeResult, pos: np.ndarray, nrm: np.ndarray) -> list[dict]:
+    """Unindexed triangles of each static mesh with its lightmap UVs (normalised); pos and nrm
+    are the layout's triangle corners and normals (gi.atlas.triangle_arrays)."""
     scene, layout = result.scene, result.atlas.layout
-    pos, nrm, mat = triangle_arrays(scene, layout)
     uv = layout.uv / [layout.width, layout.height]
     out = []
     for mesh_id in np.unique(layout.mesh_ids):
@@ -149,12 +149,12 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path,
         written.append(out / name)
     exposure = exposure_for(result.radiance)
     radiance8 = tonemap(radiance, exposure)
-    meshes = glb_meshes(result)
+    layout = result.atlas.layout
+    pos, nrm, _ = triangle_arrays(result.scene, layout)
+    meshes = glb_meshes(result, pos, nrm)
     for name, unlit in (("baked.glb", False), ("baked_unlit.glb", True)):
         write_bytes_atomic(out / name, baked_glb(meshes, lightmap, radiance8, unlit))
         written.append(out / name)
-    layout = result.atlas.layout
-    pos, _, _ = triangle_arrays(result.scene, layout)
     buf = io.BytesIO()
     np.savez_compressed(buf, texel=result.samples.texel, position=result.samples.position,
                         width=layout.width, height=layout.height,

@@ -13,7 +13,7 @@ import numpy as np
 import pyopencl as cl
 
 from .runtime import Runtime, device_buffer, get_program, spread, to_device
-from .scene import Scene
+from .scene import Scene, triangle_areas
 
 LIGHT_KIND = {"directional": 0, "point": 1, "spot": 2}
 
@@ -51,7 +51,7 @@ def emitters(scene: Scene, triangles: np.ndarray, material: np.ndarray) -> Emitt
     if not len(emit):
         return Emitters(np.zeros((0, 16), np.float32), np.zeros(0, np.float32), 0.0)
     t = triangles[emit]
-    area = 0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1)
+    area = triangle_areas(t)
     lum = le[material[emit]] @ np.array([0.2126, 0.7152, 0.0722])
     sides = np.where(two[material[emit]], 2.0, 1.0)
     power = lum * area * sides

@@ -131,6 +131,12 @@ class Scene:
         return float(np.linalg.norm(b[1] - b[0]))
 
 
+def triangle_areas(tris: np.ndarray) -> np.ndarray:
+    """(F,) areas of (F, 3, 3) triangles."""
+    return 0.5 * np.linalg.norm(np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]),
+                                axis=1)
+
+
 def vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted vertex normals (for meshes that bring none); unit, or +Y where undefined."""
     p = positions[faces]
