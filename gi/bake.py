@@ -42,6 +42,7 @@ class BakeSettings:
     seed: int = 1
     tolerance: float = 1e-3  # for auto bounces
     max_bounces: int = 1000  # auto: albedo 0.99 needs ~230 to meet 1e-3
+    env_lmax: int | None = None  # SH band limit of an unoccluded environment (None: the plan's)
 
     def check(self) -> "BakeSettings":
         if self.directions < 1:
@@ -56,6 +57,8 @@ class BakeSettings:
             raise GiError("--light-samples must be >= 0")
         if not 0 < self.tolerance < 1:
             raise GiError("--tolerance must be in (0, 1)")
+        if self.env_lmax is not None and not 0 <= self.env_lmax <= 8:
+            raise GiError(f"--env-lmax {self.env_lmax}: the SH band limit is 0..8")
         self.uv_settings()
         return self
 
@@ -91,10 +94,20 @@ def texel_samples(rt: Runtime, atlas: Atlas, pos: np.ndarray) -> Samples:
     s = Samples(texel, atlas.position.reshape(-1, 3)[texel].copy(), shade.astype(np.float32),
                 face.astype(np.float32), atlas.albedo.reshape(-1, 3)[texel].copy(),
                 atlas.emission.reshape(-1, 3)[texel].copy())
+    return upload_samples(rt, s)
+
+
+def upload_samples(rt: Runtime, s: Samples) -> Samples:
     s.position_buf = to_device(rt, s.position)
     s.normal_buf = to_device(rt, s.normal)
     s.geo_normal_buf = to_device(rt, s.geo_normal)
     return s
+
+
+def subset_samples(rt: Runtime, s: Samples, index: np.ndarray) -> Samples:
+    """The samples at `index` (into s), on the device."""
+    return upload_samples(rt, Samples(s.texel[index], s.position[index], s.normal[index],
+                                      s.geo_normal[index], s.albedo[index], s.emission[index]))
 
 
 def ray_offset(scene: Scene, samples: Samples) -> float:
@@ -128,6 +141,12 @@ class BakeResult:
     two_sided: np.ndarray | None = None  # (F,) per layout triangle
     plan: object = None  # the gi.plan.Plan it ran
     reused: list = field(default_factory=list)  # stages taken from the stage cache
+    # E = lights + gather: the lights' part (lamps, area lights, an analytic environment) and
+    # the variances of each part's mean, which gi.adaptive refines separately
+    lights: np.ndarray | None = None  # (T, 3)
+    var_lights: np.ndarray | None = None  # (T,)
+    var_gather: np.ndarray | None = None  # (T,)
+    adaptive: dict | None = None  # what gi.adaptive did, for the report
 
     def image(self, values: np.ndarray, dilate_rt: Runtime | None = None) -> np.ndarray:
         """(H, W, C) atlas image of per-texel values, gutters dilated when a runtime is given."""
@@ -145,6 +164,30 @@ class BakeResult:
     def radiance(self) -> np.ndarray:
         """(T, 3) outgoing radiance Le + rho E / pi."""
         return self.samples.emission + self.samples.albedo * self.irradiance / np.pi
+
+
+def radiosity(rt: Runtime, atlas: Atlas, samples: Samples, e: np.ndarray,
+              padding: int) -> np.ndarray:
+    """(H*W, 3) B = rho E / pi over the atlas, gutters dilated so bilinear-free lookups of
+    rays landing near a chart's edge still find a value."""
+    h, w = atlas.layout.height, atlas.layout.width
+    b = np.zeros((h * w, 3), np.float32)
+    b[samples.texel] = samples.albedo * e / np.pi
+    b, _ = dilate(rt, b.reshape(h, w, 3), atlas.mask, padding + 1)
+    return b.reshape(-1, 3)
+
+
+def unoccluded_environment(scene: Scene, plan, normals: np.ndarray) -> np.ndarray | float:
+    """E from an environment nothing occludes, without rays (the plan's analytic/sh rules);
+    0 when the gather samples the environment instead."""
+    from .plan import environment_irradiance
+
+    env = scene.environment
+    if plan.environment == "analytic":  # uniform, unoccluded: E = pi L
+        return np.pi * np.asarray(env.color, np.float32) * env.intensity
+    if plan.environment == "sh":
+        return environment_irradiance(env, plan.env_lmax, normals).astype(np.float32)
+    return 0.0
 
 
 def _cached_atlas(rt: Runtime, scene: Scene, settings: BakeSettings, cache, reused: list):
@@ -193,7 +236,7 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
     """Bake by `plan` (gi.plan.make_plan of the scene by default: only the effects it has).
     With a gi.stage_cache.StageCache, the atlas and the gather record are reused when their
     inputs are unchanged (BakeResult.reused says which)."""
-    from .plan import environment_irradiance, make_plan
+    from .plan import make_plan
     from .stage_cache import record_key
 
     settings.check()
@@ -221,12 +264,7 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
     light_samples = settings.light_samples if len(em.rows) and plan.area_lights else 0
     e_direct, var_direct = direct_light(rt, bvh, samples, eps, scene, em, light_samples,
                                         settings.seed, plan.shadows)
-    if plan.environment == "analytic":  # uniform, unoccluded: E = pi L
-        env = scene.environment
-        e_direct = e_direct + np.pi * np.asarray(env.color, np.float32) * env.intensity
-    elif plan.environment == "sh":
-        e_direct = e_direct + environment_irradiance(scene.environment, plan.env_lmax,
-                                                     samples.normal).astype(np.float32)
+    e_direct = e_direct + unoccluded_environment(scene, plan, samples.normal)
     timings["direct_s"] = time.perf_counter() - t
     count = len(samples.texel)
     rays = {"direct": count * (len(scene.lights) + light_samples) if plan.shadows else 0}
@@ -236,7 +274,8 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
         rays["gather"] = 0
         return BakeResult(scene, atlas, samples, settings, e_direct, e_direct.copy(),
                           np.sqrt(np.maximum(var_direct, 0)), 0, None, timings, rays, bvh,
-                          two_sided, plan, reused)
+                          two_sided, plan, reused, e_direct, var_direct,
+                          np.zeros_like(var_direct))
 
     t = time.perf_counter()
     rkey = record_key(scene, settings, akey)
@@ -263,15 +302,9 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
     zero = np.zeros((atlas.layout.height * atlas.layout.width, 3), np.float32)
 
     def gather(e_prev):
-        if e_prev is None:
-            b = zero
-        else:
-            b = np.zeros_like(zero)
-            b[samples.texel] = samples.albedo * e_prev / np.pi
-            b, _ = dilate(rt, b.reshape(atlas.layout.height, atlas.layout.width, 3),
-                          atlas.mask, settings.padding + 1)
+        b = zero if e_prev is None else radiosity(rt, atlas, samples, e_prev, settings.padding)
         return bounce(rt, record, samples, settings.directions, settings.estimator,
-                      settings.seed, env, b.reshape(-1, 3), e_direct)
+                      settings.seed, env, b, e_direct)
 
     e, var_gather = gather(None)  # bounces = 0: direct light and the environment
     direct_total = e.copy()
@@ -299,4 +332,5 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
     timings["bounces_s"] = time.perf_counter() - t
     std = np.sqrt(np.maximum(var_direct + var_gather, 0.0))
     return BakeResult(scene, atlas, samples, settings, e, direct_total, std, run, converged,
-                      timings, rays, bvh, two_sided, plan, reused)
+                      timings, rays, bvh, two_sided, plan, reused, e_direct, var_direct,
+                      var_gather)

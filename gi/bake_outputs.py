@@ -57,18 +57,21 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict) -> dict:
                       "mrays_per_s": round(rays_gather / max(t["trace_s"], 1e-9) / 1e6, 3)},
             "bounces": {"ran": result.bounces_run > 0, "seconds": round(t["bounces_s"], 4),
                         "count": result.bounces_run, "converged": result.converged},
+            "refine": {"ran": "refine_s" in t, "seconds": round(t.get("refine_s", 0.0), 4),
+                       "rays": int(result.rays.get("refine", 0))},
             **{k: {"ran": True, "seconds": round(v, 4)} for k, v in extra_timings.items()},
         },
         "plan": result.plan.to_json() if result.plan is not None else None,
         "bake_key": getattr(result, "key", None),
         "reused": list(result.reused),
-        "rays": rays_gather + rays_direct,
+        "rays": int(sum(result.rays.values())),
         "camera": {"eye": [float(v) for v in result.scene.view()[0]],
                    "target": [float(v) for v in result.scene.view()[1]],
                    "exposure": exposure_for(result.radiance)},
         "error": {"relative_standard_error_mean": float(rel.mean()) if len(rel) else 0.0,
                   "relative_standard_error_p95": float(np.percentile(rel, 95)) if len(rel)
                   else 0.0},
+        "adaptive": result.adaptive,
         "warnings": result.scene.warnings + layout.warnings,
     }
 

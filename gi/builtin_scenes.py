@@ -6,7 +6,8 @@
   and a vase of 2,496 triangles as the dynamic object (the scale of the paper's §5.3 test).
 - ``sphere-interior``: a closed integrating sphere seen from inside; ``albedo``, ``emission``.
 - ``furnace``: a convex sphere of ``albedo`` in a uniform environment of radiance ``radiance``.
-- ``plane-sky``: a 10 m plane under ``light=sky`` (uniform upper hemisphere of ``radiance``),
+- ``plane-sky``: a 10 m plane under ``light=sky`` (uniform upper hemisphere of ``radiance``,
+  or a gradient L = horizon (1 - cos θ) + zenith cos θ with ``zenith``/``horizon``),
   ``sun`` (``irradiance`` along ``elevation`` degrees) or ``point`` (``intensity`` candela at
   ``height`` metres).
 """
@@ -291,12 +292,14 @@ def furnace(albedo: float = 0.8, radiance: float = 1.0) -> Scene:
 
 def plane_sky(light: str = "sky", radiance: float = 1.0, irradiance: float = 1.0,
               elevation: float = 60.0, intensity: float = 100.0, height: float = 2.0,
-              albedo: float = 0.5) -> Scene:
+              albedo: float = 0.5, zenith: float = -1.0, horizon: float = -1.0) -> Scene:
     plane = _flat_mesh("plane", _grid([-5, 0, -5], [10, 0, 0], [0, 0, 10], 1, 1), 0,
                        facing=[0, 1, 0])
     mat = Material("ground", np.full(3, albedo), np.zeros(3))
     if light == "sky":
-        env = Environment("gradient", zenith=np.full(3, radiance), horizon=np.full(3, radiance))
+        # zenith/horizon < 0: both the uniform `radiance`
+        z, h = (v if v >= 0 else radiance for v in (zenith, horizon))
+        env = Environment("gradient", zenith=np.full(3, z), horizon=np.full(3, h))
         return Scene("plane-sky", [plane], [mat], environment=env)
     if light == "sun":
         el = np.radians(elevation)
@@ -317,5 +320,5 @@ _BUILDERS = {
     "furnace": (furnace, {"albedo": 0.8, "radiance": 1.0}),
     "plane-sky": (plane_sky, {"light": "sky", "radiance": 1.0, "irradiance": 1.0,
                               "elevation": 60.0, "intensity": 100.0, "height": 2.0,
-                              "albedo": 0.5}),
+                              "albedo": 0.5, "zenith": -1.0, "horizon": -1.0}),
 }

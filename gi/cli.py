@@ -112,6 +112,7 @@ def _bake_settings(args: argparse.Namespace, scene):
         else int(cfg.get("directions", 256)),
         bounces=bounces, estimator=args.estimator, light_samples=args.light_samples,
         seed=args.seed if args.seed is not None else int(cfg.get("seed", 1)),
+        env_lmax=args.env_lmax,
     ).check()
 
 
@@ -144,22 +145,38 @@ def cmd_bake(args: argparse.Namespace) -> int:
 
     from .plan import make_plan
 
+    from .adaptive import bake_in_budget, bake_to_target, first_settings
+
     t0 = time.perf_counter()
     scene = _load(args.scene)
+    adaptive = args.target_error is not None or args.time_budget is not None
+    if adaptive and args.directions is None and "directions" not in scene.settings:
+        args.directions = 16  # a cheap start: the rounds add directions where they are needed
     settings = _bake_settings(args, scene)
+    if adaptive:
+        settings = first_settings(settings, args.target_error)
     rt = get_runtime(args.device)
     load_s = time.perf_counter() - t0
     plan = make_plan(scene, settings, args.all_effects)
     out = Path(args.output)
     from .stage_cache import StageCache, bake_key
 
-    key = bake_key(scene, settings, plan)
+    key = bake_key(scene, settings, plan, {"target_error": args.target_error,
+                                           "time_budget": args.time_budget})
     if _bake_is_current(out, key):
         _info(f"{out.resolve()} is up to date: the scene and settings are unchanged, nothing "
               "to do")
         return 0
-    result = bake(rt, scene, settings, _Progress(args.quiet), plan, StageCache(out / ".gi-cache"))
+    progress, cache = _Progress(args.quiet), StageCache(out / ".gi-cache")
+    if args.target_error is not None:
+        result = bake_to_target(rt, scene, settings, args.target_error, plan, cache, progress)
+    elif args.time_budget is not None:
+        result = bake_in_budget(rt, scene, settings, args.time_budget, plan, cache, progress)
+    else:
+        result = bake(rt, scene, settings, progress, plan, cache)
     result.key = key
+    if result.adaptive:
+        _report_adaptive(result.adaptive)
     for w in result.atlas.layout.warnings:
         _warn(w)
     if result.converged is False:
@@ -181,13 +198,30 @@ def cmd_bake(args: argparse.Namespace) -> int:
     write_bake_outputs(rt, result, out, extra, _warn)
     t = result.timings
     _info(f"baked {scene.name}: {result.atlas.layout.width}x{result.atlas.layout.height} "
-          f"atlas, {len(result.samples.texel)} texels, {settings.directions} directions, "
+          f"atlas, {len(result.samples.texel)} texels, {_directions(result)} directions, "
           f"{result.bounces_run} bounces in {time.perf_counter() - t0:.1f} s ("
           + ("the gather record reused" if "record" in result.reused else
              f"trace {result.rays['gather'] / max(t['trace_s'], 1e-9) / 1e6:.1f} Mrays/s")
           + ")")
     _info(f"wrote {out.resolve()} (lightmap.exr, baked.glb, report.json, preview.png)")
     return 0
+
+
+def _directions(result) -> str:
+    d = result.adaptive["directions"] if result.adaptive else None
+    return f"{d['min']}..{d['max']}" if d and d["min"] != d["max"] else \
+        str(d["min"] if d else result.settings.directions)
+
+
+def _report_adaptive(info: dict) -> None:
+    err, d = info["estimated_error_95"], info["directions"]
+    goal = (f"target error {info['goal']:g}" if info["mode"] == "target-error"
+            else f"time budget {info['goal']:g} s")
+    _info(f"{goal}: {'met' if info['met'] else 'NOT met'}; estimated 95% relative error "
+          f"mean {err['mean']:.3g}, max {err['max']:.3g} after {info['rounds']} refinement "
+          f"rounds; directions per texel {d['min']}..{d['max']} (mean {d['mean']:.0f})")
+    if not info["met"]:
+        _warn(f"the {goal} was not met: see report.json's adaptive section")
 
 
 BAKE_OUTPUTS = ("lightmap.exr", "direct.exr", "radiance.exr", "error.exr", "baked.glb",
@@ -225,12 +259,18 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from .scene_file import load_scene
     from .sweep import parse_vary, sweep, table, write_sweep
 
+    from .stage_cache import StageCache
+
     vary = parse_vary(args.vary or [])
     scene = _load(args.scene)
     base = _bake_settings(args, scene)
+    if args.reference not in ("auto", "analytic", "converged") and not Path(
+            args.reference).is_dir():
+        raise GiError(f"--reference {args.reference}: use auto, analytic, converged or the "
+                      "folder of an earlier gi-bake bake")
     rows, reference = sweep(get_runtime(args.device), args.scene,
                             lambda: load_scene(args.scene), base, vary, args.reference,
-                            _Progress(args.quiet))
+                            _Progress(args.quiet), StageCache(Path(args.output) / ".gi-cache"))
     print(table(rows))
     files = write_sweep(Path(args.output), args.scene, rows, reference)
     _info(f"reference: {reference}; wrote {', '.join(str(f) for f in files)}")
@@ -254,6 +294,8 @@ def _add_bake_options(p: argparse.ArgumentParser, scene: bool = True) -> None:
     p.add_argument("--light-samples", type=int, default=16,
                    help="area-light samples per texel")
     p.add_argument("--seed", type=int, default=None, help="random seed (same seed, same bake)")
+    p.add_argument("--env-lmax", type=int, default=None,
+                   help="SH band limit of an unoccluded environment (default: the planner's)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--all-effects", action="store_true",
                    help="simulate every effect, even those the plan proves absent")
@@ -380,6 +422,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_atlas)
 
     p = sub.add_parser("bake", help="bake lightmaps: direct light, gather, bounces")
+    goal = p.add_mutually_exclusive_group()
+    goal.add_argument("--target-error", type=float, default=None, metavar="E",
+                      help="refine texels until each one's estimated 95%% relative error is "
+                           "at most E (e.g. 0.02); starts at 16 directions")
+    goal.add_argument("--time-budget", type=float, default=None, metavar="S",
+                      help="the lowest estimated error reachable in S seconds, refining the "
+                           "worst texels first")
     _add_bake_options(p)
     p.add_argument("-o", "--output", default="bake", help="output folder")
     p.set_defaults(func=cmd_bake)
@@ -391,10 +440,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sweep", help="what accuracy costs in time: a table and a Pareto plot")
     _add_bake_options(p)
     p.add_argument("--vary", action="append", metavar="NAME=V1,V2",
-                   help="directions, bounces, resolution or light_samples (repeatable)")
-    p.add_argument("--reference", choices=["auto", "analytic", "converged"], default="auto",
+                   help="directions, bounces, resolution, light_samples or lmax (the SH band "
+                        "limit of an unoccluded environment); repeatable")
+    p.add_argument("--reference", default="auto", metavar="auto|analytic|converged|DIR",
                    help="the closed form of a built-in (auto when it has one), else a "
-                        "converged bake")
+                        "converged bake (cached in DIR/.gi-cache), or an earlier bake's folder")
     p.add_argument("-o", "--output", default="sweep", help="output folder")
     p.set_defaults(func=cmd_sweep)
 

@@ -137,9 +137,11 @@ def make_plan(scene: Scene, settings, all_effects: bool = False) -> Plan:
         plan.add("environment", True, "uniform and unoccluded: E = pi L, no rays")
     elif open_scene:
         plan.environment = "sh"
-        plan.env_lmax = environment_lmax(env)
+        chosen = settings.env_lmax
+        plan.env_lmax = environment_lmax(env) if chosen is None else chosen
         plan.add("environment", True, f"unoccluded: integrated through its SH at lmax "
-                 f"{plan.env_lmax} (error < {SH_TOLERANCE:g} of the mean), no rays")
+                 f"{plan.env_lmax} " + (f"(error < {SH_TOLERANCE:g} of the mean)"
+                                        if chosen is None else "(--env-lmax)") + ", no rays")
     else:
         plan.add("environment", True, "sampled by the gather rays (geometry can hide it)")
 

@@ -48,10 +48,12 @@ def record_key(scene: Scene, settings, atlas: str) -> str:
     return h.hexdigest()[:32]
 
 
-def bake_key(scene: Scene, settings, plan) -> str:
+def bake_key(scene: Scene, settings, plan, extra: dict | None = None) -> str:
     from .probes import scene_key
 
     h = hashlib.sha256(scene_key(scene, settings).encode())
+    if extra and any(v is not None for v in extra.values()):
+        h.update(json.dumps(extra, sort_keys=True).encode())
     h.update(json.dumps(asdict(settings), sort_keys=True, default=str).encode())
     h.update(json.dumps(plan.to_json() if plan is not None else None).encode())
     return h.hexdigest()[:32]

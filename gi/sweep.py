@@ -23,7 +23,9 @@ from .bake import LUMINANCE, BakeSettings, bake
 from .errors import GiError
 from .scene import Scene
 
-VARY_KEYS = {"directions": int, "bounces": str, "resolution": int, "light_samples": int}
+VARY_KEYS = {"directions": int, "bounces": str, "resolution": int, "light_samples": int,
+             "lmax": int}
+SETTING_NAME = {"lmax": "env_lmax"}  # --vary name -> BakeSettings field
 
 
 def parse_vary(items: list[str]) -> dict[str, list]:
@@ -70,8 +72,10 @@ def analytic_reference(spec: str):
         return lambda p: np.full(len(p), np.pi * num("radiance", 1.0))
     if name == "plane-sky":
         light = q.get("light", "sky")
-        if light == "sky":
-            return lambda p: np.full(len(p), np.pi * num("radiance", 1.0))
+        if light == "sky":  # E = 2 pi int_0^1 (h (1 - mu) + z mu) mu dmu = pi (h + 2 z) / 3
+            z, h = (num(k, -1.0) for k in ("zenith", "horizon"))
+            z, h = (v if v >= 0 else num("radiance", 1.0) for v in (z, h))
+            return lambda p: np.full(len(p), np.pi * (h + 2 * z) / 3)
         if light == "sun":
             return lambda p: np.full(len(p), num("irradiance", 1.0) *
                                      np.sin(np.radians(num("elevation", 60.0))))
@@ -90,35 +94,90 @@ def errors(e: np.ndarray, ref: np.ndarray, std: np.ndarray) -> dict:
             "inside_95": float(np.mean(np.abs(diff) <= 1.96 * std + 1e-6 * np.abs(ref)))}
 
 
+def reference_from_folder(folder: Path, texel: np.ndarray) -> np.ndarray:
+    """E (luminance) at `texel` from an earlier bake's lightmap.exr (same atlas required)."""
+    from .fileio import read_image
+
+    folder = Path(folder)
+    try:
+        with np.load(folder / "texels.npz") as z:
+            ref_texel = z["texel"]
+        lightmap = read_image(folder / "lightmap.exr")
+    except (GiError, OSError, ValueError, KeyError) as err:
+        raise GiError(f"--reference {folder}: not a gi-bake output folder ({err})") from None
+    if not np.array_equal(ref_texel, texel):
+        raise GiError(f"--reference {folder}: baked on another atlas; use the same scene and "
+                      "--resolution")
+    return lightmap.reshape(-1, lightmap.shape[-1])[texel, :3] @ LUMINANCE
+
+
+def converged_settings(settings: BakeSettings) -> BakeSettings:
+    """Far more directions and light samples than the sweep's, bounces to convergence, a
+    different seed (so its noise is independent of the bake it judges)."""
+    return replace(settings, directions=max(4 * settings.directions, 1024), bounces="auto",
+                   light_samples=max(4 * settings.light_samples, 64), seed=settings.seed + 1000,
+                   tolerance=min(settings.tolerance, 1e-4))
+
+
+def converged_reference(rt, load, settings: BakeSettings, cache) -> tuple[np.ndarray, np.ndarray]:
+    """(texel, E luminance) of a converged bake, kept in `cache` under its settings' key."""
+    from .plan import make_plan
+    from .stage_cache import bake_key
+
+    strong = converged_settings(settings)
+    scene = load()
+    plan = make_plan(scene, strong, all_effects=True)  # the reference takes no shortcut
+    key = bake_key(scene, strong, plan)
+    stage = f"reference-r{settings.resolution}-d{settings.texel_density}"
+    hit = cache.get(stage, key) if cache else None
+    if hit is not None:
+        return hit["texel"], hit["irradiance"]
+    r = bake(rt, scene, strong, plan=plan)
+    out = (r.samples.texel, r.irradiance @ LUMINANCE)
+    if cache:
+        cache.put(stage, key, {"texel": out[0], "irradiance": out[1]})
+    return out
+
+
 def sweep(rt, spec: str, load, base: BakeSettings, vary: dict[str, list],
-          reference: str = "auto", progress=None) -> tuple[list[dict], str]:
-    """Rows of settings, time, rays and errors; and which reference was used."""
+          reference: str = "auto", progress=None, cache=None) -> tuple[list[dict], str]:
+    """Rows of settings, time, rays and errors; and which reference was used. `reference`:
+    auto (the closed form, else converged), analytic, converged, or an earlier bake's folder.
+    `cache` (a gi.stage_cache.StageCache) keeps converged references between sweeps."""
+    from .plan import make_plan
+
     closed = analytic_reference(spec) if reference in ("auto", "analytic") else None
     if reference == "analytic" and closed is None:
         raise GiError(f"{spec} has no closed form: use --reference converged")
+    folder = None if reference in ("auto", "analytic", "converged") else Path(reference)
+    if "lmax" in vary:
+        plan = make_plan(load(), base)
+        if plan.environment != "sh":
+            raise GiError(f"--vary lmax: {spec}'s environment is {plan.environment} here "
+                          "(SH is used only for an unoccluded, non-uniform environment), so "
+                          "lmax changes nothing")
     keys = list(vary)
     combos = list(itertools.product(*(vary[k] for k in keys))) or [()]
-    converged: dict[int, tuple] = {}
+    def settings_of(combo) -> BakeSettings:
+        return replace(base, **{SETTING_NAME.get(k, k): v for k, v in zip(keys, combo)}).check()
+
+    # one untimed bake first, so the first row's time is not the kernels' compile time
+    bake(rt, load(), replace(settings_of(combos[0]), directions=1, light_samples=1))
     rows = []
     for n, combo in enumerate(combos):
-        settings = replace(base, **dict(zip(keys, combo))).check()
+        settings = settings_of(combo)
         scene: Scene = load()
         t = time.perf_counter()
         result = bake(rt, scene, settings)
         seconds = time.perf_counter() - t
         if closed is not None:
             ref = closed(result.samples.position.astype(float))
+        elif folder is not None:
+            ref = reference_from_folder(folder, result.samples.texel)
         else:
-            res = settings.resolution
-            if res not in converged:
-                strong = replace(settings, directions=max(4 * settings.directions, 1024),
-                                 bounces="auto", light_samples=max(settings.light_samples, 64),
-                                 seed=settings.seed + 1000)
-                converged[res] = bake(rt, load(), strong)
-            ref_result = converged[res]
-            if not np.array_equal(ref_result.samples.texel, result.samples.texel):
+            texel, ref = converged_reference(rt, load, settings, cache)
+            if not np.array_equal(texel, result.samples.texel):
                 raise GiError("the converged reference has another atlas: keep the resolution")
-            ref = ref_result.irradiance @ LUMINANCE
         row = dict(zip(keys, combo))
         row.update({"seconds": round(seconds, 4),
                     "rays": int(result.rays["direct"] + result.rays["gather"]),
@@ -127,7 +186,9 @@ def sweep(rt, spec: str, load, base: BakeSettings, vary: dict[str, list],
         rows.append(row)
         if progress:
             progress("sweep", n + 1, len(combos))
-    return rows, "analytic" if closed is not None else "converged bake"
+    used = ("analytic" if closed is not None else f"the bake in {folder}" if folder is not None
+            else "converged bake")
+    return rows, used
 
 
 def pareto(rows: list[dict], key: str = "rel_mean") -> list[int]:

@@ -61,3 +61,52 @@ def test_sweep_command(tmp_path):
     assert (out / "sweep.csv").is_file() and (out / "pareto.png").stat().st_size > 1000
     assert "rel_mean" in r.stdout
 
+
+
+def test_sweep_lmax_matches_the_truncated_closed_form(rt):
+    # A gradient sky L = h (1 - mu) + z mu over the upper hemisphere, seen by an up-facing
+    # plane: E = pi (h + 2 z) / 3. Its SH irradiance at lmax 0 is pi x the sphere mean,
+    # pi (h + z) / 4; lmax 1 adds A_1 L_10 Y_10(up) = pi (h / 6 + z / 3); A_l = 0 for odd
+    # l > 1, so lmax 3 equals lmax 2. The projection's quadrature error is ~1e-5.
+    from gi.sweep import sweep
+
+    spec = "builtin:plane-sky?zenith=2&horizon=0.5"
+    h, z = 0.5, 2.0
+    exact = np.pi * (h + 2 * z) / 3
+    rows, ref = sweep(rt, spec, lambda: load_builtin(spec), BakeSettings(resolution=16),
+                      {"lmax": [0, 1, 2, 3, 8]})
+    assert ref == "analytic"
+    rel = [r["rel_mean"] for r in rows]
+    assert rel[0] == pytest.approx(1 - np.pi * (h + z) / 4 / exact, abs=1e-4)
+    assert rel[1] == pytest.approx(1 - np.pi * ((h + z) / 4 + h / 6 + z / 3) / exact, abs=1e-4)
+    assert rel[2] == pytest.approx(rel[3], abs=1e-6) and rel[4] < rel[2] < rel[1]
+    assert all(r["rays"] == 0 for r in rows)  # unoccluded: integrated through its SH, no rays
+
+
+def test_sweep_lmax_refused_where_it_changes_nothing(rt):
+    from gi.sweep import sweep
+
+    spec = "builtin:cornell"
+    with pytest.raises(GiError, match="lmax changes nothing"):
+        sweep(rt, spec, lambda: load_builtin(spec), BakeSettings(resolution=16), {"lmax": [1]})
+
+
+def test_sweep_against_an_earlier_bake(tmp_path):
+    spec = "builtin:plane-sky?light=point&intensity=50&height=1"
+    ref = tmp_path / "ref"
+    args = [sys.executable, "-m", "gi"]
+    r = subprocess.run(args + ["bake", spec, "--resolution", "16", "-o", str(ref), "--quiet"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    out = tmp_path / "sweep"
+    r = subprocess.run(args + ["sweep", spec, "--resolution", "16", "--vary", "directions=2",
+                               "--reference", str(ref), "-o", str(out), "--quiet"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    row = json.loads((out / "sweep.json").read_text())["rows"][0]
+    assert row["rel_max"] < 1e-4  # the same deterministic bake, read back from lightmap.exr
+    r = subprocess.run(args + ["sweep", spec, "--resolution", "32", "--vary", "directions=2",
+                               "--reference", str(ref), "-o", str(out), "--quiet"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode != 0 and "another atlas" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
