@@ -277,6 +277,26 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_inspect(args: argparse.Namespace) -> int:
+    from .inspection import inspect_bake
+
+    size = _size(args.size)
+    out = inspect_bake(Path(args.folder), args.show, args.screenshot, size)
+    if out is not None:
+        _info(f"wrote {out.resolve()}")
+    return 0
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.split(","))
+        if w < 16 or h < 16 or w > 8192 or h > 8192:
+            raise ValueError
+    except ValueError:
+        raise GiError(f"--size {text!r}: WIDTH,HEIGHT in pixels, 16..8192 each") from None
+    return w, h
+
+
 def cmd_sample(args: argparse.Namespace) -> int:
     from .sample import sample_points
 
@@ -447,6 +467,16 @@ def build_parser() -> argparse.ArgumentParser:
                         "converged bake (cached in DIR/.gi-cache), or an earlier bake's folder")
     p.add_argument("-o", "--output", default="sweep", help="output folder")
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("inspect", help="the baked meshes in 3D coloured by irradiance, error, "
+                       "variance, charts or probes (pyvista)")
+    p.add_argument("folder", help="a folder written by gi-bake bake")
+    p.add_argument("--show", default="error", choices=["irradiance", "error", "variance",
+                                                       "charts", "probes"])
+    p.add_argument("--screenshot", default=None, metavar="OUT.png",
+                   help="render off-screen to a PNG instead of opening a window")
+    p.add_argument("--size", default="960,720", help="window or image size WIDTH,HEIGHT")
+    p.set_defaults(func=cmd_inspect)
 
     p = sub.add_parser("sample", help="baked irradiance at points (CSV x,y,z in, CSV out)")
     p.add_argument("folder", help="a folder written by gi-bake bake")
