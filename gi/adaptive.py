@@ -3,8 +3,8 @@
 Both start from an ordinary bake with few directions (bounces to `auto`) and then refine it in
 rounds. A round gives the chosen texels as many new gather directions and area-light samples as
 they have had so far, with a new seed, and estimates E = lights + gather(B) afresh there, where
-B = rho E / pi is the first bake's converged radiosity. Each round is an independent estimate of
-the same quantity, so rounds are merged by their sample counts,
+B = rho E / pi is the radiosity of the estimate so far (the first bake's, refined by each round).
+Each round is a new estimate of the same quantity, so rounds are merged by their sample counts,
 
     mean = (n1 m1 + n2 m2) / (n1 + n2),   var(mean) = (n1^2 v1 + n2^2 v2) / (n1 + n2)^2,
 
@@ -20,7 +20,8 @@ texels do not ask for endless samples.
   time, predicted from the rays per second measured so far, fits in what is left of S.
 
 What the estimate cannot see, it cannot refine: bias (too few bounces: the first bake runs them
-to a tolerance tied to the target), and the noise of B itself (B comes from the first bake).
+to a tolerance tied to the target), and the noise of B itself, which reaches a texel through the
+gathers of the first bake and of rounds run before B was refined.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ import numpy as np
 from .atlas import triangle_arrays
 from .bake import (LUMINANCE, BakeResult, BakeSettings, bake, radiosity, ray_offset,
                    subset_samples, unoccluded_environment)
-from .direct import direct_light, emitters
+from .direct import direct_light, emitters, pack_lights
 from .errors import GiError
 from .gather import bounce, environment_params, trace_record
 from .runtime import Runtime
@@ -42,7 +43,7 @@ Z95 = 1.96  # the two-sided 95% point of the normal distribution
 FLOOR = 0.01  # relative errors are taken against max(E, FLOOR x mean E)
 MAX_DIRECTIONS = 65536  # per texel, over all rounds
 RECORD_CHUNK = 1 << 24  # rays per refinement trace (64 MiB of record)
-SAFETY = 0.9  # of the time left, what a budget round may be predicted to take
+SAFETY = 0.6  # of the time left, what a round may be predicted to take (rates vary)
 
 
 def estimated_error(e: np.ndarray, std: np.ndarray) -> np.ndarray:
@@ -108,6 +109,7 @@ class Refiner:
             result.irradiance.astype(np.float64) - lights,
             result.var_gather.astype(np.float64), np.full(count, s.directions, np.int64))
         self.round = 0
+        self.update_s = 0.0  # the last radiosity update's time: a round's fixed cost
 
     @property
     def refinable(self) -> bool:
@@ -137,6 +139,12 @@ class Refiner:
             step = max(1, RECORD_CHUNK // max(n, 1))
             for first in range(0, len(group), step):
                 self._refine(group[first:first + step], n, int(m), seed)
+        if self.gathers:  # later rounds gather from the refined radiosity
+            t = time.perf_counter()
+            r = self.result
+            self.b = radiosity(self.rt, r.atlas, r.samples, est.irradiance.astype(np.float32),
+                               r.settings.padding)
+            self.update_s = time.perf_counter() - t
 
     def _refine(self, index: np.ndarray, n: int, m: int, seed: int) -> None:
         """n new directions and m new area-light samples for each texel of `index`."""
@@ -144,8 +152,8 @@ class Refiner:
         s = r.settings
         sub = subset_samples(rt, r.samples, index)
         if self.light_samples:
-            e, v = direct_light(rt, r.bvh, sub, self.eps, r.scene, self.em, m, seed,
-                                r.plan.shadows)
+            e, v = direct_light(rt, r.bvh, sub, self.eps, pack_lights(r.scene), self.em, m,
+                                seed, r.plan.shadows)
             e = e + unoccluded_environment(r.scene, r.plan, sub.normal)
             merge(est.lights, est.var_lights, est.light_count, index, e, v, m)
             est.rays += len(index) * (m + len(r.scene.lights)) * int(r.plan.shadows)
@@ -228,6 +236,7 @@ def bake_in_budget(rt: Runtime, scene, settings: BakeSettings, seconds: float, p
     rate = (result.rays["gather"] + result.rays["direct"]) / max(
         tm["direct_s"] + tm["trace_s"] + tm["bounces_s"], 1e-9)
     ref = Refiner(rt, result)
+    slow = 1.0
     while ref.refinable:
         est = ref.estimate
         err = estimated_error(est.irradiance, est.std_error)
@@ -236,14 +245,17 @@ def bake_in_budget(rt: Runtime, scene, settings: BakeSettings, seconds: float, p
             break
         worst = open_[np.argsort(-err[open_], kind="stable")][:max(1, (len(open_) + 1) // 2)]
         cost = np.cumsum(ref.rays_per_texel(worst))
-        left = SAFETY * (seconds - (time.perf_counter() - t0))
-        fits = int(np.searchsorted(cost, left * rate, side="right"))
+        left = SAFETY * (seconds - (time.perf_counter() - t0)) - 2 * ref.update_s
+        fits = int(np.searchsorted(cost, left * rate / slow, side="right"))
         if fits < min(len(worst), 64):  # not even a useful round left
             break
         if progress:
             progress("refine", ref.round + 1, ref.round + 1)
         r0, rays0 = time.perf_counter(), est.rays
         ref.run(worst[:fits])
-        rate = (est.rays - rays0) / max(time.perf_counter() - r0, 1e-9)
+        took = time.perf_counter() - r0
+        # how much slower than predicted the round ran (costlier texels, a busy machine)
+        slow = min(max(took * rate / max(est.rays - rays0, 1), 1.0), 3.0)
+        rate = (est.rays - rays0) / max(took - ref.update_s, 1e-9)
     total = time.perf_counter() - t0
     return ref.finish("time-budget", seconds, time.perf_counter() - t, total <= seconds)

@@ -20,9 +20,9 @@ import numpy as np
 from .atlas import Atlas, build_atlases, triangle_arrays
 from .atlas_uv import DEFAULT_RESOLUTION, UVSettings
 from .dilate import dilate
-from .direct import direct_light, emitters
+from .direct import emitters, pack_lights
 from .errors import GiError
-from .gather import ESTIMATORS, bounce, environment_params, trace_record
+from .gather import ESTIMATORS, environment_params
 from .runtime import Runtime, to_device
 from .scene import Scene
 from .trace import build_bvh
@@ -232,10 +232,12 @@ def atlas_materials(scene: Scene, atlas: Atlas) -> None:
 
 
 def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
-         plan=None, cache=None) -> BakeResult:
+         plan=None, cache=None, executor=None) -> BakeResult:
     """Bake by `plan` (gi.plan.make_plan of the scene by default: only the effects it has).
     With a gi.stage_cache.StageCache, the atlas and the gather record are reused when their
-    inputs are unchanged (BakeResult.reused says which)."""
+    inputs are unchanged (BakeResult.reused says which). `executor(rt, job, bvh)` runs the
+    traced passes elsewhere (gi.distributed: on a Dask cluster); by default this device."""
+    from .passes import BakeJob, DevicePasses
     from .plan import make_plan
     from .stage_cache import record_key
 
@@ -259,16 +261,22 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
     eps = ray_offset(scene, samples)
     timings["bvh_s"] = time.perf_counter() - t
 
-    t = time.perf_counter()
     em = emitters(scene, tri_pos, tri_mat)
     light_samples = settings.light_samples if len(em.rows) and plan.area_lights else 0
-    e_direct, var_direct = direct_light(rt, bvh, samples, eps, scene, em, light_samples,
-                                        settings.seed, plan.shadows)
+    two_sided = np.array([m.double_sided for m in scene.materials], np.uint8)[tri_mat]
+    job = BakeJob(samples.position, samples.normal, samples.geo_normal,
+                  atlas.layout.uv.astype(np.float32), atlas.layout.width, atlas.layout.height,
+                  two_sided, eps, pack_lights(scene), em, light_samples, plan.shadows,
+                  settings.directions, settings.estimator, settings.seed,
+                  environment_params(scene.environment))
+    passes = DevicePasses(rt, job, bvh, samples) if executor is None else executor(rt, job, bvh)
+
+    t = time.perf_counter()
+    e_direct, var_direct = passes.direct()
     e_direct = e_direct + unoccluded_environment(scene, plan, samples.normal)
     timings["direct_s"] = time.perf_counter() - t
     count = len(samples.texel)
     rays = {"direct": count * (len(scene.lights) + light_samples) if plan.shadows else 0}
-    two_sided = np.array([m.double_sided for m in scene.materials], np.uint8)[tri_mat]
     if not plan.gather:
         timings["trace_s"] = timings["bounces_s"] = 0.0
         rays["gather"] = 0
@@ -279,32 +287,24 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
 
     t = time.perf_counter()
     rkey = record_key(scene, settings, akey)
-    hit = cache.get("record", rkey) if cache else None
+    hit = cache.get("record", rkey) if cache and executor is None else None
     if hit is not None:
-        record = to_device(rt, hit["record"])
+        record = passes.record_from_host(hit["record"])
         reused.append("record")
         rays["gather"] = 0
     else:
-        record = trace_record(rt, bvh, samples, atlas.layout, two_sided, eps,
-                              settings.directions, settings.estimator, settings.seed,
-                              progress and (lambda a, b: progress("trace", a, b)))
+        record = passes.trace(progress and (lambda a, b: progress("trace", a, b)))
         rays["gather"] = count * settings.directions
-        if cache:
-            import pyopencl as cl
-
-            host = np.empty(count * settings.directions, np.uint32)
-            cl.enqueue_copy(rt.queue, host, record)
-            cache.put("record", rkey, {"record": host})
+        if cache and executor is None:
+            cache.put("record", rkey, {"record": passes.record_to_host(record)})
     timings["trace_s"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    env = environment_params(scene.environment)
     zero = np.zeros((atlas.layout.height * atlas.layout.width, 3), np.float32)
 
     def gather(e_prev):
         b = zero if e_prev is None else radiosity(rt, atlas, samples, e_prev, settings.padding)
-        return bounce(rt, record, samples, settings.directions, settings.estimator,
-                      settings.seed, env, b, e_direct)
+        return passes.bounce(record, b, e_direct)
 
     e, var_gather = gather(None)  # bounces = 0: direct light and the environment
     direct_total = e.copy()

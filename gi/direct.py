@@ -66,19 +66,20 @@ def emitters(scene: Scene, triangles: np.ndarray, material: np.ndarray) -> Emitt
     return Emitters(rows, cdf.astype(np.float32), float(np.pi * power[keep].sum()))
 
 
-def direct_light(rt: Runtime, bvh, samples, eps: float, scene: Scene, em: Emitters,
-                 light_samples: int, seed: int, shadows: bool = True
-                 ) -> tuple[np.ndarray, np.ndarray]:
-    """(E (T, 3), variance (T,)) of the direct light at the texel samples."""
-    count = len(samples.position)
-    lights = pack_lights(scene)
+def direct_light(rt: Runtime, bvh, samples, eps: float, lights: np.ndarray, em: Emitters,
+                 light_samples: int, seed: int, shadows: bool = True,
+                 texels: tuple[int, int] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(E (n, 3), variance (n,)) of the direct light at the texel samples [first, first + n)
+    (`texels`; default all); `lights`: pack_lights of the scene."""
+    first, count = texels if texels is not None else (0, len(samples.position))
     prg = get_program(rt, "direct.cl")
     e = np.empty((count, 3), np.float32)
     var = np.empty(count, np.float32)
     e_buf, v_buf = device_buffer(rt, e.nbytes), device_buffer(rt, var.nbytes)
     dummy = np.zeros(16, np.float32)
     prg.direct_light(rt.queue, *spread(count), *bvh.kernel_args(), samples.position_buf,
-                     samples.geo_normal_buf, samples.normal_buf, np.uint32(count),
+                     samples.geo_normal_buf, samples.normal_buf, np.uint32(first),
+                     np.uint32(count),
                      np.float32(eps), to_device(rt, lights if len(lights) else dummy),
                      np.int32(len(lights)),
                      to_device(rt, em.rows if len(em.rows) else dummy),

@@ -41,44 +41,51 @@ def record_bytes(texels: int, directions: int) -> int:
 
 
 def trace_record(rt: Runtime, bvh, samples, layout, two_sided: np.ndarray, eps: float,
-                 directions: int, estimator: str, seed: int, progress=None) -> cl.Buffer:
-    """The (T, N) record of where each gather ray lands, on the device."""
-    count = len(samples.position)
-    need = record_bytes(count, directions)
+                 directions: int, estimator: str, seed: int, progress=None,
+                 texels: tuple[int, int] | None = None,
+                 batch: tuple[int, int] | None = None) -> cl.Buffer:
+    """The record of where each gather ray lands, on the device: rows of texels
+    [first, first + count) (`texels`, default all), directions [j0, j0 + jn) of `directions`
+    (`batch`, default all): one work unit, or the whole bake."""
+    first, count = texels if texels is not None else (0, len(samples.position))
+    j0, jn = batch if batch is not None else (0, directions)
+    need = record_bytes(count, jn)
     check_allocation(rt, need, "--directions or --resolution")
     prg = get_program(rt, "gather.cl")
     record = device_buffer(rt, need)
     order = to_device(rt, np.ascontiguousarray(bvh.order, np.uint32))
     tri_uv = to_device(rt, layout.uv.astype(np.float32))
     sided = to_device(rt, np.ascontiguousarray(two_sided, np.uint8))
-    chunk = max(1024, -(-count // 32))  # 32 units, so progress can be shown
-    for first in range(0, count, chunk):
-        n = min(chunk, count - first)
+    chunk = max(1024, -(-count // 32))  # 32 launches, so progress can be shown
+    for start in range(first, first + count, chunk):
+        n = min(chunk, first + count - start)
         prg.gather_trace(rt.queue, *spread(n), *bvh.kernel_args(), order, tri_uv, sided,
                          samples.position_buf, samples.geo_normal_buf, samples.normal_buf,
-                         np.uint32(first), np.uint32(n), np.float32(eps), np.uint32(directions),
+                         np.uint32(start), np.uint32(n), np.uint32(first), np.uint32(j0),
+                         np.uint32(jn), np.float32(eps), np.uint32(directions),
                          np.int32(ESTIMATORS[estimator]), np.uint32(seed), np.int32(layout.width),
                          np.int32(layout.height), record)
         if progress:
             rt.queue.finish()
-            progress(first + n, count)
+            progress(start + n - first, count)
     rt.queue.finish()
     return record
 
 
 def bounce(rt: Runtime, record: cl.Buffer, samples, directions: int, estimator: str,
            seed: int, env: tuple[np.ndarray, np.ndarray], radiosity: np.ndarray,
-           e_direct: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(E, variance of its gather estimate) from the record and B = rho E_prev / pi."""
+           e_direct: np.ndarray, first: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(E, variance of its gather estimate) from the record and B = rho E_prev / pi, for the
+    len(e_direct) texels from `first` on (the record holds their rows, all directions)."""
     if estimator not in ESTIMATORS:
         raise GiError(f"unknown estimator {estimator!r}: use cosine or uniform")
-    count = len(samples.position)
+    count = len(e_direct)
     prg = get_program(rt, "gather.cl")
     e = np.empty((count, 3), np.float32)
     var = np.empty(count, np.float32)
     e_buf, v_buf = device_buffer(rt, e.nbytes), device_buffer(rt, var.nbytes)
     prg.gather_bounce(rt.queue, *spread(count), record, samples.normal_buf,
-                      samples.geo_normal_buf, np.uint32(count),
+                      samples.geo_normal_buf, np.uint32(first), np.uint32(count),
                       np.uint32(directions), np.int32(ESTIMATORS[estimator]), np.uint32(seed),
                       to_device(rt, env[0]), to_device(rt, env[1]),
                       to_device(rt, np.ascontiguousarray(radiosity, np.float32)),
@@ -86,4 +93,3 @@ def bounce(rt: Runtime, record: cl.Buffer, samples, directions: int, estimator: 
     cl.enqueue_copy(rt.queue, e, e_buf)
     cl.enqueue_copy(rt.queue, var, v_buf)
     return e, var
-

@@ -36,6 +36,30 @@ class BVH:
         return self.nodes, self.tris, np.int32(self.count)
 
 
+@dataclass
+class BVHArrays:
+    """A built BVH on the host, to ship to another process or machine."""
+
+    nodes: np.ndarray  # raw BVH4 nodes (bytes as uint8)
+    tris: np.ndarray  # (n, 3, 4) float32 sorted triangle corners
+    order: np.ndarray
+    count: int
+
+
+def bvh_to_host(rt: Runtime, bvh: BVH) -> BVHArrays:
+    nodes = np.empty(bvh.nodes.size, np.uint8)
+    tris = np.empty((bvh.count, 3, 4), np.float32)
+    cl.enqueue_copy(rt.queue, nodes, bvh.nodes)
+    cl.enqueue_copy(rt.queue, tris, bvh.tris)
+    return BVHArrays(nodes, tris, np.asarray(bvh.order), bvh.count)
+
+
+def bvh_to_device(rt: Runtime, arrays: BVHArrays) -> BVH:
+    """The same tree on this runtime's device (no rebuild: traversal is bit-identical)."""
+    return BVH(to_device(rt, arrays.nodes), to_device(rt, arrays.tris), arrays.order,
+               arrays.count, 0.0)
+
+
 def _expand_bits(v: np.ndarray) -> np.ndarray:
     """Spread the low 10 bits of v so that two zero bits follow each (Morton interleave)."""
     v = v.astype(np.uint32)

@@ -15,17 +15,19 @@
 // lights: 16 floats each: kind (0 directional, 1 point, 2 spot), rgb = colour x intensity,
 // position, direction (the way light travels), cos inner, cos outer, range (<= 0: none).
 // emitters: 16 floats each: v0, v1, v2, Le rgb, area, two-sided flag; cdf: their power CDF.
-// Per texel out: E (rgb) and the variance of its area-light estimate (luminance).
+// Per texel out: E (rgb) and the variance of its area-light estimate (luminance), at k = i - first
+// (a work unit computes texels first .. first + count - 1; random numbers hash the texel's i).
 __kernel void direct_light(__global const BVH4Node *nodes, __global const float4 *tris,
                            const int n_tris, __global const float *pos, __global const float *geo_n,
-                           __global const float *shade_n, const uint count, const float eps,
+                           __global const float *shade_n, const uint first, const uint count,
+                           const float eps,
                            __global const float *lights, const int n_lights,
                            __global const float *emitters, __global const float *cdf,
                            const int n_emitters, const int samples, const int shadows,
                            const uint seed, __global float *e_out, __global float *var_out)
 {
-    const uint i = get_global_id(0);
-    if (i >= count)
+    const uint k = get_global_id(0), i = first + k; // texels first .. first + count - 1
+    if (k >= count)
         return;
     const float3 p = vload3(i, pos), ng = vload3(i, geo_n), n = vload3(i, shade_n);
     const float3 org = p + ng * eps;
@@ -110,7 +112,7 @@ __kernel void direct_light(__global const BVH4Node *nodes, __global const float4
     }
     if (samples > 0 && n_emitters > 0)
         e += acc / (float)samples;
-    vstore3(e, i, e_out);
+    vstore3(e, k, e_out);
     // variance of the mean of `samples` draws
-    var_out[i] = (samples > 1 && n_emitters > 0) ? m2 / ((float)(samples - 1) * samples) : 0.0f;
+    var_out[k] = (samples > 1 && n_emitters > 0) ? m2 / ((float)(samples - 1) * samples) : 0.0f;
 }

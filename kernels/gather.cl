@@ -54,11 +54,14 @@ inline float3 ray_direction(float3 w, float3 ng)
 
 // tri_uv: the layout's triangles' lightmap UVs in texels (6 floats each); order maps the BVH's
 // sorted triangles to layout triangles; two_sided: 1 where the material is double-sided.
+// Texels first .. first + count - 1, directions j_first .. j_first + j_count - 1 of n_dirs (a
+// work unit: atlas tile x direction batch); record row i - rec_first holds j_count entries.
 __kernel void gather_trace(__global const BVH4Node *nodes, __global const float4 *tris,
                            const int n_tris, __global const uint *order,
                            __global const float *tri_uv, __global const uchar *two_sided,
                            __global const float *pos, __global const float *geo_n,
                            __global const float *shade_n, const uint first, const uint count,
+                           const uint rec_first, const uint j_first, const uint j_count,
                            const float eps, const uint n_dirs, const int sphere,
                            const uint seed, const int width, const int height,
                            __global uint *record)
@@ -69,7 +72,7 @@ __kernel void gather_trace(__global const BVH4Node *nodes, __global const float4
     const float3 p = vload3(i, pos), ng = vload3(i, geo_n), n = vload3(i, shade_n);
     const float3 org = p + ng * eps;
     const TexelFrame frame = texel_frame(seed, i, n);
-    for (uint j = 0; j < n_dirs; ++j) {
+    for (uint j = j_first; j < j_first + j_count; ++j) {
         const float3 ws = gather_direction(&frame, j, n_dirs, sphere);
         const float3 w = ray_direction(ws, ng);
         uint out = GATHER_BLACK;
@@ -91,21 +94,21 @@ __kernel void gather_trace(__global const BVH4Node *nodes, __global const float4
                 }
             }
         }
-        record[(size_t)i * n_dirs + j] = out;
+        record[(size_t)(i - rec_first) * j_count + (j - j_first)] = out;
     }
 }
 
 // radiosity: B = rho E / pi over the whole atlas (W x H x 3, gutters dilated).
 __kernel void gather_bounce(__global const uint *record, __global const float *shade_n,
-                            __global const float *geo_n,
+                            __global const float *geo_n, const uint first,
                             const uint count, const uint n_dirs, const int sphere,
                             const uint seed, __global const float *env_params,
                             __global const float *env_map, __global const float *radiosity,
                             __global const float *e_direct, __global float *e_out,
                             __global float *var_out)
 {
-    const uint i = get_global_id(0);
-    if (i >= count)
+    const uint k = get_global_id(0), i = first + k; // record, e_direct and outputs at row k
+    if (k >= count)
         return;
     const EnvParams env = env_unpack(env_params);
     const float3 n = vload3(i, shade_n), ng = vload3(i, geo_n);
@@ -117,7 +120,7 @@ __kernel void gather_bounce(__global const uint *record, __global const float *s
     float shift = 0.0f, sum = 0.0f, sum2 = 0.0f;
     uint seen = 0; // samples that were not black
     for (uint j = 0; j < n_dirs; ++j) {
-        const uint r = record[(size_t)i * n_dirs + j];
+        const uint r = record[(size_t)k * n_dirs + j];
         if (r == GATHER_BLACK)
             continue;
         float3 y;
@@ -143,9 +146,9 @@ __kernel void gather_bounce(__global const uint *record, __global const float *s
     const float blacks = (float)(n_dirs - seen); // samples of 0, skipped above
     sum -= blacks * shift;
     sum2 += blacks * shift * shift;
-    vstore3(vload3(i, e_direct) + acc / (float)n_dirs, i, e_out);
+    vstore3(vload3(k, e_direct) + acc / (float)n_dirs, k, e_out);
     // variance of the mean: (sum d^2 - (sum d)^2 / N) / ((N - 1) N), d = y - shift
-    var_out[i] = n_dirs > 1
+    var_out[k] = n_dirs > 1
                      ? fmax(sum2 - sum * sum / (float)n_dirs, 0.0f) / ((float)(n_dirs - 1) * n_dirs)
                      : 0.0f;
 }

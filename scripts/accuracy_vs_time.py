@@ -2,9 +2,10 @@
 """Make docs/accuracy-vs-time.md: what accuracy costs in time, for the SH side and the bake.
 
 SH: the irradiance of the demo's HDR sky (a sun 1e5 x the zenith) at lmax 0..8 against the
-brute-force cosine integral over the map, with the projection's time. Bake: sweeps of the
-integrating sphere and a point-lit plane against their closed forms, and of the Cornell box
-against a converged bake. Every time is from this run.
+brute-force cosine integral over the map, with the projection's time; the map's resolution;
+numerical (eq. 9) against analytic A_lm; the windows. Bake: sweeps of the integrating sphere,
+a point-lit plane and a gradient sky's lmax against their closed forms, of the Cornell box
+against a converged bake; --target-error and --time-budget bakes. Every time is from this run.
 
     .venv/bin/python scripts/accuracy_vs_time.py
 """
@@ -32,6 +33,8 @@ from gi.sh_project import Projector  # noqa: E402
 from gi.sh_window import fibonacci_sphere, window_weights  # noqa: E402
 from gi.sweep import pareto_png, sweep, table  # noqa: E402
 
+LUM = np.array([0.2126, 0.7152, 0.0722])
+
 BAKES = [
     ("builtin:sphere-interior?albedo=0.8", BakeSettings(resolution=64, light_samples=16),
      {"directions": [16, 64, 256], "bounces": [0, 2, 8, "auto"]}),
@@ -39,7 +42,127 @@ BAKES = [
      {"resolution": [32, 64, 128, 256]}),
     ("builtin:cornell", BakeSettings(resolution=128, bounces=3),
      {"directions": [16, 64, 256]}),
+    ("builtin:plane-sky?zenith=2&horizon=0.5", BakeSettings(resolution=32),
+     {"lmax": [0, 1, 2, 4, 6, 8]}),
 ]
+TARGET_SCENE = "builtin:sphere-interior?albedo=0.5"
+BUDGET_SCENE = "builtin:cornell"
+
+
+def sun_sky(height: int):
+    layout = Layout("equirect", height)
+    return layout, sky(layout, sun_radiance=1e5, sun_cos_radius=0.9995)
+
+
+def resolution_side(rt) -> str:
+    """lmax 2 irradiance from maps of rising resolution against the finest map's."""
+    from gi.sh_project import project_f64
+
+    normals = fibonacci_sphere(1024)
+    ref_layout, ref_env = sun_sky(512)
+    ref = irradiance_f64(project_f64(ref_env.texels.astype(float), ref_layout, 2), 2,
+                         normals) @ LUM
+    rows = ["| map (equirect) | texels | RMS error / mean E | max error / mean E | "
+            "projection ms |", "|---|---|---|---|---|"]
+    for height in (16, 32, 64, 128, 256):
+        layout, env = sun_sky(height)
+        proj = Projector(rt, layout, 2)
+        buf = to_device(rt, env.texels)
+        ms = 1e3 * median_time(lambda: proj.enqueue(buf).wait(), 10)
+        e = irradiance_f64(proj.project(env.texels), 2, normals) @ LUM
+        rows.append(f"| {2 * height} x {height} | {layout.texel_count} | "
+                    f"{np.sqrt(np.mean((e - ref) ** 2)) / ref.mean():.2e} | "
+                    f"{np.abs(e - ref).max() / ref.mean():.2e} | {ms:.3f} |")
+    return "\n".join(rows)
+
+
+def alm_side(rt) -> str:
+    """The A_lm table (M = 64, lmax 2) by eq. 9 summed over a map, against the closed form."""
+    from gi.sh_irradiance import alm_table_analytic, alm_table_numeric
+
+    exact = alm_table_analytic(rt, 64, 2)
+    ms_a = 1e3 * median_time(lambda: alm_table_analytic(rt, 64, 2), 5)
+    rows = ["| A_lm | summed over | max error / max A | ms | x analytic's time |",
+            "|---|---|---|---|---|", f"| analytic (Â_l Y_lm) | — | 0 | {ms_a:.2f} | 1 |"]
+    for n in (32, 64, 128):
+        layout = Layout("paraboloid", n)
+        table_ = alm_table_numeric(rt, 64, 2, layout)
+        ms = 1e3 * median_time(lambda: alm_table_numeric(rt, 64, 2, layout), 3)
+        rows.append(f"| numeric, eq. 9 | paraboloid 2 x {n}² | "
+                    f"{np.abs(table_ - exact).max() / np.abs(exact).max():.2e} | {ms:.2f} | "
+                    f"{ms / ms_a:.0f} |")
+    return "\n".join(rows)
+
+
+def window_side() -> str:
+    """Every window at lmax 2, 4, 8 on the sun sky."""
+    from gi.sh_project import project_f64
+
+    layout, env = sun_sky(128)
+    normals = fibonacci_sphere(1024)
+    d, dw = directions(layout), solid_angles(layout)
+    truth = ((np.maximum(normals @ d.T, 0) * dw) @ env.texels.astype(float)) @ LUM
+    coeffs = project_f64(env.texels.astype(float), layout, 8)
+    rows = ["| lmax | window | RMS error / mean E | min E / mean E |", "|---|---|---|---|"]
+    for lmax in (2, 4, 8):
+        c = coeffs[:(lmax + 1) ** 2]
+        for window in ("none", "hann", "lanczos", "auto"):
+            w, name = window_weights(window, lmax, c)
+            e = irradiance_f64(c, lmax, normals, w) @ LUM
+            rows.append(f"| {lmax} | {name} | "
+                        f"{np.sqrt(np.mean((e - truth) ** 2)) / truth.mean():.4f} | "
+                        f"{e.min() / truth.mean():+.4f} |")
+    return "\n".join(rows)
+
+
+def target_side(rt) -> tuple[str, str]:
+    from gi.adaptive import bake_to_target
+    from gi.builtin_scenes import load_builtin
+    from gi.plan import make_plan
+    from gi.sweep import analytic_reference
+
+    base = BakeSettings(resolution=64, directions=16, estimator="uniform", light_samples=4)
+    rows = ["| target | seconds | rays | rounds | directions (min..max) | estimated max | "
+            "true p95 | true max |", "|---|---|---|---|---|---|---|---|"]
+    for target in (0.2, 0.1, 0.05, 0.03):
+        scene = load_builtin(TARGET_SCENE)
+        plan = make_plan(scene, base, all_effects=True)
+        t = time.perf_counter()
+        r = bake_to_target(rt, scene, base, target, plan)
+        seconds = time.perf_counter() - t
+        exact = analytic_reference(TARGET_SCENE)(r.samples.position.astype(float))
+        rel = np.abs(r.irradiance @ LUM - exact) / exact
+        a = r.adaptive
+        rows.append(f"| {target} | {seconds:.2f} | {sum(r.rays.values()):,} | {a['rounds']} | "
+                    f"{a['directions']['min']}..{a['directions']['max']} | "
+                    f"{a['estimated_error_95']['max']:.4f} | {np.percentile(rel, 95):.4f} | "
+                    f"{rel.max():.4f} |")
+    cmd = (f"gi-bake bake '{TARGET_SCENE}' --resolution 64 --estimator uniform "
+           "--light-samples 4 --all-effects --target-error E")
+    return "\n".join(rows), cmd
+
+
+def budget_side(rt) -> tuple[str, str]:
+    from gi.adaptive import bake_in_budget, estimated_error
+    from gi.builtin_scenes import load_builtin
+    from gi.sweep import converged_reference
+
+    base = BakeSettings(resolution=128, directions=16)
+    texel, ref = converged_reference(rt, lambda: load_builtin(BUDGET_SCENE), base, None)
+    rows = ["| budget s | used s | rays | rounds | estimated mean | estimated p95 | "
+            "true mean | true p95 |", "|---|---|---|---|---|---|---|---|"]
+    for budget in (1.0, 2.0, 4.0, 8.0):
+        t = time.perf_counter()
+        r = bake_in_budget(rt, load_builtin(BUDGET_SCENE), base, budget)
+        used = time.perf_counter() - t
+        assert np.array_equal(texel, r.samples.texel)
+        est = estimated_error(r.irradiance, r.std_error)
+        lum = r.irradiance @ LUM
+        rel = np.abs(lum - ref) / np.maximum(ref, 0.01 * ref.mean())
+        rows.append(f"| {budget:g} | {used:.2f} | {sum(r.rays.values()):,} | "
+                    f"{r.adaptive['rounds']} | {est.mean():.4f} | {np.percentile(est, 95):.4f} | "
+                    f"{rel.mean():.4f} | {np.percentile(rel, 95):.4f} |")
+    return "\n".join(rows), f"gi-bake bake {BUDGET_SCENE} --resolution 128 --time-budget S"
 
 
 def sh_side(rt) -> str:
@@ -89,6 +212,20 @@ def main() -> None:
         sh_side(rt),
         "",
     ]
+    parts += [
+        "## The environment map's resolution (lmax 2)", "",
+        "The sun sky at rising equirect resolutions against the same sky at 1024 × 512, "
+        "through SH at lmax 2: a small sun needs texels finer than itself before its "
+        "irradiance settles.", "", resolution_side(rt), "",
+        "## Numerical A_lm (paper eq. 9) against the closed form Â_l Y_lm", "",
+        "The A_lm table over a 2 × 64² normal map at lmax 2, summed over the texels of "
+        "paraboloid maps of rising size (the paper's way), against the analytic table gi uses "
+        "by default (`gi-bake sh --alm numeric|analytic`).", "", alm_side(rt), "",
+        "## Windows", "",
+        "The sun sky's irradiance against brute force with every window (`--window`); "
+        "`auto` is the mildest Hann window that keeps E >= 0 everywhere.", "",
+        window_side(), "",
+    ]
     images = ROOT / "docs" / "images"
     for n, (spec, base, vary) in enumerate(BAKES):
         t = time.perf_counter()
@@ -100,6 +237,20 @@ def main() -> None:
                   f"`gi-bake sweep '{spec}' " + " ".join(
                       f"--vary {k}={','.join(map(str, v))}" for k, v in vary.items()) + "`", "",
                   table(rows), "", f"![Pareto plot](images/{png.name})", ""]
+    rows, cmd = target_side(rt)
+    parts += ["## --target-error (adaptive directions)", "",
+              f"`{cmd}` (the eq. 11 estimator, so that the integrating sphere has noise to "
+              "refine). The estimate assumes independent samples; the stratified directions "
+              "converge faster, so the estimate is conservative: the true error lies well "
+              "under the target, at the price of more rays than needed.", "", rows, ""]
+    rows, cmd = budget_side(rt)
+    parts += ["## --time-budget (progressive)", "",
+              f"`{cmd}`: refine the worse half of the texels while the next round's "
+              "predicted time fits. True errors against a converged bake (relative, floored at "
+              "1% of the mean as the estimate is).", "", rows, ""]
+    parts += ["## Visibility and shadow methods", "",
+              "The paper's shadow map (§6.2) and depth peeling (§6.3) are not built yet "
+              "(issue 5): gi casts rays for both, the only method in the tables above.", ""]
     write_text_atomic(ROOT / "docs" / "accuracy-vs-time.md", "\n".join(parts))
 
 
