@@ -137,41 +137,98 @@ class _Progress:
 
 
 def cmd_bake(args: argparse.Namespace) -> int:
+    distributed = args.cluster is not None or args.workers is not None
+    if distributed and (args.target_error is not None or args.time_budget is not None):
+        raise GiError("--target-error and --time-budget run on one device for now: drop "
+                      "--cluster/--workers")
+    if not distributed:
+        _bake_scene(args, args.scene, Path(args.output))
+        return 0
+    from .distributed import dask_client
+
+    with dask_client(args.cluster, args.workers) as client:
+        _bake_scene(args, args.scene, Path(args.output), client)
+    return 0
+
+
+def cmd_batch(args: argparse.Namespace) -> int:
+    """Bake many scenes, one folder each; a scene that fails fails alone."""
+    from contextlib import nullcontext
+
+    args.target_error = args.time_budget = None
+    root = Path(args.output)
+    names = _folder_names(args.scenes)
+    failed: list[tuple[str, str]] = []
+    distributed = args.cluster is not None or args.workers is not None
+    if distributed:
+        from .distributed import dask_client
+    with dask_client(args.cluster, args.workers) if distributed else nullcontext() as client:
+        for n, (spec, name) in enumerate(zip(args.scenes, names), 1):
+            _info(f"[{n}/{len(args.scenes)}] {spec} -> {root / name}")
+            try:
+                _bake_scene(args, spec, root / name, client)
+            except Exception as err:  # noqa: BLE001 - one scene's failure must not stop the rest
+                text = str(err) if isinstance(err, GiError) else f"{type(err).__name__}: {err}"
+                _warn(text if text.startswith(spec) else f"{spec}: {text}")
+                failed.append((spec, text))
+    _info(f"baked {len(args.scenes) - len(failed)} of {len(args.scenes)} scenes into "
+          f"{root.resolve()}" + (f"; failed: {', '.join(s for s, _ in failed)}" if failed
+                                 else ""))
+    return 1 if failed else 0
+
+
+def _folder_names(specs: list[str]) -> list[str]:
+    """An output folder name per scene: the built-in's name or the file's stem, made unique."""
+    import re
+
+    names, seen = [], {}
+    for spec in specs:
+        base = spec[len("builtin:"):] if spec.startswith("builtin:") else Path(spec).stem
+        base = re.sub(r"[^A-Za-z0-9_.-]+", "_", base).strip("._") or "scene"
+        seen[base] = seen.get(base, 0) + 1
+        names.append(base if seen[base] == 1 else f"{base}-{seen[base]}")
+    return names
+
+
+def _bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> None:
+    """One scene baked into `out` by `args` (on `client`'s cluster when given)."""
     import time
 
+    from .adaptive import bake_in_budget, bake_to_target, first_settings
     from .bake import bake
     from .bake_outputs import write_bake_outputs
-    from .runtime import get_runtime
-
     from .plan import make_plan
-
-    from .adaptive import bake_in_budget, bake_to_target, first_settings
+    from .runtime import get_runtime
+    from .stage_cache import StageCache, bake_key
 
     t0 = time.perf_counter()
-    scene = _load(args.scene)
+    scene = _load(spec)
     adaptive = args.target_error is not None or args.time_budget is not None
-    if adaptive and args.directions is None and "directions" not in scene.settings:
+    directions = args.directions
+    if adaptive and directions is None and "directions" not in scene.settings:
         args.directions = 16  # a cheap start: the rounds add directions where they are needed
     settings = _bake_settings(args, scene)
+    args.directions = directions
     if adaptive:
         settings = first_settings(settings, args.target_error)
     rt = get_runtime(args.device)
     load_s = time.perf_counter() - t0
     plan = make_plan(scene, settings, args.all_effects)
-    out = Path(args.output)
-    from .stage_cache import StageCache, bake_key
-
     key = bake_key(scene, settings, plan, {"target_error": args.target_error,
                                            "time_budget": args.time_budget})
     if _bake_is_current(out, key):
         _info(f"{out.resolve()} is up to date: the scene and settings are unchanged, nothing "
               "to do")
-        return 0
+        return
     progress, cache = _Progress(args.quiet), StageCache(out / ".gi-cache")
     if args.target_error is not None:
         result = bake_to_target(rt, scene, settings, args.target_error, plan, cache, progress)
     elif args.time_budget is not None:
         result = bake_in_budget(rt, scene, settings, args.time_budget, plan, cache, progress)
+    elif client is not None:
+        from .distributed import executor
+
+        result = bake(rt, scene, settings, progress, plan, cache, executor(client, progress))
     else:
         result = bake(rt, scene, settings, progress, plan, cache)
     result.key = key
@@ -204,7 +261,6 @@ def cmd_bake(args: argparse.Namespace) -> int:
              f"trace {result.rays['gather'] / max(t['trace_s'], 1e-9) / 1e6:.1f} Mrays/s")
           + ")")
     _info(f"wrote {out.resolve()} (lightmap.exr, baked.glb, report.json, preview.png)")
-    return 0
 
 
 def _directions(result) -> str:
@@ -387,6 +443,15 @@ def cmd_atlas(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_cluster_options(p: argparse.ArgumentParser) -> None:
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--cluster", default=None, metavar="ADDRESS",
+                       help="run the work units on the Dask scheduler at ADDRESS "
+                            "(e.g. tcp://host:8786)")
+    where.add_argument("--workers", type=int, default=None, metavar="N",
+                       help="run the work units on a local Dask cluster of N processes")
+
+
 def _add_atlas_options(p: argparse.ArgumentParser, scene: bool = True) -> None:
     if scene:
         p.add_argument("scene", help="a .gltf/.glb/.obj/.ply, a .toml scene file or "
@@ -442,6 +507,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_atlas)
 
     p = sub.add_parser("bake", help="bake lightmaps: direct light, gather, bounces")
+    _add_cluster_options(p)
     goal = p.add_mutually_exclusive_group()
     goal.add_argument("--target-error", type=float, default=None, metavar="E",
                       help="refine texels until each one's estimated 95%% relative error is "
@@ -452,6 +518,14 @@ def build_parser() -> argparse.ArgumentParser:
     _add_bake_options(p)
     p.add_argument("-o", "--output", default="bake", help="output folder")
     p.set_defaults(func=cmd_bake)
+
+    p = sub.add_parser("batch", help="bake many scenes, one output folder each, on a Dask "
+                       "cluster (--cluster/--workers) or here")
+    p.add_argument("scenes", nargs="+", help="scene files or builtin:NAME")
+    _add_cluster_options(p)
+    _add_bake_options(p, scene=False)
+    p.add_argument("-o", "--output", default="batch", help="the folder of the output folders")
+    p.set_defaults(func=cmd_batch)
 
     p = sub.add_parser("plan", help="which effects will be simulated, which skipped, and why")
     _add_bake_options(p)

@@ -47,6 +47,7 @@ class BakeJob:
     seed: int
     env: tuple  # gi.gather.environment_params
     bvh: BVHArrays | None = None  # set when the job leaves this process
+    name: str = ""  # its key(), set when the job leaves this process
 
     @property
     def texels(self) -> int:
