@@ -80,8 +80,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from .envmap_layout import Layout
 
     out = Path(args.output)
-    args.scene = DEMO_SCENE
-    code = cmd_bake(args)
+    args.target_error = args.time_budget = None
+    _bake_scene(args, DEMO_SCENE, out)
     # The SH side: a blue sky over black ground with a sun 1e5 times the zenith (the brief's
     # HDR case), projected and windowed automatically.
     sh_args = argparse.Namespace(lmax=2, window="auto", method="onthefly", alm="analytic",
@@ -89,7 +89,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     _run_sh(sky(Layout("equirect", 256), sun_radiance=1e5), sh_args, out / "sh")
     _info(f"demo outputs are in {out.resolve()}: open preview.png (the bake) and "
           "sh/preview.png (the SH irradiance of a sky); `gi-view DIR` shows the bake, `gi-view DIR/sh` the SH")
-    return code
+    return 0
 
 
 DEMO_SCENE = "builtin:cornell"
