@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 import pyopencl as cl
@@ -65,13 +66,6 @@ class BakeJob:
         return h.hexdigest()[:24]
 
 
-class _Layout:
-    """The two things trace_record reads from an atlas layout."""
-
-    def __init__(self, job: BakeJob):
-        self.uv, self.width, self.height = job.tri_uv, job.width, job.height
-
-
 class DevicePasses:
     """Units of one job on one device; buffers uploaded once."""
 
@@ -82,7 +76,8 @@ class DevicePasses:
         self.samples = samples if samples is not None else upload_samples(rt, Samples(
             np.arange(job.texels), job.position, job.normal, job.geo_normal,
             np.zeros_like(job.position), np.zeros_like(job.position)))
-        self.layout = _Layout(job)
+        # the two things trace_record reads from an atlas layout
+        self.layout = SimpleNamespace(uv=job.tri_uv, width=job.width, height=job.height)
 
     # units: ranges of texels (and of directions), as a worker runs them
 

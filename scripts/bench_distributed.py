@@ -64,7 +64,7 @@ def main() -> None:
             rows.append((f"Dask, {workers} worker{'s' * (workers > 1)}", workers, t, n_units,
                          "yes" if same else "NO"))
             unit_costs[workers] = (t, n_units, runs["dist"].timings)
-    lines = [f"# Distributed bakes (Dask)", "",
+    lines = ["# Distributed bakes (Dask)", "",
              f"`{command_line('bench_distributed.py', sys.argv[1:])}` on {rt.label}; "
              f"{args.scene} at {args.resolution}², {args.directions} directions, 3 bounces: "
              f"{texels:,} texels, units of {TILE_TEXELS:,} texels × {BATCH_DIRECTIONS} "
