@@ -580,6 +580,9 @@ def _terminate_like_interrupt() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    import faulthandler
+
+    faulthandler.enable()  # a crash inside a driver (OpenCL, GL) still says where it was
     args = build_parser().parse_args(argv)
     _terminate_like_interrupt()
     try:
