@@ -11,7 +11,7 @@ by one quantity of the atlas through a colour map with its scale bar:
   normal n shows E(n) = sum_lm A_l L_lm Y_lm(n) (paper eq. 8) on the same colour scale.
 
 Interactive by default; `--screenshot out.png` renders off-screen (EGL, no display needed).
-Nothing here touches OpenCL: it reads only the files a bake wrote.
+Nothing here makes an OpenCL context: it reads only the files a bake wrote.
 """
 
 from __future__ import annotations
@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .bake import LUMINANCE
 from .errors import GiError
 
 SHOW = ("irradiance", "error", "variance", "charts", "probes")
-LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 CMAP = {"irradiance": "inferno", "error": "viridis", "variance": "magma"}
 TITLE = {"irradiance": "E (luminance)", "error": "relative standard error of E",
          "variance": "variance of E"}
