@@ -153,7 +153,7 @@ class Refiner:
         sub = subset_samples(rt, r.samples, index)
         if self.light_samples:
             e, v = direct_light(rt, r.bvh, sub, self.eps, pack_lights(r.scene), self.em, m,
-                                seed, r.plan.shadows)
+                                seed, r.plan.shadows, maps=r.shadow_maps)
             e = e + unoccluded_environment(r.scene, r.plan, sub.normal)
             merge(est.lights, est.var_lights, est.light_count, index, e, v, m)
             est.rays += len(index) * (m + len(r.scene.lights)) * int(r.plan.shadows)

@@ -25,8 +25,10 @@ from .errors import GiError
 from .gather import ESTIMATORS, environment_params
 from .runtime import Runtime, to_device
 from .scene import Scene
+from .shadow_map import ShadowMapSettings, shadow_maps
 from .trace import build_bvh
 
+SHADOW_METHODS = ("rays", "map")
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 
@@ -43,6 +45,10 @@ class BakeSettings:
     tolerance: float = 1e-3  # for auto bounces
     max_bounces: int = 1000  # auto: albedo 0.99 needs ~230 to meet 1e-3
     env_lmax: int | None = None  # SH band limit of an unoccluded environment (None: the plan's)
+    shadows: str = "rays"  # or "map": directional lights through a depth-buffer shadow map
+    shadow_map_resolution: int = 2048
+    shadow_bias: float = 0.5  # map pixels
+    shadow_pcf: int = 1  # filter radius in map pixels
 
     def check(self) -> "BakeSettings":
         if self.directions < 1:
@@ -59,8 +65,14 @@ class BakeSettings:
             raise GiError("--tolerance must be in (0, 1)")
         if self.env_lmax is not None and not 0 <= self.env_lmax <= 8:
             raise GiError(f"--env-lmax {self.env_lmax}: the SH band limit is 0..8")
+        if self.shadows not in SHADOW_METHODS:
+            raise GiError(f"--shadows {self.shadows!r}: use rays or map")
+        self.shadow_map_settings().check()
         self.uv_settings()
         return self
+
+    def shadow_map_settings(self) -> ShadowMapSettings:
+        return ShadowMapSettings(self.shadow_map_resolution, self.shadow_bias, self.shadow_pcf)
 
     def uv_settings(self) -> UVSettings:
         return UVSettings(self.texel_density, self.resolution, self.padding).check()
@@ -147,6 +159,7 @@ class BakeResult:
     var_lights: np.ndarray | None = None  # (T,)
     var_gather: np.ndarray | None = None  # (T,)
     adaptive: dict | None = None  # what gi.adaptive did, for the report
+    shadow_maps: object = None  # gi.shadow_map.ShadowMaps of --shadows map
 
     def image(self, values: np.ndarray, dilate_rt: Runtime | None = None) -> np.ndarray:
         """(H, W, C) atlas image of per-texel values, gutters dilated when a runtime is given."""
@@ -261,14 +274,21 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
     eps = ray_offset(scene, samples)
     timings["bvh_s"] = time.perf_counter() - t
 
+    lights = pack_lights(scene)
+    maps = None
+    if settings.shadows == "map" and plan.shadows:
+        t = time.perf_counter()
+        maps = shadow_maps(rt, tri_pos, lights, settings.shadow_map_settings())
+        timings["shadow_map_s"] = time.perf_counter() - t
+
     em = emitters(scene, tri_pos, tri_mat)
     light_samples = settings.light_samples if len(em.rows) and plan.area_lights else 0
     two_sided = np.array([m.double_sided for m in scene.materials], np.uint8)[tri_mat]
     job = BakeJob(samples.position, samples.normal, samples.geo_normal,
                   atlas.layout.uv.astype(np.float32), atlas.layout.width, atlas.layout.height,
-                  two_sided, eps, pack_lights(scene), em, light_samples, plan.shadows,
+                  two_sided, eps, lights, em, light_samples, plan.shadows,
                   settings.directions, settings.estimator, settings.seed,
-                  environment_params(scene.environment))
+                  environment_params(scene.environment), maps)
     passes = DevicePasses(rt, job, bvh, samples) if executor is None else executor(rt, job, bvh)
 
     t = time.perf_counter()
@@ -276,14 +296,15 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
     e_direct = e_direct + unoccluded_environment(scene, plan, samples.normal)
     timings["direct_s"] = time.perf_counter() - t
     count = len(samples.texel)
-    rays = {"direct": count * (len(scene.lights) + light_samples) if plan.shadows else 0}
+    mapped = int((maps.index >= 0).sum()) if maps is not None else 0
+    rays = {"direct": count * (len(scene.lights) - mapped + light_samples) if plan.shadows else 0}
     if not plan.gather:
         timings["trace_s"] = timings["bounces_s"] = 0.0
         rays["gather"] = 0
         return BakeResult(scene, atlas, samples, settings, e_direct, e_direct.copy(),
                           np.sqrt(np.maximum(var_direct, 0)), 0, None, timings, rays, bvh,
                           two_sided, plan, reused, e_direct, var_direct,
-                          np.zeros_like(var_direct))
+                          np.zeros_like(var_direct), shadow_maps=maps)
 
     t = time.perf_counter()
     rkey = record_key(scene, settings, akey)
@@ -333,4 +354,4 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
     std = np.sqrt(np.maximum(var_direct + var_gather, 0.0))
     return BakeResult(scene, atlas, samples, settings, e, direct_total, std, run, converged,
                       timings, rays, bvh, two_sided, plan, reused, e_direct, var_direct,
-                      var_gather)
+                      var_gather, shadow_maps=maps)

@@ -112,7 +112,9 @@ def _bake_settings(args: argparse.Namespace, scene):
         else int(cfg.get("directions", 256)),
         bounces=bounces, estimator=args.estimator, light_samples=args.light_samples,
         seed=args.seed if args.seed is not None else int(cfg.get("seed", 1)),
-        env_lmax=args.env_lmax,
+        env_lmax=args.env_lmax, shadows=args.shadows,
+        shadow_map_resolution=args.shadow_map_resolution, shadow_bias=args.shadow_bias,
+        shadow_pcf=args.shadow_pcf,
     ).check()
 
 
@@ -372,6 +374,15 @@ def _add_bake_options(p: argparse.ArgumentParser, scene: bool = True) -> None:
     p.add_argument("--seed", type=int, default=None, help="random seed (same seed, same bake)")
     p.add_argument("--env-lmax", type=int, default=None,
                    help="SH band limit of an unoccluded environment (default: the planner's)")
+    p.add_argument("--shadows", choices=["rays", "map"], default="rays",
+                   help="directional lights' shadows: ray-traced, or a depth-buffer shadow map "
+                   "(paper §6.2)")
+    p.add_argument("--shadow-map-resolution", type=int, default=2048,
+                   help="shadow map pixels per side (2048)")
+    p.add_argument("--shadow-bias", type=float, default=0.5,
+                   help="shadow map depth bias in map pixels (0.5)")
+    p.add_argument("--shadow-pcf", type=int, default=1,
+                   help="percentage-closer filter radius in map pixels (1: 3x3 taps)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--all-effects", action="store_true",
                    help="simulate every effect, even those the plan proves absent")

@@ -26,6 +26,7 @@ from .bake import Samples, upload_samples
 from .direct import Emitters, direct_light
 from .gather import bounce, trace_record
 from .runtime import Runtime, to_device
+from .shadow_map import ShadowMaps
 from .trace import BVH, BVHArrays, bvh_to_device
 
 
@@ -47,6 +48,7 @@ class BakeJob:
     estimator: str
     seed: int
     env: tuple  # gi.gather.environment_params
+    shadow_maps: ShadowMaps | None = None  # --shadows map: the directional lights' maps
     bvh: BVHArrays | None = None  # set when the job leaves this process
     name: str = ""  # its key(), set when the job leaves this process
 
@@ -61,6 +63,9 @@ class BakeJob:
             h.update(np.ascontiguousarray(a).tobytes())
         h.update(repr((self.eps, self.light_samples, self.shadows, self.directions,
                        self.estimator, self.seed, self.width, self.height)).encode())
+        if self.shadow_maps is not None:
+            h.update(self.shadow_maps.depth.tobytes())
+            h.update(repr(self.shadow_maps.settings).encode())
         if self.bvh is not None:
             h.update(self.bvh.nodes.tobytes())
         return h.hexdigest()[:24]
@@ -84,7 +89,7 @@ class DevicePasses:
     def direct_range(self, first: int, count: int) -> tuple[np.ndarray, np.ndarray]:
         j = self.job
         return direct_light(self.rt, self.bvh, self.samples, j.eps, j.lights, j.emitters,
-                            j.light_samples, j.seed, j.shadows, (first, count))
+                            j.light_samples, j.seed, j.shadows, (first, count), j.shadow_maps)
 
     def trace_range(self, first: int, count: int, j0: int, jn: int,
                     progress=None) -> cl.Buffer:

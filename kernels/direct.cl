@@ -1,8 +1,9 @@
-// Direct light per texel (paper §6.2, by shadow rays): the sun and other directional lights,
+// Direct light per texel (paper §6.2, by shadow rays or a shadow map): the sun and other directional lights,
 // point and spot lights (inverse square, the KHR_lights_punctual spot falloff), and emissive
 // triangles as area lights sampled by power (next-event estimation). Host twin: gi/direct.py.
 // The environment's direct light comes through the gather's misses (gather.cl). With
-// shadows = 0 (the plan proved nothing can occlude) no shadow ray is cast.
+// shadows = 0 (the plan proved nothing can occlude) no shadow ray is cast. A directional light
+// with a shadow map (sm_index[l] >= 0; shadow_map.cl) looks it up instead of casting a ray.
 //
 // Units (docs/conventions.md): directional E = I cos(theta); point/spot E = I cos(theta) / d^2
 // (times the spot's angular attenuation); an area light of radiance Le gives
@@ -11,6 +12,8 @@
 #define TRACE_NO_KERNELS
 #include "trace.cl"
 #include "sampling.cl"
+#define SHADOW_MAP_NO_KERNELS
+#include "shadow_map.cl"
 
 // lights: 16 floats each: kind (0 directional, 1 point, 2 spot), rgb = colour x intensity,
 // position, direction (the way light travels), cos inner, cos outer, range (<= 0: none).
@@ -24,7 +27,10 @@ __kernel void direct_light(__global const BVH4Node *nodes, __global const float4
                            __global const float *lights, const int n_lights,
                            __global const float *emitters, __global const float *cdf,
                            const int n_emitters, const int samples, const int shadows,
-                           const uint seed, __global float *e_out, __global float *var_out)
+                           __global const int *sm_index, __global const float *sm_frames,
+                           __global const uint *sm_depth, const int sm_res, const float sm_bias,
+                           const int sm_pcf, const uint seed, __global float *e_out,
+                           __global float *var_out)
 {
     const uint k = get_global_id(0), i = first + k; // texels first .. first + count - 1
     if (k >= count)
@@ -59,8 +65,13 @@ __kernel void direct_light(__global const BVH4Node *nodes, __global const float4
         const float cos_x = dot(n, w);
         if (cos_x <= 0.0f || falloff <= 0.0f)
             continue;
-        if (!shadows || trace_ray(nodes, tris, n_tris, org, w, 0.0f,
-                                  kind == 0 ? TRACE_INF : dist * (1.0f - 1e-5f), 1).tri < 0)
+        const int m = sm_index[l];
+        if (shadows && m >= 0)
+            e += rgb * (cos_x * falloff *
+                        shadow_lookup(sm_frames + 16 * m, sm_depth + (size_t)m * sm_res * sm_res,
+                                      p, ng, sm_bias, sm_pcf));
+        else if (!shadows || trace_ray(nodes, tris, n_tris, org, w, 0.0f,
+                                       kind == 0 ? TRACE_INF : dist * (1.0f - 1e-5f), 1).tri < 0)
             e += rgb * (cos_x * falloff);
     }
     float mean = 0.0f, m2 = 0.0f; // Welford's running variance of the luminance estimate
