@@ -188,6 +188,13 @@ class Refiner:
                        var_gather=est.var_gather.astype(np.float32), adaptive=info)
 
 
+def _refinable_settings(settings: BakeSettings) -> None:
+    """The rounds trace rays and shoot shadow rays: refuse methods they would silently mix."""
+    if settings.visibility != "rays":
+        raise GiError("--target-error and --time-budget refine with rays: use --visibility "
+                      "rays")
+
+
 def first_settings(settings: BakeSettings, target: float | None = None) -> BakeSettings:
     """The first bake's settings: bounces to `auto`, their truncation (bias the estimate
     cannot see) kept to a tenth of the target."""
@@ -205,6 +212,7 @@ def bake_to_target(rt: Runtime, scene, settings: BakeSettings, target: float, pl
     """Refine until every texel's estimated 95% relative error is at most `target`."""
     if not 0 < target < 1:
         raise GiError(f"--target-error {target}: a relative error in (0, 1), e.g. 0.02")
+    _refinable_settings(settings)
     # bounce truncation is bias the estimate cannot see: keep it well under the target
     result = bake(rt, scene, first_settings(settings, target), progress, _auto_bounces(plan),
                   cache)
@@ -229,6 +237,7 @@ def bake_in_budget(rt: Runtime, scene, settings: BakeSettings, seconds: float, p
     """The lowest estimated error this device reaches in `seconds` (first bake included)."""
     if not seconds > 0:
         raise GiError(f"--time-budget {seconds}: a number of seconds > 0")
+    _refinable_settings(settings)
     t0 = time.perf_counter()
     result = bake(rt, scene, first_settings(settings), progress, _auto_bounces(plan), cache)
     t = time.perf_counter()

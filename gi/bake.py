@@ -24,11 +24,13 @@ from .direct import emitters, pack_lights
 from .errors import GiError
 from .gather import ESTIMATORS, environment_params
 from .runtime import Runtime, to_device
+from .peel import PeelSettings, global_directions, peel_record
 from .scene import Scene
 from .shadow_map import ShadowMapSettings, shadow_maps
 from .trace import build_bvh
 
 SHADOW_METHODS = ("rays", "map")
+VISIBILITY_METHODS = ("rays", "peel")
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 
@@ -49,6 +51,9 @@ class BakeSettings:
     shadow_map_resolution: int = 2048
     shadow_bias: float = 0.5  # map pixels
     shadow_pcf: int = 1  # filter radius in map pixels
+    visibility: str = "rays"  # or "peel": the gather by depth separation (paper §6.3)
+    peel_resolution: int = 512
+    peel_layers: int = 16
 
     def check(self) -> "BakeSettings":
         if self.directions < 1:
@@ -68,8 +73,14 @@ class BakeSettings:
         if self.shadows not in SHADOW_METHODS:
             raise GiError(f"--shadows {self.shadows!r}: use rays or map")
         self.shadow_map_settings().check()
+        if self.visibility not in VISIBILITY_METHODS:
+            raise GiError(f"--visibility {self.visibility!r}: use rays or peel")
+        self.peel_settings().check()
         self.uv_settings()
         return self
+
+    def peel_settings(self) -> PeelSettings:
+        return PeelSettings(self.peel_resolution, self.peel_layers)
 
     def shadow_map_settings(self) -> ShadowMapSettings:
         return ShadowMapSettings(self.shadow_map_resolution, self.shadow_bias, self.shadow_pcf)
@@ -160,6 +171,7 @@ class BakeResult:
     var_gather: np.ndarray | None = None  # (T,)
     adaptive: dict | None = None  # what gi.adaptive did, for the report
     shadow_maps: object = None  # gi.shadow_map.ShadowMaps of --shadows map
+    peel_overflow: int = 0  # --visibility peel: depth layers dropped (raise --peel-layers)
 
     def image(self, values: np.ndarray, dilate_rt: Runtime | None = None) -> np.ndarray:
         """(H, W, C) atlas image of per-texel values, gutters dilated when a runtime is given."""
@@ -255,6 +267,8 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
     from .stage_cache import record_key
 
     settings.check()
+    if settings.visibility == "peel" and executor is not None:
+        raise GiError("--visibility peel runs on one device: drop --cluster/--workers")
     if not scene.static_meshes:
         raise GiError("the scene has no static meshes to bake (all are dynamic)")
     if not has_light(scene):
@@ -288,7 +302,9 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
                   atlas.layout.uv.astype(np.float32), atlas.layout.width, atlas.layout.height,
                   two_sided, eps, lights, em, light_samples, plan.shadows,
                   settings.directions, settings.estimator, settings.seed,
-                  environment_params(scene.environment), maps)
+                  environment_params(scene.environment), maps,
+                  global_directions(settings.directions, settings.seed)
+                  if settings.visibility == "peel" else None)
     passes = DevicePasses(rt, job, bvh, samples) if executor is None else executor(rt, job, bvh)
 
     t = time.perf_counter()
@@ -307,12 +323,20 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
                           np.zeros_like(var_direct), shadow_maps=maps)
 
     t = time.perf_counter()
+    peel_overflow = 0
     rkey = record_key(scene, settings, akey)
     hit = cache.get("record", rkey) if cache and executor is None else None
     if hit is not None:
         record = passes.record_from_host(hit["record"])
         reused.append("record")
         rays["gather"] = 0
+    elif job.global_directions is not None:  # depth separation instead of rays
+        peeled = peel_record(rt, tri_pos, samples, atlas.layout, two_sided, eps,
+                             job.global_directions, settings.peel_settings(),
+                             progress and (lambda a, b: progress("peel", a, b)))
+        record, rays["gather"], peel_overflow = peeled.record, 0, peeled.overflow
+        if cache:
+            cache.put("record", rkey, {"record": passes.record_to_host(record)})
     else:
         record = passes.trace(progress and (lambda a, b: progress("trace", a, b)))
         rays["gather"] = count * settings.directions
@@ -354,4 +378,4 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
     std = np.sqrt(np.maximum(var_direct + var_gather, 0.0))
     return BakeResult(scene, atlas, samples, settings, e, direct_total, std, run, converged,
                       timings, rays, bvh, two_sided, plan, reused, e_direct, var_direct,
-                      var_gather, shadow_maps=maps)
+                      var_gather, shadow_maps=maps, peel_overflow=peel_overflow)

@@ -114,7 +114,8 @@ def _bake_settings(args: argparse.Namespace, scene):
         seed=args.seed if args.seed is not None else int(cfg.get("seed", 1)),
         env_lmax=args.env_lmax, shadows=args.shadows,
         shadow_map_resolution=args.shadow_map_resolution, shadow_bias=args.shadow_bias,
-        shadow_pcf=args.shadow_pcf,
+        shadow_pcf=args.shadow_pcf, visibility=args.visibility,
+        peel_resolution=args.peel_resolution, peel_layers=args.peel_layers,
     ).check()
 
 
@@ -240,6 +241,9 @@ def _bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> 
         _warn(w)
     if result.converged is False:
         _warn(f"auto bounces stopped at {result.bounces_run} without meeting the tolerance")
+    if result.peel_overflow:
+        _warn(f"--visibility peel: {result.peel_overflow} layer fragments did not fit "
+              f"--peel-layers {settings.peel_layers}; raise it for exact visibility")
     if result.reused:
         _info(f"reused from the last bake: {', '.join(result.reused)} (inputs unchanged)")
     t_probes = time.perf_counter()
@@ -260,6 +264,7 @@ def _bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> 
           f"atlas, {len(result.samples.texel)} texels, {_directions(result)} directions, "
           f"{result.bounces_run} bounces in {time.perf_counter() - t0:.1f} s ("
           + ("the gather record reused" if "record" in result.reused else
+             f"depth separation {t['trace_s']:.1f} s" if settings.visibility == "peel" else
              f"trace {result.rays['gather'] / max(t['trace_s'], 1e-9) / 1e6:.1f} Mrays/s")
           + ")")
     _info(f"wrote {out.resolve()} (lightmap.exr, baked.glb, report.json, preview.png)")
@@ -383,6 +388,13 @@ def _add_bake_options(p: argparse.ArgumentParser, scene: bool = True) -> None:
                    help="shadow map depth bias in map pixels (0.5)")
     p.add_argument("--shadow-pcf", type=int, default=1,
                    help="percentage-closer filter radius in map pixels (1: 3x3 taps)")
+    p.add_argument("--visibility", choices=["rays", "peel"], default="rays",
+                   help="what the gather sees: ray casting, or depth separation along global "
+                   "directions (paper §6.3)")
+    p.add_argument("--peel-resolution", type=int, default=512,
+                   help="pixels per side of each direction's projection (512)")
+    p.add_argument("--peel-layers", type=int, default=16,
+                   help="depth layers kept per pixel (16)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--all-effects", action="store_true",
                    help="simulate every effect, even those the plan proves absent")

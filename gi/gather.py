@@ -17,6 +17,7 @@ from .runtime import Runtime, check_allocation, device_buffer, get_program, spre
 from .scene import Environment
 
 ESTIMATORS = {"cosine": 0, "uniform": 1}
+GLOBAL_DIRECTIONS = 2  # gather_bounce's mode for gi.peel's records
 ENV_MAP_HEIGHT = 256
 
 
@@ -74,11 +75,16 @@ def trace_record(rt: Runtime, bvh, samples, layout, two_sided: np.ndarray, eps: 
 
 def bounce(rt: Runtime, record: cl.Buffer, samples, directions: int, estimator: str,
            seed: int, env: tuple[np.ndarray, np.ndarray], radiosity: np.ndarray,
-           e_direct: np.ndarray, first: int = 0) -> tuple[np.ndarray, np.ndarray]:
+           e_direct: np.ndarray, first: int = 0,
+           global_directions: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(E, variance of its gather estimate) from the record and B = rho E_prev / pi, for the
-    len(e_direct) texels from `first` on (the record holds their rows, all directions)."""
+    len(e_direct) texels from `first` on (the record holds their rows, all directions).
+    `global_directions` (N, 3): the record is gi.peel's, made along those directions."""
     if estimator not in ESTIMATORS:
         raise GiError(f"unknown estimator {estimator!r}: use cosine or uniform")
+    mode = ESTIMATORS[estimator] if global_directions is None else GLOBAL_DIRECTIONS
+    dirs = (np.zeros(3, np.float32) if global_directions is None
+            else np.ascontiguousarray(global_directions, np.float32))
     count = len(e_direct)
     prg = get_program(rt, "gather.cl")
     e = np.empty((count, 3), np.float32)
@@ -86,8 +92,8 @@ def bounce(rt: Runtime, record: cl.Buffer, samples, directions: int, estimator: 
     e_buf, v_buf = device_buffer(rt, e.nbytes), device_buffer(rt, var.nbytes)
     prg.gather_bounce(rt.queue, *spread(count), record, samples.normal_buf,
                       samples.geo_normal_buf, np.uint32(first), np.uint32(count),
-                      np.uint32(directions), np.int32(ESTIMATORS[estimator]), np.uint32(seed),
-                      to_device(rt, env[0]), to_device(rt, env[1]),
+                      np.uint32(directions), np.int32(mode), np.uint32(seed),
+                      to_device(rt, dirs), to_device(rt, env[0]), to_device(rt, env[1]),
                       to_device(rt, np.ascontiguousarray(radiosity, np.float32)),
                       to_device(rt, np.ascontiguousarray(e_direct, np.float32)), e_buf, v_buf)
     cl.enqueue_copy(rt.queue, e, e_buf)

@@ -39,3 +39,12 @@ def ortho_frame(direction: np.ndarray, centre: np.ndarray, radius: float, res: i
     f[0:3], f[3:6], f[6:9], f[9:12] = o, t, b, d
     f[12], f[13] = 2 * radius / res, res
     return f
+
+
+RASTER_BANDS = 32  # work-items sharing one triangle's rows (ortho.cl's rasterisers)
+
+
+def raster_sizes(triangles: int) -> tuple[tuple[int, int], tuple[int, int]]:
+    """(global, local) sizes of a rasteriser launch: triangles x RASTER_BANDS row bands."""
+    group = 8
+    return (-(-max(triangles, 1) // group) * group, RASTER_BANDS), (group, 1)

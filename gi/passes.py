@@ -49,6 +49,7 @@ class BakeJob:
     seed: int
     env: tuple  # gi.gather.environment_params
     shadow_maps: ShadowMaps | None = None  # --shadows map: the directional lights' maps
+    global_directions: np.ndarray | None = None  # --visibility peel: its record's directions
     bvh: BVHArrays | None = None  # set when the job leaves this process
     name: str = ""  # its key(), set when the job leaves this process
 
@@ -114,7 +115,7 @@ class DevicePasses:
         if isinstance(record, np.ndarray):
             record = to_device(self.rt, np.ascontiguousarray(record, np.uint32))
         return bounce(self.rt, record, self.samples, j.directions, j.estimator, j.seed, j.env,
-                      radiosity, e_direct, first)
+                      radiosity, e_direct, first, j.global_directions)
 
     # the whole bake, as gi.bake.bake calls it (gi.distributed.DaskPasses has the same four)
 

@@ -16,7 +16,7 @@ import numpy as np
 import pyopencl as cl
 
 from .errors import GiError
-from .ortho import bounding_sphere, ortho_frame
+from .ortho import bounding_sphere, ortho_frame, raster_sizes
 from .runtime import Runtime, check_allocation, device_buffer, get_program, spread, to_device
 
 DIRECTIONAL = 0  # gi.direct.LIGHT_KIND["directional"]
@@ -72,7 +72,7 @@ def shadow_maps(rt: Runtime, triangles: np.ndarray, lights: np.ndarray,
     for m, row in enumerate(directional):
         frames[m] = ortho_frame(lights[row, 7:10], centre, radius, res)
         cl.enqueue_fill_buffer(rt.queue, buf, FAR, 0, 4 * res * res)
-        prg.shadow_rasterize(rt.queue, *spread(len(triangles)), tris, np.int32(len(triangles)),
+        prg.shadow_rasterize(rt.queue, *raster_sizes(len(triangles)), tris, np.int32(len(triangles)),
                              to_device(rt, frames[m]), buf)
         cl.enqueue_copy(rt.queue, depth[m], buf)
     return ShadowMaps(frames, depth, index, settings)

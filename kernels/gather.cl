@@ -9,6 +9,8 @@
 // gather_bounce: E(x) = E_direct(x) + estimate over the record of the radiance each ray brings:
 //   cosine:  E = pi/N sum L_j                      (pdf cos/pi)
 //   uniform: E = 4 pi/N sum L_j max(n . w_j, 0)   (eq. 11: pdf 1/4pi)
+//   global:  E = 2 pi/N sum L_j max(n . w_j, 0)   (peel.cl's global directions d_j, w_j = +-d_j
+//            on the surface's side: uniform over its hemisphere, pdf 1/2pi)
 // where L_j is the environment for a miss and B = rho E_prev / pi at the hit texel. Emitters
 // add no Le here: direct.cl samples them as area lights, and counting both would double them.
 // Directions are regenerated from (seed, texel, j), so the record holds 4 bytes a ray.
@@ -20,9 +22,7 @@
 #include "trace.cl"
 #include "sampling.cl"
 #include "environment.cl"
-
-#define GATHER_MISS 0xFFFFFFFFu
-#define GATHER_BLACK 0xFFFFFFFEu
+#include "gather_record.cl"
 
 // What a texel's directions share: its Hammersley shift and its tangent frame.
 typedef struct {
@@ -82,27 +82,21 @@ __kernel void gather_trace(__global const BVH4Node *nodes, __global const float4
                 out = GATHER_MISS;
             } else {
                 const float4 a = tris[3 * h.tri], b = tris[3 * h.tri + 1], c = tris[3 * h.tri + 2];
-                const float3 face = cross(b.xyz - a.xyz, c.xyz - a.xyz);
-                const uint t = order[h.tri];
-                if (dot(face, w) < 0.0f || two_sided[t]) {
-                    const float2 u0 = vload2(3 * t, tri_uv), u1 = vload2(3 * t + 1, tri_uv);
-                    const float2 u2 = vload2(3 * t + 2, tri_uv);
-                    const float2 uv = u0 * (1.0f - h.u - h.v) + u1 * h.u + u2 * h.v;
-                    const int x = clamp((int)floor(uv.x), 0, width - 1);
-                    const int y = clamp((int)floor(uv.y), 0, height - 1);
-                    out = (uint)(y * width + x);
-                }
+                out = landing_texel(cross(b.xyz - a.xyz, c.xyz - a.xyz), order[h.tri],
+                                    (float2)(h.u, h.v), w, tri_uv, two_sided, width, height);
             }
         }
         record[(size_t)(i - rec_first) * j_count + (j - j_first)] = out;
     }
 }
 
-// radiosity: B = rho E / pi over the whole atlas (W x H x 3, gutters dilated).
+// radiosity: B = rho E / pi over the whole atlas (W x H x 3, gutters dilated); sphere: 0
+// cosine, 1 uniform, 2 global directions (dirs, 3 floats each; unused otherwise).
 __kernel void gather_bounce(__global const uint *record, __global const float *shade_n,
                             __global const float *geo_n, const uint first,
                             const uint count, const uint n_dirs, const int sphere,
-                            const uint seed, __global const float *env_params,
+                            const uint seed, __global const float *dirs,
+                            __global const float *env_params,
                             __global const float *env_map, __global const float *radiosity,
                             __global const float *e_direct, __global float *e_out,
                             __global float *var_out)
@@ -124,7 +118,12 @@ __kernel void gather_bounce(__global const uint *record, __global const float *s
         if (r == GATHER_BLACK)
             continue;
         float3 y;
-        if (sphere) {
+        if (sphere == 2) {
+            const float3 d = vload3(j, dirs), w = dot(ng, d) >= 0.0f ? d : -d;
+            const float3 radiance = (r == GATHER_MISS) ? environment_radiance(&env, env_map, w)
+                                                       : vload3(r, radiosity);
+            y = radiance * (2.0f * M_PI_F * fmax(dot(n, w), 0.0f));
+        } else if (sphere) {
             const float3 w = gather_direction(&frame, j, n_dirs, 1);
             const float3 radiance = (r == GATHER_MISS)
                                         ? environment_radiance(&env, env_map, ray_direction(w, ng))

@@ -8,7 +8,7 @@
 #include "ortho.cl"
 
 #ifndef SHADOW_MAP_NO_KERNELS
-// One work-item per triangle: every pixel centre the projected triangle covers (both
+// Work-items (triangle, band of rows): every pixel centre the projected triangle covers (both
 // windings: a shadow caster has no front) takes the triangle's depth there.
 __kernel void shadow_rasterize(__global const float *tris, const int n_tris,
                                __global const float *frame, volatile __global uint *depth)
@@ -24,7 +24,10 @@ __kernel void shadow_rasterize(__global const float *tris, const int n_tris,
     if (!(fabs(area) > 0.0f))
         return; // edge-on to the light: covers no pixel centre
     const int4 box = ortho_bounds(a, b, c, f.res);
-    for (int y = box.y; y <= box.w; ++y)
+    // rows shared among the get_global_size(1) work-items of this triangle, so a few large
+    // triangles still fill the device
+    const int band = get_global_id(1), bands = get_global_size(1);
+    for (int y = box.y + band; y <= box.w; y += bands)
         for (int x = box.x; x <= box.z; ++x) {
             const float2 q = (float2)((float)x + 0.5f, (float)y + 0.5f);
             const float wa = ortho_edge(b.xy, c.xy, q) / area;

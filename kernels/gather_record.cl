@@ -1,0 +1,21 @@
+// What one gather sample records (gather.cl's rays, peel.cl's depth layers): 4 bytes, the
+// atlas texel it lands on or one of two markers. Host twin: gi/gather.py.
+
+#define GATHER_MISS 0xFFFFFFFFu  // nothing hit: the environment
+#define GATHER_BLACK 0xFFFFFFFEu // the back of a one-sided surface, or below the horizon
+
+// The record entry of a sample travelling along w that lands on layout triangle t (face: its
+// unnormalised geometric normal) at barycentrics uv of corners 1 and 2. tri_uv: the layout's
+// triangles' lightmap UVs in texels (6 floats each); two_sided: 1 where double-sided.
+inline uint landing_texel(float3 face, uint t, float2 uv, float3 w, __global const float *tri_uv,
+                          __global const uchar *two_sided, int width, int height)
+{
+    if (!(dot(face, w) < 0.0f || two_sided[t]))
+        return GATHER_BLACK;
+    const float2 u0 = vload2(3 * t, tri_uv), u1 = vload2(3 * t + 1, tri_uv);
+    const float2 u2 = vload2(3 * t + 2, tri_uv);
+    const float2 st = u0 * (1.0f - uv.x - uv.y) + u1 * uv.x + u2 * uv.y;
+    const int x = clamp((int)floor(st.x), 0, width - 1);
+    const int y = clamp((int)floor(st.y), 0, height - 1);
+    return (uint)(y * width + x);
+}
