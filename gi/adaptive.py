@@ -37,6 +37,7 @@ from .bake import (LUMINANCE, BakeResult, BakeSettings, bake, radiosity, ray_off
 from .direct import direct_light, emitters, pack_lights
 from .errors import GiError
 from .gather import bounce, environment_params, trace_record
+from .leak_guard import fill_rejected, landing_mask
 from .runtime import Runtime
 
 Z95 = 1.96  # the two-sided 95% point of the normal distribution
@@ -99,7 +100,8 @@ class Refiner:
             else 0
         self.gathers = result.plan.gather
         self.env = environment_params(scene.environment)
-        self.b = radiosity(rt, result.atlas, result.samples, result.irradiance, s.padding) \
+        self.b = radiosity(rt, result.atlas, result.samples, result.irradiance, s.padding,
+                           result.rejected) \
             if self.gathers else None
         count = len(result.samples.texel)
         lights = result.lights.astype(np.float64)
@@ -143,7 +145,7 @@ class Refiner:
             t = time.perf_counter()
             r = self.result
             self.b = radiosity(self.rt, r.atlas, r.samples, est.irradiance.astype(np.float32),
-                               r.settings.padding)
+                               r.settings.padding, r.rejected)
             self.update_s = time.perf_counter() - t
 
     def _refine(self, index: np.ndarray, n: int, m: int, seed: int) -> None:
@@ -159,7 +161,9 @@ class Refiner:
             est.rays += len(index) * (m + len(r.scene.lights)) * int(r.plan.shadows)
         if self.gathers and n > 0:
             record = trace_record(rt, r.bvh, sub, r.atlas.layout, r.two_sided, self.eps, n,
-                                  s.estimator, seed)
+                                  s.estimator, seed,
+                                  valid=landing_mask(r.atlas.mask.shape, r.samples.texel,
+                                                     r.rejected))
             g, v = bounce(rt, record, sub, n, s.estimator, seed, self.env, self.b,
                           np.zeros((len(index), 3), np.float32))
             record.release()
@@ -181,7 +185,11 @@ class Refiner:
                 "estimated_error_95": {"mean": float(err.mean()),
                                        "p95": float(np.percentile(err, 95)),
                                        "max": float(err.max())}}
-        return replace(r, irradiance=est.irradiance.astype(np.float32),
+        e = est.irradiance.astype(np.float32)
+        if r.rejected is not None:
+            e = fill_rejected(self.rt, r.atlas.mask.shape, r.atlas.mask, r.samples.texel, e,
+                              r.rejected)
+        return replace(r, irradiance=e,
                        std_error=est.std_error.astype(np.float32), rays=rays, timings=timings,
                        lights=est.lights.astype(np.float32),
                        var_lights=est.var_lights.astype(np.float32),

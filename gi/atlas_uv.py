@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import GiError
+from .isolate import run_isolated
 from .scene import Mesh, Scene, triangle_areas
 
 XATLAS_MAX_TRIANGLES = 30_000
@@ -181,11 +182,11 @@ def xatlas_layout(group: list[tuple[int, Mesh]], settings: UVSettings) -> AtlasL
             density *= 0.85
         else:
             raise GiError(f"the charts do not fit one {res}x{res} atlas: raise --resolution")
-    w, h = int(atlas.width), int(atlas.height)
+    w, h = atlas.width, atlas.height
     mesh_ids, face_ids, uvs, charts = [], [], [], []
     chart_base = 0
     for k, (mesh_id, mesh) in enumerate(group):
-        vmap, indices, uv = atlas.get_mesh(k)
+        indices, uv = atlas.meshes[k]
         uv_t = np.asarray(uv, float) * [w, h]
         uvs.append(uv_t[np.asarray(indices, np.int64)])
         mesh_ids.append(np.full(len(indices), mesh_id))
@@ -197,7 +198,27 @@ def xatlas_layout(group: list[tuple[int, Mesh]], settings: UVSettings) -> AtlasL
                        np.concatenate(uvs), np.concatenate(charts), "xatlas")
 
 
-def _xatlas_pack(meshes: list[Mesh], settings: UVSettings, density: float, resolution: int):
+@dataclass
+class _Packed:
+    """What xatlas made, as plain arrays (so it can cross a process boundary)."""
+
+    atlas_count: int
+    width: int
+    height: int
+    meshes: list  # (indices (F, 3), uv (V, 2) in [0, 1]) per input mesh
+
+
+def _xatlas_pack(meshes: list[Mesh], settings: UVSettings, density: float,
+                 resolution: int) -> _Packed:
+    # xatlas 0.0.11 dies of SIGSEGV in about one generate() call in 600 (measured on the
+    # Cornell box, with or without OpenCL in the process), so it runs in a child process
+    # and a crashed attempt is run again
+    return run_isolated(_xatlas_generate, meshes, settings, density, resolution,
+                        what="xatlas (the UV unwrapper)")
+
+
+def _xatlas_generate(meshes: list[Mesh], settings: UVSettings, density: float,
+                     resolution: int) -> _Packed:
     import xatlas
 
     # xatlas has absolute epsilons: hand it the meshes scaled to a unit box (UVs do not
@@ -215,7 +236,11 @@ def _xatlas_pack(meshes: list[Mesh], settings: UVSettings, density: float, resol
     pack.texels_per_unit = float(density * scale)
     pack.resolution = int(resolution)
     atlas.generate(xatlas.ChartOptions(), pack)
-    return atlas
+    out = []
+    for k in range(len(meshes)):
+        _, indices, uv = atlas.get_mesh(k)
+        out.append((np.asarray(indices, np.int64), np.asarray(uv, float)))
+    return _Packed(int(atlas.atlas_count), int(atlas.width), int(atlas.height), out)
 
 
 def triangle_pair_layout(group: list[tuple[int, Mesh]], settings: UVSettings,

@@ -23,6 +23,7 @@ from .dilate import dilate
 from .direct import emitters, pack_lights
 from .errors import GiError
 from .gather import ESTIMATORS, environment_params
+from .leak_guard import BACKFACE_LIMIT, backface_fraction, fill_rejected, landing_mask
 from .runtime import Runtime, to_device
 from .peel import PeelSettings, global_directions, peel_record
 from .scene import Scene
@@ -54,6 +55,9 @@ class BakeSettings:
     visibility: str = "rays"  # or "peel": the gather by depth separation (paper §6.3)
     peel_resolution: int = 512
     peel_layers: int = 16
+    leak_guard: bool = True  # reject texels whose sample point is inside geometry
+    stitch: bool = True  # make the lightmap agree across smooth UV seams (gi.seams)
+    denoise: bool = False  # OIDN's lightmap filter, chart by chart (gi.denoise)
 
     def check(self) -> "BakeSettings":
         if self.directions < 1:
@@ -172,6 +176,7 @@ class BakeResult:
     adaptive: dict | None = None  # what gi.adaptive did, for the report
     shadow_maps: object = None  # gi.shadow_map.ShadowMaps of --shadows map
     peel_overflow: int = 0  # --visibility peel: depth layers dropped (raise --peel-layers)
+    rejected: np.ndarray | None = None  # (T,) texels the leak guard rejected (gi.leak_guard)
 
     def image(self, values: np.ndarray, dilate_rt: Runtime | None = None) -> np.ndarray:
         """(H, W, C) atlas image of per-texel values, gutters dilated when a runtime is given."""
@@ -192,12 +197,16 @@ class BakeResult:
 
 
 def radiosity(rt: Runtime, atlas: Atlas, samples: Samples, e: np.ndarray,
-              padding: int) -> np.ndarray:
+              padding: int, rejected: np.ndarray | None = None) -> np.ndarray:
     """(H*W, 3) B = rho E / pi over the atlas, gutters dilated so bilinear-free lookups of
-    rays landing near a chart's edge still find a value."""
+    rays landing near a chart's edge still find a value; texels the leak guard `rejected`
+    take their valid neighbours' B."""
     h, w = atlas.layout.height, atlas.layout.width
     b = np.zeros((h * w, 3), np.float32)
     b[samples.texel] = samples.albedo * e / np.pi
+    if rejected is not None:
+        b[samples.texel] = fill_rejected(rt, (h, w), atlas.mask, samples.texel,
+                                         b[samples.texel], rejected)
     b, _ = dilate(rt, b.reshape(h, w, 3), atlas.mask, padding + 1)
     return b.reshape(-1, 3)
 
@@ -288,6 +297,13 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
     eps = ray_offset(scene, samples)
     timings["bvh_s"] = time.perf_counter() - t
 
+    rejected = None
+    if settings.leak_guard and plan.gather:
+        t = time.perf_counter()
+        rejected = backface_fraction(rt, bvh, samples, eps, seed=settings.seed) > BACKFACE_LIMIT
+        timings["leak_guard_s"] = time.perf_counter() - t
+    shape = (atlas.layout.height, atlas.layout.width)
+
     lights = pack_lights(scene)
     maps = None
     if settings.shadows == "map" and plan.shadows:
@@ -304,7 +320,8 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
                   settings.directions, settings.estimator, settings.seed,
                   environment_params(scene.environment), maps,
                   global_directions(settings.directions, settings.seed)
-                  if settings.visibility == "peel" else None)
+                  if settings.visibility == "peel" else None,
+                  landing_mask(shape, samples.texel, rejected))
     passes = DevicePasses(rt, job, bvh, samples) if executor is None else executor(rt, job, bvh)
 
     t = time.perf_counter()
@@ -333,6 +350,7 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
     elif job.global_directions is not None:  # depth separation instead of rays
         peeled = peel_record(rt, tri_pos, samples, atlas.layout, two_sided, eps,
                              job.global_directions, settings.peel_settings(),
+                             job.landing_valid,
                              progress and (lambda a, b: progress("peel", a, b)))
         record, rays["gather"], peel_overflow = peeled.record, 0, peeled.overflow
         if cache:
@@ -348,7 +366,8 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
     zero = np.zeros((atlas.layout.height * atlas.layout.width, 3), np.float32)
 
     def gather(e_prev):
-        b = zero if e_prev is None else radiosity(rt, atlas, samples, e_prev, settings.padding)
+        b = zero if e_prev is None else radiosity(rt, atlas, samples, e_prev, settings.padding,
+                                                  rejected)
         return passes.bounce(record, b, e_direct)
 
     e, var_gather = gather(None)  # bounces = 0: direct light and the environment
@@ -374,8 +393,12 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
             prev_step = step
     if auto and converged is None:
         converged = False
+    if rejected is not None:  # what the lightmap shows at rejected texels: their neighbours
+        e = fill_rejected(rt, shape, atlas.mask, samples.texel, e, rejected)
+        direct_total = fill_rejected(rt, shape, atlas.mask, samples.texel, direct_total, rejected)
     timings["bounces_s"] = time.perf_counter() - t
     std = np.sqrt(np.maximum(var_direct + var_gather, 0.0))
     return BakeResult(scene, atlas, samples, settings, e, direct_total, std, run, converged,
                       timings, rays, bvh, two_sided, plan, reused, e_direct, var_direct,
-                      var_gather, shadow_maps=maps, peel_overflow=peel_overflow)
+                      var_gather, shadow_maps=maps, peel_overflow=peel_overflow,
+                      rejected=rejected)

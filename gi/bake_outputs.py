@@ -129,21 +129,56 @@ def render_preview(folder: Path, png: Path, size=(640, 480)) -> None:
         raise RuntimeError(lines[-1] if lines else f"exit status {r.returncode}")
 
 
+def lightmap_images(rt: Runtime, result: BakeResult) -> tuple[dict[str, np.ndarray], dict]:
+    """The atlas images of E (lightmap), its direct part and the radiance Le + rho E / pi,
+    gutters dilated, then denoised and stitched as the settings ask; and what that did."""
+    from .seams import find_seams, seam_jump, stitch
+
+    s = result.settings
+    mask = result.atlas.mask
+    albedo = dilate(rt, result.atlas.albedo, mask, s.padding + 1)[0]
+    emission = dilate(rt, result.atlas.emission, mask, s.padding + 1)[0]
+    images = {"lightmap": result.image(result.irradiance, rt),
+              "direct": result.image(result.direct, rt)}
+    info: dict = {}
+    if s.denoise:
+        from .denoise import denoise_lightmap
+
+        chart = result.atlas.layout.chart[np.maximum(result.atlas.triangle, 0)]
+        for name in images:
+            images[name] = denoise_lightmap(rt, images[name], mask, chart, s.padding + 1)
+        info["denoise"] = {"ran": True}
+    if s.stitch:
+        seams = find_seams(result.scene, result.atlas.layout)
+        before = seam_jump(images["lightmap"], seams)
+        for name in images:
+            images[name] = stitch(images[name], seams)
+        after = seam_jump(images["lightmap"], seams)
+        scale = float(np.abs(result.irradiance).mean()) or 1.0
+        smooth = seams.smooth
+        info["seams"] = {"edges": len(seams), "smooth": int(smooth.sum()),
+                         "jump_before": float(before[smooth].mean()) / scale if smooth.any()
+                         else 0.0,
+                         "jump_after": float(after[smooth].mean()) / scale if smooth.any()
+                         else 0.0}
+    images["radiance"] = emission + albedo * images["lightmap"] / np.pi
+    images["albedo"], images["emission"] = albedo, emission
+    return images, info
+
+
 def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path,
                        timings: dict | None = None, warn=None) -> list[Path]:
     import time
 
     out = Path(out)
     t0 = time.perf_counter()
-    lightmap = result.image(result.irradiance, rt)
-    radiance = result.image(result.radiance, rt)
-    files = {"lightmap.exr": lightmap, "direct.exr": result.image(result.direct, rt),
+    images, post = lightmap_images(rt, result)
+    lightmap, radiance = images["lightmap"], images["radiance"]
+    files = {"lightmap.exr": lightmap, "direct.exr": images["direct"],
              "radiance.exr": radiance, "error.exr": result.image(relative_error(result), rt)}
     mask = result.atlas.mask
     chart = np.where(mask, result.atlas.layout.chart[np.maximum(result.atlas.triangle, 0)], -1)
-    files["albedo.exr"] = dilate(rt, result.atlas.albedo, mask, result.settings.padding + 1)[0]
-    files["emission.exr"] = dilate(rt, result.atlas.emission, mask,
-                                   result.settings.padding + 1)[0]
+    files["albedo.exr"], files["emission.exr"] = images["albedo"], images["emission"]
     files["chart.exr"] = chart.astype(np.float32)
     files["alm_rgba.exr"] = pack_rgba(alm_table_analytic(rt, ALM_SIZE, PROBE_LMAX), ALM_SIZE)
     written = []

@@ -313,6 +313,24 @@ def plane_sky(light: str = "sky", radiance: float = 1.0, irradiance: float = 1.0
     raise GiError(f"builtin:plane-sky light={light!r}: use sky, sun or point")
 
 
+def two_rooms(wall: float = 0.02, double_sided: int = 1, lamp: float = 10.0) -> Scene:
+    """Two 2 x 2 x 2 m rooms side by side, a lamp in the one at x < 2, none in the other,
+    split by a wall `wall` m thick at x = 2 that the one floor and ceiling run under and over:
+    no light can reach the dark room, so every texel there must bake to 0 (the leak guard's
+    test; a wall thinner than a texel puts sample points inside it)."""
+    centre = np.array([2.0, 1.0, 1.0])
+    mat = Material("plaster", np.full(3, 0.7), np.zeros(3), double_sided=bool(double_sided))
+    shell = [_flat_mesh(name, [q], 0, facing=q.mean(axis=0) + (centre - q.mean(axis=0)) / 2)
+             for name, q in zip(("front", "back", "floor", "ceiling", "left", "right"),
+                                _box_quads([0, 0, 0], [4, 2, 2]))]
+    divider = _flat_mesh("wall", _box_quads([2 - wall / 2, 0, 0], [2 + wall / 2, 2, 2]), 0,
+                         outward_from=centre)
+    light = Light("point", np.ones(3), lamp, np.array([1.0, 1.5, 1.0]),
+                  np.array([0.0, -1.0, 0.0]), "lamp")
+    return Scene("two-rooms", shell + [divider], [mat], [light],
+                 camera=((3.6, 1.2, 1.9), (2.0, 0.3, 0.5)))
+
+
 _BUILDERS = {
     "cornell": (cornell, {}),
     "room": (room, {"sun_elevation": 35.0, "sun_azimuth": 20.0, "sun": 60000.0}),
@@ -321,4 +339,5 @@ _BUILDERS = {
     "plane-sky": (plane_sky, {"light": "sky", "radiance": 1.0, "irradiance": 1.0,
                               "elevation": 60.0, "intensity": 100.0, "height": 2.0,
                               "albedo": 0.5, "zenith": -1.0, "horizon": -1.0}),
+    "two-rooms": (two_rooms, {"wall": 0.02, "double_sided": 1, "lamp": 10.0}),
 }

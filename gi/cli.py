@@ -116,6 +116,7 @@ def _bake_settings(args: argparse.Namespace, scene):
         shadow_map_resolution=args.shadow_map_resolution, shadow_bias=args.shadow_bias,
         shadow_pcf=args.shadow_pcf, visibility=args.visibility,
         peel_resolution=args.peel_resolution, peel_layers=args.peel_layers,
+        leak_guard=not args.no_leak_guard,
     ).check()
 
 
@@ -395,6 +396,9 @@ def _add_bake_options(p: argparse.ArgumentParser, scene: bool = True) -> None:
                    help="pixels per side of each direction's projection (512)")
     p.add_argument("--peel-layers", type=int, default=16,
                    help="depth layers kept per pixel (16)")
+    p.add_argument("--no-leak-guard", action="store_true",
+                   help="keep texels whose sample point is inside geometry (default: reject "
+                   "them and fill them from their neighbours)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--all-effects", action="store_true",
                    help="simulate every effect, even those the plan proves absent")

@@ -41,13 +41,22 @@ def record_bytes(texels: int, directions: int) -> int:
     return 4 * texels * directions
 
 
+def landing_valid(layout, valid: np.ndarray | None) -> np.ndarray:
+    """The record kernels' landing mask: `valid`, or every texel valid."""
+    if valid is None:
+        return np.ones(layout.width * layout.height, np.uint8)
+    return np.ascontiguousarray(valid, np.uint8)
+
+
 def trace_record(rt: Runtime, bvh, samples, layout, two_sided: np.ndarray, eps: float,
                  directions: int, estimator: str, seed: int, progress=None,
                  texels: tuple[int, int] | None = None,
-                 batch: tuple[int, int] | None = None) -> cl.Buffer:
+                 batch: tuple[int, int] | None = None,
+                 valid: np.ndarray | None = None) -> cl.Buffer:
     """The record of where each gather ray lands, on the device: rows of texels
     [first, first + count) (`texels`, default all), directions [j0, j0 + jn) of `directions`
-    (`batch`, default all): one work unit, or the whole bake."""
+    (`batch`, default all): one work unit, or the whole bake. `valid` (H * W uint8): 0 at
+    texels the leak guard rejected (gi.leak_guard), which samples do not land on."""
     first, count = texels if texels is not None else (0, len(samples.position))
     j0, jn = batch if batch is not None else (0, directions)
     need = record_bytes(count, jn)
@@ -57,6 +66,7 @@ def trace_record(rt: Runtime, bvh, samples, layout, two_sided: np.ndarray, eps: 
     order = to_device(rt, np.ascontiguousarray(bvh.order, np.uint32))
     tri_uv = to_device(rt, layout.uv.astype(np.float32))
     sided = to_device(rt, np.ascontiguousarray(two_sided, np.uint8))
+    valid_buf = to_device(rt, landing_valid(layout, valid))
     chunk = max(1024, -(-count // 32))  # 32 launches, so progress can be shown
     for start in range(first, first + count, chunk):
         n = min(chunk, first + count - start)
@@ -64,7 +74,8 @@ def trace_record(rt: Runtime, bvh, samples, layout, two_sided: np.ndarray, eps: 
                          samples.position_buf, samples.geo_normal_buf, samples.normal_buf,
                          np.uint32(start), np.uint32(n), np.uint32(first), np.uint32(j0),
                          np.uint32(jn), np.float32(eps), np.uint32(directions),
-                         np.int32(ESTIMATORS[estimator]), np.uint32(seed), np.int32(layout.width),
+                         np.int32(ESTIMATORS[estimator]), np.uint32(seed), valid_buf,
+                         np.int32(layout.width),
                          np.int32(layout.height), record)
         if progress:
             rt.queue.finish()

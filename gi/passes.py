@@ -50,6 +50,7 @@ class BakeJob:
     env: tuple  # gi.gather.environment_params
     shadow_maps: ShadowMaps | None = None  # --shadows map: the directional lights' maps
     global_directions: np.ndarray | None = None  # --visibility peel: its record's directions
+    landing_valid: np.ndarray | None = None  # (H * W) uint8: 0 at texels the leak guard rejected
     bvh: BVHArrays | None = None  # set when the job leaves this process
     name: str = ""  # its key(), set when the job leaves this process
 
@@ -64,6 +65,8 @@ class BakeJob:
             h.update(np.ascontiguousarray(a).tobytes())
         h.update(repr((self.eps, self.light_samples, self.shadows, self.directions,
                        self.estimator, self.seed, self.width, self.height)).encode())
+        if self.landing_valid is not None:
+            h.update(self.landing_valid.tobytes())
         if self.shadow_maps is not None:
             h.update(self.shadow_maps.depth.tobytes())
             h.update(repr(self.shadow_maps.settings).encode())
@@ -97,7 +100,7 @@ class DevicePasses:
         j = self.job
         return trace_record(self.rt, self.bvh, self.samples, self.layout, j.two_sided, j.eps,
                             j.directions, j.estimator, j.seed, progress, (first, count),
-                            (j0, jn))
+                            (j0, jn), j.landing_valid)
 
     def trace_host(self, first: int, count: int, j0: int, jn: int) -> np.ndarray:
         """(count, jn) uint32: a trace unit's record, for shipping."""

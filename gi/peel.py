@@ -22,7 +22,7 @@ import numpy as np
 import pyopencl as cl
 
 from .errors import GiError
-from .gather import record_bytes
+from .gather import landing_valid, record_bytes
 from .ortho import bounding_sphere, ortho_frame, raster_sizes
 from .runtime import Runtime, check_allocation, device_buffer, get_program, spread, to_device
 
@@ -63,8 +63,9 @@ def global_directions(n: int, seed: int) -> np.ndarray:
 
 def peel_record(rt: Runtime, triangles: np.ndarray, samples, layout, two_sided: np.ndarray,
                 eps: float, directions: np.ndarray, settings: PeelSettings,
-                progress=None) -> PeelRecord:
-    """Sample j of every texel along +-directions[j]; `triangles` (F, 3, 3) in layout order."""
+                valid: np.ndarray | None = None, progress=None) -> PeelRecord:
+    """Sample j of every texel along +-directions[j]; `triangles` (F, 3, 3) in layout order;
+    `valid` as gi.gather.trace_record's."""
     settings.check()
     res, layers = settings.resolution, settings.layers
     texels, n = len(samples.position), len(directions)
@@ -76,6 +77,7 @@ def peel_record(rt: Runtime, triangles: np.ndarray, samples, layout, two_sided: 
     tri_buf = to_device(rt, tris)
     uv_buf = to_device(rt, np.ascontiguousarray(layout.uv, np.float32))
     sided = to_device(rt, np.ascontiguousarray(two_sided, np.uint8))
+    valid_buf = to_device(rt, landing_valid(layout, valid))
     dir_buf = to_device(rt, np.ascontiguousarray(directions, np.float32))
     count = device_buffer(rt, 4 * res * res)
     slot = device_buffer(rt, 4 * res * res * layers)
@@ -90,7 +92,7 @@ def peel_record(rt: Runtime, triangles: np.ndarray, samples, layout, two_sided: 
         prg.peel_visible(q, *spread(texels), frame, dir_buf, np.uint32(j), np.uint32(n),
                          tri_buf, uv_buf, sided, samples.position_buf, samples.geo_normal_buf,
                          samples.normal_buf, np.uint32(0), np.uint32(texels), np.float32(eps),
-                         np.int32(layers), count, slot, np.int32(layout.width),
+                         np.int32(layers), count, slot, valid_buf, np.int32(layout.width),
                          np.int32(layout.height), record)
         if progress and (j + 1) % max(1, n // 32) == 0:
             q.finish()

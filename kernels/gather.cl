@@ -63,8 +63,8 @@ __kernel void gather_trace(__global const BVH4Node *nodes, __global const float4
                            __global const float *shade_n, const uint first, const uint count,
                            const uint rec_first, const uint j_first, const uint j_count,
                            const float eps, const uint n_dirs, const int sphere,
-                           const uint seed, const int width, const int height,
-                           __global uint *record)
+                           const uint seed, __global const uchar *valid, const int width,
+                           const int height, __global uint *record)
 {
     const uint i = first + get_global_id(0);
     if (i >= first + count)
@@ -83,7 +83,8 @@ __kernel void gather_trace(__global const BVH4Node *nodes, __global const float4
             } else {
                 const float4 a = tris[3 * h.tri], b = tris[3 * h.tri + 1], c = tris[3 * h.tri + 2];
                 out = landing_texel(cross(b.xyz - a.xyz, c.xyz - a.xyz), order[h.tri],
-                                    (float2)(h.u, h.v), w, tri_uv, two_sided, width, height);
+                                    (float2)(h.u, h.v), w, tri_uv, two_sided, valid, width,
+                                    height);
             }
         }
         record[(size_t)(i - rec_first) * j_count + (j - j_first)] = out;

@@ -6,9 +6,14 @@
 
 // The record entry of a sample travelling along w that lands on layout triangle t (face: its
 // unnormalised geometric normal) at barycentrics uv of corners 1 and 2. tri_uv: the layout's
-// triangles' lightmap UVs in texels (6 floats each); two_sided: 1 where double-sided.
+// triangles' lightmap UVs in texels (6 floats each); two_sided: 1 where double-sided; valid: 0
+// at texels the leak guard rejected (leak_guard.cl: their sample lies inside geometry, so
+// their value says nothing of this side of it): a sample landing there takes the valid
+// 8-neighbour whose centre is nearest the landing point, the texel on the landing point's
+// side of the wall that straddles it.
 inline uint landing_texel(float3 face, uint t, float2 uv, float3 w, __global const float *tri_uv,
-                          __global const uchar *two_sided, int width, int height)
+                          __global const uchar *two_sided, __global const uchar *valid,
+                          int width, int height)
 {
     if (!(dot(face, w) < 0.0f || two_sided[t]))
         return GATHER_BLACK;
@@ -17,5 +22,20 @@ inline uint landing_texel(float3 face, uint t, float2 uv, float3 w, __global con
     const float2 st = u0 * (1.0f - uv.x - uv.y) + u1 * uv.x + u2 * uv.y;
     const int x = clamp((int)floor(st.x), 0, width - 1);
     const int y = clamp((int)floor(st.y), 0, height - 1);
-    return (uint)(y * width + x);
+    uint out = (uint)(y * width + x);
+    if (!valid[out]) {
+        float best = MAXFLOAT;
+        for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+                const int u = x + dx, v = y + dy;
+                if (u < 0 || v < 0 || u >= width || v >= height || !valid[v * width + u])
+                    continue;
+                const float2 c = (float2)((float)u + 0.5f, (float)v + 0.5f) - st;
+                if (dot(c, c) < best) {
+                    best = dot(c, c);
+                    out = (uint)(v * width + u);
+                }
+            }
+    }
+    return out;
 }

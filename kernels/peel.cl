@@ -95,8 +95,8 @@ __kernel void peel_visible(__global const float *frame, __global const float *di
                            __global const float *pos, __global const float *geo_n,
                            __global const float *shade_n, const uint first, const uint count,
                            const float eps, const int layers, __global const uint *layer_count,
-                           __global const uint *slot, const int width, const int height,
-                           __global uint *record)
+                           __global const uint *slot, __global const uchar *valid,
+                           const int width, const int height, __global uint *record)
 {
     const uint k = get_global_id(0), i = first + k;
     if (k >= count)
@@ -138,7 +138,7 @@ __kernel void peel_visible(__global const float *frame, __global const float *di
             const float3 v0 = vload3(3 * hit, tris), v1 = vload3(3 * hit + 1, tris);
             const float3 v2 = vload3(3 * hit + 2, tris);
             out = landing_texel(cross(v1 - v0, v2 - v0), (uint)hit, hit_uv, side * d, tri_uv,
-                                two_sided, width, height);
+                                two_sided, valid, width, height);
         }
     }
     record[(size_t)k * n_dirs + j] = out;

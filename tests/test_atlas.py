@@ -219,3 +219,33 @@ def test_atlas_and_info_commands(tmp_path):
                         str(out), "--resolution", "999999"], capture_output=True, text=True,
                        timeout=300)
     assert r.returncode == 1 and r.stderr.count("\n") == 1 and "resolution" in r.stderr
+
+
+def _crash_first_time(flag_file):
+    import os
+    import signal
+    from pathlib import Path
+
+    flag = Path(flag_file)
+    if not flag.exists():
+        flag.write_text("crashed once")
+        os.kill(os.getpid(), signal.SIGSEGV)
+    return 42
+
+
+def _always_crash():
+    import os
+    import signal
+
+    os.kill(os.getpid(), signal.SIGSEGV)
+
+
+def test_a_crashing_unwrapper_is_run_again_then_refused_in_one_line(tmp_path):
+    # xatlas 0.0.11 segfaults in about 1 in 600 generate() calls: gi runs it in a child
+    from gi.isolate import run_isolated
+
+    assert run_isolated(_crash_first_time, str(tmp_path / "flag")) == 42
+    with pytest.raises(GiError, match="crashed 2 times in a row"):
+        run_isolated(_always_crash, what="the test", attempts=2)
+    with pytest.raises(ValueError):  # an exception in the child is raised here
+        run_isolated(int, "not a number")
