@@ -32,7 +32,8 @@ def relative_error(result: BakeResult) -> np.ndarray:
     return np.where(lum > 0, result.std_error / np.maximum(lum, 1e-30), 0.0)
 
 
-def report(result: BakeResult, rt: Runtime, extra_timings: dict) -> dict:
+def report(result: BakeResult, rt: Runtime, extra_timings: dict,
+           post: dict | None = None) -> dict:
     t = result.timings
     rel = relative_error(result)
     rays_gather, rays_direct = result.rays["gather"], result.rays["direct"]
@@ -72,6 +73,15 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict) -> dict:
                   "relative_standard_error_p95": float(np.percentile(rel, 95)) if len(rel)
                   else 0.0},
         "adaptive": result.adaptive,
+        "methods": {"shadows": s.shadows, "visibility": s.visibility,
+                    "shadow_map": {"resolution": s.shadow_map_resolution, "bias": s.shadow_bias,
+                                   "pcf": s.shadow_pcf} if s.shadows == "map" else None,
+                    "peel": {"resolution": s.peel_resolution, "layers": s.peel_layers,
+                             "overflow": result.peel_overflow}
+                    if s.visibility == "peel" else None,
+                    "leak_guard": {"rejected_texels": int(result.rejected.sum())}
+                    if result.rejected is not None else None,
+                    **(post or {})},
         "warnings": result.scene.warnings + layout.warnings,
     }
 
@@ -205,7 +215,7 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path,
     t1 = time.perf_counter()
     extra = dict(timings or {})
     extra["outputs"] = t1 - t0
-    write_json_atomic(out / "report.json", report(result, rt, extra))  # the viewer reads it
+    write_json_atomic(out / "report.json", report(result, rt, extra, post))  # the viewer reads it
     try:
         render_preview(out, out / "preview.png")
     except Exception as err:  # no EGL: show the radiance atlas instead of a rendered view
@@ -213,5 +223,5 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path,
             warn(f"no OpenGL for the preview ({err}): preview.png shows the lightmap atlas")
         write_png(out / "preview.png", radiance8)
     extra["preview"] = time.perf_counter() - t1
-    write_json_atomic(out / "report.json", report(result, rt, extra))
+    write_json_atomic(out / "report.json", report(result, rt, extra, post))
     return written + [out / "preview.png", out / "report.json"]

@@ -116,7 +116,7 @@ def _bake_settings(args: argparse.Namespace, scene):
         shadow_map_resolution=args.shadow_map_resolution, shadow_bias=args.shadow_bias,
         shadow_pcf=args.shadow_pcf, visibility=args.visibility,
         peel_resolution=args.peel_resolution, peel_layers=args.peel_layers,
-        leak_guard=not args.no_leak_guard,
+        leak_guard=not args.no_leak_guard, stitch=not args.no_stitch, denoise=args.denoise,
     ).check()
 
 
@@ -399,6 +399,10 @@ def _add_bake_options(p: argparse.ArgumentParser, scene: bool = True) -> None:
     p.add_argument("--no-leak-guard", action="store_true",
                    help="keep texels whose sample point is inside geometry (default: reject "
                    "them and fill them from their neighbours)")
+    p.add_argument("--no-stitch", action="store_true",
+                   help="leave UV seams as baked (default: stitch smooth seams)")
+    p.add_argument("--denoise", action="store_true",
+                   help="Open Image Denoise's lightmap filter, chart by chart")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--all-effects", action="store_true",
                    help="simulate every effect, even those the plan proves absent")

@@ -98,3 +98,25 @@ def test_too_few_layers_are_counted(rt):
                           peel_resolution=64, peel_layers=1))
     assert r.peel_overflow > 0
     assert np.all(np.isfinite(r.irradiance))
+
+
+def test_the_paper_methods_from_the_cli(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    out = tmp_path / "bake"
+    r = subprocess.run([sys.executable, "-m", "gi", "bake", "builtin:room", "-o", str(out),
+                        "--resolution", "128", "--directions", "16", "--bounces", "1",
+                        "--shadows", "map", "--shadow-map-resolution", "512",
+                        "--visibility", "peel", "--peel-resolution", "128", "--quiet"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["methods"]["shadows"] == "map" and rep["methods"]["visibility"] == "peel"
+    assert rep["methods"]["peel"]["resolution"] == 128
+    assert rep["passes"]["trace"]["rays"] == 0  # depth layers, no gather rays
+    bad = subprocess.run([sys.executable, "-m", "gi", "bake", "builtin:room", "-o",
+                          str(tmp_path / "x"), "--peel-resolution", "3", "--visibility", "peel"],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode != 0 and len(bad.stderr.strip().splitlines()) == 1, bad.stderr
