@@ -298,7 +298,7 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
     timings["bvh_s"] = time.perf_counter() - t
 
     rejected = None
-    if settings.leak_guard and plan.gather:
+    if plan.leak_guard:
         t = time.perf_counter()
         rejected = backface_fraction(rt, bvh, samples, eps, seed=settings.seed) > BACKFACE_LIMIT
         timings["leak_guard_s"] = time.perf_counter() - t
@@ -334,10 +334,12 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
     if not plan.gather:
         timings["trace_s"] = timings["bounces_s"] = 0.0
         rays["gather"] = 0
+        if rejected is not None:
+            e_direct = fill_rejected(rt, shape, atlas.mask, samples.texel, e_direct, rejected)
         return BakeResult(scene, atlas, samples, settings, e_direct, e_direct.copy(),
                           np.sqrt(np.maximum(var_direct, 0)), 0, None, timings, rays, bvh,
                           two_sided, plan, reused, e_direct, var_direct,
-                          np.zeros_like(var_direct), shadow_maps=maps)
+                          np.zeros_like(var_direct), shadow_maps=maps, rejected=rejected)
 
     t = time.perf_counter()
     peel_overflow = 0

@@ -37,6 +37,7 @@ class PlannedPass:
 class Plan:
     passes: list[PlannedPass] = field(default_factory=list)
     shadows: bool = True
+    leak_guard: bool = True  # probe for texels whose sample point is inside geometry
     gather: bool = True  # trace the gather rays (indirect light, occluded environment)
     bounces: int | str = 3
     area_lights: bool = True
@@ -100,6 +101,9 @@ def make_plan(scene: Scene, settings, all_effects: bool = False) -> Plan:
         plan.add("point and spot lights", True, "--all-effects")
         plan.add("area lights", True, "--all-effects")
         plan.add("shadow rays", True, "--all-effects")
+        plan.leak_guard = bool(settings.leak_guard)
+        plan.add("leak guard", plan.leak_guard, "--all-effects" if plan.leak_guard
+                 else "off (--no-leak-guard)")
         plan.add("environment", True, "--all-effects: sampled by the gather")
         plan.add("gather trace", True, "--all-effects")
         plan.add("bounces", True, f"--all-effects: {settings.bounces}")
@@ -127,6 +131,12 @@ def make_plan(scene: Scene, settings, all_effects: bool = False) -> Plan:
              "every surface lies behind every other's plane: nothing can cast a shadow"
              if open_scene else "geometry may stand between lights and surfaces"
              if open_scene is False else "too many triangles to prove nothing occludes")
+
+    plan.leak_guard = bool(settings.leak_guard) and plan.shadows
+    plan.add("leak guard", plan.leak_guard,
+             "off (--no-leak-guard)" if not settings.leak_guard else
+             "every surface lies behind every other's plane: no sample can be inside geometry"
+             if not plan.shadows else "probe texels for sample points inside geometry")
 
     env = scene.environment
     if env.is_black:

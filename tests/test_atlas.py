@@ -229,7 +229,7 @@ def _crash_first_time(flag_file):
     flag = Path(flag_file)
     if not flag.exists():
         flag.write_text("crashed once")
-        os.kill(os.getpid(), signal.SIGSEGV)
+        os.kill(os.getpid(), signal.SIGKILL)
     return 42
 
 
@@ -237,7 +237,7 @@ def _always_crash():
     import os
     import signal
 
-    os.kill(os.getpid(), signal.SIGSEGV)
+    os.kill(os.getpid(), signal.SIGKILL)  # a SIGSEGV handler (pytest's faulthandler) can't stop it
 
 
 def test_a_crashing_unwrapper_is_run_again_then_refused_in_one_line(tmp_path):
