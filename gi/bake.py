@@ -53,8 +53,8 @@ class BakeSettings:
     shadow_bias: float = 0.5  # map pixels
     shadow_pcf: int = 1  # filter radius in map pixels
     visibility: str = "rays"  # or "peel": the gather by depth separation (paper §6.3)
-    peel_resolution: int = 512
-    peel_layers: int = 16
+    peel_resolution: int = 256
+    peel_layers: int = 64
     leak_guard: bool = True  # reject texels whose sample point is inside geometry
     stitch: bool = True  # make the lightmap agree across smooth UV seams (gi.seams)
     denoise: bool = False  # OIDN's lightmap filter, chart by chart (gi.denoise)

@@ -314,7 +314,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     est = estimate(get_runtime(args.device), scene, settings, plan)
     print(f"estimate: {est['texels']} texels, {est['rays']:,} rays, {est['memory_mib']} MiB on "
           f"the device, about {est['seconds']} s of tracing at {est['rays_per_s']:,} rays/s "
-          "(measured now)")
+          "(measured now)" + (f"; not timed: {', '.join(est['not_timed'])}"
+                              if est["not_timed"] else ""))
     return 0
 
 
@@ -392,10 +393,10 @@ def _add_bake_options(p: argparse.ArgumentParser, scene: bool = True) -> None:
     p.add_argument("--visibility", choices=["rays", "peel"], default="rays",
                    help="what the gather sees: ray casting, or depth separation along global "
                    "directions (paper §6.3)")
-    p.add_argument("--peel-resolution", type=int, default=512,
-                   help="pixels per side of each direction's projection (512)")
-    p.add_argument("--peel-layers", type=int, default=16,
-                   help="depth layers kept per pixel (16)")
+    p.add_argument("--peel-resolution", type=int, default=256,
+                   help="pixels per side of each direction's projection (256)")
+    p.add_argument("--peel-layers", type=int, default=64,
+                   help="depth layers kept per pixel (64)")
     p.add_argument("--no-leak-guard", action="store_true",
                    help="keep texels whose sample point is inside geometry (default: reject "
                    "them and fill them from their neighbours)")

@@ -8,10 +8,13 @@ along d_j into depth layers, and every texel takes, as sample j, the layer just 
 so bounces, the stage cache and the outputs do not change; the estimator is uniform over each
 texel's hemisphere (gather.cl's `global` mode).
 
-Its error is the projection's resolution: a layer is found within half a pixel diagonal of the
-texel's line, so visibility is blurred by one pixel (`resolution` sets its size, a 2R/res
-square for a scene of bounding radius R) and the landing point by as much. A pixel holds at
-most `layers` triangles; more are dropped and counted (`PeelRecord.overflow`).
+Each pixel of a projection (`resolution` a side, 2R/res for a scene of bounding radius R)
+lists every triangle that touches it (conservative rasterisation), and a texel picks among
+its pixel's layers by their exact depth at its own projection: so visibility is exactly what a
+ray along the same direction finds, as long as no pixel holds more than `layers` triangles.
+More are dropped and counted (`PeelRecord.overflow`): a lower resolution rasterises faster
+but needs more layers. The method's own error is that every texel shares the N directions
+(a structured error rather than noise) and the uniform estimator's larger variance.
 """
 
 from __future__ import annotations
@@ -29,8 +32,8 @@ from .runtime import Runtime, check_allocation, device_buffer, get_program, spre
 
 @dataclass(frozen=True)
 class PeelSettings:
-    resolution: int = 512  # pixels per side of each direction's projection
-    layers: int = 16  # depth layers kept per pixel
+    resolution: int = 256  # pixels per side of each direction's projection
+    layers: int = 64  # depth layers kept per pixel
 
     def check(self) -> "PeelSettings":
         if not 16 <= self.resolution <= 8192:

@@ -237,10 +237,17 @@ def estimate(rt, scene: Scene, settings, plan: Plan) -> dict:
     atlas = build_atlases(rt, scene, settings.uv_settings())[0]
     texels = atlas.texel_count
     light_samples = settings.light_samples if plan.area_lights else 0
-    direct = texels * (len(scene.lights) + light_samples) if plan.shadows else 0
-    gather = texels * settings.directions if plan.gather else 0
+    from .leak_guard import PROBE_RAYS
+
+    mapped = sum(light.kind == "directional" for light in scene.lights) \
+        if settings.shadows == "map" else 0
+    direct = texels * (len(scene.lights) - mapped + light_samples) if plan.shadows else 0
+    direct += texels * PROBE_RAYS if plan.leak_guard else 0
+    peel = settings.visibility == "peel"
+    gather = texels * settings.directions if plan.gather and not peel else 0
     memory = atlas_memory(atlas.layout.width, atlas.layout.height) + (
-        record_bytes(texels, settings.directions) if plan.gather else 0)
+        record_bytes(texels, settings.directions) if plan.gather else 0) + (
+        4 * settings.peel_resolution ** 2 * (settings.peel_layers + 1) if peel else 0)
     tris, _, _ = triangle_arrays(scene, atlas.layout)
     bvh = build_bvh(rt, tris)
     rng = np.random.default_rng(0)
@@ -254,4 +261,8 @@ def estimate(rt, scene: Scene, settings, plan: Plan) -> dict:
     rate = len(pick) / max(_time.perf_counter() - t, 1e-9)
     return {"texels": int(texels), "rays": int(direct + gather), "memory_mib":
             round(memory / 2**20, 1), "rays_per_s": round(rate), "seconds": round(
-                (direct + gather) / rate, 2)}
+                (direct + gather) / rate, 2),
+            # passes that cast no rays are not in "seconds"
+            "not_timed": [name for name, on in (("shadow maps", bool(mapped)),
+                                                ("depth separation", peel and plan.gather))
+                          if on]}

@@ -45,6 +45,8 @@ def record_key(scene: Scene, settings, atlas: str) -> str:
     for m in scene.static_meshes:  # which triangles reflect from both sides
         h.update(bytes([scene.materials[m.material].double_sided]))
     h.update(json.dumps([settings.directions, settings.estimator, settings.seed]).encode())
+    if not settings.leak_guard:  # the guard redirects samples that land on rejected texels
+        h.update(b"no leak guard")
     if settings.visibility != "rays":  # keys of ray-traced records stay what they were
         h.update(json.dumps([settings.visibility, settings.peel_resolution,
                              settings.peel_layers]).encode())

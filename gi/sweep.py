@@ -24,7 +24,8 @@ from .errors import GiError
 from .scene import Scene
 
 VARY_KEYS = {"directions": int, "bounces": str, "resolution": int, "light_samples": int,
-             "lmax": int}
+             "lmax": int, "shadows": str, "visibility": str, "shadow_map_resolution": int,
+             "peel_resolution": int}
 SETTING_NAME = {"lmax": "env_lmax"}  # --vary name -> BakeSettings field
 
 
@@ -42,6 +43,8 @@ def parse_vary(items: list[str]) -> dict[str, list]:
             v = v.strip()
             if key == "bounces":
                 parsed.append(v if v == "auto" else _int(v, item))
+            elif VARY_KEYS[key] is str:  # a method name: BakeSettings.check refuses others
+                parsed.append(v)
             else:
                 parsed.append(_int(v, item))
         out[key] = parsed

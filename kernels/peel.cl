@@ -12,7 +12,10 @@
 #include "ortho.cl"
 #include "gather_record.cl"
 
-// Work-items (triangle, band of rows): its index goes into every pixel whose centre it covers.
+// Work-items (triangle, band of rows): its index goes into every pixel it touches at all
+// (conservative rasterisation: each edge function pushed out by the pixel's half extent along
+// the edge's normal), so a triangle seen nearly edge-on, a sliver thinner than a pixel, is
+// still listed wherever a texel's line can cross it.
 __kernel void peel_rasterize(__global const float *tris, const int n_tris,
                              __global const float *frame, const int layers,
                              volatile __global uint *count, __global uint *slot,
@@ -22,22 +25,31 @@ __kernel void peel_rasterize(__global const float *tris, const int n_tris,
     if (i >= n_tris)
         return;
     const OrthoFrame f = ortho_unpack(frame);
-    const float3 a = ortho_project(&f, vload3(3 * i, tris));
-    const float3 b = ortho_project(&f, vload3(3 * i + 1, tris));
+    float3 a = ortho_project(&f, vload3(3 * i, tris));
+    float3 b = ortho_project(&f, vload3(3 * i + 1, tris));
     const float3 c = ortho_project(&f, vload3(3 * i + 2, tris));
     const float area = ortho_edge(a.xy, b.xy, c.xy);
     if (!(fabs(area) > 0.0f))
         return;
-    const int4 box = ortho_bounds(a, b, c, f.res);
-    // rows shared among the get_global_size(1) work-items of this triangle, so a few large
-    // triangles still fill the device
+    if (area < 0.0f) { // counter-clockwise, so inside is where all three edges are >= 0
+        const float3 t = a;
+        a = b;
+        b = t;
+    }
+    // half a pixel's extent along each edge's normal: (|dx| + |dy|) / 2
+    const float2 ab = b.xy - a.xy, bc = c.xy - b.xy, ca = a.xy - c.xy;
+    const float ha = 0.5f * (fabs(bc.x) + fabs(bc.y)), hb = 0.5f * (fabs(ca.x) + fabs(ca.y));
+    const float hc = 0.5f * (fabs(ab.x) + fabs(ab.y));
+    const float2 lo = fmin(fmin(a.xy, b.xy), c.xy), hi = fmax(fmax(a.xy, b.xy), c.xy);
+    const int x0 = max((int)floor(lo.x), 0), y0 = max((int)floor(lo.y), 0);
+    const int x1 = min((int)floor(hi.x), f.res - 1), y1 = min((int)floor(hi.y), f.res - 1);
+    // rows shared among the get_global_size(1) work-items of this triangle
     const int band = get_global_id(1), bands = get_global_size(1);
-    for (int y = box.y + band; y <= box.w; y += bands)
-        for (int x = box.x; x <= box.z; ++x) {
+    for (int y = y0 + band; y <= y1; y += bands)
+        for (int x = x0; x <= x1; ++x) {
             const float2 q = (float2)((float)x + 0.5f, (float)y + 0.5f);
-            const float wa = ortho_edge(b.xy, c.xy, q) / area;
-            const float wb = ortho_edge(c.xy, a.xy, q) / area;
-            if (wa < 0.0f || wb < 0.0f || 1.0f - wa - wb < 0.0f)
+            if (ortho_edge(b.xy, c.xy, q) + ha < 0.0f || ortho_edge(c.xy, a.xy, q) + hb < 0.0f ||
+                ortho_edge(a.xy, b.xy, q) + hc < 0.0f)
                 continue;
             const uint p = (uint)(y * f.res + x), k = atomic_inc(&count[p]);
             if (k < (uint)layers)
@@ -84,10 +96,9 @@ inline float nearest_on_triangle(float2 q, float2 a, float2 b, float2 c, float2 
 }
 
 // Texels first .. first + count - 1, direction j (of the record's n_dirs), frame along dirs[j].
-// The layers of the texel's pixel and its 8 neighbours are candidates: a triangle whose
-// projection holds the texel but no pixel centre of its own pixel still holds one of those
-// (unless it is thinner than a pixel: the method's resolution limit). A candidate counts
-// where the texel's projection lies on it (to PEEL_EDGE pixels, for points on shared edges).
+// The layers of the texel's pixel are its candidates (every triangle whose projection holds
+// the texel touches that pixel); one counts where the texel's projection lies on it, to
+// PEEL_EDGE pixels (points on a shared edge belong to both triangles).
 #define PEEL_EDGE 1e-3f
 __kernel void peel_visible(__global const float *frame, __global const float *dirs,
                            const uint j, const uint n_dirs, __global const float *tris,
@@ -112,8 +123,8 @@ __kernel void peel_visible(__global const float *frame, __global const float *di
         float best = MAXFLOAT;
         int hit = -1;
         float2 hit_uv = (float2)(0.0f);
-        for (int y = max(y0 - 1, 0); y <= min(y0 + 1, f.res - 1); ++y)
-            for (int x = max(x0 - 1, 0); x <= min(x0 + 1, f.res - 1); ++x) {
+        for (int y = y0; y == y0 && y >= 0 && y < f.res; ++y)
+            for (int x = x0; x == x0 && x >= 0 && x < f.res; ++x) {
                 const uint pix = (uint)(y * f.res + x);
                 const int m = min((int)layer_count[pix], layers);
                 for (int l = 0; l < m; ++l) {

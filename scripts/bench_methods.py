@@ -50,8 +50,8 @@ def rows_for(rt, spec: str, res: int, repeat: int) -> list[tuple]:
     configs += [("map", "rays", 256, {"shadow_map_resolution": m}) for m in (512, 1024, 2048,
                                                                              4096)]
     configs += [("rays", "rays", n, {}) for n in (64, 1024)]
-    configs += [("rays", "peel", n, {"peel_resolution": p}) for n in (64, 256, 1024)
-                for p in (256, 512)]
+    configs += [("rays", "peel", n, {"peel_resolution": 256}) for n in (64, 256, 1024)]
+    configs += [("rays", "peel", 256, {"peel_resolution": p}) for p in (128, 512)]
     out, t0 = [], None
     for shadows, vis, n, extra in configs:
         settings = BakeSettings(**base, directions=n, shadows=shadows, visibility=vis, **extra)
@@ -64,6 +64,8 @@ def rows_for(rt, spec: str, res: int, repeat: int) -> list[tuple]:
         t0 = t0 or t
         detail = (f"map {extra['shadow_map_resolution']}²" if shadows == "map" else
                   f"{extra['peel_resolution']}² layers" if vis == "peel" else "")
+        if r.peel_overflow:
+            detail += f", {r.peel_overflow} dropped"
         out.append((shadows, vis, n, detail, t, t / t0, error(r.irradiance, ref.irradiance),
                     error(r.direct, ref.direct)))
     return out

@@ -53,10 +53,10 @@ def test_layers_land_where_rays_land(rt):
         cl.enqueue_copy(rt.queue, rec, p.record)
         assert p.overflow == 0
         wrong.append(np.mean(rec != rays))
-    # A layer is missed only where its triangle covers no pixel centre next to the texel's
-    # (a sliver of it under a pixel wide in projection, seen edge-on), and a landing texel
-    # differs only within float rounding of a texel's edge: both shrink with the pixel.
-    assert wrong[0] < 2e-3 and wrong[1] < wrong[0] / 2 and wrong[2] <= wrong[1], wrong
+    # Rasterised conservatively, every triangle whose projection holds a texel is among the
+    # layers of its pixel, so with no layer dropped the layers find exactly what rays find;
+    # what differs is a landing texel within float rounding of a texel's or triangle's edge.
+    assert max(wrong) < 1e-3, wrong
 
 
 def test_both_backends_converge_on_the_cornell_box(rt):

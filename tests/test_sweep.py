@@ -20,6 +20,25 @@ def test_parse_vary():
     for bad in ("samples=1", "directions=", "directions=a"):
         with pytest.raises(GiError, match="--vary"):
             parse_vary([bad])
+    assert parse_vary(["visibility=rays,peel", "shadow-map-resolution=512"]) == {
+        "visibility": ["rays", "peel"], "shadow_map_resolution": [512]}
+
+
+def test_sweep_of_the_shadow_method(tmp_path):
+    out = tmp_path / "sweep"
+    r = subprocess.run([sys.executable, "-m", "gi", "sweep",
+                        "builtin:plane-sky?light=sun&irradiance=2", "--resolution", "32",
+                        "--vary", "shadows=rays,map", "--bounces", "0", "-o", str(out),
+                        "--quiet"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    rows = json.loads((out / "sweep.json").read_text())["rows"]
+    assert [row["shadows"] for row in rows] == ["rays", "map"]
+    # nothing shadows a lone plane: both are the closed form I sin(elevation)
+    assert all(row["rel_max"] < 1e-5 for row in rows)
+    bad = subprocess.run([sys.executable, "-m", "gi", "sweep", "builtin:cornell", "--vary",
+                          "shadows=rays,stencil", "-o", str(tmp_path / "x")],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode != 0 and "stencil" in bad.stderr
 
 
 def test_pareto_front():
