@@ -23,7 +23,8 @@ from .dilate import dilate
 from .direct import emitters, pack_lights
 from .errors import GiError
 from .gather import ESTIMATORS, environment_params
-from .leak_guard import BACKFACE_LIMIT, backface_fraction, fill_rejected, landing_mask
+from .leak_guard import (BACKFACE_LIMIT, PROBE_RAYS, backface_fraction, fill_rejected,
+                         landing_mask)
 from .runtime import Runtime, to_device
 from .peel import PeelSettings, global_directions, peel_record
 from .scene import Scene
@@ -330,7 +331,8 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, progress=None,
     timings["direct_s"] = time.perf_counter() - t
     count = len(samples.texel)
     mapped = int((maps.index >= 0).sum()) if maps is not None else 0
-    rays = {"direct": count * (len(scene.lights) - mapped + light_samples) if plan.shadows else 0}
+    rays = {"direct": count * (len(scene.lights) - mapped + light_samples) if plan.shadows else 0,
+            "leak_guard": count * PROBE_RAYS if rejected is not None else 0}
     if not plan.gather:
         timings["trace_s"] = timings["bounces_s"] = 0.0
         rays["gather"] = 0

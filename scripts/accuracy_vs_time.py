@@ -248,10 +248,19 @@ def main() -> None:
               f"`{cmd}`: refine the worse half of the texels while the next round's "
               "predicted time fits. True errors against a converged bake (relative, floored at "
               "1% of the mean as the estimate is).", "", rows, ""]
-    parts += ["## Visibility and shadow methods", "",
-              "The paper's shadow map (§6.2) and depth peeling (§6.3) are not built yet "
-              "(issue 5): gi casts rays for both, the only method in the tables above.", ""]
+    parts += visibility_section()
     write_text_atomic(ROOT / "docs" / "accuracy-vs-time.md", "\n".join(parts))
+
+
+def visibility_section() -> list[str]:
+    """The shadow-map and depth-separation table, as scripts/bench_methods.py last wrote it
+    (docs/bench-methods.md; that run takes ~10 minutes, so it is not repeated here)."""
+    table = (ROOT / "docs" / "bench-methods.md").read_text().splitlines()
+    return ["## Visibility and shadow methods", "",
+            "The paper's depth-buffer shadow map (§6.2, `--shadows map`) and depth separation "
+            "(§6.3, `--visibility peel`) beside rays; what each does and why it errs: "
+            "[methods.md](methods.md). From [bench-methods.md](bench-methods.md):", "",
+            *table[2:], ""]
 
 
 if __name__ == "__main__":
