@@ -161,9 +161,12 @@ def sweep(rt, spec: str, load, base: BakeSettings, vary: dict[str, list],
                           "lmax changes nothing")
     keys = list(vary)
     combos = list(itertools.product(*(vary[k] for k in keys))) or [()]
+
     def settings_of(combo) -> BakeSettings:
         return replace(base, **{SETTING_NAME.get(k, k): v for k, v in zip(keys, combo)}).check()
 
+    for combo in combos:  # a bad value is refused before anything is baked
+        settings_of(combo)
     # one untimed bake first, so the first row's time is not the kernels' compile time
     bake(rt, load(), replace(settings_of(combos[0]), directions=1, light_samples=1))
     rows = []
