@@ -14,7 +14,7 @@ import pyopencl as cl
 
 from .runtime import Runtime, device_buffer, get_program, spread, to_device
 from .scene import Scene, triangle_areas
-from .shadow_map import ShadowMaps
+from .shadow_map import ShadowMaps, shadow_map_args
 
 LIGHT_KIND = {"directional": 0, "point": 1, "spot": 2}
 
@@ -70,18 +70,14 @@ def emitters(scene: Scene, triangles: np.ndarray, material: np.ndarray) -> Emitt
 def direct_light(rt: Runtime, bvh, samples, eps: float, lights: np.ndarray, em: Emitters,
                  light_samples: int, seed: int, shadows: bool = True,
                  texels: tuple[int, int] | None = None,
-                 maps: ShadowMaps | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 maps: ShadowMaps | tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(E (n, 3), variance (n,)) of the direct light at the texel samples [first, first + n)
     (`texels`; default all); `lights`: pack_lights of the scene; `maps`: shadow maps that
-    replace the directional lights' shadow rays (gi.shadow_map)."""
+    replace the directional lights' shadow rays (gi.shadow_map; or their shadow_map_args,
+    uploaded once by a caller that runs many ranges)."""
     first, count = texels if texels is not None else (0, len(samples.position))
-    if maps is None or not len(maps.frames):  # every light casts shadow rays
-        index, frames, depth, res, bias, pcf = (np.full(max(len(lights), 1), -1, np.int32),
-                                                np.zeros(16, np.float32),
-                                                np.zeros(1, np.uint32), 1, 0.0, 0)
-    else:
-        index, frames, depth = maps.index, maps.frames, maps.depth
-        res, bias, pcf = maps.resolution, maps.settings.bias, maps.settings.pcf
+    if not isinstance(maps, tuple):
+        maps = shadow_map_args(rt, maps, len(lights))
     prg = get_program(rt, "direct.cl")
     e = np.empty((count, 3), np.float32)
     var = np.empty(count, np.float32)
@@ -95,8 +91,7 @@ def direct_light(rt: Runtime, bvh, samples, eps: float, lights: np.ndarray, em: 
                      to_device(rt, em.rows if len(em.rows) else dummy),
                      to_device(rt, em.cdf if len(em.cdf) else dummy[:1]),
                      np.int32(len(em.rows)), np.int32(light_samples), np.int32(shadows),
-                     to_device(rt, index), to_device(rt, frames), to_device(rt, depth),
-                     np.int32(res), np.float32(bias), np.int32(pcf), np.uint32(seed),
+                     *maps, np.uint32(seed),
                      e_buf, v_buf)
     cl.enqueue_copy(rt.queue, e, e_buf)
     cl.enqueue_copy(rt.queue, var, v_buf)

@@ -26,7 +26,7 @@ from .bake import Samples, upload_samples
 from .direct import Emitters, direct_light
 from .gather import bounce, trace_record
 from .runtime import Runtime, to_device
-from .shadow_map import ShadowMaps
+from .shadow_map import ShadowMaps, shadow_map_args
 from .trace import BVH, BVHArrays, bvh_to_device
 
 
@@ -85,6 +85,7 @@ class DevicePasses:
         self.samples = samples if samples is not None else upload_samples(rt, Samples(
             np.arange(job.texels), job.position, job.normal, job.geo_normal,
             np.zeros_like(job.position), np.zeros_like(job.position)))
+        self.maps = shadow_map_args(rt, job.shadow_maps, len(job.lights))  # uploaded once
         # the two things trace_record reads from an atlas layout
         self.layout = SimpleNamespace(uv=job.tri_uv, width=job.width, height=job.height)
 
@@ -93,7 +94,7 @@ class DevicePasses:
     def direct_range(self, first: int, count: int) -> tuple[np.ndarray, np.ndarray]:
         j = self.job
         return direct_light(self.rt, self.bvh, self.samples, j.eps, j.lights, j.emitters,
-                            j.light_samples, j.seed, j.shadows, (first, count), j.shadow_maps)
+                            j.light_samples, j.seed, j.shadows, (first, count), self.maps)
 
     def trace_range(self, first: int, count: int, j0: int, jn: int,
                     progress=None) -> cl.Buffer:

@@ -76,3 +76,17 @@ def shadow_maps(rt: Runtime, triangles: np.ndarray, lights: np.ndarray,
                              to_device(rt, frames[m]), buf)
         cl.enqueue_copy(rt.queue, depth[m], buf)
     return ShadowMaps(frames, depth, index, settings)
+
+
+def shadow_map_args(rt: Runtime, maps: ShadowMaps | None, light_count: int) -> tuple:
+    """direct.cl's shadow-map arguments on the device: every light casting rays when `maps`
+    is None or holds no map."""
+    if maps is None or not len(maps.frames):
+        index, frames, depth, res, bias, pcf = (np.full(max(light_count, 1), -1, np.int32),
+                                                np.zeros(16, np.float32),
+                                                np.zeros(1, np.uint32), 1, 0.0, 0)
+    else:
+        index, frames, depth = maps.index, maps.frames, maps.depth
+        res, bias, pcf = maps.resolution, maps.settings.bias, maps.settings.pcf
+    return (to_device(rt, index), to_device(rt, frames), to_device(rt, depth), np.int32(res),
+            np.float32(bias), np.int32(pcf))

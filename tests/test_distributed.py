@@ -45,6 +45,17 @@ def test_distributed_bake_equals_the_single_process_bake(rt, client, single):
     assert r.bounces_run == single.bounces_run
 
 
+def test_shadow_maps_and_the_leak_guard_travel_with_the_job(rt, client):
+    # the room has a sun (a shadow map here) and texels the guard rejects
+    spec, settings = "builtin:room", BakeSettings(resolution=128, directions=16, bounces=1,
+                                                   shadows="map", shadow_map_resolution=512)
+    one = bake(rt, load_builtin(spec), settings)
+    r = bake(rt, load_builtin(spec), settings,
+             executor=executor(client, tile_texels=4000, batch_directions=8))
+    assert one.shadow_maps is not None and one.rejected is not None and one.rejected.any()
+    assert np.array_equal(r.irradiance, one.irradiance)
+
+
 def test_a_worker_killed_mid_bake_loses_nothing(rt, client, single):
     pids = client.run(os.getpid)  # worker address -> pid
     victim = sorted(pids.values())[0]
