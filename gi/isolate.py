@@ -7,6 +7,7 @@ through a pipe. Where there is no fork (Windows) the call runs in this process.
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import pickle
 import signal
@@ -26,6 +27,7 @@ def run_isolated(fn, *args, what: str = "a native library", attempts: int = ATTE
         pid = os.fork()
         if pid == 0:  # the child: compute, send, leave without running the parent's cleanup
             os.close(read)
+            faulthandler.disable()  # a crash here is retried, not a report for the user
             try:
                 payload = pickle.dumps((True, fn(*args)))
             except BaseException as err:  # noqa: BLE001 - handed to the parent to raise
@@ -37,8 +39,11 @@ def run_isolated(fn, *args, what: str = "a native library", attempts: int = ATTE
         try:
             with os.fdopen(read, "rb") as inp:
                 payload = inp.read()
-        finally:
-            _, status = os.waitpid(pid, 0)
+        except BaseException:  # interrupted (Ctrl-C, SIGTERM): the child goes too
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            raise
+        _, status = os.waitpid(pid, 0)
         if os.WIFEXITED(status) and payload:
             ok, value = pickle.loads(payload)
             if ok:
