@@ -40,13 +40,11 @@ __kernel void peel_rasterize(__global const float *tris, const int n_tris,
     const float2 ab = b.xy - a.xy, bc = c.xy - b.xy, ca = a.xy - c.xy;
     const float ha = 0.5f * (fabs(bc.x) + fabs(bc.y)), hb = 0.5f * (fabs(ca.x) + fabs(ca.y));
     const float hc = 0.5f * (fabs(ab.x) + fabs(ab.y));
-    const float2 lo = fmin(fmin(a.xy, b.xy), c.xy), hi = fmax(fmax(a.xy, b.xy), c.xy);
-    const int x0 = max((int)floor(lo.x), 0), y0 = max((int)floor(lo.y), 0);
-    const int x1 = min((int)floor(hi.x), f.res - 1), y1 = min((int)floor(hi.y), f.res - 1);
+    const int4 box = ortho_bounds(a, b, c, f.res);
     // rows shared among the get_global_size(1) work-items of this triangle
     const int band = get_global_id(1), bands = get_global_size(1);
-    for (int y = y0 + band; y <= y1; y += bands)
-        for (int x = x0; x <= x1; ++x) {
+    for (int y = box.y + band; y <= box.w; y += bands)
+        for (int x = box.x; x <= box.z; ++x) {
             const float2 q = (float2)((float)x + 0.5f, (float)y + 0.5f);
             if (ortho_edge(b.xy, c.xy, q) + ha < 0.0f || ortho_edge(c.xy, a.xy, q) + hb < 0.0f ||
                 ortho_edge(a.xy, b.xy, q) + hc < 0.0f)
@@ -119,31 +117,30 @@ __kernel void peel_visible(__global const float *frame, __global const float *di
     uint out = GATHER_BLACK;
     if (dot(n, d) * side > 0.0f) {
         const float3 q = ortho_project(&f, p + ng * eps);
-        const int x0 = (int)floor(q.x), y0 = (int)floor(q.y);
+        const int x = (int)floor(q.x), y = (int)floor(q.y);
         float best = MAXFLOAT;
         int hit = -1;
         float2 hit_uv = (float2)(0.0f);
-        for (int y = y0; y == y0 && y >= 0 && y < f.res; ++y)
-            for (int x = x0; x == x0 && x >= 0 && x < f.res; ++x) {
-                const uint pix = (uint)(y * f.res + x);
-                const int m = min((int)layer_count[pix], layers);
-                for (int l = 0; l < m; ++l) {
-                    const uint t = slot[(size_t)pix * layers + l];
-                    const float3 a = ortho_project(&f, vload3(3 * t, tris));
-                    const float3 b = ortho_project(&f, vload3(3 * t + 1, tris));
-                    const float3 c = ortho_project(&f, vload3(3 * t + 2, tris));
-                    float2 uv;
-                    if (nearest_on_triangle(q.xy, a.xy, b.xy, c.xy, &uv) > PEEL_EDGE)
-                        continue;
-                    // the layer's depth at the texel, along the way the texel looks
-                    const float z = (a.z + (b.z - a.z) * uv.x + (c.z - a.z) * uv.y - q.z) * side;
-                    if (z > 0.0f && z < best) {
-                        best = z;
-                        hit = (int)t;
-                        hit_uv = uv;
-                    }
+        if (x >= 0 && y >= 0 && x < f.res && y < f.res) {
+            const uint pix = (uint)(y * f.res + x);
+            const int m = min((int)layer_count[pix], layers);
+            for (int l = 0; l < m; ++l) {
+                const uint t = slot[(size_t)pix * layers + l];
+                const float3 a = ortho_project(&f, vload3(3 * t, tris));
+                const float3 b = ortho_project(&f, vload3(3 * t + 1, tris));
+                const float3 c = ortho_project(&f, vload3(3 * t + 2, tris));
+                float2 uv;
+                if (nearest_on_triangle(q.xy, a.xy, b.xy, c.xy, &uv) > PEEL_EDGE)
+                    continue;
+                // the layer's depth at the texel, along the way the texel looks
+                const float z = (a.z + (b.z - a.z) * uv.x + (c.z - a.z) * uv.y - q.z) * side;
+                if (z > 0.0f && z < best) {
+                    best = z;
+                    hit = (int)t;
+                    hit_uv = uv;
                 }
             }
+        }
         out = GATHER_MISS;
         if (hit >= 0) {
             const float3 v0 = vload3(3 * hit, tris), v1 = vload3(3 * hit + 1, tris);
