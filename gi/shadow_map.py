@@ -17,7 +17,7 @@ import pyopencl as cl
 
 from .errors import GiError
 from .ortho import bounding_sphere, ortho_frame, raster_sizes
-from .runtime import Runtime, check_allocation, device_buffer, get_program, spread, to_device
+from .runtime import Runtime, check_allocation, device_buffer, get_program, to_device
 
 DIRECTIONAL = 0  # gi.direct.LIGHT_KIND["directional"]
 FAR = np.float32(np.inf).view(np.uint32)  # an empty pixel: nothing between light and scene
@@ -72,8 +72,8 @@ def shadow_maps(rt: Runtime, triangles: np.ndarray, lights: np.ndarray,
     for m, row in enumerate(directional):
         frames[m] = ortho_frame(lights[row, 7:10], centre, radius, res)
         cl.enqueue_fill_buffer(rt.queue, buf, FAR, 0, 4 * res * res)
-        prg.shadow_rasterize(rt.queue, *raster_sizes(len(triangles)), tris, np.int32(len(triangles)),
-                             to_device(rt, frames[m]), buf)
+        prg.shadow_rasterize(rt.queue, *raster_sizes(len(triangles)), tris,
+                             np.int32(len(triangles)), to_device(rt, frames[m]), buf)
         cl.enqueue_copy(rt.queue, depth[m], buf)
     return ShadowMaps(frames, depth, index, settings)
 

@@ -1,6 +1,7 @@
-// Direct light per texel (paper §6.2, by shadow rays or a shadow map): the sun and other directional lights,
-// point and spot lights (inverse square, the KHR_lights_punctual spot falloff), and emissive
-// triangles as area lights sampled by power (next-event estimation). Host twin: gi/direct.py.
+// Direct light per texel (paper §6.2, by shadow rays or a shadow map): the sun and other
+// directional lights, point and spot lights (inverse square, the KHR_lights_punctual spot
+// falloff), and emissive triangles as area lights sampled by power (next-event estimation).
+// Host twin: gi/direct.py.
 // The environment's direct light comes through the gather's misses (gather.cl). With
 // shadows = 0 (the plan proved nothing can occlude) no shadow ray is cast. A directional light
 // with a shadow map (sm_index[l] >= 0; shadow_map.cl) looks it up instead of casting a ray.

@@ -9,7 +9,6 @@ the receiver to pass its own depth test (acne). The bounds below are those three
 import numpy as np
 import pytest
 from shapely.geometry import Point, Polygon
-from shapely.ops import unary_union
 
 from gi.bake import BakeSettings, bake
 from gi.builtin_scenes import _box_quads, _flat_mesh, _grid
