@@ -212,7 +212,9 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path,
     np.savez_compressed(buf, texel=result.samples.texel, position=result.samples.position,
                         width=layout.width, height=layout.height,
                         triangle=result.atlas.triangle.ravel()[result.samples.texel],
-                        tri_uv=layout.uv.astype(np.float32), tri_pos=pos.astype(np.float32))
+                        tri_uv=layout.uv.astype(np.float32), tri_pos=pos.astype(np.float32),
+                        rejected=result.rejected if result.rejected is not None
+                        else np.zeros(len(result.samples.texel), bool))
     write_bytes_atomic(out / "texels.npz", buf.getvalue())
     written.append(out / "texels.npz")
     write_bytes_atomic(out / "dynamic.npz", dynamic_meshes(result.scene))

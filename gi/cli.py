@@ -575,10 +575,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("inspect", help="the baked meshes in 3D coloured by irradiance, error, "
-                       "variance, charts or probes (pyvista)")
+                       "variance, charts, probes or the leak guard's rejected texels (pyvista)")
     p.add_argument("folder", help="a folder written by gi-bake bake")
     p.add_argument("--show", default="error", choices=["irradiance", "error", "variance",
-                                                       "charts", "probes"])
+                                                       "charts", "probes", "rejected"])
     p.add_argument("--screenshot", default=None, metavar="OUT.png",
                    help="render off-screen to a PNG instead of opening a window")
     p.add_argument("--size", default="960,720", help="window or image size WIDTH,HEIGHT")

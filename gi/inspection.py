@@ -25,10 +25,10 @@ import numpy as np
 from .bake import LUMINANCE
 from .errors import GiError
 
-SHOW = ("irradiance", "error", "variance", "charts", "probes")
-CMAP = {"irradiance": "inferno", "error": "viridis", "variance": "magma"}
+SHOW = ("irradiance", "error", "variance", "charts", "probes", "rejected")
+CMAP = {"irradiance": "inferno", "error": "viridis", "variance": "magma", "rejected": "cividis"}
 TITLE = {"irradiance": "E (luminance)", "error": "relative standard error of E",
-         "variance": "variance of E"}
+         "variance": "variance of E", "rejected": "rejected by the leak guard"}
 
 
 @dataclass
@@ -46,6 +46,7 @@ class BakeFolder:
     eye: np.ndarray
     target: np.ndarray
     probes_path: Path
+    rejected: np.ndarray | None = None  # (T,) bool: texels the leak guard rejected
 
 
 def read_bake(folder: str | Path) -> BakeFolder:
@@ -60,6 +61,7 @@ def read_bake(folder: str | Path) -> BakeFolder:
         with np.load(folder / "texels.npz") as z:
             tri_pos, tri_uv = z["tri_pos"], z["tri_uv"]
             width, height, texel = int(z["width"]), int(z["height"]), z["texel"]
+            rejected = z["rejected"] if "rejected" in z.files else np.zeros(len(texel), bool)
         lightmap = read_image(folder / "lightmap.exr")
         error = read_image(folder / "error.exr")[..., 0]
         chart = read_image_channels(folder / "chart.exr", 1)[..., 0]
@@ -68,7 +70,7 @@ def read_bake(folder: str | Path) -> BakeFolder:
         raise GiError(f"{folder}: a damaged bake folder ({err}); bake it again") from None
     return BakeFolder(tri_pos, tri_uv, width, height, texel, lightmap, error, chart,
                       np.asarray(camera["eye"], float), np.asarray(camera["target"], float),
-                      folder / "probes.json")
+                      folder / "probes.json", rejected)
 
 
 def quantity(bake: BakeFolder, show: str) -> np.ndarray:
@@ -82,6 +84,11 @@ def quantity(bake: BakeFolder, show: str) -> np.ndarray:
         return (bake.error * lum) ** 2
     if show == "charts":
         return bake.chart
+    if show == "rejected":
+        out = np.zeros(bake.width * bake.height)
+        if bake.rejected is not None:
+            out[bake.texel[bake.rejected]] = 1.0
+        return out.reshape(bake.height, bake.width)
     raise GiError(f"--show {show!r}: use one of {', '.join(SHOW)}")
 
 
@@ -107,6 +114,8 @@ class Scale:
 def value_scale(values: np.ndarray, texel: np.ndarray, show: str) -> Scale:
     """Up to the 99th percentile over the filled texels (one hot texel does not wash out the
     rest); from 0 (linear), or from the 1st percentile but at most 4 decades down (log)."""
+    if show == "rejected":  # a mask: 0 kept, 1 rejected
+        return Scale(0.0, 1.0, False)
     v = values.ravel()[texel] if len(texel) else np.zeros(1)
     hi = float(np.percentile(v, 99))
     if not hi > 0:

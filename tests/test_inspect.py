@@ -26,6 +26,13 @@ def test_quantities_are_the_bakes_numbers():
     assert np.allclose(quantity(b, "variance"), (err * lum) ** 2)  # sigma = (sigma / E) E
 
 
+def test_rejected_marks_the_leak_guards_texels():
+    b = _folder(np.ones((2, 3)), np.zeros((2, 3)))
+    b.rejected = np.array([False, True, False, False, False, True])
+    assert quantity(b, "rejected").tolist() == [[0, 1, 0], [0, 0, 1]]
+    assert value_scale(quantity(b, "rejected"), b.texel, "rejected") == Scale(0.0, 1.0, False)
+
+
 def test_scales_map_their_ends_to_the_colour_maps_ends():
     lin = Scale(0.0, 2.0, False)
     assert np.allclose(lin.unit(np.array([-1.0, 0.0, 1.0, 2.0, 3.0])), [0, 0, 0.5, 1, 1])
@@ -64,7 +71,8 @@ def baked(tmp_path_factory):
     return out
 
 
-@pytest.mark.parametrize("show", ["irradiance", "error", "variance", "charts", "probes"])
+@pytest.mark.parametrize("show", ["irradiance", "error", "variance", "charts", "probes",
+                                  "rejected"])
 def test_inspect_renders_off_screen(baked, tmp_path, show):
     from PIL import Image
 
