@@ -1,0 +1,151 @@
+"""Digests of every output file of `gi-bake bake`, for the determinism regression test.
+
+A digest hashes what a file *says*, not its container's incidental bytes: an EXR its channel
+names and float pixels, an .npz its arrays by name (a zip stores write times), report.json
+without the measured times (and the device, recorded once beside the digests), PNG/GLB/other
+JSON byte for byte. This module imports nothing from gi, so it outlives any move of gi's code.
+
+    python tests/bake_digests.py --record    # rewrite tests/data/bake_digests.json
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+DATA = Path(__file__).parent / "data" / "bake_digests.json"
+# cases: (name, scene builder or spec, CLI flags); small so the test stays quick on 2 cores
+CASES = {
+    "cornell": ("builtin:cornell", ["--resolution", "64", "--directions", "32"]),
+    "room": ("builtin:room", ["--resolution", "64", "--directions", "32", "--bounces", "2"]),
+    "gltf": ("gltf", ["--resolution", "64", "--directions", "32", "--bounces", "2"]),
+}
+TIMING_KEYS = {"seconds", "mrays_per_s", "refine_seconds"}
+
+
+def gltf_scene(path: Path) -> Path:
+    """A textured floor, an occluding box, a point and a spot light, as hand-written glTF."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    from gltf_builder import GltfBuilder, quad
+
+    g = GltfBuilder()
+    pos, faces, normals, uv = quad(4.0)
+    red = g.material(name="floor", pbrMetallicRoughness={"baseColorFactor": [0.8, 0.3, 0.2, 1]})
+    grey = g.material(name="box", pbrMetallicRoughness={"baseColorFactor": [0.6, 0.6, 0.6, 1]})
+    g.node(name="floor", mesh=g.mesh([g.primitive(pos, faces, normals, uv, material=red)]))
+    lo, hi = -0.4, 0.4
+    corners = np.array([[x, y, z] for x in (lo, hi) for y in (0.0, 0.8) for z in (lo, hi)])
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    bp, bf, bn = [], [], []
+    for q in quads:  # flat-shaded faces, outward normals
+        p = corners[list(q)]
+        n = np.cross(p[1] - p[0], p[2] - p[0])
+        n /= np.linalg.norm(n)
+        base = len(bp)
+        bp += p.tolist()
+        bn += [n.tolist()] * 4
+        bf += [[base, base + 1, base + 2], [base, base + 2, base + 3]]
+    g.node(name="box", mesh=g.mesh([g.primitive(bp, bf, bn, material=grey)]))
+    g.tree["extensionsUsed"] = ["KHR_lights_punctual"]
+    c = np.cos(np.pi / 4)
+    g.tree["extensions"] = {"KHR_lights_punctual": {"lights": [
+        {"type": "point", "intensity": 30.0, "color": [1.0, 0.9, 0.8]},
+        {"type": "spot", "intensity": 60.0, "spot": {"innerConeAngle": 0.3,
+                                                     "outerConeAngle": 0.6}}]}}
+    g.node(name="lamp", translation=[1.0, 2.0, 0.5],
+           extensions={"KHR_lights_punctual": {"light": 0}})
+    g.node(name="spot", translation=[-0.8, 2.0, -0.6], rotation=[-c, 0, 0, c],
+           extensions={"KHR_lights_punctual": {"light": 1}})
+    path.write_text(g.gltf())
+    return path
+
+
+def _exr_digest(path: Path) -> str:
+    import OpenImageIO as oiio
+
+    buf = oiio.ImageBuf(str(path))
+    h = hashlib.sha256(",".join(buf.spec().channelnames).encode())
+    h.update(np.ascontiguousarray(buf.get_pixels(oiio.FLOAT)).tobytes())
+    return h.hexdigest()
+
+
+def _npz_digest(data: bytes) -> str:
+    h = hashlib.sha256()
+    with np.load(io.BytesIO(data), allow_pickle=False) as z:
+        for name in sorted(z.files):
+            a = z[name]
+            h.update(f"{name}:{a.dtype.str}:{a.shape}".encode())
+            h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+def _drop_times(obj):
+    if isinstance(obj, dict):
+        return {k: _drop_times(v) for k, v in obj.items()
+                if k not in TIMING_KEYS and k != "device"}
+    if isinstance(obj, list):
+        return [_drop_times(v) for v in obj]
+    return obj
+
+
+def file_digest(path: Path) -> str:
+    data = path.read_bytes()
+    if path.suffix == ".exr":
+        return _exr_digest(path)
+    if path.suffix == ".npz" and zipfile.is_zipfile(io.BytesIO(data)):
+        return _npz_digest(data)
+    if path.name == "report.json":
+        data = json.dumps(_drop_times(json.loads(data)), sort_keys=True).encode()
+    return hashlib.sha256(data).hexdigest()
+
+
+def folder_digests(folder: Path) -> dict[str, str]:
+    """{file name: digest} of a bake folder's outputs (its cache excluded)."""
+    return {p.name: file_digest(p) for p in sorted(folder.iterdir())
+            if p.is_file() and not p.name.startswith(".")}
+
+
+def bake_case(name: str, workdir: Path) -> Path:
+    spec, flags = CASES[name]
+    if spec == "gltf":
+        spec = str(gltf_scene(workdir / "scene.gltf"))
+    out = workdir / f"out-{name}"
+    r = subprocess.run([sys.executable, "-m", "gi", "bake", spec, "-o", str(out), "--quiet",
+                        *flags], capture_output=True, text=True, timeout=600)
+    if r.returncode != 0:
+        raise RuntimeError(f"bake {name} failed: {r.stderr}")
+    return out
+
+
+def device_label() -> str:
+    r = subprocess.run([sys.executable, "-m", "gi", "devices"], capture_output=True, text=True,
+                       timeout=120)
+    return [line for line in r.stdout.splitlines() if line.startswith("using ")][0]
+
+
+def record() -> None:
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        result = {"device": device_label(), "cases": {}}
+        for name in CASES:
+            work = Path(tmp) / name
+            work.mkdir()
+            result["cases"][name] = folder_digests(bake_case(name, work))
+    DATA.parent.mkdir(exist_ok=True)
+    DATA.write_text(json.dumps(result, indent=1, sort_keys=True) + "\n")
+    print(f"wrote {DATA}")
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] == ["--record"]:
+        record()
+    else:
+        sys.exit(__doc__)
