@@ -18,7 +18,7 @@ def _load_cli():
             f"gi: the module 'gi' at {getattr(gi, '__file__', '?')} is not gi-toolkit "
             "(PyGObject also installs 'gi'): install gi-toolkit in its own virtual environment"
         )
-    from gi import cli
+    from gi.cli import main as cli
 
     return cli
 
@@ -29,6 +29,6 @@ def bake() -> None:
 
 def view() -> None:
     _load_cli()  # the same check: the viewer imports gi too
-    from viewer.main import main
+    from gi.viewer.main import main
 
     sys.exit(main())

@@ -22,16 +22,16 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from benchlib import median_time  # noqa: E402
-from gi.bake import BakeSettings  # noqa: E402
-from gi.envmap import sky  # noqa: E402
-from gi.envmap_layout import Layout, directions, solid_angles  # noqa: E402
-from gi.fileio import write_bytes_atomic, write_text_atomic  # noqa: E402
-from gi.runtime import get_runtime, to_device  # noqa: E402
-from gi.scene_file import load_scene  # noqa: E402
-from gi.sh_irradiance import irradiance_f64  # noqa: E402
-from gi.sh_project import Projector  # noqa: E402
-from gi.sh_window import fibonacci_sphere, window_weights  # noqa: E402
-from gi.sweep import pareto_png, sweep, table  # noqa: E402
+from gi.bake.settings import BakeSettings  # noqa: E402
+from gi.envmap.load import sky  # noqa: E402
+from gi.envmap.layout import Layout, directions, solid_angles  # noqa: E402
+from gi.core.fileio import write_bytes_atomic, write_text_atomic  # noqa: E402
+from gi.core.runtime import get_runtime, to_device  # noqa: E402
+from gi.scene.file import load_scene  # noqa: E402
+from gi.sh.irradiance import irradiance_f64  # noqa: E402
+from gi.sh.project import Projector  # noqa: E402
+from gi.sh.window import fibonacci_sphere, window_weights  # noqa: E402
+from gi.output.sweep import pareto_png, sweep, table  # noqa: E402
 
 LUM = np.array([0.2126, 0.7152, 0.0722])
 
@@ -56,7 +56,7 @@ def sun_sky(height: int):
 
 def resolution_side(rt) -> str:
     """lmax 2 irradiance from maps of rising resolution against the finest map's."""
-    from gi.sh_project import project_f64
+    from gi.sh.project import project_f64
 
     normals = fibonacci_sphere(1024)
     ref_layout, ref_env = sun_sky(512)
@@ -78,7 +78,7 @@ def resolution_side(rt) -> str:
 
 def alm_side(rt) -> str:
     """The A_lm table (M = 64, lmax 2) by eq. 9 summed over a map, against the closed form."""
-    from gi.sh_irradiance import alm_table_analytic, alm_table_numeric
+    from gi.sh.irradiance import alm_table_analytic, alm_table_numeric
 
     exact = alm_table_analytic(rt, 64, 2)
     ms_a = 1e3 * median_time(lambda: alm_table_analytic(rt, 64, 2), 5)
@@ -96,7 +96,7 @@ def alm_side(rt) -> str:
 
 def window_side() -> str:
     """Every window at lmax 2, 4, 8 on the sun sky."""
-    from gi.sh_project import project_f64
+    from gi.sh.project import project_f64
 
     layout, env = sun_sky(128)
     normals = fibonacci_sphere(1024)
@@ -116,10 +116,10 @@ def window_side() -> str:
 
 
 def target_side(rt) -> tuple[str, str]:
-    from gi.adaptive import bake_to_target
-    from gi.builtin_scenes import load_builtin
-    from gi.plan import make_plan
-    from gi.sweep import analytic_reference
+    from gi.bake.adaptive import bake_to_target
+    from gi.scene.builtin import load_builtin
+    from gi.bake.plan import make_plan
+    from gi.output.sweep import analytic_reference
 
     base = BakeSettings(resolution=64, directions=16, estimator="uniform", light_samples=4)
     rows = ["| target | seconds | rays | rounds | directions (min..max) | estimated max | "
@@ -143,9 +143,9 @@ def target_side(rt) -> tuple[str, str]:
 
 
 def budget_side(rt) -> tuple[str, str]:
-    from gi.adaptive import bake_in_budget, estimated_error
-    from gi.builtin_scenes import load_builtin
-    from gi.sweep import converged_reference
+    from gi.bake.adaptive import bake_in_budget, estimated_error
+    from gi.scene.builtin import load_builtin
+    from gi.output.sweep import converged_reference
 
     base = BakeSettings(resolution=128, directions=16)
     texel, ref = converged_reference(rt, lambda: load_builtin(BUDGET_SCENE), base, None)

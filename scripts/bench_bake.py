@@ -19,10 +19,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchlib import command_line, publish  # noqa: E402
-from gi.bake import BakeSettings, bake, ray_offset  # noqa: E402
-from gi.builtin_scenes import load_builtin  # noqa: E402
-from gi.runtime import device_buffer, get_program, get_runtime, spread  # noqa: E402
-from gi.trace import build_bvh  # noqa: E402
+from gi.bake import BakeSettings, bake  # noqa: E402
+from gi.bake.samples import ray_offset
+from gi.scene.builtin import load_builtin  # noqa: E402
+from gi.core.runtime import device_buffer, get_program, get_runtime, spread  # noqa: E402
+from gi.trace.bvh import build_bvh  # noqa: E402
 
 
 def gather_rays(rt, result, count: int):
@@ -52,7 +53,7 @@ def ratio_to_embree(rt, result, count: int) -> tuple[float, float]:
     import embreex.rtcore_scene as rtcs
     from embreex.mesh_construction import TriangleMesh
 
-    from gi.atlas import triangle_arrays
+    from gi.atlas.raster import triangle_arrays
 
     tris, _, _ = triangle_arrays(result.scene, result.atlas.layout)
     org, dirs, org_buf, dir_buf = gather_rays(rt, result, count)

@@ -21,9 +21,9 @@ sys.path.insert(0, str(ROOT))
 
 from benchlib import command_line, publish  # noqa: E402
 from gi.bake import BakeSettings, bake  # noqa: E402
-from gi.denoise import denoise_lightmap  # noqa: E402
-from gi.runtime import get_runtime  # noqa: E402
-from gi.scene_file import load_scene  # noqa: E402
+from gi.bake.denoise import denoise_lightmap  # noqa: E402
+from gi.core.runtime import get_runtime  # noqa: E402
+from gi.scene.file import load_scene  # noqa: E402
 
 
 def main() -> None:

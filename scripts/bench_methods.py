@@ -24,9 +24,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from benchlib import command_line, publish  # noqa: E402
-from gi.bake import LUMINANCE, BakeSettings, bake  # noqa: E402
-from gi.runtime import get_runtime  # noqa: E402
-from gi.scene_file import load_scene  # noqa: E402
+from gi.core.color import LUMINANCE  # noqa: E402
+from gi.bake import BakeSettings, bake
+from gi.core.runtime import get_runtime  # noqa: E402
+from gi.scene.file import load_scene  # noqa: E402
 
 PASSES = ("shadow_map_s", "direct_s", "leak_guard_s", "trace_s", "bounces_s")
 CORNELL_SUN = ('scene = "builtin:cornell"\n[sun]\nelevation = 30\nazimuth = 180\n'

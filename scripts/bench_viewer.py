@@ -24,7 +24,7 @@ from benchlib import command_line, publish  # noqa: E402
 
 CHILD = """
 import json, sys, time
-from viewer.main import render_offscreen
+from gi.viewer.main import render_offscreen
 folder, frames = sys.argv[1], int(sys.argv[2])
 out = {}
 for n in (1, frames):

@@ -35,6 +35,6 @@ def publish(text: str, path: str | None) -> None:
     """Print a benchmark's table, and write it to `path` (atomically) when one is given."""
     print(text)
     if path:
-        from gi.fileio import write_text_atomic
+        from gi.core.fileio import write_text_atomic
 
         write_text_atomic(path, text)

@@ -11,6 +11,6 @@ os.environ.setdefault("GI_CACHE_DIR", tempfile.mkdtemp(prefix="gi-test-cache-"))
 
 @pytest.fixture(scope="session")
 def rt():
-    from gi.runtime import get_runtime
+    from gi.core.runtime import get_runtime
 
     return get_runtime()

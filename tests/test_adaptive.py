@@ -5,12 +5,13 @@ import time
 import numpy as np
 import pytest
 
-from gi.adaptive import bake_in_budget, bake_to_target, estimated_error, merge
-from gi.bake import LUMINANCE, BakeSettings, bake
-from gi.builtin_scenes import load_builtin
-from gi.errors import GiError
-from gi.plan import make_plan
-from gi.sweep import analytic_reference
+from gi.bake.adaptive import bake_in_budget, bake_to_target, estimated_error, merge
+from gi.core.color import LUMINANCE
+from gi.bake import BakeSettings, bake
+from gi.scene.builtin import load_builtin
+from gi.core.errors import GiError
+from gi.bake.plan import make_plan
+from gi.output.sweep import analytic_reference
 
 # the eq. 11 (uniform) estimator has real per-texel noise under these closed-form scenes
 CASES = [("builtin:sphere-interior?albedo=0.5", dict(light_samples=4)),

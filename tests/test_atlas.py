@@ -4,14 +4,14 @@ import numpy as np
 import pytest
 from gltf_builder import GltfBuilder
 
-from gi.atlas import build_atlases, overlapping_texels, rasterize
-from gi.atlas_uv import AtlasLayout, UVSettings, lightmap_layouts
-from gi.builtin_scenes import builtin_names, load_builtin
-from gi.dilate import dilate
-from gi.errors import GiError
-from gi.scene import Material, Mesh, Scene
-from gi.scene_file import load_scene
-from gi.seams import find_seams
+from gi.atlas.raster import build_atlases, overlapping_texels, rasterize
+from gi.atlas.uv import AtlasLayout, UVSettings, lightmap_layouts
+from gi.scene.builtin import builtin_names, load_builtin
+from gi.atlas.dilate import dilate
+from gi.core.errors import GiError
+from gi.scene.model import Material, Mesh, Scene
+from gi.scene.file import load_scene
+from gi.atlas.seams import find_seams
 
 F32 = np.finfo(np.float32).eps
 
@@ -41,7 +41,7 @@ def test_every_triangle_larger_than_a_texel_gets_one(atlases, name):
 
 @pytest.mark.parametrize("name", builtin_names())
 def test_samples_lie_on_their_triangle(atlases, name):
-    from gi.atlas import triangle_arrays
+    from gi.atlas.raster import triangle_arrays
 
     scene, atlas = atlases[name]
     pos, _, _ = triangle_arrays(scene, atlas.layout)
@@ -136,7 +136,7 @@ def test_texcoord1_from_gltf_is_used(rt, tmp_path):
 
 
 def test_triangle_pair_fallback(rt, monkeypatch):
-    import gi.atlas_uv as atlas_uv
+    import gi.atlas.uv as atlas_uv
 
     monkeypatch.setattr(atlas_uv, "XATLAS_MAX_TRIANGLES", 100)
     scene = load_builtin("builtin:sphere-interior")
@@ -160,7 +160,7 @@ def test_dilation_fills_the_gutter_and_keeps_texels(rt, atlases):
 
 
 def test_seams_join_the_same_3d_edge(atlases):
-    from gi.atlas import triangle_arrays
+    from gi.atlas.raster import triangle_arrays
 
     scene, atlas = atlases["furnace"]
     seams = find_seams(scene, atlas.layout)
@@ -242,7 +242,7 @@ def _always_crash():
 
 def test_a_crashing_unwrapper_is_run_again_then_refused_in_one_line(tmp_path):
     # xatlas 0.0.11 segfaults in about 1 in 600 generate() calls: gi runs it in a child
-    from gi.isolate import run_isolated
+    from gi.core.isolate import run_isolated
 
     assert run_isolated(_crash_first_time, str(tmp_path / "flag")) == 42
     with pytest.raises(GiError, match="crashed 2 times in a row"):

@@ -6,16 +6,17 @@ from math import pi
 import numpy as np
 import pytest
 
-from gi.atlas import triangle_arrays
-from gi.bake import LUMINANCE, BakeSettings, bake
-from gi.builtin_scenes import load_builtin
-from gi.errors import GiError
-from gi.scene import Environment
+from gi.atlas.raster import triangle_arrays
+from gi.core.color import LUMINANCE
+from gi.bake import BakeSettings, bake
+from gi.scene.builtin import load_builtin
+from gi.core.errors import GiError
+from gi.scene.model import Environment
 
 
 def _bake(rt, spec, all_effects=False, **kw):
     """Bake a built-in; `all_effects` turns off the plan's shortcuts so rays are traced."""
-    from gi.plan import make_plan
+    from gi.bake.plan import make_plan
 
     settings = dict(resolution=64, directions=64, bounces=0)
     settings.update(kw)
@@ -50,7 +51,7 @@ def test_integrating_sphere_truncated_sum(rt, bounces):
 
 
 def test_furnace(rt):
-    from gi.plan import make_plan
+    from gi.bake.plan import make_plan
 
     scene = load_builtin("builtin:furnace?albedo=0.8&radiance=1.5")
     settings = BakeSettings(resolution=64, directions=64, bounces=2)
@@ -64,7 +65,7 @@ def test_point_light_over_a_plane(rt):
     intensity, h = 100.0, 2.0
     r = _bake(rt, f"builtin:plane-sky?light=point&intensity={intensity}&height={h}",
               resolution=96)
-    from gi.bake import ray_offset
+    from gi.bake.samples import ray_offset
 
     p = r.samples.position.astype(float)
     rr = np.hypot(p[:, 0], p[:, 2])
@@ -81,7 +82,7 @@ def test_sun_and_sky_over_a_plane(rt):
     assert np.allclose(r.irradiance, 3 * np.sin(np.radians(30)), rtol=1e-5)
     # an upward plane under a uniform upper-hemisphere sky: E = pi L. Sampled by the gather
     # (all effects on), every cosine ray sees L: exact to float32
-    from gi.plan import make_plan
+    from gi.bake.plan import make_plan
 
     scene = load_builtin("builtin:plane-sky?light=sky&radiance=2")
     settings = BakeSettings(resolution=64, directions=64, bounces=0)
@@ -176,7 +177,7 @@ def test_bad_settings(rt):
 
 def test_tiny_and_huge_scenes_bake_alike(rt):
     # the same furnace at 1 mm and at 10 km: self-intersection offsets scale with the scene
-    from gi.plan import make_plan
+    from gi.bake.plan import make_plan
 
     results = []
     for scale in (1e-3, 1e4):
@@ -207,11 +208,11 @@ def test_bake_command_writes_every_output(tmp_path):
     assert report["passes"]["trace"]["rays"] > 0 and report["passes"]["trace"]["mrays_per_s"] > 0
     assert 0 <= report["error"]["relative_standard_error_mean"] < 1
     assert report["settings"]["directions"] == 16 and report["passes"]["bounces"]["count"] == 1
-    from gi.fileio import read_image
+    from gi.core.fileio import read_image
 
     assert np.all(np.isfinite(read_image(out / "lightmap.exr")))
     # the .glb variants load back through gi's own glTF reader, lightmap UVs included
-    from gi.scene_file import load_scene
+    from gi.scene.file import load_scene
 
     baked = load_scene(out / "baked.glb")
     assert baked.triangle_count == 32 and all(m.uv1 is not None for m in baked.meshes)

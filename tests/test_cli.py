@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gi.envmap import sky
-from gi.envmap_layout import Layout, image_to_texels, texels_to_image
-from gi.fileio import read_image, write_exr
-from gi.sh_project import project_f64
+from gi.envmap.load import sky
+from gi.envmap.layout import Layout, image_to_texels, texels_to_image
+from gi.core.fileio import read_image, write_exr
+from gi.sh.project import project_f64
 
 REPO = Path(__file__).resolve().parents[1]
 

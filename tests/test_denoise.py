@@ -8,8 +8,8 @@ import sys
 import numpy as np
 
 from gi.bake import BakeSettings, bake
-from gi.builtin_scenes import load_builtin
-from gi.denoise import denoise_lightmap
+from gi.scene.builtin import load_builtin
+from gi.bake.denoise import denoise_lightmap
 
 
 def test_denoising_lowers_the_error_against_a_converged_bake(rt):

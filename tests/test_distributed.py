@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from gi.bake import BakeSettings, bake
-from gi.builtin_scenes import load_builtin
-from gi.distributed import dask_client, executor, units
+from gi.scene.builtin import load_builtin
+from gi.bake.distributed import dask_client, executor, units
 
 SETTINGS = BakeSettings(resolution=96, directions=64, bounces=3, light_samples=8)
 

@@ -3,20 +3,12 @@
 import numpy as np
 import pytest
 
-from gi.envmap_layout import (
-    Layout,
-    cube_directions,
-    detect_layout,
-    direction_to_texel,
-    directions,
-    equirect_directions,
-    image_to_texels,
-    paraboloid_directions,
-    solid_angles,
-)
-from gi.errors import GiError
-from gi.sh_basis import basis_f64
-from gi.sh_tables import ylm_dw_table
+from gi.envmap.layout import (Layout, cube_directions, detect_layout, direction_to_texel,
+                              directions, equirect_directions, image_to_texels,
+                              paraboloid_directions, solid_angles)
+from gi.core.errors import GiError
+from gi.sh.basis import basis_f64
+from gi.sh.tables import ylm_dw_table
 
 KINDS = ["paraboloid", "cube", "equirect"]
 F32 = np.finfo(np.float32).eps

@@ -7,7 +7,7 @@ from gltf_builder import GltfBuilder, quad
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from gi.errors import GiError
+from gi.core.errors import GiError
 
 FUZZ = settings(max_examples=100, deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.function_scoped_fixture,
@@ -15,9 +15,9 @@ FUZZ = settings(max_examples=100, deadline=None, derandomize=True,
 
 
 def _valid_files(folder):
-    from gi.envmap_layout import Layout, texels_to_image
-    from gi.envmap import sky
-    from gi.fileio import write_exr
+    from gi.envmap.layout import Layout, texels_to_image
+    from gi.envmap.load import sky
+    from gi.core.fileio import write_exr
 
     g = GltfBuilder()
     pos, faces, normals, uv = quad()
@@ -58,8 +58,8 @@ def valid(tmp_path_factory):
 @given(cut=st.integers(1, 100),
        flips=st.lists(st.tuples(st.integers(0, 10**6), st.integers(0, 255)), max_size=8))
 def test_corrupted_files_give_one_line(valid, tmp_path, name, cut, flips):
-    from gi.envmap import load_envmap
-    from gi.scene_file import load_scene
+    from gi.envmap.load import load_envmap
+    from gi.scene.file import load_scene
 
     path = tmp_path / name
     path.write_bytes(_mutate(valid[name], cut, flips))

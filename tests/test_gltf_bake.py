@@ -7,8 +7,9 @@ import io
 import numpy as np
 from gltf_builder import GltfBuilder
 
-from gi.bake import BakeSettings, bake, ray_offset
-from gi.scene_file import load_scene
+from gi.bake import BakeSettings, bake
+from gi.bake.samples import ray_offset
+from gi.scene.file import load_scene
 
 
 def _png(rgb8) -> str:

@@ -6,13 +6,13 @@ from math import pi
 import numpy as np
 
 from gi.bake import BakeSettings, bake
-from gi.builtin_scenes import load_builtin
-from gi.envmap_layout import Layout, directions, solid_angles
-from gi.scene import Environment, Light, Material, Mesh, Scene
-from gi.sh_basis import basis_f64, eval_basis
-from gi.sh_irradiance import irradiance, irradiance_f64
-from gi.sh_project import project, project_f64
-from gi.sh_window import window_weights
+from gi.scene.builtin import load_builtin
+from gi.envmap.layout import Layout, directions, solid_angles
+from gi.scene.model import Environment, Light, Material, Mesh, Scene
+from gi.sh.basis import basis_f64, eval_basis
+from gi.sh.irradiance import irradiance, irradiance_f64
+from gi.sh.project import project, project_f64
+from gi.sh.window import window_weights
 
 
 def test_all_zero_environment(rt):
@@ -50,7 +50,7 @@ def test_two_by_1024_squared_reduction(rt):
 
 
 def _box(lo, hi, inward: bool, material: int, name: str) -> Mesh:
-    from gi.builtin_scenes import _box_quads, _flat_mesh
+    from gi.scene.builtin import _box_quads, _flat_mesh
 
     centre = (np.asarray(lo) + np.asarray(hi)) / 2
     quads = _box_quads(lo, hi)
@@ -127,7 +127,7 @@ def test_albedo_099_in_a_closed_room_converges(rt):
 def test_a_million_triangles_trace(rt):
     import trimesh
 
-    from gi.trace import build_bvh, trace
+    from gi.trace.bvh import build_bvh, trace
 
     ico = trimesh.creation.icosphere(subdivisions=8)  # 1.3 M triangles
     tris = np.asarray(ico.vertices)[np.asarray(ico.faces)]
@@ -147,9 +147,9 @@ def test_hdr_sun_in_a_bake(rt):
     import os
     import tempfile
 
-    from gi.envmap import sky
-    from gi.envmap_layout import texels_to_image
-    from gi.fileio import write_exr
+    from gi.envmap.load import sky
+    from gi.envmap.layout import texels_to_image
+    from gi.core.fileio import write_exr
 
     layout = Layout("equirect", 64)
     env = sky(layout, sun_radiance=1e6, sun_cos_radius=0.999)

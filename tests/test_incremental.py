@@ -38,7 +38,7 @@ def test_changed_light_reuses_atlas_and_record(tmp_path):
     out = tmp_path / "bake"
     _, first = _bake(_scene(tmp_path, sun=1000.0), out)
     assert first["reused"] == [] and first["passes"]["trace"]["rays"] > 0
-    from gi.fileio import read_image
+    from gi.core.fileio import read_image
 
     lightmap = read_image(out / "lightmap.exr")
     err, second = _bake(_scene(tmp_path, sun=3000.0), out)

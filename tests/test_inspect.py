@@ -6,8 +6,8 @@ import sys
 import numpy as np
 import pytest
 
-from gi.inspection import (BakeFolder, Scale, colour_image, probe_irradiance, quantity,
-                           value_scale)
+from gi.output.inspect import (BakeFolder, Scale, colour_image, probe_irradiance, quantity,
+                               value_scale)
 
 
 def _folder(lum: np.ndarray, err: np.ndarray) -> BakeFolder:

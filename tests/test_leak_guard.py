@@ -4,8 +4,8 @@ neighbours and never landed on, so no light crosses a wall thinner than a texel.
 import numpy as np
 
 from gi.bake import BakeSettings, bake
-from gi.builtin_scenes import load_builtin
-from gi.leak_guard import BACKFACE_LIMIT, backface_fraction
+from gi.scene.builtin import load_builtin
+from gi.bake.leak_guard import BACKFACE_LIMIT, backface_fraction
 
 SETTINGS = dict(resolution=64, directions=256, bounces=2)
 
@@ -42,7 +42,7 @@ def test_open_and_closed_surfaces_are_never_rejected(rt):
     # a texel inside a closed box sees backs all around; one in front of it sees none
     r = bake(rt, load_builtin("builtin:two-rooms?wall=0.02"), BakeSettings(resolution=32,
                                                                            directions=4))
-    from gi.bake import ray_offset
+    from gi.bake.samples import ray_offset
 
     frac = backface_fraction(rt, r.bvh, r.samples, ray_offset(r.scene, r.samples))
     floor_inside = ((np.abs(r.samples.position[:, 0] - 2) < 0.01 - 1e-6)

@@ -5,12 +5,12 @@ import numpy as np
 import pyopencl as cl
 import pytest
 
-from gi.atlas import triangle_arrays
+from gi.atlas.raster import triangle_arrays
 from gi.bake import BakeSettings, bake
-from gi.builtin_scenes import load_builtin
-from gi.errors import GiError
-from gi.peel import PeelSettings, global_directions, peel_record
-from gi.trace import trace
+from gi.scene.builtin import load_builtin
+from gi.core.errors import GiError
+from gi.bake.peel import PeelSettings, global_directions, peel_record
+from gi.trace.bvh import trace
 
 LUM = np.array([0.2126, 0.7152, 0.0722])
 
@@ -85,7 +85,7 @@ def test_peel_settings_and_refusals(rt):
     for bad in (dict(visibility="voxels"), dict(peel_resolution=8), dict(peel_layers=0)):
         with pytest.raises(GiError):
             BakeSettings(**bad).check()
-    from gi.adaptive import bake_to_target
+    from gi.bake.adaptive import bake_to_target
 
     with pytest.raises(GiError, match="visibility rays"):
         bake_to_target(rt, load_builtin("builtin:cornell"),

@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 
 from gi.bake import BakeSettings, bake
-from gi.builtin_scenes import load_builtin
-from gi.plan import environment_lmax, make_plan, nothing_occludes
-from gi.scene import Environment
+from gi.scene.builtin import load_builtin
+from gi.bake.plan import make_plan, nothing_occludes
+from gi.envmap.environment import environment_lmax
+from gi.scene.model import Environment
 
 SETTINGS = BakeSettings(resolution=64, directions=64, bounces=2, light_samples=8)
 

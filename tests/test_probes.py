@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 
 from gi.bake import BakeSettings, bake
-from gi.builtin_scenes import load_builtin
-from gi.capture import Capturer
-from gi.envmap_layout import Layout, directions, solid_angles
-from gi.probes import (ProbeGrid, ProbeSet, bake_probes, probe_keys, scene_key, update_probes,
-                       write_probes)
-from gi.sh_basis import basis_f64
-from gi.sh_irradiance import irradiance_f64
-from gi.sh_window import fibonacci_sphere
+from gi.scene.builtin import load_builtin
+from gi.probes.capture import Capturer
+from gi.envmap.layout import Layout, directions, solid_angles
+from gi.probes.grid import (ProbeGrid, ProbeSet, bake_probes, probe_keys, scene_key,
+                            update_probes, write_probes)
+from gi.sh.basis import basis_f64
+from gi.sh.irradiance import irradiance_f64
+from gi.sh.window import fibonacci_sphere
 
 
 def _baked(rt, spec, **kw):

@@ -6,12 +6,12 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from gi.envmap_layout import Layout, directions
-from gi.runtime import get_runtime
-from gi.sh_basis import basis_f64
-from gi.sh_irradiance import irradiance_f64
-from gi.sh_project import project
-from gi.sh_window import fibonacci_sphere
+from gi.envmap.layout import Layout, directions
+from gi.core.runtime import get_runtime
+from gi.sh.basis import basis_f64
+from gi.sh.irradiance import irradiance_f64
+from gi.sh.project import project
+from gi.sh.window import fibonacci_sphere
 
 RUN = settings(max_examples=25, deadline=None, derandomize=True,
                suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -75,7 +75,7 @@ def test_energy_never_exceeds_what_the_lights_deliver(rho, le):
     # in the integrating sphere the outgoing radiance after any number of bounces is at most
     # Le / (1 - rho), the sum of the whole series, and at least Le
     from gi.bake import BakeSettings, bake
-    from gi.builtin_scenes import load_builtin
+    from gi.scene.builtin import load_builtin
 
     rt = get_runtime()
     r = bake(rt, load_builtin(f"builtin:sphere-interior?albedo={rho}&emission={le}"),

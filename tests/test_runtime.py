@@ -3,8 +3,8 @@
 import pyopencl as cl
 import pytest
 
-import gi.runtime as runtime
-from gi.errors import GiError
+import gi.core.runtime as runtime
+from gi.core.errors import GiError
 
 
 def test_lists_and_selects_a_device():

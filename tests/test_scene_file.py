@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from gi.errors import GiError
-from gi.scene_file import load_scene
+from gi.core.errors import GiError
+from gi.scene.file import load_scene
 
 
 def _write(tmp_path, text, name="scene.toml"):
@@ -41,7 +41,7 @@ directions = 128
 
 
 def test_environment_map_relative_to_the_file(tmp_path):
-    from gi.fileio import write_exr
+    from gi.core.fileio import write_exr
 
     write_exr(tmp_path / "sky.exr", np.ones((8, 16, 3), np.float32))
     scene = load_scene(_write(tmp_path, 'scene = "builtin:furnace"\n[environment]\nmap = "sky.exr"\n'))

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from gltf_builder import GltfBuilder, quad
 
-from gi.builtin_scenes import builtin_names, load_builtin
-from gi.errors import GiError
-from gi.scene_file import load_scene
+from gi.scene.builtin import builtin_names, load_builtin
+from gi.core.errors import GiError
+from gi.scene.file import load_scene
 
 
 @pytest.mark.parametrize("name", builtin_names())

@@ -4,10 +4,10 @@ objects that touch) the lightmap's two sides agree after stitching; creases are 
 import numpy as np
 
 from gi.bake import BakeSettings, bake
-from gi.bake_outputs import lightmap_images
-from gi.builtin_scenes import _flat_mesh, _grid, _sphere, load_builtin
-from gi.scene import Light, Material, Scene
-from gi.seams import find_seams, seam_jump, stitch
+from gi.output.write import lightmap_images
+from gi.scene.builtin import _flat_mesh, _grid, _sphere, load_builtin
+from gi.scene.model import Light, Material, Scene
+from gi.atlas.seams import find_seams, seam_jump, stitch
 
 WHITE = Material("white", np.full(3, 0.5), np.zeros(3))
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from references import real_sh_scipy, special_directions
 
-from gi.errors import GiError
-from gi.sh_basis import LMAX_SUPPORTED, basis_f64, eval_basis
+from gi.core.errors import GiError
+from gi.sh.basis import LMAX_SUPPORTED, basis_f64, eval_basis
 
 
 @pytest.mark.parametrize("lmax", range(LMAX_SUPPORTED + 1))

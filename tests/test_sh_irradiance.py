@@ -6,19 +6,13 @@ import numpy as np
 import pytest
 from numpy.polynomial.legendre import legval
 
-from gi.envmap import sky
-from gi.envmap_layout import Layout, directions, solid_angles
-from gi.sh_basis import band_of, basis_f64, coeff_count, eval_basis
-from gi.sh_irradiance import (
-    alm_table_analytic,
-    alm_table_numeric,
-    clamped_cosine,
-    irradiance,
-    irradiance_f64,
-    pack_rgba,
-)
-from gi.sh_project import project
-from gi.sh_window import fibonacci_sphere
+from gi.envmap.load import sky
+from gi.envmap.layout import Layout, directions, solid_angles
+from gi.sh.basis import band_of, basis_f64, coeff_count, eval_basis
+from gi.sh.irradiance import (alm_table_analytic, alm_table_numeric, clamped_cosine, irradiance,
+                              irradiance_f64, pack_rgba)
+from gi.sh.project import project
+from gi.sh.window import fibonacci_sphere
 
 NORMALS = fibonacci_sphere(2000)
 

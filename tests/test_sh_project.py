@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from gi.envmap_layout import Layout, directions, solid_angles
-from gi.errors import GiError
-from gi.sh_basis import basis_f64
-from gi.sh_project import Projector, project, project_f64
+from gi.envmap.layout import Layout, directions, solid_angles
+from gi.core.errors import GiError
+from gi.sh.basis import basis_f64
+from gi.sh.project import Projector, project, project_f64
 
 
 def _condition(texels, layout, lmax):
@@ -49,7 +49,7 @@ def test_uniform_environment_has_only_l0(rt, kind):
     # Higher bands vanish up to the texel-centre quadrature error of integral Y_lm dw: the
     # midpoint rule errs by ~ h^2/24 |Laplacian Y| = h^2/24 l(l+1) |Y| per unit solid angle,
     # with h <= pi/N the texel's angular width and integral |Y| dw <= sqrt(4 pi).
-    from gi.sh_basis import band_of
+    from gi.sh.basis import band_of
 
     l = band_of(4)[1:, None]  # noqa: E741
     bound = (np.pi / 64) ** 2 / 24 * l * (l + 1) * np.sqrt(4 * np.pi) * radiance
@@ -85,7 +85,7 @@ _PATHS = [(kind, n, path) for kind, n in (("paraboloid", 64), ("cube", 40), ("eq
 def test_every_reduction_path_agrees(rt, kind, n, path):
     # The CPU's float8 path (rows of a multiple of 8 texels), the scalar strided path and the
     # GPU's local-memory tree all give the float64 answer.
-    from gi.sh_project import Launch
+    from gi.sh.project import Launch
 
     layout = Layout(kind, n)
     launch = {"simd": Launch(64, None, False, True), "scalar": Launch(48, None, False, False),

@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from gi.envmap import sky
-from gi.envmap_layout import Layout
-from gi.errors import GiError
-from gi.sh_irradiance import irradiance_f64
-from gi.sh_project import project_f64
-from gi.sh_window import auto_window, fibonacci_sphere, hann, lanczos, window_weights
+from gi.envmap.load import sky
+from gi.envmap.layout import Layout
+from gi.core.errors import GiError
+from gi.sh.irradiance import irradiance_f64
+from gi.sh.project import project_f64
+from gi.sh.window import auto_window, fibonacci_sphere, hann, lanczos, window_weights
 
 DENSE = fibonacci_sphere(20000)  # denser than the 4096 normals auto_window checks
 

@@ -11,10 +11,10 @@ import pytest
 from shapely.geometry import Point, Polygon
 
 from gi.bake import BakeSettings, bake
-from gi.builtin_scenes import _box_quads, _flat_mesh, _grid
-from gi.errors import GiError
-from gi.ortho import bounding_sphere, tangent_frame
-from gi.scene import Light, Material, Scene
+from gi.scene.builtin import _box_quads, _flat_mesh, _grid
+from gi.core.errors import GiError
+from gi.trace.ortho import bounding_sphere, tangent_frame
+from gi.scene.model import Light, Material, Scene
 
 SUN = np.array([0.3, -1.0, 0.2]) / np.linalg.norm([0.3, -1.0, 0.2])
 BASE = dict(resolution=256, directions=4, bounces=0)
@@ -38,7 +38,7 @@ def standing_box():
 
 
 def pixel_size(result, res):
-    from gi.atlas import triangle_arrays
+    from gi.atlas.raster import triangle_arrays
 
     tri, _, _ = triangle_arrays(result.scene, result.atlas.layout)
     return 2 * bounding_sphere(tri)[1] / res
@@ -92,7 +92,7 @@ def test_bias_trades_acne_for_peter_panning(rt):
     # peter-panning: a large bias lights the floor next to the box's base, but only where
     # the box is within reach of the bias along the light (plus the box's own depth slope
     # over the half pixel between a sample and its pixel centre)
-    from gi.trace import trace
+    from gi.trace.bvh import trace
 
     def panned(e):
         return ~lit & (e > 0.5 * rays.direct[:, 0].max())

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from gi.bake import BakeSettings, bake
-from gi.builtin_scenes import load_builtin
-from gi.errors import GiError
-from gi.plan import make_plan
-from gi.sweep import analytic_reference, errors, pareto, parse_vary
+from gi.scene.builtin import load_builtin
+from gi.core.errors import GiError
+from gi.bake.plan import make_plan
+from gi.output.sweep import analytic_reference, errors, pareto, parse_vary
 
 
 def test_parse_vary():
@@ -87,7 +87,7 @@ def test_sweep_lmax_matches_the_truncated_closed_form(rt):
     # plane: E = pi (h + 2 z) / 3. Its SH irradiance at lmax 0 is pi x the sphere mean,
     # pi (h + z) / 4; lmax 1 adds A_1 L_10 Y_10(up) = pi (h / 6 + z / 3); A_l = 0 for odd
     # l > 1, so lmax 3 equals lmax 2. The projection's quadrature error is ~1e-5.
-    from gi.sweep import sweep
+    from gi.output.sweep import sweep
 
     spec = "builtin:plane-sky?zenith=2&horizon=0.5"
     h, z = 0.5, 2.0
@@ -103,7 +103,7 @@ def test_sweep_lmax_matches_the_truncated_closed_form(rt):
 
 
 def test_sweep_lmax_refused_where_it_changes_nothing(rt):
-    from gi.sweep import sweep
+    from gi.output.sweep import sweep
 
     spec = "builtin:cornell"
     with pytest.raises(GiError, match="lmax changes nothing"):

@@ -3,7 +3,7 @@
 import numpy as np
 import trimesh
 
-from gi.trace import build_bvh, trace
+from gi.trace.bvh import build_bvh, trace
 
 
 def brute_force(tris, org, dirs):
@@ -73,7 +73,7 @@ def test_any_hit_and_t_max(rt):
 def test_sah_and_lbvh_trees_give_the_same_hits(rt, monkeypatch):
     # small scenes get a binned-SAH tree on the host, large ones the device LBVH: both must
     # find the same closest hits
-    import gi.trace as trace_mod
+    import gi.trace.bvh as trace_mod
 
     rng = np.random.default_rng(4)
     boxes = [trimesh.creation.box(extents=rng.uniform(0.1, 0.6, 3)).apply_translation(

@@ -7,12 +7,12 @@ import sys
 import numpy as np
 import pytest
 
-from gi.envmap import sky
-from gi.envmap_layout import Layout
-from gi.preview import tonemap
-from gi.runtime import get_runtime
-from gi.sh_environment import compute_sh, write_sh_outputs
-from gi.sh_irradiance import irradiance_f64
+from gi.envmap.load import sky
+from gi.envmap.layout import Layout
+from gi.envmap.preview import tonemap
+from gi.core.runtime import get_runtime
+from gi.sh.environment import compute_sh, write_sh_outputs
+from gi.sh.irradiance import irradiance_f64
 
 
 
@@ -51,8 +51,8 @@ def _screenshot(folder, out, size, camera: str | None = None):
 def test_sphere_pixels_are_the_tone_mapped_irradiance(sh_folder, tmp_path):
     from PIL import Image
 
-    from viewer.camera import Camera
-    from viewer.sh_sphere import load_sh_scene
+    from gi.viewer.camera import Camera
+    from gi.viewer.sh_sphere import load_sh_scene
 
     w, h = 160, 120
     cam = Camera((0.4, 0.8, 2.8), (0, 0, 0), (0, 1, 0))
@@ -98,8 +98,8 @@ def test_broken_sh_json_is_one_line(sh_folder, tmp_path):
 
     shutil.copy(sh_folder / "alm_rgba.exr", tmp_path)
     (tmp_path / "sh.json").write_text(json.dumps({"lmax": 2, "coefficients": [[1, 2]]}))
-    from gi.errors import GiError
-    from viewer.sh_sphere import load_sh_scene
+    from gi.core.errors import GiError
+    from gi.viewer.sh_sphere import load_sh_scene
 
     with pytest.raises(GiError, match="sh.json"):
         load_sh_scene(tmp_path)
@@ -107,7 +107,7 @@ def test_broken_sh_json_is_one_line(sh_folder, tmp_path):
 
 def _hand_made_bake(folder, irradiance=2.0, albedo=0.6, exposure=1.5):
     """A bake folder written by hand: one 2 x 2 m plane facing +Y with a constant lightmap."""
-    from gi.fileio import write_exr, write_json_atomic
+    from gi.core.fileio import write_exr, write_json_atomic
 
     folder.mkdir(parents=True, exist_ok=True)
     tri_pos = np.array([[[-1, 0, -1], [1, 0, 1], [1, 0, -1]],

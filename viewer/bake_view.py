@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gi.errors import GiError
+from gi.core.errors import GiError
 
 from .shaders import DISPLAY, SH_IRRADIANCE, set_sh_uniforms
 
@@ -145,7 +145,7 @@ class BakeScene:
 
 
 def _read(path: Path):
-    from gi.fileio import read_image
+    from gi.core.fileio import read_image
 
     if not path.is_file():
         raise GiError(f"{path.parent}: no {path.name}: give a folder written by `gi-bake bake`")
@@ -153,7 +153,7 @@ def _read(path: Path):
 
 
 def load_bake(folder: Path) -> BakeScene:
-    from gi.fileio import read_image_channels
+    from gi.core.fileio import read_image_channels
 
     try:
         with np.load(folder / "texels.npz") as z:
@@ -176,7 +176,7 @@ def load_bake(folder: Path) -> BakeScene:
     if (folder / "alm_rgba.exr").is_file() and (folder / "probes.json").is_file():
         scene.alm_rgba = read_image_channels(folder / "alm_rgba.exr", 4)
         scene.alm_m = scene.alm_rgba.shape[1] // 2
-        from gi.probes import read_probes
+        from gi.probes.grid import read_probes
 
         try:
             probes = read_probes(folder / "probes.json")
@@ -201,8 +201,8 @@ def load_glb(path: Path) -> BakeScene:
 
     from PIL import Image
 
-    from gi.scene_io import split_glb
-    from gi.scene_file import load_scene
+    from gi.scene.io import split_glb
+    from gi.scene.file import load_scene
 
     data = path.read_bytes()
     tree, blob = split_glb(data)

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gi.errors import GiError
+from gi.core.errors import GiError
 
 from .camera import Camera, gl_matrix, parse_camera
 
@@ -228,7 +228,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     try:
         if args.screenshot:
-            from gi.fileio import write_png
+            from gi.core.fileio import write_png
 
             write_png(args.screenshot, render_offscreen(args.source, args.size, args.camera,
                                                         args.exposure, args.mode, args.grid,

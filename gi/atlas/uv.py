@@ -1,0 +1,280 @@
+"""Lightmap UVs (paper §6.1): the mesh's own second UV set when valid, else xatlas.
+
+The result is an `AtlasLayout` per atlas: every static mesh's triangles with their lightmap
+UVs in texel units, ready for the rasteriser (gi.atlas). Meshes bring UVs through TEXCOORD_1;
+those outside [0, 1], degenerate, or (found by the rasteriser) overlapping are re-unwrapped
+with a warning.
+
+Large scenes: xatlas's chart search grows superlinearly (4.6 s for 20k triangles here, no end in
+sight at 82k), so above `XATLAS_MAX_TRIANGLES` an atlas takes the fast fallback, which packs
+triangles in pairs into square cells (`triangle_pair_layout`): no chart search, linear time,
+more seams.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gi.core.errors import GiError
+from gi.core.isolate import run_isolated
+from gi.scene.model import Mesh, Scene, triangle_areas
+
+XATLAS_MAX_TRIANGLES = 30_000
+DEFAULT_RESOLUTION = 512
+MAX_ATLAS_SIDE = 16384
+
+
+@dataclass
+class AtlasLayout:
+    """One atlas: triangles of one or more meshes, UVs in texels (0..width, 0..height)."""
+
+    width: int
+    height: int
+    mesh_ids: np.ndarray  # (F,) which scene mesh each triangle came from
+    face_ids: np.ndarray  # (F,) the triangle's index within that mesh
+    uv: np.ndarray  # (F, 3, 2) float64 texel coordinates of each corner
+    chart: np.ndarray  # (F,) chart index within this atlas
+    method: str  # "texcoord1" | "xatlas" | "triangle-pairs"
+    seconds: float = 0.0
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def chart_count(self) -> int:
+        return int(self.chart.max()) + 1 if len(self.chart) else 0
+
+    def utilization(self) -> float:
+        """Fraction of the atlas covered by triangles (UV area / atlas area)."""
+        e1 = self.uv[:, 1] - self.uv[:, 0]
+        e2 = self.uv[:, 2] - self.uv[:, 0]
+        area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum()
+        return float(area / (self.width * self.height))
+
+
+@dataclass(frozen=True)
+class UVSettings:
+    texel_density: float | None = None  # texels per metre; None: fit `resolution`
+    resolution: int = DEFAULT_RESOLUTION  # the atlas side when no density is given
+    padding: int = 2  # texels between charts (>= 2, so bilinear taps stay in a chart)
+    per_object: bool = False  # one atlas per static mesh instead of one for all
+
+    def check(self) -> "UVSettings":
+        if self.texel_density is not None and not (0 < self.texel_density < 1e7):
+            raise GiError(f"texel density {self.texel_density} must be positive")
+        if not 8 <= self.resolution <= MAX_ATLAS_SIDE:
+            raise GiError(f"resolution {self.resolution} is out of range: use 8..{MAX_ATLAS_SIDE}")
+        if self.padding < 2:
+            raise GiError(f"padding {self.padding} is too small: bilinear filtering needs 2")
+        return self
+
+
+def lightmap_layouts(scene: Scene, settings: UVSettings, progress=None) -> list[AtlasLayout]:
+    """Atlases covering every static mesh: one shared, or one per mesh."""
+    settings.check()
+    static = [(i, m) for i, m in enumerate(scene.meshes) if not m.dynamic]
+    if not static:
+        raise GiError("the scene has no static meshes to lightmap (all are dynamic)")
+    groups = [[im] for im in static] if settings.per_object else [static]
+    return [_layout_group(group, settings, progress) for group in groups]
+
+
+def _given_uvs_valid(mesh: Mesh) -> str | None:
+    """None if the mesh's TEXCOORD_1 can be used as is, else why not."""
+    uv = mesh.uv1
+    if uv is None:
+        return "no second UV set"
+    if uv.shape != (len(mesh.positions), 2) or not np.all(np.isfinite(uv)):
+        return "a broken second UV set"
+    if uv.min() < 0 or uv.max() > 1:
+        return "second UVs outside [0, 1]"
+    t = uv[mesh.faces]
+    e1, e2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    if np.any(np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) < 1e-12):
+        return "second UVs with zero-area triangles"
+    return None
+
+
+def _layout_group(group: list[tuple[int, Mesh]], settings: UVSettings, progress) -> AtlasLayout:
+    t0 = time.perf_counter()
+    warnings = []
+    if len(group) == 1 or all(m.uv1 is not None for _, m in group):
+        reasons = [(m.name, _given_uvs_valid(m)) for _, m in group]
+        if len(group) == 1 and reasons[0][1] is None:
+            layout = texcoord1_layout(group[0][0], group[0][1], settings)
+            layout.seconds = time.perf_counter() - t0
+            return layout
+        for name, why in reasons:
+            if why not in (None, "no second UV set"):
+                warnings.append(f"mesh {name!r} has {why}: re-unwrapping it")
+    triangles = sum(m.triangle_count for _, m in group)
+    if triangles > XATLAS_MAX_TRIANGLES:
+        warnings.append(f"{triangles} triangles: past xatlas's practical size "
+                        f"({XATLAS_MAX_TRIANGLES}), packing triangle pairs instead (more seams)")
+        layout = triangle_pair_layout(group, settings, progress)
+    else:
+        layout = xatlas_layout(group, settings)
+    layout.warnings = warnings + layout.warnings
+    layout.seconds = time.perf_counter() - t0
+    return layout
+
+
+def texcoord1_layout(mesh_id: int, mesh: Mesh, settings: UVSettings) -> AtlasLayout:
+    side = settings.resolution
+    if settings.texel_density is not None:
+        side = side_from_density([mesh], settings.texel_density)
+    uv = mesh.uv1[mesh.faces] * side
+    return AtlasLayout(side, side, np.full(len(mesh.faces), mesh_id),
+                       np.arange(len(mesh.faces)), uv, _uv_charts(mesh.faces, mesh.uv1),
+                       "texcoord1")
+
+
+def side_from_density(meshes: list[Mesh], density: float) -> int:
+    area = sum(_surface_area(m) for m in meshes)
+    side = int(np.ceil(np.sqrt(area) * density * 1.3))  # ~75% packing efficiency
+    if side > MAX_ATLAS_SIDE:
+        raise GiError(f"texel density {density}/m needs a {side}^2 atlas: lower --texel-density")
+    return max(side, 8)
+
+
+def _surface_area(mesh: Mesh) -> float:
+    return float(triangle_areas(mesh.positions[mesh.faces]).sum())
+
+
+def _uv_charts(faces: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """Chart index per face: faces joined by shared UV corners (same vertex, same UV)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    # vertices that share a UV position are one node (xatlas splits seams into new vertices)
+    key = np.round(uv * 2**20).astype(np.int64)
+    _, node = np.unique(key[:, 0] * (2**22) + key[:, 1], return_inverse=True)
+    node = node.ravel()[faces]
+    f = np.arange(len(faces))
+    rows = np.concatenate([f, f, f])
+    cols = len(faces) + np.concatenate([node[:, 0], node[:, 1], node[:, 2]])
+    n = len(faces) + int(node.max()) + 1
+    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    _, chart = np.unique(labels[: len(faces)], return_inverse=True)
+    return chart.ravel()
+
+
+def xatlas_layout(group: list[tuple[int, Mesh]], settings: UVSettings) -> AtlasLayout:
+    """xatlas charts and packing. With a texel density, the atlas is as big as it needs to be;
+    with a resolution R, exactly R x R: the density starts from the surface area and shrinks
+    until the charts fit one atlas."""
+    meshes = [m for _, m in group]
+    if settings.texel_density is not None:
+        side_from_density(meshes, settings.texel_density)  # refuses absurd densities
+        atlas = _xatlas_pack(meshes, settings, settings.texel_density, 0)
+        if atlas.atlas_count > 1:
+            raise GiError("the charts do not fit one atlas: lower --texel-density")
+    else:
+        res = settings.resolution
+        area = sum(_surface_area(m) for m in meshes)
+        density = 0.8 * res / np.sqrt(max(area, 1e-30))
+        for _ in range(12):
+            atlas = _xatlas_pack(meshes, settings, density, res)
+            if atlas.atlas_count == 1:
+                break
+            density *= 0.85
+        else:
+            raise GiError(f"the charts do not fit one {res}x{res} atlas: raise --resolution")
+    w, h = atlas.width, atlas.height
+    mesh_ids, face_ids, uvs, charts = [], [], [], []
+    chart_base = 0
+    for k, (mesh_id, mesh) in enumerate(group):
+        indices, uv = atlas.meshes[k]
+        uv_t = np.asarray(uv, float) * [w, h]
+        uvs.append(uv_t[np.asarray(indices, np.int64)])
+        mesh_ids.append(np.full(len(indices), mesh_id))
+        face_ids.append(np.arange(len(indices)))
+        c = _uv_charts(np.asarray(indices, np.int64), np.asarray(uv, float)) + chart_base
+        chart_base = int(c.max()) + 1
+        charts.append(c)
+    return AtlasLayout(w, h, np.concatenate(mesh_ids), np.concatenate(face_ids),
+                       np.concatenate(uvs), np.concatenate(charts), "xatlas")
+
+
+@dataclass
+class _Packed:
+    """What xatlas made, as plain arrays (so it can cross a process boundary)."""
+
+    atlas_count: int
+    width: int
+    height: int
+    meshes: list  # (indices (F, 3), uv (V, 2) in [0, 1]) per input mesh
+
+
+def _xatlas_pack(meshes: list[Mesh], settings: UVSettings, density: float,
+                 resolution: int) -> _Packed:
+    # xatlas 0.0.11 dies of SIGSEGV in about one generate() call in 600 (measured on the
+    # Cornell box, with or without OpenCL in the process), so it runs in a child process
+    # and a crashed attempt is run again
+    return run_isolated(_xatlas_generate, meshes, settings, density, resolution,
+                        what="xatlas (the UV unwrapper)")
+
+
+def _xatlas_generate(meshes: list[Mesh], settings: UVSettings, density: float,
+                     resolution: int) -> _Packed:
+    import xatlas
+
+    # xatlas has absolute epsilons: hand it the meshes scaled to a unit box (UVs do not
+    # change under uniform scale) so 1 mm and 10 km scenes unwrap alike
+    pts = np.concatenate([m.positions for m in meshes])
+    centre = (pts.min(axis=0) + pts.max(axis=0)) / 2
+    scale = float(np.ptp(pts, axis=0).max()) or 1.0
+    atlas = xatlas.Atlas()
+    for mesh in meshes:
+        atlas.add_mesh(((mesh.positions - centre) / scale).astype(np.float32),
+                       mesh.faces.astype(np.uint32), mesh.normals.astype(np.float32))
+    pack = xatlas.PackOptions()
+    pack.padding = settings.padding
+    pack.bilinear = True
+    pack.texels_per_unit = float(density * scale)
+    pack.resolution = int(resolution)
+    atlas.generate(xatlas.ChartOptions(), pack)
+    out = []
+    for k in range(len(meshes)):
+        _, indices, uv = atlas.get_mesh(k)
+        out.append((np.asarray(indices, np.int64), np.asarray(uv, float)))
+    return _Packed(int(atlas.atlas_count), int(atlas.width), int(atlas.height), out)
+
+
+def triangle_pair_layout(group: list[tuple[int, Mesh]], settings: UVSettings,
+                         progress=None) -> AtlasLayout:
+    """The fast fallback: every two triangles share one square cell of `cell` texels, each
+    mapped to a right triangle on its side of a gutter along the diagonal; cells are laid in
+    rows with `padding` texels between them. Linear time; each triangle is its own chart."""
+    meshes = [m for _, m in group]
+    faces_total = sum(m.triangle_count for m in meshes)
+    pad = settings.padding
+    if settings.texel_density is not None:
+        areas = np.concatenate([triangle_areas(m.positions[m.faces]) for m in meshes])
+        cell = int(np.clip(np.ceil(np.sqrt(2 * np.median(areas)) * settings.texel_density),
+                           3, 64))
+    else:
+        cells_per_side = int(np.ceil(np.sqrt((faces_total + 1) // 2)))
+        cell = max(3, settings.resolution // max(cells_per_side, 1) - pad)
+    cells = (faces_total + 1) // 2
+    per_row = int(np.ceil(np.sqrt(cells)))
+    side = per_row * (cell + pad)
+    if side > MAX_ATLAS_SIDE:
+        raise GiError(f"{faces_total} triangles at {cell} texels a cell need a {side}^2 atlas: "
+                      "lower --texel-density or --resolution")
+    k = np.arange(faces_total)
+    c = k // 2
+    x0 = (c % per_row) * (cell + pad) + pad / 2
+    y0 = (c // per_row) * (cell + pad) + pad / 2
+    a = np.array([[0.0, 0.0], [cell - 1.0, 0.0], [0.0, cell - 1.0]])  # lower-left triangle
+    b = np.array([[cell, cell], [1.0, cell], [cell, 1.0]])  # upper-right, one texel of gutter
+    shape = np.where((k % 2 == 0)[:, None, None], a, b)
+    uv = shape + np.stack([x0, y0], 1)[:, None, :]
+    mesh_ids = np.concatenate([np.full(m.triangle_count, i) for i, m in group])
+    face_ids = np.concatenate([np.arange(m.triangle_count) for m in meshes])
+    if progress:
+        progress(faces_total, faces_total)
+    return AtlasLayout(side, side, mesh_ids, face_ids, uv, k.copy(), "triangle-pairs")
+

@@ -1,0 +1,272 @@
+"""Ask for an error or a time instead of knobs: `--target-error` and `--time-budget`.
+
+Both start from an ordinary bake with few directions (bounces to `auto`) and then refine it in
+rounds. A round gives the chosen texels as many new gather directions and area-light samples as
+they have had so far, with a new seed, and estimates E = lights + gather(B) afresh there, where
+B = rho E / pi is the radiosity of the estimate so far (the first bake's, refined by each round).
+Each round is a new estimate of the same quantity, so rounds are merged by their sample counts,
+
+    mean = (n1 m1 + n2 m2) / (n1 + n2),   var(mean) = (n1^2 v1 + n2^2 v2) / (n1 + n2)^2,
+
+and the result is that of one estimate with all the samples: more directions only where the
+estimate says the error is high.
+
+The error a texel is judged by is its estimated 95% relative error, 1.96 sigma / E (sigma: the
+standard error of E's luminance, gi.bake), with E floored at FLOOR of the mean so that black
+texels do not ask for endless samples.
+
+- `bake_to_target(E)`: rounds over every texel above E until none is (or MAX_DIRECTIONS).
+- `bake_in_budget(S)`: rounds over the worse half of the texels, as long as the next round's
+  time, predicted from the rays per second measured so far, fits in what is left of S.
+
+What the estimate cannot see, it cannot refine: bias (too few bounces: the first bake runs them
+to a tolerance tied to the target), and the noise of B itself, which reaches a texel through the
+gathers of the first bake and of rounds run before B was refined.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from gi.bake.bounces import radiosity
+from gi.bake.leak_guard import fill_rejected
+from gi.bake.cache import StageCache
+from gi.bake.passes import DevicePasses, Progress, direct_rays
+from gi.bake.pipeline import BakeResult, bake, direct_stage
+from gi.bake.plan import Plan
+from gi.bake.settings import MAX_DIRECTIONS, BakeSettings
+from gi.core.color import LUMINANCE
+from gi.core.errors import SettingError
+from gi.core.runtime import Runtime
+from gi.scene.model import Scene
+
+Z95 = 1.96  # the two-sided 95% point of the normal distribution
+FLOOR = 0.01  # relative errors are taken against max(E, FLOOR x mean E)
+RECORD_CHUNK = 1 << 24  # rays per refinement trace (64 MiB of record)
+SAFETY = 0.6  # of the time left, what a round may be predicted to take (rates vary)
+
+
+def estimated_error(e: np.ndarray, std: np.ndarray) -> np.ndarray:
+    """(T,) the estimated 95% relative error of each texel's E."""
+    lum = e @ LUMINANCE
+    floor = FLOOR * max(float(np.abs(lum).mean()), 1e-30)
+    return Z95 * std / np.maximum(np.abs(lum), floor)
+
+
+@dataclass
+class Estimate:
+    """E = lights + gather per texel, each part with its sample count and variance."""
+
+    lights: np.ndarray  # (T, 3)
+    var_lights: np.ndarray  # (T,)
+    light_count: np.ndarray  # (T,) area-light samples so far
+    gather: np.ndarray  # (T, 3)
+    var_gather: np.ndarray  # (T,)
+    directions: np.ndarray  # (T,) gather directions so far
+    rays: int = 0  # rays cast by the refinement rounds
+
+    @property
+    def irradiance(self) -> np.ndarray:
+        return self.lights + self.gather
+
+    @property
+    def std_error(self) -> np.ndarray:
+        return np.sqrt(np.maximum(self.var_lights + self.var_gather, 0.0))
+
+
+def merge(mean: np.ndarray, var: np.ndarray, count: np.ndarray, index: np.ndarray,
+          new_mean: np.ndarray, new_var: np.ndarray, new_count: int) -> None:
+    """Pool a new estimate of `new_count` samples into rows `index`, in place."""
+    n1 = count[index].astype(np.float64)
+    n = n1 + new_count
+    w1, w2 = n1 / n, new_count / n
+    shape = (-1,) + (1,) * (mean.ndim - 1)
+    mean[index] = w1.reshape(shape) * mean[index] + w2.reshape(shape) * new_mean
+    var[index] = w1 * w1 * var[index] + w2 * w2 * new_var
+    count[index] = n
+
+
+class Refiner:
+    """What every round needs, made once from the first bake. A round runs the bake's own
+    Passes (gi.bake.passes) over a subset of its job: the same kernels, the same rules."""
+
+    def __init__(self, rt: Runtime, result: BakeResult):
+        self.rt, self.result = rt, result
+        s = result.settings
+        self.light_samples = result.job.light_samples
+        self.gathers = result.plan.gather
+        self.b = radiosity(rt, result.atlas, result.samples, result.irradiance, s.padding,
+                           result.rejected) \
+            if self.gathers else None
+        count = len(result.samples.texel)
+        lights = result.lights.astype(np.float64)
+        self.estimate = Estimate(
+            lights, result.var_lights.astype(np.float64),
+            np.full(count, max(self.light_samples, 1), np.int64),
+            result.irradiance.astype(np.float64) - lights,
+            result.var_gather.astype(np.float64), np.full(count, s.directions, np.int64))
+        self.round = 0
+        self.update_s = 0.0  # the last radiosity update's time: a round's fixed cost
+
+    @property
+    def refinable(self) -> bool:
+        """Whether another round can change anything (some part of E is sampled)."""
+        return self.gathers or self.light_samples > 0
+
+    def rays_per_texel(self, index: np.ndarray) -> np.ndarray:
+        """The rays a round casts for each texel of `index` (its counts double)."""
+        est, lights = self.estimate, len(self.result.scene.lights)
+        rays = np.zeros(len(index), np.int64)
+        if self.gathers:
+            rays += est.directions[index]
+        if self.light_samples:
+            rays += direct_rays(1, lights, 0, est.light_count[index], self.result.plan.shadows)
+        return rays
+
+    def run(self, index: np.ndarray) -> None:
+        """One round over texels `index`: each gets as many new samples as it has had."""
+        self.round += 1
+        seed = self.result.settings.seed + 7919 * self.round
+        est = self.estimate
+        counts = np.stack([est.directions[index], est.light_count[index]], axis=1)
+        for n, m in np.unique(counts, axis=0):  # one pass per sample count, bounded memory
+            group = index[(counts[:, 0] == n) & (counts[:, 1] == m)]
+            n = int(min(n, MAX_DIRECTIONS - n))
+            step = max(1, RECORD_CHUNK // max(n, 1))
+            for first in range(0, len(group), step):
+                self._refine(group[first:first + step], n, int(m), seed)
+        if self.gathers:  # later rounds gather from the refined radiosity
+            t = time.perf_counter()
+            r = self.result
+            self.b = radiosity(self.rt, r.atlas, r.samples, est.irradiance.astype(np.float32),
+                               r.settings.padding, r.rejected)
+            self.update_s = time.perf_counter() - t
+
+    def _refine(self, index: np.ndarray, n: int, m: int, seed: int) -> None:
+        """n new directions and m new area-light samples for each texel of `index`."""
+        r, est = self.result, self.estimate
+        job = r.job.subset(index, light_samples=m, directions=max(n, 1), seed=seed)
+        passes = DevicePasses(self.rt, job, r.bvh)
+        if self.light_samples:
+            e, v = direct_stage(passes, r.scene, r.plan, job.normal)
+            merge(est.lights, est.var_lights, est.light_count, index, e, v, m)
+            est.rays += direct_rays(len(index), len(r.scene.lights), 0, m, r.plan.shadows)
+        if self.gathers and n > 0:
+            record = passes.record()
+            g, v = passes.bounce(record, self.b, np.zeros((len(index), 3), np.float32))
+            passes.release(record)
+            merge(est.gather, est.var_gather, est.directions, index, g, v, n)
+            est.rays += record.rays
+
+    def finish(self, mode: str, goal: float, seconds: float, met: bool) -> BakeResult:
+        est, r = self.estimate, self.result
+        err = estimated_error(est.irradiance, est.std_error)
+        rays = dict(r.rays)
+        rays["refine"] = int(est.rays)
+        timings = dict(r.timings)
+        timings["refine_s"] = seconds
+        info = {"mode": mode, "goal": goal, "met": bool(met), "rounds": self.round,
+                "refine_seconds": round(seconds, 4), "refine_rays": int(est.rays),
+                "directions": {"min": int(est.directions.min()),
+                               "mean": float(est.directions.mean()),
+                               "max": int(est.directions.max())},
+                "estimated_error_95": {"mean": float(err.mean()),
+                                       "p95": float(np.percentile(err, 95)),
+                                       "max": float(err.max())}}
+        e = est.irradiance.astype(np.float32)
+        if r.rejected is not None:
+            e = fill_rejected(self.rt, r.atlas.mask.shape, r.atlas.mask, r.samples.texel, e,
+                              r.rejected)
+        return replace(r, irradiance=e,
+                       std_error=est.std_error.astype(np.float32), rays=rays, timings=timings,
+                       lights=est.lights.astype(np.float32),
+                       var_lights=est.var_lights.astype(np.float32),
+                       var_gather=est.var_gather.astype(np.float32), adaptive=info)
+
+
+def _refinable_settings(settings: BakeSettings) -> None:
+    """The rounds trace rays and shoot shadow rays: refuse methods they would silently mix."""
+    if settings.visibility != "rays":
+        raise SettingError("BakeSettings.visibility", settings.visibility,
+                           "a target error or a time budget refines with rays: use rays")
+
+
+def first_settings(settings: BakeSettings, target: float | None = None) -> BakeSettings:
+    """The first bake's settings: bounces to `auto`, their truncation (bias the estimate
+    cannot see) kept to a tenth of the target."""
+    tolerance = settings.tolerance if target is None else min(settings.tolerance, target / 10)
+    return replace(settings, bounces="auto", tolerance=tolerance).check()
+
+
+def _auto_bounces(plan: Plan | None) -> Plan | None:
+    """A plan that bounces runs them to `auto`."""
+    return plan if plan is None or plan.bounces == 0 else replace(plan, bounces="auto")
+
+
+def bake_to_target(rt: Runtime, scene: Scene, settings: BakeSettings, target: float,
+                   plan: Plan | None = None, cache: StageCache | None = None,
+                   progress: Progress | None = None) -> BakeResult:
+    """Refine until every texel's estimated 95% relative error is at most `target`."""
+    if not 0 < target < 1:
+        raise SettingError("target_error", target, "a relative error in (0, 1), e.g. 0.02")
+    _refinable_settings(settings)
+    # bounce truncation is bias the estimate cannot see: keep it well under the target
+    result = bake(rt, scene, first_settings(settings, target), plan=_auto_bounces(plan),
+                  cache=cache, progress=progress)
+    t = time.perf_counter()
+    ref = Refiner(rt, result)
+    while ref.refinable:
+        est = ref.estimate
+        err = estimated_error(est.irradiance, est.std_error)
+        todo = np.nonzero((err > target) & (est.directions < MAX_DIRECTIONS))[0]
+        if not len(todo):
+            break
+        if progress:
+            progress("refine", ref.round + 1, ref.round + 1)
+        ref.run(todo)
+    err = estimated_error(ref.estimate.irradiance, ref.estimate.std_error)
+    return ref.finish("target-error", target, time.perf_counter() - t,
+                      bool(np.all(err <= target)))
+
+
+def bake_in_budget(rt: Runtime, scene: Scene, settings: BakeSettings, seconds: float,
+                   plan: Plan | None = None, cache: StageCache | None = None,
+                   progress: Progress | None = None) -> BakeResult:
+    """The lowest estimated error this device reaches in `seconds` (first bake included)."""
+    if not seconds > 0:
+        raise SettingError("time_budget", seconds, "a number of seconds > 0")
+    _refinable_settings(settings)
+    t0 = time.perf_counter()
+    result = bake(rt, scene, first_settings(settings), plan=_auto_bounces(plan), cache=cache,
+                  progress=progress)
+    t = time.perf_counter()
+    tm = result.timings  # rays per second of the passes that trace (not the atlas's set-up)
+    rate = (result.rays["gather"] + result.rays["direct"]) / max(
+        tm["direct_s"] + tm["trace_s"] + tm["bounces_s"], 1e-9)
+    ref = Refiner(rt, result)
+    slow = 1.0
+    while ref.refinable:
+        est = ref.estimate
+        err = estimated_error(est.irradiance, est.std_error)
+        open_ = np.nonzero((err > 0) & (est.directions < MAX_DIRECTIONS))[0]
+        if not len(open_):
+            break
+        worst = open_[np.argsort(-err[open_], kind="stable")][:max(1, (len(open_) + 1) // 2)]
+        cost = np.cumsum(ref.rays_per_texel(worst))
+        left = SAFETY * (seconds - (time.perf_counter() - t0)) - 2 * ref.update_s
+        fits = int(np.searchsorted(cost, left * rate / slow, side="right"))
+        if fits < min(len(worst), 64):  # not even a useful round left
+            break
+        if progress:
+            progress("refine", ref.round + 1, ref.round + 1)
+        r0, rays0 = time.perf_counter(), est.rays
+        ref.run(worst[:fits])
+        took = time.perf_counter() - r0
+        # how much slower than predicted the round ran (costlier texels, a busy machine)
+        slow = min(max(took * rate / max(est.rays - rays0, 1), 1.0), 3.0)
+        rate = (est.rays - rays0) / max(took - ref.update_s, 1e-9)
+    total = time.perf_counter() - t0
+    return ref.finish("time-budget", seconds, time.perf_counter() - t, total <= seconds)

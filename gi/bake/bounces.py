@@ -1,0 +1,84 @@
+"""Bounces over the gather record (paper §6.4): trace once, bounce many.
+
+Each bounce turns the irradiance E of the last one into the radiosity atlas B = rho E / pi and
+gathers it through the record: E_next = E_direct + gather(B). `bounces` counts indirect
+bounces: 0 is direct light only (the sun, lamps, area lights and the environment), each more
+one more gather. `auto` bounces until the last one added less than `tolerance` of the energy,
+then adds the geometric tail that the last two bounces imply (exact for an integrating sphere).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gi.atlas.dilate import dilate
+from gi.atlas.raster import Atlas
+from gi.bake.leak_guard import fill_rejected
+from gi.bake.passes import Passes, Progress
+from gi.bake.record import Record
+from gi.bake.samples import Samples
+from gi.core.color import LUMINANCE
+from gi.core.runtime import Runtime
+
+
+def radiosity(rt: Runtime, atlas: Atlas, samples: Samples, e: np.ndarray,
+              padding: int, rejected: np.ndarray | None = None) -> np.ndarray:
+    """(H*W, 3) B = rho E / pi over the atlas, gutters dilated so bilinear-free lookups of
+    rays landing near a chart's edge still find a value; texels the leak guard `rejected`
+    take their valid neighbours' B."""
+    h, w = atlas.layout.height, atlas.layout.width
+    b = np.zeros((h * w, 3), np.float32)
+    b[samples.texel] = samples.albedo * e / np.pi
+    if rejected is not None:
+        b[samples.texel] = fill_rejected(rt, (h, w), atlas.mask, samples.texel,
+                                         b[samples.texel], rejected)
+    b, _ = dilate(rt, b.reshape(h, w, 3), atlas.mask, padding + 1)
+    return b.reshape(-1, 3)
+
+
+@dataclass
+class Bounced:
+    irradiance: np.ndarray  # (T, 3) E after the bounces
+    direct: np.ndarray  # (T, 3) E with no bounce (direct light and the environment)
+    var_gather: np.ndarray  # (T,) variance of the last gather's estimate
+    count: int  # bounces run
+    converged: bool | None  # auto: whether the tolerance was met; None for a fixed count
+
+
+def run_bounces(rt: Runtime, passes: Passes, record: Record, atlas: Atlas, samples: Samples,
+                e_direct: np.ndarray, bounces: int | str, max_bounces: int, tolerance: float,
+                padding: int, rejected: np.ndarray | None = None,
+                progress: Progress | None = None) -> Bounced:
+    """E after `bounces` gathers over `record` (or `auto`: until the tolerance is met)."""
+    zero = np.zeros((atlas.layout.height * atlas.layout.width, 3), np.float32)
+
+    def gather(e_prev):
+        b = zero if e_prev is None else radiosity(rt, atlas, samples, e_prev, padding, rejected)
+        return passes.bounce(record, b, e_direct)
+
+    e, var_gather = gather(None)  # bounces = 0: direct light and the environment
+    direct_total = e.copy()
+    auto = bounces == "auto"
+    limit = max_bounces if auto else bounces
+    run, converged, prev_step = 0, None, None
+    while run < limit:
+        e_next, var_gather = gather(e)
+        increment = e_next - e
+        step = float(np.abs(increment).sum(axis=0) @ LUMINANCE)
+        total = float(np.abs(e_next).sum(axis=0) @ LUMINANCE)
+        e, run = e_next, run + 1
+        if progress:
+            progress("bounce", run, limit if not auto else run)
+        if auto:
+            if total == 0 or step <= tolerance * total:
+                converged = True
+                if prev_step and 0 < step < prev_step:  # the geometric tail still to come
+                    r = step / prev_step
+                    e = e + increment * (r / (1 - r))
+                break
+            prev_step = step
+    if auto and converged is None:
+        converged = False
+    return Bounced(e, direct_total, var_gather, run, converged)

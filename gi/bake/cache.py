@@ -1,0 +1,92 @@
+"""Incremental bakes: each stage's output is kept under a key that hashes its inputs.
+
+- `atlas`: static geometry (positions, faces, normals, lightmap UVs) and the UV settings;
+- `record` (where every gather ray lands): the atlas key, the materials' sidedness and the
+  gather settings (directions, estimator, seed);
+- `bake`: everything (scene, settings, plan): an unchanged scene is not baked again at all.
+Lights, the environment and albedos are in the `bake` key only, so changing a light reuses the
+atlas and the record and recomputes only the lighting; changing geometry recomputes from the
+atlas on. Entries live in `DIR/.gi-cache/`, one file each, written atomically.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from gi.core.fileio import write_bytes_atomic
+from gi.scene.model import Scene
+
+VERSION = "gi-stage-cache-1"
+
+
+def _update_geometry(h, scene: Scene) -> None:
+    for m in scene.static_meshes:
+        h.update(m.name.encode())
+        for a in (m.positions, m.faces, m.normals):
+            h.update(np.ascontiguousarray(a).tobytes())
+        h.update(b"-" if m.uv1 is None else np.ascontiguousarray(m.uv1).tobytes())
+
+
+def atlas_key(scene: Scene, settings) -> str:
+    h = hashlib.sha256(VERSION.encode())
+    _update_geometry(h, scene)
+    h.update(json.dumps([settings.texel_density, settings.resolution, settings.padding]).encode())
+    return h.hexdigest()[:32]
+
+
+def record_key(scene: Scene, settings, atlas: str) -> str:
+    h = hashlib.sha256(atlas.encode())
+    for m in scene.static_meshes:  # which triangles reflect from both sides
+        h.update(bytes([scene.materials[m.material].double_sided]))
+    h.update(json.dumps([settings.directions, settings.estimator, settings.seed]).encode())
+    if not settings.leak_guard:  # the guard redirects samples that land on rejected texels
+        h.update(b"no leak guard")
+    if settings.visibility != "rays":  # keys of ray-traced records stay what they were
+        h.update(json.dumps([settings.visibility, settings.peel_resolution,
+                             settings.peel_layers]).encode())
+    return h.hexdigest()[:32]
+
+
+def bake_key(scene: Scene, settings, plan, extra: dict | None = None) -> str:
+    from gi.probes.grid import scene_key
+
+    h = hashlib.sha256(scene_key(scene, settings).encode())
+    if extra and any(v is not None for v in extra.values()):
+        h.update(json.dumps(extra, sort_keys=True).encode())
+    h.update(json.dumps(asdict(settings), sort_keys=True, default=str).encode())
+    h.update(json.dumps(plan.to_json() if plan is not None else None).encode())
+    return h.hexdigest()[:32]
+
+
+class StageCache:
+    """Arrays by stage and key, in a folder (the bake's `DIR/.gi-cache`)."""
+
+    def __init__(self, folder: str | Path):
+        self.folder = Path(folder)
+
+    def _path(self, stage: str, key: str) -> Path:
+        return self.folder / f"{stage}-{key}.npz"
+
+    def get(self, stage: str, key: str) -> dict | None:
+        path = self._path(stage, key)
+        if not path.is_file():
+            return None
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                return {k: z[k] for k in z.files}
+        except (OSError, ValueError):
+            return None  # a damaged entry is recomputed
+
+    def put(self, stage: str, key: str, arrays: dict) -> None:
+        for old in self.folder.glob(f"{stage}-*.npz"):  # one entry per stage is enough
+            if old != self._path(stage, key):
+                old.unlink(missing_ok=True)
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        write_bytes_atomic(self._path(stage, key), buf.getvalue())

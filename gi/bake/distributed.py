@@ -1,0 +1,208 @@
+"""Bake on a Dask cluster (dask.distributed): gi's work units, Dask's scheduler.
+
+    gi-bake bake SCENE --workers 2                     a local cluster of 2 processes
+    gi-bake bake SCENE --cluster tcp://host:8786       a running scheduler
+    gi-bake batch A.glb B.glb ... --cluster tcp://host:8786 -o OUT
+
+This process (the client) loads the scene, builds the atlas and the BVH, and sends the
+gi.bake.passes.BakeJob (texel samples, the BVH, lights, emitters, environment) to every worker once
+(`scatter(broadcast=True)`). The units (gi.bake.passes):
+
+- direct: one per atlas tile (TILE_TEXELS texels);
+- trace: one per tile x direction batch (BATCH_DIRECTIONS); the records stay in the workers'
+  memory as Dask futures, never travelling back;
+- bounce: one per tile and bounce, run where that tile's records are; the radiosity atlas
+  B = rho E / pi is broadcast once per bounce; the client joins E in texel order, dilates B
+  and decides when `auto` bounces stop, exactly as gi.bake.pipeline.bake does.
+
+Every texel's random numbers hash its global index, so units compute what the single-process
+bake computes: on the same kind of device the result is the same bit for bit (tests compare
+with ==). Faults: Dask keeps each unit's lineage; if a worker dies mid-bake, the records it
+held are traced again elsewhere and the output is unchanged. Workers need gi installed (the
+same version) and an OpenCL device; each takes `$GI_DEVICE`, or with several GPUs the one its
+worker number picks.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import threading
+from contextlib import contextmanager
+
+import numpy as np
+import pyopencl as cl
+
+from gi.core.runtime import get_runtime, list_devices
+from gi.core.errors import GiError, SettingError
+from gi.bake.passes import (BakeJob, DevicePasses, PassesFactory, Progress, gather_rays)
+from gi.bake.record import Record
+from gi.trace.bvh import bvh_to_host
+
+TILE_TEXELS = 16384
+BATCH_DIRECTIONS = 64
+CONNECT_TIMEOUT_S = 20
+
+# --- on the workers -------------------------------------------------------------------------
+
+_device_passes: dict[str, DevicePasses] = {}  # per worker process: one job's device buffers
+_lock = threading.Lock()  # one OpenCL queue per process: units run one at a time
+
+
+def _worker_device() -> str | None:
+    """$GI_DEVICE, or with several GPUs the one this worker's number picks."""
+    if os.environ.get("GI_DEVICE"):
+        return None  # get_runtime reads it
+    gpus = [i for i, d in enumerate(list_devices()) if d.type & cl.device_type.GPU]
+    try:
+        from distributed import get_worker
+
+        number = int(get_worker().name)
+    except (ValueError, TypeError):
+        return None
+    return str(gpus[number % len(gpus)]) if len(gpus) > 1 else None
+
+
+def _passes(job: BakeJob) -> DevicePasses:
+    passes = _device_passes.get(job.name)
+    if passes is None:
+        _device_passes.clear()  # a new job: the last one's buffers go
+        passes = _device_passes[job.name] = DevicePasses(get_runtime(_worker_device()), job)
+    return passes
+
+
+def unit_direct(job: BakeJob, first: int, count: int):
+    with _lock:
+        return _passes(job).direct_range(first, count)
+
+
+def unit_trace(job: BakeJob, first: int, count: int, j0: int, jn: int) -> np.ndarray:
+    with _lock:
+        return _passes(job).trace_host(first, count, j0, jn)
+
+
+def unit_bounce(job: BakeJob, first: int, radiosity: np.ndarray, e_direct: np.ndarray,
+                *batches: np.ndarray):
+    record = batches[0] if len(batches) == 1 else np.concatenate(batches, axis=1)
+    with _lock:
+        return _passes(job).bounce_range(record, first, radiosity, e_direct)
+
+
+# --- on the client --------------------------------------------------------------------------
+
+
+def units(count: int, size: int) -> list[tuple[int, int]]:
+    """[(first, n)] covering range(count) in pieces of at most `size`."""
+    return [(first, min(size, count - first)) for first in range(0, count, size)]
+
+
+class DaskPasses:
+    """The Passes of a job (gi.bake.passes), as units on a Dask cluster."""
+
+    def __init__(self, client, rt, job: BakeJob, bvh, tile_texels: int = TILE_TEXELS,
+                 batch_directions: int = BATCH_DIRECTIONS, progress: Progress | None = None):
+        job.bvh = bvh_to_host(rt, bvh)
+        job.name = job.key()
+        self.client, self.job, self.progress = client, job, progress
+        self.tiles = units(job.texels, tile_texels)
+        self.batches = units(job.directions, batch_directions)
+        self.job_future = client.scatter(job, broadcast=True, hash=False)
+        self.bounces = 0
+        self.units_run = 0
+
+    def _key(self, kind: str, *parts) -> str:
+        return "-".join(["gi", kind, self.job.name, *map(str, parts)])
+
+    def _gather(self, futures: list, what: str) -> list:
+        """Results in submission order, with a progress bar over units."""
+        from distributed import as_completed  # dask: heavy, imported where used
+
+        done = 0
+        for _ in as_completed(futures):
+            done += 1
+            if self.progress:
+                self.progress(what, done, len(futures))
+        self.units_run += len(futures)
+        return self.client.gather(futures)
+
+    def direct(self) -> tuple[np.ndarray, np.ndarray]:
+        futures = [self.client.submit(unit_direct, self.job_future, first, n, retries=3,
+                                      key=self._key("direct", first)) for first, n in self.tiles]
+        parts = self._gather(futures, "direct")
+        return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]))
+
+    def record(self, progress: Progress | None = None) -> Record:
+        """Futures of every tile's record batches (they stay on the workers); progress is
+        this object's, over units."""
+        futures = [[self.client.submit(unit_trace, self.job_future, first, n, j0, jn, retries=3,
+                                       key=self._key("trace", first, j0))
+                    for j0, jn in self.batches] for first, n in self.tiles]
+        from distributed import wait
+
+        flat = [f for row in futures for f in row]
+        if self.progress:
+            self._gather(flat, "trace")  # counts them; results are not fetched here
+        else:
+            wait(flat)
+            self.units_run += len(flat)
+        return Record(futures, gather_rays(self.job.texels, self.job.directions, True))
+
+    def bounce(self, record: Record, radiosity: np.ndarray,
+               e_direct: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        self.bounces += 1
+        b = self.client.scatter(radiosity, broadcast=True, hash=False)
+        futures = [self.client.submit(unit_bounce, self.job_future, first, b,
+                                      e_direct[first:first + n], *batches, retries=3,
+                                      key=self._key("bounce", self.bounces, first))
+                   for (first, n), batches in zip(self.tiles, record.data)]
+        parts = self._gather(futures, "bounce")
+        return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]))
+
+    def record_to_host(self, record: Record) -> None:
+        return None  # the records live on the workers; nothing is cached on this machine
+
+    def record_from_host(self, host: np.ndarray) -> None:
+        return None  # and a cached record is not shipped to them: they trace their own
+
+
+@contextmanager
+def dask_client(address: str | None = None, workers: int | None = None):
+    """A Client of the scheduler at `address`, or of a new local cluster of `workers`
+    processes (one thread each), closed afterwards."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise GiError("distributed bakes need dask.distributed: pip install distributed") \
+            from None
+    cluster = None
+    try:
+        if address:
+            client = Client(address, timeout=CONNECT_TIMEOUT_S)
+        else:
+            if workers is None or workers < 1:
+                raise GiError(f"--workers {workers}: at least 1")
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR)
+            client = Client(cluster)
+    except (OSError, TimeoutError) as err:
+        raise GiError(f"cannot reach the Dask scheduler at {address}: {err}") from None
+    try:
+        yield client
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def dask_passes(client, progress: Progress | None = None, tile_texels: int = TILE_TEXELS,
+                batch_directions: int = BATCH_DIRECTIONS, visibility: str = "rays"
+                ) -> PassesFactory:
+    """The `passes` gi.bake.pipeline.bake takes: its passes as units on `client`'s cluster."""
+    if visibility != "rays":
+        raise SettingError("BakeSettings.visibility", visibility,
+                           "depth separation runs on one device, not on a cluster")
+
+    def make(rt, job, bvh, samples):
+        return DaskPasses(client, rt, job, bvh, tile_texels, batch_directions, progress)
+
+    return make

@@ -1,0 +1,83 @@
+"""The Monte Carlo gather (paper §6.4, eq. 11; kernels/gather.cl): trace once, bounce many.
+
+`trace_record` casts every texel's N directions once and records where each lands (4 bytes a
+ray); `bounce` turns a radiosity atlas B = rho E / pi into the next irradiance by reading that
+record, so every bounce after the first costs a gather, not a trace.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyopencl as cl
+
+from gi.core.errors import GiError
+from gi.core.runtime import (Runtime, check_allocation, device_buffer, get_program, spread,
+                             to_device)
+from gi.bake.record import landing_valid, record_bytes
+
+ESTIMATORS = {"cosine": 0, "uniform": 1}
+GLOBAL_DIRECTIONS = 2  # gather_bounce's mode for gi.peel's records
+
+
+def trace_record(rt: Runtime, bvh, samples, layout, two_sided: np.ndarray, eps: float,
+                 directions: int, estimator: str, seed: int, progress=None,
+                 texels: tuple[int, int] | None = None,
+                 batch: tuple[int, int] | None = None,
+                 valid: np.ndarray | None = None) -> cl.Buffer:
+    """The record of where each gather ray lands, on the device: rows of texels
+    [first, first + count) (`texels`, default all), directions [j0, j0 + jn) of `directions`
+    (`batch`, default all): one work unit, or the whole bake. `valid` (H * W uint8): 0 at
+    texels the leak guard rejected (gi.leak_guard), which samples do not land on."""
+    first, count = texels if texels is not None else (0, len(samples.position))
+    j0, jn = batch if batch is not None else (0, directions)
+    need = record_bytes(count, jn)
+    check_allocation(rt, need, "--directions or --resolution")
+    prg = get_program(rt, "gather.cl")
+    record = device_buffer(rt, need)
+    order = to_device(rt, np.ascontiguousarray(bvh.order, np.uint32))
+    tri_uv = to_device(rt, layout.uv.astype(np.float32))
+    sided = to_device(rt, np.ascontiguousarray(two_sided, np.uint8))
+    valid_buf = to_device(rt, landing_valid(layout, valid))
+    chunk = max(1024, -(-count // 32))  # 32 launches, so progress can be shown
+    for start in range(first, first + count, chunk):
+        n = min(chunk, first + count - start)
+        prg.gather_trace(rt.queue, *spread(n), *bvh.kernel_args(), order, tri_uv, sided,
+                         samples.position_buf, samples.geo_normal_buf, samples.normal_buf,
+                         np.uint32(start), np.uint32(n), np.uint32(first), np.uint32(j0),
+                         np.uint32(jn), np.float32(eps), np.uint32(directions),
+                         np.int32(ESTIMATORS[estimator]), np.uint32(seed), valid_buf,
+                         np.int32(layout.width),
+                         np.int32(layout.height), record)
+        if progress:
+            rt.queue.finish()
+            progress(start + n - first, count)
+    rt.queue.finish()
+    return record
+
+
+def bounce(rt: Runtime, record: cl.Buffer, samples, directions: int, estimator: str,
+           seed: int, env: tuple[np.ndarray, np.ndarray], radiosity: np.ndarray,
+           e_direct: np.ndarray, first: int = 0,
+           global_directions: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(E, variance of its gather estimate) from the record and B = rho E_prev / pi, for the
+    len(e_direct) texels from `first` on (the record holds their rows, all directions).
+    `global_directions` (N, 3): the record is gi.peel's, made along those directions."""
+    if estimator not in ESTIMATORS:
+        raise GiError(f"unknown estimator {estimator!r}: use cosine or uniform")
+    mode = ESTIMATORS[estimator] if global_directions is None else GLOBAL_DIRECTIONS
+    dirs = (np.zeros(3, np.float32) if global_directions is None
+            else np.ascontiguousarray(global_directions, np.float32))
+    count = len(e_direct)
+    prg = get_program(rt, "gather.cl")
+    e = np.empty((count, 3), np.float32)
+    var = np.empty(count, np.float32)
+    e_buf, v_buf = device_buffer(rt, e.nbytes), device_buffer(rt, var.nbytes)
+    prg.gather_bounce(rt.queue, *spread(count), record, samples.normal_buf,
+                      samples.geo_normal_buf, np.uint32(first), np.uint32(count),
+                      np.uint32(directions), np.int32(mode), np.uint32(seed),
+                      to_device(rt, dirs), to_device(rt, env[0]), to_device(rt, env[1]),
+                      to_device(rt, np.ascontiguousarray(radiosity, np.float32)),
+                      to_device(rt, np.ascontiguousarray(e_direct, np.float32)), e_buf, v_buf)
+    cl.enqueue_copy(rt.queue, e, e_buf)
+    cl.enqueue_copy(rt.queue, var, v_buf)
+    return e, var

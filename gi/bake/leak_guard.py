@@ -1,0 +1,72 @@
+"""The leak guard (kernels/leak_guard.cl): texels whose sample point sits inside geometry.
+
+A floor that runs under a wall thinner than a texel has texels whose sample point lies inside
+the wall. Their rays start inside it and see the backs of its faces (or, double-sided, the
+lit face of the wall from behind); their value belongs to neither room, and any gather ray
+that lands on their footprint on the dark side would read it: light crossing the wall.
+
+The guard probes each texel's hemisphere with PROBE_RAYS rays; where more than BACKFACE_LIMIT
+of them hit a back face the texel is rejected (as lightmapper.h and Godot's lightmapper do):
+  - its value is filled from its valid neighbours (the same dilation as the gutters), and
+  - a gather sample landing on it takes the valid neighbour nearest the landing point
+    (gather_record.cl), the texel on the landing point's side of the wall.
+A closed room's texels see no back faces, so they are never touched. Two-sided surfaces seen
+from behind count as backs too: a scene whose texels legitimately face the back of two-sided
+cards (foliage) should bake with `--no-leak-guard`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyopencl as cl
+
+from gi.atlas.dilate import dilate
+from gi.core.runtime import Runtime, device_buffer, get_program, spread
+
+PROBE_RAYS = 32
+BACKFACE_LIMIT = 0.5  # more than half the hemisphere shows backs: the point is inside
+FILL_STEPS = 4  # rejected runs up to this many texels wide are filled from both sides
+
+
+def backface_fraction(rt: Runtime, bvh, samples, eps: float, rays: int = PROBE_RAYS,
+                      seed: int = 0) -> np.ndarray:
+    """(T,) the fraction of each texel's (cosine-weighted) hemisphere that is a back face."""
+    count = len(samples.position)
+    out = np.empty(count, np.float32)
+    buf = device_buffer(rt, out.nbytes)
+    get_program(rt, "leak_guard.cl").backface_fraction(
+        rt.queue, *spread(count), *bvh.kernel_args(), samples.position_buf,
+        samples.geo_normal_buf, np.uint32(count), np.float32(eps), np.uint32(rays),
+        np.uint32(seed), buf)
+    cl.enqueue_copy(rt.queue, out, buf)
+    return out
+
+
+def landing_mask(shape: tuple[int, int], texel: np.ndarray,
+                 rejected: np.ndarray | None) -> np.ndarray:
+    """(H * W) uint8 for the record kernels: 0 where a texel was rejected, else 1."""
+    valid = np.ones(shape[0] * shape[1], np.uint8)
+    if rejected is not None:
+        valid[texel[rejected]] = 0
+    return valid
+
+
+def fill_rejected(rt: Runtime, shape: tuple[int, int], mask: np.ndarray, texel: np.ndarray,
+                  values: np.ndarray, rejected: np.ndarray) -> np.ndarray:
+    """`values` (T, C) at the atlas's texels with the rejected ones replaced by the mean of
+    their valid neighbours (dilated up to FILL_STEPS texels; farther ones keep their value)."""
+    if not rejected.any():
+        return values
+    h, w = shape
+    img = np.zeros((h * w,) + values.shape[1:], np.float32)
+    img[texel] = values
+    valid = mask.copy().ravel()
+    valid[texel[rejected]] = False
+    img = img.reshape(h, w, -1)
+    filled, reached = dilate(rt, img, valid.reshape(h, w), FILL_STEPS)
+    out = values.copy()
+    sel = texel[rejected]
+    ok = reached.ravel()[sel]
+    out[np.nonzero(rejected)[0][ok]] = filled.reshape(h * w, -1)[sel[ok]].reshape(
+        (-1,) + values.shape[1:])
+    return out

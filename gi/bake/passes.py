@@ -1,0 +1,233 @@
+"""The bake's traced passes behind one interface, `Passes`, and the job they work on.
+
+A `BakeJob` is everything the direct, trace and bounce kernels read, as plain arrays (the BVH
+included): a pure function of scene and settings. Every way of running a bake implements
+`Passes` over a job:
+
+    direct()                   E and variance of the direct light at every texel
+    record(progress)           where each gather sample lands (traced once, or depth-separated)
+    bounce(record, B, E_d)     one gather over the record: E = E_d + gather(B)
+    record_to_host(record)     the record as an array for the stage cache (None: not kept)
+    record_from_host(array)    a cached record back (None: this way cannot use it)
+
+- `DevicePasses`: on one device (this process's, or a Dask worker's);
+- `PeelPasses`: the same, with the record made by depth separation (paper §6.3, gi.bake.peel);
+- `gi.bake.distributed.DaskPasses`: units on a Dask cluster.
+
+Units are ranges of texels (and of directions). Every texel's random numbers hash its global
+index, so a unit computes exactly what the whole bake computes for its texels, and results
+joined in texel order are the single-process bake bit for bit.
+
+The two counting rules of a bake also live here, once, for the bake and the planner's
+estimate alike: how many area-light samples a texel gets, and how many rays each pass casts.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from types import SimpleNamespace
+from typing import Callable, Protocol
+
+import numpy as np
+import pyopencl as cl
+
+from gi.bake.direct import Emitters, direct_light
+from gi.bake.gather import bounce, trace_record
+from gi.bake.peel import PeelSettings, peel_record
+from gi.bake.record import Record
+from gi.bake.samples import Samples, upload_samples
+from gi.core.runtime import Runtime, to_device
+from gi.trace.bvh import BVH, BVHArrays, bvh_to_device
+from gi.trace.shadow_map import ShadowMaps, shadow_map_args
+
+Progress = Callable[[str, int, int], None]  # (pass name, done, total)
+
+
+# --- the counting rules -------------------------------------------------------------------
+
+
+def light_samples_per_texel(requested: int, emitter_count: int, area_lights: bool) -> int:
+    """Area-light samples each texel gets: the requested number where the plan samples area
+    lights and there is an emitter to sample, else none."""
+    return requested if emitter_count and area_lights else 0
+
+
+def direct_rays(texels: int, lights: int, mapped: int, light_samples: int,
+                shadows: bool) -> int:
+    """Shadow rays of the direct pass: one per punctual light not served by a shadow map
+    (`mapped`), plus the area-light samples; none where the plan proves nothing occludes."""
+    return texels * (lights - mapped + light_samples) if shadows else 0
+
+
+def gather_rays(texels: int, directions: int, traced: bool) -> int:
+    """Rays of the gather record: one per texel and direction where they are traced (not
+    for depth separation, nor a record from the stage cache)."""
+    return texels * directions if traced else 0
+
+
+# --- the job ------------------------------------------------------------------------------
+
+
+@dataclass
+class BakeJob:
+    position: np.ndarray  # (T, 3) texel samples
+    normal: np.ndarray  # (T, 3)
+    geo_normal: np.ndarray  # (T, 3)
+    tri_uv: np.ndarray  # (F, 3, 2) lightmap UVs in texels
+    width: int
+    height: int
+    two_sided: np.ndarray  # (F,) uint8
+    eps: float
+    lights: np.ndarray  # gi.bake.direct.pack_lights
+    emitters: Emitters
+    light_samples: int
+    shadows: bool
+    directions: int
+    estimator: str
+    seed: int
+    env: tuple  # gi.envmap.environment.environment_params
+    shadow_maps: ShadowMaps | None = None  # --shadows map: the directional lights' maps
+    global_directions: np.ndarray | None = None  # --visibility peel: its record's directions
+    landing_valid: np.ndarray | None = None  # (H * W) uint8: 0 at texels the leak guard rejected
+    bvh: BVHArrays | None = None  # set when the job leaves this process
+    name: str = ""  # its key(), set when the job leaves this process
+
+    @property
+    def texels(self) -> int:
+        return len(self.position)
+
+    def subset(self, index: np.ndarray, **changes) -> "BakeJob":
+        """The job for texels `index` only (with other sample counts or seed: `changes`)."""
+        fields = dict(self.__dict__, position=self.position[index], normal=self.normal[index],
+                      geo_normal=self.geo_normal[index], name="")
+        fields.update(changes)
+        return BakeJob(**fields)
+
+    def key(self) -> str:
+        """Identifies the job on a worker (its device buffers are made once per key)."""
+        h = hashlib.sha256()
+        for a in (self.position, self.normal, self.tri_uv, self.lights, self.emitters.rows):
+            h.update(np.ascontiguousarray(a).tobytes())
+        h.update(repr((self.eps, self.light_samples, self.shadows, self.directions,
+                       self.estimator, self.seed, self.width, self.height)).encode())
+        if self.landing_valid is not None:
+            h.update(self.landing_valid.tobytes())
+        if self.shadow_maps is not None:
+            h.update(self.shadow_maps.depth.tobytes())
+            h.update(repr(self.shadow_maps.settings).encode())
+        if self.bvh is not None:
+            h.update(self.bvh.nodes.tobytes())
+        return h.hexdigest()[:24]
+
+
+# --- the interface ------------------------------------------------------------------------
+
+
+class Passes(Protocol):
+    job: BakeJob
+
+    def direct(self) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def record(self, progress: Progress | None = None) -> Record: ...
+
+    def bounce(self, record: Record, radiosity: np.ndarray,
+               e_direct: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def record_to_host(self, record: Record) -> np.ndarray | None: ...
+
+    def record_from_host(self, host: np.ndarray) -> Record | None: ...
+
+
+# makes the passes of a job: (runtime, job, the BVH on the device, the samples on the device)
+PassesFactory = Callable[[Runtime, BakeJob, BVH, Samples], Passes]
+
+
+class DevicePasses:
+    """Units of one job on one device; buffers uploaded once."""
+
+    def __init__(self, rt: Runtime, job: BakeJob, bvh: BVH | None = None,
+                 samples: Samples | None = None):
+        self.rt, self.job = rt, job
+        self.bvh = bvh if bvh is not None else bvh_to_device(rt, job.bvh)
+        self.samples = samples if samples is not None else upload_samples(rt, Samples(
+            np.arange(job.texels), job.position, job.normal, job.geo_normal,
+            np.zeros_like(job.position), np.zeros_like(job.position)))
+        self.maps = shadow_map_args(rt, job.shadow_maps, len(job.lights))  # uploaded once
+        # the two things trace_record reads from an atlas layout
+        self.layout = SimpleNamespace(uv=job.tri_uv, width=job.width, height=job.height)
+
+    # units: ranges of texels (and of directions), as a worker runs them
+
+    def direct_range(self, first: int, count: int) -> tuple[np.ndarray, np.ndarray]:
+        j = self.job
+        return direct_light(self.rt, self.bvh, self.samples, j.eps, j.lights, j.emitters,
+                            j.light_samples, j.seed, j.shadows, (first, count), self.maps)
+
+    def trace_range(self, first: int, count: int, j0: int, jn: int,
+                    progress: Callable[[int, int], None] | None = None) -> cl.Buffer:
+        j = self.job
+        return trace_record(self.rt, self.bvh, self.samples, self.layout, j.two_sided, j.eps,
+                            j.directions, j.estimator, j.seed, progress, (first, count),
+                            (j0, jn), j.landing_valid)
+
+    def trace_host(self, first: int, count: int, j0: int, jn: int) -> np.ndarray:
+        """(count, jn) uint32: a trace unit's record, for shipping."""
+        buf = self.trace_range(first, count, j0, jn)
+        out = np.empty((count, jn), np.uint32)
+        cl.enqueue_copy(self.rt.queue, out, buf)
+        buf.release()
+        return out
+
+    def bounce_range(self, record: cl.Buffer | np.ndarray, first: int, radiosity: np.ndarray,
+                     e_direct: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`record`: the rows of texels [first, first + len(e_direct)), all directions: a
+        device buffer or a host array (count, directions)."""
+        j = self.job
+        if isinstance(record, np.ndarray):
+            record = to_device(self.rt, np.ascontiguousarray(record, np.uint32))
+        return bounce(self.rt, record, self.samples, j.directions, j.estimator, j.seed, j.env,
+                      radiosity, e_direct, first, j.global_directions)
+
+    # Passes
+
+    def direct(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.direct_range(0, self.job.texels)
+
+    def record(self, progress: Progress | None = None) -> Record:
+        j = self.job
+        buf = self.trace_range(0, j.texels, 0, j.directions,
+                               progress and (lambda a, b: progress("trace", a, b)))
+        return Record(buf, gather_rays(j.texels, j.directions, True))
+
+    def bounce(self, record: Record, radiosity: np.ndarray,
+               e_direct: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.bounce_range(record.data, 0, radiosity, e_direct)
+
+    def record_to_host(self, record: Record) -> np.ndarray | None:
+        out = np.empty(self.job.texels * self.job.directions, np.uint32)
+        cl.enqueue_copy(self.rt.queue, out, record.data)
+        return out
+
+    def record_from_host(self, host: np.ndarray) -> Record | None:
+        return Record(to_device(self.rt, host), 0)
+
+    def release(self, record: Record) -> None:
+        record.data.release()
+
+
+class PeelPasses(DevicePasses):
+    """DevicePasses whose record is made by depth separation along the job's global
+    directions (paper §6.3) instead of rays; everything else is the same."""
+
+    def __init__(self, rt: Runtime, job: BakeJob, bvh: BVH, samples: Samples,
+                 tri_pos: np.ndarray, settings: PeelSettings):
+        super().__init__(rt, job, bvh, samples)
+        self.tri_pos, self.settings = tri_pos, settings
+
+    def record(self, progress: Progress | None = None) -> Record:
+        j = self.job
+        peeled = peel_record(self.rt, self.tri_pos, self.samples, self.layout, j.two_sided,
+                             j.eps, j.global_directions, self.settings, j.landing_valid,
+                             progress and (lambda a, b: progress("peel", a, b)))
+        return Record(peeled.record, 0, peeled.overflow)

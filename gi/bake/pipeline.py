@@ -1,0 +1,305 @@
+"""The GI bake (paper §6), top to bottom, as the list of its stages:
+
+    scene -> plan -> atlas (gi.atlas) -> geometry: samples, BVH (gi.trace) -> leak guard
+          -> shadow maps -> job -> direct light (gi.bake.direct)
+          -> gather record, made once (gi.bake.gather or gi.bake.peel)
+          -> bounces over the record (gi.bake.bounces) -> BakeResult
+
+A lightmap texel holds the irradiance E it receives (linear RGB); a diffuse surface sends out
+Le + rho E / pi. Each stage is a function of plain inputs; the traced passes run behind the
+`Passes` interface (gi.bake.passes), on this device by default or wherever `passes` says.
+"""
+
+from __future__ import annotations
+
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gi.atlas.dilate import dilate
+from gi.atlas.raster import Atlas, apply_textures, build_atlases, triangle_arrays
+from gi.atlas.uv import AtlasLayout
+from gi.bake.bounces import run_bounces
+from gi.bake.cache import StageCache, atlas_key, record_key
+from gi.bake.direct import emitters, pack_lights
+from gi.bake.leak_guard import (BACKFACE_LIMIT, PROBE_RAYS, backface_fraction, fill_rejected,
+                                landing_mask)
+from gi.bake.passes import (BakeJob, DevicePasses, Passes, PassesFactory, PeelPasses, Progress,
+                            direct_rays, light_samples_per_texel)
+from gi.bake.peel import global_directions
+from gi.bake.plan import Plan, make_plan
+from gi.bake.record import Record
+from gi.bake.samples import Samples, ray_offset, texel_samples
+from gi.bake.settings import BakeSettings
+from gi.core.errors import GiError
+from gi.core.runtime import Runtime
+from gi.envmap.environment import environment_irradiance, environment_params
+from gi.scene.model import Scene
+from gi.trace.bvh import BVH, build_bvh
+from gi.trace.shadow_map import ShadowMaps, shadow_maps
+
+
+@dataclass
+class BakeResult:
+    """Everything the bake made; `job`, `bvh` and `two_sided` let probes be captured and
+    texels refined afterwards (gi.probes, gi.bake.adaptive)."""
+
+    scene: Scene
+    atlas: Atlas
+    samples: Samples
+    settings: BakeSettings
+    plan: Plan
+    job: BakeJob
+    bvh: BVH
+    two_sided: np.ndarray  # (F,) uint8 per layout triangle
+    irradiance: np.ndarray  # (T, 3) E at each texel sample
+    direct: np.ndarray  # (T, 3) the direct part (bounces = 0)
+    std_error: np.ndarray  # (T,) standard error of E's luminance
+    # E = lights + gather: the lights' part (lamps, area lights, an analytic environment) and
+    # the variances of each part's mean, which gi.bake.adaptive refines separately
+    lights: np.ndarray  # (T, 3)
+    var_lights: np.ndarray  # (T,)
+    var_gather: np.ndarray  # (T,)
+    bounces_run: int
+    converged: bool | None  # auto bounces: whether the tolerance was met
+    timings: dict[str, float] = field(default_factory=dict)
+    rays: dict[str, int] = field(default_factory=dict)
+    reused: list[str] = field(default_factory=list)  # stages taken from the stage cache
+    shadow_maps: ShadowMaps | None = None  # --shadows map's maps
+    peel_overflow: int = 0  # --visibility peel: depth layers dropped (raise peel_layers)
+    rejected: np.ndarray | None = None  # (T,) texels the leak guard rejected
+    adaptive: dict | None = None  # what gi.bake.adaptive did, for the report
+    key: str | None = None  # the stage cache's key of the whole bake (gi.bake.cache.bake_key)
+
+    def image(self, values: np.ndarray, dilate_rt: Runtime | None = None) -> np.ndarray:
+        """(H, W, C) atlas image of per-texel values, gutters dilated when a runtime is given."""
+        h, w = self.atlas.layout.height, self.atlas.layout.width
+        out = np.zeros((h * w,) + values.shape[1:], np.float32)
+        out[self.samples.texel] = values
+        out = out.reshape((h, w) + values.shape[1:])
+        if dilate_rt is not None:
+            img = out if out.ndim == 3 else out[..., None]
+            img, _ = dilate(dilate_rt, img, self.atlas.mask, self.settings.padding + 1)
+            out = img if out.ndim == 3 else img[..., 0]
+        return out
+
+    @property
+    def radiance(self) -> np.ndarray:
+        """(T, 3) outgoing radiance Le + rho E / pi."""
+        return self.samples.emission + self.samples.albedo * self.irradiance / np.pi
+
+
+# --- the stages ---------------------------------------------------------------------------
+
+
+def check_bakeable(scene: Scene) -> None:
+    """Refuse a scene that would bake nothing, or only black."""
+    if not scene.static_meshes:
+        raise GiError("the scene has no static meshes to bake (all are dynamic)")
+    static_emission = any(scene.materials[m.material].emits for m in scene.static_meshes)
+    if not (scene.lights or static_emission or not scene.environment.is_black):
+        raise GiError("the scene has no light: no lamps, no emissive surfaces and a black "
+                      "environment would bake a black lightmap; add a light or a sky")
+
+
+def atlas_materials(scene: Scene, atlas: Atlas) -> None:
+    """Fill the atlas's albedo and emission from the scene's materials (textures included)."""
+    mask = atlas.mask
+    tri = atlas.triangle[mask]
+    mat = np.array([m.material for m in scene.meshes])[atlas.layout.mesh_ids[tri]]
+    albedo = np.array([m.albedo for m in scene.materials], np.float32)
+    emission = np.array([m.emission for m in scene.materials], np.float32)
+    atlas.albedo[mask] = albedo[mat]
+    atlas.emission[mask] = emission[mat]
+    apply_textures(scene, atlas)
+
+
+def atlas_stage(rt: Runtime, scene: Scene, settings: BakeSettings,
+                cache: StageCache | None) -> tuple[Atlas, str, bool]:
+    """(the atlas, its cache key, whether it came from the cache)."""
+    key = atlas_key(scene, settings)
+    hit = cache.get("atlas", key) if cache else None
+    if hit is not None:
+        layout = AtlasLayout(int(hit["width"]), int(hit["height"]), hit["mesh_ids"],
+                             hit["face_ids"], hit["uv"], hit["chart"], str(hit["method"]))
+        atlas = Atlas(layout, hit["triangle"], hit["bary"], hit["position"], hit["normal"],
+                      np.zeros_like(hit["position"]), np.zeros_like(hit["position"]),
+                      hit["coverage"])
+        atlas_materials(scene, atlas)  # albedos are not in the key: always from the scene
+        return atlas, key, True
+    atlas = build_atlases(rt, scene, settings.uv_settings())[0]
+    if cache:
+        lay = atlas.layout
+        cache.put("atlas", key, dict(
+            width=lay.width, height=lay.height, mesh_ids=lay.mesh_ids, face_ids=lay.face_ids,
+            uv=lay.uv, chart=lay.chart, method=lay.method, triangle=atlas.triangle,
+            bary=atlas.bary, position=atlas.position, normal=atlas.normal,
+            coverage=atlas.coverage))
+    return atlas, key, False
+
+
+@dataclass
+class Geometry:
+    """What the traced stages read of the static scene."""
+
+    tri_pos: np.ndarray  # (F, 3, 3) triangles in layout order
+    tri_mat: np.ndarray  # (F,) material index
+    two_sided: np.ndarray  # (F,) uint8
+    samples: Samples
+    bvh: BVH
+    eps: float  # the ray offset
+
+
+def geometry_stage(rt: Runtime, scene: Scene, atlas: Atlas) -> Geometry:
+    tri_pos, _, tri_mat = triangle_arrays(scene, atlas.layout)
+    samples = texel_samples(rt, atlas, tri_pos)
+    bvh = build_bvh(rt, tri_pos)
+    two_sided = np.array([m.double_sided for m in scene.materials], np.uint8)[tri_mat]
+    return Geometry(tri_pos, tri_mat, two_sided, samples, bvh, ray_offset(scene, samples))
+
+
+def leak_guard_stage(rt: Runtime, geo: Geometry, seed: int) -> np.ndarray:
+    """(T,) bool: texels whose sample point is inside geometry (gi.bake.leak_guard)."""
+    return backface_fraction(rt, geo.bvh, geo.samples, geo.eps, seed=seed) > BACKFACE_LIMIT
+
+
+def make_job(scene: Scene, settings: BakeSettings, plan: Plan, atlas: Atlas, geo: Geometry,
+             maps: ShadowMaps | None, rejected: np.ndarray | None) -> BakeJob:
+    lights = pack_lights(scene)
+    em = emitters(scene, geo.tri_pos, geo.tri_mat)
+    shape = (atlas.layout.height, atlas.layout.width)
+    return BakeJob(geo.samples.position, geo.samples.normal, geo.samples.geo_normal,
+                   atlas.layout.uv.astype(np.float32), atlas.layout.width, atlas.layout.height,
+                   geo.two_sided, geo.eps, lights, em,
+                   light_samples_per_texel(settings.light_samples, len(em.rows),
+                                           plan.area_lights),
+                   plan.shadows, settings.directions, settings.estimator, settings.seed,
+                   environment_params(scene.environment), maps,
+                   global_directions(settings.directions, settings.seed)
+                   if settings.visibility == "peel" else None,
+                   landing_mask(shape, geo.samples.texel, rejected))
+
+
+def unoccluded_environment(scene: Scene, plan: Plan, normals: np.ndarray) -> np.ndarray | float:
+    """E from an environment nothing occludes, without rays (the plan's analytic/sh rules);
+    0 when the gather samples the environment instead."""
+    env = scene.environment
+    if plan.environment == "analytic":  # uniform, unoccluded: E = pi L
+        return np.pi * np.asarray(env.color, np.float32) * env.intensity
+    if plan.environment == "sh":
+        return environment_irradiance(env, plan.env_lmax, normals).astype(np.float32)
+    return 0.0
+
+
+def direct_stage(passes: Passes, scene: Scene, plan: Plan,
+                 normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(E of the lights and of an unoccluded environment, its variance)."""
+    e, var = passes.direct()
+    return e + unoccluded_environment(scene, plan, normals), var
+
+
+def record_stage(passes: Passes, cache: StageCache | None, key: str,
+                 progress: Progress | None) -> tuple[Record, bool]:
+    """The gather record: from the stage cache when its key matches (and these passes can
+    use it), else made and kept. (record, whether it came from the cache)"""
+    hit = cache.get("record", key) if cache else None
+    if hit is not None:
+        record = passes.record_from_host(hit["record"])
+        if record is not None:
+            return record, True
+    record = passes.record(progress)
+    host = passes.record_to_host(record) if cache else None
+    if host is not None:
+        cache.put("record", key, {"record": host})
+    return record, False
+
+
+def device_passes(settings: BakeSettings, geo: Geometry) -> PassesFactory:
+    """This device's passes: rays, or depth separation for `visibility = "peel"`."""
+    if settings.visibility == "peel":
+        peel = settings.peel_settings()
+        return lambda rt, job, bvh, samples: PeelPasses(rt, job, bvh, samples, geo.tri_pos,
+                                                        peel)
+    return DevicePasses
+
+
+@contextmanager
+def timed(timings: dict[str, float], name: str):
+    t = time.perf_counter()
+    yield
+    timings[name] = time.perf_counter() - t
+
+
+# --- the bake -----------------------------------------------------------------------------
+
+
+def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None = None,
+         cache: StageCache | None = None, progress: Progress | None = None,
+         passes: PassesFactory | None = None) -> BakeResult:
+    """Bake by `plan` (make_plan of the scene by default: only the effects it has). With a
+    StageCache the atlas and the gather record are reused when their inputs are unchanged
+    (BakeResult.reused says which). `passes` makes the traced passes (gi.bake.distributed:
+    on a Dask cluster); by default this device's."""
+    settings.check()
+    check_bakeable(scene)
+    plan = plan or make_plan(scene, settings)
+    timings: dict[str, float] = {}
+    reused: list[str] = []
+
+    with timed(timings, "atlas_s"):
+        atlas, akey, hit = atlas_stage(rt, scene, settings, cache)
+    reused += ["atlas"] if hit else []
+    with timed(timings, "bvh_s"):
+        geo = geometry_stage(rt, scene, atlas)
+    rejected = None
+    if plan.leak_guard:
+        with timed(timings, "leak_guard_s"):
+            rejected = leak_guard_stage(rt, geo, settings.seed)
+    maps = None
+    if settings.shadows == "map" and plan.shadows:
+        with timed(timings, "shadow_map_s"):
+            maps = shadow_maps(rt, geo.tri_pos, pack_lights(scene),
+                               settings.shadow_map_settings())
+    job = make_job(scene, settings, plan, atlas, geo, maps, rejected)
+    run = (passes or device_passes(settings, geo))(rt, job, geo.bvh, geo.samples)
+
+    with timed(timings, "direct_s"):
+        e_direct, var_direct = direct_stage(run, scene, plan, geo.samples.normal)
+    count = len(geo.samples.texel)
+    mapped = int((maps.index >= 0).sum()) if maps is not None else 0
+    rays = {"direct": direct_rays(count, len(scene.lights), mapped, job.light_samples,
+                                  plan.shadows),
+            "leak_guard": count * PROBE_RAYS if rejected is not None else 0}
+
+    def fill(e: np.ndarray) -> np.ndarray:  # what the lightmap shows at rejected texels
+        if rejected is None:
+            return e
+        return fill_rejected(rt, (atlas.layout.height, atlas.layout.width), atlas.mask,
+                             geo.samples.texel, e, rejected)
+
+    common = dict(scene=scene, atlas=atlas, samples=geo.samples, settings=settings, plan=plan,
+                  job=job, bvh=geo.bvh, two_sided=geo.two_sided, var_lights=var_direct, timings=timings, rays=rays, reused=reused,
+                  shadow_maps=maps, rejected=rejected)
+    if not plan.gather:
+        timings["trace_s"] = timings["bounces_s"] = 0.0
+        rays["gather"] = 0
+        e = fill(e_direct)
+        return BakeResult(**common, irradiance=e, direct=e.copy(), lights=e,
+                          std_error=np.sqrt(np.maximum(var_direct, 0)),
+                          var_gather=np.zeros_like(var_direct), bounces_run=0, converged=None)
+
+    with timed(timings, "trace_s"):
+        record, hit = record_stage(run, cache, record_key(scene, settings, akey), progress)
+    reused += ["record"] if hit else []
+    rays["gather"] = record.rays
+    with timed(timings, "bounces_s"):
+        b = run_bounces(rt, run, record, atlas, geo.samples, e_direct, plan.bounces,
+                        settings.max_bounces, settings.tolerance, settings.padding, rejected,
+                        progress)
+        e, direct_total = fill(b.irradiance), fill(b.direct)
+    return BakeResult(**common, irradiance=e, direct=direct_total, lights=e_direct,
+                      std_error=np.sqrt(np.maximum(var_direct + b.var_gather, 0.0)),
+                      var_gather=b.var_gather, bounces_run=b.count, converged=b.converged,
+                      peel_overflow=record.overflow)

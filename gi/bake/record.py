@@ -1,0 +1,30 @@
+"""The gather record (kernels/gather_record.cl): where each (texel, direction) sample lands,
+4 bytes a sample, made once by rays (gi.bake.gather) or depth separation (gi.bake.peel) and
+read by every bounce."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class Record:
+    """A gather record and what it cost. `data` is wherever the record lives: a device buffer
+    (gi.bake.passes.DevicePasses), or futures on a cluster (gi.bake.distributed)."""
+
+    data: object
+    rays: int  # rays cast to make it: 0 for depth separation or a record from the stage cache
+    overflow: int = 0  # depth separation: layer fragments dropped (raise peel_layers)
+
+
+def record_bytes(texels: int, directions: int) -> int:
+    return 4 * texels * directions
+
+
+def landing_valid(layout, valid: np.ndarray | None) -> np.ndarray:
+    """The record kernels' landing mask: `valid`, or every texel valid."""
+    if valid is None:
+        return np.ones(layout.width * layout.height, np.uint8)
+    return np.ascontiguousarray(valid, np.uint8)

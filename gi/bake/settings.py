@@ -1,0 +1,80 @@
+"""`BakeSettings`: every knob of a bake, checked where it enters.
+
+Errors name the field (`BakeSettings.directions = 0: ...`); the CLI shows the flag that sets it
+(gi/cli/options.py holds the one table of fields and flags).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from gi.atlas.uv import DEFAULT_RESOLUTION, UVSettings
+from gi.bake.gather import ESTIMATORS
+from gi.bake.peel import PeelSettings
+from gi.core.errors import SettingError
+from gi.trace.shadow_map import ShadowMapSettings
+
+SHADOW_METHODS = ("rays", "map")
+VISIBILITY_METHODS = ("rays", "peel")
+MAX_DIRECTIONS = 65536
+
+
+@dataclass(frozen=True)
+class BakeSettings:
+    texel_density: float | None = None
+    resolution: int = DEFAULT_RESOLUTION
+    padding: int = 2
+    directions: int = 256
+    bounces: int | str = 3  # or "auto"
+    estimator: str = "cosine"  # or "uniform", the paper's eq. 11
+    light_samples: int = 16  # area-light samples per texel
+    seed: int = 1
+    tolerance: float = 1e-3  # for auto bounces
+    max_bounces: int = 1000  # auto: albedo 0.99 needs ~230 to meet 1e-3
+    env_lmax: int | None = None  # SH band limit of an unoccluded environment (None: the plan's)
+    shadows: str = "rays"  # or "map": directional lights through a depth-buffer shadow map
+    shadow_map_resolution: int = 2048
+    shadow_bias: float = 0.5  # map pixels
+    shadow_pcf: int = 1  # filter radius in map pixels
+    visibility: str = "rays"  # or "peel": the gather by depth separation (paper §6.3)
+    peel_resolution: int = 256
+    peel_layers: int = 64
+    leak_guard: bool = True  # reject texels whose sample point is inside geometry
+    stitch: bool = True  # make the lightmap agree across smooth UV seams (gi.atlas.seams)
+    denoise: bool = False  # OIDN's lightmap filter, chart by chart (gi.bake.denoise)
+
+    def check(self) -> "BakeSettings":
+        def bad(name: str, requirement: str):
+            return SettingError(f"BakeSettings.{name}", getattr(self, name), requirement)
+
+        if self.directions < 1:
+            raise bad("directions", "at least 1 gather direction")
+        if self.directions > MAX_DIRECTIONS:
+            raise bad("directions", f"absurd: use at most {MAX_DIRECTIONS}")
+        if self.bounces != "auto" and (not isinstance(self.bounces, int) or self.bounces < 0):
+            raise bad("bounces", "a whole number >= 0 or auto")
+        if self.estimator not in ESTIMATORS:
+            raise bad("estimator", "use cosine or uniform")
+        if self.light_samples < 0:
+            raise bad("light_samples", "must be >= 0")
+        if not 0 < self.tolerance < 1:
+            raise bad("tolerance", "must be in (0, 1)")
+        if self.env_lmax is not None and not 0 <= self.env_lmax <= 8:
+            raise bad("env_lmax", "the SH band limit is 0..8")
+        if self.shadows not in SHADOW_METHODS:
+            raise bad("shadows", "use rays or map")
+        self.shadow_map_settings().check()
+        if self.visibility not in VISIBILITY_METHODS:
+            raise bad("visibility", "use rays or peel")
+        self.peel_settings().check()
+        self.uv_settings()
+        return self
+
+    def peel_settings(self) -> PeelSettings:
+        return PeelSettings(self.peel_resolution, self.peel_layers)
+
+    def shadow_map_settings(self) -> ShadowMapSettings:
+        return ShadowMapSettings(self.shadow_map_resolution, self.shadow_bias, self.shadow_pcf)
+
+    def uv_settings(self) -> UVSettings:
+        return UVSettings(self.texel_density, self.resolution, self.padding).check()

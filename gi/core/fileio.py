@@ -1,0 +1,139 @@
+"""Atomic writes and image files (EXR, HDR, PNG).
+
+Every output is written to a temporary file in the target folder and renamed over the final
+name, so a crash or Ctrl-C leaves either the old file or the new one, never half of one.
+Image formats go through OpenImageIO (a maintained reader: no hand-written RGBE or EXR code).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from gi.core.errors import GiError
+
+
+@contextmanager
+def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+    """Yield a temporary path beside `path`; on success rename it to `path`."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; outputs get the usual mode
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> None:
+    write_bytes_atomic(path, text.encode())
+
+
+def write_json_atomic(path: str | os.PathLike, obj) -> None:
+    write_text_atomic(path, json.dumps(obj, indent=2) + "\n")
+
+
+def _oiio():
+    import OpenImageIO as oiio
+
+    return oiio
+
+
+def _read_pixels(path: Path) -> np.ndarray:
+    """H×W×C float32 pixels of an image file, or a one-line GiError."""
+    if not path.is_file():
+        raise GiError(f"{path}: no such file")
+    oiio = _oiio()
+    try:
+        buf = oiio.ImageBuf(str(path))
+        pixels = None if buf.has_error else buf.get_pixels(oiio.FLOAT)
+        problem = _error_text(buf) if buf.has_error or pixels is None else ""
+    except Exception as err:  # the reader's own failure on a mangled file
+        problem = f"{type(err).__name__}"
+        pixels = None
+    if problem or pixels is None or getattr(pixels, "ndim", 0) != 3:
+        raise GiError(f"{path}: cannot read image ({problem or 'no pixels'})")
+    return pixels
+
+
+def _error_text(buf) -> str:
+    try:
+        return _first_line(buf.geterror())
+    except Exception:  # a message that is not even text (seen on corrupted EXR headers)
+        return "unreadable error message"
+
+
+def read_image(path: str | os.PathLike) -> np.ndarray:
+    """A float32 H×W×3 linear RGB array from an .exr or .hdr file."""
+    path = Path(path)
+    if path.suffix.lower() not in (".exr", ".hdr"):
+        raise GiError(f"{path}: unsupported image type {path.suffix!r}: give an .exr or .hdr file")
+    pixels = _read_pixels(path)
+    channels = pixels.shape[2]
+    if channels == 1:
+        pixels = np.repeat(pixels, 3, axis=2)
+    elif channels >= 3:
+        pixels = pixels[:, :, :3]
+    else:
+        raise GiError(f"{path}: {channels} channels: an environment map needs 1, 3 or 4")
+    return np.ascontiguousarray(pixels, dtype=np.float32)
+
+
+def read_image_channels(path: str | os.PathLike, channels: int) -> np.ndarray:
+    """A float32 H×W×channels array from a file that must have exactly that many channels."""
+    path = Path(path)
+    pixels = _read_pixels(path)
+    if pixels.shape[2] != channels:
+        raise GiError(f"{path}: {pixels.shape[2]} channels where {channels} were expected")
+    return np.ascontiguousarray(pixels, dtype=np.float32)
+
+
+def write_exr(path: str | os.PathLike, pixels: np.ndarray,
+              channel_names: list[str] | None = None) -> None:
+    """Write an H×W×C float32 array as a float EXR, atomically."""
+    oiio = _oiio()
+    pixels = np.ascontiguousarray(pixels, dtype=np.float32)
+    if pixels.ndim == 2:
+        pixels = pixels[:, :, None]
+    h, w, c = pixels.shape
+    spec = oiio.ImageSpec(w, h, c, oiio.FLOAT)
+    if channel_names is not None:
+        spec.channelnames = tuple(channel_names)
+    with atomic_path(path) as tmp:
+        out = oiio.ImageOutput.create(str(tmp))
+        if out is None or not out.open(str(tmp), spec):
+            raise GiError(f"{path}: cannot write EXR ({_first_line(oiio.geterror())})")
+        ok = out.write_image(pixels)
+        out.close()
+        if not ok:
+            raise GiError(f"{path}: cannot write EXR ({_first_line(oiio.geterror())})")
+
+
+def write_png(path: str | os.PathLike, rgb8: np.ndarray) -> None:
+    """Write an H×W×3 uint8 array as PNG, atomically."""
+    from PIL import Image
+
+    with atomic_path(path) as tmp:
+        Image.fromarray(np.ascontiguousarray(rgb8, dtype=np.uint8)).save(tmp, format="PNG")
+
+
+def _first_line(text: str) -> str:
+    text = (text or "").strip()
+    return text.splitlines()[0] if text else ""

@@ -1,0 +1,233 @@
+"""OpenCL runtime: device choice, the context cache and kernel programs.
+
+Device choice, in order: the `device` argument (`--device`), the `GI_DEVICE` environment
+variable, else the first GPU found, else the first CPU device (PoCL here). A choice is an index
+into `list_devices()` or a case-insensitive substring of "platform: device".
+
+Programs are built once per process and device (the only global state in gi), and their
+binaries are cached on disk keyed by a hash of the full source (after `#include` expansion),
+the build options and the device/driver identity. `GI_CACHE_DIR` moves the cache.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+os.environ.setdefault("PYOPENCL_NO_CACHE", "1")  # gi keeps its own binary cache, below
+
+import pyopencl as cl  # noqa: E402
+
+from gi.core.errors import GiError  # noqa: E402
+from gi.core.fileio import write_bytes_atomic  # noqa: E402
+
+DEVICE_ENV = "GI_DEVICE"
+CACHE_ENV = "GI_CACHE_DIR"
+
+_NO_PLATFORM = (
+    "no OpenCL platform found: `pip install pocl-binary-distribution` gives a CPU device, "
+    "or install your GPU vendor's OpenCL driver"
+)
+
+
+@dataclass(frozen=True)
+class Runtime:
+    """A device with its context and in-order queue."""
+
+    device: cl.Device
+    context: cl.Context
+    queue: cl.CommandQueue
+
+    @property
+    def label(self) -> str:
+        return device_label(self.device)
+
+    @property
+    def is_cpu(self) -> bool:
+        return bool(self.device.type & cl.device_type.CPU)
+
+
+def device_label(device: cl.Device) -> str:
+    return f"{device.platform.name.strip()}: {device.name.strip()}"
+
+
+def list_devices() -> list[cl.Device]:
+    """Every OpenCL device of every platform, in platform order."""
+    try:
+        platforms = cl.get_platforms()
+    except cl.Error:
+        raise GiError(_NO_PLATFORM) from None
+    devices: list[cl.Device] = []
+    for platform in platforms:
+        try:
+            devices.extend(platform.get_devices())
+        except cl.Error:
+            continue  # a platform with no usable device is skipped, not fatal
+    if not devices:
+        raise GiError(_NO_PLATFORM)
+    return devices
+
+
+def select_device(spec: str | None = None) -> cl.Device:
+    """The device named by `spec` (or `$GI_DEVICE`), else a GPU, else a CPU."""
+    devices = list_devices()
+    spec = spec if spec not in (None, "") else os.environ.get(DEVICE_ENV, "")
+    if spec:
+        if spec.isdigit():
+            index = int(spec)
+            if index >= len(devices):
+                raise GiError(
+                    f"device {index} does not exist: there are {len(devices)} "
+                    "(see `gi-bake devices`)"
+                )
+            return devices[index]
+        matches = [d for d in devices if spec.lower() in device_label(d).lower()]
+        if not matches:
+            raise GiError(f"no OpenCL device matches {spec!r} (see `gi-bake devices`)")
+        return matches[0]
+    for kind in (cl.device_type.GPU, cl.device_type.CPU):
+        for device in devices:
+            if device.type & kind:
+                return device
+    return devices[0]
+
+
+class Kernels:
+    """A built program whose kernels are made once and reused (`prg.name(queue, ...)`)."""
+
+    def __init__(self, program: cl.Program):
+        self.program = program
+        self._kernels: dict[str, cl.Kernel] = {}
+
+    def __getattr__(self, name: str) -> cl.Kernel:
+        if name.startswith("_"):
+            raise AttributeError(name)
+        if name not in self._kernels:
+            self._kernels[name] = cl.Kernel(self.program, name)
+        return self._kernels[name]
+
+
+_runtimes: dict[str, Runtime] = {}
+_programs: dict[tuple[int, str, str], Kernels] = {}
+
+
+def get_runtime(spec: str | None = None) -> Runtime:
+    """The cached runtime of the selected device (one context per device per process)."""
+    device = select_device(spec)
+    key = device_label(device) + f"#{device.int_ptr}"
+    if key not in _runtimes:
+        context = cl.Context([device])
+        _runtimes[key] = Runtime(device, context, cl.CommandQueue(context))
+    return _runtimes[key]
+
+
+def kernel_dir() -> Path:
+    """Where the .cl sources are: inside the installed package (the wheel ships them)."""
+    return Path(str(resources.files("gi.kernels")))
+
+
+_INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$', re.MULTILINE)
+
+
+def expand_source(name: str, seen: set[str] | None = None) -> str:
+    """The kernel file `name` with its `#include "x.cl"` lines inlined once each.
+
+    Inlining (instead of `-I`) makes the cache key cover every line that is compiled.
+    """
+    seen = set() if seen is None else seen
+    if name in seen:
+        return ""
+    seen.add(name)
+    path = kernel_dir() / name
+    try:
+        text = path.read_text()
+    except OSError:
+        raise GiError(f"kernel source {path} is missing: reinstall gi") from None
+    return _INCLUDE.sub(lambda m: expand_source(m.group(1), seen), text)
+
+
+def _cache_dir() -> Path:
+    root = os.environ.get(CACHE_ENV) or os.path.join(
+        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "gi"
+    )
+    return Path(root) / "kernels"
+
+
+def _binary_key(device: cl.Device, source: str, options: str) -> str:
+    identity = "\n".join(
+        [
+            device.platform.name,
+            device.platform.version,
+            device.name,
+            device.driver_version,
+            cl.VERSION_TEXT,
+            options,
+            source,
+        ]
+    )
+    return hashlib.sha256(identity.encode()).hexdigest()
+
+
+def build_options(defines: dict[str, int | float | str]) -> str:
+    # Fixed order so that equal settings give equal cache keys.
+    return " ".join(f"-D{k}={v}" for k, v in sorted(defines.items()))
+
+
+def get_program(
+    rt: Runtime, name: str, defines: dict[str, int | float | str] | None = None
+) -> Kernels:
+    """The built program of kernel file `name` with `-D` defines, from memory, disk or source."""
+    options = build_options(defines or {})
+    memo = (id(rt.context), name, options)
+    if memo in _programs:
+        return _programs[memo]
+    source = expand_source(name)
+    key = _binary_key(rt.device, source, options)
+    path = _cache_dir() / f"{key}.bin"
+    program = None
+    if path.is_file():
+        try:
+            program = cl.Program(rt.context, [rt.device], [path.read_bytes()]).build(options)
+        except cl.Error:
+            program = None  # stale or foreign binary: rebuild from source
+    if program is None:
+        try:
+            program = cl.Program(rt.context, source).build(options, devices=[rt.device])
+        except cl.RuntimeError as err:
+            raise GiError(f"OpenCL build of kernels/{name} failed on {rt.label}:\n{err}") from None
+        try:
+            write_bytes_atomic(path, program.get_info(cl.program_info.BINARIES)[0])
+        except OSError:
+            pass  # a read-only cache costs a rebuild next time, nothing more
+    _programs[memo] = Kernels(program)
+    return _programs[memo]
+
+
+def check_allocation(rt: Runtime, nbytes: int, setting: str) -> None:
+    """Refuse, before allocating, a buffer the device cannot hold, naming what to lower."""
+    limit = min(rt.device.max_mem_alloc_size, rt.device.global_mem_size // 2)
+    if nbytes > limit:
+        raise GiError(
+            f"needs a {nbytes / 2**20:.0f} MiB buffer but {rt.label} allows "
+            f"{limit / 2**20:.0f} MiB: lower {setting}"
+        )
+
+
+def to_device(rt: Runtime, array, writable: bool = False) -> cl.Buffer:
+    mf = cl.mem_flags
+    flags = (mf.READ_WRITE if writable else mf.READ_ONLY) | mf.COPY_HOST_PTR
+    return cl.Buffer(rt.context, flags, hostbuf=array)
+
+
+def device_buffer(rt: Runtime, nbytes: int) -> cl.Buffer:
+    return cl.Buffer(rt.context, cl.mem_flags.READ_WRITE, max(int(nbytes), 4))
+
+
+def spread(n: int, group: int = 8) -> tuple[tuple[int], tuple[int]]:
+    """(global, local) sizes for n work-items in small groups. Left to itself PoCL may put a
+    launch of an odd size into a few big groups and leave cores idle (measured: 2x slower)."""
+    return (-(-max(n, 1) // group) * group,), (group,)

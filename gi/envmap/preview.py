@@ -1,0 +1,28 @@
+"""Tone mapping and panoramas for preview PNGs (display only: no lighting is computed here)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gi.envmap.layout import Layout, direction_to_texel, equirect_directions
+
+
+def srgb_encode(linear: np.ndarray) -> np.ndarray:
+    x = np.clip(linear, 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+
+
+def tonemap(linear: np.ndarray, exposure: float) -> np.ndarray:
+    """uint8 sRGB of Reinhard x/(1+x) applied to exposure * linear RGB."""
+    x = np.maximum(np.nan_to_num(linear * exposure), 0.0)
+    return np.round(255 * srgb_encode(x / (1.0 + x))).astype(np.uint8)
+
+
+def panorama(layout: Layout, texels: np.ndarray, height: int = 128) -> np.ndarray:
+    """(height, 2 height, 3) equirect view of a map in any layout (nearest texel)."""
+    d = equirect_directions(height)
+    return texels[direction_to_texel(layout, d)]
+
+
+def panorama_directions(height: int = 128) -> np.ndarray:
+    return equirect_directions(height).reshape(-1, 3)

@@ -1,0 +1,335 @@
+"""Scene files in: glTF 2.0 (.gltf/.glb), OBJ + MTL and PLY, through trimesh.
+
+trimesh decodes buffers, accessors, images and the node graph. What it drops is read from the
+file itself: for glTF, the second UV set (TEXCOORD_1, the lightmap UVs), `KHR_lights_punctual`
+and `KHR_materials_emissive_strength`; for OBJ, the MTL emission `Ke` (and `Kd` in full
+precision). To tie trimesh's objects back to the glTF they came from, the JSON is rewritten
+before trimesh sees it: every node, material and primitive gets a name that carries its index,
+each primitive becomes its own mesh, and TEXCOORD_1 is renamed `_TEXCOORD_1` (trimesh keeps
+attributes that start with `_`).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import re
+import struct
+from pathlib import Path
+
+import numpy as np
+
+from gi.core.errors import GiError
+from gi.scene.model import Light, Material, Mesh, Scene, clean_mesh, normalize_rows
+
+SUFFIXES = (".gltf", ".glb", ".obj", ".ply")
+
+
+def load_scene_file(path: str | Path) -> Scene:
+    """Read a scene file; one-line GiError for anything that cannot be read."""
+    path = Path(path)
+    if not path.is_file():
+        raise GiError(f"{path}: no such file")
+    suffix = path.suffix.lower()
+    if suffix not in SUFFIXES:
+        raise GiError(f"{path}: unsupported scene type {suffix!r}: use {', '.join(SUFFIXES)}")
+    try:
+        if suffix in (".gltf", ".glb"):
+            scene = _load_gltf(path)
+        elif suffix == ".obj":
+            scene = _load_obj(path)
+        else:
+            scene = _load_ply(path)
+    except GiError as err:
+        raise GiError(f"{path}: {err}") from None
+    except Exception as err:  # trimesh and the decoders raise many kinds on broken files
+        text = str(err).strip().splitlines()
+        raise GiError(f"{path}: cannot read {suffix[1:]} ({type(err).__name__}"
+                      f"{': ' + text[0] if text else ''})") from None
+    if not scene.meshes:
+        raise GiError(f"{path}: the scene has no triangles to bake")
+    return scene
+
+
+# --- glTF ---------------------------------------------------------------------------------
+
+_GLB_MAGIC, _JSON, _BIN = 0x46546C67, 0x4E4F534A, 0x004E4942
+
+
+def split_glb(data: bytes) -> tuple[dict, bytes | None]:
+    if len(data) < 20:
+        raise GiError("the GLB is truncated")
+    magic, version, length = struct.unpack_from("<III", data, 0)
+    if magic != _GLB_MAGIC or version != 2:
+        raise GiError("not a glTF 2.0 binary (bad GLB header)")
+    if length > len(data):
+        raise GiError(f"the GLB is truncated ({len(data)} of {length} bytes)")
+    offset, tree, binary = 12, None, None
+    while offset + 8 <= length:
+        size, kind = struct.unpack_from("<II", data, offset)
+        chunk = data[offset + 8: offset + 8 + size]
+        if len(chunk) != size:
+            raise GiError("the GLB is truncated inside a chunk")
+        if kind == _JSON:
+            tree = json.loads(chunk.decode("utf-8"))
+        elif kind == _BIN and binary is None:
+            binary = chunk
+        offset += 8 + size
+    if tree is None:
+        raise GiError("the GLB has no JSON chunk")
+    return tree, binary
+
+
+def join_glb(tree: dict, binary: bytes | None) -> bytes:
+    text = json.dumps(tree).encode()
+    text += b" " * (-len(text) % 4)
+    chunks = struct.pack("<II", len(text), _JSON) + text
+    if binary is not None:
+        binary = binary + b"\0" * (-len(binary) % 4)
+        chunks += struct.pack("<II", len(binary), _BIN) + binary
+    return struct.pack("<III", _GLB_MAGIC, 2, 12 + len(chunks)) + chunks
+
+
+def _tag_gltf(tree: dict) -> dict:
+    """Rewrite the glTF JSON so trimesh's names say which node/primitive/material they are."""
+    tree = json.loads(json.dumps(tree))  # deep copy
+    nodes = tree.setdefault("nodes", [])
+    old_meshes = tree.get("meshes", [])
+    new_meshes, first_of = [], []
+    for m, mesh in enumerate(old_meshes):
+        first_of.append(len(new_meshes))
+        for p, prim in enumerate(mesh.get("primitives", [])):
+            attrs = prim.get("attributes", {})
+            if "TEXCOORD_1" in attrs:
+                attrs["_TEXCOORD_1"] = attrs.pop("TEXCOORD_1")
+            new_meshes.append({"name": f"gi-prim-{m}-{p}", "primitives": [prim]})
+    tree["meshes"] = new_meshes
+    for i in range(len(nodes)):
+        node = nodes[i]
+        node["name"] = f"gi-node-{i}"
+        if "mesh" in node:
+            m = node.pop("mesh")
+            count = len(old_meshes[m].get("primitives", []))
+            children = node.setdefault("children", [])
+            for p in range(count):
+                children.append(len(nodes))
+                nodes.append({"name": f"gi-node-{i}-p{p}", "mesh": first_of[m] + p})
+    for i, mat in enumerate(tree.get("materials", [])):
+        mat["name"] = f"gi-mat-{i}"
+    return tree
+
+
+def _srgb_to_linear(image) -> np.ndarray:
+    """(H, W, 3) linear float32 from an 8-bit sRGB PIL image (glTF colour textures are sRGB)."""
+    x = np.asarray(image.convert("RGB"), np.float32) / 255.0
+    return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+def _gltf_material(index: int, spec: dict, decoded, warnings: list[str]) -> Material:
+    pbr = spec.get("pbrMetallicRoughness", {})
+    name = spec.get("_gi_name") or f"material {index}"
+    albedo = np.asarray(pbr.get("baseColorFactor", [1, 1, 1, 1])[:3], float)
+    strength = spec.get("extensions", {}).get("KHR_materials_emissive_strength", {}).get(
+        "emissiveStrength", 1.0)
+    emission = np.asarray(spec.get("emissiveFactor", [0, 0, 0]), float) * float(strength)
+    textures = {}
+    for key, attr in (("baseColorTexture", "baseColorTexture"),
+                      ("emissiveTexture", "emissiveTexture")):
+        wanted = key in pbr or key in spec
+        image = getattr(decoded, attr, None) if decoded is not None else None
+        if wanted and image is None:
+            warnings.append(f"material {name!r}: its {key} could not be loaded: using the factor")
+        textures[key] = _srgb_to_linear(image) if image is not None else None
+    if spec.get("extensions", {}).get("KHR_materials_pbrSpecularGlossiness") and not pbr:
+        warnings.append(f"material {name!r}: specular-glossiness only: base colour taken as 1")
+    return Material(name, albedo, emission, textures["baseColorTexture"],
+                    textures["emissiveTexture"], bool(spec.get("doubleSided", False)))
+
+
+def _load_gltf(path: Path) -> Scene:
+    import trimesh
+
+    raw = path.read_bytes()
+    if path.suffix.lower() == ".glb":
+        tree, binary = split_glb(raw)
+        tagged = _tag_gltf(tree)
+        tm = trimesh.load(io.BytesIO(join_glb(tagged, binary)), file_type="glb",
+                          force="scene", merge_primitives=False)
+    else:
+        tree = json.loads(raw.decode("utf-8"))
+        tagged = _tag_gltf(tree)
+        tm = trimesh.load(io.BytesIO(json.dumps(tagged).encode()), file_type="gltf",
+                          force="scene", merge_primitives=False,
+                          resolver=trimesh.resolvers.FilePathResolver(str(path)))
+    warnings: list[str] = []
+    nodes = tree.get("nodes", [])
+    node_names = [n.get("name") or f"node {i}" for i, n in enumerate(nodes)]
+
+    # materials: the JSON's numbers, trimesh's decoded images (found by the tag in the name)
+    decoded: dict[int, object] = {}
+    for geom in tm.geometry.values():
+        mat = getattr(getattr(geom, "visual", None), "material", None)
+        match = re.fullmatch(r"gi-mat-(\d+)", getattr(mat, "name", "") or "")
+        if match:
+            decoded[int(match.group(1))] = mat
+    specs = tree.get("materials", [])
+    for i, spec in enumerate(specs):
+        spec["_gi_name"] = spec.get("name") or f"material {i}"
+    materials = [_gltf_material(i, s, decoded.get(i), warnings) for i, s in enumerate(specs)]
+    default_material = len(materials)
+    materials.append(Material("default", np.full(3, 1.0), np.zeros(3)))  # the glTF default
+
+    meshes: list[Mesh] = []
+    skipped_other = 0
+    for node_name in tm.graph.nodes_geometry:
+        transform, geom_name = tm.graph[node_name]
+        geom = tm.geometry[geom_name]
+        match = re.fullmatch(r"gi-prim-(\d+)-(\d+)", geom_name)
+        node_match = re.fullmatch(r"gi-node-(\d+)-p\d+", node_name)
+        if not hasattr(geom, "faces") or match is None:
+            skipped_other += 1
+            continue
+        m, p = int(match.group(1)), int(match.group(2))
+        prim = tree["meshes"][m]["primitives"][p]
+        owner = node_names[int(node_match.group(1))] if node_match else node_name
+        mesh = _world_mesh(geom, np.asarray(transform, float), owner,
+                           prim.get("material", default_material),
+                           "NORMAL" in prim.get("attributes", {}))
+        if (mesh := clean_mesh(mesh, warnings)) is not None:
+            meshes.append(mesh)
+    if skipped_other:
+        warnings.append(f"{skipped_other} primitives are points or lines: ignored")
+
+    lights = _gltf_lights(tree, tm, node_names)
+    return Scene(path.stem, meshes, materials, lights, warnings=warnings)
+
+
+def _world_mesh(geom, transform: np.ndarray, name: str, material: int,
+                has_normals: bool) -> Mesh:
+    v = np.asarray(geom.vertices, float)
+    positions = v @ transform[:3, :3].T + transform[:3, 3]
+    normals = np.zeros_like(v)  # none given: clean_mesh computes them in world space
+    if has_normals:
+        # normals transform by the inverse transpose (non-uniform scale, mirroring)
+        normals = normalize_rows(np.asarray(geom.vertex_normals, float)
+                                 @ np.linalg.inv(transform[:3, :3]))
+    faces = np.asarray(geom.faces, np.int64)
+    if np.linalg.det(transform[:3, :3]) < 0:
+        faces = faces[:, ::-1]  # a mirroring transform flips winding: keep the front side
+    uv0 = getattr(geom.visual, "uv", None)
+    uv0 = None if uv0 is None else np.column_stack([uv0[:, 0], 1.0 - uv0[:, 1]])
+    uv1 = getattr(geom, "vertex_attributes", {}).get("_TEXCOORD_1")
+    uv1 = None if uv1 is None else np.asarray(uv1, float).reshape(-1, 2)
+    return Mesh(name, positions, faces, normals, material, uv0, uv1)
+
+
+def _gltf_lights(tree: dict, tm, node_names: list[str]) -> list[Light]:
+    specs = tree.get("extensions", {}).get("KHR_lights_punctual", {}).get("lights", [])
+    lights = []
+    for i, node in enumerate(tree.get("nodes", [])):
+        ref = node.get("extensions", {}).get("KHR_lights_punctual", {}).get("light")
+        if ref is None:
+            continue
+        if not 0 <= ref < len(specs):
+            raise GiError(f"node {node_names[i]!r} refers to light {ref}, which does not exist")
+        spec = specs[ref]
+        kind = spec.get("type")
+        if kind not in ("directional", "point", "spot"):
+            raise GiError(f"light {ref} has unknown type {kind!r}")
+        transform = np.asarray(tm.graph.get(frame_to=f"gi-node-{i}")[0], float)
+        direction = transform[:3, :3] @ np.array([0.0, 0.0, -1.0])
+        spot = spec.get("spot", {})
+        lights.append(Light(
+            kind=kind,
+            color=np.asarray(spec.get("color", [1.0, 1.0, 1.0]), float),
+            intensity=float(spec.get("intensity", 1.0)),
+            position=transform[:3, 3].copy(),
+            direction=direction / np.linalg.norm(direction),
+            name=spec.get("name") or node_names[i],
+            range=spec.get("range"),
+            inner_cone=float(spot.get("innerConeAngle", 0.0)),
+            outer_cone=float(spot.get("outerConeAngle", np.pi / 4)),
+        ))
+    return lights
+
+
+# --- OBJ + MTL ----------------------------------------------------------------------------
+
+
+def _read_mtl(obj_path: Path, warnings: list[str]) -> dict[str, dict[str, np.ndarray]]:
+    """Kd and Ke of every material in the OBJ's mtllib files (trimesh drops Ke)."""
+    out: dict[str, dict[str, np.ndarray]] = {}
+    for line in obj_path.read_text(errors="replace").splitlines():
+        if not line.startswith("mtllib"):
+            continue
+        mtl = obj_path.parent / line.split(None, 1)[1].strip()
+        if not mtl.is_file():
+            warnings.append(f"{mtl.name}: missing material library: default materials used")
+            continue
+        current = None
+        for row in mtl.read_text(errors="replace").splitlines():
+            parts = row.split()
+            if not parts:
+                continue
+            key = parts[0].lower()
+            if key == "newmtl":
+                current = out.setdefault(" ".join(parts[1:]), {})
+            elif current is not None and key in ("kd", "ke") and len(parts) >= 2:
+                try:
+                    values = [float(x) for x in parts[1:4]]
+                except ValueError:
+                    raise GiError(f"{mtl.name}: bad {parts[0]} line {row.strip()!r}") from None
+                current[key] = np.resize(np.asarray(values), 3)
+    return out
+
+
+def _load_obj(path: Path) -> Scene:
+    import trimesh
+
+    warnings: list[str] = []
+    mtl = _read_mtl(path, warnings)
+    tm = trimesh.load(str(path), force="scene", group_material=True, process=False)
+    materials: list[Material] = []
+    index: dict[str, int] = {}
+    meshes: list[Mesh] = []
+    for geom_name, geom in tm.geometry.items():
+        if not hasattr(geom, "faces"):
+            warnings.append(f"{geom_name}: points or lines: ignored")
+            continue
+        mat = getattr(getattr(geom, "visual", None), "material", None)
+        mat_name = getattr(mat, "name", None) or "default"
+        if mat_name not in index:
+            props = mtl.get(mat_name, {})
+            kd = props.get("kd", np.full(3, 0.8))
+            ke = props.get("ke", np.zeros(3))
+            if not np.any(kd > 0):
+                warnings.append(f"material {mat_name!r} has no diffuse part (Kd 0): gi bakes "
+                                "it as a black diffuse surface")
+            image = getattr(mat, "image", None)
+            texture = _srgb_to_linear(image) if image is not None else None
+            index[mat_name] = len(materials)
+            materials.append(Material(mat_name, kd, ke, texture))
+        uv = getattr(geom.visual, "uv", None)
+        v = np.asarray(geom.vertices, float)
+        normals = np.asarray(geom.vertex_normals, float) if len(v) else np.zeros((0, 3))
+        mesh = Mesh(geom_name, v, np.asarray(geom.faces, np.int64), normals, index[mat_name],
+                    None if uv is None else np.column_stack([uv[:, 0], 1.0 - uv[:, 1]]))
+        if (mesh := clean_mesh(mesh, warnings)) is not None:
+            meshes.append(mesh)
+    return Scene(path.stem, meshes, materials, warnings=warnings)
+
+
+# --- PLY ----------------------------------------------------------------------------------
+
+
+def _load_ply(path: Path) -> Scene:
+    import trimesh
+
+    tm = trimesh.load(str(path), force="mesh", process=False)
+    warnings = ["PLY carries no materials: albedo 0.8 grey"]
+    v = np.asarray(tm.vertices, float)
+    mesh = Mesh(path.stem, v, np.asarray(tm.faces, np.int64),
+                np.asarray(tm.vertex_normals, float) if len(v) else np.zeros((0, 3)), 0)
+    mesh = clean_mesh(mesh, warnings)
+    return Scene(path.stem, [mesh] if mesh else [], [Material("default", np.full(3, 0.8),
+                                                              np.zeros(3))], warnings=warnings)

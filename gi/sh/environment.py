@@ -1,0 +1,107 @@
+"""The SH irradiance environment map of one environment (paper §4-5), end to end.
+
+environment map -> L_lm (eq. 6, gi.sh_project) -> window -> E(n) = sum L_lm A_lm(n) (eq. 8)
+This is what `gi-bake sh` runs; it only strings the stages together and writes their outputs.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from gi.envmap.load import EnvMap
+from gi.envmap.layout import texels_to_image
+from gi.core.fileio import write_exr, write_json_atomic, write_png
+from gi.envmap.preview import panorama, panorama_directions, tonemap
+from gi.core.runtime import Runtime
+from gi.sh.basis import coeff_count
+from gi.sh.irradiance import alm_table_analytic, alm_table_numeric, irradiance, pack_rgba
+from gi.sh.project import Projector
+from gi.sh.tables import ylm_dw_table
+from gi.sh.window import window_weights
+
+CONVENTION = (
+    "real orthonormal SH, index k = l(l+1)+m, z polar axis (cos theta = z, phi = atan2(y, x)), "
+    "no Condon-Shortley phase, evaluated on glTF world directions (+Y up); coefficients are "
+    "radiance L_lm = integral of L(w) Y_lm(w) dw; irradiance E(n) = sum_lm Ahat_l L_lm Y_lm(n); "
+    "lmax 2 equals three.js SphericalHarmonics3 / LightProbe order and scale"
+)
+
+
+@dataclass
+class SHResult:
+    env: EnvMap
+    lmax: int
+    coeffs: np.ndarray  # (K, 3) L_lm, unwindowed
+    window: np.ndarray  # (lmax + 1,) w_l
+    window_name: str
+    method: str
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def windowed(self) -> np.ndarray:
+        from gi.sh.basis import band_of
+
+        return self.coeffs * self.window[band_of(self.lmax)][:, None]
+
+    def to_json(self) -> dict:
+        return {
+            "lmax": self.lmax,
+            "convention": CONVENTION,
+            "coefficients": [[float(c) for c in row] for row in self.windowed],
+            "window": self.window_name,
+            "window_weights": [float(w) for w in self.window],
+            "layout": {"kind": self.env.layout.kind, "n": self.env.layout.n},
+        }
+
+
+def compute_sh(rt: Runtime, env: EnvMap, lmax: int, window: str = "none",
+               method: str = "onthefly") -> SHResult:
+    t0 = time.perf_counter()
+    coeffs = Projector(rt, env.layout, lmax, method).project(env.texels)
+    t1 = time.perf_counter()
+    w, name = window_weights(window, lmax, coeffs)
+    return SHResult(env, lmax, coeffs, w, name, method,
+                    {"projection_s": t1 - t0, "window_s": time.perf_counter() - t1})
+
+
+def write_sh_outputs(rt: Runtime, result: SHResult, out_dir: str | Path, alm_size: int = 64,
+                     alm_method: str = "analytic") -> list[Path]:
+    """sh.json, ylm_dw.exr, alm.exr (planar channels), alm_rgba.exr (packed) and preview.png."""
+    out = Path(out_dir)
+    lmax, k = result.lmax, coeff_count(result.lmax)
+    names = [f"Y{i}" for i in range(k)]
+    written = [out / "sh.json", out / "ylm_dw.exr", out / "alm.exr", out / "alm_rgba.exr",
+               out / "preview.png"]
+    write_json_atomic(written[0], result.to_json())
+
+    layout = result.env.layout
+    table = ylm_dw_table(rt, layout, lmax).ylm_dw  # (K, T)
+    write_exr(written[1], texels_to_image(table.T, layout), names)
+
+    if alm_method == "numeric":
+        alm = alm_table_numeric(rt, alm_size, lmax, layout)
+    else:
+        alm = alm_table_analytic(rt, alm_size, lmax)
+    from gi.envmap.layout import Layout
+
+    write_exr(written[2], texels_to_image(alm.T, Layout("paraboloid", alm_size)), names)
+    write_exr(written[3], pack_rgba(alm, alm_size))
+
+    write_png(written[4], preview_image(rt, result))
+    return written
+
+
+def preview_image(rt: Runtime, result: SHResult, height: int = 128) -> np.ndarray:
+    """The environment and its irradiance (shown as E/pi, a white diffuse surface's radiance)
+    side by side, as equirect panoramas with one exposure."""
+    env = panorama(result.env.layout, result.env.texels, height)
+    e = irradiance(rt, result.coeffs, result.lmax, panorama_directions(height), result.window)
+    e = e.reshape(height, 2 * height, 3) / np.pi
+    level = float(np.mean(np.maximum(e, 0)))
+    exposure = 1.0 / level if level > 0 else 1.0
+    gap = np.full((height, 4, 3), 255, np.uint8)
+    return np.concatenate([tonemap(env, exposure), gap, tonemap(e, exposure)], axis=1)

@@ -1,0 +1,92 @@
+"""Depth-buffer shadow maps for directional lights (paper §6.2; kernels/shadow_map.cl).
+
+`--shadows map` replaces the shadow ray of every directional light by a lookup in its map: the
+static triangles rasterised orthographically along the light, one depth per pixel. Its errors
+are the classic three, each tied to a setting: acne (a surface shadowing itself: `bias` too
+small), peter-panning (shadows detached from their casters: `bias` too large) and aliasing
+(jagged, misplaced edges: `resolution` too low; `pcf` softens them). Point, spot and area
+lights keep their shadow rays.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pyopencl as cl
+
+from gi.core.errors import GiError
+from gi.trace.ortho import bounding_sphere, ortho_frame, raster_sizes
+from gi.core.runtime import Runtime, check_allocation, device_buffer, get_program, to_device
+
+DIRECTIONAL = 0  # gi.direct.LIGHT_KIND["directional"]
+FAR = np.float32(np.inf).view(np.uint32)  # an empty pixel: nothing between light and scene
+
+
+@dataclass(frozen=True)
+class ShadowMapSettings:
+    resolution: int = 2048  # pixels along each side of the map
+    bias: float = 0.5  # depth bias in map pixels (on top of the receiver-plane bias)
+    pcf: int = 1  # percentage-closer filter radius: (2 pcf + 1)^2 taps
+
+    def check(self) -> "ShadowMapSettings":
+        if not 16 <= self.resolution <= 16384:
+            raise GiError(f"--shadow-map-resolution {self.resolution}: use 16 .. 16384")
+        if not (np.isfinite(self.bias) and self.bias >= 0):
+            raise GiError(f"--shadow-bias {self.bias}: a finite number of map pixels >= 0")
+        if not 0 <= self.pcf <= 8:
+            raise GiError(f"--shadow-pcf {self.pcf}: a filter radius of 0 .. 8 pixels")
+        return self
+
+
+@dataclass
+class ShadowMaps:
+    """One map per directional light, as plain arrays (they travel with a gi.passes.BakeJob)."""
+
+    frames: np.ndarray  # (M, 16) float32 ortho.cl frames
+    depth: np.ndarray  # (M, res * res) uint32: float bits of the nearest depth
+    index: np.ndarray  # (L,) int32: each light's map, -1 for lights that cast shadow rays
+    settings: ShadowMapSettings
+
+    @property
+    def resolution(self) -> int:
+        return self.settings.resolution
+
+
+def shadow_maps(rt: Runtime, triangles: np.ndarray, lights: np.ndarray,
+                settings: ShadowMapSettings) -> ShadowMaps:
+    """Rasterise (F, 3, 3) triangles into a map for each directional row of `lights`
+    (gi.direct.pack_lights)."""
+    settings.check()
+    res = settings.resolution
+    directional = np.nonzero(lights[:, 0] == DIRECTIONAL)[0] if len(lights) else np.zeros(0, int)
+    index = np.full(len(lights), -1, np.int32)
+    index[directional] = np.arange(len(directional))
+    check_allocation(rt, 4 * res * res, "--shadow-map-resolution")
+    centre, radius = bounding_sphere(triangles)
+    tris = to_device(rt, np.ascontiguousarray(triangles, np.float32))
+    prg = get_program(rt, "shadow_map.cl")
+    frames = np.zeros((len(directional), 16), np.float32)
+    depth = np.empty((len(directional), res * res), np.uint32)
+    buf = device_buffer(rt, 4 * res * res)
+    for m, row in enumerate(directional):
+        frames[m] = ortho_frame(lights[row, 7:10], centre, radius, res)
+        cl.enqueue_fill_buffer(rt.queue, buf, FAR, 0, 4 * res * res)
+        prg.shadow_rasterize(rt.queue, *raster_sizes(len(triangles)), tris,
+                             np.int32(len(triangles)), to_device(rt, frames[m]), buf)
+        cl.enqueue_copy(rt.queue, depth[m], buf)
+    return ShadowMaps(frames, depth, index, settings)
+
+
+def shadow_map_args(rt: Runtime, maps: ShadowMaps | None, light_count: int) -> tuple:
+    """direct.cl's shadow-map arguments on the device: every light casting rays when `maps`
+    is None or holds no map."""
+    if maps is None or not len(maps.frames):
+        index, frames, depth, res, bias, pcf = (np.full(max(light_count, 1), -1, np.int32),
+                                                np.zeros(16, np.float32),
+                                                np.zeros(1, np.uint32), 1, 0.0, 0)
+    else:
+        index, frames, depth = maps.index, maps.frames, maps.depth
+        res, bias, pcf = maps.resolution, maps.settings.bias, maps.settings.pcf
+    return (to_device(rt, index), to_device(rt, frames), to_device(rt, depth), np.int32(res),
+            np.float32(bias), np.int32(pcf))
