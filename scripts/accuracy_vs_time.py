@@ -22,16 +22,17 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from benchlib import median_time  # noqa: E402
+
 from gi.bake.settings import BakeSettings  # noqa: E402
-from gi.envmap.load import sky  # noqa: E402
-from gi.envmap.layout import Layout, directions, solid_angles  # noqa: E402
 from gi.core.fileio import write_bytes_atomic, write_text_atomic  # noqa: E402
 from gi.core.runtime import get_runtime, to_device  # noqa: E402
+from gi.envmap.layout import Layout, directions, solid_angles  # noqa: E402
+from gi.envmap.load import sky  # noqa: E402
+from gi.output.sweep import pareto_png, sweep, table  # noqa: E402
 from gi.scene.file import load_scene  # noqa: E402
 from gi.sh.irradiance import irradiance_f64  # noqa: E402
 from gi.sh.project import Projector  # noqa: E402
 from gi.sh.window import fibonacci_sphere, window_weights  # noqa: E402
-from gi.output.sweep import pareto_png, sweep, table  # noqa: E402
 
 LUM = np.array([0.2126, 0.7152, 0.0722])
 
@@ -117,9 +118,9 @@ def window_side() -> str:
 
 def target_side(rt) -> tuple[str, str]:
     from gi.bake.adaptive import bake_to_target
-    from gi.scene.builtin import load_builtin
     from gi.bake.plan import make_plan
     from gi.output.sweep import analytic_reference
+    from gi.scene.builtin import load_builtin
 
     base = BakeSettings(resolution=64, directions=16, estimator="uniform", light_samples=4)
     rows = ["| target | seconds | rays | rounds | directions (min..max) | estimated max | "
@@ -144,8 +145,8 @@ def target_side(rt) -> tuple[str, str]:
 
 def budget_side(rt) -> tuple[str, str]:
     from gi.bake.adaptive import bake_in_budget, estimated_error
-    from gi.scene.builtin import load_builtin
     from gi.output.sweep import converged_reference
+    from gi.scene.builtin import load_builtin
 
     base = BakeSettings(resolution=128, directions=16)
     texel, ref = converged_reference(rt, lambda: load_builtin(BUDGET_SCENE), base, None)

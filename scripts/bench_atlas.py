@@ -21,11 +21,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from benchlib import command_line, publish  # noqa: E402
+
 from gi.atlas.raster import rasterize  # noqa: E402
 from gi.atlas.uv import XATLAS_MAX_TRIANGLES, UVSettings, lightmap_layouts  # noqa: E402
-from gi.scene.builtin import load_builtin  # noqa: E402
-from benchlib import command_line, publish  # noqa: E402
 from gi.core.runtime import get_runtime  # noqa: E402
+from gi.scene.builtin import load_builtin  # noqa: E402
 from gi.scene.model import Material, Mesh, Scene  # noqa: E402
 
 

@@ -19,10 +19,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchlib import command_line, publish  # noqa: E402
+
 from gi.bake import BakeSettings, bake  # noqa: E402
 from gi.bake.samples import ray_offset
-from gi.scene.builtin import load_builtin  # noqa: E402
 from gi.core.runtime import device_buffer, get_program, get_runtime, spread  # noqa: E402
+from gi.scene.builtin import load_builtin  # noqa: E402
 from gi.trace.bvh import build_bvh  # noqa: E402
 
 

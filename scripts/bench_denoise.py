@@ -20,6 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from benchlib import command_line, publish  # noqa: E402
+
 from gi.bake import BakeSettings, bake  # noqa: E402
 from gi.bake.denoise import denoise_lightmap  # noqa: E402
 from gi.core.runtime import get_runtime  # noqa: E402

@@ -19,8 +19,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from benchlib import command_line, median_time, publish  # noqa: E402
+
 from gi.bake import BakeSettings, bake  # noqa: E402
-from gi.bake.distributed import BATCH_DIRECTIONS, TILE_TEXELS, dask_client, executor  # noqa: E402
+from gi.bake.distributed import BATCH_DIRECTIONS, TILE_TEXELS, dask_client, dask_passes  # noqa: E402
 from gi.core.runtime import get_runtime  # noqa: E402
 from gi.scene.file import load_scene  # noqa: E402
 
@@ -50,13 +51,13 @@ def main() -> None:
             made = []
 
             def dist():
-                ex = executor(client)
+                factory = dask_passes(client)
 
-                def make(rt_, job, bvh):
-                    made.append(ex(rt_, job, bvh))
+                def make(rt_, job, bvh, samples):
+                    made.append(factory(rt_, job, bvh, samples))
                     return made[-1]
 
-                runs["dist"] = bake(rt, load_scene(args.scene), settings, executor=make)
+                runs["dist"] = bake(rt, load_scene(args.scene), settings, passes=make)
 
             t = median_time(dist, args.repeat)
             same = np.array_equal(runs["dist"].irradiance, ref.irradiance)

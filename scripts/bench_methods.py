@@ -24,8 +24,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from benchlib import command_line, publish  # noqa: E402
-from gi.core.color import LUMINANCE  # noqa: E402
+
 from gi.bake import BakeSettings, bake
+from gi.core.color import LUMINANCE  # noqa: E402
 from gi.core.runtime import get_runtime  # noqa: E402
 from gi.scene.file import load_scene  # noqa: E402
 

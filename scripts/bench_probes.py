@@ -22,13 +22,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchlib import command_line, median_time, publish  # noqa: E402
+
 from gi.atlas.raster import triangle_arrays  # noqa: E402
 from gi.bake import BakeSettings, bake  # noqa: E402
-from gi.scene.builtin import load_builtin  # noqa: E402
-from gi.probes.capture import Capturer  # noqa: E402
-from gi.envmap.layout import Layout, directions, solid_angles  # noqa: E402
-from gi.envmap.environment import environment_texels  # noqa: E402
 from gi.core.runtime import get_runtime  # noqa: E402
+from gi.envmap.environment import environment_texels  # noqa: E402
+from gi.envmap.layout import Layout, directions, solid_angles  # noqa: E402
+from gi.probes.capture import Capturer  # noqa: E402
+from gi.scene.builtin import load_builtin  # noqa: E402
 from gi.sh.basis import basis_f64  # noqa: E402
 
 

@@ -22,9 +22,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from gi.envmap.layout import Layout, directions, solid_angles  # noqa: E402
 from benchlib import command_line, median_time, publish  # noqa: E402
+
 from gi.core.runtime import get_runtime, to_device  # noqa: E402
+from gi.envmap.layout import Layout, directions, solid_angles  # noqa: E402
 from gi.sh.basis import basis_f64, coeff_count  # noqa: E402
 from gi.sh.irradiance import alm_table_analytic, alm_table_numeric  # noqa: E402
 from gi.sh.project import Projector, project_f64  # noqa: E402

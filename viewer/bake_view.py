@@ -13,13 +13,13 @@ lightmap only: no direct-only lightmap, no probes).
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from gi.core.errors import GiError
+from gi.output.folder import BakeFolder
 
 from .shaders import DISPLAY, SH_IRRADIANCE, set_sh_uniforms
 
@@ -144,52 +144,27 @@ class BakeScene:
     vertex_emission: np.ndarray | None = None
 
 
-def _read(path: Path):
-    from gi.core.fileio import read_image
-
-    if not path.is_file():
-        raise GiError(f"{path.parent}: no {path.name}: give a folder written by `gi-bake bake`")
-    return read_image(path)
-
-
-def load_bake(folder: Path) -> BakeScene:
-    from gi.core.fileio import read_image_channels
-
-    try:
-        with np.load(folder / "texels.npz") as z:
-            tri_pos, tri_uv = z["tri_pos"], z["tri_uv"]
-            w, h = int(z["width"]), int(z["height"])
-        report = json.loads((folder / "report.json").read_text())
-    except (OSError, KeyError, ValueError) as err:
-        raise GiError(f"{folder}: the bake's files are broken ({err}): bake it again") from None
-    lightmap = _read(folder / "lightmap.exr")
+def load_bake(path: Path) -> BakeScene:
+    folder = BakeFolder(path)
+    t = folder.texels()
+    tri_pos, tri_uv, w, h = t.tri_pos, t.tri_uv, t.width, t.height
+    eye, target, exposure = folder.camera()
     e1, e2 = tri_pos[:, 1] - tri_pos[:, 0], tri_pos[:, 2] - tri_pos[:, 0]
     face_n = np.cross(e1, e2)
     face_n /= np.maximum(np.linalg.norm(face_n, axis=1, keepdims=True), 1e-30)
-    cam = report.get("camera", {})
     scene = BakeScene(
         tri_pos.reshape(-1, 3), np.repeat(face_n, 3, axis=0), (tri_uv / [w, h]).reshape(-1, 2),
-        lightmap, _read(folder / "direct.exr"), _read(folder / "albedo.exr"),
-        _read(folder / "emission.exr"), read_image_channels(folder / "chart.exr", 1)[..., 0],
-        (tuple(cam.get("eye", (0, 0, 3))), tuple(cam.get("target", (0, 0, 0)))),
-        float(cam.get("exposure", 1.0)))
-    if (folder / "alm_rgba.exr").is_file() and (folder / "probes.json").is_file():
-        scene.alm_rgba = read_image_channels(folder / "alm_rgba.exr", 4)
+        folder.image("lightmap"), folder.image("direct"), folder.image("albedo"),
+        folder.image("emission"), folder.image("chart"),
+        (tuple(eye), tuple(target)), exposure)
+    if folder.file("alm_rgba.exr").is_file() and folder.has_probes():
+        scene.alm_rgba = folder.image("alm_rgba")
         scene.alm_m = scene.alm_rgba.shape[1] // 2
-        from gi.probes.grid import read_probes
-
-        try:
-            probes = read_probes(folder / "probes.json")
-        except (OSError, KeyError, ValueError) as err:
-            raise GiError(f"{folder}: probes.json is broken ({err}): bake it again") from None
-        if (folder / "dynamic.npz").is_file():
-            with np.load(folder / "dynamic.npz") as z:
-                for i in range(int(z["count"])):
-                    pos = z[f"positions_{i}"]
-                    centre = (pos.min(axis=0) + pos.max(axis=0)) / 2
-                    scene.dynamic.append(DynamicMesh(
-                        str(z[f"name_{i}"]), pos, z[f"normals_{i}"], z[f"albedo_{i}"],
-                        z[f"emission_{i}"], probes.irradiance_coeffs_at(centre)))
+        probes = folder.probes()
+        for m in folder.dynamic_meshes():
+            centre = (m.positions.min(axis=0) + m.positions.max(axis=0)) / 2
+            scene.dynamic.append(DynamicMesh(m.name, m.positions, m.normals, m.albedo,
+                                             m.emission, probes.irradiance_coeffs_at(centre)))
         lo, hi = scene.positions.min(axis=0), scene.positions.max(axis=0)
         scene.static_coeffs = probes.irradiance_coeffs_at((lo + hi) / 2)
     return scene
@@ -201,8 +176,8 @@ def load_glb(path: Path) -> BakeScene:
 
     from PIL import Image
 
-    from gi.scene.io import split_glb
     from gi.scene.file import load_scene
+    from gi.scene.io import split_glb
 
     data = path.read_bytes()
     tree, blob = split_glb(data)

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from gi.core.errors import GiError
+from gi.output.folder import BakeFolder
 
 from .camera import Camera, gl_matrix, parse_camera
 
@@ -36,7 +37,7 @@ def load_view(source, exposure: float | None, mode: str = "full", grid: bool = F
         if not path.is_file():
             raise GiError(f"{path}: no such file")
         scene = load_glb(path)
-    elif (path / "lightmap.exr").is_file() or (path / "texels.npz").is_file():
+    elif BakeFolder(path).looks_like_bake():
         scene = load_bake(path)
     elif (path / "sh.json").is_file():
         sh = load_sh_scene(path)

@@ -69,7 +69,7 @@ def rasterize(rt: Runtime, scene: Scene, layout: AtlasLayout) -> Atlas:
     if n >= 0xFFFFFF:
         raise GiError(f"{n} triangles in one atlas: at most 16,777,214 (use per-object atlases)")
     need = atlas_memory(w, h)
-    check_allocation(rt, need, "--texel-density or --resolution")
+    check_allocation(rt, need, "UVSettings.texel_density or UVSettings.resolution")
     pos, nrm, mat = triangle_arrays(scene, layout)
     table = np.stack([np.stack([m.albedo, m.emission]) for m in scene.materials]).astype(
         np.float32)

@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 
 from gi.atlas.raster import Atlas, atlas_memory, overlapping_texels
+from gi.atlas.seams import Seams
 from gi.atlas.uv import DEFAULT_RESOLUTION, UVSettings, side_from_density
 from gi.core.fileio import write_exr, write_json_atomic, write_png
 from gi.scene.model import Scene
-from gi.atlas.seams import Seams
 
 
 def scene_summary(scene: Scene, settings: UVSettings) -> list[str]:

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gi.core.errors import GiError
+from gi.core.errors import GiError, SettingError
 from gi.core.isolate import run_isolated
 from gi.scene.model import Mesh, Scene, triangle_areas
 
@@ -62,11 +62,14 @@ class UVSettings:
 
     def check(self) -> "UVSettings":
         if self.texel_density is not None and not (0 < self.texel_density < 1e7):
-            raise GiError(f"texel density {self.texel_density} must be positive")
+            raise SettingError("UVSettings.texel_density", self.texel_density,
+                               "a texel density must be positive")
         if not 8 <= self.resolution <= MAX_ATLAS_SIDE:
-            raise GiError(f"resolution {self.resolution} is out of range: use 8..{MAX_ATLAS_SIDE}")
+            raise SettingError("UVSettings.resolution", self.resolution,
+                               f"out of range: use 8..{MAX_ATLAS_SIDE}")
         if self.padding < 2:
-            raise GiError(f"padding {self.padding} is too small: bilinear filtering needs 2")
+            raise SettingError("UVSettings.padding", self.padding,
+                               "too small: bilinear filtering needs 2")
         return self
 
 
@@ -134,7 +137,7 @@ def side_from_density(meshes: list[Mesh], density: float) -> int:
     area = sum(_surface_area(m) for m in meshes)
     side = int(np.ceil(np.sqrt(area) * density * 1.3))  # ~75% packing efficiency
     if side > MAX_ATLAS_SIDE:
-        raise GiError(f"texel density {density}/m needs a {side}^2 atlas: lower --texel-density")
+        raise GiError(f"texel density {density}/m needs a {side}^2 atlas: lower UVSettings.texel_density")
     return max(side, 8)
 
 
@@ -170,7 +173,7 @@ def xatlas_layout(group: list[tuple[int, Mesh]], settings: UVSettings) -> AtlasL
         side_from_density(meshes, settings.texel_density)  # refuses absurd densities
         atlas = _xatlas_pack(meshes, settings, settings.texel_density, 0)
         if atlas.atlas_count > 1:
-            raise GiError("the charts do not fit one atlas: lower --texel-density")
+            raise GiError("the charts do not fit one atlas: lower UVSettings.texel_density")
     else:
         res = settings.resolution
         area = sum(_surface_area(m) for m in meshes)
@@ -181,7 +184,7 @@ def xatlas_layout(group: list[tuple[int, Mesh]], settings: UVSettings) -> AtlasL
                 break
             density *= 0.85
         else:
-            raise GiError(f"the charts do not fit one {res}x{res} atlas: raise --resolution")
+            raise GiError(f"the charts do not fit one {res}x{res} atlas: raise UVSettings.resolution")
     w, h = atlas.width, atlas.height
     mesh_ids, face_ids, uvs, charts = [], [], [], []
     chart_base = 0
@@ -263,7 +266,7 @@ def triangle_pair_layout(group: list[tuple[int, Mesh]], settings: UVSettings,
     side = per_row * (cell + pad)
     if side > MAX_ATLAS_SIDE:
         raise GiError(f"{faces_total} triangles at {cell} texels a cell need a {side}^2 atlas: "
-                      "lower --texel-density or --resolution")
+                      "lower UVSettings.texel_density or UVSettings.resolution")
     k = np.arange(faces_total)
     c = k // 2
     x0 = (c % per_row) * (cell + pad) + pad / 2

@@ -32,8 +32,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from gi.bake.bounces import radiosity
-from gi.bake.leak_guard import fill_rejected
 from gi.bake.cache import StageCache
+from gi.bake.leak_guard import fill_rejected
 from gi.bake.passes import DevicePasses, Progress, direct_rays
 from gi.bake.pipeline import BakeResult, bake, direct_stage
 from gi.bake.plan import Plan

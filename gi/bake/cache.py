@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from gi.bake.plan import Plan
+from gi.bake.settings import BakeSettings
 from gi.core.fileio import write_bytes_atomic
 from gi.scene.model import Scene
 
@@ -33,14 +35,14 @@ def _update_geometry(h, scene: Scene) -> None:
         h.update(b"-" if m.uv1 is None else np.ascontiguousarray(m.uv1).tobytes())
 
 
-def atlas_key(scene: Scene, settings) -> str:
+def atlas_key(scene: Scene, settings: BakeSettings) -> str:
     h = hashlib.sha256(VERSION.encode())
     _update_geometry(h, scene)
     h.update(json.dumps([settings.texel_density, settings.resolution, settings.padding]).encode())
     return h.hexdigest()[:32]
 
 
-def record_key(scene: Scene, settings, atlas: str) -> str:
+def record_key(scene: Scene, settings: BakeSettings, atlas: str) -> str:
     h = hashlib.sha256(atlas.encode())
     for m in scene.static_meshes:  # which triangles reflect from both sides
         h.update(bytes([scene.materials[m.material].double_sided]))
@@ -53,9 +55,35 @@ def record_key(scene: Scene, settings, atlas: str) -> str:
     return h.hexdigest()[:32]
 
 
-def bake_key(scene: Scene, settings, plan, extra: dict | None = None) -> str:
-    from gi.probes.grid import scene_key
+def scene_key(scene: Scene, settings: BakeSettings) -> str:
+    """A hash of everything a probe sees: static geometry, materials, lights, environment and
+    the bake settings (which shape the baked radiance). Dynamic meshes are left out."""
+    h = hashlib.sha256()
+    for m in scene.static_meshes:
+        h.update(m.name.encode())
+        h.update(np.ascontiguousarray(m.positions, np.float64).tobytes())
+        h.update(np.ascontiguousarray(m.faces, np.int64).tobytes())
+        h.update(str(m.material).encode())
+    for mat in scene.materials:
+        h.update(np.concatenate([mat.albedo, mat.emission]).tobytes())
+        for tex in (mat.albedo_texture, mat.emission_texture):
+            h.update(b"-" if tex is None else hashlib.sha256(tex.tobytes()).digest())
+        h.update(bytes([mat.double_sided]))
+    for light in scene.lights:
+        h.update(json.dumps([light.kind, light.intensity, light.range, light.inner_cone,
+                             light.outer_cone]).encode())
+        h.update(np.concatenate([light.color, light.position, light.direction]).tobytes())
+    env = scene.environment
+    h.update(json.dumps([env.kind, env.map_path, env.intensity]).encode())
+    h.update(np.concatenate([env.color, env.zenith, env.horizon, env.ground]).tobytes())
+    if env.map_path:
+        h.update(hashlib.sha256(Path(env.map_path).read_bytes()).digest())
+    h.update(json.dumps(asdict(settings), sort_keys=True, default=str).encode())
+    return h.hexdigest()
 
+
+def bake_key(scene: Scene, settings: BakeSettings, plan: Plan,
+             extra: dict | None = None) -> str:
     h = hashlib.sha256(scene_key(scene, settings).encode())
     if extra and any(v is not None for v in extra.values()):
         h.update(json.dumps(extra, sort_keys=True).encode())

@@ -24,7 +24,7 @@ def _filter(image: np.ndarray) -> np.ndarray:
     try:
         import pyoidn
     except ImportError:  # a dependency of gi-toolkit, so only a broken install lands here
-        raise GiError("--denoise needs pyoidn (pip install pyoidn)") from None
+        raise GiError("denoising (BakeSettings.denoise) needs pyoidn: pip install pyoidn") from None
     return pyoidn.denoise(np.ascontiguousarray(image, np.float32),
                           filter_type=pyoidn.OIDN_FILTER_TYPE_RT_LIGHTMAP)
 

@@ -33,10 +33,10 @@ from contextlib import contextmanager
 import numpy as np
 import pyopencl as cl
 
-from gi.core.runtime import get_runtime, list_devices
-from gi.core.errors import GiError, SettingError
-from gi.bake.passes import (BakeJob, DevicePasses, PassesFactory, Progress, gather_rays)
+from gi.bake.passes import BakeJob, DevicePasses, PassesFactory, Progress, gather_rays
 from gi.bake.record import Record
+from gi.core.errors import GiError, SettingError
+from gi.core.runtime import get_runtime, list_devices
 from gi.trace.bvh import bvh_to_host
 
 TILE_TEXELS = 16384
@@ -180,7 +180,7 @@ def dask_client(address: str | None = None, workers: int | None = None):
             client = Client(address, timeout=CONNECT_TIMEOUT_S)
         else:
             if workers is None or workers < 1:
-                raise GiError(f"--workers {workers}: at least 1")
+                raise SettingError("workers", workers, "at least 1")
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                    dashboard_address=None, silence_logs=logging.ERROR)
             client = Client(cluster)

@@ -10,10 +10,10 @@ from __future__ import annotations
 import numpy as np
 import pyopencl as cl
 
+from gi.bake.record import landing_valid, record_bytes
 from gi.core.errors import GiError
 from gi.core.runtime import (Runtime, check_allocation, device_buffer, get_program, spread,
                              to_device)
-from gi.bake.record import landing_valid, record_bytes
 
 ESTIMATORS = {"cosine": 0, "uniform": 1}
 GLOBAL_DIRECTIONS = 2  # gather_bounce's mode for gi.peel's records
@@ -31,7 +31,7 @@ def trace_record(rt: Runtime, bvh, samples, layout, two_sided: np.ndarray, eps: 
     first, count = texels if texels is not None else (0, len(samples.position))
     j0, jn = batch if batch is not None else (0, directions)
     need = record_bytes(count, jn)
-    check_allocation(rt, need, "--directions or --resolution")
+    check_allocation(rt, need, "BakeSettings.directions or BakeSettings.resolution")
     prg = get_program(rt, "gather.cl")
     record = device_buffer(rt, need)
     order = to_device(rt, np.ascontiguousarray(bvh.order, np.uint32))

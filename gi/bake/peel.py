@@ -24,11 +24,11 @@ from dataclasses import dataclass
 import numpy as np
 import pyopencl as cl
 
-from gi.core.errors import GiError
 from gi.bake.record import landing_valid, record_bytes
-from gi.trace.ortho import bounding_sphere, ortho_frame, raster_sizes
+from gi.core.errors import SettingError
 from gi.core.runtime import (Runtime, check_allocation, device_buffer, get_program, spread,
                              to_device)
+from gi.trace.ortho import bounding_sphere, ortho_frame, raster_sizes
 
 
 @dataclass(frozen=True)
@@ -38,9 +38,9 @@ class PeelSettings:
 
     def check(self) -> "PeelSettings":
         if not 16 <= self.resolution <= 8192:
-            raise GiError(f"--peel-resolution {self.resolution}: use 16 .. 8192")
+            raise SettingError("PeelSettings.resolution", self.resolution, "use 16 .. 8192")
         if not 1 <= self.layers <= 256:
-            raise GiError(f"--peel-layers {self.layers}: use 1 .. 256")
+            raise SettingError("PeelSettings.layers", self.layers, "use 1 .. 256")
         return self
 
 
@@ -73,8 +73,8 @@ def peel_record(rt: Runtime, triangles: np.ndarray, samples, layout, two_sided: 
     settings.check()
     res, layers = settings.resolution, settings.layers
     texels, n = len(samples.position), len(directions)
-    check_allocation(rt, record_bytes(texels, n), "--directions or --resolution")
-    check_allocation(rt, 4 * res * res * layers, "--peel-resolution or --peel-layers")
+    check_allocation(rt, record_bytes(texels, n), "BakeSettings.directions or BakeSettings.resolution")
+    check_allocation(rt, 4 * res * res * layers, "PeelSettings.resolution or PeelSettings.layers")
     prg = get_program(rt, "peel.cl")
     q = rt.queue
     tris = np.ascontiguousarray(triangles, np.float32)

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from gi.envmap.layout import Layout, detect_layout, directions, image_to_texels
 from gi.core.fileio import read_image
+from gi.envmap.layout import Layout, detect_layout, directions, image_to_texels
 
 
 @dataclass(frozen=True)

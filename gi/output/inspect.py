@@ -23,7 +23,11 @@ from pathlib import Path
 import numpy as np
 
 from gi.core.color import LUMINANCE
-from gi.core.errors import GiError
+from gi.core.errors import GiError, SettingError
+from gi.core.fileio import atomic_path
+from gi.output.folder import BakeFolder
+from gi.probes.grid import ProbeSet
+from gi.sh.irradiance import irradiance_f64
 
 SHOW = ("irradiance", "error", "variance", "charts", "probes", "rejected")
 CMAP = {"irradiance": "inferno", "error": "viridis", "variance": "magma", "rejected": "cividis"}
@@ -32,7 +36,7 @@ TITLE = {"irradiance": "E (luminance)", "error": "relative standard error of E",
 
 
 @dataclass
-class BakeFolder:
+class InspectedBake:
     """The parts of a bake's output folder that inspect draws."""
 
     tri_pos: np.ndarray  # (F, 3, 3) layout triangles
@@ -45,35 +49,19 @@ class BakeFolder:
     chart: np.ndarray  # (H, W) chart id, -1 in gutters
     eye: np.ndarray
     target: np.ndarray
-    probes_path: Path
     rejected: np.ndarray | None = None  # (T,) bool: texels the leak guard rejected
 
 
-def read_bake(folder: str | Path) -> BakeFolder:
-    import json
-
-    from gi.core.fileio import read_image, read_image_channels
-
-    folder = Path(folder)
-    if not (folder / "texels.npz").is_file():
-        raise GiError(f"{folder}: not a gi-bake output folder (no texels.npz)")
-    try:
-        with np.load(folder / "texels.npz") as z:
-            tri_pos, tri_uv = z["tri_pos"], z["tri_uv"]
-            width, height, texel = int(z["width"]), int(z["height"]), z["texel"]
-            rejected = z["rejected"] if "rejected" in z.files else np.zeros(len(texel), bool)
-        lightmap = read_image(folder / "lightmap.exr")
-        error = read_image(folder / "error.exr")[..., 0]
-        chart = read_image_channels(folder / "chart.exr", 1)[..., 0]
-        camera = json.loads((folder / "report.json").read_text())["camera"]
-    except (OSError, ValueError, KeyError) as err:
-        raise GiError(f"{folder}: a damaged bake folder ({err}); bake it again") from None
-    return BakeFolder(tri_pos, tri_uv, width, height, texel, lightmap, error, chart,
-                      np.asarray(camera["eye"], float), np.asarray(camera["target"], float),
-                      folder / "probes.json", rejected)
+def read_bake(path: str | Path) -> InspectedBake:
+    folder = BakeFolder(path)
+    t = folder.texels()
+    eye, target, _ = folder.camera()
+    return InspectedBake(t.tri_pos, t.tri_uv, t.width, t.height, t.texel,
+                         folder.image("lightmap"), folder.image("error"), folder.image("chart"),
+                         eye, target, t.rejected)
 
 
-def quantity(bake: BakeFolder, show: str) -> np.ndarray:
+def quantity(bake: InspectedBake, show: str) -> np.ndarray:
     """(H, W) the scalar a --show draws, per atlas texel."""
     lum = bake.lightmap @ LUMINANCE
     if show in ("irradiance", "probes"):
@@ -89,7 +77,7 @@ def quantity(bake: BakeFolder, show: str) -> np.ndarray:
         if bake.rejected is not None:
             out[bake.texel[bake.rejected]] = 1.0
         return out.reshape(bake.height, bake.width)
-    raise GiError(f"--show {show!r}: use one of {', '.join(SHOW)}")
+    raise SettingError("show", show, f"use one of {', '.join(SHOW)}")
 
 
 LOG_SCALE = ("irradiance", "variance", "probes")  # span decades: a sun patch beside shade
@@ -146,12 +134,10 @@ def colour_image(values: np.ndarray, show: str, scale: Scale) -> np.ndarray:
 
 def probe_irradiance(coeffs: np.ndarray, lmax: int, normals: np.ndarray) -> np.ndarray:
     """(N,) luminance of E(n) of one probe at `normals` (paper eq. 8)."""
-    from gi.sh.irradiance import irradiance_f64
-
     return irradiance_f64(np.asarray(coeffs, float), lmax, normals) @ LUMINANCE
 
 
-def probe_spheres(probes, bake: BakeFolder, scale: Scale) -> list:
+def probe_spheres(probes: ProbeSet, bake: InspectedBake, scale: Scale) -> list:
     """A small sphere per probe, each point coloured by E at its normal on `scale`; probes
     inside geometry are left out (they take no part in lighting)."""
     import matplotlib
@@ -185,21 +171,16 @@ def inspect_bake(folder: str | Path, show: str, screenshot: str | Path | None = 
                  size: tuple[int, int] = (960, 720)) -> Path | None:
     """Draw the bake in `folder` coloured by `show`; a PNG when `screenshot` is given."""
     if show not in SHOW:
-        raise GiError(f"--show {show!r}: use one of {', '.join(SHOW)}")
+        raise SettingError("show", show, f"use one of {', '.join(SHOW)}")
     if screenshot is not None and Path(screenshot).suffix.lower() != ".png":
-        raise GiError(f"--screenshot {screenshot}: give a .png path")
+        raise SettingError("screenshot", str(screenshot), "give a .png path")
     bake = read_bake(folder)
     probes = None
     if show == "probes":
-        from gi.probes.grid import read_probes
-
-        if not bake.probes_path.is_file():
+        probes = BakeFolder(folder).probes()
+        if probes is None:
             raise GiError(f"{folder}: no probes.json (the scene has no dynamic mesh and no "
                           "requested probe)")
-        try:
-            probes = read_probes(bake.probes_path)
-        except (OSError, ValueError, KeyError, TypeError) as err:
-            raise GiError(f"{bake.probes_path}: damaged ({err})") from None
     _use_egl_without_display(screenshot is not None)
     import pyvista as pv
 
@@ -232,8 +213,6 @@ def inspect_bake(folder: str | Path, show: str, screenshot: str | Path | None = 
     if screenshot is None:
         plotter.show(title=f"gi-bake inspect {folder} --show {show}")
         return None
-    from gi.core.fileio import atomic_path
-
     with atomic_path(screenshot) as tmp:
         plotter.screenshot(str(tmp))
     plotter.close()

@@ -8,9 +8,10 @@ import csv
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from gi.core.errors import GiError
-from gi.core.fileio import read_image
+from gi.output.folder import BakeFolder
 
 
 def read_points(path: Path) -> np.ndarray:
@@ -60,21 +61,14 @@ def closest_barycentric(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
     return bary / np.maximum(bary.sum(axis=1, keepdims=True), 1e-300)
 
 
-def sample_points(folder: Path, points_csv: Path) -> np.ndarray:
+def sample_points(folder: BakeFolder, points_csv: Path) -> np.ndarray:
     """(n, 6) rows x, y, z, E_r, E_g, E_b."""
-    from scipy.spatial import cKDTree
-
-    texels_path, lightmap_path = folder / "texels.npz", folder / "lightmap.exr"
-    for p in (texels_path, lightmap_path):
-        if not p.is_file():
-            raise GiError(f"{folder}: no {p.name}: give a folder written by `gi-bake bake`")
     pts = read_points(points_csv)
-    with np.load(texels_path) as z:
-        position, triangle = z["position"], z["triangle"]
-        tri_uv, tri_pos = z["tri_uv"].astype(float), z["tri_pos"].astype(float)
-    lightmap = read_image(lightmap_path)
-    _, nearest = cKDTree(position).query(pts)
-    tri = triangle[nearest]
+    texels = folder.texels()
+    lightmap = folder.image("lightmap")
+    _, nearest = cKDTree(texels.position).query(pts)
+    tri = texels.triangle[nearest]
+    tri_pos, tri_uv = texels.tri_pos.astype(float), texels.tri_uv.astype(float)
     w = closest_barycentric(pts, tri_pos[tri])
     uv = np.einsum("nk,nkc->nc", w, tri_uv[tri])
     return np.concatenate([pts, bilinear(lightmap, uv)], axis=1)

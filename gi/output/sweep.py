@@ -11,6 +11,8 @@ Written as sweep.csv, sweep.json and pareto.png (error against time, log-log).
 
 from __future__ import annotations
 
+import csv
+import io
 import itertools
 import time
 from dataclasses import replace
@@ -19,10 +21,14 @@ from urllib.parse import parse_qsl
 
 import numpy as np
 
-from gi.core.color import LUMINANCE
-from gi.bake.settings import BakeSettings
+from gi.bake.cache import bake_key
 from gi.bake.pipeline import bake
-from gi.core.errors import GiError
+from gi.bake.plan import make_plan
+from gi.bake.settings import BakeSettings
+from gi.core.color import LUMINANCE
+from gi.core.errors import GiError, SettingError
+from gi.core.fileio import write_bytes_atomic, write_json_atomic, write_text_atomic
+from gi.output.folder import BakeFolder
 from gi.scene.model import Scene
 
 VARY_KEYS = {"directions": int, "bounces": str, "resolution": int, "light_samples": int,
@@ -38,7 +44,7 @@ def parse_vary(items: list[str]) -> dict[str, list]:
         key, _, values = item.partition("=")
         key = key.strip().replace("-", "_")
         if key not in VARY_KEYS or not values:
-            raise GiError(f"--vary {item!r}: use NAME=V1,V2,... with NAME one of "
+            raise SettingError("vary", item, "use NAME=V1,V2,... with NAME one of "
                           f"{', '.join(VARY_KEYS)}")
         parsed = []
         for v in values.split(","):
@@ -57,7 +63,7 @@ def _int(text: str, item: str) -> int:
     try:
         return int(text)
     except ValueError:
-        raise GiError(f"--vary {item!r}: {text!r} is not a whole number") from None
+        raise SettingError("vary", item, f"{text!r} is not a whole number") from None
 
 
 def analytic_reference(spec: str):
@@ -99,20 +105,17 @@ def errors(e: np.ndarray, ref: np.ndarray, std: np.ndarray) -> dict:
             "inside_95": float(np.mean(np.abs(diff) <= 1.96 * std + 1e-6 * np.abs(ref)))}
 
 
-def reference_from_folder(folder: Path, texel: np.ndarray) -> np.ndarray:
-    """E (luminance) at `texel` from an earlier bake's lightmap.exr (same atlas required)."""
-    from gi.core.fileio import read_image
-
-    folder = Path(folder)
+def reference_from_folder(path: Path, texel: np.ndarray) -> np.ndarray:
+    """E (luminance) at `texel` from an earlier bake's lightmap (same atlas required)."""
+    folder = BakeFolder(path)
     try:
-        with np.load(folder / "texels.npz") as z:
-            ref_texel = z["texel"]
-        lightmap = read_image(folder / "lightmap.exr")
-    except (GiError, OSError, ValueError, KeyError) as err:
-        raise GiError(f"--reference {folder}: not a gi-bake output folder ({err})") from None
+        ref_texel = folder.texels().texel
+        lightmap = folder.image("lightmap")
+    except GiError as err:
+        raise SettingError("reference", str(path), f"not a usable bake folder ({err})") from None
     if not np.array_equal(ref_texel, texel):
-        raise GiError(f"--reference {folder}: baked on another atlas; use the same scene and "
-                      "--resolution")
+        raise SettingError("reference", str(path), "baked on another atlas; use the same scene "
+                           "and BakeSettings.resolution")
     return lightmap.reshape(-1, lightmap.shape[-1])[texel, :3] @ LUMINANCE
 
 
@@ -126,8 +129,6 @@ def converged_settings(settings: BakeSettings) -> BakeSettings:
 
 def converged_reference(rt, load, settings: BakeSettings, cache) -> tuple[np.ndarray, np.ndarray]:
     """(texel, E luminance) of a converged bake, kept in `cache` under its settings' key."""
-    from gi.bake.plan import make_plan
-    from gi.bake.cache import bake_key
 
     strong = converged_settings(settings)
     scene = load()
@@ -149,16 +150,15 @@ def sweep(rt, spec: str, load, base: BakeSettings, vary: dict[str, list],
     """Rows of settings, time, rays and errors; and which reference was used. `reference`:
     auto (the closed form, else converged), analytic, converged, or an earlier bake's folder.
     `cache` (a gi.stage_cache.StageCache) keeps converged references between sweeps."""
-    from gi.bake.plan import make_plan
 
     closed = analytic_reference(spec) if reference in ("auto", "analytic") else None
     if reference == "analytic" and closed is None:
-        raise GiError(f"{spec} has no closed form: use --reference converged")
+        raise SettingError("reference", "analytic", f"{spec} has no closed form: use converged")
     folder = None if reference in ("auto", "analytic", "converged") else Path(reference)
     if "lmax" in vary:
         plan = make_plan(load(), base)
         if plan.environment != "sh":
-            raise GiError(f"--vary lmax: {spec}'s environment is {plan.environment} here "
+            raise SettingError("vary", "lmax", f"{spec}'s environment is {plan.environment} here "
                           "(SH is used only for an unoccluded, non-uniform environment), so "
                           "lmax changes nothing")
     keys = list(vary)
@@ -211,11 +211,6 @@ def pareto(rows: list[dict], key: str = "rel_mean") -> list[int]:
 
 
 def write_sweep(folder: Path, spec: str, rows: list[dict], reference: str) -> list[Path]:
-    import csv
-    import io
-
-    from gi.core.fileio import write_bytes_atomic, write_json_atomic, write_text_atomic
-
     folder = Path(folder)
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
@@ -229,8 +224,6 @@ def write_sweep(folder: Path, spec: str, rows: list[dict], reference: str) -> li
 
 
 def pareto_png(rows: list[dict], spec: str, reference: str) -> bytes:
-    import io
-
     import matplotlib
 
     matplotlib.use("Agg")

@@ -1,28 +1,32 @@
-"""A bake's outputs in `-o DIR`, each written atomically (docs/bake.md):
+"""A bake's outputs: from a BakeResult to the images, glTF, report and preview that
+gi.output.folder.BakeFolder writes (its docstring lists the files).
 
-lightmap.exr (E), direct.exr (E with bounces = 0), radiance.exr (Le + rho E / pi),
-error.exr (relative standard error), albedo.exr, emission.exr and chart.exr (the atlas, for the
-viewer's modes), alm_rgba.exr (the A_lm table for SH-lit objects), baked.glb,
-baked_unlit.glb, texels.npz (for `gi-bake sample` and `gi-view`), dynamic.npz (the dynamic
-meshes), report.json and preview.png.
+The lightmap images are post-processed here, after the bake and before writing: gutters
+dilated, then denoised (OIDN, chart by chart) and stitched across smooth UV seams as the
+settings ask.
 """
 
 from __future__ import annotations
 
-import io
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
 
-from gi.atlas.raster import triangle_arrays
-from gi.core.color import LUMINANCE
-from gi.bake.pipeline import BakeResult
 from gi.atlas.dilate import dilate
-from gi.core.fileio import write_bytes_atomic, write_exr, write_json_atomic, write_png
-from gi.scene.gltf_export import baked_glb
-from gi.envmap.preview import tonemap
+from gi.atlas.raster import triangle_arrays
+from gi.atlas.seams import find_seams, seam_jump, stitch
+from gi.bake.denoise import denoise_lightmap
+from gi.bake.pipeline import BakeResult
+from gi.core.color import LUMINANCE
 from gi.core.runtime import Runtime
+from gi.envmap.preview import tonemap
+from gi.output.folder import BakeFolder, DynamicMesh, Texels
 from gi.probes.grid import PROBE_LMAX
+from gi.scene.gltf_export import baked_glb
+from gi.scene.model import Scene
 from gi.sh.irradiance import alm_table_analytic, pack_rgba
 
 ALM_SIZE = 64  # the A_lm normal map's side for SH-lit objects in the viewer
@@ -69,7 +73,7 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict,
             **{k: {"ran": True, "seconds": round(v, 4)} for k, v in extra_timings.items()},
         },
         "plan": result.plan.to_json() if result.plan is not None else None,
-        "bake_key": getattr(result, "key", None),
+        "bake_key": result.key,
         "reused": list(result.reused),
         "rays": int(sum(result.rays.values())),
         "camera": {"eye": [float(v) for v in result.scene.view()[0]],
@@ -108,19 +112,16 @@ def glb_meshes(result: BakeResult, pos: np.ndarray, nrm: np.ndarray) -> list[dic
     return out
 
 
-def dynamic_meshes(scene) -> bytes:
+def dynamic_meshes(scene: Scene) -> list[DynamicMesh]:
     """The dynamic meshes as unindexed triangles, for the viewer to light with SH probes."""
-    arrays = {"count": np.array(len(scene.dynamic_meshes))}
-    for i, m in enumerate(scene.dynamic_meshes):
+    out = []
+    for m in scene.dynamic_meshes:
         mat = scene.materials[m.material]
-        arrays[f"positions_{i}"] = m.positions[m.faces].reshape(-1, 3).astype(np.float32)
-        arrays[f"normals_{i}"] = m.normals[m.faces].reshape(-1, 3).astype(np.float32)
-        arrays[f"albedo_{i}"] = np.asarray(mat.albedo, np.float32)
-        arrays[f"emission_{i}"] = np.asarray(mat.emission, np.float32)
-        arrays[f"name_{i}"] = np.array(m.name)
-    buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
-    return buf.getvalue()
+        out.append(DynamicMesh(m.name, m.positions[m.faces].reshape(-1, 3).astype(np.float32),
+                               m.normals[m.faces].reshape(-1, 3).astype(np.float32),
+                               np.asarray(mat.albedo, np.float32),
+                               np.asarray(mat.emission, np.float32)))
+    return out
 
 
 def exposure_for(radiance: np.ndarray) -> float:
@@ -134,9 +135,6 @@ def render_preview(folder: Path, png: Path, size=(640, 480)) -> None:
     A child process because OpenGL's software renderer (Mesa llvmpipe) and PoCL each bring
     their own LLVM, and the two in one process can crash.
     """
-    import subprocess
-    import sys
-
     cmd = [sys.executable, "-c", "import gi_entry; gi_entry.view()", str(folder),
            "--screenshot", str(png), "--size", f"{size[0]},{size[1]}"]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
@@ -148,8 +146,6 @@ def render_preview(folder: Path, png: Path, size=(640, 480)) -> None:
 def lightmap_images(rt: Runtime, result: BakeResult) -> tuple[dict[str, np.ndarray], dict]:
     """The atlas images of E (lightmap), its direct part and the radiance Le + rho E / pi,
     gutters dilated, then denoised and stitched as the settings ask; and what that did."""
-    from gi.atlas.seams import find_seams, seam_jump, stitch
-
     s = result.settings
     mask = result.atlas.mask
     albedo = dilate(rt, result.atlas.albedo, mask, s.padding + 1)[0]
@@ -158,8 +154,6 @@ def lightmap_images(rt: Runtime, result: BakeResult) -> tuple[dict[str, np.ndarr
               "direct": result.image(result.direct, rt)}
     info: dict = {}
     if s.denoise:
-        from gi.bake.denoise import denoise_lightmap
-
         chart = result.atlas.layout.chart[np.maximum(result.atlas.triangle, 0)]
         for name in images:
             images[name] = denoise_lightmap(rt, images[name], mask, chart, s.padding + 1)
@@ -182,54 +176,43 @@ def lightmap_images(rt: Runtime, result: BakeResult) -> tuple[dict[str, np.ndarr
     return images, info
 
 
-def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path,
+def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFolder,
                        timings: dict | None = None, warn=None) -> list[Path]:
-    import time
-
-    out = Path(out)
+    folder = out if isinstance(out, BakeFolder) else BakeFolder(out)
     t0 = time.perf_counter()
     images, post = lightmap_images(rt, result)
     lightmap, radiance = images["lightmap"], images["radiance"]
-    files = {"lightmap.exr": lightmap, "direct.exr": images["direct"],
-             "radiance.exr": radiance, "error.exr": result.image(relative_error(result), rt)}
     mask = result.atlas.mask
     chart = np.where(mask, result.atlas.layout.chart[np.maximum(result.atlas.triangle, 0)], -1)
-    files["albedo.exr"], files["emission.exr"] = images["albedo"], images["emission"]
-    files["chart.exr"] = chart.astype(np.float32)
-    files["alm_rgba.exr"] = pack_rgba(alm_table_analytic(rt, ALM_SIZE, PROBE_LMAX), ALM_SIZE)
-    written = []
-    for name, img in files.items():
-        write_exr(out / name, img)
-        written.append(out / name)
+    files = {"lightmap": lightmap, "direct": images["direct"], "radiance": radiance,
+             "error": result.image(relative_error(result), rt), "albedo": images["albedo"],
+             "emission": images["emission"], "chart": chart.astype(np.float32),
+             "alm_rgba": pack_rgba(alm_table_analytic(rt, ALM_SIZE, PROBE_LMAX), ALM_SIZE)}
+    written = [folder.write_image(name, img) for name, img in files.items()]
     exposure = exposure_for(result.radiance)
     radiance8 = tonemap(radiance, exposure)
     layout = result.atlas.layout
     pos, nrm, _ = triangle_arrays(result.scene, layout)
     meshes = glb_meshes(result, pos, nrm)
     for name, unlit in (("baked.glb", False), ("baked_unlit.glb", True)):
-        write_bytes_atomic(out / name, baked_glb(meshes, lightmap, radiance8, unlit))
-        written.append(out / name)
-    buf = io.BytesIO()
-    np.savez_compressed(buf, texel=result.samples.texel, position=result.samples.position,
-                        width=layout.width, height=layout.height,
-                        triangle=result.atlas.triangle.ravel()[result.samples.texel],
-                        tri_uv=layout.uv.astype(np.float32), tri_pos=pos.astype(np.float32),
-                        rejected=result.rejected if result.rejected is not None
-                        else np.zeros(len(result.samples.texel), bool))
-    write_bytes_atomic(out / "texels.npz", buf.getvalue())
-    written.append(out / "texels.npz")
-    write_bytes_atomic(out / "dynamic.npz", dynamic_meshes(result.scene))
-    written.append(out / "dynamic.npz")
+        written.append(folder.write_glb(name, baked_glb(meshes, lightmap, radiance8, unlit)))
+    samples = result.samples
+    written.append(folder.write_texels(Texels(
+        samples.texel, samples.position, layout.width, layout.height,
+        result.atlas.triangle.ravel()[samples.texel], layout.uv.astype(np.float32),
+        pos.astype(np.float32), result.rejected if result.rejected is not None
+        else np.zeros(len(samples.texel), bool))))
+    written.append(folder.write_dynamic_meshes(dynamic_meshes(result.scene)))
     t1 = time.perf_counter()
     extra = dict(timings or {})
     extra["outputs"] = t1 - t0
-    write_json_atomic(out / "report.json", report(result, rt, extra, post))  # the viewer reads it
+    folder.write_report(report(result, rt, extra, post))  # the viewer reads it
     try:
-        render_preview(out, out / "preview.png")
+        render_preview(folder.path, folder.file("preview.png"))
     except Exception as err:  # no EGL: show the radiance atlas instead of a rendered view
         if warn:
             warn(f"no OpenGL for the preview ({err}): preview.png shows the lightmap atlas")
-        write_png(out / "preview.png", radiance8)
+        folder.write_preview(radiance8)
     extra["preview"] = time.perf_counter() - t1
-    write_json_atomic(out / "report.json", report(result, rt, extra, post))
-    return written + [out / "preview.png", out / "report.json"]
+    return written + [folder.file("preview.png"), folder.write_report(
+        report(result, rt, extra, post))]

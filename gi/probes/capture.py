@@ -12,9 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 import pyopencl as cl
 
-from gi.envmap.layout import Layout
-from gi.envmap.environment import environment_params
 from gi.core.runtime import Runtime, device_buffer, get_program, spread, to_device
+from gi.envmap.environment import environment_params
+from gi.envmap.layout import Layout
 from gi.scene.model import Environment
 from gi.sh.basis import coeff_count
 from gi.sh.project import Projector

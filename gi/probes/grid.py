@@ -16,14 +16,14 @@ stale, how a point between them is lit, and the files they are written to.
 from __future__ import annotations
 
 import hashlib
-import json
-from dataclasses import asdict, dataclass, field
-from pathlib import Path
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from gi.core.fileio import write_json_atomic
-from gi.scene.model import Scene
+from gi.bake.cache import scene_key
+from gi.bake.pipeline import BakeResult
+from gi.core.runtime import Runtime
+from gi.probes.capture import Capturer
 from gi.sh.environment import CONVENTION
 
 INSIDE_FRACTION = 0.25
@@ -101,33 +101,6 @@ class ProbeSet:
         return self.coeffs[ok[np.argmin(np.linalg.norm(self.positions[ok] - p, axis=1))]]
 
 
-def scene_key(scene: Scene, settings) -> str:
-    """A hash of everything a probe sees: static geometry, materials, lights, environment and
-    the bake settings (which shape the baked radiance). Dynamic meshes are left out."""
-    h = hashlib.sha256()
-    for m in scene.static_meshes:
-        h.update(m.name.encode())
-        h.update(np.ascontiguousarray(m.positions, np.float64).tobytes())
-        h.update(np.ascontiguousarray(m.faces, np.int64).tobytes())
-        h.update(str(m.material).encode())
-    for mat in scene.materials:
-        h.update(np.concatenate([mat.albedo, mat.emission]).tobytes())
-        for tex in (mat.albedo_texture, mat.emission_texture):
-            h.update(b"-" if tex is None else hashlib.sha256(tex.tobytes()).digest())
-        h.update(bytes([mat.double_sided]))
-    for light in scene.lights:
-        h.update(json.dumps([light.kind, light.intensity, light.range, light.inner_cone,
-                             light.outer_cone]).encode())
-        h.update(np.concatenate([light.color, light.position, light.direction]).tobytes())
-    env = scene.environment
-    h.update(json.dumps([env.kind, env.map_path, env.intensity]).encode())
-    h.update(np.concatenate([env.color, env.zenith, env.horizon, env.ground]).tobytes())
-    if env.map_path:
-        h.update(hashlib.sha256(Path(env.map_path).read_bytes()).digest())
-    h.update(json.dumps(asdict(settings), sort_keys=True, default=str).encode())
-    return h.hexdigest()
-
-
 def probe_keys(base: str, positions: np.ndarray, size: int, lmax: int) -> list[str]:
     out = []
     for p in np.asarray(positions, float).reshape(-1, 3):
@@ -138,12 +111,11 @@ def probe_keys(base: str, positions: np.ndarray, size: int, lmax: int) -> list[s
     return out
 
 
-def bake_probes(rt, result, folder: Path, size: int = 128, lmax: int = PROBE_LMAX,
+def bake_probes(rt: Runtime, result: BakeResult, earlier: ProbeSet | None = None,
+                size: int = 128, lmax: int = PROBE_LMAX,
                 grid_shape: tuple[int, int, int] | None = None) -> ProbeSet | None:
     """Probes for a finished bake: a grid when the scene has dynamic meshes, plus the scene's
-    requested positions; unchanged probes of an earlier bake in `folder` are reused."""
-    from gi.probes.capture import Capturer
-
+    requested positions; unchanged probes of an `earlier` bake are reused."""
     scene = result.scene
     grid = None
     positions = [np.zeros((0, 3))]
@@ -160,8 +132,7 @@ def bake_probes(rt, result, folder: Path, size: int = 128, lmax: int = PROBE_LMA
     capturer = Capturer(rt, result.bvh, result.atlas.layout.uv, result.two_sided,
                         result.image(result.radiance, rt), scene.environment, size, lmax)
     keys = probe_keys(scene_key(scene, result.settings), positions, size, lmax)
-    cache = read_cache(Path(folder) / "probes.json")
-    return update_probes(capturer, positions, keys, cache, grid)
+    return update_probes(capturer, positions, keys, probe_cache(earlier), grid)
 
 
 def update_probes(capturer, positions: np.ndarray, keys: list[str],
@@ -179,9 +150,9 @@ def update_probes(capturer, positions: np.ndarray, keys: list[str],
     return ProbeSet(positions, coeffs, inside, list(keys), capturer.lmax, grid, stale)
 
 
-def read_probes(path: Path) -> ProbeSet:
-    """The ProbeSet a probes.json holds (raises OSError, ValueError or KeyError if broken)."""
-    data = json.loads(Path(path).read_text())
+def probes_from_json(data: dict) -> ProbeSet:
+    """The ProbeSet of a probes.json document (raises ValueError, KeyError or TypeError if
+    broken)."""
     items, grid = data["probes"], data.get("grid")
     g = (ProbeGrid(np.asarray(grid["origin"], float), np.asarray(grid["step"], float),
                    tuple(grid["shape"])) if grid else None)
@@ -191,32 +162,29 @@ def read_probes(path: Path) -> ProbeSet:
                     int(data["lmax"]), g)
 
 
-def read_cache(path: Path) -> dict[str, tuple[np.ndarray, bool]]:
-    """Probes of an earlier bake (its probes.json), by key; nothing if unreadable."""
-    try:
-        probes = read_probes(path)
-    except (OSError, ValueError, KeyError, TypeError):
-        return {}
-    return {k: (c, bool(i)) for k, c, i in zip(probes.keys, probes.coeffs, probes.inside)}
-
-
-def write_probes(folder: Path, probes: ProbeSet) -> list[Path]:
-    """probes.json (gi's convention) and probes_threejs.json (three.js LightProbe objects)."""
-    folder = Path(folder)
+def probes_to_json(probes: ProbeSet) -> dict:
+    """probes.json: gi's convention, every probe with its key."""
     grid = None
     if probes.grid is not None:
         grid = {"origin": probes.grid.origin.tolist(), "step": probes.grid.step.tolist(),
                 "shape": list(probes.grid.shape), "order": "x fastest, then y, then z; the "
                 "first nx*ny*nz probes"}
-    data = {"lmax": probes.lmax, "convention": CONVENTION, "grid": grid,
+    return {"lmax": probes.lmax, "convention": CONVENTION, "grid": grid,
             "probes": [{"position": p.tolist(), "coefficients": c.tolist(), "inside": bool(ins),
                         "key": k}
                        for p, c, ins, k in zip(probes.positions, probes.coeffs, probes.inside,
                                                probes.keys)]}
-    three = [{"type": "LightProbe", "position": p.tolist(), "intensity": 1.0,
-              "sh": [float(v) for v in c[:9].ravel()], "inside": bool(ins)}
-             for p, c, ins in zip(probes.positions, probes.coeffs, probes.inside)]
-    paths = [folder / "probes.json", folder / "probes_threejs.json"]
-    write_json_atomic(paths[0], data)
-    write_json_atomic(paths[1], three)
-    return paths
+
+
+def probes_to_threejs(probes: ProbeSet) -> list[dict]:
+    """probes_threejs.json: three.js LightProbe objects."""
+    return [{"type": "LightProbe", "position": p.tolist(), "intensity": 1.0,
+             "sh": [float(v) for v in c[:9].ravel()], "inside": bool(ins)}
+            for p, c, ins in zip(probes.positions, probes.coeffs, probes.inside)]
+
+
+def probe_cache(probes: ProbeSet | None) -> dict[str, tuple[np.ndarray, bool]]:
+    """An earlier bake's probes by key, for update_probes (nothing if there were none)."""
+    if probes is None:
+        return {}
+    return {k: (c, bool(i)) for k, c, i in zip(probes.keys, probes.coeffs, probes.inside)}

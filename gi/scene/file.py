@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from gi.scene.builtin import is_builtin, load_builtin
 from gi.core.errors import GiError
-from gi.scene.model import Environment, Light, Scene
+from gi.scene.builtin import is_builtin, load_builtin
 from gi.scene.io import load_scene_file
+from gi.scene.model import Environment, Light, Scene
 
 BAKE_KEYS = {
     "texel_density": float, "resolution": int, "directions": int, "bounces": (int, str),

@@ -12,11 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-from gi.envmap.load import EnvMap
-from gi.envmap.layout import texels_to_image
 from gi.core.fileio import write_exr, write_json_atomic, write_png
-from gi.envmap.preview import panorama, panorama_directions, tonemap
 from gi.core.runtime import Runtime
+from gi.envmap.layout import texels_to_image
+from gi.envmap.load import EnvMap
+from gi.envmap.preview import panorama, panorama_directions, tonemap
 from gi.sh.basis import coeff_count
 from gi.sh.irradiance import alm_table_analytic, alm_table_numeric, irradiance, pack_rgba
 from gi.sh.project import Projector

@@ -16,8 +16,8 @@ from math import factorial, pi
 import numpy as np
 import pyopencl as cl
 
-from gi.envmap.layout import Layout
 from gi.core.runtime import Runtime, check_allocation, device_buffer, get_program, to_device
+from gi.envmap.layout import Layout
 from gi.sh.basis import band_of, check_directions, check_lmax, coeff_count
 from gi.sh.tables import layout_defines, ylm_dw_table
 

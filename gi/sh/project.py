@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 import pyopencl as cl
 
-from gi.envmap.layout import Layout, directions, solid_angles
 from gi.core.errors import GiError
 from gi.core.runtime import Runtime, check_allocation, device_buffer, get_program, to_device
+from gi.envmap.layout import Layout, directions, solid_angles
 from gi.sh.basis import basis_f64, check_lmax, coeff_count
 from gi.sh.tables import layout_defines, ylm_dw_table
 
@@ -69,7 +69,7 @@ class Projector:
         self.out = device_buffer(rt, 4 * 3 * self.k)
         self.table = None
         if method == "table":
-            check_allocation(rt, 4 * self.k * layout.texel_count, "the map resolution or --lmax")
+            check_allocation(rt, 4 * self.k * layout.texel_count, "the map resolution or lmax")
             self.table = to_device(rt, ylm_dw_table(rt, layout, self.lmax).ylm_dw)
 
     def enqueue(self, rgb: cl.Buffer) -> cl.Event:

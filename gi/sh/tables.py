@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 import pyopencl as cl
 
-from gi.envmap.layout import Layout
 from gi.core.fileio import atomic_path
 from gi.core.runtime import (CACHE_ENV, Runtime, check_allocation, device_buffer, expand_source,
                              get_program)
+from gi.envmap.layout import Layout
 from gi.sh.basis import check_lmax, coeff_count
 
 
@@ -57,7 +57,7 @@ def ylm_dw_table(rt: Runtime, layout: Layout, lmax: int, cache: bool = True) -> 
         except (OSError, ValueError, KeyError):
             pass  # a damaged cache entry is recomputed
     count, k = layout.texel_count, coeff_count(lmax)
-    check_allocation(rt, 4 * k * count, "the map resolution or --lmax")
+    check_allocation(rt, 4 * k * count, "the map resolution or lmax")
     prg = get_program(rt, "sh_tables.cl", layout_defines(layout, lmax))
     table_buf = device_buffer(rt, 4 * k * count)
     dw_buf = device_buffer(rt, 4 * count)

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 import pyopencl as cl
 
-from gi.core.errors import GiError
-from gi.trace.ortho import bounding_sphere, ortho_frame, raster_sizes
+from gi.core.errors import SettingError
 from gi.core.runtime import Runtime, check_allocation, device_buffer, get_program, to_device
+from gi.trace.ortho import bounding_sphere, ortho_frame, raster_sizes
 
 DIRECTIONAL = 0  # gi.direct.LIGHT_KIND["directional"]
 FAR = np.float32(np.inf).view(np.uint32)  # an empty pixel: nothing between light and scene
@@ -31,11 +31,13 @@ class ShadowMapSettings:
 
     def check(self) -> "ShadowMapSettings":
         if not 16 <= self.resolution <= 16384:
-            raise GiError(f"--shadow-map-resolution {self.resolution}: use 16 .. 16384")
+            raise SettingError("ShadowMapSettings.resolution", self.resolution,
+                               "use 16 .. 16384")
         if not (np.isfinite(self.bias) and self.bias >= 0):
-            raise GiError(f"--shadow-bias {self.bias}: a finite number of map pixels >= 0")
+            raise SettingError("ShadowMapSettings.bias", self.bias,
+                               "a finite number of map pixels >= 0")
         if not 0 <= self.pcf <= 8:
-            raise GiError(f"--shadow-pcf {self.pcf}: a filter radius of 0 .. 8 pixels")
+            raise SettingError("ShadowMapSettings.pcf", self.pcf, "a filter radius of 0 .. 8 pixels")
         return self
 
 
@@ -62,7 +64,7 @@ def shadow_maps(rt: Runtime, triangles: np.ndarray, lights: np.ndarray,
     directional = np.nonzero(lights[:, 0] == DIRECTIONAL)[0] if len(lights) else np.zeros(0, int)
     index = np.full(len(lights), -1, np.int32)
     index[directional] = np.arange(len(directional))
-    check_allocation(rt, 4 * res * res, "--shadow-map-resolution")
+    check_allocation(rt, 4 * res * res, "ShadowMapSettings.resolution")
     centre, radius = bounding_sphere(triangles)
     tris = to_device(rt, np.ascontiguousarray(triangles, np.float32))
     prg = get_program(rt, "shadow_map.cl")

@@ -1,0 +1,262 @@
+"""The bake commands: `demo`, `bake`, `batch`, `plan` and `sweep`. Every one of them bakes
+through gi.bake.pipeline.bake (or gi.bake.adaptive's rounds over it) and writes through
+gi.output.folder.BakeFolder."""
+
+from __future__ import annotations
+
+import argparse
+import re
+import time
+from contextlib import nullcontext
+from pathlib import Path
+
+from gi.bake.adaptive import bake_in_budget, bake_to_target, first_settings
+from gi.bake.cache import StageCache, bake_key
+from gi.bake.distributed import dask_client, dask_passes
+from gi.bake.estimate import estimate
+from gi.bake.pipeline import BakeResult, bake
+from gi.bake.plan import make_plan
+from gi.cli.console import Progress, info, warn
+from gi.cli.options import add_bake_options, add_cluster_options, bake_settings, in_flags
+from gi.cli.sh import run_sh
+from gi.core.errors import GiError, SettingError
+from gi.core.runtime import get_runtime
+from gi.envmap.layout import Layout
+from gi.envmap.load import sky
+from gi.output.folder import BakeFolder
+from gi.output.sweep import parse_vary, sweep, table, write_sweep
+from gi.output.write import write_bake_outputs
+from gi.probes.grid import bake_probes
+from gi.scene.file import load_scene
+from gi.scene.model import Scene
+
+DEMO_SCENE = "builtin:cornell"
+
+
+def load(spec: str) -> Scene:
+    """A scene, its load warnings said."""
+    scene = load_scene(spec)
+    for w in scene.warnings:
+        warn(w)
+    return scene
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """The embedded default scene (the Cornell box) baked, and the SH of the default sky."""
+    out = Path(args.output)
+    args.target_error = args.time_budget = None
+    bake_scene(args, DEMO_SCENE, out)
+    # The SH side: a blue sky over black ground with a sun 1e5 times the zenith (the brief's
+    # HDR case), projected and windowed automatically.
+    sh_args = argparse.Namespace(lmax=2, window="auto", method="onthefly", alm="analytic",
+                                 alm_size=64, json=False, device=args.device)
+    run_sh(sky(Layout("equirect", 256), sun_radiance=1e5), sh_args, out / "sh")
+    info(f"demo outputs are in {out.resolve()}: open preview.png (the bake) and "
+         "sh/preview.png (the SH irradiance of a sky); `gi-view DIR` shows the bake, "
+         "`gi-view DIR/sh` the SH")
+    return 0
+
+
+def cmd_bake(args: argparse.Namespace) -> int:
+    distributed = args.cluster is not None or args.workers is not None
+    if distributed and (args.target_error is not None or args.time_budget is not None):
+        raise GiError("--target-error and --time-budget run on one device for now: drop "
+                      "--cluster/--workers")
+    if not distributed:
+        bake_scene(args, args.scene, Path(args.output))
+        return 0
+    with dask_client(args.cluster, args.workers) as client:
+        bake_scene(args, args.scene, Path(args.output), client)
+    return 0
+
+
+def cmd_batch(args: argparse.Namespace) -> int:
+    """Bake many scenes, one folder each; a scene that fails fails alone."""
+    args.target_error = args.time_budget = None
+    root = Path(args.output)
+    names = folder_names(args.scenes)
+    failed: list[tuple[str, str]] = []
+    distributed = args.cluster is not None or args.workers is not None
+    with dask_client(args.cluster, args.workers) if distributed else nullcontext() as client:
+        for n, (spec, name) in enumerate(zip(args.scenes, names), 1):
+            info(f"[{n}/{len(args.scenes)}] {spec} -> {root / name}")
+            try:
+                bake_scene(args, spec, root / name, client)
+            except Exception as err:  # noqa: BLE001 - one scene's failure must not stop the rest
+                text = in_flags(err) if isinstance(err, GiError) else \
+                    f"{type(err).__name__}: {err}"
+                warn(text if text.startswith(spec) else f"{spec}: {text}")
+                failed.append((spec, text))
+    info(f"baked {len(args.scenes) - len(failed)} of {len(args.scenes)} scenes into "
+         f"{root.resolve()}" + (f"; failed: {', '.join(s for s, _ in failed)}" if failed
+                                else ""))
+    return 1 if failed else 0
+
+
+def folder_names(specs: list[str]) -> list[str]:
+    """An output folder name per scene: the built-in's name or the file's stem, made unique."""
+    names, seen = [], {}
+    for spec in specs:
+        base = spec[len("builtin:"):] if spec.startswith("builtin:") else Path(spec).stem
+        base = re.sub(r"[^A-Za-z0-9_.-]+", "_", base).strip("._") or "scene"
+        seen[base] = seen.get(base, 0) + 1
+        names.append(base if seen[base] == 1 else f"{base}-{seen[base]}")
+    return names
+
+
+def bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> None:
+    """One scene baked into `out` by `args` (on `client`'s cluster when given)."""
+    t0 = time.perf_counter()
+    scene = load(spec)
+    adaptive = args.target_error is not None or args.time_budget is not None
+    directions = args.directions
+    if adaptive and directions is None and "directions" not in scene.settings:
+        args.directions = 16  # a cheap start: the rounds add directions where they are needed
+    settings = bake_settings(args, scene)
+    args.directions = directions
+    if adaptive:
+        settings = first_settings(settings, args.target_error)
+    rt = get_runtime(args.device)
+    load_s = time.perf_counter() - t0
+    plan = make_plan(scene, settings, args.all_effects)
+    key = bake_key(scene, settings, plan, {"target_error": args.target_error,
+                                           "time_budget": args.time_budget})
+    folder = BakeFolder(out)
+    if folder.is_current(key):
+        info(f"{out.resolve()} is up to date: the scene and settings are unchanged, nothing "
+             "to do")
+        return
+    progress, cache = Progress(args.quiet), StageCache(out / ".gi-cache")
+    if args.target_error is not None:
+        result = bake_to_target(rt, scene, settings, args.target_error, plan, cache, progress)
+    elif args.time_budget is not None:
+        result = bake_in_budget(rt, scene, settings, args.time_budget, plan, cache, progress)
+    else:
+        passes = None if client is None else dask_passes(client, progress,
+                                                         visibility=settings.visibility)
+        result = bake(rt, scene, settings, plan=plan, cache=cache, progress=progress,
+                      passes=passes)
+    result.key = key
+    if result.adaptive:
+        report_adaptive(result.adaptive)
+    for w in result.atlas.layout.warnings:
+        warn(w)
+    if result.converged is False:
+        warn(f"auto bounces stopped at {result.bounces_run} without meeting the tolerance")
+    if result.peel_overflow:
+        warn(f"--visibility peel: {result.peel_overflow} layer fragments did not fit "
+             f"--peel-layers {settings.peel_layers}; raise it for exact visibility")
+    if result.reused:
+        info(f"reused from the last bake: {', '.join(result.reused)} (inputs unchanged)")
+    t_probes = time.perf_counter()
+    probes = bake_probes(rt, result, folder.earlier_probes()) if plan.probes else None
+    extra = {"load": load_s}
+    if probes is not None:
+        folder.write_probes(probes)
+        extra["probes"] = time.perf_counter() - t_probes
+        inside = int(probes.inside.sum())
+        info(f"probes: {len(probes.keys)} ({len(probes.recomputed)} captured, "
+             f"{len(probes.keys) - len(probes.recomputed)} unchanged and reused"
+             f"{f', {inside} inside geometry' if inside else ''})")
+    write_bake_outputs(rt, result, folder, extra, warn)
+    t = result.timings
+    info(f"baked {scene.name}: {result.atlas.layout.width}x{result.atlas.layout.height} "
+         f"atlas, {len(result.samples.texel)} texels, {directions_text(result)} directions, "
+         f"{result.bounces_run} bounces in {time.perf_counter() - t0:.1f} s ("
+         + ("the gather record reused" if "record" in result.reused else
+            f"depth separation {t['trace_s']:.1f} s" if settings.visibility == "peel" else
+            f"trace {result.rays['gather'] / max(t['trace_s'], 1e-9) / 1e6:.1f} Mrays/s")
+         + ")")
+    info(f"wrote {out.resolve()} (lightmap.exr, baked.glb, report.json, preview.png)")
+
+
+def directions_text(result: BakeResult) -> str:
+    d = result.adaptive["directions"] if result.adaptive else None
+    return f"{d['min']}..{d['max']}" if d and d["min"] != d["max"] else \
+        str(d["min"] if d else result.settings.directions)
+
+
+def report_adaptive(adaptive: dict) -> None:
+    err, d = adaptive["estimated_error_95"], adaptive["directions"]
+    goal = (f"target error {adaptive['goal']:g}" if adaptive["mode"] == "target-error"
+            else f"time budget {adaptive['goal']:g} s")
+    info(f"{goal}: {'met' if adaptive['met'] else 'NOT met'}; estimated 95% relative error "
+         f"mean {err['mean']:.3g}, max {err['max']:.3g} after {adaptive['rounds']} refinement "
+         f"rounds; directions per texel {d['min']}..{d['max']} (mean {d['mean']:.0f})")
+    if not adaptive["met"]:
+        warn(f"the {goal} was not met: see report.json's adaptive section")
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    scene = load(args.scene)
+    settings = bake_settings(args, scene)
+    plan = make_plan(scene, settings, args.all_effects)
+    print(f"plan for {scene.name}:")
+    for line in plan.lines():
+        print("  " + line)
+    est = estimate(get_runtime(args.device), scene, settings, plan)
+    print(f"estimate: {est['texels']} texels, {est['rays']:,} rays, {est['memory_mib']} MiB on "
+          f"the device, about {est['seconds']} s of tracing at {est['rays_per_s']:,} rays/s "
+          "(measured now)" + (f"; not timed: {', '.join(est['not_timed'])}"
+                              if est["not_timed"] else ""))
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    vary = parse_vary(args.vary or [])
+    scene = load(args.scene)
+    base = bake_settings(args, scene)
+    if args.reference not in ("auto", "analytic", "converged") and not Path(
+            args.reference).is_dir():
+        raise SettingError("reference", args.reference, "use auto, analytic, converged or the "
+                           "folder of an earlier gi-bake bake")
+    rows, reference = sweep(get_runtime(args.device), args.scene,
+                            lambda: load_scene(args.scene), base, vary, args.reference,
+                            Progress(args.quiet), StageCache(Path(args.output) / ".gi-cache"))
+    print(table(rows))
+    files = write_sweep(Path(args.output), args.scene, rows, reference)
+    info(f"reference: {reference}; wrote {', '.join(str(f) for f in files)}")
+    return 0
+
+
+def add_commands(sub) -> None:
+    p = sub.add_parser("bake", help="bake lightmaps: direct light, gather, bounces")
+    add_cluster_options(p)
+    goal = p.add_mutually_exclusive_group()
+    goal.add_argument("--target-error", type=float, default=None, metavar="E",
+                      help="refine texels until each one's estimated 95%% relative error is "
+                           "at most E (e.g. 0.02); starts at 16 directions")
+    goal.add_argument("--time-budget", type=float, default=None, metavar="S",
+                      help="the lowest estimated error reachable in S seconds, refining the "
+                           "worst texels first")
+    add_bake_options(p)
+    p.add_argument("-o", "--output", default="bake", help="output folder")
+    p.set_defaults(func=cmd_bake)
+
+    p = sub.add_parser("batch", help="bake many scenes, one output folder each, on a Dask "
+                       "cluster (--cluster/--workers) or here")
+    p.add_argument("scenes", nargs="+", help="scene files or builtin:NAME")
+    add_cluster_options(p)
+    add_bake_options(p, scene=False)
+    p.add_argument("-o", "--output", default="batch", help="the folder of the output folders")
+    p.set_defaults(func=cmd_batch)
+
+    p = sub.add_parser("plan", help="which effects will be simulated, which skipped, and why")
+    add_bake_options(p)
+    p.set_defaults(func=cmd_plan)
+
+    p = sub.add_parser("sweep", help="what accuracy costs in time: a table and a Pareto plot")
+    add_bake_options(p)
+    p.add_argument("--vary", action="append", metavar="NAME=V1,V2",
+                   help="directions, bounces, resolution, light_samples or lmax (the SH band "
+                        "limit of an unoccluded environment); repeatable")
+    p.add_argument("--reference", default="auto", metavar="auto|analytic|converged|DIR",
+                   help="the closed form of a built-in (auto when it has one), else a "
+                        "converged bake (cached in DIR/.gi-cache), or an earlier bake's folder")
+    p.add_argument("-o", "--output", default="sweep", help="output folder")
+    p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("demo", help="bake the embedded default scene (the Cornell box)")
+    p.add_argument("-o", "--output", default="gi-demo", help="output folder")
+    add_bake_options(p, scene=False)
+    p.set_defaults(func=cmd_demo, scene=None)

@@ -1,0 +1,51 @@
+"""The commands that read a finished bake folder: `inspect` (pyvista) and `sample`."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from gi.cli.console import info
+from gi.core.errors import SettingError
+from gi.output.folder import BakeFolder
+from gi.output.inspect import SHOW, inspect_bake
+from gi.output.sample import sample_points
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.split(","))
+        if w < 16 or h < 16 or w > 8192 or h > 8192:
+            raise ValueError
+    except ValueError:
+        raise SettingError("size", text, "WIDTH,HEIGHT in pixels, 16..8192 each") from None
+    return w, h
+
+
+def cmd_inspect(args: argparse.Namespace) -> int:
+    out = inspect_bake(Path(args.folder), args.show, args.screenshot, parse_size(args.size))
+    if out is not None:
+        info(f"wrote {out.resolve()}")
+    return 0
+
+
+def cmd_sample(args: argparse.Namespace) -> int:
+    for row in sample_points(BakeFolder(args.folder), Path(args.points)):
+        print(",".join(f"{v:.6g}" for v in row))
+    return 0
+
+
+def add_commands(sub) -> None:
+    p = sub.add_parser("inspect", help="the baked meshes in 3D coloured by irradiance, error, "
+                       "variance, charts, probes or the leak guard's rejected texels (pyvista)")
+    p.add_argument("folder", help="a folder written by gi-bake bake")
+    p.add_argument("--show", default="error", choices=list(SHOW))
+    p.add_argument("--screenshot", default=None, metavar="OUT.png",
+                   help="render off-screen to a PNG instead of opening a window")
+    p.add_argument("--size", default="960,720", help="window or image size WIDTH,HEIGHT")
+    p.set_defaults(func=cmd_inspect)
+
+    p = sub.add_parser("sample", help="baked irradiance at points (CSV x,y,z in, CSV out)")
+    p.add_argument("folder", help="a folder written by gi-bake bake")
+    p.add_argument("--points", required=True, help="CSV with columns x,y,z")
+    p.set_defaults(func=cmd_sample)

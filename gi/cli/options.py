@@ -1,0 +1,166 @@
+"""The CLI's flags and the library's settings: one table maps them.
+
+`BAKE_FLAGS` lists every `gi-bake bake` flag with the BakeSettings field it sets; the flags are
+made from it, and `bake_settings` reads them back into BakeSettings (a flag given on the
+command line, else the scene file's `[bake]` value, else the field's default). `FLAGS` maps every
+qualified setting name the library puts in its errors (`BakeSettings.directions`) to its flag,
+so a CLI user reads `--directions 0: ...` where a Python user reads
+`BakeSettings.directions = 0: ...`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+from dataclasses import dataclass, fields
+
+from gi.atlas.uv import UVSettings
+from gi.bake.settings import BakeSettings
+from gi.core.errors import GiError, SettingError
+from gi.scene.model import Scene
+
+
+@dataclass(frozen=True)
+class Flag:
+    field: str  # the BakeSettings field
+    flag: str
+    help: str
+    type: type | None = None
+    choices: tuple[str, ...] | None = None
+    negate: bool = False  # a --no-X switch that sets the boolean field to False
+    switch: bool = False  # a --X switch that sets the boolean field to True
+
+
+BAKE_FLAGS = (
+    Flag("directions", "--directions", "gather rays per texel", int),
+    Flag("bounces", "--bounces", "indirect bounces, or auto"),
+    Flag("estimator", "--estimator", "gather sampling: cosine-weighted, or uniform as the "
+         "paper's eq. 11", choices=("cosine", "uniform")),
+    Flag("light_samples", "--light-samples", "area-light samples per texel", int),
+    Flag("seed", "--seed", "random seed (same seed, same bake)", int),
+    Flag("env_lmax", "--env-lmax", "SH band limit of an unoccluded environment (default: the "
+         "planner's)", int),
+    Flag("shadows", "--shadows", "directional lights' shadows: ray-traced, or a depth-buffer "
+         "shadow map (paper §6.2)", choices=("rays", "map")),
+    Flag("shadow_map_resolution", "--shadow-map-resolution", "shadow map pixels per side", int),
+    Flag("shadow_bias", "--shadow-bias", "shadow map depth bias in map pixels", float),
+    Flag("shadow_pcf", "--shadow-pcf", "percentage-closer filter radius in map pixels "
+         "(1: 3x3 taps)", int),
+    Flag("visibility", "--visibility", "what the gather sees: ray casting, or depth separation "
+         "along global directions (paper §6.3)", choices=("rays", "peel")),
+    Flag("peel_resolution", "--peel-resolution", "pixels per side of each direction's "
+         "projection", int),
+    Flag("peel_layers", "--peel-layers", "depth layers kept per pixel", int),
+    Flag("leak_guard", "--no-leak-guard", "keep texels whose sample point is inside geometry "
+         "(default: reject them and fill them from their neighbours)", negate=True),
+    Flag("stitch", "--no-stitch", "leave UV seams as baked (default: stitch smooth seams)",
+         negate=True),
+    Flag("denoise", "--denoise", "Open Image Denoise's lightmap filter, chart by chart",
+         switch=True),
+)
+ATLAS_FLAGS = (
+    Flag("texel_density", "--texel-density", "texels per metre", float),
+    Flag("resolution", "--resolution", "atlas side in texels when no density is given", int),
+    Flag("padding", "--padding", "texels between charts (>= 2)", int),
+)
+
+# qualified setting names in library errors -> the flag that sets them
+FLAGS = {
+    **{f"BakeSettings.{f.field}": f.flag for f in BAKE_FLAGS + ATLAS_FLAGS},
+    **{f"UVSettings.{f.field}": f.flag for f in ATLAS_FLAGS},
+    "UVSettings.per_object": "--atlas",
+    "PeelSettings.resolution": "--peel-resolution", "PeelSettings.layers": "--peel-layers",
+    "ShadowMapSettings.resolution": "--shadow-map-resolution",
+    "ShadowMapSettings.bias": "--shadow-bias", "ShadowMapSettings.pcf": "--shadow-pcf",
+    "target_error": "--target-error", "time_budget": "--time-budget", "workers": "--workers",
+    "show": "--show", "screenshot": "--screenshot", "size": "--size", "reference": "--reference",
+    "vary": "--vary", "lmax": "--lmax", "alm_size": "--alm-size",
+}
+_QUALIFIED = re.compile(r"\b(" + "|".join(re.escape(k) for k in
+                                          sorted(FLAGS, key=len, reverse=True)
+                                          if "." in k) + r")\b( = )?")
+
+
+def in_flags(err: GiError) -> str:
+    """The message of a library error as a CLI user should read it: flags, not fields."""
+    if isinstance(err, SettingError) and err.field in FLAGS:
+        return f"{FLAGS[err.field]} {err.value}: {err.requirement}"
+    return _QUALIFIED.sub(lambda m: FLAGS[m[1]] + (" " if m[2] else ""), str(err))
+
+
+def _defaults_help(f: Flag, default) -> str:
+    if f.negate or f.switch:
+        return f.help
+    return f"{f.help} (default: {default})" if default is not None else f.help
+
+
+def add_atlas_options(p: argparse.ArgumentParser, scene: bool = True) -> None:
+    if scene:
+        p.add_argument("scene", help="a .gltf/.glb/.obj/.ply, a .toml scene file or "
+                       "builtin:NAME")
+    defaults = UVSettings()
+    for f in ATLAS_FLAGS:
+        p.add_argument(f.flag, type=f.type, default=None,
+                       help=_defaults_help(f, getattr(defaults, f.field)))
+    p.add_argument("--atlas", choices=["shared", "per-object"], default=None,
+                   help="one atlas for all static meshes, or one each (default: shared)")
+
+
+def add_bake_options(p: argparse.ArgumentParser, scene: bool = True) -> None:
+    add_atlas_options(p, scene)
+    defaults = BakeSettings()
+    for f in BAKE_FLAGS:
+        if f.negate or f.switch:
+            p.add_argument(f.flag, dest=f.field, action="store_const",
+                           const=not f.negate, default=None, help=f.help)
+        else:
+            p.add_argument(f.flag, dest=f.field, type=f.type, choices=f.choices, default=None,
+                           help=_defaults_help(f, getattr(defaults, f.field)))
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument("--all-effects", action="store_true",
+                   help="simulate every effect, even those the plan proves absent")
+
+
+def add_cluster_options(p: argparse.ArgumentParser) -> None:
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--cluster", default=None, metavar="ADDRESS",
+                       help="run the work units on the Dask scheduler at ADDRESS "
+                            "(e.g. tcp://host:8786)")
+    where.add_argument("--workers", type=int, default=None, metavar="N",
+                       help="run the work units on a local Dask cluster of N processes")
+
+
+def uv_settings(args: argparse.Namespace, scene: Scene) -> UVSettings:
+    """The atlas flags, else the scene file's [bake] values, else UVSettings' defaults; a
+    --resolution on the command line wins over a density from the scene file."""
+    cfg, defaults = scene.settings, UVSettings()
+    density = args.texel_density if args.texel_density is not None else cfg.get("texel_density")
+    if args.resolution and args.texel_density is None:
+        density = None  # the flag wins
+    resolution = args.resolution or cfg.get("resolution") or defaults.resolution
+    per_object = (args.atlas or cfg.get("atlas", "shared")) == "per-object"
+    return UVSettings(density, int(resolution), int(args.padding or cfg.get("padding",
+                                                                           defaults.padding)),
+                      per_object).check()
+
+
+def bake_settings(args: argparse.Namespace, scene: Scene) -> BakeSettings:
+    """BakeSettings from the flags (BAKE_FLAGS), else the scene file's [bake], else defaults."""
+    cfg, defaults = scene.settings, BakeSettings()
+    uv = uv_settings(args, scene)
+    values = {}
+    for f in BAKE_FLAGS:
+        given = getattr(args, f.field, None)
+        values[f.field] = given if given is not None else cfg.get(f.field,
+                                                                   getattr(defaults, f.field))
+    bounces = values["bounces"]
+    if isinstance(bounces, str) and bounces != "auto":
+        try:
+            values["bounces"] = int(bounces)
+        except ValueError:
+            raise SettingError("BakeSettings.bounces", bounces,
+                               "a whole number or auto") from None
+    known = {f.name for f in fields(BakeSettings)}
+    return BakeSettings(texel_density=uv.texel_density, resolution=uv.resolution,
+                        padding=uv.padding, **{k: v for k, v in values.items() if k in known}
+                        ).check()

@@ -1,0 +1,219 @@
+"""`BakeFolder`: the one reader and writer of a bake's output folder (`gi-bake bake -o DIR`).
+
+Every file name and format of a bake folder is known here and nowhere else; `gi-bake sample`,
+`inspect`, `sweep`, the viewer and the CLI read through it (docs/bake.md lists the files):
+
+    lightmap.exr   E, irradiance (linear RGB, W/m^2 for glTF's photometric units as radiometry)
+    direct.exr     E with no bounce        radiance.exr  Le + rho E / pi
+    error.exr      relative standard error of E's luminance
+    albedo.exr, emission.exr, chart.exr    the atlas, for the viewer's modes
+    alm_rgba.exr   the A_lm table (paper eq. 9) for SH-lit objects
+    baked.glb, baked_unlit.glb             the scene with its lightmap
+    texels.npz     the texel samples and the layout's triangles (for sample, inspect, the viewer)
+    dynamic.npz    the dynamic meshes, lit by the probes in the viewer
+    probes.json, probes_threejs.json       SH probes (when the scene has dynamic meshes or asks)
+    report.json    what ran, how long it took, its error estimate; preview.png
+
+Each file is written atomically (gi.core.fileio).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gi.core.errors import GiError
+from gi.core.fileio import (read_image, read_image_channels, write_bytes_atomic, write_exr,
+                            write_json_atomic, write_png)
+from gi.probes.grid import ProbeSet, probes_from_json, probes_to_json, probes_to_threejs
+
+IMAGES = ("lightmap", "direct", "radiance", "error", "albedo", "emission", "chart", "alm_rgba")
+GLBS = ("baked.glb", "baked_unlit.glb")
+# the files every complete bake has (probes only where the scene has any)
+OUTPUTS = tuple(f"{name}.exr" for name in IMAGES[:4]) + GLBS + (
+    "texels.npz", "report.json", "preview.png")
+
+
+@dataclass
+class Texels:
+    """texels.npz: the bake's texel samples and the layout they came from."""
+
+    texel: np.ndarray  # (T,) flat atlas index of each sample
+    position: np.ndarray  # (T, 3) the sample points
+    width: int
+    height: int
+    triangle: np.ndarray  # (T,) layout triangle of each sample
+    tri_uv: np.ndarray  # (F, 3, 2) lightmap UVs in texels
+    tri_pos: np.ndarray  # (F, 3, 3) layout triangles
+    rejected: np.ndarray  # (T,) bool: texels the leak guard rejected
+
+
+@dataclass
+class DynamicMesh:
+    """A dynamic mesh as unindexed triangles, for the viewer to light with the probes."""
+
+    name: str
+    positions: np.ndarray  # (3F, 3)
+    normals: np.ndarray  # (3F, 3)
+    albedo: np.ndarray  # (3,)
+    emission: np.ndarray  # (3,)
+
+
+class BakeFolder:
+    """A bake's output folder: `path` and its files, read and written by name."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+
+    def __repr__(self) -> str:
+        return f"BakeFolder({str(self.path)!r})"
+
+    def file(self, name: str) -> Path:
+        return self.path / name
+
+    # --- reading ----------------------------------------------------------------------------
+
+    def looks_like_bake(self) -> bool:
+        """Whether the folder holds (parts of) a bake, complete or not."""
+        return self.file("lightmap.exr").is_file() or self.file("texels.npz").is_file()
+
+    def require(self) -> "BakeFolder":
+        """This folder, or a one-line error when it holds no bake."""
+        if not self.file("texels.npz").is_file():
+            raise GiError(f"{self.path}: not a gi-bake output folder (no texels.npz): give a "
+                          "folder written by `gi-bake bake`")
+        return self
+
+    def _damaged(self, err: Exception) -> GiError:
+        return GiError(f"{self.path}: a damaged bake folder ({type(err).__name__}: {err}); "
+                       "bake it again")
+
+    def is_current(self, key: str) -> bool:
+        """Whether the folder holds a complete bake made from exactly the inputs of `key`."""
+        try:
+            report = json.loads(self.file("report.json").read_text())
+        except (OSError, ValueError):
+            return False
+        return report.get("bake_key") == key and all(self.file(f).is_file() for f in OUTPUTS)
+
+    def texels(self) -> Texels:
+        self.require()
+        try:
+            with np.load(self.file("texels.npz")) as z:
+                texel = z["texel"]
+                return Texels(texel, z["position"], int(z["width"]), int(z["height"]),
+                              z["triangle"], z["tri_uv"], z["tri_pos"],
+                              z["rejected"] if "rejected" in z.files
+                              else np.zeros(len(texel), bool))
+        except (OSError, ValueError, KeyError) as err:
+            raise self._damaged(err) from None
+
+    def image(self, name: str) -> np.ndarray:
+        """Pixels of one of IMAGES: (H, W, 3) for lightmap, direct, radiance, albedo and
+        emission, (H, W) for error and chart, (H, W, 4) for alm_rgba."""
+        if name not in IMAGES:
+            raise ValueError(f"not a bake image: {name}")
+        path = self.file(f"{name}.exr")
+        if not path.is_file():
+            raise GiError(f"{self.path}: no {path.name}: give a folder written by `gi-bake bake`")
+        if name in ("error", "chart"):
+            return read_image_channels(path, 1)[..., 0]
+        if name == "alm_rgba":
+            return read_image_channels(path, 4)
+        return read_image(path)
+
+    def report(self) -> dict:
+        try:
+            return json.loads(self.file("report.json").read_text())
+        except (OSError, ValueError) as err:
+            raise self._damaged(err) from None
+
+    def camera(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """(eye, target, exposure) the bake's preview was taken with."""
+        cam = self.report().get("camera", {})
+        return (np.asarray(cam.get("eye", (0, 0, 3)), float),
+                np.asarray(cam.get("target", (0, 0, 0)), float), float(cam.get("exposure", 1.0)))
+
+    def has_probes(self) -> bool:
+        return self.file("probes.json").is_file()
+
+    def probes(self) -> ProbeSet | None:
+        """The bake's probes, None where it has none."""
+        if not self.has_probes():
+            return None
+        try:
+            return probes_from_json(json.loads(self.file("probes.json").read_text()))
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            raise GiError(f"{self.path}: probes.json is broken ({err}): bake it again") from None
+
+    def earlier_probes(self) -> ProbeSet | None:
+        """The probes of the bake this folder held before, for reuse; None if unreadable."""
+        try:
+            return self.probes()
+        except GiError:
+            return None
+
+    def dynamic_meshes(self) -> list[DynamicMesh]:
+        if not self.file("dynamic.npz").is_file():
+            return []
+        try:
+            with np.load(self.file("dynamic.npz")) as z:
+                return [DynamicMesh(str(z[f"name_{i}"]), z[f"positions_{i}"],
+                                    z[f"normals_{i}"], z[f"albedo_{i}"], z[f"emission_{i}"])
+                        for i in range(int(z["count"]))]
+        except (OSError, ValueError, KeyError) as err:
+            raise self._damaged(err) from None
+
+    # --- writing ----------------------------------------------------------------------------
+
+    def write_image(self, name: str, pixels: np.ndarray) -> Path:
+        if name not in IMAGES:
+            raise ValueError(f"not a bake image: {name}")
+        write_exr(self.file(f"{name}.exr"), pixels)
+        return self.file(f"{name}.exr")
+
+    def write_glb(self, name: str, data: bytes) -> Path:
+        if name not in GLBS:
+            raise ValueError(f"not a bake glb: {name}")
+        write_bytes_atomic(self.file(name), data)
+        return self.file(name)
+
+    def write_texels(self, t: Texels) -> Path:
+        buf = io.BytesIO()
+        np.savez_compressed(buf, texel=t.texel, position=t.position, width=t.width,
+                            height=t.height, triangle=t.triangle, tri_uv=t.tri_uv,
+                            tri_pos=t.tri_pos, rejected=t.rejected)
+        write_bytes_atomic(self.file("texels.npz"), buf.getvalue())
+        return self.file("texels.npz")
+
+    def write_dynamic_meshes(self, meshes: list[DynamicMesh]) -> Path:
+        arrays = {"count": np.array(len(meshes))}
+        for i, m in enumerate(meshes):
+            arrays[f"positions_{i}"] = np.asarray(m.positions, np.float32)
+            arrays[f"normals_{i}"] = np.asarray(m.normals, np.float32)
+            arrays[f"albedo_{i}"] = np.asarray(m.albedo, np.float32)
+            arrays[f"emission_{i}"] = np.asarray(m.emission, np.float32)
+            arrays[f"name_{i}"] = np.array(m.name)
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **arrays)
+        write_bytes_atomic(self.file("dynamic.npz"), buf.getvalue())
+        return self.file("dynamic.npz")
+
+    def write_probes(self, probes: ProbeSet) -> list[Path]:
+        """probes.json (gi's convention) and probes_threejs.json (three.js LightProbes)."""
+        paths = [self.file("probes.json"), self.file("probes_threejs.json")]
+        write_json_atomic(paths[0], probes_to_json(probes))
+        write_json_atomic(paths[1], probes_to_threejs(probes))
+        return paths
+
+    def write_report(self, report: dict) -> Path:
+        write_json_atomic(self.file("report.json"), report)
+        return self.file("report.json")
+
+    def write_preview(self, rgb8: np.ndarray) -> Path:
+        write_png(self.file("preview.png"), rgb8)
+        return self.file("preview.png")

@@ -1,0 +1,90 @@
+"""OpenCL runtime: device choice, build errors, the binary cache, no platform."""
+
+import pyopencl as cl
+import pytest
+
+import gi.core.runtime as runtime
+from gi.core.errors import GiError
+
+
+def test_lists_and_selects_a_device():
+    devices = runtime.list_devices()
+    assert devices
+    chosen = runtime.select_device(None)
+    assert chosen.int_ptr in [d.int_ptr for d in devices]
+
+
+def test_device_by_index_name_and_environment(monkeypatch):
+    first = runtime.list_devices()[0]
+    assert runtime.select_device("0").int_ptr == first.int_ptr
+    word = first.name.split()[0]
+    assert runtime.select_device(word.lower()).int_ptr == first.int_ptr
+    monkeypatch.setenv(runtime.DEVICE_ENV, "0")
+    assert runtime.select_device(None).int_ptr == first.int_ptr
+
+
+@pytest.mark.parametrize("spec", ["99", "no-such-device-anywhere"])
+def test_bad_device_choice_is_one_line(spec):
+    with pytest.raises(GiError) as err:
+        runtime.select_device(spec)
+    assert "\n" not in str(err.value) and "gi-bake devices" in str(err.value)
+
+
+def test_no_platform_says_how_to_install_pocl(monkeypatch):
+    def no_platforms():
+        raise cl.LogicError("clGetPlatformIDs failed: PLATFORM_NOT_FOUND_KHR")
+
+    monkeypatch.setattr(cl, "get_platforms", no_platforms)
+    with pytest.raises(GiError, match="pocl-binary-distribution") as err:
+        runtime.list_devices()
+    assert "\n" not in str(err.value)
+
+
+def test_build_failure_shows_compiler_log(rt, tmp_path, monkeypatch):
+    (tmp_path / "broken.cl").write_text("__kernel void k(__global float *x) { x[0] = y; }\n")
+    monkeypatch.setattr(runtime, "kernel_dir", lambda: tmp_path)
+    with pytest.raises(GiError) as err:
+        runtime.get_program(rt, "broken.cl")
+    text = str(err.value)
+    assert "broken.cl" in text and "undeclared identifier" in text  # the compiler's own words
+
+
+def test_includes_are_inlined_once(tmp_path, monkeypatch):
+    (tmp_path / "a.cl").write_text('#include "b.cl"\n#include "b.cl"\nA\n')
+    (tmp_path / "b.cl").write_text("B\n")
+    monkeypatch.setattr(runtime, "kernel_dir", lambda: tmp_path)
+    assert runtime.expand_source("a.cl").split() == ["B", "A"]
+
+
+def test_binaries_are_cached_on_disk(rt, tmp_path, monkeypatch):
+    monkeypatch.setenv(runtime.CACHE_ENV, str(tmp_path))
+    monkeypatch.setattr(runtime, "_programs", {})
+    runtime.get_program(rt, "sh_basis.cl", {"SH_LMAX": 3})
+    binaries = list((tmp_path / "kernels").glob("*.bin"))
+    assert len(binaries) == 1
+    # A new process (simulated by an empty in-memory cache) loads the binary, not the source.
+    monkeypatch.setattr(runtime, "_programs", {})
+    built = []
+    real_program = cl.Program
+
+    def spy(*args):
+        built.append(len(args))
+        return real_program(*args)
+
+    monkeypatch.setattr(cl, "Program", spy)
+    runtime.get_program(rt, "sh_basis.cl", {"SH_LMAX": 3})
+    assert built == [3]  # Program(context, devices, binaries): from the binary
+    # Other defines are another program with another key.
+    runtime.get_program(rt, "sh_basis.cl", {"SH_LMAX": 4})
+    assert len(list((tmp_path / "kernels").glob("*.bin"))) == 2
+
+
+def test_programs_are_built_once_per_process(rt):
+    a = runtime.get_program(rt, "sh_basis.cl", {"SH_LMAX": 2})
+    assert runtime.get_program(rt, "sh_basis.cl", {"SH_LMAX": 2}) is a
+    assert a.sh_basis_eval is a.sh_basis_eval  # kernels are made once too
+
+
+def test_allocation_refused_before_it_happens(rt):
+    with pytest.raises(GiError, match="lower lmax"):
+        runtime.check_allocation(rt, 1 << 62, "lmax")
