@@ -1,7 +1,7 @@
 """gi: precomputed diffuse global illumination on OpenCL.
 
-SH irradiance environment maps (paper §4-5): `gi.sh_tables`, `gi.sh_project`,
-`gi.sh_irradiance`, `gi.sh_window`; the OpenCL runtime is `gi.runtime`.
+SH irradiance environment maps (paper §4-5): `gi.sh.tables`, `gi.sh.project`,
+`gi.sh.irradiance`, `gi.sh.window`; the OpenCL runtime is `gi.core.runtime`.
 """
 
 __gi_toolkit__ = True  # lets the entry points tell this package from PyGObject's `gi`

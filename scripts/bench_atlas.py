@@ -2,7 +2,7 @@
 """Benchmark: lightmap UVs and atlas rasterisation, from the Cornell box to 1M triangles.
 
 For each scene: the unwrap time (xatlas, or the triangle-pair fallback past
-gi.atlas_uv.XATLAS_MAX_TRIANGLES), the rasteriser time, atlas size, charts and utilisation.
+gi.atlas.uv.XATLAS_MAX_TRIANGLES), the rasteriser time, atlas size, charts and utilisation.
 Times are per stage in this run; the ratio column compares each stage's throughput
 (triangles per second) with the Cornell box's in the same run.
 

@@ -13,12 +13,14 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import subprocess
 import sys
 import zipfile
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from gi_cli import run_gi  # noqa: E402
 
 DATA = Path(__file__).parent / "data" / "bake_digests.json"
 # cases: (name, scene builder or spec, CLI flags); small so the test stays quick on 2 cores
@@ -32,7 +34,6 @@ TIMING_KEYS = {"seconds", "mrays_per_s", "refine_seconds"}
 
 def gltf_scene(path: Path) -> Path:
     """A textured floor, an occluding box, a point and a spot light, as hand-written glTF."""
-    sys.path.insert(0, str(Path(__file__).parent))
     from gltf_builder import GltfBuilder, quad
 
     g = GltfBuilder()
@@ -117,16 +118,14 @@ def bake_case(name: str, workdir: Path) -> Path:
     if spec == "gltf":
         spec = str(gltf_scene(workdir / "scene.gltf"))
     out = workdir / f"out-{name}"
-    r = subprocess.run([sys.executable, "-m", "gi", "bake", spec, "-o", str(out), "--quiet",
-                        *flags], capture_output=True, text=True, timeout=600)
+    r = run_gi("bake", spec, "-o", out, "--quiet", *flags)
     if r.returncode != 0:
         raise RuntimeError(f"bake {name} failed: {r.stderr}")
     return out
 
 
 def device_label() -> str:
-    r = subprocess.run([sys.executable, "-m", "gi", "devices"], capture_output=True, text=True,
-                       timeout=120)
+    r = run_gi("devices", timeout=120)
     return [line for line in r.stdout.splitlines() if line.startswith("using ")][0]
 
 

@@ -13,6 +13,7 @@ lightmap only: no direct-only lightmap, no probes).
 
 from __future__ import annotations
 
+import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,6 +21,8 @@ import numpy as np
 
 from gi.core.errors import GiError
 from gi.output.folder import BakeFolder
+from gi.scene.file import load_scene
+from gi.scene.io import split_glb
 
 from .shaders import DISPLAY, SH_IRRADIANCE, set_sh_uniforms
 
@@ -172,12 +175,8 @@ def load_bake(path: Path) -> BakeScene:
 
 def load_glb(path: Path) -> BakeScene:
     """A `baked.glb`: its static meshes and RGBM lightmap (gi's `extras.gi_lightmap`)."""
-    import io
 
     from PIL import Image
-
-    from gi.scene.file import load_scene
-    from gi.scene.io import split_glb
 
     data = path.read_bytes()
     tree, blob = split_glb(data)

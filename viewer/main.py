@@ -21,16 +21,17 @@ from pathlib import Path
 import numpy as np
 
 from gi.core.errors import GiError
+from gi.core.fileio import write_png
 from gi.output.folder import BakeFolder
 
+from .bake_view import BakeRenderer, load_bake, load_glb
 from .camera import Camera, gl_matrix, parse_camera
+from .sh_sphere import SHSphereRenderer, load_sh_scene
 
 
 def load_view(source, exposure: float | None, mode: str = "full", grid: bool = False,
               charts: bool = False):
     """(make_renderer(ctx), default camera) for a bake folder, a baked .glb or an SH folder."""
-    from .bake_view import BakeRenderer, load_bake, load_glb
-    from .sh_sphere import SHSphereRenderer, load_sh_scene
 
     path = Path(source)
     if path.suffix.lower() == ".glb":
@@ -229,7 +230,6 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     try:
         if args.screenshot:
-            from gi.core.fileio import write_png
 
             write_png(args.screenshot, render_offscreen(args.source, args.size, args.camera,
                                                         args.exposure, args.mode, args.grid,

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from gi.core.errors import GiError
+from gi.core.fileio import read_image_channels
 
 from .shaders import DISPLAY, SH_IRRADIANCE, set_sh_uniforms
 
@@ -71,7 +72,6 @@ def load_sh_scene(folder: str | Path) -> SHScene:
         raise GiError(f"{sh_path}: not an sh.json file ({err})") from None
     if len(coeffs) != (lmax + 1) ** 2 or not np.all(np.isfinite(coeffs)):
         raise GiError(f"{sh_path}: expected {(lmax + 1) ** 2} finite coefficients")
-    from gi.core.fileio import read_image_channels
 
     tex = read_image_channels(alm_path, 4)
     groups = -(-len(coeffs) // 4)

@@ -1,6 +1,6 @@
 """The lightmap atlas (paper §6.1): per-texel surface samples, rasterised by a kernel.
 
-For each `AtlasLayout` (gi.atlas_uv) the kernels/atlas.cl passes give every texel a triangle
+For each `AtlasLayout` (gi.atlas.uv) the kernels/atlas.cl passes give every texel a triangle
 (deterministically, the one covering most of it), a sample point on that triangle, its
 position, unit shading normal, albedo and emission, and the texel's coverage. Textured
 materials are sampled here, on the host, at the interpolated texture coordinates.
@@ -9,12 +9,12 @@ materials are sampled here, on the host, at the interpolated texture coordinates
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pyopencl as cl
 
-from gi.atlas.uv import AtlasLayout
+from gi.atlas.uv import AtlasLayout, lightmap_layouts, xatlas_layout
 from gi.core.errors import GiError
 from gi.core.runtime import Runtime, check_allocation, device_buffer, get_program, to_device
 from gi.scene.model import Scene
@@ -223,11 +223,8 @@ def overlapping_texels(atlas: Atlas, tolerance: float = 0.02) -> int:
 
 
 def build_atlases(rt: Runtime, scene: Scene, settings, progress=None) -> list[Atlas]:
-    """Unwrap (gi.atlas_uv) and rasterise every atlas of the scene. A mesh's own TEXCOORD_1
+    """Unwrap (gi.atlas.uv) and rasterise every atlas of the scene. A mesh's own TEXCOORD_1
     that turns out to overlap (a texel covered twice) is re-unwrapped, with a warning."""
-    from dataclasses import replace
-
-    from gi.atlas.uv import lightmap_layouts, xatlas_layout
 
     atlases = []
     for layout in lightmap_layouts(scene, settings, progress):

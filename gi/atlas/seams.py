@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gi.atlas.raster import triangle_arrays
 from gi.atlas.uv import AtlasLayout
 from gi.scene.model import Scene
 
@@ -40,7 +41,6 @@ STITCH_WEIGHT = 16.0  # seam agreement against keeping each texel's value (least
 
 
 def find_seams(scene: Scene, layout: AtlasLayout, weld: float | None = None) -> Seams:
-    from gi.atlas.raster import triangle_arrays
 
     pos, nrm, _ = triangle_arrays(scene, layout)
     step = (weld if weld is not None else 1e-7 * max(scene.size, 1e-30))

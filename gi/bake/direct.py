@@ -73,7 +73,7 @@ def direct_light(rt: Runtime, bvh, samples, eps: float, lights: np.ndarray, em: 
                  maps: ShadowMaps | tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(E (n, 3), variance (n,)) of the direct light at the texel samples [first, first + n)
     (`texels`; default all); `lights`: pack_lights of the scene; `maps`: shadow maps that
-    replace the directional lights' shadow rays (gi.shadow_map; or their shadow_map_args,
+    replace the directional lights' shadow rays (gi.trace.shadow_map; or their shadow_map_args,
     uploaded once by a caller that runs many ranges)."""
     first, count = texels if texels is not None else (0, len(samples.position))
     if not isinstance(maps, tuple):

@@ -16,7 +16,7 @@ from gi.core.runtime import (Runtime, check_allocation, device_buffer, get_progr
                              to_device)
 
 ESTIMATORS = {"cosine": 0, "uniform": 1}
-GLOBAL_DIRECTIONS = 2  # gather_bounce's mode for gi.peel's records
+GLOBAL_DIRECTIONS = 2  # gather_bounce's mode for gi.bake.peel's records
 
 
 def trace_record(rt: Runtime, bvh, samples, layout, two_sided: np.ndarray, eps: float,
@@ -27,7 +27,7 @@ def trace_record(rt: Runtime, bvh, samples, layout, two_sided: np.ndarray, eps: 
     """The record of where each gather ray lands, on the device: rows of texels
     [first, first + count) (`texels`, default all), directions [j0, j0 + jn) of `directions`
     (`batch`, default all): one work unit, or the whole bake. `valid` (H * W uint8): 0 at
-    texels the leak guard rejected (gi.leak_guard), which samples do not land on."""
+    texels the leak guard rejected (gi.bake.leak_guard), which samples do not land on."""
     first, count = texels if texels is not None else (0, len(samples.position))
     j0, jn = batch if batch is not None else (0, directions)
     need = record_bytes(count, jn)
@@ -61,7 +61,7 @@ def bounce(rt: Runtime, record: cl.Buffer, samples, directions: int, estimator: 
            global_directions: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(E, variance of its gather estimate) from the record and B = rho E_prev / pi, for the
     len(e_direct) texels from `first` on (the record holds their rows, all directions).
-    `global_directions` (N, 3): the record is gi.peel's, made along those directions."""
+    `global_directions` (N, 3): the record is gi.bake.peel's, made along those directions."""
     if estimator not in ESTIMATORS:
         raise GiError(f"unknown estimator {estimator!r}: use cosine or uniform")
     mode = ESTIMATORS[estimator] if global_directions is None else GLOBAL_DIRECTIONS

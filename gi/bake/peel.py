@@ -4,7 +4,7 @@ without rays.
 `--visibility peel` replaces the traced gather: for each of N global directions d_j (a
 stratified sphere set, rotated by the seed) the static triangles are rasterised orthographically
 along d_j into depth layers, and every texel takes, as sample j, the layer just beyond it along
-+-d_j (the sign on its surface's side). The result is the same 4-byte record gi.gather traces,
++-d_j (the sign on its surface's side). The result is the same 4-byte record gi.bake.gather traces,
 so bounces, the stage cache and the outputs do not change; the estimator is uniform over each
 texel's hemisphere (gather.cl's `global` mode).
 
@@ -46,7 +46,7 @@ class PeelSettings:
 
 @dataclass
 class PeelRecord:
-    record: cl.Buffer  # (T, N) uint32, as gi.gather.trace_record's
+    record: cl.Buffer  # (T, N) uint32, as gi.bake.gather.trace_record's
     directions: np.ndarray  # (N, 3) the global directions d_j
     overflow: int  # fragments dropped because a pixel had more than `layers`
 
@@ -69,7 +69,7 @@ def peel_record(rt: Runtime, triangles: np.ndarray, samples, layout, two_sided: 
                 eps: float, directions: np.ndarray, settings: PeelSettings,
                 valid: np.ndarray | None = None, progress=None) -> PeelRecord:
     """Sample j of every texel along +-directions[j]; `triangles` (F, 3, 3) in layout order;
-    `valid` as gi.gather.trace_record's."""
+    `valid` as gi.bake.gather.trace_record's."""
     settings.check()
     res, layers = settings.resolution, settings.layers
     texels, n = len(samples.position), len(directions)

@@ -1,0 +1,1 @@
+"""What every stage stands on: errors, the OpenCL runtime, files, colour conventions."""

@@ -1,7 +1,7 @@
 """Environment maps in: files (any layout) and procedural skies, as flat texel arrays.
 
 A map is (layout, texels): `texels` is (T, 3) float32 linear RGB radiance in the layout's flat
-texel order (gi.envmap_layout). Bad texels (NaN, Inf, negative) are repaired to 0 and counted,
+texel order (gi.envmap.layout). Bad texels (NaN, Inf, negative) are repaired to 0 and counted,
 so no NaN ever reaches a kernel; the caller warns with the count.
 """
 

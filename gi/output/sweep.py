@@ -149,7 +149,7 @@ def sweep(rt, spec: str, load, base: BakeSettings, vary: dict[str, list],
           reference: str = "auto", progress=None, cache=None) -> tuple[list[dict], str]:
     """Rows of settings, time, rays and errors; and which reference was used. `reference`:
     auto (the closed form, else converged), analytic, converged, or an earlier bake's folder.
-    `cache` (a gi.stage_cache.StageCache) keeps converged references between sweeps."""
+    `cache` (a gi.bake.cache.StageCache) keeps converged references between sweeps."""
 
     closed = analytic_reference(spec) if reference in ("auto", "analytic") else None
     if reference == "analytic" and closed is None:

@@ -98,7 +98,7 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict,
 
 def glb_meshes(result: BakeResult, pos: np.ndarray, nrm: np.ndarray) -> list[dict]:
     """Unindexed triangles of each static mesh with its lightmap UVs (normalised); pos and nrm
-    are the layout's triangle corners and normals (gi.atlas.triangle_arrays)."""
+    are the layout's triangle corners and normals (gi.atlas.raster.triangle_arrays)."""
     scene, layout = result.scene, result.atlas.layout
     uv = layout.uv / [layout.width, layout.height]
     out = []

@@ -1,5 +1,5 @@
 """Probe capture (paper §5.2.2; kernels/capture.cl): dual-paraboloid maps seen from points,
-by ray casting the static scene, and their L_lm by the SH projection (gi.sh_project).
+by ray casting the static scene, and their L_lm by the SH projection (gi.sh.project).
 
 `Capturer` keeps everything on the device between updates, so one probe update is two kernel
 launches (capture, projection) and a read-back of (lmax+1)^2 x 3 floats.
@@ -14,7 +14,7 @@ import pyopencl as cl
 
 from gi.core.runtime import Runtime, device_buffer, get_program, spread, to_device
 from gi.envmap.environment import environment_params
-from gi.envmap.layout import Layout
+from gi.envmap.layout import Layout, solid_angles
 from gi.scene.model import Environment
 from gi.sh.basis import coeff_count
 from gi.sh.project import Projector
@@ -49,7 +49,6 @@ class Capturer:
         self.inside_texels = self._inside_texels()
 
     def _inside_texels(self) -> int:
-        from gi.envmap.layout import solid_angles
 
         return int(np.count_nonzero(solid_angles(self.layout) > 0))
 

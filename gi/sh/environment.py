@@ -1,6 +1,6 @@
 """The SH irradiance environment map of one environment (paper §4-5), end to end.
 
-environment map -> L_lm (eq. 6, gi.sh_project) -> window -> E(n) = sum L_lm A_lm(n) (eq. 8)
+environment map -> L_lm (eq. 6, gi.sh.project) -> window -> E(n) = sum L_lm A_lm(n) (eq. 8)
 This is what `gi-bake sh` runs; it only strings the stages together and writes their outputs.
 """
 
@@ -14,10 +14,10 @@ import numpy as np
 
 from gi.core.fileio import write_exr, write_json_atomic, write_png
 from gi.core.runtime import Runtime
-from gi.envmap.layout import texels_to_image
+from gi.envmap.layout import Layout, texels_to_image
 from gi.envmap.load import EnvMap
 from gi.envmap.preview import panorama, panorama_directions, tonemap
-from gi.sh.basis import coeff_count
+from gi.sh.basis import band_of, coeff_count
 from gi.sh.irradiance import alm_table_analytic, alm_table_numeric, irradiance, pack_rgba
 from gi.sh.project import Projector
 from gi.sh.tables import ylm_dw_table
@@ -43,7 +43,6 @@ class SHResult:
 
     @property
     def windowed(self) -> np.ndarray:
-        from gi.sh.basis import band_of
 
         return self.coeffs * self.window[band_of(self.lmax)][:, None]
 
@@ -86,7 +85,6 @@ def write_sh_outputs(rt: Runtime, result: SHResult, out_dir: str | Path, alm_siz
         alm = alm_table_numeric(rt, alm_size, lmax, layout)
     else:
         alm = alm_table_analytic(rt, alm_size, lmax)
-    from gi.envmap.layout import Layout
 
     write_exr(written[2], texels_to_image(alm.T, Layout("paraboloid", alm_size)), names)
     write_exr(written[3], pack_rgba(alm, alm_size))

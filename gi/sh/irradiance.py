@@ -18,7 +18,7 @@ import pyopencl as cl
 
 from gi.core.runtime import Runtime, check_allocation, device_buffer, get_program, to_device
 from gi.envmap.layout import Layout
-from gi.sh.basis import band_of, check_directions, check_lmax, coeff_count
+from gi.sh.basis import band_of, basis_f64, check_directions, check_lmax, coeff_count
 from gi.sh.tables import layout_defines, ylm_dw_table
 
 
@@ -68,7 +68,6 @@ def irradiance(rt: Runtime, coeffs: np.ndarray, lmax: int, normals: np.ndarray,
 def irradiance_f64(coeffs: np.ndarray, lmax: int, normals: np.ndarray,
                    window: np.ndarray | None = None) -> np.ndarray:
     """float64 numpy twin of `irradiance`."""
-    from gi.sh.basis import basis_f64
 
     return basis_f64(normals, lmax) @ irradiance_coeffs(coeffs, lmax, window)
 

@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 
 from gi.core.errors import GiError
+from gi.sh.basis import basis_f64
+from gi.sh.irradiance import irradiance_coeffs
 
 WINDOWS = ("none", "hann", "lanczos", "auto")
 
@@ -43,7 +45,6 @@ def fibonacci_sphere(count: int) -> np.ndarray:
 
 def min_irradiance(coeffs: np.ndarray, lmax: int, window: np.ndarray, basis: np.ndarray) -> float:
     """min over normals and channels of E(n) relative to the mean of E, for coefficients L_lm."""
-    from gi.sh.irradiance import irradiance_coeffs
 
     e = basis @ irradiance_coeffs(coeffs, lmax, window)
     scale = max(float(np.abs(e).mean()), 1e-300)
@@ -52,7 +53,6 @@ def min_irradiance(coeffs: np.ndarray, lmax: int, window: np.ndarray, basis: np.
 
 def auto_window(coeffs: np.ndarray, lmax: int, normals: int = 4096) -> tuple[np.ndarray, float]:
     """(w_l, width) of the mildest Hann window keeping E(n) >= 0 (width inf: no window)."""
-    from gi.sh.basis import basis_f64
 
     basis = basis_f64(fibonacci_sphere(normals), lmax)
     tol = -1e-6  # E may touch zero (a black hemisphere) within float rounding

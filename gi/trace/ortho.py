@@ -1,5 +1,5 @@
-"""Orthographic frames along a direction (kernels/ortho.cl), for the shadow map (gi.shadow_map,
-paper §6.2) and depth separation (gi.peel, §6.3).
+"""Orthographic frames along a direction (kernels/ortho.cl), for the shadow map (gi.trace.shadow_map,
+paper §6.2) and depth separation (gi.bake.peel, §6.3).
 
 A frame covers the scene's bounding sphere (centre c, radius R) with res x res square pixels
 of size s = 2R / res; depths run from 0 (a radius before c) to 2R along the direction.

@@ -19,7 +19,7 @@ from gi.core.errors import SettingError
 from gi.core.runtime import Runtime, check_allocation, device_buffer, get_program, to_device
 from gi.trace.ortho import bounding_sphere, ortho_frame, raster_sizes
 
-DIRECTIONAL = 0  # gi.direct.LIGHT_KIND["directional"]
+DIRECTIONAL = 0  # gi.bake.direct.LIGHT_KIND["directional"]
 FAR = np.float32(np.inf).view(np.uint32)  # an empty pixel: nothing between light and scene
 
 
@@ -43,7 +43,7 @@ class ShadowMapSettings:
 
 @dataclass
 class ShadowMaps:
-    """One map per directional light, as plain arrays (they travel with a gi.passes.BakeJob)."""
+    """One map per directional light, as plain arrays (they travel with a gi.bake.passes.BakeJob)."""
 
     frames: np.ndarray  # (M, 16) float32 ortho.cl frames
     depth: np.ndarray  # (M, res * res) uint32: float bits of the nearest depth
@@ -58,7 +58,7 @@ class ShadowMaps:
 def shadow_maps(rt: Runtime, triangles: np.ndarray, lights: np.ndarray,
                 settings: ShadowMapSettings) -> ShadowMaps:
     """Rasterise (F, 3, 3) triangles into a map for each directional row of `lights`
-    (gi.direct.pack_lights)."""
+    (gi.bake.direct.pack_lights)."""
     settings.check()
     res = settings.resolution
     directional = np.nonzero(lights[:, 0] == DIRECTIONAL)[0] if len(lights) else np.zeros(0, int)

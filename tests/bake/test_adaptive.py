@@ -1,4 +1,4 @@
-"""--target-error and --time-budget (gi.adaptive): refinement by the error estimate."""
+"""--target-error and --time-budget (gi.bake.adaptive): refinement by the error estimate."""
 
 import time
 
