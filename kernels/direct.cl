@@ -1,7 +1,8 @@
 // Direct light per texel (paper §6.2, by shadow rays or a shadow map): the sun and other
 // directional lights, point and spot lights (inverse square, the KHR_lights_punctual spot
-// falloff), and emissive triangles as area lights sampled by power (next-event estimation).
-// Host twin: gi/direct.py.
+// falloff), and emissive triangles as area lights sampled by power (next-event estimation),
+// stratified, and weighted against the gather's samples by multiple importance sampling.
+// Host twin: gi/bake/direct.py.
 // The environment's direct light comes through the gather's misses (gather.cl). With
 // shadows = 0 (the plan proved nothing can occlude) no shadow ray is cast. A directional light
 // with a shadow map (sm_index[l] >= 0; shadow_map.cl) looks it up instead of casting a ray.
@@ -18,7 +19,8 @@
 
 // lights: 16 floats each: kind (0 directional, 1 point, 2 spot), rgb = colour x intensity,
 // position, direction (the way light travels), cos inner, cos outer, range (<= 0: none).
-// emitters: 16 floats each: v0, v1, v2, Le rgb, area, two-sided flag; cdf: their power CDF.
+// emitters: 16 floats each: v0, v1, v2, Le rgb, area, two-sided flag, area pdf of a light
+// sample (luminance x sides / total power); cdf: their power CDF.
 // Per texel out: E (rgb) and the variance of its area-light estimate (luminance), at k = i - first
 // (a work unit computes texels first .. first + count - 1; random numbers hash the texel's i).
 __kernel void direct_light(__global const BVH4Node *nodes, __global const float4 *tris,
@@ -30,8 +32,9 @@ __kernel void direct_light(__global const BVH4Node *nodes, __global const float4
                            const int n_emitters, const int samples, const int shadows,
                            __global const int *sm_index, __global const float *sm_frames,
                            __global const uint *sm_depth, const int sm_res, const float sm_bias,
-                           const int sm_pcf, const uint seed, __global float *e_out,
-                           __global float *var_out)
+                           const int sm_pcf, const int mis_lights, const int mis_dirs,
+                           const int mis_sphere,
+                           const uint seed, __global float *e_out, __global float *var_out)
 {
     const uint k = get_global_id(0), i = first + k; // texels first .. first + count - 1
     if (k >= count)
@@ -75,56 +78,82 @@ __kernel void direct_light(__global const BVH4Node *nodes, __global const float4
                                        kind == 0 ? TRACE_INF : dist * (1.0f - 1e-5f), 1).tri < 0)
             e += rgb * (cos_x * falloff);
     }
-    float mean = 0.0f, m2 = 0.0f; // Welford's running variance of the luminance estimate
+    // Area lights: `samples` points of a Hammersley set over (which emitter by power, where on
+    // it), shifted per texel, so that they stratify over the emitters and over each one's area;
+    // each weighted against the gather's own samples of the emitters (the power heuristic for
+    // mis_lights light samples against mis_dirs gather directions of the `mis_sphere`
+    // estimator: the counts of the bake that set the weights, whatever this pass's own;
+    // mis_dirs = 0: no MIS, the gather leaves emitters to these samples).
+    const float2 shift = (float2)(to_unit(hash3(seed, i, 0x11C4751Du)),
+                                  to_unit(hash3(seed, i, 0x5A3B1E77u)));
+    const uint bit = pair_bit((uint)samples);
     float3 acc = (float3)(0.0f);
-    for (int s = 0; s < samples && n_emitters > 0; ++s) {
-        const uint h0 = hash3(seed, i, 2u * (uint)s), h1 = hash3(seed ^ 0x9E3779B9u, i, 2u * (uint)s + 1u);
-        // pick an emitter by power: binary search the CDF
-        const float u = to_unit(h0);
-        int lo = 0, hi = n_emitters - 1;
-        while (lo < hi) {
-            const int mid = (lo + hi) / 2;
-            if (cdf[mid] > u)
-                hi = mid;
-            else
-                lo = mid + 1;
-        }
-        __global const float *E = emitters + 16 * lo;
-        const float p_pick = cdf[lo] - (lo > 0 ? cdf[lo - 1] : 0.0f);
-        float r1 = sqrt(to_unit(h1)), r2 = to_unit(pcg_hash(h1));
-        const float3 a = (float3)(E[0], E[1], E[2]), b = (float3)(E[3], E[4], E[5]);
-        const float3 c = (float3)(E[6], E[7], E[8]);
-        const float3 y = a * (1.0f - r1) + b * (r1 * (1.0f - r2)) + c * (r1 * r2);
-        const float3 ny = normalize(cross(b - a, c - a));
-        // The geometry term is taken from the surface point itself, not the offset ray origin:
-        // from the origin, points on the texel's own plane would see cos_x = eps/d > 0 and a
-        // 1/d^4 spike; from p they rightly give 0.
-        const float3 to = y - p;
-        const float d2 = dot(to, to), d = sqrt(d2);
-        float3 sample = (float3)(0.0f);
-        if (d > 0.0f && p_pick > 0.0f) {
+    float d2_sum = 0.0f;
+    uint pairs = 0u;
+    for (uint q = 0u; n_emitters > 0 && samples > 0; ++q) {
+        const uint s0 = pair_first(q, bit);
+        if (s0 >= (uint)samples)
+            break;
+        float lum[2] = {0.0f, 0.0f};
+        const uint present = s0 + (1u << bit) < (uint)samples ? 2u : 1u;
+        for (uint h = 0u; h < present; ++h) {
+            const uint s = s0 + (h << bit);
+            const float2 u = hammersley(s, (uint)samples, shift);
+            int lo = 0, hi = n_emitters - 1; // the emitter: binary search of the power CDF
+            while (lo < hi) {
+                const int mid = (lo + hi) / 2;
+                if (cdf[mid] > u.x)
+                    hi = mid;
+                else
+                    lo = mid + 1;
+            }
+            __global const float *E = emitters + 16 * lo;
+            const float c0 = lo > 0 ? cdf[lo - 1] : 0.0f, p_pick = cdf[lo] - c0;
+            if (!(p_pick > 0.0f))
+                continue;
+            // u.x's place inside the emitter's CDF interval: a second stratified number
+            const float r1 = sqrt(clamp((u.x - c0) / p_pick, 0.0f, 1.0f)), r2 = u.y;
+            const float3 a = (float3)(E[0], E[1], E[2]), b = (float3)(E[3], E[4], E[5]);
+            const float3 c = (float3)(E[6], E[7], E[8]);
+            const float3 y = a * (1.0f - r1) + b * (r1 * (1.0f - r2)) + c * (r1 * r2);
+            const float3 ny = normalize(cross(b - a, c - a));
+            // The geometry term is taken from the surface point itself, not the offset ray
+            // origin: from the origin, points on the texel's own plane would see
+            // cos_x = eps/d > 0 and a 1/d^4 spike; from p they rightly give 0.
+            const float3 to = y - p;
+            const float d2 = dot(to, to), d = sqrt(d2);
+            if (!(d > 0.0f))
+                continue;
             const float3 w = to / d;
             const float cos_x = dot(n, w);
             float cos_y = -dot(ny, w);
             if (E[13] > 0.5f)
                 cos_y = fabs(cos_y);
-            if (cos_x > 0.0f && cos_y > 0.0f) {
-                const float3 so = y - org;
-                const float sd = length(so);
-                if (!shadows || trace_ray(nodes, tris, n_tris, org, so / sd, 0.0f,
-                                          sd * (1.0f - 1e-4f), 1).tri < 0) // pdf: p_pick/area
-                    sample = (float3)(E[9], E[10], E[11]) * (cos_x * cos_y / d2 * E[12] / p_pick);
-            }
+            if (!(cos_x > 0.0f && cos_y > 0.0f))
+                continue;
+            const float3 so = y - org;
+            const float sd = length(so);
+            if (shadows && trace_ray(nodes, tris, n_tris, org, so / sd, 0.0f,
+                                     sd * (1.0f - 1e-4f), 1).tri >= 0)
+                continue;
+            // pdf: p_pick / area on the emitter; E[14] = the same as a function of the point
+            // alone (luminance x sides / total power), which the gather uses for its weights
+            const float weight = mis_dirs > 0
+                ? power_heuristic((float)mis_lights, E[14] * d2 / cos_y, (float)mis_dirs,
+                                  mis_sphere ? 0.25f * M_1_PI_F : cos_x * M_1_PI_F)
+                : 1.0f;
+            const float3 sample = (float3)(E[9], E[10], E[11]) *
+                                  (weight * cos_x * cos_y / d2 * E[12] / p_pick);
+            acc += sample;
+            lum[h] = 0.2126f * sample.x + 0.7152f * sample.y + 0.0722f * sample.z;
         }
-        acc += sample;
-        const float lum = 0.2126f * sample.x + 0.7152f * sample.y + 0.0722f * sample.z;
-        const float delta = lum - mean;
-        mean += delta / (float)(s + 1);
-        m2 += delta * (lum - mean);
+        if (present == 2u) {
+            d2_sum += (lum[0] - lum[1]) * (lum[0] - lum[1]);
+            ++pairs;
+        }
     }
     if (samples > 0 && n_emitters > 0)
         e += acc / (float)samples;
     vstore3(e, k, e_out);
-    // variance of the mean of `samples` draws
-    var_out[k] = (samples > 1 && n_emitters > 0) ? m2 / ((float)(samples - 1) * samples) : 0.0f;
+    var_out[k] = n_emitters > 0 ? pair_variance(d2_sum, pairs, (uint)samples) : 0.0f;
 }

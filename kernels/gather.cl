@@ -1,5 +1,5 @@
 // The Monte Carlo gather (paper §6.4, eq. 11), traced once and bounced many times.
-// Host twin: gi/gather.py.
+// Host twin: gi/bake/gather.py.
 //
 // gather_trace: for each texel, n directions over the hemisphere (cosine-weighted, or uniform
 // over the sphere as the paper's eq. 11 has it), stratified (a Hammersley set) and decorrelated
@@ -11,8 +11,10 @@
 //   uniform: E = 4 pi/N sum L_j max(n . w_j, 0)   (eq. 11: pdf 1/4pi)
 //   global:  E = 2 pi/N sum L_j max(n . w_j, 0)   (peel.cl's global directions d_j, w_j = +-d_j
 //            on the surface's side: uniform over its hemisphere, pdf 1/2pi)
-// where L_j is the environment for a miss and B = rho E_prev / pi at the hit texel. Emitters
-// add no Le here: direct.cl samples them as area lights, and counting both would double them.
+// where L_j is the environment for a miss and B = rho E_prev / pi at the hit texel, plus the
+// hit's own emission Le weighted by multiple importance sampling against direct.cl's light
+// samples of the emitters (the power heuristic; the record keeps d^2 / cos at each hit so that
+// the weight needs no new ray), or none where the direct pass alone counts emitters.
 // Directions are regenerated from (seed, texel, j), so the record holds 4 bytes a ray.
 // A direction in the shading normal's hemisphere that dips below the triangle's own plane
 // (interpolated normals on a faceted mesh) would run into the surface it starts on; it is
@@ -64,7 +66,8 @@ __kernel void gather_trace(__global const BVH4Node *nodes, __global const float4
                            const uint rec_first, const uint j_first, const uint j_count,
                            const float eps, const uint n_dirs, const int sphere,
                            const uint seed, __global const uchar *valid, const int width,
-                           const int height, __global uint *record)
+                           const int height, __global uint *record, const int want_geom,
+                           __global float *geom)
 {
     const uint i = first + get_global_id(0);
     if (i >= first + count)
@@ -76,30 +79,77 @@ __kernel void gather_trace(__global const BVH4Node *nodes, __global const float4
         const float3 ws = gather_direction(&frame, j, n_dirs, sphere);
         const float3 w = ray_direction(ws, ng);
         uint out = GATHER_BLACK;
+        float g = 0.0f;
         if (dot(ws, n) > 0.0f) {
             const Hit h = trace_ray(nodes, tris, n_tris, org, w, 0.0f, TRACE_INF, 0);
             if (h.tri < 0) {
                 out = GATHER_MISS;
             } else {
                 const float4 a = tris[3 * h.tri], b = tris[3 * h.tri + 1], c = tris[3 * h.tri + 2];
-                out = landing_texel(cross(b.xyz - a.xyz, c.xyz - a.xyz), order[h.tri],
-                                    (float2)(h.u, h.v), w, tri_uv, two_sided, valid, width,
-                                    height);
+                const float3 face = cross(b.xyz - a.xyz, c.xyz - a.xyz);
+                out = landing_texel(face, order[h.tri], (float2)(h.u, h.v), w, tri_uv,
+                                    two_sided, valid, width, height);
+                // d^2 / cos at the hit: turns an emitter's area pdf into a solid-angle one
+                const float cos_y = fabs(dot(normalize(face), w));
+                g = cos_y > 0.0f ? h.t * h.t / cos_y : 0.0f;
             }
         }
-        record[(size_t)(i - rec_first) * j_count + (j - j_first)] = out;
+        const size_t slot = (size_t)(i - rec_first) * j_count + (j - j_first);
+        record[slot] = out;
+        if (want_geom)
+            geom[slot] = g;
     }
+}
+
+// One gather sample's contribution to E: the radiance the record says direction j brings,
+// divided by its pdf. Emitted light at the landing texel counts with its MIS weight against
+// the direct pass's light samples (mis_lights of them against mis_dirs directions: the counts
+// of the bake that set the weights; mis_lights < 0: emitters are left to the light samples).
+inline float3 gather_sample(uint r, uint j, const TexelFrame *frame, float3 n, float3 ng,
+                            uint n_dirs, int sphere, __global const float *dirs,
+                            const EnvParams *env, __global const float *env_map,
+                            __global const float *radiosity, int mis_lights, int mis_dirs,
+                            float g,
+                            __global const float *emission, __global const float *emit_pdf)
+{
+    if (sphere == 2) {
+        const float3 d = vload3(j, dirs), w = dot(ng, d) >= 0.0f ? d : -d;
+        const float3 radiance = (r == GATHER_MISS) ? environment_radiance(env, env_map, w)
+                                                   : vload3(r, radiosity);
+        return radiance * (2.0f * M_PI_F * fmax(dot(n, w), 0.0f));
+    }
+    const int emits = mis_lights >= 0 && r != GATHER_MISS && emit_pdf[r] > 0.0f;
+    if (!sphere && r != GATHER_MISS && !emits) // a hit needs no direction back
+        return vload3(r, radiosity) * M_PI_F;
+    const float3 w = gather_direction(frame, j, n_dirs, sphere);
+    const float cos_x = fmax(dot(n, w), 0.0f);
+    const float scale = sphere ? 4.0f * M_PI_F * cos_x : M_PI_F; // 1 / pdf, times cos
+    if (r == GATHER_MISS)
+        return environment_radiance(env, env_map, ray_direction(w, ng)) * scale;
+    float3 radiance = vload3(r, radiosity);
+    if (emits) {
+        const float pdf_b = sphere ? 0.25f * M_1_PI_F : cos_x * M_1_PI_F;
+        radiance += vload3(r, emission) *
+                    power_heuristic((float)mis_dirs, pdf_b, (float)mis_lights, emit_pdf[r] * g);
+    }
+    return radiance * scale;
 }
 
 // radiosity: B = rho E / pi over the whole atlas (W x H x 3, gutters dilated); sphere: 0
 // cosine, 1 uniform, 2 global directions (dirs, 3 floats each; unused otherwise).
+// mis_lights >= 0: geom (d^2 / cos at each hit, from gather_trace), emission (Le, W x H x 3)
+// and emit_pdf (a light sample's area pdf there, W x H) give the emitted light its MIS weight.
+// Variance: of the stratified mean, by pairs of samples (sampling.cl).
 __kernel void gather_bounce(__global const uint *record, __global const float *shade_n,
                             __global const float *geo_n, const uint first,
                             const uint count, const uint n_dirs, const int sphere,
                             const uint seed, __global const float *dirs,
                             __global const float *env_params,
                             __global const float *env_map, __global const float *radiosity,
-                            __global const float *e_direct, __global float *e_out,
+                            __global const float *e_direct, const int mis_lights,
+                            const int mis_dirs,
+                            __global const float *geom, __global const float *emission,
+                            __global const float *emit_pdf, __global float *e_out,
                             __global float *var_out)
 {
     const uint k = get_global_id(0), i = first + k; // record, e_direct and outputs at row k
@@ -109,48 +159,36 @@ __kernel void gather_bounce(__global const uint *record, __global const float *s
     const float3 n = vload3(i, shade_n), ng = vload3(i, geo_n);
     const float3 lum_w = (float3)(0.2126f, 0.7152f, 0.0722f);
     const TexelFrame frame = texel_frame(seed, i, n);
+    const uint bit = pair_bit(n_dirs);
     float3 acc = (float3)(0.0f);
-    // Sample variance of the luminance by shifted sums (shift = the first sample), which stay
-    // exact for constant samples where plain sums of squares would cancel.
-    float shift = 0.0f, sum = 0.0f, sum2 = 0.0f;
-    uint seen = 0; // samples that were not black
-    for (uint j = 0; j < n_dirs; ++j) {
-        const uint r = record[(size_t)k * n_dirs + j];
-        if (r == GATHER_BLACK)
-            continue;
-        float3 y;
-        if (sphere == 2) {
-            const float3 d = vload3(j, dirs), w = dot(ng, d) >= 0.0f ? d : -d;
-            const float3 radiance = (r == GATHER_MISS) ? environment_radiance(&env, env_map, w)
-                                                       : vload3(r, radiosity);
-            y = radiance * (2.0f * M_PI_F * fmax(dot(n, w), 0.0f));
-        } else if (sphere) {
-            const float3 w = gather_direction(&frame, j, n_dirs, 1);
-            const float3 radiance = (r == GATHER_MISS)
-                                        ? environment_radiance(&env, env_map, ray_direction(w, ng))
-                                        : vload3(r, radiosity);
-            y = radiance * (4.0f * M_PI_F * fmax(dot(n, w), 0.0f));
-        } else if (r == GATHER_MISS) { // only a miss needs its direction back
-            const float3 w = gather_direction(&frame, j, n_dirs, 0);
-            y = environment_radiance(&env, env_map, ray_direction(w, ng)) * M_PI_F;
-        } else {
-            y = vload3(r, radiosity) * M_PI_F;
+    float d2_sum = 0.0f;
+    uint pairs = 0u;
+    for (uint q = 0u;; ++q) {
+        const uint j0 = pair_first(q, bit);
+        if (j0 >= n_dirs)
+            break;
+        const uint present = j0 + (1u << bit) < n_dirs ? 2u : 1u;
+        float l[2] = {0.0f, 0.0f};
+        for (uint h = 0u; h < present; ++h) {
+            const uint j = j0 + (h << bit);
+            const size_t slot = (size_t)k * n_dirs + j;
+            const uint r = record[slot];
+            if (r == GATHER_BLACK)
+                continue;
+            const float3 y = gather_sample(r, j, &frame, n, ng, n_dirs, sphere, dirs, &env,
+                                           env_map, radiosity, mis_lights, mis_dirs,
+                                           mis_lights >= 0 ? geom[slot] : 0.0f, emission,
+                                           emit_pdf);
+            acc += y;
+            l[h] = dot(y, lum_w);
         }
-        acc += y;
-        const float l = dot(y, lum_w);
-        if (seen++ == 0)
-            shift = l;
-        sum += l - shift;
-        sum2 += (l - shift) * (l - shift);
+        if (present == 2u) {
+            d2_sum += (l[0] - l[1]) * (l[0] - l[1]);
+            ++pairs;
+        }
     }
-    const float blacks = (float)(n_dirs - seen); // samples of 0, skipped above
-    sum -= blacks * shift;
-    sum2 += blacks * shift * shift;
     vstore3(vload3(k, e_direct) + acc / (float)n_dirs, k, e_out);
-    // variance of the mean: (sum d^2 - (sum d)^2 / N) / ((N - 1) N), d = y - shift
-    var_out[k] = n_dirs > 1
-                     ? fmax(sum2 - sum * sum / (float)n_dirs, 0.0f) / ((float)(n_dirs - 1) * n_dirs)
-                     : 0.0f;
+    var_out[k] = pair_variance(d2_sum, pairs, n_dirs);
 }
 
 // The rays gather_trace casts for every `stride`-th texel (origins and directions, n_dirs

@@ -68,3 +68,38 @@ inline float3 sphere_direction(float2 u)
     const float sn = sincos(phi, &c);
     return (float3)(r * c, r * sn, z);
 }
+
+// Variance of a stratified mean. The n points (j + 1/2)/n, RI(j) of a Hammersley set fall one
+// to each elementary interval of area 1/n; points j and j ^ (1 << b), with b = pair_bit(n),
+// share a near-square one of area 2/n. So the mean is also a stratified estimate with n/2
+// strata of 2 points each, whose variance, (1/n^2) x the sum over pairs of (y_j - y_partner)^2,
+// estimates without bias an upper bound of the error: exact for independent samples, above the
+// finer net the set really is (by 1.5-3x in sigma on the Cornell box; gi.bake.calibrate
+// measures that ratio). Loops visit the points by pairs: pair p's first index is p with a 0
+// inserted at bit b; its partner (bit b set) may lie past n, and then the point is alone and
+// counts only in the mean.
+inline uint pair_bit(uint n)
+{
+    const uint m = n > 1u ? 31u - clz(n) : 0u; // floor(log2 n)
+    return m >= 1u ? (m - 1u) / 2u : 0u;
+}
+
+inline uint pair_first(uint p, uint b)
+{
+    return ((p >> b) << (b + 1u)) | (p & ((1u << b) - 1u));
+}
+
+// Var(mean of n samples) from the sum d2 of squared pair differences over `pairs` pairs,
+// scaled from the pairs seen to all n points.
+inline float pair_variance(float d2, uint pairs, uint n)
+{
+    return pairs > 0u ? d2 / (2.0f * (float)pairs) / (float)n : 0.0f;
+}
+
+// Multiple importance sampling (Veach 1997), the power heuristic (beta = 2): the weight of a
+// sample drawn by a strategy of pdf pa with na samples against one of pdf pb with nb samples.
+inline float power_heuristic(float na, float pa, float nb, float pb)
+{
+    const float a = na * pa, b = nb * pb;
+    return a > 0.0f ? a * a / (a * a + b * b) : 0.0f;
+}

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import pyopencl as cl
 
+from gi.core.color import LUMINANCE
 from gi.core.runtime import Runtime, device_buffer, get_program, spread, to_device
 from gi.scene.model import Scene, triangle_areas
 from gi.trace.shadow_map import ShadowMaps, shadow_map_args
@@ -37,9 +38,10 @@ def pack_lights(scene: Scene) -> np.ndarray:
 
 @dataclass
 class Emitters:
-    rows: np.ndarray  # (M, 16): v0, v1, v2, Le, area, two-sided
+    rows: np.ndarray  # (M, 16): v0, v1, v2, Le, area, two-sided, area pdf
     cdf: np.ndarray  # (M,) cumulative power, ending at 1
     power: float  # total emitted power (W-like units: Le x area x pi)
+    tri_pdf: np.ndarray  # (F,) a light sample's area pdf on each triangle (0: emits nothing)
 
 
 def emitters(scene: Scene, triangles: np.ndarray, material: np.ndarray) -> Emitters:
@@ -49,11 +51,12 @@ def emitters(scene: Scene, triangles: np.ndarray, material: np.ndarray) -> Emitt
                    for m in scene.materials]).reshape(-1, 3)
     two = np.array([m.double_sided for m in scene.materials])
     emit = np.nonzero(np.any(le[material] > 0, axis=1))[0]
+    tri_pdf = np.zeros(len(triangles), np.float32)
     if not len(emit):
-        return Emitters(np.zeros((0, 16), np.float32), np.zeros(0, np.float32), 0.0)
+        return Emitters(np.zeros((0, 16), np.float32), np.zeros(0, np.float32), 0.0, tri_pdf)
     t = triangles[emit]
     area = triangle_areas(t)
-    lum = le[material[emit]] @ np.array([0.2126, 0.7152, 0.0722])
+    lum = le[material[emit]] @ LUMINANCE
     sides = np.where(two[material[emit]], 2.0, 1.0)
     power = lum * area * sides
     keep = power > 0
@@ -62,19 +65,27 @@ def emitters(scene: Scene, triangles: np.ndarray, material: np.ndarray) -> Emitt
     rows[:, 9:12] = le[material[emit][keep]]
     rows[:, 12] = area[keep]
     rows[:, 13] = two[material[emit][keep]]
-    cdf = np.cumsum(power[keep]) / power[keep].sum()
+    total = power[keep].sum()
+    # p_pick / area = luminance x sides / total: the area pdf as a function of the point alone
+    rows[:, 14] = (lum * sides)[keep] / total
+    tri_pdf[emit[keep]] = rows[:, 14]
+    cdf = np.cumsum(power[keep]) / total
     cdf[-1] = 1.0
-    return Emitters(rows, cdf.astype(np.float32), float(np.pi * power[keep].sum()))
+    return Emitters(rows, cdf.astype(np.float32), float(np.pi * total), tri_pdf)
 
 
 def direct_light(rt: Runtime, bvh, samples, eps: float, lights: np.ndarray, em: Emitters,
                  light_samples: int, seed: int, shadows: bool = True,
                  texels: tuple[int, int] | None = None,
-                 maps: ShadowMaps | tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 maps: ShadowMaps | tuple | None = None,
+                 mis_lights: int = 0, mis_directions: int = 0,
+                 mis_sphere: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """(E (n, 3), variance (n,)) of the direct light at the texel samples [first, first + n)
     (`texels`; default all); `lights`: pack_lights of the scene; `maps`: shadow maps that
     replace the directional lights' shadow rays (gi.trace.shadow_map; or their shadow_map_args,
-    uploaded once by a caller that runs many ranges)."""
+    uploaded once by a caller that runs many ranges). `mis_directions` > 0: area-light samples
+    are weighted as `mis_lights` of them against that many gather directions of estimator
+    `mis_sphere` (gi.bake.mis)."""
     first, count = texels if texels is not None else (0, len(samples.position))
     if not isinstance(maps, tuple):
         maps = shadow_map_args(rt, maps, len(lights))
@@ -91,7 +102,8 @@ def direct_light(rt: Runtime, bvh, samples, eps: float, lights: np.ndarray, em: 
                      to_device(rt, em.rows if len(em.rows) else dummy),
                      to_device(rt, em.cdf if len(em.cdf) else dummy[:1]),
                      np.int32(len(em.rows)), np.int32(light_samples), np.int32(shadows),
-                     *maps, np.uint32(seed),
+                     *maps, np.int32(mis_lights), np.int32(mis_directions),
+                     np.int32(mis_sphere), np.uint32(seed),
                      e_buf, v_buf)
     cl.enqueue_copy(rt.queue, e, e_buf)
     cl.enqueue_copy(rt.queue, var, v_buf)

@@ -76,16 +76,18 @@ def unit_direct(job: BakeJob, first: int, count: int):
         return _passes(job).direct_range(first, count)
 
 
-def unit_trace(job: BakeJob, first: int, count: int, j0: int, jn: int) -> np.ndarray:
+def unit_trace(job: BakeJob, first: int, count: int, j0: int, jn: int
+               ) -> tuple[np.ndarray, np.ndarray | None]:
     with _lock:
         return _passes(job).trace_host(first, count, j0, jn)
 
 
 def unit_bounce(job: BakeJob, first: int, radiosity: np.ndarray, e_direct: np.ndarray,
-                *batches: np.ndarray):
-    record = batches[0] if len(batches) == 1 else np.concatenate(batches, axis=1)
+                *batches: tuple[np.ndarray, np.ndarray | None]):
+    record = np.concatenate([b[0] for b in batches], axis=1)
+    geom = None if batches[0][1] is None else np.concatenate([b[1] for b in batches], axis=1)
     with _lock:
-        return _passes(job).bounce_range(record, first, radiosity, e_direct)
+        return _passes(job).bounce_range(record, first, radiosity, e_direct, geom)
 
 
 # --- on the client --------------------------------------------------------------------------
@@ -161,7 +163,7 @@ class DaskPasses:
     def record_to_host(self, record: Record) -> None:
         return None  # the records live on the workers; nothing is cached on this machine
 
-    def record_from_host(self, host: np.ndarray) -> None:
+    def record_from_host(self, host: dict[str, np.ndarray]) -> None:
         return None  # and a cached record is not shipped to them: they trace their own
 
 

@@ -28,7 +28,7 @@ def estimate(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan) -> d
     atlas = build_atlases(rt, scene, settings.uv_settings())[0]
     texels = atlas.texel_count
     tris, _, tri_mat = triangle_arrays(scene, atlas.layout)
-    light_samples = light_samples_per_texel(settings.light_samples,
+    light_samples = light_samples_per_texel(settings.light_samples, settings.directions,
                                             len(emitters(scene, tris, tri_mat).rows),
                                             plan.area_lights)
     mapped = sum(light.kind == "directional" for light in scene.lights) \

@@ -23,17 +23,20 @@ def trace_record(rt: Runtime, bvh, samples, layout, two_sided: np.ndarray, eps: 
                  directions: int, estimator: str, seed: int, progress=None,
                  texels: tuple[int, int] | None = None,
                  batch: tuple[int, int] | None = None,
-                 valid: np.ndarray | None = None) -> cl.Buffer:
+                 valid: np.ndarray | None = None,
+                 geom: bool = False) -> tuple[cl.Buffer, cl.Buffer | None]:
     """The record of where each gather ray lands, on the device: rows of texels
     [first, first + count) (`texels`, default all), directions [j0, j0 + jn) of `directions`
     (`batch`, default all): one work unit, or the whole bake. `valid` (H * W uint8): 0 at
-    texels the leak guard rejected (gi.bake.leak_guard), which samples do not land on."""
+    texels the leak guard rejected (gi.bake.leak_guard), which samples do not land on.
+    `geom`: also d^2 / cos at every hit (float32, the same layout), for MIS (gi.bake.mis)."""
     first, count = texels if texels is not None else (0, len(samples.position))
     j0, jn = batch if batch is not None else (0, directions)
     need = record_bytes(count, jn)
     check_allocation(rt, need, "BakeSettings.directions or BakeSettings.resolution")
     prg = get_program(rt, "gather.cl")
     record = device_buffer(rt, need)
+    geom_buf = device_buffer(rt, need if geom else 4)
     order = to_device(rt, np.ascontiguousarray(bvh.order, np.uint32))
     tri_uv = to_device(rt, layout.uv.astype(np.float32))
     sided = to_device(rt, np.ascontiguousarray(two_sided, np.uint8))
@@ -47,21 +50,29 @@ def trace_record(rt: Runtime, bvh, samples, layout, two_sided: np.ndarray, eps: 
                          np.uint32(jn), np.float32(eps), np.uint32(directions),
                          np.int32(ESTIMATORS[estimator]), np.uint32(seed), valid_buf,
                          np.int32(layout.width),
-                         np.int32(layout.height), record)
+                         np.int32(layout.height), record, np.int32(geom), geom_buf)
         if progress:
             rt.queue.finish()
             progress(start + n - first, count)
     rt.queue.finish()
-    return record
+    if not geom:
+        geom_buf.release()
+    return record, geom_buf if geom else None
 
 
 def bounce(rt: Runtime, record: cl.Buffer, samples, directions: int, estimator: str,
            seed: int, env: tuple[np.ndarray, np.ndarray], radiosity: np.ndarray,
            e_direct: np.ndarray, first: int = 0,
-           global_directions: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+           global_directions: np.ndarray | None = None, mis_lights: int = -1,
+           mis_directions: int = 0,
+           geom: cl.Buffer | None = None, emission: cl.Buffer | None = None,
+           emit_pdf: cl.Buffer | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(E, variance of its gather estimate) from the record and B = rho E_prev / pi, for the
     len(e_direct) texels from `first` on (the record holds their rows, all directions).
-    `global_directions` (N, 3): the record is gi.bake.peel's, made along those directions."""
+    `global_directions` (N, 3): the record is gi.bake.peel's, made along those directions.
+    `mis_lights` >= 0: emitted light at the landing texels counts, weighted as `mis_directions`
+    gather samples against that many light samples (gi.bake.mis), through `geom`
+    (trace_record's), `emission` and `emit_pdf`."""
     if estimator not in ESTIMATORS:
         raise GiError(f"unknown estimator {estimator!r}: use cosine or uniform")
     mode = ESTIMATORS[estimator] if global_directions is None else GLOBAL_DIRECTIONS
@@ -72,12 +83,18 @@ def bounce(rt: Runtime, record: cl.Buffer, samples, directions: int, estimator: 
     e = np.empty((count, 3), np.float32)
     var = np.empty(count, np.float32)
     e_buf, v_buf = device_buffer(rt, e.nbytes), device_buffer(rt, var.nbytes)
+    if mis_lights >= 0 and (geom is None or emission is None or emit_pdf is None):
+        raise ValueError("MIS needs the record's geometry, the emission and the pdf atlases")
+    dummy = device_buffer(rt, 16)
     prg.gather_bounce(rt.queue, *spread(count), record, samples.normal_buf,
                       samples.geo_normal_buf, np.uint32(first), np.uint32(count),
                       np.uint32(directions), np.int32(mode), np.uint32(seed),
                       to_device(rt, dirs), to_device(rt, env[0]), to_device(rt, env[1]),
                       to_device(rt, np.ascontiguousarray(radiosity, np.float32)),
-                      to_device(rt, np.ascontiguousarray(e_direct, np.float32)), e_buf, v_buf)
+                      to_device(rt, np.ascontiguousarray(e_direct, np.float32)),
+                      np.int32(mis_lights), np.int32(mis_directions), *(buf if buf is not None else dummy
+                                              for buf in (geom, emission, emit_pdf)),
+                      e_buf, v_buf)
     cl.enqueue_copy(rt.queue, e, e_buf)
     cl.enqueue_copy(rt.queue, var, v_buf)
     return e, var

@@ -7,8 +7,8 @@ included): a pure function of scene and settings. Every way of running a bake im
     direct()                   E and variance of the direct light at every texel
     record(progress)           where each gather sample lands (traced once, or depth-separated)
     bounce(record, B, E_d)     one gather over the record: E = E_d + gather(B)
-    record_to_host(record)     the record as an array for the stage cache (None: not kept)
-    record_from_host(array)    a cached record back (None: this way cannot use it)
+    record_to_host(record)     the record as arrays for the stage cache (None: not kept)
+    record_from_host(arrays)   a cached record back (None: this way cannot use it)
 
 - `DevicePasses`: on one device (this process's, or a Dask worker's);
 - `PeelPasses`: the same, with the record made by depth separation (paper §6.3, gi.bake.peel);
@@ -34,6 +34,7 @@ import pyopencl as cl
 
 from gi.bake.direct import Emitters, direct_light
 from gi.bake.gather import bounce, trace_record
+from gi.bake.mis import MIS
 from gi.bake.peel import PeelSettings, peel_record
 from gi.bake.record import Record
 from gi.bake.samples import Samples, upload_samples
@@ -47,10 +48,15 @@ Progress = Callable[[str, int, int], None]  # (pass name, done, total)
 # --- the counting rules -------------------------------------------------------------------
 
 
-def light_samples_per_texel(requested: int, emitter_count: int, area_lights: bool) -> int:
-    """Area-light samples each texel gets: the requested number where the plan samples area
-    lights and there is an emitter to sample, else none."""
-    return requested if emitter_count and area_lights else 0
+def light_samples_per_texel(requested: int | None, directions: int, emitter_count: int,
+                            area_lights: bool) -> int:
+    """Area-light samples each texel gets where the plan samples area lights and there is an
+    emitter to sample (else none): the requested number, or by default as many as gather
+    directions, so that the one knob (directions) moves the light samples' error with the
+    gather's (both estimates stratified, both falling as one budget grows)."""
+    if not (emitter_count and area_lights):
+        return 0
+    return directions if requested is None else requested
 
 
 def direct_rays(texels: int, lights: int, mapped: int, light_samples: int,
@@ -90,6 +96,9 @@ class BakeJob:
     shadow_maps: ShadowMaps | None = None  # --shadows map: the directional lights' maps
     global_directions: np.ndarray | None = None  # --visibility peel: its record's directions
     landing_valid: np.ndarray | None = None  # (H * W) uint8: 0 at texels the leak guard rejected
+    mis: MIS | None = None  # emitters seen by both light samples and the gather (gi.bake.mis)
+    emission: np.ndarray | None = None  # (H * W, 3) Le over the atlas, for MIS
+    emit_pdf: np.ndarray | None = None  # (H * W,) a light sample's area pdf, for MIS
     bvh: BVHArrays | None = None  # set when the job leaves this process
     name: str = ""  # its key(), set when the job leaves this process
 
@@ -110,9 +119,10 @@ class BakeJob:
         for a in (self.position, self.normal, self.tri_uv, self.lights, self.emitters.rows):
             h.update(np.ascontiguousarray(a).tobytes())
         h.update(repr((self.eps, self.light_samples, self.shadows, self.directions,
-                       self.estimator, self.seed, self.width, self.height)).encode())
-        if self.landing_valid is not None:
-            h.update(self.landing_valid.tobytes())
+                       self.estimator, self.seed, self.width, self.height, self.mis)).encode())
+        for a in (self.landing_valid, self.emission, self.emit_pdf):
+            if a is not None:
+                h.update(a.tobytes())
         if self.shadow_maps is not None:
             h.update(self.shadow_maps.depth.tobytes())
             h.update(repr(self.shadow_maps.settings).encode())
@@ -134,9 +144,9 @@ class Passes(Protocol):
     def bounce(self, record: Record, radiosity: np.ndarray,
                e_direct: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
 
-    def record_to_host(self, record: Record) -> np.ndarray | None: ...
+    def record_to_host(self, record: Record) -> dict[str, np.ndarray] | None: ...
 
-    def record_from_host(self, host: np.ndarray) -> Record | None: ...
+    def record_from_host(self, host: dict[str, np.ndarray]) -> Record | None: ...
 
 
 # makes the passes of a job: (runtime, job, the BVH on the device, the samples on the device)
@@ -154,6 +164,8 @@ class DevicePasses:
             np.arange(job.texels), job.position, job.normal, job.geo_normal,
             np.zeros_like(job.position), np.zeros_like(job.position)))
         self.maps = shadow_map_args(rt, job.shadow_maps, len(job.lights))  # uploaded once
+        self.mis = None if job.mis is None else (to_device(rt, job.emission),
+                                                 to_device(rt, job.emit_pdf))
         # the two things trace_record reads from an atlas layout
         self.layout = SimpleNamespace(uv=job.tri_uv, width=job.width, height=job.height)
 
@@ -162,32 +174,48 @@ class DevicePasses:
     def direct_range(self, first: int, count: int) -> tuple[np.ndarray, np.ndarray]:
         j = self.job
         return direct_light(self.rt, self.bvh, self.samples, j.eps, j.lights, j.emitters,
-                            j.light_samples, j.seed, j.shadows, (first, count), self.maps)
+                            j.light_samples, j.seed, j.shadows, (first, count), self.maps,
+                            *((j.mis.light_samples, j.mis.directions, j.mis.sphere) if j.mis
+                              else (0, 0, 0)))
 
     def trace_range(self, first: int, count: int, j0: int, jn: int,
-                    progress: Callable[[int, int], None] | None = None) -> cl.Buffer:
+                    progress: Callable[[int, int], None] | None = None
+                    ) -> tuple[cl.Buffer, cl.Buffer | None]:
+        """(record, d^2 / cos at each hit where the job weighs emitters by MIS)."""
         j = self.job
         return trace_record(self.rt, self.bvh, self.samples, self.layout, j.two_sided, j.eps,
                             j.directions, j.estimator, j.seed, progress, (first, count),
-                            (j0, jn), j.landing_valid)
+                            (j0, jn), j.landing_valid, geom=j.mis is not None)
 
-    def trace_host(self, first: int, count: int, j0: int, jn: int) -> np.ndarray:
-        """(count, jn) uint32: a trace unit's record, for shipping."""
-        buf = self.trace_range(first, count, j0, jn)
-        out = np.empty((count, jn), np.uint32)
-        cl.enqueue_copy(self.rt.queue, out, buf)
-        buf.release()
-        return out
+    def trace_host(self, first: int, count: int, j0: int, jn: int
+                   ) -> tuple[np.ndarray, np.ndarray | None]:
+        """(count, jn) uint32 and float32: a trace unit's record and geometry, for shipping."""
+        out = []
+        for buf, dtype in zip(self.trace_range(first, count, j0, jn), (np.uint32, np.float32)):
+            if buf is None:
+                out.append(None)
+                continue
+            host = np.empty((count, jn), dtype)
+            cl.enqueue_copy(self.rt.queue, host, buf)
+            buf.release()
+            out.append(host)
+        return out[0], out[1]
 
     def bounce_range(self, record: cl.Buffer | np.ndarray, first: int, radiosity: np.ndarray,
-                     e_direct: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """`record`: the rows of texels [first, first + len(e_direct)), all directions: a
-        device buffer or a host array (count, directions)."""
+                     e_direct: np.ndarray, geom: cl.Buffer | np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """`record` (and `geom`): the rows of texels [first, first + len(e_direct)), all
+        directions: device buffers or host arrays (count, directions)."""
         j = self.job
         if isinstance(record, np.ndarray):
             record = to_device(self.rt, np.ascontiguousarray(record, np.uint32))
+        if isinstance(geom, np.ndarray):
+            geom = to_device(self.rt, np.ascontiguousarray(geom, np.float32))
+        emission, emit_pdf = self.mis if self.mis is not None else (None, None)
         return bounce(self.rt, record, self.samples, j.directions, j.estimator, j.seed, j.env,
-                      radiosity, e_direct, first, j.global_directions)
+                      radiosity, e_direct, first, j.global_directions,
+                      j.mis.light_samples if j.mis else -1, j.mis.directions if j.mis else 0,
+                      geom, emission, emit_pdf)
 
     # Passes
 
@@ -196,24 +224,33 @@ class DevicePasses:
 
     def record(self, progress: Progress | None = None) -> Record:
         j = self.job
-        buf = self.trace_range(0, j.texels, 0, j.directions,
-                               progress and (lambda a, b: progress("trace", a, b)))
-        return Record(buf, gather_rays(j.texels, j.directions, True))
+        buf, geom = self.trace_range(0, j.texels, 0, j.directions,
+                                     progress and (lambda a, b: progress("trace", a, b)))
+        return Record(buf, gather_rays(j.texels, j.directions, True), geom=geom)
 
     def bounce(self, record: Record, radiosity: np.ndarray,
                e_direct: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return self.bounce_range(record.data, 0, radiosity, e_direct)
+        return self.bounce_range(record.data, 0, radiosity, e_direct, record.geom)
 
-    def record_to_host(self, record: Record) -> np.ndarray | None:
-        out = np.empty(self.job.texels * self.job.directions, np.uint32)
-        cl.enqueue_copy(self.rt.queue, out, record.data)
+    def record_to_host(self, record: Record) -> dict[str, np.ndarray] | None:
+        n = self.job.texels * self.job.directions
+        out = {"record": np.empty(n, np.uint32)}
+        cl.enqueue_copy(self.rt.queue, out["record"], record.data)
+        if record.geom is not None:
+            out["geom"] = np.empty(n, np.float32)
+            cl.enqueue_copy(self.rt.queue, out["geom"], record.geom)
         return out
 
-    def record_from_host(self, host: np.ndarray) -> Record | None:
-        return Record(to_device(self.rt, host), 0)
+    def record_from_host(self, host: dict[str, np.ndarray]) -> Record | None:
+        if self.job.mis is not None and "geom" not in host:
+            return None  # kept by a bake without MIS: trace again
+        geom = to_device(self.rt, host["geom"]) if self.job.mis is not None else None
+        return Record(to_device(self.rt, host["record"]), 0, geom=geom)
 
     def release(self, record: Record) -> None:
-        record.data.release()
+        for buf in (record.data, record.geom):
+            if buf is not None:
+                buf.release()
 
 
 class PeelPasses(DevicePasses):

@@ -26,6 +26,7 @@ from gi.bake.cache import StageCache, atlas_key, record_key
 from gi.bake.direct import emitters, pack_lights
 from gi.bake.leak_guard import (BACKFACE_LIMIT, PROBE_RAYS, backface_fraction, fill_rejected,
                                 landing_mask)
+from gi.bake.mis import MIS, emitter_atlases
 from gi.bake.passes import (BakeJob, DevicePasses, Passes, PassesFactory, PeelPasses, Progress,
                             direct_rays, light_samples_per_texel)
 from gi.bake.peel import global_directions
@@ -165,21 +166,27 @@ def leak_guard_stage(rt: Runtime, geo: Geometry, seed: int) -> np.ndarray:
     return backface_fraction(rt, geo.bvh, geo.samples, geo.eps, seed=seed) > BACKFACE_LIMIT
 
 
-def make_job(scene: Scene, settings: BakeSettings, plan: Plan, atlas: Atlas, geo: Geometry,
-             maps: ShadowMaps | None, rejected: np.ndarray | None) -> BakeJob:
+def make_job(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan, atlas: Atlas,
+             geo: Geometry, maps: ShadowMaps | None, rejected: np.ndarray | None) -> BakeJob:
     lights = pack_lights(scene)
     em = emitters(scene, geo.tri_pos, geo.tri_mat)
     shape = (atlas.layout.height, atlas.layout.width)
+    light_samples = light_samples_per_texel(settings.light_samples, settings.directions,
+                                            len(em.rows), plan.area_lights)
+    # emitters seen by both strategies: the gather traces rays (not depth separation) and
+    # there are area lights to sample
+    mis = MIS(light_samples, settings.directions, settings.estimator) \
+        if plan.gather and settings.visibility == "rays" and len(em.rows) and plan.area_lights \
+        else None
+    emission, emit_pdf = emitter_atlases(rt, atlas, em, settings.padding) if mis else (None, None)
     return BakeJob(geo.samples.position, geo.samples.normal, geo.samples.geo_normal,
                    atlas.layout.uv.astype(np.float32), atlas.layout.width, atlas.layout.height,
-                   geo.two_sided, geo.eps, lights, em,
-                   light_samples_per_texel(settings.light_samples, len(em.rows),
-                                           plan.area_lights),
+                   geo.two_sided, geo.eps, lights, em, light_samples,
                    plan.shadows, settings.directions, settings.estimator, settings.seed,
                    environment_params(scene.environment), maps,
                    global_directions(settings.directions, settings.seed)
                    if settings.visibility == "peel" else None,
-                   landing_mask(shape, geo.samples.texel, rejected))
+                   landing_mask(shape, geo.samples.texel, rejected), mis, emission, emit_pdf)
 
 
 def unoccluded_environment(scene: Scene, plan: Plan, normals: np.ndarray) -> np.ndarray | float:
@@ -206,13 +213,13 @@ def record_stage(passes: Passes, cache: StageCache | None, key: str,
     use it), else made and kept. (record, whether it came from the cache)"""
     hit = cache.get("record", key) if cache else None
     if hit is not None:
-        record = passes.record_from_host(hit["record"])
+        record = passes.record_from_host(hit)
         if record is not None:
             return record, True
     record = passes.record(progress)
     host = passes.record_to_host(record) if cache else None
     if host is not None:
-        cache.put("record", key, {"record": host})
+        cache.put("record", key, host)
     return record, False
 
 
@@ -262,7 +269,7 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
         with timed(timings, "shadow_map_s"):
             maps = shadow_maps(rt, geo.tri_pos, pack_lights(scene),
                                settings.shadow_map_settings())
-    job = make_job(scene, settings, plan, atlas, geo, maps, rejected)
+    job = make_job(rt, scene, settings, plan, atlas, geo, maps, rejected)
     run = (passes or device_passes(settings, geo))(rt, job, geo.bvh, geo.samples)
 
     with timed(timings, "direct_s"):

@@ -6,7 +6,8 @@ Rules (each pass says whether it runs and why, in one line):
   geometry: when every static vertex lies on or behind every static triangle's plane (a single
   convex object, a plane), no surface can hide another, so shadows are skipped;
 - indirect bounces only where some surface with albedo > 0 can see another (the same test,
-  and albedo);
+  and albedo); the gather's rays also where an emitter can be seen, since they share the
+  emitters with the light samples by multiple importance sampling (gi.bake.mis);
 - the environment with nothing occluding needs no rays: a constant one is analytic (E = πL),
   any other is integrated through its SH irradiance at the smallest lmax whose truncation
   error is under `SH_TOLERANCE` of the mean (chosen from its content);
@@ -161,9 +162,13 @@ def make_plan(scene: Scene, settings, all_effects: bool = False) -> Plan:
                      for m in scene.static_meshes)
     bounce = reflective and not open_scene
     plan.bounces = settings.bounces if bounce else 0
-    plan.gather = plan.environment == "sampled" or bounce
+    # emitters other surfaces can see: the gather's rays share them with the light samples
+    # (gi.bake.mis), which alone are poor near large emitters
+    seen_emitters = emitters and not open_scene
+    plan.gather = plan.environment == "sampled" or bounce or seen_emitters
     plan.add("gather trace", plan.gather,
-             "rays record what each texel sees, once" if plan.gather
+             "rays record what each texel sees, once" if bounce or plan.environment == "sampled"
+             else "rays share the emitters with the light samples (MIS)" if plan.gather
              else "no texel sees another surface and the environment needs no rays")
     plan.add("bounces", bounce,
              f"{settings.bounces} over the gather record" if bounce else

@@ -17,6 +17,7 @@ class Record:
     data: object
     rays: int  # rays cast to make it: 0 for depth separation or a record from the stage cache
     overflow: int = 0  # depth separation: layer fragments dropped (raise peel_layers)
+    geom: object = None  # d^2 / cos at each hit, where emitters are weighted by MIS
 
 
 def record_bytes(texels: int, directions: int) -> int:

@@ -25,9 +25,9 @@ class BakeSettings:
     resolution: int = DEFAULT_RESOLUTION
     padding: int = 2
     directions: int = 256
-    bounces: int | str = 3  # or "auto"
+    bounces: int | str = "auto"  # auto: until the next bounce adds less than `tolerance`
     estimator: str = "cosine"  # or "uniform", the paper's eq. 11
-    light_samples: int = 16  # area-light samples per texel
+    light_samples: int | None = None  # area-light samples per texel; None: as many as directions
     seed: int = 1
     tolerance: float = 1e-3  # for auto bounces
     max_bounces: int = 1000  # auto: albedo 0.99 needs ~230 to meet 1e-3
@@ -55,8 +55,8 @@ class BakeSettings:
             raise bad("bounces", "a whole number >= 0 or auto")
         if self.estimator not in ESTIMATORS:
             raise bad("estimator", "use cosine or uniform")
-        if self.light_samples < 0:
-            raise bad("light_samples", "must be >= 0")
+        if self.light_samples is not None and not 0 <= self.light_samples <= MAX_DIRECTIONS:
+            raise bad("light_samples", f"a whole number 0..{MAX_DIRECTIONS}")
         if not 0 < self.tolerance < 1:
             raise bad("tolerance", "must be in (0, 1)")
         if self.env_lmax is not None and not 0 <= self.env_lmax <= 8:

@@ -36,7 +36,8 @@ BAKE_FLAGS = (
     Flag("bounces", "--bounces", "indirect bounces, or auto"),
     Flag("estimator", "--estimator", "gather sampling: cosine-weighted, or uniform as the "
          "paper's eq. 11", choices=("cosine", "uniform")),
-    Flag("light_samples", "--light-samples", "area-light samples per texel", int),
+    Flag("light_samples", "--light-samples", "area-light samples per texel (default: as many "
+         "as --directions)", int),
     Flag("seed", "--seed", "random seed (same seed, same bake)", int),
     Flag("env_lmax", "--env-lmax", "SH band limit of an unoccluded environment (default: the "
          "planner's)", int),

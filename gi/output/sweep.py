@@ -21,10 +21,11 @@ from urllib.parse import parse_qsl
 
 import numpy as np
 
+from gi.bake.adaptive import FLOOR
 from gi.bake.cache import bake_key
 from gi.bake.pipeline import bake
 from gi.bake.plan import make_plan
-from gi.bake.settings import BakeSettings
+from gi.bake.settings import MAX_DIRECTIONS, BakeSettings
 from gi.core.color import LUMINANCE
 from gi.core.errors import GiError, SettingError
 from gi.core.fileio import write_bytes_atomic, write_json_atomic, write_text_atomic
@@ -96,13 +97,23 @@ def analytic_reference(spec: str):
     return None
 
 
-def errors(e: np.ndarray, ref: np.ndarray, std: np.ndarray) -> dict:
+MEAN_ABS_NORMAL = np.sqrt(2 / np.pi)  # E|X| / sigma for a normal error
+
+
+def errors(e: np.ndarray, ref: np.ndarray, std: np.ndarray, ref_std=0.0) -> dict:
+    """The bake's error against `ref` (luminance; relative to max(|ref|, FLOOR x mean), as
+    gi.bake.adaptive judges it), and its own estimate: `est_rel_mean` is the mean relative
+    error its standard errors predict, `inside_95` how often the truth lies in E +- 1.96 sigma
+    (sigma: the bake's and the reference's standard errors together)."""
     lum = e @ LUMINANCE if e.ndim == 2 else e
     diff = lum - ref
-    rel = np.abs(diff) / np.maximum(np.abs(ref), 1e-30)
+    scale = np.maximum(np.abs(ref), FLOOR * max(float(np.abs(ref).mean()), 1e-30))
+    rel = np.abs(diff) / scale
+    sigma = np.sqrt(np.asarray(std, float) ** 2 + np.asarray(ref_std, float) ** 2)
     return {"rmse": float(np.sqrt(np.mean(diff ** 2))), "rel_mean": float(rel.mean()),
             "rel_p95": float(np.percentile(rel, 95)), "rel_max": float(rel.max()),
-            "inside_95": float(np.mean(np.abs(diff) <= 1.96 * std + 1e-6 * np.abs(ref)))}
+            "est_rel_mean": float(np.mean(MEAN_ABS_NORMAL * np.asarray(std) / scale)),
+            "inside_95": float(np.mean(np.abs(diff) <= 1.96 * sigma + 1e-6 * np.abs(ref)))}
 
 
 def reference_from_folder(path: Path, texel: np.ndarray) -> np.ndarray:
@@ -119,29 +130,33 @@ def reference_from_folder(path: Path, texel: np.ndarray) -> np.ndarray:
     return lightmap.reshape(-1, lightmap.shape[-1])[texel, :3] @ LUMINANCE
 
 
-def converged_settings(settings: BakeSettings) -> BakeSettings:
-    """Far more directions and light samples than the sweep's, bounces to convergence, a
-    different seed (so its noise is independent of the bake it judges)."""
-    return replace(settings, directions=max(4 * settings.directions, 1024), bounces="auto",
-                   light_samples=max(4 * settings.light_samples, 64), seed=settings.seed + 1000,
-                   tolerance=min(settings.tolerance, 1e-4))
+REFERENCE_DIRECTIONS = 4096  # at least, and 4x the most a sweep asks for
 
 
-def converged_reference(rt, load, settings: BakeSettings, cache) -> tuple[np.ndarray, np.ndarray]:
-    """(texel, E luminance) of a converged bake, kept in `cache` under its settings' key."""
+def converged_settings(settings: BakeSettings, directions: int) -> BakeSettings:
+    """`directions` (and as many light samples, or 4x the sweep's), bounces to convergence, a
+    different seed (so its noise is independent of the bakes it judges)."""
+    ls = None if settings.light_samples is None else max(4 * settings.light_samples, directions)
+    return replace(settings, directions=directions, bounces="auto", light_samples=ls,
+                   seed=settings.seed + 1000, tolerance=min(settings.tolerance, 1e-5))
 
-    strong = converged_settings(settings)
+
+def converged_reference(rt, load, settings: BakeSettings, directions: int, cache
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(texel, E luminance, its standard error) of a converged bake, kept in `cache` under its
+    settings' key."""
+    strong = converged_settings(settings, directions)
     scene = load()
     plan = make_plan(scene, strong, all_effects=True)  # the reference takes no shortcut
     key = bake_key(scene, strong, plan)
     stage = f"reference-r{settings.resolution}-d{settings.texel_density}"
     hit = cache.get(stage, key) if cache else None
-    if hit is not None:
-        return hit["texel"], hit["irradiance"]
+    if hit is not None and "std" in hit:
+        return hit["texel"], hit["irradiance"], hit["std"]
     r = bake(rt, scene, strong, plan=plan)
-    out = (r.samples.texel, r.irradiance @ LUMINANCE)
+    out = (r.samples.texel, r.irradiance @ LUMINANCE, r.std_error)
     if cache:
-        cache.put(stage, key, {"texel": out[0], "irradiance": out[1]})
+        cache.put(stage, key, {"texel": out[0], "irradiance": out[1], "std": out[2]})
     return out
 
 
@@ -171,9 +186,12 @@ def sweep(rt, spec: str, load, base: BakeSettings, vary: dict[str, list],
         settings_of(combo)
     # one untimed bake first, so the first row's time is not the kernels' compile time
     bake(rt, load(), replace(settings_of(combos[0]), directions=1, light_samples=1))
+    ref_directions = min(max(REFERENCE_DIRECTIONS,
+                             4 * max(settings_of(c).directions for c in combos)), MAX_DIRECTIONS)
     rows = []
     for n, combo in enumerate(combos):
         settings = settings_of(combo)
+        ref_std = 0.0
         scene: Scene = load()
         t = time.perf_counter()
         result = bake(rt, scene, settings)
@@ -183,14 +201,14 @@ def sweep(rt, spec: str, load, base: BakeSettings, vary: dict[str, list],
         elif folder is not None:
             ref = reference_from_folder(folder, result.samples.texel)
         else:
-            texel, ref = converged_reference(rt, load, settings, cache)
+            texel, ref, ref_std = converged_reference(rt, load, settings, ref_directions, cache)
             if not np.array_equal(texel, result.samples.texel):
                 raise GiError("the converged reference has another atlas: keep the resolution")
         row = dict(zip(keys, combo))
         row.update({"seconds": round(seconds, 4),
                     "rays": int(result.rays["direct"] + result.rays["gather"]),
                     "bounces_run": result.bounces_run})
-        row.update(errors(result.irradiance, ref, result.std_error))
+        row.update(errors(result.irradiance, ref, result.std_error, ref_std))
         rows.append(row)
         if progress:
             progress("sweep", n + 1, len(combos))

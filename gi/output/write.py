@@ -50,7 +50,7 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict,
         "settings": {"resolution": [layout.width, layout.height],
                      "texel_density": s.texel_density, "directions": s.directions,
                      "bounces": s.bounces, "estimator": s.estimator,
-                     "light_samples": s.light_samples, "seed": s.seed,
+                     "light_samples": result.job.light_samples, "seed": s.seed,
                      "tolerance": s.tolerance},
         "passes": {
             "atlas": {"ran": True, "seconds": round(t["atlas_s"], 4), "method": layout.method,
