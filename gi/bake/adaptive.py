@@ -11,9 +11,10 @@ Each round is a new estimate of the same quantity, so rounds are merged by their
 and the result is that of one estimate with all the samples: more directions only where the
 estimate says the error is high.
 
-The error a texel is judged by is its estimated 95% relative error, 1.96 sigma / E (sigma: the
-standard error of E's luminance, gi.bake), with E floored at FLOOR of the mean so that black
-texels do not ask for endless samples.
+The error a texel is judged by is its estimated 95% relative error, z95 sigma / E (sigma: the
+calibrated standard error of E's luminance, gi.bake.calibrate, with the first bake's pilot), E
+floored at FLOOR of the mean so that black texels do not ask for endless samples. The result
+is calibrated afresh at the end, by replicating each pilot texel's whole history of rounds.
 
 - `bake_to_target(E)`: rounds over every texel above E until none is (or MAX_DIRECTIONS).
 - `bake_in_budget(S)`: rounds over the worse half of the texels, as long as the next round's
@@ -33,27 +34,19 @@ import numpy as np
 
 from gi.bake.bounces import radiosity
 from gi.bake.cache import StageCache
+from gi.bake.calibrate import (REPLICATES, SEED_STRIDE, Calibration, calibrate, estimated_error,
+                               pilot_texels, standard_error)
 from gi.bake.leak_guard import fill_rejected
 from gi.bake.passes import DevicePasses, Progress, direct_rays
 from gi.bake.pipeline import BakeResult, bake, direct_stage
 from gi.bake.plan import Plan
 from gi.bake.settings import MAX_DIRECTIONS, BakeSettings
-from gi.core.color import LUMINANCE
 from gi.core.errors import SettingError
 from gi.core.runtime import Runtime
 from gi.scene.model import Scene
 
-Z95 = 1.96  # the two-sided 95% point of the normal distribution
-FLOOR = 0.01  # relative errors are taken against max(E, FLOOR x mean E)
 RECORD_CHUNK = 1 << 24  # rays per refinement trace (64 MiB of record)
 SAFETY = 0.6  # of the time left, what a round may be predicted to take (rates vary)
-
-
-def estimated_error(e: np.ndarray, std: np.ndarray) -> np.ndarray:
-    """(T,) the estimated 95% relative error of each texel's E."""
-    lum = e @ LUMINANCE
-    floor = FLOOR * max(float(np.abs(lum).mean()), 1e-30)
-    return Z95 * std / np.maximum(np.abs(lum), floor)
 
 
 @dataclass
@@ -72,9 +65,10 @@ class Estimate:
     def irradiance(self) -> np.ndarray:
         return self.lights + self.gather
 
-    @property
-    def std_error(self) -> np.ndarray:
-        return np.sqrt(np.maximum(self.var_lights + self.var_gather, 0.0))
+    def error(self, cal: Calibration) -> np.ndarray:
+        """(T,) each texel's estimated 95% relative error under calibration `cal`."""
+        return estimated_error(self.irradiance,
+                               standard_error(cal, self.var_lights, self.var_gather), cal.z95)
 
 
 def merge(mean: np.ndarray, var: np.ndarray, count: np.ndarray, index: np.ndarray,
@@ -110,6 +104,8 @@ class Refiner:
             result.var_gather.astype(np.float64), np.full(count, s.directions, np.int64))
         self.round = 0
         self.update_s = 0.0  # the last radiosity update's time: a round's fixed cost
+        self.cal = result.calibration  # the first bake's pilot: decides which texels to refine
+        self.seeds: list[int] = []  # each round's seed
 
     @property
     def refinable(self) -> bool:
@@ -130,6 +126,7 @@ class Refiner:
         """One round over texels `index`: each gets as many new samples as it has had."""
         self.round += 1
         seed = self.result.settings.seed + 7919 * self.round
+        self.seeds.append(seed)
         est = self.estimate
         counts = np.stack([est.directions[index], est.light_count[index]], axis=1)
         for n, m in np.unique(counts, axis=0):  # one pass per sample count, bounded memory
@@ -161,9 +158,54 @@ class Refiner:
             merge(est.gather, est.var_gather, est.directions, index, g, v, n)
             est.rays += record.rays
 
+    def history(self, directions: int, light_count: int) -> list[tuple[int, int]]:
+        """(directions, light samples) of each estimate merged into a texel's: the first
+        bake's, then its rounds' (each as many new samples as it had)."""
+        n, m = self.result.settings.directions, max(self.light_samples, 1)
+        out = [(n, m)]
+        while n < directions:
+            step = int(min(n, MAX_DIRECTIONS - n))
+            out.append((step, m))
+            n, m = n + step, 2 * m
+        return out
+
+    def calibrate(self) -> Calibration:
+        """The pilot for the refined result: each pilot texel's history of estimates, replayed
+        REPLICATES times with other seeds (and the final radiosity), merged as the rounds were."""
+        est, r = self.estimate, self.result
+        index = pilot_texels(len(est.directions), r.settings.seed, r.rejected)
+        lights = np.zeros((REPLICATES, len(index), 3))
+        gather = np.zeros((REPLICATES, len(index), 3))
+        keys = np.stack([est.directions[index], est.light_count[index]], axis=1)
+        for key in np.unique(keys, axis=0):
+            sel = np.nonzero((keys == key).all(axis=1))[0]
+            for rep in range(REPLICATES):
+                rl = Estimate(np.zeros((len(sel), 3)), np.zeros(len(sel)),
+                              np.zeros(len(sel), np.int64), np.zeros((len(sel), 3)),
+                              np.zeros(len(sel)), np.zeros(len(sel), np.int64))
+                for t, (n, m) in enumerate(self.history(int(key[0]), int(key[1]))):
+                    seed = r.settings.seed + SEED_STRIDE * (rep + 1) + 7919 * t
+                    job = r.job.subset(index[sel], light_samples=m if self.light_samples
+                                       else 0, directions=n, seed=seed)
+                    passes = DevicePasses(self.rt, job, r.bvh)
+                    rows = np.arange(len(sel))
+                    if self.light_samples or t == 0:
+                        e, v = direct_stage(passes, r.scene, r.plan, job.normal)
+                        merge(rl.lights, rl.var_lights, rl.light_count, rows, e, v, m)
+                    if self.gathers:
+                        record = passes.record()
+                        g, v = passes.bounce(record, self.b, np.zeros((len(sel), 3),
+                                                                      np.float32))
+                        passes.release(record)
+                        merge(rl.gather, rl.var_gather, rl.directions, rows, g, v, n)
+                lights[rep, sel], gather[rep, sel] = rl.lights, rl.gather
+        return calibrate(lights, gather, est.var_lights[index], est.var_gather[index])
+
     def finish(self, mode: str, goal: float, seconds: float, met: bool) -> BakeResult:
         est, r = self.estimate, self.result
-        err = estimated_error(est.irradiance, est.std_error)
+        cal = self.calibrate()
+        std = standard_error(cal, est.var_lights, est.var_gather)
+        err = estimated_error(est.irradiance, std, cal.z95)
         rays = dict(r.rays)
         rays["refine"] = int(est.rays)
         timings = dict(r.timings)
@@ -180,8 +222,8 @@ class Refiner:
         if r.rejected is not None:
             e = fill_rejected(self.rt, r.atlas.mask.shape, r.atlas.mask, r.samples.texel, e,
                               r.rejected)
-        return replace(r, irradiance=e,
-                       std_error=est.std_error.astype(np.float32), rays=rays, timings=timings,
+        return replace(r, irradiance=e, std_error=std, calibration=cal, rays=rays,
+                       timings=timings,
                        lights=est.lights.astype(np.float32),
                        var_lights=est.var_lights.astype(np.float32),
                        var_gather=est.var_gather.astype(np.float32), adaptive=info)
@@ -220,14 +262,14 @@ def bake_to_target(rt: Runtime, scene: Scene, settings: BakeSettings, target: fl
     ref = Refiner(rt, result)
     while ref.refinable:
         est = ref.estimate
-        err = estimated_error(est.irradiance, est.std_error)
+        err = est.error(ref.cal)
         todo = np.nonzero((err > target) & (est.directions < MAX_DIRECTIONS))[0]
         if not len(todo):
             break
         if progress:
             progress("refine", ref.round + 1, ref.round + 1)
         ref.run(todo)
-    err = estimated_error(ref.estimate.irradiance, ref.estimate.std_error)
+    err = ref.estimate.error(ref.cal)
     return ref.finish("target-error", target, time.perf_counter() - t,
                       bool(np.all(err <= target)))
 
@@ -250,7 +292,7 @@ def bake_in_budget(rt: Runtime, scene: Scene, settings: BakeSettings, seconds: f
     slow = 1.0
     while ref.refinable:
         est = ref.estimate
-        err = estimated_error(est.irradiance, est.std_error)
+        err = est.error(ref.cal)
         open_ = np.nonzero((err > 0) & (est.directions < MAX_DIRECTIONS))[0]
         if not len(open_):
             break

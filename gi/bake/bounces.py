@@ -9,7 +9,7 @@ then adds the geometric tail that the last two bounces imply (exact for an integ
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -38,6 +38,26 @@ def radiosity(rt: Runtime, atlas: Atlas, samples: Samples, e: np.ndarray,
     return b.reshape(-1, 3)
 
 
+def variance_radiosity(rt: Runtime, atlas: Atlas, samples: Samples, var_e: np.ndarray,
+                       padding: int, rejected: np.ndarray | None = None) -> np.ndarray:
+    """(H*W, 3) Var(B) = (rho / pi)^2 Var(E) over the atlas (luminance albedo, every channel
+    alike), gutters dilated as radiosity's, for the variance the bounces carry."""
+    rho = samples.albedo @ LUMINANCE
+    var = np.repeat((var_e * rho * rho / np.pi ** 2)[:, None], 3, axis=1).astype(np.float32)
+    return radiosity(rt, atlas, replace(samples, albedo=np.ones_like(samples.albedo)),
+                     var * np.pi, padding, rejected)
+
+
+def propagated_variance(passes: Passes, record: Record, var_b: np.ndarray,
+                        directions: int) -> np.ndarray:
+    """(T,) the variance the landing texels' noise adds to each texel's gather:
+    (pi / N)^2 sum_j Var B(r_j) for independent landings, as (pi / N) x a gather of Var B
+    (exact for the cosine estimator, the default; the others' weights are approximated by it)."""
+    zero = np.zeros((passes.job.texels, 3), np.float32)
+    g, _ = passes.bounce(record, var_b, zero, emitted=False)
+    return (np.pi / directions) * g[:, 0]
+
+
 @dataclass
 class Bounced:
     irradiance: np.ndarray  # (T, 3) E after the bounces
@@ -45,6 +65,7 @@ class Bounced:
     var_gather: np.ndarray  # (T,) variance of the last gather's estimate
     count: int  # bounces run
     converged: bool | None  # auto: whether the tolerance was met; None for a fixed count
+    radiosity: np.ndarray  # (H*W, 3) the B the last gather read
 
 
 def run_bounces(rt: Runtime, passes: Passes, record: Record, atlas: Atlas, samples: Samples,
@@ -54,8 +75,11 @@ def run_bounces(rt: Runtime, passes: Passes, record: Record, atlas: Atlas, sampl
     """E after `bounces` gathers over `record` (or `auto`: until the tolerance is met)."""
     zero = np.zeros((atlas.layout.height * atlas.layout.width, 3), np.float32)
 
+    last = [zero]
+
     def gather(e_prev):
         b = zero if e_prev is None else radiosity(rt, atlas, samples, e_prev, padding, rejected)
+        last[0] = b
         return passes.bounce(record, b, e_direct)
 
     e, var_gather = gather(None)  # bounces = 0: direct light and the environment
@@ -81,4 +105,4 @@ def run_bounces(rt: Runtime, passes: Passes, record: Record, atlas: Atlas, sampl
             prev_step = step
     if auto and converged is None:
         converged = False
-    return Bounced(e, direct_total, var_gather, run, converged)
+    return Bounced(e, direct_total, var_gather, run, converged, last[0])

@@ -6,7 +6,8 @@ included): a pure function of scene and settings. Every way of running a bake im
 
     direct()                   E and variance of the direct light at every texel
     record(progress)           where each gather sample lands (traced once, or depth-separated)
-    bounce(record, B, E_d)     one gather over the record: E = E_d + gather(B)
+    bounce(record, B, E_d)     one gather over the record: E = E_d + gather(B) (+ the emitters
+                               the record lands on, MIS-weighted, unless emitted=False)
     record_to_host(record)     the record as arrays for the stage cache (None: not kept)
     record_from_host(arrays)   a cached record back (None: this way cannot use it)
 
@@ -141,8 +142,8 @@ class Passes(Protocol):
 
     def record(self, progress: Progress | None = None) -> Record: ...
 
-    def bounce(self, record: Record, radiosity: np.ndarray,
-               e_direct: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+    def bounce(self, record: Record, radiosity: np.ndarray, e_direct: np.ndarray,
+               emitted: bool = True) -> tuple[np.ndarray, np.ndarray]: ...
 
     def record_to_host(self, record: Record) -> dict[str, np.ndarray] | None: ...
 
@@ -202,8 +203,8 @@ class DevicePasses:
         return out[0], out[1]
 
     def bounce_range(self, record: cl.Buffer | np.ndarray, first: int, radiosity: np.ndarray,
-                     e_direct: np.ndarray, geom: cl.Buffer | np.ndarray | None = None
-                     ) -> tuple[np.ndarray, np.ndarray]:
+                     e_direct: np.ndarray, geom: cl.Buffer | np.ndarray | None = None,
+                     emitted: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """`record` (and `geom`): the rows of texels [first, first + len(e_direct)), all
         directions: device buffers or host arrays (count, directions)."""
         j = self.job
@@ -211,11 +212,12 @@ class DevicePasses:
             record = to_device(self.rt, np.ascontiguousarray(record, np.uint32))
         if isinstance(geom, np.ndarray):
             geom = to_device(self.rt, np.ascontiguousarray(geom, np.float32))
-        emission, emit_pdf = self.mis if self.mis is not None else (None, None)
+        mis = j.mis if emitted and self.mis is not None else None
+        emission, emit_pdf = self.mis if mis is not None else (None, None)
         return bounce(self.rt, record, self.samples, j.directions, j.estimator, j.seed, j.env,
                       radiosity, e_direct, first, j.global_directions,
-                      j.mis.light_samples if j.mis else -1, j.mis.directions if j.mis else 0,
-                      geom, emission, emit_pdf)
+                      mis.light_samples if mis else -1, mis.directions if mis else 0,
+                      geom if mis else None, emission, emit_pdf)
 
     # Passes
 
@@ -228,9 +230,9 @@ class DevicePasses:
                                      progress and (lambda a, b: progress("trace", a, b)))
         return Record(buf, gather_rays(j.texels, j.directions, True), geom=geom)
 
-    def bounce(self, record: Record, radiosity: np.ndarray,
-               e_direct: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return self.bounce_range(record.data, 0, radiosity, e_direct, record.geom)
+    def bounce(self, record: Record, radiosity: np.ndarray, e_direct: np.ndarray,
+               emitted: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        return self.bounce_range(record.data, 0, radiosity, e_direct, record.geom, emitted)
 
     def record_to_host(self, record: Record) -> dict[str, np.ndarray] | None:
         n = self.job.texels * self.job.directions

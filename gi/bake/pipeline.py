@@ -14,14 +14,16 @@ from __future__ import annotations
 
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from gi.atlas.dilate import dilate
 from gi.atlas.raster import Atlas, apply_textures, build_atlases, triangle_arrays
 from gi.atlas.uv import AtlasLayout
-from gi.bake.bounces import run_bounces
+from gi.bake.bounces import propagated_variance, run_bounces, variance_radiosity
+from gi.bake.calibrate import (REPLICATES, SEED_STRIDE, UNCALIBRATED, Calibration, calibrate,
+                               pilot_texels, pool_variance, standard_error)
 from gi.bake.cache import StageCache, atlas_key, record_key
 from gi.bake.direct import emitters, pack_lights
 from gi.bake.leak_guard import (BACKFACE_LIMIT, PROBE_RAYS, backface_fraction, fill_rejected,
@@ -57,9 +59,10 @@ class BakeResult:
     two_sided: np.ndarray  # (F,) uint8 per layout triangle
     irradiance: np.ndarray  # (T, 3) E at each texel sample
     direct: np.ndarray  # (T, 3) the direct part (bounces = 0)
-    std_error: np.ndarray  # (T,) standard error of E's luminance
+    std_error: np.ndarray  # (T,) standard error of E's luminance, calibrated
     # E = lights + gather: the lights' part (lamps, area lights, an analytic environment) and
-    # the variances of each part's mean, which gi.bake.adaptive refines separately
+    # the pair variances of each part's mean (gi.bake.calibrate scales them to the truth),
+    # which gi.bake.adaptive refines separately
     lights: np.ndarray  # (T, 3)
     var_lights: np.ndarray  # (T,)
     var_gather: np.ndarray  # (T,)
@@ -71,6 +74,8 @@ class BakeResult:
     shadow_maps: ShadowMaps | None = None  # --shadows map's maps
     peel_overflow: int = 0  # --visibility peel: depth layers dropped (raise peel_layers)
     rejected: np.ndarray | None = None  # (T,) texels the leak guard rejected
+    var_bounces: np.ndarray | float = 0.0  # (T,) what the bounces carry of the gather's noise
+    calibration: Calibration = UNCALIBRATED  # the pilot's (gi.bake.calibrate)
     adaptive: dict | None = None  # what gi.bake.adaptive did, for the report
     key: str | None = None  # the stage cache's key of the whole bake (gi.bake.cache.bake_key)
 
@@ -223,6 +228,31 @@ def record_stage(passes: Passes, cache: StageCache | None, key: str,
     return record, False
 
 
+def calibration_stage(rt: Runtime, job: BakeJob, bvh: BVH, scene: Scene, plan: Plan,
+                      radiosity: np.ndarray | None, var_lights: np.ndarray,
+                      var_gather: np.ndarray, rejected: np.ndarray | None) -> Calibration:
+    """The pilot (gi.bake.calibrate): REPLICATES bakes of a few texels with other seeds, the
+    same counts and the radiosity the last gather read (None: no gather). Depth separation's
+    directions are shared by every texel, so its gather is not replicated (c_gather = 1)."""
+    index = pilot_texels(job.texels, job.seed, rejected)
+    lights, gather = [], []
+    for r in range(1, REPLICATES + 1):
+        sub = job.subset(index, seed=job.seed + SEED_STRIDE * r)
+        run = DevicePasses(rt, sub, bvh)
+        lights.append(direct_stage(run, scene, plan, sub.normal)[0])
+        zero = np.zeros((len(index), 3), np.float32)
+        if radiosity is None or sub.global_directions is not None:
+            gather.append(zero)
+            continue
+        record = run.record()
+        gather.append(run.bounce(record, radiosity, zero)[0])
+        run.release(record)
+    cal = calibrate(np.stack(lights), np.stack(gather), var_lights[index], var_gather[index])
+    if radiosity is not None and job.global_directions is not None:
+        cal = replace(cal, gather=1.0)
+    return cal
+
+
 def device_passes(settings: BakeSettings, geo: Geometry) -> PassesFactory:
     """This device's passes: rays, or depth separation for `visibility = "peel"`."""
     if settings.visibility == "peel":
@@ -244,11 +274,12 @@ def timed(timings: dict[str, float], name: str):
 
 def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None = None,
          cache: StageCache | None = None, progress: Progress | None = None,
-         passes: PassesFactory | None = None) -> BakeResult:
+         passes: PassesFactory | None = None, calibrated: bool = True) -> BakeResult:
     """Bake by `plan` (make_plan of the scene by default: only the effects it has). With a
     StageCache the atlas and the gather record are reused when their inputs are unchanged
     (BakeResult.reused says which). `passes` makes the traced passes (gi.bake.distributed:
-    on a Dask cluster); by default this device's."""
+    on a Dask cluster); by default this device's. `calibrated`: run the pilot that calibrates
+    the error estimates (gi.bake.calibrate; gi.bake.adaptive runs its own at the end)."""
     settings.check()
     check_bakeable(scene)
     plan = plan or make_plan(scene, settings)
@@ -274,6 +305,7 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
 
     with timed(timings, "direct_s"):
         e_direct, var_direct = direct_stage(run, scene, plan, geo.samples.normal)
+        var_direct = pool_variance(var_direct, geo.samples.texel, atlas.mask)
     count = len(geo.samples.texel)
     mapped = int((maps.index >= 0).sum()) if maps is not None else 0
     rays = {"direct": direct_rays(count, len(scene.lights), mapped, job.light_samples,
@@ -293,9 +325,14 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
         timings["trace_s"] = timings["bounces_s"] = 0.0
         rays["gather"] = 0
         e = fill(e_direct)
+        no_gather = np.zeros_like(var_direct)
+        with timed(timings, "calibrate_s"):
+            cal = calibration_stage(rt, job, geo.bvh, scene, plan, None, var_direct,
+                                    no_gather, rejected) if calibrated else UNCALIBRATED
         return BakeResult(**common, irradiance=e, direct=e.copy(), lights=e,
-                          std_error=np.sqrt(np.maximum(var_direct, 0)),
-                          var_gather=np.zeros_like(var_direct), bounces_run=0, converged=None)
+                          std_error=standard_error(cal, var_direct, no_gather),
+                          var_gather=no_gather, bounces_run=0, converged=None,
+                          calibration=cal)
 
     with timed(timings, "trace_s"):
         record, hit = record_stage(run, cache, record_key(scene, settings, akey), progress)
@@ -306,7 +343,15 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
                         settings.max_bounces, settings.tolerance, settings.padding, rejected,
                         progress)
         e, direct_total = fill(b.irradiance), fill(b.direct)
+    b.var_gather = pool_variance(b.var_gather, geo.samples.texel, atlas.mask)
+    with timed(timings, "calibrate_s"):
+        cal = calibration_stage(rt, job, geo.bvh, scene, plan, b.radiosity, var_direct,
+                                b.var_gather, rejected) if calibrated else UNCALIBRATED
+        var_b = propagated_variance(run, record, variance_radiosity(
+            rt, atlas, geo.samples, standard_error(cal, var_direct, b.var_gather) ** 2,
+            settings.padding, rejected), settings.directions) if b.count else 0.0
     return BakeResult(**common, irradiance=e, direct=direct_total, lights=e_direct,
-                      std_error=np.sqrt(np.maximum(var_direct + b.var_gather, 0.0)),
+                      std_error=standard_error(cal, var_direct, b.var_gather, var_b),
+                      var_bounces=var_b, calibration=cal,
                       var_gather=b.var_gather, bounces_run=b.count, converged=b.converged,
                       peel_overflow=record.overflow)

@@ -21,7 +21,7 @@ from urllib.parse import parse_qsl
 
 import numpy as np
 
-from gi.bake.adaptive import FLOOR
+from gi.bake.calibrate import FLOOR, Z_NORMAL
 from gi.bake.cache import bake_key
 from gi.bake.pipeline import bake
 from gi.bake.plan import make_plan
@@ -100,11 +100,12 @@ def analytic_reference(spec: str):
 MEAN_ABS_NORMAL = np.sqrt(2 / np.pi)  # E|X| / sigma for a normal error
 
 
-def errors(e: np.ndarray, ref: np.ndarray, std: np.ndarray, ref_std=0.0) -> dict:
+def errors(e: np.ndarray, ref: np.ndarray, std: np.ndarray, ref_std=0.0,
+           z95: float = Z_NORMAL) -> dict:
     """The bake's error against `ref` (luminance; relative to max(|ref|, FLOOR x mean), as
     gi.bake.adaptive judges it), and its own estimate: `est_rel_mean` is the mean relative
-    error its standard errors predict, `inside_95` how often the truth lies in E +- 1.96 sigma
-    (sigma: the bake's and the reference's standard errors together)."""
+    error its standard errors predict, `inside_95` how often the truth lies in its 95%
+    interval E +- z95 sigma (sigma: the bake's and the reference's standard errors together)."""
     lum = e @ LUMINANCE if e.ndim == 2 else e
     diff = lum - ref
     scale = np.maximum(np.abs(ref), FLOOR * max(float(np.abs(ref).mean()), 1e-30))
@@ -113,7 +114,7 @@ def errors(e: np.ndarray, ref: np.ndarray, std: np.ndarray, ref_std=0.0) -> dict
     return {"rmse": float(np.sqrt(np.mean(diff ** 2))), "rel_mean": float(rel.mean()),
             "rel_p95": float(np.percentile(rel, 95)), "rel_max": float(rel.max()),
             "est_rel_mean": float(np.mean(MEAN_ABS_NORMAL * np.asarray(std) / scale)),
-            "inside_95": float(np.mean(np.abs(diff) <= 1.96 * sigma + 1e-6 * np.abs(ref)))}
+            "inside_95": float(np.mean(np.abs(diff) <= z95 * sigma + 1e-6 * np.abs(ref)))}
 
 
 def reference_from_folder(path: Path, texel: np.ndarray) -> np.ndarray:
@@ -208,7 +209,8 @@ def sweep(rt, spec: str, load, base: BakeSettings, vary: dict[str, list],
         row.update({"seconds": round(seconds, 4),
                     "rays": int(result.rays["direct"] + result.rays["gather"]),
                     "bounces_run": result.bounces_run})
-        row.update(errors(result.irradiance, ref, result.std_error, ref_std))
+        row.update(errors(result.irradiance, ref, result.std_error, ref_std,
+                          result.calibration.z95))
         rows.append(row)
         if progress:
             progress("sweep", n + 1, len(combos))

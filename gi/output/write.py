@@ -37,6 +37,17 @@ def relative_error(result: BakeResult) -> np.ndarray:
     return np.where(lum > 0, result.std_error / np.maximum(lum, 1e-30), 0.0)
 
 
+def variance_share(result: BakeResult) -> dict[str, float]:
+    """How much of the texels' variance (summed) comes from the light samples, the gather and
+    what the bounces carry of the gather's noise (gi.bake.calibrate)."""
+    cal = result.calibration
+    parts = {"direct": cal.lights * result.var_lights, "gather": cal.gather * result.var_gather,
+             "bounces": np.broadcast_to(result.var_bounces, result.var_lights.shape)}
+    total = float(sum(float(np.sum(v)) for v in parts.values()))
+    return {k: round(float(np.sum(v)) / total, 4) if total > 0 else 0.0
+            for k, v in parts.items()}
+
+
 def report(result: BakeResult, rt: Runtime, extra_timings: dict,
            post: dict | None = None) -> dict:
     t = result.timings
@@ -81,7 +92,8 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict,
                    "exposure": exposure_for(result.radiance)},
         "error": {"relative_standard_error_mean": float(rel.mean()) if len(rel) else 0.0,
                   "relative_standard_error_p95": float(np.percentile(rel, 95)) if len(rel)
-                  else 0.0},
+                  else 0.0, "calibration": result.calibration.to_json(),
+                  "variance_share": variance_share(result)},
         "adaptive": result.adaptive,
         "methods": {"shadows": s.shadows, "visibility": s.visibility,
                     "shadow_map": {"resolution": s.shadow_map_resolution, "bias": s.shadow_bias,

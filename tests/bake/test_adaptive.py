@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from gi.bake import BakeSettings, bake
-from gi.bake.adaptive import bake_in_budget, bake_to_target, estimated_error, merge
+from gi.bake.adaptive import bake_in_budget, bake_to_target, merge
+from gi.bake.calibrate import estimated_error
 from gi.bake.plan import make_plan
 from gi.core.color import LUMINANCE
 from gi.core.errors import GiError
