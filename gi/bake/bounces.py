@@ -54,7 +54,7 @@ def propagated_variance(passes: Passes, record: Record, var_b: np.ndarray,
     (pi / N)^2 sum_j Var B(r_j) for independent landings, as (pi / N) x a gather of Var B
     (exact for the cosine estimator, the default; the others' weights are approximated by it)."""
     zero = np.zeros((passes.job.texels, 3), np.float32)
-    g, _ = passes.bounce(record, var_b, zero, emitted=False)
+    g, _ = passes.bounce(record, var_b, zero, sources=False)
     return (np.pi / directions) * g[:, 0]
 
 

@@ -6,8 +6,9 @@ included): a pure function of scene and settings. Every way of running a bake im
 
     direct()                   E and variance of the direct light at every texel
     record(progress)           where each gather sample lands (traced once, or depth-separated)
-    bounce(record, B, E_d)     one gather over the record: E = E_d + gather(B) (+ the emitters
-                               the record lands on, MIS-weighted, unless emitted=False)
+    bounce(record, B, E_d)     one gather over the record: E = E_d + gather(B), with the
+                               environment and (MIS-weighted) the emitters the record lands on;
+                               sources=False: of B alone
     record_to_host(record)     the record as arrays for the stage cache (None: not kept)
     record_from_host(arrays)   a cached record back (None: this way cannot use it)
 
@@ -44,6 +45,8 @@ from gi.trace.bvh import BVH, BVHArrays, bvh_to_device
 from gi.trace.shadow_map import ShadowMaps, shadow_map_args
 
 Progress = Callable[[str, int, int], None]  # (pass name, done, total)
+# kernels/environment.cl's parameters of no environment at all (kind 0), and a dummy map
+NO_ENVIRONMENT = (np.zeros(16, np.float32), np.zeros((1, 3), np.float32))
 
 
 # --- the counting rules -------------------------------------------------------------------
@@ -143,7 +146,7 @@ class Passes(Protocol):
     def record(self, progress: Progress | None = None) -> Record: ...
 
     def bounce(self, record: Record, radiosity: np.ndarray, e_direct: np.ndarray,
-               emitted: bool = True) -> tuple[np.ndarray, np.ndarray]: ...
+               sources: bool = True) -> tuple[np.ndarray, np.ndarray]: ...
 
     def record_to_host(self, record: Record) -> dict[str, np.ndarray] | None: ...
 
@@ -204,7 +207,7 @@ class DevicePasses:
 
     def bounce_range(self, record: cl.Buffer | np.ndarray, first: int, radiosity: np.ndarray,
                      e_direct: np.ndarray, geom: cl.Buffer | np.ndarray | None = None,
-                     emitted: bool = True) -> tuple[np.ndarray, np.ndarray]:
+                     sources: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """`record` (and `geom`): the rows of texels [first, first + len(e_direct)), all
         directions: device buffers or host arrays (count, directions)."""
         j = self.job
@@ -212,9 +215,10 @@ class DevicePasses:
             record = to_device(self.rt, np.ascontiguousarray(record, np.uint32))
         if isinstance(geom, np.ndarray):
             geom = to_device(self.rt, np.ascontiguousarray(geom, np.float32))
-        mis = j.mis if emitted and self.mis is not None else None
+        mis = j.mis if sources and self.mis is not None else None
         emission, emit_pdf = self.mis if mis is not None else (None, None)
-        return bounce(self.rt, record, self.samples, j.directions, j.estimator, j.seed, j.env,
+        env = j.env if sources else NO_ENVIRONMENT
+        return bounce(self.rt, record, self.samples, j.directions, j.estimator, j.seed, env,
                       radiosity, e_direct, first, j.global_directions,
                       mis.light_samples if mis else -1, mis.directions if mis else 0,
                       geom if mis else None, emission, emit_pdf)
@@ -231,8 +235,8 @@ class DevicePasses:
         return Record(buf, gather_rays(j.texels, j.directions, True), geom=geom)
 
     def bounce(self, record: Record, radiosity: np.ndarray, e_direct: np.ndarray,
-               emitted: bool = True) -> tuple[np.ndarray, np.ndarray]:
-        return self.bounce_range(record.data, 0, radiosity, e_direct, record.geom, emitted)
+               sources: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        return self.bounce_range(record.data, 0, radiosity, e_direct, record.geom, sources)
 
     def record_to_host(self, record: Record) -> dict[str, np.ndarray] | None:
         n = self.job.texels * self.job.directions
