@@ -5,7 +5,8 @@
 // Host twin: gi/bake/direct.py.
 // The environment's direct light comes through the gather's misses (gather.cl). With
 // shadows = 0 (the plan proved nothing can occlude) no shadow ray is cast. A directional light
-// with a shadow map (sm_index[l] >= 0; shadow_map.cl) looks it up instead of casting a ray.
+// with a shadow map (sm_index[l] >= 0; shadow_map.cl) looks it up instead of casting a ray, at
+// sm_pos: the texel's sample point drawn a little into its own triangle (gi.trace.shadow_map).
 //
 // Units (docs/conventions.md): directional E = I cos(theta); point/spot E = I cos(theta) / d^2
 // (times the spot's angular attenuation); an area light of radiance Le gives
@@ -31,7 +32,8 @@ __kernel void direct_light(__global const BVH4Node *nodes, __global const float4
                            __global const float *emitters, __global const float *cdf,
                            const int n_emitters, const int samples, const int shadows,
                            __global const int *sm_index, __global const float *sm_frames,
-                           __global const uint *sm_depth, const int sm_res, const float sm_bias,
+                           __global const uint *sm_depth, __global const float *sm_pos,
+                           const int sm_res, const float sm_bias,
                            const int sm_pcf, const int mis_lights, const int mis_dirs,
                            const int mis_sphere,
                            const uint seed, __global float *e_out, __global float *var_out)
@@ -73,7 +75,7 @@ __kernel void direct_light(__global const BVH4Node *nodes, __global const float4
         if (shadows && m >= 0)
             e += rgb * (cos_x * falloff *
                         shadow_lookup(sm_frames + 16 * m, sm_depth + (size_t)m * sm_res * sm_res,
-                                      p, ng, sm_bias, sm_pcf));
+                                      vload3(i, sm_pos), ng, sm_bias, sm_pcf));
         else if (!shadows || trace_ray(nodes, tris, n_tris, org, w, 0.0f,
                                        kind == 0 ? TRACE_INF : dist * (1.0f - 1e-5f), 1).tri < 0)
             e += rgb * (cos_x * falloff);

@@ -15,7 +15,7 @@ import pyopencl as cl
 from gi.core.color import LUMINANCE
 from gi.core.runtime import Runtime, device_buffer, get_program, spread, to_device
 from gi.scene.model import Scene, triangle_areas
-from gi.trace.shadow_map import ShadowMaps, shadow_map_args
+from gi.trace.shadow_map import shadow_map_args
 
 LIGHT_KIND = {"directional": 0, "point": 1, "spot": 2}
 
@@ -77,18 +77,18 @@ def emitters(scene: Scene, triangles: np.ndarray, material: np.ndarray) -> Emitt
 def direct_light(rt: Runtime, bvh, samples, eps: float, lights: np.ndarray, em: Emitters,
                  light_samples: int, seed: int, shadows: bool = True,
                  texels: tuple[int, int] | None = None,
-                 maps: ShadowMaps | tuple | None = None,
+                 maps: tuple | None = None,
                  mis_lights: int = 0, mis_directions: int = 0,
                  mis_sphere: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """(E (n, 3), variance (n,)) of the direct light at the texel samples [first, first + n)
-    (`texels`; default all); `lights`: pack_lights of the scene; `maps`: shadow maps that
-    replace the directional lights' shadow rays (gi.trace.shadow_map; or their shadow_map_args,
-    uploaded once by a caller that runs many ranges). `mis_directions` > 0: area-light samples
+    (`texels`; default all); `lights`: pack_lights of the scene; `maps`: shadow_map_args of the
+    shadow maps that replace the directional lights' shadow rays (gi.trace.shadow_map; None:
+    every light casts rays). `mis_directions` > 0: area-light samples
     are weighted as `mis_lights` of them against that many gather directions of estimator
     `mis_sphere` (gi.bake.mis)."""
     first, count = texels if texels is not None else (0, len(samples.position))
-    if not isinstance(maps, tuple):
-        maps = shadow_map_args(rt, maps, len(lights))
+    if maps is None:
+        maps = shadow_map_args(rt, None, len(lights))
     prg = get_program(rt, "direct.cl")
     e = np.empty((count, 3), np.float32)
     var = np.empty(count, np.float32)

@@ -103,6 +103,7 @@ class BakeJob:
     mis: MIS | None = None  # emitters seen by both light samples and the gather (gi.bake.mis)
     emission: np.ndarray | None = None  # (H * W, 3) Le over the atlas, for MIS
     emit_pdf: np.ndarray | None = None  # (H * W,) a light sample's area pdf, for MIS
+    shadow_points: np.ndarray | None = None  # (T, 3) where texels look the maps up
     bvh: BVHArrays | None = None  # set when the job leaves this process
     name: str = ""  # its key(), set when the job leaves this process
 
@@ -113,7 +114,9 @@ class BakeJob:
     def subset(self, index: np.ndarray, **changes) -> "BakeJob":
         """The job for texels `index` only (with other sample counts or seed: `changes`)."""
         fields = dict(self.__dict__, position=self.position[index], normal=self.normal[index],
-                      geo_normal=self.geo_normal[index], name="")
+                      geo_normal=self.geo_normal[index], name="",
+                      shadow_points=None if self.shadow_points is None
+                      else self.shadow_points[index])
         fields.update(changes)
         return BakeJob(**fields)
 
@@ -167,7 +170,8 @@ class DevicePasses:
         self.samples = samples if samples is not None else upload_samples(rt, Samples(
             np.arange(job.texels), job.position, job.normal, job.geo_normal,
             np.zeros_like(job.position), np.zeros_like(job.position)))
-        self.maps = shadow_map_args(rt, job.shadow_maps, len(job.lights))  # uploaded once
+        self.maps = shadow_map_args(rt, job.shadow_maps, len(job.lights),  # uploaded once
+                                    job.shadow_points)
         self.mis = None if job.mis is None else (to_device(rt, job.emission),
                                                  to_device(rt, job.emit_pdf))
         # the two things trace_record reads from an atlas layout

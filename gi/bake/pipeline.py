@@ -41,7 +41,7 @@ from gi.core.runtime import Runtime
 from gi.envmap.environment import environment_irradiance, environment_params
 from gi.scene.model import Scene
 from gi.trace.bvh import BVH, build_bvh
-from gi.trace.shadow_map import ShadowMaps, shadow_maps
+from gi.trace.shadow_map import ShadowMaps, lookup_points, shadow_maps
 
 
 @dataclass
@@ -184,6 +184,10 @@ def make_job(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan, atla
         if plan.gather and settings.visibility == "rays" and len(em.rows) and plan.area_lights \
         else None
     emission, emit_pdf = emitter_atlases(rt, atlas, em, settings.padding) if mis else (None, None)
+    points = None
+    if maps is not None:
+        tri = atlas.triangle.ravel()[geo.samples.texel]
+        points = lookup_points(maps, geo.samples.position, geo.tri_pos[tri].mean(axis=1))
     return BakeJob(geo.samples.position, geo.samples.normal, geo.samples.geo_normal,
                    atlas.layout.uv.astype(np.float32), atlas.layout.width, atlas.layout.height,
                    geo.two_sided, geo.eps, lights, em, light_samples,
@@ -191,7 +195,8 @@ def make_job(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan, atla
                    environment_params(scene.environment), maps,
                    global_directions(settings.directions, settings.seed)
                    if settings.visibility == "peel" else None,
-                   landing_mask(shape, geo.samples.texel, rejected), mis, emission, emit_pdf)
+                   landing_mask(shape, geo.samples.texel, rejected), mis, emission, emit_pdf,
+                   shadow_points=points)
 
 
 def unoccluded_environment(scene: Scene, plan: Plan, normals: np.ndarray) -> np.ndarray | float:

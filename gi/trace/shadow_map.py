@@ -80,15 +80,39 @@ def shadow_maps(rt: Runtime, triangles: np.ndarray, lights: np.ndarray,
     return ShadowMaps(frames, depth, index, settings)
 
 
-def shadow_map_args(rt: Runtime, maps: ShadowMaps | None, light_count: int) -> tuple:
+INSET_PIXELS = 2.0  # how far lookups are drawn into their triangle, in map pixels
+
+
+def lookup_points(maps: ShadowMaps, position: np.ndarray, centroid: np.ndarray) -> np.ndarray:
+    """(T, 3) where each texel looks the maps up: its sample point drawn INSET_PIXELS map
+    pixels towards its triangle's centroid (never past it).
+
+    A texel cut by its chart's edge samples the nearest point of its triangle, on the edge:
+    where two surfaces meet (a corner of the room, a shelf against a wall) that point lies on
+    the other surface's plane too, at the very depth the map holds for it, and the depth test
+    cannot tell in front from behind there, at any resolution or bias: the sun leaked into
+    3% of the room's texels. Drawn into its own triangle the point lies behind the other
+    surface by about the inset, which the bias then resolves; the inset shrinks with the map's
+    pixels, so the map's answer converges to the rays'."""
+    pixel = float(maps.frames[:, 12].max()) if len(maps.frames) else 0.0
+    to_c = centroid.astype(np.float64) - position
+    dist = np.linalg.norm(to_c, axis=1, keepdims=True)
+    step = np.minimum(1.0, INSET_PIXELS * pixel / np.maximum(dist, 1e-30))
+    return (position + step * to_c).astype(np.float32)
+
+
+def shadow_map_args(rt: Runtime, maps: ShadowMaps | None, light_count: int,
+                    points: np.ndarray | None = None) -> tuple:
     """direct.cl's shadow-map arguments on the device: every light casting rays when `maps`
-    is None or holds no map."""
+    is None or holds no map; `points`: lookup_points (needed with maps)."""
     if maps is None or not len(maps.frames):
         index, frames, depth, res, bias, pcf = (np.full(max(light_count, 1), -1, np.int32),
                                                 np.zeros(16, np.float32),
                                                 np.zeros(1, np.uint32), 1, 0.0, 0)
+        points = np.zeros(3, np.float32)
     else:
         index, frames, depth = maps.index, maps.frames, maps.depth
         res, bias, pcf = maps.resolution, maps.settings.bias, maps.settings.pcf
-    return (to_device(rt, index), to_device(rt, frames), to_device(rt, depth), np.int32(res),
+    return (to_device(rt, index), to_device(rt, frames), to_device(rt, depth),
+            to_device(rt, np.ascontiguousarray(points, np.float32)), np.int32(res),
             np.float32(bias), np.int32(pcf))
