@@ -28,7 +28,7 @@ from gi.core.fileio import write_bytes_atomic, write_text_atomic  # noqa: E402
 from gi.core.runtime import get_runtime, to_device  # noqa: E402
 from gi.envmap.layout import Layout, directions, solid_angles  # noqa: E402
 from gi.envmap.load import sky  # noqa: E402
-from gi.output.sweep import pareto_png, sweep, table  # noqa: E402
+from gi.output.sweep import errors, pareto_png, sweep, table  # noqa: E402
 from gi.scene.file import load_scene  # noqa: E402
 from gi.sh.irradiance import irradiance_f64  # noqa: E402
 from gi.sh.project import Projector  # noqa: E402
@@ -37,12 +37,14 @@ from gi.sh.window import fibonacci_sphere, window_weights  # noqa: E402
 LUM = np.array([0.2126, 0.7152, 0.0722])
 
 BAKES = [
-    ("builtin:sphere-interior?albedo=0.8", BakeSettings(resolution=64, light_samples=16),
+    ("builtin:sphere-interior?albedo=0.8", BakeSettings(resolution=64),
      {"directions": [16, 64, 256], "bounces": [0, 2, 8, "auto"]}),
     ("builtin:plane-sky?light=point&intensity=100&height=2", BakeSettings(resolution=64),
      {"resolution": [32, 64, 128, 256]}),
-    ("builtin:cornell", BakeSettings(resolution=128, bounces=3),
-     {"directions": [16, 64, 256]}),
+    ("builtin:cornell", BakeSettings(resolution=128),
+     {"directions": [16, 64, 256, 1024]}),
+    ("builtin:room", BakeSettings(resolution=128),
+     {"directions": [16, 64, 256, 1024]}),
     ("builtin:plane-sky?zenith=2&horizon=0.5", BakeSettings(resolution=32),
      {"lmax": [0, 1, 2, 4, 6, 8]}),
 ]
@@ -122,9 +124,10 @@ def target_side(rt) -> tuple[str, str]:
     from gi.output.sweep import analytic_reference
     from gi.scene.builtin import load_builtin
 
-    base = BakeSettings(resolution=64, directions=16, estimator="uniform", light_samples=4)
-    rows = ["| target | seconds | rays | rounds | directions (min..max) | estimated max | "
-            "true p95 | true max |", "|---|---|---|---|---|---|---|---|"]
+    base = BakeSettings(resolution=64, directions=16, estimator="uniform")
+    rows = ["| target | seconds | rays | rounds | directions (min..max) | estimated 95% max | "
+            "estimated mean | true mean | true p95 | true max |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
     for target in (0.2, 0.1, 0.05, 0.03):
         scene = load_builtin(TARGET_SCENE)
         plan = make_plan(scene, base, all_effects=True)
@@ -132,37 +135,37 @@ def target_side(rt) -> tuple[str, str]:
         r = bake_to_target(rt, scene, base, target, plan)
         seconds = time.perf_counter() - t
         exact = analytic_reference(TARGET_SCENE)(r.samples.position.astype(float))
+        e = errors(r.irradiance, exact, r.std_error, 0.0, r.calibration.z95)
         rel = np.abs(r.irradiance @ LUM - exact) / exact
         a = r.adaptive
         rows.append(f"| {target} | {seconds:.2f} | {sum(r.rays.values()):,} | {a['rounds']} | "
                     f"{a['directions']['min']}..{a['directions']['max']} | "
-                    f"{a['estimated_error_95']['max']:.4f} | {np.percentile(rel, 95):.4f} | "
-                    f"{rel.max():.4f} |")
+                    f"{a['estimated_error_95']['max']:.4f} | {e['est_rel_mean']:.4f} | "
+                    f"{e['rel_mean']:.4f} | {np.percentile(rel, 95):.4f} | {rel.max():.4f} |")
     cmd = (f"gi-bake bake '{TARGET_SCENE}' --resolution 64 --estimator uniform "
-           "--light-samples 4 --all-effects --target-error E")
+           "--all-effects --target-error E")
     return "\n".join(rows), cmd
 
 
 def budget_side(rt) -> tuple[str, str]:
-    from gi.bake.adaptive import bake_in_budget, estimated_error
+    from gi.bake.adaptive import bake_in_budget
     from gi.output.sweep import converged_reference
     from gi.scene.builtin import load_builtin
 
     base = BakeSettings(resolution=128, directions=16)
-    texel, ref = converged_reference(rt, lambda: load_builtin(BUDGET_SCENE), base, None)
-    rows = ["| budget s | used s | rays | rounds | estimated mean | estimated p95 | "
-            "true mean | true p95 |", "|---|---|---|---|---|---|---|---|"]
+    texel, ref, ref_std = converged_reference(rt, lambda: load_builtin(BUDGET_SCENE), base,
+                                              8192, None)
+    rows = ["| budget s | used s | rays | rounds | estimated mean | true mean | "
+            "true p95 | inside 95% |", "|---|---|---|---|---|---|---|---|"]
     for budget in (1.0, 2.0, 4.0, 8.0):
         t = time.perf_counter()
         r = bake_in_budget(rt, load_builtin(BUDGET_SCENE), base, budget)
         used = time.perf_counter() - t
         assert np.array_equal(texel, r.samples.texel)
-        est = estimated_error(r.irradiance, r.std_error)
-        lum = r.irradiance @ LUM
-        rel = np.abs(lum - ref) / np.maximum(ref, 0.01 * ref.mean())
+        e = errors(r.irradiance, ref, r.std_error, ref_std, r.calibration.z95)
         rows.append(f"| {budget:g} | {used:.2f} | {sum(r.rays.values()):,} | "
-                    f"{r.adaptive['rounds']} | {est.mean():.4f} | {np.percentile(est, 95):.4f} | "
-                    f"{rel.mean():.4f} | {np.percentile(rel, 95):.4f} |")
+                    f"{r.adaptive['rounds']} | {e['est_rel_mean']:.4f} | {e['rel_mean']:.4f} | "
+                    f"{e['rel_p95']:.4f} | {e['inside_95']:.3f} |")
     return "\n".join(rows), f"gi-bake bake {BUDGET_SCENE} --resolution 128 --time-budget S"
 
 
@@ -198,9 +201,12 @@ def main() -> None:
         "",
         "Made by `python scripts/accuracy_vs_time.py` on " + rt.label + ". Every time is from "
         "the same run on this 2-core machine; errors are against closed forms where a scene "
-        "has one, else against a converged bake. `inside_95`: how often the truth lies inside "
-        "the bake's own 95% interval (E ± 1.96 standard errors) — 0 where the error is bias "
-        "(too few bounces) rather than noise.",
+        "has one, else against a converged bake (4096 directions and light samples, or 4x the "
+        "most a sweep asks for). Errors are relative, to max(E, 1% of the mean E). "
+        "`est_rel_mean`: the mean error the bake's own calibrated standard errors predict "
+        "(gi.bake.calibrate); `inside_95`: how often the truth lies inside the bake's own 95% "
+        "interval (E ± z95 standard errors, the reference's noise included) — 0 where the "
+        "error is bias (too few bounces) rather than noise.",
         "",
         "## SH irradiance of an HDR sky (a sun 10⁵ × the zenith)",
         "",
@@ -241,9 +247,10 @@ def main() -> None:
     rows, cmd = target_side(rt)
     parts += ["## --target-error (adaptive directions)", "",
               f"`{cmd}` (the eq. 11 estimator, so that the integrating sphere has noise to "
-              "refine). The estimate assumes independent samples; the stratified directions "
-              "converge faster, so the estimate is conservative: the true error lies well "
-              "under the target, at the price of more rays than needed.", "", rows, ""]
+              "refine). Rounds refine every texel whose calibrated 95% error is above the "
+              "target; `estimated mean` is the mean error the result's standard errors "
+              "predict, recalibrated at the end by replaying each pilot texel's rounds.", "",
+              rows, ""]
     rows, cmd = budget_side(rt)
     parts += ["## --time-budget (progressive)", "",
               f"`{cmd}`: refine the worse half of the texels while the next round's "

@@ -110,7 +110,7 @@ def calibrate(lights: np.ndarray, gather: np.ndarray, var_lights: np.ndarray,
     lum_l, lum_g = lights @ LUMINANCE, gather @ LUMINANCE  # (R, P)
     c_l = _ratio(lum_l.var(axis=0, ddof=1), var_lights, r)
     c_g = _ratio(lum_g.var(axis=0, ddof=1), var_gather, r)
-    sigma = np.sqrt(c_l * var_lights + c_g * var_gather)
+    sigma = np.sqrt(np.maximum(c_l * var_lights + c_g * var_gather, 0.0))
     total = lum_l + lum_g
     others = (total.sum(axis=0) - total) / (r - 1)  # leave-one-out means
     scale = sigma * np.sqrt(1 + 1 / (r - 1))

@@ -187,7 +187,8 @@ def make_job(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan, atla
     points = None
     if maps is not None:
         tri = atlas.triangle.ravel()[geo.samples.texel]
-        points = lookup_points(maps, geo.samples.position, geo.tri_pos[tri].mean(axis=1))
+        points = lookup_points(maps, geo.tri_pos[tri],
+                               atlas.bary.reshape(-1, 3)[geo.samples.texel])
     return BakeJob(geo.samples.position, geo.samples.normal, geo.samples.geo_normal,
                    atlas.layout.uv.astype(np.float32), atlas.layout.width, atlas.layout.height,
                    geo.two_sided, geo.eps, lights, em, light_samples,

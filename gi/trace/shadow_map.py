@@ -83,22 +83,32 @@ def shadow_maps(rt: Runtime, triangles: np.ndarray, lights: np.ndarray,
 INSET_PIXELS = 2.0  # how far lookups are drawn into their triangle, in map pixels
 
 
-def lookup_points(maps: ShadowMaps, position: np.ndarray, centroid: np.ndarray) -> np.ndarray:
-    """(T, 3) where each texel looks the maps up: its sample point drawn INSET_PIXELS map
-    pixels towards its triangle's centroid (never past it).
+def lookup_points(maps: ShadowMaps, corners: np.ndarray, bary: np.ndarray) -> np.ndarray:
+    """(T, 3) where each texel looks the maps up: its sample point (barycentrics `bary` on its
+    triangle `corners`, (T, 3, 3)), moved towards the centroid just enough to lie INSET_PIXELS
+    map pixels inside every edge (at most to the centroid of a smaller triangle).
 
     A texel cut by its chart's edge samples the nearest point of its triangle, on the edge:
     where two surfaces meet (a corner of the room, a shelf against a wall) that point lies on
     the other surface's plane too, at the very depth the map holds for it, and the depth test
-    cannot tell in front from behind there, at any resolution or bias: the sun leaked into
-    3% of the room's texels. Drawn into its own triangle the point lies behind the other
-    surface by about the inset, which the bias then resolves; the inset shrinks with the map's
-    pixels, so the map's answer converges to the rays'."""
-    pixel = float(maps.frames[:, 12].max()) if len(maps.frames) else 0.0
-    to_c = centroid.astype(np.float64) - position
-    dist = np.linalg.norm(to_c, axis=1, keepdims=True)
-    step = np.minimum(1.0, INSET_PIXELS * pixel / np.maximum(dist, 1e-30))
-    return (position + step * to_c).astype(np.float32)
+    cannot tell in front from behind there, at any resolution or bias: the sun leaked into 3%
+    of the room's texels. Inside its triangle the point lies behind the other surface by about
+    the inset, which the bias then resolves; points already that far inside do not move, and
+    the inset shrinks with the map's pixels, so the map's answer converges to the rays'."""
+    margin = INSET_PIXELS * (float(maps.frames[:, 12].max()) if len(maps.frames) else 0.0)
+    c = corners.astype(np.float64)
+    b = bary.astype(np.float64)
+    area2 = np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)
+    # the altitude onto edge i (opposite corner i): distance to it = bary_i x altitude_i
+    edges = np.stack([c[:, 2] - c[:, 1], c[:, 0] - c[:, 2], c[:, 1] - c[:, 0]], axis=1)
+    altitude = area2[:, None] / np.maximum(np.linalg.norm(edges, axis=2), 1e-30)
+    # bary(t) = (1 - t) b + t / 3; the least t putting every edge `margin` away
+    need = margin / np.maximum(altitude, 1e-30)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_edge = np.where(b < need, (need - b) / np.maximum(1 / 3 - b, 1e-12), 0.0)
+    t = np.clip(t_edge.max(axis=1), 0.0, 1.0)[:, None]
+    moved = (1 - t) * b + t / 3
+    return np.einsum("tk,tkc->tc", moved, c).astype(np.float32)
 
 
 def shadow_map_args(rt: Runtime, maps: ShadowMaps | None, light_count: int,

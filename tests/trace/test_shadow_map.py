@@ -11,8 +11,9 @@ import pytest
 from shapely.geometry import Point, Polygon
 
 from gi.bake import BakeSettings, bake
+from gi.trace.shadow_map import INSET_PIXELS
 from gi.core.errors import GiError
-from gi.scene.builtin import _box_quads, _flat_mesh, _grid
+from gi.scene.builtin import _box_quads, _flat_mesh, _grid, load_builtin
 from gi.scene.model import Light, Material, Scene
 from gi.trace.ortho import bounding_sphere, tangent_frame
 
@@ -61,8 +62,9 @@ def test_difference_shrinks_with_resolution_and_stays_on_the_silhouette(rt):
         diff = np.abs(m.direct[:, 0] - rays.direct[:, 0])
         means.append(diff.mean())
         # aliasing: a tap reads the caster only if its pixel centre (within (pcf + 1/2) s on
-        # each axis, so (pcf + 1/2) sqrt 2 s) is on the far side of the silhouette
-        reach = (1 + 0.5) * np.sqrt(2) * pixel_size(m, res)
+        # each axis, so (pcf + 1/2) sqrt 2 s) is on the far side of the silhouette, seen from
+        # the lookup point, which lies within INSET_PIXELS s of the sample (lookup_points)
+        reach = ((1 + 0.5) * np.sqrt(2) + INSET_PIXELS) * pixel_size(m, res)
         p2 = project(m.samples.position[on_floor & (diff > 1e-3)])
         far = [outline.distance(Point(p)) for p in p2]
         assert max(far, default=0) <= reach, (res, max(far), reach)
@@ -126,3 +128,19 @@ def test_point_lights_keep_their_rays_and_no_light_no_map(rt):
     assert m.rays["direct"] == len(m.samples.texel)  # the lamp's rays only
     lamp_only = rays.direct[:, 0] - m.direct[:, 0]  # differences are the sun's edges only
     assert np.mean(np.abs(lamp_only)) < 0.01 * rays.direct[:, 0].mean()
+
+
+def test_the_room_map_converges_to_its_rays(rt):
+    # The room's sun enters by a window through walls that meet at corners: texels whose
+    # sample point lies on a corner line used to read the other wall's own depth and stay lit
+    # at any resolution (the map's error stalled at 0.4 of the mean). Looked up inside their
+    # triangle, the map's error falls as its pixels shrink, towards the rays' (0).
+    base = dict(resolution=96, directions=16, bounces=0)
+    rays = bake(rt, load_builtin("builtin:room"), BakeSettings(**base)).direct[:, 0]
+    errors = []
+    for res in (256, 1024, 4096):
+        m = bake(rt, load_builtin("builtin:room"),
+                 BakeSettings(**base, shadows="map", shadow_map_resolution=res))
+        errors.append(np.abs(m.direct[:, 0] - rays).mean() / rays.mean())
+    assert errors[0] > errors[1] > errors[2], errors
+    assert errors[2] < errors[0] / 2, errors
