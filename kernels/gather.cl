@@ -67,7 +67,7 @@ __kernel void gather_trace(__global const BVH4Node *nodes, __global const float4
                            const float eps, const uint n_dirs, const int sphere,
                            const uint seed, __global const uchar *valid, const int width,
                            const int height, __global uint *record, const int want_geom,
-                           __global float *geom)
+                           __global const float *tri_emit, __global float *geom)
 {
     const uint i = first + get_global_id(0);
     if (i >= first + count)
@@ -89,14 +89,16 @@ __kernel void gather_trace(__global const BVH4Node *nodes, __global const float4
                 const float3 face = cross(b.xyz - a.xyz, c.xyz - a.xyz);
                 out = landing_texel(face, order[h.tri], (float2)(h.u, h.v), w, tri_uv,
                                     two_sided, valid, width, height);
-                // d^2 / cos at the hit: turns an emitter's area pdf into a solid-angle one
-                const float cos_y = fabs(dot(normalize(face), w));
-                g = cos_y > 0.0f ? h.t * h.t / cos_y : 0.0f;
+                // d^2 / cos at an emitter's hit: turns its area pdf into a solid-angle one
+                if (want_geom && tri_emit[order[h.tri]] > 0.0f) {
+                    const float cos_y = fabs(dot(normalize(face), w));
+                    g = cos_y > 0.0f ? h.t * h.t / cos_y : 0.0f;
+                }
             }
         }
         const size_t slot = (size_t)(i - rec_first) * j_count + (j - j_first);
         record[slot] = out;
-        if (want_geom)
+        if (g > 0.0f) // the host zeroed the rest: only emitters' entries matter
             geom[slot] = g;
     }
 }
@@ -109,7 +111,7 @@ inline float3 gather_sample(uint r, uint j, const TexelFrame *frame, float3 n, f
                             uint n_dirs, int sphere, __global const float *dirs,
                             const EnvParams *env, __global const float *env_map,
                             __global const float *radiosity, int mis_lights, int mis_dirs,
-                            float g,
+                            __global const float *g,
                             __global const float *emission, __global const float *emit_pdf)
 {
     if (sphere == 2) {
@@ -130,7 +132,7 @@ inline float3 gather_sample(uint r, uint j, const TexelFrame *frame, float3 n, f
     if (emits) {
         const float pdf_b = sphere ? 0.25f * M_1_PI_F : cos_x * M_1_PI_F;
         radiance += vload3(r, emission) *
-                    power_heuristic((float)mis_dirs, pdf_b, (float)mis_lights, emit_pdf[r] * g);
+                    power_heuristic((float)mis_dirs, pdf_b, (float)mis_lights, emit_pdf[r] * *g);
     }
     return radiance * scale;
 }
@@ -176,9 +178,8 @@ __kernel void gather_bounce(__global const uint *record, __global const float *s
             if (r == GATHER_BLACK)
                 continue;
             const float3 y = gather_sample(r, j, &frame, n, ng, n_dirs, sphere, dirs, &env,
-                                           env_map, radiosity, mis_lights, mis_dirs,
-                                           mis_lights >= 0 ? geom[slot] : 0.0f, emission,
-                                           emit_pdf);
+                                           env_map, radiosity, mis_lights, mis_dirs, geom + slot,
+                                           emission, emit_pdf);
             acc += y;
             l[h] = dot(y, lum_w);
         }

@@ -24,19 +24,24 @@ def trace_record(rt: Runtime, bvh, samples, layout, two_sided: np.ndarray, eps: 
                  texels: tuple[int, int] | None = None,
                  batch: tuple[int, int] | None = None,
                  valid: np.ndarray | None = None,
-                 geom: bool = False) -> tuple[cl.Buffer, cl.Buffer | None]:
+                 geom: np.ndarray | None = None) -> tuple[cl.Buffer, cl.Buffer | None]:
     """The record of where each gather ray lands, on the device: rows of texels
     [first, first + count) (`texels`, default all), directions [j0, j0 + jn) of `directions`
     (`batch`, default all): one work unit, or the whole bake. `valid` (H * W uint8): 0 at
     texels the leak guard rejected (gi.bake.leak_guard), which samples do not land on.
-    `geom`: also d^2 / cos at every hit (float32, the same layout), for MIS (gi.bake.mis)."""
+    `geom` (F,) > 0 on emitting triangles: also d^2 / cos where a ray hits one (float32, the
+    record's layout; 0 elsewhere), for MIS (gi.bake.mis)."""
     first, count = texels if texels is not None else (0, len(samples.position))
     j0, jn = batch if batch is not None else (0, directions)
     need = record_bytes(count, jn)
     check_allocation(rt, need, "BakeSettings.directions or BakeSettings.resolution")
     prg = get_program(rt, "gather.cl")
     record = device_buffer(rt, need)
-    geom_buf = device_buffer(rt, need if geom else 4)
+    want = geom is not None
+    geom_buf = device_buffer(rt, need if want else 4)
+    if want:  # 0 where no emitter was hit: such entries are never written
+        cl.enqueue_fill_buffer(rt.queue, geom_buf, np.float32(0), 0, need)
+    tri_emit = to_device(rt, np.ascontiguousarray(geom if want else np.zeros(1), np.float32))
     order = to_device(rt, np.ascontiguousarray(bvh.order, np.uint32))
     tri_uv = to_device(rt, layout.uv.astype(np.float32))
     sided = to_device(rt, np.ascontiguousarray(two_sided, np.uint8))
@@ -50,14 +55,14 @@ def trace_record(rt: Runtime, bvh, samples, layout, two_sided: np.ndarray, eps: 
                          np.uint32(jn), np.float32(eps), np.uint32(directions),
                          np.int32(ESTIMATORS[estimator]), np.uint32(seed), valid_buf,
                          np.int32(layout.width),
-                         np.int32(layout.height), record, np.int32(geom), geom_buf)
+                         np.int32(layout.height), record, np.int32(want), tri_emit, geom_buf)
         if progress:
             rt.queue.finish()
             progress(start + n - first, count)
     rt.queue.finish()
-    if not geom:
+    if not want:
         geom_buf.release()
-    return record, geom_buf if geom else None
+    return record, geom_buf if want else None
 
 
 def bounce(rt: Runtime, record: cl.Buffer, samples, directions: int, estimator: str,

@@ -193,7 +193,8 @@ class DevicePasses:
         j = self.job
         return trace_record(self.rt, self.bvh, self.samples, self.layout, j.two_sided, j.eps,
                             j.directions, j.estimator, j.seed, progress, (first, count),
-                            (j0, jn), j.landing_valid, geom=j.mis is not None)
+                            (j0, jn), j.landing_valid,
+                            geom=j.emitters.tri_pdf if j.mis is not None else None)
 
     def trace_host(self, first: int, count: int, j0: int, jn: int
                    ) -> tuple[np.ndarray, np.ndarray | None]:

@@ -1,6 +1,10 @@
 """`gi-bake sample`: the baked irradiance at given points, for comparing a bake with
-measurements or another renderer. Each point goes to the nearest texel sample; the point is
-projected onto that texel's triangle and the lightmap is read bilinearly at its UV."""
+measurements or another renderer. Each point goes to the surface it lies on: of the texel
+samples nearest to it (CANDIDATES of them), the one whose triangle passes closest to the point
+(not merely the nearest sample, which beside a thin wall can be on the wall's other side); the
+point is projected onto that triangle and the lightmap read bilinearly at its UV, which with
+gutters of at least 2 texels never reaches another chart, and leaves out texels the leak guard
+rejected (their sample lay inside a wall: their value is their neighbours', from either side)."""
 
 from __future__ import annotations
 
@@ -12,6 +16,9 @@ from scipy.spatial import cKDTree
 
 from gi.core.errors import GiError
 from gi.output.folder import BakeFolder
+
+
+CANDIDATES = 8  # nearest texel samples whose triangles a point is tried against
 
 
 def read_points(path: Path) -> np.ndarray:
@@ -36,16 +43,25 @@ def read_points(path: Path) -> np.ndarray:
     return pts
 
 
-def bilinear(image: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """Bilinear lookup at texel-space coordinates (texel centres at i + 1/2), clamped."""
+def bilinear(image: np.ndarray, xy: np.ndarray, skip: np.ndarray | None = None) -> np.ndarray:
+    """Bilinear lookup at texel-space coordinates (texel centres at i + 1/2), clamped. `skip`
+    (H, W) bool: texels left out, the other taps' weights renormalised (all four skipped: the
+    plain lookup)."""
     h, w = image.shape[:2]
     x = np.clip(xy[:, 0] - 0.5, 0, w - 1)
     y = np.clip(xy[:, 1] - 0.5, 0, h - 1)
     x0, y0 = np.minimum(x.astype(int), w - 2).clip(0), np.minimum(y.astype(int), h - 2).clip(0)
-    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+    fx, fy = (x - x0), (y - y0)
     x1, y1 = np.minimum(x0 + 1, w - 1), np.minimum(y0 + 1, h - 1)
-    return ((image[y0, x0] * (1 - fx) + image[y0, x1] * fx) * (1 - fy)
-            + (image[y1, x0] * (1 - fx) + image[y1, x1] * fx) * fy)
+    taps = [(y0, x0, (1 - fx) * (1 - fy)), (y0, x1, fx * (1 - fy)), (y1, x0, (1 - fx) * fy),
+            (y1, x1, fx * fy)]
+    if skip is not None:
+        kept = [wt * ~skip[ty, tx] for ty, tx, wt in taps]
+        total = sum(kept)
+        ok = total > 0
+        taps = [(ty, tx, np.where(ok, k / np.where(ok, total, 1), wt))
+                for (ty, tx, wt), k in zip(taps, kept)]
+    return sum(image[ty, tx] * wt[:, None] for ty, tx, wt in taps)
 
 
 def closest_barycentric(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
@@ -66,9 +82,22 @@ def sample_points(folder: BakeFolder, points_csv: Path) -> np.ndarray:
     pts = read_points(points_csv)
     texels = folder.texels()
     lightmap = folder.image("lightmap")
-    _, nearest = cKDTree(texels.position).query(pts)
-    tri = texels.triangle[nearest]
     tri_pos, tri_uv = texels.tri_pos.astype(float), texels.tri_uv.astype(float)
-    w = closest_barycentric(pts, tri_pos[tri])
+    k = min(CANDIDATES, len(texels.position))
+    _, near = cKDTree(texels.position).query(pts, k=k)
+    near = near.reshape(len(pts), k)
+    tris = texels.triangle[near]  # (n, k) candidate triangles
+    flat = tris.ravel()
+    w = closest_barycentric(np.repeat(pts, k, axis=0), tri_pos[flat])
+    gap = np.linalg.norm(np.einsum("nk,nkc->nc", w, tri_pos[flat]) - np.repeat(pts, k, axis=0),
+                         axis=1).reshape(len(pts), k)
+    best = np.argmin(gap, axis=1)  # the first (nearest sample) among equals
+    tri = tris[np.arange(len(pts)), best]
+    w = w.reshape(len(pts), k, 3)[np.arange(len(pts)), best]
     uv = np.einsum("nk,nkc->nc", w, tri_uv[tri])
-    return np.concatenate([pts, bilinear(lightmap, uv)], axis=1)
+    # a texel the leak guard rejected holds its neighbours' value, from either side of the
+    # wall whose inside its sample lay in: it takes no part where others can answer
+    skip = np.zeros(texels.height * texels.width, bool)
+    skip[texels.texel[texels.rejected]] = True
+    return np.concatenate([pts, bilinear(lightmap, uv, skip.reshape(texels.height,
+                                                                       texels.width))], axis=1)
