@@ -105,6 +105,7 @@ class Refiner:
         self.round = 0
         self.update_s = 0.0  # the last radiosity update's time: a round's fixed cost
         self.cal = result.calibration  # the first bake's pilot: decides which texels to refine
+        self.pilot_size = len(pilot_texels(count, s.seed, result.rejected))
         self.seeds: list[int] = []  # each round's seed
 
     @property
@@ -298,8 +299,13 @@ def bake_in_budget(rt: Runtime, scene: Scene, settings: BakeSettings, seconds: f
             break
         worst = open_[np.argsort(-err[open_], kind="stable")][:max(1, (len(open_) + 1) // 2)]
         cost = np.cumsum(ref.rays_per_texel(worst))
-        left = SAFETY * (seconds - (time.perf_counter() - t0)) - 2 * ref.update_s
-        fits = int(np.searchsorted(cost, left * rate / slow, side="right"))
+        # the final calibration replays the pilot's share of every sample cast so far and of
+        # this round's: reserve its time too
+        share = REPLICATES * ref.pilot_size / max(len(est.directions), 1)
+        spent = est.rays + result.rays["gather"] + result.rays["direct"]
+        left = SAFETY * (seconds - (time.perf_counter() - t0)) - 2 * ref.update_s \
+            - share * spent / rate
+        fits = int(np.searchsorted(cost, left * rate / slow / (1 + share), side="right"))
         if fits < min(len(worst), 64):  # not even a useful round left
             break
         if progress:
