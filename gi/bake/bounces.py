@@ -9,7 +9,7 @@ then adds the geometric tail that the last two bounces imply (exact for an integ
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -23,19 +23,25 @@ from gi.core.color import LUMINANCE
 from gi.core.runtime import Runtime
 
 
-def radiosity(rt: Runtime, atlas: Atlas, samples: Samples, e: np.ndarray,
-              padding: int, rejected: np.ndarray | None = None) -> np.ndarray:
-    """(H*W, 3) B = rho E / pi over the atlas, gutters dilated so bilinear-free lookups of
-    rays landing near a chart's edge still find a value; texels the leak guard `rejected`
-    take their valid neighbours' B."""
+def atlas_field(rt: Runtime, atlas: Atlas, samples: Samples, values: np.ndarray,
+                padding: int, rejected: np.ndarray | None = None) -> np.ndarray:
+    """(H*W, 3) per-texel `values` (T, 3) over the atlas, as a gather reads them: gutters
+    dilated so that rays landing near a chart's edge still find a value, texels the leak guard
+    `rejected` taking their valid neighbours'."""
     h, w = atlas.layout.height, atlas.layout.width
     b = np.zeros((h * w, 3), np.float32)
-    b[samples.texel] = samples.albedo * e / np.pi
+    b[samples.texel] = values
     if rejected is not None:
         b[samples.texel] = fill_rejected(rt, (h, w), atlas.mask, samples.texel,
                                          b[samples.texel], rejected)
     b, _ = dilate(rt, b.reshape(h, w, 3), atlas.mask, padding + 1)
     return b.reshape(-1, 3)
+
+
+def radiosity(rt: Runtime, atlas: Atlas, samples: Samples, e: np.ndarray,
+              padding: int, rejected: np.ndarray | None = None) -> np.ndarray:
+    """(H*W, 3) B = rho E / pi over the atlas (atlas_field)."""
+    return atlas_field(rt, atlas, samples, samples.albedo * e / np.pi, padding, rejected)
 
 
 def variance_radiosity(rt: Runtime, atlas: Atlas, samples: Samples, var_e: np.ndarray,
@@ -44,8 +50,7 @@ def variance_radiosity(rt: Runtime, atlas: Atlas, samples: Samples, var_e: np.nd
     alike), gutters dilated as radiosity's, for the variance the bounces carry."""
     rho = samples.albedo @ LUMINANCE
     var = np.repeat((var_e * rho * rho / np.pi ** 2)[:, None], 3, axis=1).astype(np.float32)
-    return radiosity(rt, atlas, replace(samples, albedo=np.ones_like(samples.albedo)),
-                     var * np.pi, padding, rejected)
+    return atlas_field(rt, atlas, samples, var, padding, rejected)
 
 
 def propagated_variance(passes: Passes, record: Record, var_b: np.ndarray,
