@@ -53,6 +53,9 @@ class AtlasLayout:
         return float(area / (self.width * self.height))
 
 
+MAX_PADDING = 64
+
+
 @dataclass(frozen=True)
 class UVSettings:
     texel_density: float | None = None  # texels per metre; None: fit `resolution`
@@ -70,6 +73,9 @@ class UVSettings:
         if self.padding < 2:
             raise SettingError("UVSettings.padding", self.padding,
                                "too small: bilinear filtering needs 2")
+        if self.padding > MAX_PADDING:
+            raise SettingError("UVSettings.padding", self.padding,
+                               f"absurd: use at most {MAX_PADDING} texels between charts")
         return self
 
 

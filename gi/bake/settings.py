@@ -17,6 +17,7 @@ from gi.trace.shadow_map import ShadowMapSettings
 SHADOW_METHODS = ("rays", "map")
 VISIBILITY_METHODS = ("rays", "peel")
 MAX_DIRECTIONS = 65536
+MAX_SEED = 2**31 - 1  # seeds are mixed into 32-bit hashes in the kernels
 
 
 @dataclass(frozen=True)
@@ -51,8 +52,12 @@ class BakeSettings:
             raise bad("directions", "at least 1 gather direction")
         if self.directions > MAX_DIRECTIONS:
             raise bad("directions", f"absurd: use at most {MAX_DIRECTIONS}")
-        if self.bounces != "auto" and (not isinstance(self.bounces, int) or self.bounces < 0):
-            raise bad("bounces", "a whole number >= 0 or auto")
+        if self.bounces != "auto" and (not isinstance(self.bounces, int)
+                                       or not 0 <= self.bounces <= self.max_bounces):
+            raise bad("bounces", f"a whole number 0..{self.max_bounces} or auto")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not (
+                0 <= self.seed <= MAX_SEED):
+            raise bad("seed", f"a whole number 0..{MAX_SEED}")
         if self.estimator not in ESTIMATORS:
             raise bad("estimator", "use cosine or uniform")
         if self.light_samples is not None and not 0 <= self.light_samples <= MAX_DIRECTIONS:

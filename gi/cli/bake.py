@@ -17,7 +17,8 @@ from gi.bake.estimate import estimate
 from gi.bake.pipeline import BakeResult, bake
 from gi.bake.plan import make_plan
 from gi.cli.console import Progress, info, warn
-from gi.cli.options import add_bake_options, add_cluster_options, bake_settings, in_flags
+from gi.cli.options import (add_bake_options, add_cluster_options, allow_outside, bake_settings,
+                            in_flags)
 from gi.cli.sh import run_sh
 from gi.core.errors import GiError, SettingError
 from gi.core.runtime import get_runtime
@@ -33,9 +34,9 @@ from gi.scene.model import Scene
 DEMO_SCENE = "builtin:cornell"
 
 
-def load(spec: str) -> Scene:
+def load(spec: str, args: argparse.Namespace) -> Scene:
     """A scene, its load warnings said."""
-    scene = load_scene(spec)
+    scene = load_scene(spec, allow_outside(args))
     for w in scene.warnings:
         warn(w)
     return scene
@@ -107,7 +108,7 @@ def folder_names(specs: list[str]) -> list[str]:
 def bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> None:
     """One scene baked into `out` by `args` (on `client`'s cluster when given)."""
     t0 = time.perf_counter()
-    scene = load(spec)
+    scene = load(spec, args)
     adaptive = args.target_error is not None or args.time_budget is not None
     directions = args.directions
     if adaptive and directions is None and "directions" not in scene.settings:
@@ -188,7 +189,7 @@ def report_adaptive(adaptive: dict) -> None:
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    scene = load(args.scene)
+    scene = load(args.scene, args)
     settings = bake_settings(args, scene)
     plan = make_plan(scene, settings, args.all_effects)
     print(f"plan for {scene.name}:")
@@ -204,14 +205,14 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     vary = parse_vary(args.vary or [])
-    scene = load(args.scene)
+    scene = load(args.scene, args)
     base = bake_settings(args, scene)
     if args.reference not in ("auto", "analytic", "converged") and not Path(
             args.reference).is_dir():
         raise SettingError("reference", args.reference, "use auto, analytic, converged or the "
                            "folder of an earlier gi-bake bake")
     rows, reference = sweep(get_runtime(args.device), args.scene,
-                            lambda: load_scene(args.scene), base, vary, args.reference,
+                            lambda: load_scene(args.scene, allow_outside(args)), base, vary, args.reference,
                             Progress(args.quiet), StageCache(Path(args.output) / ".gi-cache"))
     print(table(rows))
     files = write_sweep(Path(args.output), args.scene, rows, reference)

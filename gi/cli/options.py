@@ -95,10 +95,21 @@ def _defaults_help(f: Flag, default) -> str:
     return f"{f.help} (default: {default})" if default is not None else f.help
 
 
+def add_scene_access(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--allow-outside-files", action="store_true",
+                   help="let a scene file read files outside its folder (absolute paths, "
+                        "'..'); refused by default")
+
+
+def allow_outside(args: argparse.Namespace) -> bool:
+    return bool(getattr(args, "allow_outside_files", False))
+
+
 def add_atlas_options(p: argparse.ArgumentParser, scene: bool = True) -> None:
     if scene:
         p.add_argument("scene", help="a .gltf/.glb/.obj/.ply, a .toml scene file or "
                        "builtin:NAME")
+    add_scene_access(p)
     defaults = UVSettings()
     for f in ATLAS_FLAGS:
         p.add_argument(f.flag, type=f.type, default=None,

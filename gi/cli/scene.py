@@ -11,20 +11,20 @@ from gi.atlas.report import atlas_record, scene_summary, write_atlas_json, write
 from gi.atlas.seams import find_seams
 from gi.cli.bake import load
 from gi.cli.console import info, warn
-from gi.cli.options import add_atlas_options, uv_settings
+from gi.cli.options import add_atlas_options, allow_outside, uv_settings
 from gi.core.runtime import get_runtime
 from gi.scene.file import load_scene
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    scene = load_scene(args.scene)  # its warnings are part of the summary
+    scene = load_scene(args.scene, allow_outside(args))  # its warnings are part of the summary
     for line in scene_summary(scene, uv_settings(args, scene)):
         print(line)
     return 0
 
 
 def cmd_atlas(args: argparse.Namespace) -> int:
-    scene = load(args.scene)
+    scene = load(args.scene, args)
     settings = uv_settings(args, scene)
     rt = get_runtime(args.device)
     out = Path(args.output)

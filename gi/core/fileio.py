@@ -37,6 +37,21 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
             os.unlink(tmp)
 
 
+def referenced_path(folder: Path, ref: str, what: str, allow_outside: bool = False) -> Path:
+    """The file a scene refers to (an MTL library, a mesh, an environment map), relative to
+    the scene's folder. References that leave it (an absolute path, `..`, a `file:` URI, a link
+    out) are refused unless `allow_outside`: scenes from others must not read /etc/passwd."""
+    folder = Path(folder)
+    text = ref[5:].lstrip("/") if ref.lower().startswith("file:") else ref
+    target = folder / (ref[5:] if ref.lower().startswith("file:") else ref)
+    if not allow_outside:
+        inside = (folder / text).resolve().is_relative_to(folder.resolve())
+        if ref.lower().startswith("file:") or Path(text).is_absolute() or not inside:
+            raise GiError(f"{what} {ref!r} leaves the scene's folder {folder}: refused "
+                          "(--allow-outside-files reads it)")
+    return target
+
+
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)

@@ -35,7 +35,12 @@ def environment_params(env: Environment) -> tuple[np.ndarray, np.ndarray]:
 
 def environment_texels(env: Environment, layout: Layout) -> np.ndarray:
     """(T, 3) radiance of a scene environment on a layout's texels (host side)."""
-    d = directions(layout)
+    return environment_radiance(env, directions(layout))
+
+
+def environment_radiance(env: Environment, d: np.ndarray) -> np.ndarray:
+    """(n, 3) radiance of a scene environment towards unit directions d (n, 3), in float64:
+    what kernels/environment.cl's environment_radiance returns, map lookups aside."""
     if env.kind == "constant":
         return np.tile(np.asarray(env.color, float) * env.intensity, (len(d), 1))
     if env.kind == "gradient":

@@ -15,37 +15,54 @@
     [bake]                             # defaults for the bake; CLI flags override them
     texel_density = 20                 # texels per metre
     directions = 256
-    bounces = 3                        # or "auto"
+    bounces = 3                        # or "auto"; any key of BAKE_KEYS (BakeSettings' names)
+
+Files the scene refers to (`scene`, `environment.map`, and a scene file's own references) must
+lie in its folder unless the caller allows otherwise; unknown keys are errors.
 """
 
 from __future__ import annotations
 
+import difflib
 import tomllib
 from pathlib import Path
 
 import numpy as np
 
 from gi.core.errors import GiError
+from gi.core.fileio import referenced_path
 from gi.scene.builtin import is_builtin, load_builtin
 from gi.scene.io import load_scene_file
 from gi.scene.model import Environment, Light, Scene
 
+# [bake] keys: BakeSettings / UVSettings fields (tests/core/test_layout.py holds them to it)
 BAKE_KEYS = {
-    "texel_density": float, "resolution": int, "directions": int, "bounces": (int, str),
-    "seed": int, "lmax": int, "padding": int, "atlas": str,
+    "texel_density": float, "resolution": int, "padding": int, "atlas": str,
+    "directions": int, "bounces": (int, str), "estimator": str, "light_samples": int,
+    "seed": int, "env_lmax": int, "shadows": str, "shadow_map_resolution": int,
+    "shadow_bias": float, "shadow_pcf": int, "visibility": str, "peel_resolution": int,
+    "peel_layers": int, "leak_guard": bool, "stitch": bool, "denoise": bool,
 }
-_SECTIONS = {"scene", "environment", "sun", "probes", "dynamic", "bake"}
+SECTIONS = {  # every key a scene file may hold, by section
+    "environment": {"map", "constant", "zenith", "horizon", "ground", "intensity"},
+    "sun": {"direction", "elevation", "azimuth", "irradiance", "color"},
+    "probes": {"positions"},
+    "dynamic": {"meshes"},
+    "bake": set(BAKE_KEYS),
+}
+MAX_PROBES = 10_000
 
 
-def load_scene(spec: str | Path) -> Scene:
-    """A scene from `builtin:NAME[?k=v...]`, a .toml scene file or a mesh file."""
+def load_scene(spec: str | Path, allow_outside: bool = False) -> Scene:
+    """A scene from `builtin:NAME[?k=v...]`, a .toml scene file or a mesh file. Files a scene
+    file refers to must lie in its folder unless `allow_outside`."""
     text = str(spec)
     if is_builtin(text):
         return load_builtin(text)
     path = Path(text)
     if path.suffix.lower() == ".toml":
-        return load_toml(path)
-    return load_scene_file(path)
+        return load_toml(path, allow_outside)
+    return load_scene_file(path, allow_outside)
 
 
 def _vec3(value, what: str, path: Path) -> np.ndarray:
@@ -66,36 +83,39 @@ def _number(value, what: str, path: Path, lo: float = 0.0) -> float:
     return float(value)
 
 
-def load_toml(path: Path) -> Scene:
+def load_toml(path: Path, allow_outside: bool = False, _including: tuple = ()) -> Scene:
     if not path.is_file():
         raise GiError(f"{path}: no such file")
     try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+        doc = tomllib.loads(path.read_bytes().decode("utf-8-sig"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise GiError(f"{path}: not valid TOML ({err})") from None
-    unknown = set(doc) - _SECTIONS
-    if unknown:
-        raise GiError(f"{path}: unknown key {sorted(unknown)[0]!r} (known: "
-                      f"{', '.join(sorted(_SECTIONS))})")
+    _check_keys(doc, path)
     if "scene" not in doc or not isinstance(doc["scene"], str):
         raise GiError(f"{path}: say which scene to load: scene = \"file.glb\" or \"builtin:NAME\"")
     target = doc["scene"]
-    scene = load_scene(target if is_builtin(target) else path.parent / target)
+    if is_builtin(target):
+        scene = load_builtin(target)
+    else:
+        ref = referenced_path(path.parent, target, "scene", allow_outside)
+        chain = (*_including, path.resolve())
+        if ref.suffix.lower() == ".toml":
+            if ref.resolve() in chain:
+                raise GiError(f"{path}: scene files refer to each other in a loop ("
+                              + " -> ".join(p.name for p in (*chain, ref)) + ")")
+            scene = load_toml(ref, allow_outside, chain)
+        else:
+            scene = load_scene_file(ref, allow_outside)
 
-    env = doc.get("environment")
-    if env is not None:
-        scene.environment = _environment(env, path)
-    sun = doc.get("sun")
-    if sun is not None:
-        scene.lights.append(_sun(sun, path))
-    probes = doc.get("probes", {}).get("positions")
-    if probes is not None:
-        try:
-            p = np.asarray(probes, float).reshape(-1, 3)
-        except (ValueError, TypeError):
-            raise GiError(f"{path}: probes.positions must be a list of [x, y, z]") from None
-        scene.probes = p
+    if "environment" in doc:
+        scene.environment = _environment(doc["environment"], path, allow_outside)
+    if "sun" in doc:
+        scene.lights.append(_sun(doc["sun"], path))
+    if "positions" in doc.get("probes", {}):
+        scene.probes = _probes(doc["probes"]["positions"], path)
     names = doc.get("dynamic", {}).get("meshes", [])
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise GiError(f"{path}: dynamic.meshes must be a list of mesh names")
     known = {m.name for m in scene.meshes}
     for name in names:
         if name not in known:
@@ -108,10 +128,53 @@ def load_toml(path: Path) -> Scene:
     return scene
 
 
-def _environment(env: dict, path: Path) -> Environment:
+def _check_keys(doc: dict, path: Path) -> None:
+    """Unknown sections and keys are errors with the known ones named: a typo
+    (`irradance = 50000`) must not quietly give a 1 lx sun."""
+    for key, value in doc.items():
+        if key == "scene":
+            continue
+        if key not in SECTIONS:
+            raise GiError(f"{path}: unknown key {key!r}{_suggest(key, {'scene', *SECTIONS})} "
+                          f"(known: {', '.join(sorted({'scene', *SECTIONS}))})")
+        if not isinstance(value, dict):
+            raise GiError(f"{path}: {key} must be a table ([{key}]), not a "
+                          f"{type(value).__name__}")
+        for name in value:
+            if name not in SECTIONS[key]:
+                raise GiError(f"{path}: unknown key {key}.{name}"
+                              f"{_suggest(name, SECTIONS[key])} (known: "
+                              f"{', '.join(sorted(SECTIONS[key]))})")
+
+
+def _suggest(word: str, known) -> str:
+    close = difflib.get_close_matches(word, sorted(known), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _probes(value, path: Path) -> np.ndarray:
+    try:
+        p = np.asarray(value, float)
+        if p.size == 0:
+            return np.zeros((0, 3))
+        p = p.reshape(-1, 3) if p.ndim == 2 and p.shape[1] == 3 else None
+    except (ValueError, TypeError):
+        p = None
+    if p is None:
+        raise GiError(f"{path}: probes.positions must be a list of [x, y, z]")
+    if not np.all(np.isfinite(p)):
+        raise GiError(f"{path}: probes.positions must be finite")
+    if len(p) > MAX_PROBES:
+        raise GiError(f"{path}: {len(p)} probes: at most {MAX_PROBES}")
+    return p
+
+
+def _environment(env: dict, path: Path, allow_outside: bool) -> Environment:
     intensity = _number(env.get("intensity", 1.0), "environment.intensity", path)
     if "map" in env:
-        map_path = path.parent / str(env["map"])
+        if not isinstance(env["map"], str):
+            raise GiError(f"{path}: environment.map must be a file name")
+        map_path = referenced_path(path.parent, env["map"], "environment map", allow_outside)
         if not map_path.is_file():
             raise GiError(f"{path}: environment map {map_path} does not exist")
         return Environment("map", map_path=str(map_path), intensity=intensity)
@@ -132,7 +195,7 @@ def _sun(sun: dict, path: Path) -> Light:
         d = _vec3(sun["direction"], "sun.direction", path)
     elif "elevation" in sun:
         el = np.radians(_number(sun["elevation"], "sun.elevation", path, lo=-90))
-        az = np.radians(float(sun.get("azimuth", 0.0)))
+        az = np.radians(_number(sun.get("azimuth", 0.0), "sun.azimuth", path, lo=-np.inf))
         d = -np.array([np.cos(el) * np.sin(az), np.sin(el), np.cos(el) * np.cos(az)])
     else:
         raise GiError(f"{path}: [sun] needs direction = [x, y, z] or elevation (degrees)")
@@ -146,14 +209,14 @@ def _sun(sun: dict, path: Path) -> Light:
 def _bake_settings(bake: dict, path: Path) -> dict:
     out = {}
     for key, value in bake.items():
-        if key not in BAKE_KEYS:
-            raise GiError(f"{path}: unknown bake setting {key!r} (known: "
-                          f"{', '.join(sorted(BAKE_KEYS))})")
         kind = BAKE_KEYS[key]
         if key == "bounces" and value != "auto" and not isinstance(value, int):
             raise GiError(f"{path}: bake.bounces must be a whole number or \"auto\"")
-        if key != "bounces" and (isinstance(value, bool) or not isinstance(value, kind)):
-            if not (kind is float and isinstance(value, int)):
+        if key != "bounces" and (isinstance(value, bool) != (kind is bool)
+                                 or not isinstance(value, kind)):
+            if not (kind is float and isinstance(value, int) and not isinstance(value, bool)):
                 raise GiError(f"{path}: bake.{key} must be a {kind.__name__}")
+        if key == "atlas" and value not in ("shared", "per-object"):
+            raise GiError(f"{path}: bake.atlas must be \"shared\" or \"per-object\"")
         out[key] = value
     return out

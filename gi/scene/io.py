@@ -20,13 +20,15 @@ from pathlib import Path
 import numpy as np
 
 from gi.core.errors import GiError
+from gi.core.fileio import referenced_path
 from gi.scene.model import Light, Material, Mesh, Scene, clean_mesh, normalize_rows
 
 SUFFIXES = (".gltf", ".glb", ".obj", ".ply")
 
 
-def load_scene_file(path: str | Path) -> Scene:
-    """Read a scene file; one-line GiError for anything that cannot be read."""
+def load_scene_file(path: str | Path, allow_outside: bool = False) -> Scene:
+    """Read a scene file; one-line GiError for anything that cannot be read. `allow_outside`:
+    follow references out of the file's folder (gi.core.fileio.referenced_path)."""
     path = Path(path)
     if not path.is_file():
         raise GiError(f"{path}: no such file")
@@ -37,7 +39,7 @@ def load_scene_file(path: str | Path) -> Scene:
         if suffix in (".gltf", ".glb"):
             scene = _load_gltf(path)
         elif suffix == ".obj":
-            scene = _load_obj(path)
+            scene = _load_obj(path, allow_outside)
         else:
             scene = _load_ply(path)
     except GiError as err:
@@ -208,7 +210,7 @@ def _world_mesh(geom, transform: np.ndarray, name: str, material: int,
                 has_normals: bool) -> Mesh:
     v = np.asarray(geom.vertices, float)
     positions = v @ transform[:3, :3].T + transform[:3, 3]
-    normals = np.zeros_like(v)  # none given: clean_mesh computes them in world space
+    normals = None  # none given: clean_mesh makes the flat normals glTF asks for
     if has_normals:
         # normals transform by the inverse transpose (non-uniform scale, mirroring)
         normals = normalize_rows(np.asarray(geom.vertex_normals, float)
@@ -256,18 +258,28 @@ def _gltf_lights(tree: dict, tm, node_names: list[str]) -> list[Light]:
 # --- OBJ + MTL ----------------------------------------------------------------------------
 
 
-def _read_mtl(obj_path: Path, warnings: list[str]) -> dict[str, dict[str, np.ndarray]]:
+def obj_text(data: bytes) -> str:
+    """An OBJ or MTL file's text as trimesh's parser reads it: without a UTF-8 byte-order mark,
+    and with runs of tabs and spaces as one space (trimesh skips `v<TAB>x y z` lines, and
+    relative face indices then resolve into the wrong vertices)."""
+    text = data.decode("utf-8-sig", errors="replace")
+    return re.sub(r"[ \t\f\v]+", " ", text)
+
+
+def _read_mtl(obj_path: Path, text: str, warnings: list[str],
+              allow_outside: bool) -> dict[str, dict[str, np.ndarray]]:
     """Kd and Ke of every material in the OBJ's mtllib files (trimesh drops Ke)."""
     out: dict[str, dict[str, np.ndarray]] = {}
-    for line in obj_path.read_text(errors="replace").splitlines():
+    for line in text.splitlines():
         if not line.startswith("mtllib"):
             continue
-        mtl = obj_path.parent / line.split(None, 1)[1].strip()
+        mtl = referenced_path(obj_path.parent, line.split(None, 1)[1].strip(), "mtllib",
+                              allow_outside)
         if not mtl.is_file():
             warnings.append(f"{mtl.name}: missing material library: default materials used")
             continue
         current = None
-        for row in mtl.read_text(errors="replace").splitlines():
+        for row in obj_text(mtl.read_bytes()).splitlines():
             parts = row.split()
             if not parts:
                 continue
@@ -283,12 +295,15 @@ def _read_mtl(obj_path: Path, warnings: list[str]) -> dict[str, dict[str, np.nda
     return out
 
 
-def _load_obj(path: Path) -> Scene:
+def _load_obj(path: Path, allow_outside: bool) -> Scene:
     import trimesh
 
     warnings: list[str] = []
-    mtl = _read_mtl(path, warnings)
-    tm = trimesh.load(str(path), force="scene", group_material=True, process=False)
+    text = obj_text(path.read_bytes())
+    mtl = _read_mtl(path, text, warnings, allow_outside)
+    tm = trimesh.load(io.BytesIO(text.encode()), file_type="obj", force="scene",
+                      group_material=True, process=False,
+                      resolver=trimesh.resolvers.FilePathResolver(str(path)))
     materials: list[Material] = []
     index: dict[str, int] = {}
     meshes: list[Mesh] = []

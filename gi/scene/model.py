@@ -36,7 +36,7 @@ class Mesh:
     name: str
     positions: np.ndarray  # (V, 3) float64
     faces: np.ndarray  # (F, 3) int64
-    normals: np.ndarray  # (V, 3) unit shading normals
+    normals: np.ndarray | None  # (V, 3) unit shading normals; None: flat (clean_mesh makes them)
     material: int  # index into Scene.materials
     uv0: np.ndarray | None = None  # (V, 2) texture coordinates, glTF convention (v down)
     uv1: np.ndarray | None = None  # (V, 2) lightmap coordinates as given (TEXCOORD_1)
@@ -153,6 +153,20 @@ def normalize_rows(v: np.ndarray, fallback=(0.0, 1.0, 0.0)) -> np.ndarray:
     return np.where(ok, v / np.where(ok, length, 1.0), np.asarray(fallback, float))
 
 
+def flat_shaded(mesh: Mesh) -> Mesh:
+    """Each triangle its own three vertices with its face normal: what glTF asks of a primitive
+    without NORMAL (spec 3.7.2.1, "client implementations must calculate flat normals")."""
+    corners = mesh.faces.ravel()
+    p = mesh.positions[mesh.faces]
+    n = normalize_rows(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
+    mesh.positions = mesh.positions[corners]
+    mesh.normals = np.repeat(n, 3, axis=0)
+    mesh.uv0 = None if mesh.uv0 is None else np.asarray(mesh.uv0)[corners]
+    mesh.uv1 = None if mesh.uv1 is None else np.asarray(mesh.uv1)[corners]
+    mesh.faces = np.arange(len(corners), dtype=np.int64).reshape(-1, 3)
+    return mesh
+
+
 def clean_mesh(mesh: Mesh, warnings: list[str]) -> Mesh | None:
     """Drop faces that cannot be baked (NaN vertices, out-of-range or repeated indices), warn."""
     f = np.asarray(mesh.faces, np.int64)
@@ -176,9 +190,19 @@ def clean_mesh(mesh: Mesh, warnings: list[str]) -> Mesh | None:
         return None
     mesh.faces = f[~drop]
     mesh.positions = np.where(finite[:, None], v, 0.0)
+    if mesh.normals is None:
+        return flat_shaded(mesh)
     n = np.asarray(mesh.normals, np.float64)
-    if n.shape != v.shape or not np.isfinite(n[mesh.faces]).all():
-        n = vertex_normals(mesh.positions, mesh.faces)
+    if n.shape != v.shape:
+        raise GiError(f"mesh {mesh.name!r}: {len(n)} normals for {len(v)} vertices")
+    length = np.linalg.norm(n, axis=1)
+    unusable = ~(np.isfinite(length) & (length > 1e-30))
+    if unusable[mesh.faces].any():
+        used = np.zeros(len(v), bool)
+        used[mesh.faces] = True
+        warnings.append(f"mesh {mesh.name!r}: {int((unusable & used).sum())} normals are zero "
+                        "or not finite: the surface's own normal used there")
+        n = np.where(unusable[:, None], vertex_normals(mesh.positions, mesh.faces), n)
     mesh.normals = normalize_rows(n)
     p = mesh.positions[mesh.faces]
     winding = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])

@@ -59,3 +59,45 @@ def test_spot_light_and_texture_from_gltf(rt, tmp_path):
     inside = np.arccos(np.clip(cos_axis, -1, 1)) < 0.29
     outside = np.arccos(np.clip(cos_axis, -1, 1)) > 0.51
     assert inside.any() and outside.any() and np.all(r.irradiance[outside] == 0)
+
+
+def _inward_cube(g: GltfBuilder, normals: bool) -> None:
+    """A closed 2 m cube whose triangles are wound to face its inside, as one primitive."""
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    faces = []
+    for axis in range(3):
+        for side in (-1, 1):
+            quad = [i for i, c in enumerate(corners) if c[axis] == side]
+            a, b, c, d = quad[0], quad[1], quad[3], quad[2]  # around the face
+            for tri in ([a, b, c], [a, c, d]):
+                p = corners[tri]
+                n = np.cross(p[1] - p[0], p[2] - p[0])
+                faces.append(tri if n[axis] * side < 0 else tri[::-1])  # inwards
+    pos, idx = corners, np.array(faces)
+    given = -corners / np.linalg.norm(corners, axis=1, keepdims=True) if normals else None
+    g.node(name="box", mesh=g.mesh([g.primitive(pos, idx, given)]))
+
+
+def test_a_sealed_box_without_normals_stays_dark_under_the_sun(rt, tmp_path):
+    """glTF without NORMAL means flat normals (spec 3.7.2.1): the inward-wound faces of a
+    closed box face inwards and the sun outside cannot reach them; +Y normals for all would
+    light the floor's back and the inside of the lid."""
+    g = GltfBuilder()
+    _inward_cube(g, normals=False)
+    g.tree["extensionsUsed"] = ["KHR_lights_punctual"]
+    g.tree["extensions"] = {"KHR_lights_punctual": {"lights": [
+        {"type": "directional", "intensity": 50000.0}]}}
+    c = np.cos(np.pi / 4)
+    g.node(name="sun", rotation=[-c, 0, 0, c], extensions={"KHR_lights_punctual": {"light": 0}})
+    path = tmp_path / "box.gltf"
+    path.write_text(g.gltf())
+    scene = load_scene(path)
+    m = scene.meshes[0]
+    p = m.positions[m.faces]
+    face_n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    face_n /= np.linalg.norm(face_n, axis=1, keepdims=True)
+    for k in range(3):
+        np.testing.assert_allclose(m.normals[m.faces[:, k]], face_n, atol=1e-12)
+    assert np.all(np.einsum("ij,ij->i", face_n, -p.mean(axis=1)) > 0)  # all face inwards
+    r = bake(rt, scene, BakeSettings(resolution=48, directions=16, bounces=1))
+    assert np.all(r.direct == 0) and np.all(r.irradiance == 0)

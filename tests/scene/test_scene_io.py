@@ -211,3 +211,35 @@ def test_truncated_glb(tmp_path):
     path.write_bytes(data[: len(data) // 2])
     with pytest.raises(GiError, match="truncated"):
         load_scene(path)
+
+
+def test_obj_with_tabs_bom_and_relative_indices(tmp_path):
+    """Public datasets write `v<TAB>x y z` and negative (relative) face indices; trimesh's
+    parser skips tab lines, so gi normalises the text first. A UTF-8 BOM must not hide the
+    first line (here the mtllib, whose Ke makes the square an emitter)."""
+    (tmp_path / "m.mtl").write_text("newmtl lamp\nKd\t0.5 0.5 0.5\nKe\t2 3 4\n")
+    text = ("mtllib m.mtl\nv\t0 0 0\nv\t1 0 0\nv\t1 0 1\nv\t0 0 1\nusemtl lamp\n"
+            "f\t-4 -1 -2\nf -4 -2 -3\n")
+    path = tmp_path / "tabs.obj"
+    path.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    scene = load_scene(path)
+    (mesh,) = scene.meshes
+    assert mesh.triangle_count == 2
+    np.testing.assert_allclose(sorted(map(tuple, mesh.positions.round(6))),
+                               [(0, 0, 0), (0, 0, 1), (1, 0, 0), (1, 0, 1)])
+    assert np.allclose(scene.materials[mesh.material].emission, [2, 3, 4])
+
+
+@pytest.mark.parametrize("ref", ["/etc/passwd", "../outside.mtl", "file:///etc/passwd"])
+def test_obj_material_libraries_stay_in_the_scene_folder(tmp_path, ref):
+    (tmp_path / "outside.mtl").write_text("newmtl a\nKd 1 0 0\n")
+    inner = tmp_path / "scene"
+    inner.mkdir()
+    pos, faces, _, _ = quad()
+    path = inner / "q.obj"
+    path.write_text(f"mtllib {ref}\n" + "".join(f"v {x} {y} {z}\n" for x, y, z in pos)
+                    + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in faces))
+    with pytest.raises(GiError, match="leaves the scene's folder"):
+        load_scene(path)
+    if ref == "../outside.mtl":
+        assert load_scene(path, allow_outside=True).meshes
