@@ -40,6 +40,7 @@ from gi.core.errors import GiError
 from gi.core.runtime import Runtime
 from gi.envmap.environment import environment_irradiance, environment_params
 from gi.scene.model import Scene
+from gi.scene.validate import check_scene
 from gi.trace.bvh import BVH, build_bvh
 from gi.trace.shadow_map import ShadowMaps, lookup_points, shadow_maps
 
@@ -101,7 +102,8 @@ class BakeResult:
 
 
 def check_bakeable(scene: Scene) -> None:
-    """Refuse a scene that would bake nothing, or only black."""
+    """Refuse a scene that would bake nothing, only black, or values that are not finite."""
+    check_scene(scene)
     if not scene.static_meshes:
         raise GiError("the scene has no static meshes to bake (all are dynamic)")
     static_emission = any(scene.materials[m.material].emits for m in scene.static_meshes)

@@ -34,6 +34,7 @@ from gi.core.fileio import referenced_path
 from gi.scene.builtin import is_builtin, load_builtin
 from gi.scene.io import load_scene_file
 from gi.scene.model import Environment, Light, Scene
+from gi.scene.validate import check_scene
 
 # [bake] keys: BakeSettings / UVSettings fields (tests/core/test_layout.py holds them to it)
 BAKE_KEYS = {
@@ -58,11 +59,11 @@ def load_scene(spec: str | Path, allow_outside: bool = False) -> Scene:
     file refers to must lie in its folder unless `allow_outside`."""
     text = str(spec)
     if is_builtin(text):
-        return load_builtin(text)
+        return check_scene(load_builtin(text))
     path = Path(text)
     if path.suffix.lower() == ".toml":
-        return load_toml(path, allow_outside)
-    return load_scene_file(path, allow_outside)
+        return check_scene(load_toml(path, allow_outside))
+    return check_scene(load_scene_file(path, allow_outside))
 
 
 def _vec3(value, what: str, path: Path) -> np.ndarray:

@@ -246,7 +246,8 @@ def _gltf_lights(tree: dict, tm, node_names: list[str]) -> list[Light]:
             color=np.asarray(spec.get("color", [1.0, 1.0, 1.0]), float),
             intensity=float(spec.get("intensity", 1.0)),
             position=transform[:3, 3].copy(),
-            direction=direction / np.linalg.norm(direction),
+            direction=direction / length if (length := np.linalg.norm(direction)) > 0
+            else np.zeros(3),  # zero scale: no direction (gi.scene.validate says so)
             name=spec.get("name") or node_names[i],
             range=spec.get("range"),
             inner_cone=float(spot.get("innerConeAngle", 0.0)),

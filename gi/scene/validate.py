@@ -1,0 +1,104 @@
+"""The one check of a scene's numbers, where a scene enters (gi.scene.file.load_scene and
+gi.bake.pipeline.bake): every value the bake multiplies must be finite and in its physical
+range, so nothing non-finite or negative can reach an output.
+
+The rules follow the glTF 2.0 specification and its validator where they overlap: a base colour
+is in 0..1 (a diffuse surface cannot reflect more than it receives: with albedo above 1 the
+bounces diverge), emission and light intensities are finite and not negative, a spot's cone
+angles satisfy 0 <= inner < outer <= pi/2, a light has a direction (a node with zero scale has
+none). Magnitudes are capped where float32 sums would overflow.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gi.core.errors import GiError
+from gi.envmap.load import load_envmap
+from gi.scene.model import Environment, Light, Material, Scene
+
+MAX_RADIANCE = 1e12  # W/(m^2 sr): 1e5 x the sun's disc; float32 sums of E stay far from 3e38
+MAX_INTENSITY = 1e12  # lux or candela
+MAX_COORDINATE = 1e7  # metres from the origin (float32 keeps ~1 m there; beyond, nothing works)
+
+
+def check_scene(scene: Scene) -> Scene:
+    """`scene` unchanged, or a GiError naming the first value that cannot be baked."""
+    for m in scene.materials:
+        _check_material(m)
+    for mesh in scene.meshes:
+        if not np.isfinite(mesh.positions).all():
+            raise GiError(f"mesh {mesh.name!r}: vertex positions must be finite")
+        far = float(np.abs(mesh.positions).max(initial=0.0))
+        if far > MAX_COORDINATE:
+            raise GiError(f"mesh {mesh.name!r}: a vertex lies {far:.3g} m from the origin; "
+                          f"gi works within {MAX_COORDINATE:.0e} m (float32)")
+    for light in scene.lights:
+        _check_light(light)
+    _check_environment(scene.environment)
+    if not np.isfinite(np.asarray(scene.probes, float)).all():
+        raise GiError("probe positions must be finite")
+    return scene
+
+
+def _finite_range(value, what: str, lo: float, hi: float) -> None:
+    v = np.asarray(value, float)
+    if v.size and not np.isfinite(v).all():
+        raise GiError(f"{what} must be finite, not {_show(v)}")
+    if v.size and (v.min() < lo or v.max() > hi):
+        raise GiError(f"{what} {_show(v)} is outside {lo:g}..{hi:g}")
+
+
+def _show(v: np.ndarray) -> str:
+    flat = v.ravel()
+    if flat.size <= 4:
+        return "[" + ", ".join(f"{x:g}" for x in flat) + "]" if flat.size > 1 else f"{flat[0]:g}"
+    bad = flat[~np.isfinite(flat)]
+    return f"{bad[0]:g} (a texel)" if bad.size else f"{flat.min():g}..{flat.max():g} (texels)"
+
+
+def _check_material(m: Material) -> None:
+    what = f"material {m.name!r}:"
+    if np.asarray(m.albedo).shape != (3,) or np.asarray(m.emission).shape != (3,):
+        raise GiError(f"{what} base colour and emission need three components")
+    _finite_range(m.albedo, f"{what} base colour (albedo)", 0.0, 1.0)
+    _finite_range(m.emission, f"{what} emission (radiance)", 0.0, MAX_RADIANCE)
+    if m.albedo_texture is not None:
+        _finite_range(m.albedo_texture, f"{what} base colour texture", 0.0, 1.0)
+    if m.emission_texture is not None:
+        peak = np.asarray(m.emission_texture, float) * np.max(m.emission)
+        _finite_range(peak, f"{what} emission texture x factor", 0.0, MAX_RADIANCE)
+
+
+def _check_light(light: Light) -> None:
+    what = f"light {light.name or light.kind!r}:"
+    if np.asarray(light.color).shape != (3,):
+        raise GiError(f"{what} colour needs three components")
+    _finite_range(light.color, f"{what} colour", 0.0, MAX_INTENSITY)
+    _finite_range(light.intensity, f"{what} intensity", 0.0, MAX_INTENSITY)
+    _finite_range(np.asarray(light.color) * light.intensity, f"{what} colour x intensity",
+                  0.0, MAX_INTENSITY)
+    if light.kind != "directional":
+        _finite_range(light.position, f"{what} position", -MAX_COORDINATE, MAX_COORDINATE)
+    d = np.asarray(light.direction, float)
+    if light.kind != "point" and not (np.isfinite(d).all() and abs(np.linalg.norm(d) - 1) < 1e-6):
+        raise GiError(f"{what} it has no direction (a node with zero or non-finite scale?)")
+    if light.range is not None:
+        _finite_range(light.range, f"{what} range", 1e-30, np.inf)
+    if light.kind == "spot":
+        _finite_range([light.inner_cone, light.outer_cone], f"{what} cone angles", 0.0,
+                      np.pi / 2)
+        if not light.inner_cone < light.outer_cone:
+            raise GiError(f"{what} the inner cone angle must be below the outer "
+                          f"({light.inner_cone:g} >= {light.outer_cone:g})")
+
+
+def _check_environment(env: Environment) -> None:
+    _finite_range(env.intensity, "environment intensity", 0.0, MAX_RADIANCE)
+    for name in ("color", "zenith", "horizon", "ground"):
+        _finite_range(np.asarray(getattr(env, name), float) * env.intensity,
+                      f"environment {name}", 0.0, MAX_RADIANCE)
+    if env.kind == "map":
+        peak = float(load_envmap(env.map_path).texels.max(initial=0.0)) * env.intensity
+        _finite_range(peak, f"environment map {env.map_path} x intensity: its brightest texel",
+                      0.0, MAX_RADIANCE)
