@@ -30,6 +30,7 @@ CASES = {
     "gltf": ("gltf", ["--resolution", "64", "--directions", "32", "--bounces", "2"]),
 }
 TIMING_KEYS = {"seconds", "mrays_per_s", "refine_seconds"}
+RUN_KEYS = {"device", "created", "command"}  # where and when it ran, not what it made
 
 
 def gltf_scene(path: Path) -> Path:
@@ -90,7 +91,7 @@ def _npz_digest(data: bytes) -> str:
 def _drop_times(obj):
     if isinstance(obj, dict):
         return {k: _drop_times(v) for k, v in obj.items()
-                if k not in TIMING_KEYS and k != "device"}
+                if k not in TIMING_KEYS and k not in RUN_KEYS}
     if isinstance(obj, list):
         return [_drop_times(v) for v in obj]
     return obj

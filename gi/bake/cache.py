@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import zipfile
 from dataclasses import asdict
 from pathlib import Path
 
@@ -108,13 +109,19 @@ class StageCache:
         try:
             with np.load(path, allow_pickle=False) as z:
                 return {k: z[k] for k in z.files}
-        except (OSError, ValueError):
-            return None  # a damaged entry is recomputed
+        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile):
+            path.unlink(missing_ok=True)
+            return None  # a damaged (truncated, foreign) entry is recomputed
 
     def put(self, stage: str, key: str, arrays: dict) -> None:
-        for old in self.folder.glob(f"{stage}-*.npz"):  # one entry per stage is enough
-            if old != self._path(stage, key):
-                old.unlink(missing_ok=True)
+        """Keep an entry; where the folder cannot be written the bake goes on uncached (the
+        outputs' own writer says why it cannot write there)."""
         buf = io.BytesIO()
         np.savez(buf, **arrays)
-        write_bytes_atomic(self._path(stage, key), buf.getvalue())
+        try:
+            for old in self.folder.glob(f"{stage}-*.npz"):  # one entry per stage is enough
+                if old != self._path(stage, key):
+                    old.unlink(missing_ok=True)
+            write_bytes_atomic(self._path(stage, key), buf.getvalue())
+        except OSError:
+            pass

@@ -13,7 +13,8 @@ import numpy as np
 import pyopencl as cl
 
 from gi.core.color import LUMINANCE
-from gi.core.runtime import Runtime, device_buffer, get_program, spread, to_device
+from gi.core.runtime import (Runtime, device_buffer, get_program, launch_ranges, spread,
+                             to_device)
 from gi.scene.model import Scene, triangle_areas
 from gi.trace.shadow_map import shadow_map_args
 
@@ -94,17 +95,18 @@ def direct_light(rt: Runtime, bvh, samples, eps: float, lights: np.ndarray, em: 
     var = np.empty(count, np.float32)
     e_buf, v_buf = device_buffer(rt, e.nbytes), device_buffer(rt, var.nbytes)
     dummy = np.zeros(16, np.float32)
-    prg.direct_light(rt.queue, *spread(count), *bvh.kernel_args(), samples.position_buf,
-                     samples.geo_normal_buf, samples.normal_buf, np.uint32(first),
-                     np.uint32(count),
-                     np.float32(eps), to_device(rt, lights if len(lights) else dummy),
-                     np.int32(len(lights)),
-                     to_device(rt, em.rows if len(em.rows) else dummy),
-                     to_device(rt, em.cdf if len(em.cdf) else dummy[:1]),
-                     np.int32(len(em.rows)), np.int32(light_samples), np.int32(shadows),
-                     *maps, np.int32(mis_lights), np.int32(mis_directions),
-                     np.int32(mis_sphere), np.uint32(seed),
-                     e_buf, v_buf)
-    cl.enqueue_copy(rt.queue, e, e_buf)
-    cl.enqueue_copy(rt.queue, var, v_buf)
+    light_buf = to_device(rt, lights if len(lights) else dummy)
+    rows, cdf = (to_device(rt, em.rows if len(em.rows) else dummy),
+                 to_device(rt, em.cdf if len(em.cdf) else dummy[:1]))
+    rays = max(1, light_samples) + len(lights)  # shadow rays per texel
+    for offset, n in launch_ranges(count, rays):  # random numbers hash the texel: same result
+        prg.direct_light(rt.queue, *spread(n), *bvh.kernel_args(), samples.position_buf,
+                         samples.geo_normal_buf, samples.normal_buf, np.uint32(first + offset),
+                         np.uint32(n), np.float32(eps), light_buf, np.int32(len(lights)),
+                         rows, cdf, np.int32(len(em.rows)), np.int32(light_samples),
+                         np.int32(shadows), *maps, np.int32(mis_lights),
+                         np.int32(mis_directions), np.int32(mis_sphere), np.uint32(seed),
+                         e_buf, v_buf)
+        cl.enqueue_copy(rt.queue, e[offset:offset + n], e_buf)  # blocking: Ctrl-C answered
+        cl.enqueue_copy(rt.queue, var[offset:offset + n], v_buf)
     return e, var

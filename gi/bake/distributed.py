@@ -168,9 +168,10 @@ class DaskPasses:
 
 
 @contextmanager
-def dask_client(address: str | None = None, workers: int | None = None):
-    """A Client of the scheduler at `address`, or of a new local cluster of `workers`
-    processes (one thread each), closed afterwards."""
+def dask_client(address: str | None = None, workers: int | None = None,
+                timeout: float = CONNECT_TIMEOUT_S):
+    """A Client of the scheduler at `address` (given up after `timeout` seconds), or of a new
+    local cluster of `workers` processes (one thread each), closed afterwards."""
     try:
         from distributed import Client, LocalCluster
     except ImportError:
@@ -179,7 +180,7 @@ def dask_client(address: str | None = None, workers: int | None = None):
     cluster = None
     try:
         if address:
-            client = Client(address, timeout=CONNECT_TIMEOUT_S)
+            client = Client(address, timeout=timeout)
         else:
             if workers is None or workers < 1:
                 raise SettingError("workers", workers, "at least 1")

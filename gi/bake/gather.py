@@ -12,8 +12,8 @@ import pyopencl as cl
 
 from gi.bake.record import landing_valid, record_bytes
 from gi.core.errors import GiError
-from gi.core.runtime import (Runtime, check_allocation, device_buffer, get_program, spread,
-                             to_device)
+from gi.core.runtime import (Runtime, check_allocation, device_buffer, get_program,
+                             launch_ranges, spread, to_device)
 
 ESTIMATORS = {"cosine": 0, "uniform": 1}
 GLOBAL_DIRECTIONS = 2  # gather_bounce's mode for gi.bake.peel's records
@@ -46,9 +46,8 @@ def trace_record(rt: Runtime, bvh, samples, layout, two_sided: np.ndarray, eps: 
     tri_uv = to_device(rt, layout.uv.astype(np.float32))
     sided = to_device(rt, np.ascontiguousarray(two_sided, np.uint8))
     valid_buf = to_device(rt, landing_valid(layout, valid))
-    chunk = max(1024, -(-count // 32))  # 32 launches, so progress can be shown
-    for start in range(first, first + count, chunk):
-        n = min(chunk, first + count - start)
+    for offset, n in launch_ranges(count, jn, pieces=32):  # 32 at least, for progress
+        start = first + offset
         prg.gather_trace(rt.queue, *spread(n), *bvh.kernel_args(), order, tri_uv, sided,
                          samples.position_buf, samples.geo_normal_buf, samples.normal_buf,
                          np.uint32(start), np.uint32(n), np.uint32(first), np.uint32(j0),
@@ -56,10 +55,9 @@ def trace_record(rt: Runtime, bvh, samples, layout, two_sided: np.ndarray, eps: 
                          np.int32(ESTIMATORS[estimator]), np.uint32(seed), valid_buf,
                          np.int32(layout.width),
                          np.int32(layout.height), record, np.int32(want), tri_emit, geom_buf)
+        rt.queue.finish()  # here Ctrl-C is answered
         if progress:
-            rt.queue.finish()
             progress(start + n - first, count)
-    rt.queue.finish()
     if not want:
         geom_buf.release()
     return record, geom_buf if want else None

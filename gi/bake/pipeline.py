@@ -30,13 +30,13 @@ from gi.bake.leak_guard import (BACKFACE_LIMIT, PROBE_RAYS, backface_fraction, f
                                 landing_mask)
 from gi.bake.mis import MIS, emitter_atlases
 from gi.bake.passes import (BakeJob, DevicePasses, Passes, PassesFactory, PeelPasses, Progress,
-                            direct_rays, light_samples_per_texel)
+                            direct_rays, gather_rays, light_samples_per_texel)
 from gi.bake.peel import global_directions
 from gi.bake.plan import Plan, make_plan
 from gi.bake.record import Record
 from gi.bake.samples import Samples, ray_offset, texel_samples
 from gi.bake.settings import BakeSettings
-from gi.core.errors import GiError
+from gi.core.errors import GiError, SettingError
 from gi.core.runtime import Runtime
 from gi.envmap.environment import environment_irradiance, environment_params
 from gi.scene.model import Scene
@@ -202,6 +202,21 @@ def make_job(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan, atla
                    shadow_points=points)
 
 
+def check_work(job: BakeJob, settings: BakeSettings, plan: Plan) -> None:
+    """Refuse absurd work before any of it is done: the rays the job's passes would cast (by
+    gi.bake.passes' counting rules) against BakeSettings.max_rays."""
+    texels = len(job.position)
+    mapped = int((job.shadow_maps.index >= 0).sum()) if job.shadow_maps is not None else 0
+    rays = direct_rays(texels, len(job.lights), mapped, job.light_samples, job.shadows) + \
+        gather_rays(texels, job.directions, plan.gather and settings.visibility == "rays")
+    if rays > settings.max_rays:
+        raise SettingError("BakeSettings.max_rays", settings.max_rays,
+                           f"this bake would cast {rays:.3g} rays ({texels} texels x "
+                           f"{job.directions} directions and {job.light_samples} light "
+                           "samples): lower the directions or the resolution, or raise the "
+                           "limit")
+
+
 def unoccluded_environment(scene: Scene, plan: Plan, normals: np.ndarray) -> np.ndarray | float:
     """E from an environment nothing occludes, without rays (the plan's analytic/sh rules);
     0 when the gather samples the environment instead."""
@@ -309,6 +324,7 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
             maps = shadow_maps(rt, geo.tri_pos, pack_lights(scene),
                                settings.shadow_map_settings())
     job = make_job(rt, scene, settings, plan, atlas, geo, maps, rejected)
+    check_work(job, settings, plan)
     run = (passes or device_passes(settings, geo))(rt, job, geo.bvh, geo.samples)
 
     with timed(timings, "direct_s"):

@@ -17,6 +17,7 @@ from gi.trace.shadow_map import ShadowMapSettings
 SHADOW_METHODS = ("rays", "map")
 VISIBILITY_METHODS = ("rays", "peel")
 MAX_DIRECTIONS = 65536
+DEFAULT_MAX_RAYS = 10**11  # ~8 h at this 2-core CPU's 3.5 Mrays/s, ~10 min on a big GPU
 MAX_SEED = 2**31 - 1  # seeds are mixed into 32-bit hashes in the kernels
 
 
@@ -43,6 +44,7 @@ class BakeSettings:
     leak_guard: bool = True  # reject texels whose sample point is inside geometry
     stitch: bool = True  # make the lightmap agree across smooth UV seams (gi.atlas.seams)
     denoise: bool = False  # OIDN's lightmap filter, chart by chart (gi.bake.denoise)
+    max_rays: int = DEFAULT_MAX_RAYS  # a bake that would cast more is refused before it starts
 
     def check(self) -> "BakeSettings":
         def bad(name: str, requirement: str):
@@ -66,6 +68,9 @@ class BakeSettings:
             raise bad("tolerance", "must be in (0, 1)")
         if self.env_lmax is not None and not 0 <= self.env_lmax <= 8:
             raise bad("env_lmax", "the SH band limit is 0..8")
+        if isinstance(self.max_rays, bool) or not isinstance(self.max_rays, int) or \
+                self.max_rays < 1:
+            raise bad("max_rays", "a whole number of rays >= 1")
         if self.shadows not in SHADOW_METHODS:
             raise bad("shadows", "use rays or map")
         self.shadow_map_settings().check()

@@ -24,7 +24,7 @@ from gi.core.errors import GiError, SettingError
 from gi.core.runtime import get_runtime
 from gi.envmap.layout import Layout
 from gi.envmap.load import sky
-from gi.output.folder import BakeFolder
+from gi.output.folder import BakeFolder, writing_bake
 from gi.output.sweep import parse_vary, sweep, table, write_sweep
 from gi.output.write import write_bake_outputs
 from gi.probes.grid import bake_probes
@@ -63,11 +63,14 @@ def cmd_bake(args: argparse.Namespace) -> int:
     if distributed and (args.target_error is not None or args.time_budget is not None):
         raise GiError("--target-error and --time-budget run on one device for now: drop "
                       "--cluster/--workers")
+    out = Path(args.output) if args.output else Path(f"{folder_names([args.scene])[0]}-bake")
+    if not args.output:
+        info(f"no -o given: baking into {out.resolve()}")
     if not distributed:
-        bake_scene(args, args.scene, Path(args.output))
+        bake_scene(args, args.scene, out)
         return 0
-    with dask_client(args.cluster, args.workers) as client:
-        bake_scene(args, args.scene, Path(args.output), client)
+    with dask_client(args.cluster, args.workers, args.connect_timeout) as client:
+        bake_scene(args, args.scene, out, client)
     return 0
 
 
@@ -78,7 +81,8 @@ def cmd_batch(args: argparse.Namespace) -> int:
     names = folder_names(args.scenes)
     failed: list[tuple[str, str]] = []
     distributed = args.cluster is not None or args.workers is not None
-    with dask_client(args.cluster, args.workers) if distributed else nullcontext() as client:
+    with dask_client(args.cluster, args.workers, args.connect_timeout) if distributed \
+            else nullcontext() as client:
         for n, (spec, name) in enumerate(zip(args.scenes, names), 1):
             info(f"[{n}/{len(args.scenes)}] {spec} -> {root / name}")
             try:
@@ -122,22 +126,53 @@ def bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> N
     plan = make_plan(scene, settings, args.all_effects)
     key = bake_key(scene, settings, plan, {"target_error": args.target_error,
                                            "time_budget": args.time_budget})
-    folder = BakeFolder(out)
-    if folder.is_current(key):
+    earlier = BakeFolder(out)
+    if earlier.is_current(key):
         info(f"{out.resolve()} is up to date: the scene and settings are unchanged, nothing "
              "to do")
         return
-    progress, cache = Progress(args.quiet), StageCache(out / ".gi-cache")
+    with writing_bake(out) as folder:  # whole or not at all, one bake at a time
+        result = _bake_by_mode(args, rt, scene, settings, plan, client,
+                               StageCache(out / ".gi-cache"))
+        result.key = key
+        _say_how_it_went(result, settings)
+        t_probes = time.perf_counter()
+        probes = bake_probes(rt, result, earlier.earlier_probes()) if plan.probes else None
+        extra = {"load": load_s}
+        if probes is not None:
+            folder.write_probes(probes)
+            extra["probes"] = time.perf_counter() - t_probes
+            inside = int(probes.inside.sum())
+            info(f"probes: {len(probes.keys)} ({len(probes.recomputed)} captured, "
+                 f"{len(probes.keys) - len(probes.recomputed)} unchanged and reused"
+                 f"{f', {inside} inside geometry' if inside else ''})")
+        write_bake_outputs(rt, result, folder, extra, warn)
+    t = result.timings
+    info(f"baked {scene.name}: {result.atlas.layout.width}x{result.atlas.layout.height} "
+         f"atlas, {len(result.samples.texel)} texels, {directions_text(result)} directions, "
+         f"{result.bounces_run} bounces in {time.perf_counter() - t0:.1f} s ("
+         + ("the gather record reused" if "record" in result.reused else
+            f"depth separation {t['trace_s']:.1f} s" if settings.visibility == "peel" else
+            f"trace {result.rays['gather'] / max(t['trace_s'], 1e-9) / 1e6:.1f} Mrays/s")
+         + ")")
+    info(f"wrote {out.resolve()} (lightmap.exr, baked.glb, report.json, preview.png)")
+
+
+def _bake_by_mode(args: argparse.Namespace, rt, scene: Scene, settings, plan, client,
+                  cache: StageCache) -> BakeResult:
+    """A bake by the mode the flags ask for: to a target error, in a time budget, or plain
+    (on a Dask cluster when `client` is given)."""
+    progress = Progress(args.quiet)
     if args.target_error is not None:
-        result = bake_to_target(rt, scene, settings, args.target_error, plan, cache, progress)
-    elif args.time_budget is not None:
-        result = bake_in_budget(rt, scene, settings, args.time_budget, plan, cache, progress)
-    else:
-        passes = None if client is None else dask_passes(client, progress,
-                                                         visibility=settings.visibility)
-        result = bake(rt, scene, settings, plan=plan, cache=cache, progress=progress,
-                      passes=passes)
-    result.key = key
+        return bake_to_target(rt, scene, settings, args.target_error, plan, cache, progress)
+    if args.time_budget is not None:
+        return bake_in_budget(rt, scene, settings, args.time_budget, plan, cache, progress)
+    passes = None if client is None else dask_passes(client, progress,
+                                                     visibility=settings.visibility)
+    return bake(rt, scene, settings, plan=plan, cache=cache, progress=progress, passes=passes)
+
+
+def _say_how_it_went(result: BakeResult, settings) -> None:
     if result.adaptive:
         report_adaptive(result.adaptive)
     for w in result.atlas.layout.warnings:
@@ -149,26 +184,6 @@ def bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> N
              f"--peel-layers {settings.peel_layers}; raise it for exact visibility")
     if result.reused:
         info(f"reused from the last bake: {', '.join(result.reused)} (inputs unchanged)")
-    t_probes = time.perf_counter()
-    probes = bake_probes(rt, result, folder.earlier_probes()) if plan.probes else None
-    extra = {"load": load_s}
-    if probes is not None:
-        folder.write_probes(probes)
-        extra["probes"] = time.perf_counter() - t_probes
-        inside = int(probes.inside.sum())
-        info(f"probes: {len(probes.keys)} ({len(probes.recomputed)} captured, "
-             f"{len(probes.keys) - len(probes.recomputed)} unchanged and reused"
-             f"{f', {inside} inside geometry' if inside else ''})")
-    write_bake_outputs(rt, result, folder, extra, warn)
-    t = result.timings
-    info(f"baked {scene.name}: {result.atlas.layout.width}x{result.atlas.layout.height} "
-         f"atlas, {len(result.samples.texel)} texels, {directions_text(result)} directions, "
-         f"{result.bounces_run} bounces in {time.perf_counter() - t0:.1f} s ("
-         + ("the gather record reused" if "record" in result.reused else
-            f"depth separation {t['trace_s']:.1f} s" if settings.visibility == "peel" else
-            f"trace {result.rays['gather'] / max(t['trace_s'], 1e-9) / 1e6:.1f} Mrays/s")
-         + ")")
-    info(f"wrote {out.resolve()} (lightmap.exr, baked.glb, report.json, preview.png)")
 
 
 def directions_text(result: BakeResult) -> str:
@@ -231,7 +246,8 @@ def add_commands(sub) -> None:
                       help="the lowest estimated error reachable in S seconds, refining the "
                            "worst texels first")
     add_bake_options(p)
-    p.add_argument("-o", "--output", default="bake", help="output folder")
+    p.add_argument("-o", "--output", default=None,
+                   help="output folder (default: SCENE-bake, named after the scene)")
     p.set_defaults(func=cmd_bake)
 
     p = sub.add_parser("batch", help="bake many scenes, one output folder each, on a Dask "

@@ -9,20 +9,35 @@ only when complete).
 from __future__ import annotations
 
 import argparse
+import difflib
 import faulthandler
 import os
 import signal
 import sys
 
+from gi import __version__
 from gi.cli import bake, folder, scene, sh
 from gi.cli.options import in_flags
 from gi.core.errors import GiError
 
 
+class HelpFormatter(argparse.HelpFormatter):
+    """Every option's default in its help, written one way: "(default: X)"."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if ("(default" in text or not action.option_strings or action.default in (
+                None, False, argparse.SUPPRESS) or isinstance(action, argparse._VersionAction)):
+            return text
+        return f"{text} (default: %(default)s)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="gi-bake", description="gi: precomputed diffuse global illumination on OpenCL — "
+        prog="gi-bake", formatter_class=HelpFormatter,
+        description="gi: precomputed diffuse global illumination on OpenCL — "
         "SH irradiance environment maps and lightmap bakes (docs/ in the repository)")
+    parser.add_argument("--version", action="version", version=f"gi-bake {__version__}")
     parser.add_argument("--device", default=None,
                         help="OpenCL device: index or name substring (default: $GI_DEVICE, "
                              "else a GPU, else the CPU)")
@@ -31,7 +46,19 @@ def build_parser() -> argparse.ArgumentParser:
         group.add_commands(sub)
     for sub_parser in sub.choices.values():  # --device also after the subcommand
         sub_parser.add_argument("--device", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
+        sub_parser.formatter_class = HelpFormatter
     return parser
+
+
+def _did_you_mean(parser: argparse.ArgumentParser, argv: list[str]) -> None:
+    """A mistyped command gets the nearest one named, as git does."""
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    word = next((a for a in argv if not a.startswith("-")), None)
+    if word is None or word in sub.choices:
+        return
+    close = difflib.get_close_matches(word, list(sub.choices), n=1)
+    if close:
+        parser.error(f"no command {word!r}: did you mean {close[0]!r}?")
 
 
 def _terminate_like_interrupt() -> None:
@@ -47,7 +74,9 @@ def _terminate_like_interrupt() -> None:
 
 def main(argv: list[str] | None = None) -> int:
     faulthandler.enable()  # a crash inside a driver (OpenCL, GL) still says where it was
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    _did_you_mean(parser, sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(argv)
     _terminate_like_interrupt()
     try:
         return args.func(args)

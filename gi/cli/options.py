@@ -15,6 +15,7 @@ import re
 from dataclasses import dataclass, fields
 
 from gi.atlas.uv import UVSettings
+from gi.bake.distributed import CONNECT_TIMEOUT_S
 from gi.bake.settings import BakeSettings
 from gi.core.errors import GiError, SettingError
 from gi.scene.model import Scene
@@ -58,6 +59,8 @@ BAKE_FLAGS = (
          negate=True),
     Flag("denoise", "--denoise", "Open Image Denoise's lightmap filter, chart by chart",
          switch=True),
+    Flag("max_rays", "--max-rays", "refuse a bake that would cast more rays than this (the "
+         "message gives the count)", int),
 )
 ATLAS_FLAGS = (
     Flag("texel_density", "--texel-density", "texels per metre", float),
@@ -140,20 +143,26 @@ def add_cluster_options(p: argparse.ArgumentParser) -> None:
                             "(e.g. tcp://host:8786)")
     where.add_argument("--workers", type=int, default=None, metavar="N",
                        help="run the work units on a local Dask cluster of N processes")
+    p.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT_S, metavar="S",
+                   help="seconds to wait for the --cluster scheduler")
 
 
 def uv_settings(args: argparse.Namespace, scene: Scene) -> UVSettings:
     """The atlas flags, else the scene file's [bake] values, else UVSettings' defaults; a
     --resolution on the command line wins over a density from the scene file."""
     cfg, defaults = scene.settings, UVSettings()
+    if args.resolution is not None and args.texel_density is not None:
+        raise GiError("--resolution and --texel-density: give one, not both (a density sets "
+                      "the atlas's size)")
     density = args.texel_density if args.texel_density is not None else cfg.get("texel_density")
-    if args.resolution and args.texel_density is None:
-        density = None  # the flag wins
-    resolution = args.resolution or cfg.get("resolution") or defaults.resolution
+    if args.resolution is not None:
+        density = None  # the flag wins over the scene file's density
+    resolution = next(v for v in (args.resolution, cfg.get("resolution"), defaults.resolution)
+                      if v is not None)
+    padding = next(v for v in (args.padding, cfg.get("padding"), defaults.padding)
+                   if v is not None)
     per_object = (args.atlas or cfg.get("atlas", "shared")) == "per-object"
-    return UVSettings(density, int(resolution), int(args.padding or cfg.get("padding",
-                                                                           defaults.padding)),
-                      per_object).check()
+    return UVSettings(density, int(resolution), int(padding), per_object).check()
 
 
 def bake_settings(args: argparse.Namespace, scene: Scene) -> BakeSettings:

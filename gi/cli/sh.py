@@ -47,8 +47,12 @@ def cmd_sh(args: argparse.Namespace) -> int:
     if not 2 <= args.alm_size <= 4096:
         raise SettingError("alm_size", args.alm_size, "out of range: use 2..4096")
     env = load_envmap(args.envmap, args.layout)
-    out_dir = Path(args.output) if args.output else (None if args.json else Path("."))
-    return run_sh(env, args, out_dir)
+    out_dir = Path(args.output) if args.output else None  # files only where asked for
+    code = run_sh(env, args, out_dir)
+    if out_dir is None and not args.json:
+        info("no -o given: nothing written (-o DIR writes sh.json, the A_lm table, the "
+             "irradiance map and previews; --json prints the coefficients)")
+    return code
 
 
 def add_sh_options(p: argparse.ArgumentParser, lmax: int, window: str) -> None:
@@ -71,7 +75,9 @@ def add_commands(sub) -> None:
     p = sub.add_parser("sh", help="SH coefficients and irradiance of an environment map")
     p.add_argument("envmap", help=".exr or .hdr: equirect 2N x N, paraboloid N x 2N, cube strip")
     p.add_argument("--layout", default="auto",
-                   choices=["auto", "equirect", "cube", "paraboloid"])
-    p.add_argument("-o", "--output", default=None, help="output folder (default: .)")
+                   choices=["auto", "equirect", "cube", "paraboloid"],
+                   help="the map's layout (auto: from the image's shape)")
+    p.add_argument("-o", "--output", default=None,
+                   help="output folder (default: none: files are written only with -o)")
     add_sh_options(p, lmax=2, window="none")
     p.set_defaults(func=cmd_sh)

@@ -23,8 +23,11 @@ from gi.core.errors import GiError
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside `path`; on success rename it to `path`."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    except OSError as err:  # -o at a file, /proc, a read-only folder, a full disk
+        raise GiError(f"{path.parent}: cannot write there ({err.strerror or err})") from None
     os.close(fd)
     try:
         yield Path(tmp)
@@ -32,6 +35,8 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; outputs get the usual mode
         os.replace(tmp, path)
+    except OSError as err:  # a full disk while writing: the old file stays
+        raise GiError(f"{path}: cannot write it ({err.strerror or err})") from None
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
@@ -62,7 +67,13 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> None:
 
 
 def write_json_atomic(path: str | os.PathLike, obj) -> None:
-    write_text_atomic(path, json.dumps(obj, indent=2) + "\n")
+    """JSON as the standard has it: NaN and Infinity are not JSON, and are never written."""
+    try:
+        text = json.dumps(obj, indent=2, allow_nan=False)
+    except ValueError:
+        raise GiError(f"{path}: not written: it would hold NaN or Infinity (inputs are checked "
+                      "for that, so this is a bug in gi: please report it)") from None
+    write_text_atomic(path, text + "\n")
 
 
 def _oiio():
@@ -100,6 +111,13 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
     path = Path(path)
     if path.suffix.lower() not in (".exr", ".hdr"):
         raise GiError(f"{path}: unsupported image type {path.suffix!r}: give an .exr or .hdr file")
+    if not path.is_file():
+        raise GiError(f"{path}: no such file")
+    with open(path, "rb") as f:
+        head = f.read(4)
+    if not (head.startswith(b"\x76\x2f\x31\x01") or head.startswith(b"#?")):  # EXR, RGBE
+        raise GiError(f"{path}: not an OpenEXR or Radiance HDR file inside (whatever its name "
+                      "says): give an .exr or .hdr file")
     pixels = _read_pixels(path)
     channels = pixels.shape[2]
     if channels == 1:
@@ -121,10 +139,15 @@ def read_image_channels(path: str | os.PathLike, channels: int) -> np.ndarray:
 
 
 def write_exr(path: str | os.PathLike, pixels: np.ndarray,
-              channel_names: list[str] | None = None) -> None:
-    """Write an H×W×C float32 array as a float EXR, atomically."""
+              channel_names: list[str] | None = None, finite: bool = True) -> None:
+    """Write an H×W×C float32 array as a float EXR, atomically. `finite`: refuse NaN and Inf
+    (every output of gi; only a test that makes bad input on purpose says False)."""
     oiio = _oiio()
     pixels = np.ascontiguousarray(pixels, dtype=np.float32)
+    if finite and not np.isfinite(pixels).all():
+        raise GiError(f"{path}: not written: {int((~np.isfinite(pixels)).sum())} values are NaN "
+                      "or infinite (inputs are checked for that, so this is a bug in gi: please "
+                      "report it)")
     if pixels.ndim == 2:
         pixels = pixels[:, :, None]
     h, w, c = pixels.shape

@@ -227,6 +227,19 @@ def device_buffer(rt: Runtime, nbytes: int) -> cl.Buffer:
     return cl.Buffer(rt.context, cl.mem_flags.READ_WRITE, max(int(nbytes), 4))
 
 
+LAUNCH_WORK = 1 << 23  # rays per kernel launch: ~2 s on 2 CPU cores, far less on a GPU
+MIN_LAUNCH = 1024  # work-items: smaller launches cost more in overhead than they show
+
+
+def launch_ranges(count: int, work_per_item: int, pieces: int = 1) -> list[tuple[int, int]]:
+    """(start, n) pieces of `count` work-items, at least `pieces` of them (for progress) and
+    each of at most LAUNCH_WORK rays: the host waits for each launch, so Ctrl-C and SIGTERM
+    are answered within a launch, never after one giant kernel."""
+    per = max(64, LAUNCH_WORK // max(1, work_per_item))
+    step = max(1, min(per, max(MIN_LAUNCH, -(-count // max(1, pieces)))))
+    return [(s, min(step, count - s)) for s in range(0, count, step)]
+
+
 def spread(n: int, group: int = 8) -> tuple[tuple[int], tuple[int]]:
     """(global, local) sizes for n work-items in small groups. Left to itself PoCL may put a
     launch of an odd size into a few big groups and leave cores idle (measured: 2x slower)."""

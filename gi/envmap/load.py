@@ -12,7 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
+from gi.core.errors import GiError
 from gi.core.fileio import read_image
+from gi.core.limits import MAX_RADIANCE
 from gi.envmap.layout import Layout, detect_layout, directions, image_to_texels
 
 
@@ -37,6 +39,10 @@ def load_envmap(path: str | Path, layout: str = "auto") -> EnvMap:
     image = read_image(path)
     lay, arrangement = detect_layout(image.shape, layout)
     texels, count = repair(image_to_texels(image, arrangement))
+    peak = float(texels.max(initial=0.0))
+    if peak > MAX_RADIANCE:
+        raise GiError(f"{path}: its brightest texel is {peak:.3g}, beyond the {MAX_RADIANCE:g} "
+                      "gi accepts (float32 sums would overflow)")
     return EnvMap(lay, np.ascontiguousarray(texels, np.float32), count)
 
 

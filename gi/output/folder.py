@@ -14,13 +14,22 @@ Every file name and format of a bake folder is known here and nowhere else; `gi-
     probes.json, probes_threejs.json       SH probes (when the scene has dynamic meshes or asks)
     report.json    what ran, how long it took, its error estimate; preview.png
 
-Each file is written atomically (gi.core.fileio).
+Each file is written atomically (gi.core.fileio), and the folder as a whole through
+`writing_bake`: a new bake fills a hidden sibling folder and replaces the old one only when
+complete, one bake at a time.
 """
 
 from __future__ import annotations
 
+import fcntl
 import io
 import json
+import os
+import shutil
+import tempfile
+import zipfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -36,6 +45,11 @@ GLBS = ("baked.glb", "baked_unlit.glb")
 # the files every complete bake has (probes only where the scene has any)
 OUTPUTS = tuple(f"{name}.exr" for name in IMAGES[:4]) + GLBS + (
     "texels.npz", "report.json", "preview.png")
+
+
+# what a bake writes, beside OUTPUTS: the rest of a bake folder's own files
+OWNED = set(OUTPUTS) | {f"{n}.exr" for n in IMAGES} | {"dynamic.npz", "probes.json",
+                                                       "probes_threejs.json"}
 
 
 @dataclass
@@ -105,11 +119,20 @@ class BakeFolder:
         try:
             with np.load(self.file("texels.npz")) as z:
                 texel = z["texel"]
-                return Texels(texel, z["position"], int(z["width"]), int(z["height"]),
-                              z["triangle"], z["tri_uv"], z["tri_pos"],
-                              z["rejected"] if "rejected" in z.files
-                              else np.zeros(len(texel), bool))
-        except (OSError, ValueError, KeyError) as err:
+                t = Texels(texel, z["position"], int(z["width"]), int(z["height"]),
+                           z["triangle"], z["tri_uv"], z["tri_pos"],
+                           z["rejected"] if "rejected" in z.files
+                           else np.zeros(len(texel), bool))
+            n, f = len(t.texel), len(t.tri_pos)
+            if not (t.position.shape == (n, 3) and t.triangle.shape == (n,)
+                    and t.rejected.shape == (n,) and t.tri_uv.shape == (f, 3, 2)
+                    and t.tri_pos.shape == (f, 3, 3) and n > 0
+                    and 0 <= t.texel.min() and t.texel.max() < t.width * t.height
+                    and 0 <= t.triangle.min() and t.triangle.max() < f
+                    and np.isfinite(t.position).all() and np.isfinite(t.tri_pos).all()):
+                raise ValueError("texels.npz does not hold a consistent bake")
+            return t
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as err:
             raise self._damaged(err) from None
 
     def image(self, name: str) -> np.ndarray:
@@ -165,7 +188,7 @@ class BakeFolder:
                 return [DynamicMesh(str(z[f"name_{i}"]), z[f"positions_{i}"],
                                     z[f"normals_{i}"], z[f"albedo_{i}"], z[f"emission_{i}"])
                         for i in range(int(z["count"]))]
-        except (OSError, ValueError, KeyError) as err:
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as err:
             raise self._damaged(err) from None
 
     # --- writing ----------------------------------------------------------------------------
@@ -217,3 +240,80 @@ class BakeFolder:
     def write_preview(self, rgb8: np.ndarray) -> Path:
         write_png(self.file("preview.png"), rgb8)
         return self.file("preview.png")
+
+
+@contextmanager
+def writing_bake(out: str | Path) -> Iterator[BakeFolder]:
+    """The one way a bake folder is written: whole, and one bake at a time.
+
+    The new bake fills a hidden sibling folder; only when every file is in it does it replace
+    `out` (two renames: a reader finds the old bake, the new one or, for an instant, none, never
+    new EXRs beside old texels). Files of the old folder that the new bake does not write (its
+    .gi-cache, a screenshot) move over. A lock beside `out` refuses a second bake into it while
+    one runs. An interrupted bake leaves the old folder as it was."""
+    out = Path(out).absolute()
+    _check_target(out)
+    with _locked(out):
+        for stale in out.parent.glob(f".{out.name}.new-*"):  # from a killed bake
+            shutil.rmtree(stale, ignore_errors=True)
+        try:
+            staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
+        except OSError as err:
+            raise GiError(f"{out}: cannot write there ({err.strerror})") from None
+        try:
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(staging, 0o777 & ~umask)  # mkdtemp makes 0700
+            yield BakeFolder(staging)
+            _swap_in(staging, out)
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)
+
+
+def _check_target(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise GiError(f"{out}: exists and is not a folder: give a folder for the bake")
+    if out.is_dir():
+        try:
+            names = {p.name for p in out.iterdir() if not p.name.startswith(".")}
+        except OSError as err:
+            raise GiError(f"{out}: cannot read it ({err.strerror})") from None
+        if names and not ({"report.json", "texels.npz"} & names):
+            raise GiError(f"{out}: a folder that holds other files than a bake's: give a new "
+                          "or empty folder, or an earlier bake's")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise GiError(f"{out.parent}: cannot make the folder ({err.strerror})") from None
+
+
+@contextmanager
+def _locked(out: Path) -> Iterator[None]:
+    lock = out.parent / f".{out.name}.gi-lock"
+    try:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
+    except OSError as err:
+        raise GiError(f"{out}: cannot write there ({err.strerror})") from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise GiError(f"{out}: another gi-bake is writing this folder now; wait for it or "
+                          "give another -o") from None
+        yield
+    finally:
+        os.close(fd)  # releases the lock; the file stays (removing it would race a waiter)
+
+
+def _swap_in(staging: Path, out: Path) -> None:
+    if not out.is_dir():
+        os.replace(staging, out)
+        return
+    made = {p.name for p in staging.iterdir()}
+    for p in out.iterdir():  # what the new bake does not make: its cache, the user's files
+        if p.name not in made and p.name not in OWNED:
+            os.replace(p, staging / p.name)
+    old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
+    os.replace(out, old / "bake")
+    os.replace(staging, out)
+    shutil.rmtree(old, ignore_errors=True)

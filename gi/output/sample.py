@@ -9,12 +9,14 @@ rejected (their sample lay inside a wall: their value is their neighbours', from
 from __future__ import annotations
 
 import csv
+import io
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from gi.core.errors import GiError
+from gi.core.limits import MAX_COORDINATE
 from gi.output.folder import BakeFolder
 
 
@@ -25,7 +27,13 @@ def read_points(path: Path) -> np.ndarray:
     if not path.is_file():
         raise GiError(f"{path}: no such file")
     rows = []
-    with open(path, newline="") as f:
+    try:
+        text = path.read_bytes().decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise GiError(f"{path}: not a text file: expected CSV rows x,y,z") from None
+    if "\0" in text:
+        raise GiError(f"{path}: not a text file: expected CSV rows x,y,z")
+    with io.StringIO(text, newline="") as f:
         for n, row in enumerate(csv.reader(f), 1):
             if not row or not "".join(row).strip():
                 continue
@@ -40,6 +48,9 @@ def read_points(path: Path) -> np.ndarray:
     pts = np.array(rows, float).reshape(-1, 3)
     if not np.all(np.isfinite(pts)):
         raise GiError(f"{path}: points must be finite")
+    if len(pts) and np.abs(pts).max() > MAX_COORDINATE:
+        raise GiError(f"{path}: a point lies {np.abs(pts).max():.3g} m out; gi works within "
+                      f"{MAX_COORDINATE:.0e} m")
     return pts
 
 
@@ -77,11 +88,31 @@ def closest_barycentric(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
     return bary / np.maximum(bary.sum(axis=1, keepdims=True), 1e-300)
 
 
-def sample_points(folder: BakeFolder, points_csv: Path) -> np.ndarray:
-    """(n, 6) rows x, y, z, E_r, E_g, E_b."""
+def texel_size(texels) -> float:
+    """The side of the mean texel in metres: the baked area over the texel count."""
+    tri = texels.tri_pos.astype(float)
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]),
+                                axis=1).sum()
+    return float(np.sqrt(area / max(len(texels.texel), 1)))
+
+
+def sample_points(folder: BakeFolder, points_csv: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(n, 6) rows x, y, z, E_r, E_g, E_b; and (n,) each point's distance to the surface it
+    was read on (far from 0: the point is off every baked surface)."""
     pts = read_points(points_csv)
+    e, gap = sample_image(folder, pts, "lightmap")
+    return np.concatenate([pts, e], axis=1), gap
+
+
+def sample_image(folder: BakeFolder, pts: np.ndarray,
+                 name: str) -> tuple[np.ndarray, np.ndarray]:
+    """(n, C) one of the bake's images (BakeFolder.image) read at points (n, 3): the
+    lightmap's E, or the error image's relative standard error beside it; and (n,) each
+    point's distance to the triangle it was read on."""
     texels = folder.texels()
-    lightmap = folder.image("lightmap")
+    image = folder.image(name)
+    if image.ndim == 2:
+        image = image[..., None]
     tri_pos, tri_uv = texels.tri_pos.astype(float), texels.tri_uv.astype(float)
     k = min(CANDIDATES, len(texels.position))
     _, near = cKDTree(texels.position).query(pts, k=k)
@@ -99,5 +130,5 @@ def sample_points(folder: BakeFolder, points_csv: Path) -> np.ndarray:
     # wall whose inside its sample lay in: it takes no part where others can answer
     skip = np.zeros(texels.height * texels.width, bool)
     skip[texels.texel[texels.rejected]] = True
-    return np.concatenate([pts, bilinear(lightmap, uv, skip.reshape(texels.height,
-                                                                       texels.width))], axis=1)
+    return (bilinear(image, uv, skip.reshape(texels.height, texels.width)),
+            gap[np.arange(len(pts)), best])

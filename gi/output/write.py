@@ -8,13 +8,16 @@ settings ask.
 
 from __future__ import annotations
 
+import shlex
 import subprocess
 import sys
 import time
+from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 
+from gi import __version__
 from gi.atlas.dilate import dilate
 from gi.atlas.raster import triangle_arrays
 from gi.atlas.seams import find_seams, seam_jump, stitch
@@ -23,7 +26,7 @@ from gi.bake.pipeline import BakeResult
 from gi.core.color import LUMINANCE
 from gi.core.runtime import Runtime
 from gi.envmap.preview import tonemap
-from gi.output.folder import BakeFolder, DynamicMesh, Texels
+from gi.output.folder import BakeFolder, DynamicMesh, Texels, writing_bake
 from gi.probes.grid import PROBE_LMAX
 from gi.scene.gltf_export import baked_glb
 from gi.scene.model import Scene
@@ -55,8 +58,13 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict,
     rays_gather, rays_direct = result.rays["gather"], result.rays["direct"]
     layout = result.atlas.layout
     s = result.settings
+    seconds = [v for k, v in t.items() if k.endswith("_s")] + list(extra_timings.values())
     return {
         "scene": result.scene.name,
+        "gi_version": __version__,
+        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "command": shlex.join([Path(sys.argv[0]).name, *sys.argv[1:]]),
+        "seconds": round(float(sum(seconds)), 3),  # every pass below, and writing the outputs
         "device": rt.label,
         "settings": {"resolution": [layout.width, layout.height],
                      "texel_density": s.texel_density, "directions": s.directions,
@@ -183,6 +191,8 @@ def lightmap_images(rt: Runtime, result: BakeResult) -> tuple[dict[str, np.ndarr
                          else 0.0,
                          "jump_after": float(after[smooth].mean()) / scale if smooth.any()
                          else 0.0}
+    for name in ("lightmap", "direct"):  # E >= 0: the stitch's least-squares fit and the
+        images[name] = np.maximum(images[name], 0.0)  # denoiser can undershoot at an edge
     images["radiance"] = emission + albedo * images["lightmap"] / np.pi
     images["albedo"], images["emission"] = albedo, emission
     return images, info
@@ -190,7 +200,13 @@ def lightmap_images(rt: Runtime, result: BakeResult) -> tuple[dict[str, np.ndarr
 
 def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFolder,
                        timings: dict | None = None, warn=None) -> list[Path]:
-    folder = out if isinstance(out, BakeFolder) else BakeFolder(out)
+    """Every output of a bake. A path is written whole (gi.output.folder.writing_bake); a
+    BakeFolder is written into as it is (the caller's writing_bake gave it)."""
+    if not isinstance(out, BakeFolder):
+        with writing_bake(out) as folder:
+            written = write_bake_outputs(rt, result, folder, timings, warn)
+        return [Path(out) / p.name for p in written]
+    folder = out
     t0 = time.perf_counter()
     images, post = lightmap_images(rt, result)
     lightmap, radiance = images["lightmap"], images["radiance"]

@@ -275,11 +275,18 @@ def _orient_boxes(mesh: Mesh, parts) -> None:
     mesh.normals = normals
 
 
-def sphere_interior(albedo: float = 0.5, emission: float = 1.0, radius: float = 1.0) -> Scene:
+def sphere_interior(albedo: float = 0.5, emission: float = 1.0, radius: float = 1.0,
+                    subdivisions: int = 4) -> Scene:
+    """The integrating sphere: an icosphere of 20 x 4^subdivisions triangles, seen from
+    inside. Any closed surface of uniform Le and rho has L = Le / (1 - rho) everywhere, so
+    the closed form holds at every subdivision (2: 320 triangles, unwrapped 10x faster)."""
     if not 0 <= albedo < 1:
         raise GiError(f"builtin:sphere-interior albedo {albedo} must be in [0, 1)")
+    if not 1 <= subdivisions <= 6:
+        raise GiError(f"builtin:sphere-interior subdivisions {subdivisions} must be 1..6")
     mat = Material("wall", np.full(3, albedo), np.full(3, emission))
-    return Scene("sphere-interior", [_sphere("sphere", radius, 4, 0, inward=True)], [mat],
+    return Scene("sphere-interior",
+                 [_sphere("sphere", radius, subdivisions, 0, inward=True)], [mat],
                  camera=((0.0, 0.0, 0.9 * radius), (0.0, 0.0, -radius)))
 
 
@@ -334,7 +341,8 @@ def two_rooms(wall: float = 0.02, double_sided: int = 1, lamp: float = 10.0) -> 
 _BUILDERS = {
     "cornell": (cornell, {}),
     "room": (room, {"sun_elevation": 35.0, "sun_azimuth": 20.0, "sun": 60000.0}),
-    "sphere-interior": (sphere_interior, {"albedo": 0.5, "emission": 1.0, "radius": 1.0}),
+    "sphere-interior": (sphere_interior, {"albedo": 0.5, "emission": 1.0, "radius": 1.0,
+                                          "subdivisions": 4}),
     "furnace": (furnace, {"albedo": 0.8, "radiance": 1.0}),
     "plane-sky": (plane_sky, {"light": "sky", "radiance": 1.0, "irradiance": 1.0,
                               "elevation": 60.0, "intensity": 100.0, "height": 2.0,

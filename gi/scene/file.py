@@ -42,7 +42,7 @@ BAKE_KEYS = {
     "directions": int, "bounces": (int, str), "estimator": str, "light_samples": int,
     "seed": int, "env_lmax": int, "shadows": str, "shadow_map_resolution": int,
     "shadow_bias": float, "shadow_pcf": int, "visibility": str, "peel_resolution": int,
-    "peel_layers": int, "leak_guard": bool, "stitch": bool, "denoise": bool,
+    "peel_layers": int, "leak_guard": bool, "stitch": bool, "denoise": bool, "max_rays": int,
 }
 SECTIONS = {  # every key a scene file may hold, by section
     "environment": {"map", "constant", "zenith", "horizon", "ground", "intensity"},

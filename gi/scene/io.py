@@ -202,6 +202,8 @@ def _load_gltf(path: Path) -> Scene:
     if skipped_other:
         warnings.append(f"{skipped_other} primitives are points or lines: ignored")
 
+    if all(m.material != default_material for m in meshes):
+        materials.pop()  # the glTF default material only where a primitive has none
     lights = _gltf_lights(tree, tm, node_names)
     return Scene(path.stem, meshes, materials, lights, warnings=warnings)
 

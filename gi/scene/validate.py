@@ -14,12 +14,10 @@ from __future__ import annotations
 import numpy as np
 
 from gi.core.errors import GiError
+from gi.core.limits import MAX_COORDINATE, MAX_INTENSITY, MAX_RADIANCE
 from gi.envmap.load import load_envmap
 from gi.scene.model import Environment, Light, Material, Scene
 
-MAX_RADIANCE = 1e12  # W/(m^2 sr): 1e5 x the sun's disc; float32 sums of E stay far from 3e38
-MAX_INTENSITY = 1e12  # lux or candela
-MAX_COORDINATE = 1e7  # metres from the origin (float32 keeps ~1 m there; beyond, nothing works)
 
 
 def check_scene(scene: Scene) -> Scene:
@@ -81,7 +79,7 @@ def _check_light(light: Light) -> None:
     if light.kind != "directional":
         _finite_range(light.position, f"{what} position", -MAX_COORDINATE, MAX_COORDINATE)
     d = np.asarray(light.direction, float)
-    if light.kind != "point" and not (np.isfinite(d).all() and abs(np.linalg.norm(d) - 1) < 1e-6):
+    if light.kind != "point" and not (np.isfinite(d).all() and np.linalg.norm(d) > 1e-12):
         raise GiError(f"{what} it has no direction (a node with zero or non-finite scale?)")
     if light.range is not None:
         _finite_range(light.range, f"{what} range", 1e-30, np.inf)

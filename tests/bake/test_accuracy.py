@@ -93,7 +93,7 @@ def test_error_estimates_cover_the_truth(rt, cornell_reference, d):
 
 
 def test_integrating_sphere_estimates_against_the_closed_form(rt):
-    spec = "builtin:sphere-interior?albedo=0.5"
+    spec = "builtin:sphere-interior?albedo=0.5&subdivisions=2"
     s = BakeSettings(resolution=48, directions=64, estimator="uniform")
     scene = load_builtin(spec)
     r = bake(rt, scene, s, plan=make_plan(scene, s, all_effects=True))

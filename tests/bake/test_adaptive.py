@@ -15,7 +15,7 @@ from gi.output.sweep import analytic_reference
 from gi.scene.builtin import load_builtin
 
 # the eq. 11 (uniform) estimator has real per-texel noise under these closed-form scenes
-CASES = [("builtin:sphere-interior?albedo=0.5", dict(light_samples=4)),
+CASES = [("builtin:sphere-interior?albedo=0.5&subdivisions=2", dict(light_samples=4)),
          ("builtin:plane-sky?zenith=2&horizon=0.5", dict())]
 
 

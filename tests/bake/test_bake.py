@@ -28,7 +28,7 @@ def _bake(rt, spec, all_effects=False, **kw):
 
 @pytest.mark.parametrize("rho", [0.5, 0.9])
 def test_integrating_sphere_converges_to_le_over_one_minus_rho(rt, rho):
-    r = _bake(rt, f"builtin:sphere-interior?albedo={rho}&emission=1", bounces="auto")
+    r = _bake(rt, f"builtin:sphere-interior?albedo={rho}&emission=1&subdivisions=2", bounces="auto")
     assert r.converged
     # Every gather ray hits the sphere, and on a sphere cos cos / d^2 = 1/(4R^2), so the
     # estimate has no variance; what remains is the tolerance (1e-3) and texel sampling.
@@ -38,7 +38,7 @@ def test_integrating_sphere_converges_to_le_over_one_minus_rho(rt, rho):
 @pytest.mark.parametrize("bounces", [0, 1, 3])
 def test_integrating_sphere_truncated_sum(rt, bounces):
     rho = 0.5
-    r = _bake(rt, f"builtin:sphere-interior?albedo={rho}&emission=1", bounces=bounces,
+    r = _bake(rt, f"builtin:sphere-interior?albedo={rho}&emission=1&subdivisions=2", bounces=bounces,
               light_samples=64)
     # bounces counts indirect bounces; the direct pass is light's first bounce, so light has
     # bounced k = bounces + 1 times: L = Le (1 - rho^(k+1)) / (1 - rho).
@@ -222,7 +222,9 @@ def test_bake_command_writes_every_output(tmp_path):
     pts.write_text("x,y,z\n0.4,0.0,0.18\n0.02,0.0,0.02\n")  # open floor; the front corner
     r = run_gi("sample", str(out), "--points", str(pts), timeout=120)
     assert r.returncode == 0, r.stderr
-    rows = [list(map(float, line.split(","))) for line in r.stdout.strip().splitlines()]
+    header, *lines = r.stdout.strip().splitlines()
+    assert header == "x,y,z,E_r,E_g,E_b" and "off every baked surface" not in r.stderr
+    rows = [list(map(float, line.split(","))) for line in lines]
     assert len(rows) == 2 and rows[0][:3] == [0.4, 0.0, 0.18]
     assert rows[0][3] > rows[1][3] > 0  # brighter under the lamp than near the open front
     # the viewer renders the bake headless
@@ -239,6 +241,15 @@ def test_bake_bad_input_is_one_line(tmp_path):
     for args, words in ((["builtin:cornell", "--directions", "0"], "directions"),
                         (["builtin:cornell", "--bounces", "many"], "bounces"),
                         (["builtin:cornell", "--resolution", "99999"], "resolution"),
+                        (["builtin:cornell", "--seed", "-1"], "--seed -1"),
+                        (["builtin:cornell", "--seed", str(2**40)], "--seed"),
+                        (["builtin:cornell", "--bounces", "1000000"], "--bounces"),
+                        (["builtin:cornell", "--light-samples", "1000000000"], "light-samples"),
+                        (["builtin:cornell", "--padding", "1000000"], "--padding"),
+                        (["builtin:cornell", "--resolution", "64", "--texel-density", "20"],
+                         "not both"),
+                        (["builtin:cornell", "--resolution", "64", "--max-rays", "1000"],
+                         "would cast"),
                         (["missing.glb"], "no such file")):
         r = run_gi("bake", *args, "-o", str(tmp_path / "o"), timeout=120)
         assert r.returncode == 1 and r.stderr.count("\n") == 1 and words in r.stderr, r.stderr

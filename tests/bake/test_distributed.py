@@ -104,6 +104,6 @@ def test_batch_bakes_each_scene_and_a_broken_one_fails_alone(tmp_path):
 
 def test_an_unreachable_scheduler_is_one_line(tmp_path):
     r = run_gi("bake", "builtin:cornell", "--cluster", "tcp://127.0.0.1:9", "-o",
-               str(tmp_path / "x"), "--quiet", timeout=120)
+               str(tmp_path / "x"), "--quiet", "--connect-timeout", "2", timeout=120)
     assert r.returncode == 1 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert "cannot reach the Dask scheduler" in r.stderr

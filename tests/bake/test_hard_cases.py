@@ -6,6 +6,7 @@ from math import pi
 import numpy as np
 
 from gi.bake import BakeSettings, bake
+from gi.bake.plan import make_plan
 from gi.envmap.layout import Layout, directions, solid_angles
 from gi.scene.builtin import load_builtin
 from gi.scene.model import Environment, Light, Material, Mesh, Scene
@@ -108,15 +109,21 @@ def test_coplanar_overlapping_faces_and_t_junctions(rt):
     c = Mesh("c", np.array([[-1, 0, 1], [0, 0, 1], [0, 0, 2], [-1, 0, 2.0]]),
              np.array([[0, 2, 1], [0, 3, 2]]), up, 0)
     sky = Environment("gradient", zenith=np.ones(3), horizon=np.ones(3))
-    r = bake(rt, Scene("coplanar", [a, b, c], [grey], environment=sky),
-             BakeSettings(resolution=96, directions=32, bounces=2))
+    scene = Scene("coplanar", [a, b, c], [grey], environment=sky)
+    settings = BakeSettings(resolution=96, directions=32, bounces=2)
+    # traced, not the planner's SH shortcut for an unoccluded sky: the point is that no gather
+    # ray from one face hits its coplanar twin
+    r = bake(rt, scene, settings, plan=make_plan(scene, settings, all_effects=True))
+    assert r.plan.environment == "sampled" and r.rays["gather"] > 0
     assert np.all(np.isfinite(r.irradiance))
-    assert np.abs(r.irradiance / pi - 1).max() < 1e-4  # flat ground under a sky: E = pi L
+    # flat ground under a sky: E = pi L; each cosine-sampled ray that sees the sky adds
+    # exactly pi L / N, so one ray caught by a twin face would take 1/32 off
+    assert np.abs(r.irradiance / pi - 1).max() < 1e-4
 
 
 def test_albedo_099_in_a_closed_room_converges(rt):
     rho = 0.99
-    r = bake(rt, load_builtin(f"builtin:sphere-interior?albedo={rho}&emission=1"),
+    r = bake(rt, load_builtin(f"builtin:sphere-interior?albedo={rho}&emission=1&subdivisions=2"),
              BakeSettings(resolution=48, directions=32, bounces="auto", light_samples=32))
     assert r.converged and np.all(np.isfinite(r.irradiance))
     # L = Le / (1 - rho) = 100: the geometric tail after the stopping bounce is exact for a
@@ -157,6 +164,9 @@ def test_hdr_sun_in_a_bake(rt):
     write_exr(path, texels_to_image(env.texels, layout))
     scene = load_builtin("builtin:plane-sky?light=sky")
     scene.environment = Environment("map", map_path=path)
-    r = bake(rt, scene, BakeSettings(resolution=48, directions=64, bounces=0))
+    settings = BakeSettings(resolution=48, directions=64, bounces=0)
+    # through the traced gather (the planner would integrate an unoccluded map through SH)
+    r = bake(rt, scene, settings, plan=make_plan(scene, settings, all_effects=True))
+    assert r.plan.environment == "sampled" and r.rays["gather"] > 0
     assert np.all(np.isfinite(r.irradiance)) and np.all(r.irradiance >= 0)
     assert np.all(np.isfinite(r.std_error))

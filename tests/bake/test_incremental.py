@@ -13,13 +13,27 @@ def _bake(scene_file, out):
     return r.stderr, json.loads((out / "report.json").read_text())
 
 
-def _scene(tmp_path, sun=1000.0, scale=1.0):
+def _scene(tmp_path, sun=1000.0):
     path = tmp_path / "scene.toml"
     # the sun comes in through the box's open front (azimuth 180: travelling towards +z)
     path.write_text(f'scene = "builtin:cornell"\n[sun]\nelevation = 30\nazimuth = 180\n'
                     f'irradiance = {sun}\n')
-    if scale != 1.0:  # geometry edit: a scene file cannot scale, so use another built-in
-        path.write_text(f'scene = "builtin:furnace"\n[sun]\nelevation = 60\nirradiance = {sun}\n')
+    return path
+
+
+def _floor_and_block(tmp_path, lift: float):
+    """An OBJ: a 2 m floor under a 0.5 m block whose top is `lift` m above it, lit by a sun
+    (a scene file beside it)."""
+    obj = tmp_path / "room.obj"
+    v = [(-1, 0, -1), (1, 0, -1), (1, 0, 1), (-1, 0, 1)]
+    h = 0.25
+    v += [(x, y, z) for y in (lift - 0.5, lift) for x, z in ((-h, -h), (h, -h), (h, h), (-h, h))]
+    quads = [(1, 4, 3, 2), (9, 10, 11, 12), (5, 6, 10, 9), (6, 7, 11, 10), (7, 8, 12, 11),
+             (8, 5, 9, 12), (5, 8, 7, 6)]  # floor up; the block's faces outwards
+    obj.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in v)
+                   + "".join(f"f {a} {b} {c}\nf {a} {c} {d}\n" for a, b, c, d in quads))
+    path = tmp_path / "scene.toml"
+    path.write_text('scene = "room.obj"\n[sun]\nelevation = 60\nirradiance = 1000\n')
     return path
 
 
@@ -47,7 +61,11 @@ def test_changed_light_reuses_atlas_and_record(tmp_path):
 
 
 def test_changed_geometry_recomputes_from_the_atlas_on(tmp_path):
+    """The same scene with its block moved up 10 cm: nothing may be reused (the atlas's
+    positions and every gather ray change), and the new bake says so."""
     out = tmp_path / "bake"
-    _bake(_scene(tmp_path), out)
-    _, report = _bake(_scene(tmp_path, scale=2.0), out)
-    assert report["reused"] == []
+    _, first = _bake(_floor_and_block(tmp_path, lift=0.6), out)
+    err, report = _bake(_floor_and_block(tmp_path, lift=0.7), out)
+    assert report["reused"] == [] and "up to date" not in err
+    assert report["passes"]["trace"]["rays"] == first["passes"]["trace"]["rays"] > 0
+    assert report["bake_key"] != first["bake_key"]

@@ -36,7 +36,7 @@ def test_no_light_crosses_a_thin_wall(rt):
 
 
 def test_open_and_closed_surfaces_are_never_rejected(rt):
-    for spec in ("builtin:sphere-interior", "builtin:furnace", "builtin:plane-sky"):
+    for spec in ("builtin:sphere-interior?subdivisions=2", "builtin:furnace", "builtin:plane-sky"):
         r = bake(rt, load_builtin(spec), BakeSettings(resolution=32, directions=16, bounces=1))
         assert r.rejected is None or not r.rejected.any(), spec
     # a texel inside a closed box sees backs all around; one in front of it sees none

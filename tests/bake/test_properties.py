@@ -78,7 +78,7 @@ def test_energy_never_exceeds_what_the_lights_deliver(rho, le):
     from gi.scene.builtin import load_builtin
 
     rt = get_runtime()
-    r = bake(rt, load_builtin(f"builtin:sphere-interior?albedo={rho}&emission={le}"),
+    r = bake(rt, load_builtin(f"builtin:sphere-interior?albedo={rho}&emission={le}&subdivisions=2"),
              BakeSettings(resolution=32, directions=16, bounces=2, light_samples=8))
     lum = r.radiance @ [0.2126, 0.7152, 0.0722]
     # area-light noise: within 6 reported standard errors of the bound

@@ -98,7 +98,7 @@ def test_bad_texels_are_repaired_with_a_warning(tmp_path):
     image[1, 1] = np.inf
     image[2, 2, 1] = -5
     path = tmp_path / "bad.exr"
-    write_exr(path, image)
+    write_exr(path, image, finite=False)  # bad input on purpose
     r = run_gi("sh", path, "-o", tmp_path / "out")
     assert r.returncode == 0, r.stderr
     assert "3 texels were NaN, Inf or negative" in r.stderr
@@ -153,7 +153,9 @@ def test_devices_lists_the_chosen_one():
 
 
 def test_demo_runs(tmp_path):
-    r = run_gi("demo", "-o", tmp_path / "demo")
+    # the README's main job, at a tenth of its default work (the default bake is exercised by
+    # tests/bake/test_path_tracer.py and tests/output/test_determinism.py)
+    r = run_gi("demo", "-o", tmp_path / "demo", "--resolution", "128", "--directions", "32")
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "demo" / "preview.png").is_file()
     assert str((tmp_path / "demo").resolve()) in r.stderr

@@ -32,5 +32,7 @@ def test_interrupted_bake_keeps_the_previous_outputs(tmp_path, sig):
     assert slow.returncode == 130, err
     assert "interrupted" in err and err.count("\n") == 1
     assert _digests(out) == before  # every earlier output intact, nothing half-written
-    # no temporary files left (they start with a dot; the stage cache is a folder)
+    # no temporary files left (they start with a dot; the stage cache is a folder), and no
+    # half-made bake folder beside it (gi.output.folder.writing_bake)
     assert not [p for p in out.rglob("*") if p.is_file() and p.name.startswith(".")]
+    assert not list(tmp_path.glob(".bake.new-*"))

@@ -14,6 +14,7 @@ from gi.bake.peel import PeelSettings
 from gi.bake.settings import BakeSettings
 from gi.cli.options import BAKE_FLAGS, FLAGS, in_flags
 from gi.core.errors import GiError, SettingError
+from gi.scene.file import BAKE_KEYS
 from gi.trace.shadow_map import ShadowMapSettings
 
 from gi_cli import run_gi
@@ -87,6 +88,14 @@ def test_every_flag_names_a_real_setting():
             owner, name = qualified.split(".")
             assert name in {f.name for f in fields(owners[owner])}, qualified
     assert {f.field for f in BAKE_FLAGS} <= {f.name for f in fields(BakeSettings)}
+
+
+def test_every_scene_file_bake_key_is_a_setting():
+    """A TOML [bake] key names a BakeSettings field (or `atlas`, UVSettings.per_object), so
+    the scene file, the flags and the library speak one set of names."""
+    names = {f.name for f in fields(BakeSettings)}
+    assert set(BAKE_KEYS) - {"atlas"} <= names
+    assert {f.field for f in BAKE_FLAGS} <= set(BAKE_KEYS)  # every flag has its TOML key
 
 
 def test_every_way_of_running_a_bake_implements_passes():

@@ -88,3 +88,17 @@ def test_programs_are_built_once_per_process(rt):
 def test_allocation_refused_before_it_happens(rt):
     with pytest.raises(GiError, match="lower lmax"):
         runtime.check_allocation(rt, 1 << 62, "lmax")
+
+
+def test_launches_are_short_and_cover_every_item():
+    """Each launch holds at most LAUNCH_WORK rays (so Ctrl-C is answered within one), and the
+    pieces cover the work-items once, in order."""
+    from gi.core.runtime import LAUNCH_WORK, launch_ranges
+
+    for count, work, pieces in [(171825, 256, 32), (171825, 65536, 1), (10, 4, 32), (1, 1, 1),
+                                (5_000_000, 1, 1)]:
+        ranges = launch_ranges(count, work, pieces)
+        assert ranges[0][0] == 0 and sum(n for _, n in ranges) == count
+        assert all(a + n == b for (a, n), (b, _) in zip(ranges, ranges[1:]))
+        assert all(n * work <= max(LAUNCH_WORK, 64 * work) for _, n in ranges)
+        assert len(ranges) >= min(pieces, -(-count // 1024))

@@ -18,6 +18,6 @@ def test_points_beside_a_thin_wall_read_their_own_side(tmp_path):
     assert r.returncode == 0, r.stderr
     pts = tmp_path / "p.csv"
     pts.write_text("x,y,z\n2.013,0,1.0\n2.03,0,1.0\n2.011,0.5,1.0\n1.987,0,1.0\n1.5,0,1.0\n")
-    e = sample_points(BakeFolder(out), pts)[:, 3:]
+    e = sample_points(BakeFolder(out), pts)[0][:, 3:]
     assert np.all(e[:3] == 0), e[:3]  # the dark side: floor beside the wall, the wall itself
     assert np.all(e[3:] > 0), e[3:]  # the lit side

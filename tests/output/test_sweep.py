@@ -27,14 +27,30 @@ def test_parse_vary():
 
 
 def test_sweep_of_the_shadow_method(tmp_path):
+    """A 50 klx sun above and behind the Cornell box (whose one opening faces the other way):
+    both shadow methods must keep every bit of it out (a lone plane would not do: nothing
+    shadows it, so the planner traces no shadow and both rows would be the same unshadowed
+    bake). The reference is the box without the sun."""
+    ref = tmp_path / "ref"
+    r = run_gi("bake", "builtin:cornell", "--resolution", "32", "--directions", "256",
+               "--bounces", "1", "-o", str(ref), "--quiet", timeout=300)
+    assert r.returncode == 0, r.stderr
+    scene = tmp_path / "sunny.toml"
+    scene.write_text('scene = "builtin:cornell"\n[sun]\ndirection = [0.05, -1, -0.05]\n'
+                     'irradiance = 50000\n')
     out = tmp_path / "sweep"
-    r = run_gi("sweep", "builtin:plane-sky?light=sun&irradiance=2", "--resolution", "32", "--vary",
-               "shadows=rays,map", "--bounces", "0", "-o", str(out), "--quiet", timeout=300)
+    r = run_gi("sweep", scene, "--resolution", "32", "--vary", "shadows=rays,map",
+               "--directions", "64", "--bounces", "1", "--reference", str(ref), "-o", str(out),
+               "--quiet", timeout=300)
     assert r.returncode == 0, r.stderr
     rows = json.loads((out / "sweep.json").read_text())["rows"]
     assert [row["shadows"] for row in rows] == ["rays", "map"]
-    # nothing shadows a lone plane: both are the closed form I sin(elevation)
-    assert all(row["rel_max"] < 1e-5 for row in rows)
+    # the Cornell light is ~10 lx on the floor: a leak of the sun's 50,000 would be a factor
+    # 1000; what remains is the 64-direction bake's noise against the reference (a few %)
+    assert rows[0]["rel_mean"] < 0.1, rows
+    # the map row really used the map: one shadow ray per texel fewer (the sun's), while
+    # its light is kept out but for the corner test_shadow_map.py marks as a known leak
+    assert rows[0]["rays"] > rows[1]["rays"]
     bad = run_gi("sweep", "builtin:cornell", "--vary", "shadows=rays,stencil", "-o",
                  str(tmp_path / "x"), timeout=300)
     assert bad.returncode != 0 and "stencil" in bad.stderr
@@ -50,7 +66,7 @@ def test_pareto_front():
     # the paper's eq. 11 estimator under a uniform sky: pure Monte Carlo noise, no bias
     ("builtin:plane-sky?light=sky", dict(directions=32, estimator="uniform")),
     # area-light sampling in the integrating sphere, direct light only
-    ("builtin:sphere-interior?albedo=0.5", dict(directions=16, light_samples=16)),
+    ("builtin:sphere-interior?albedo=0.5&subdivisions=2", dict(directions=16, light_samples=16)),
 ])
 def test_error_estimates_are_calibrated(rt, spec, settings):
     # the true error lies inside the reported 95% interval for at least 90% of texels

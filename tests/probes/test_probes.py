@@ -41,7 +41,7 @@ def test_furnace_probe_sees_pi_l(rt):
 
 def test_integrating_sphere_probe(rt):
     rho = 0.5
-    r = _baked(rt, f"builtin:sphere-interior?albedo={rho}&emission=1")
+    r = _baked(rt, f"builtin:sphere-interior?albedo={rho}&emission=1&subdivisions=2")
     cap = _capturer(rt, r).capture([[0.0, 0.0, 0.0]])
     e = irradiance_f64(cap.coeffs[0], 2, fibonacci_sphere(500))
     assert np.abs(e / (pi / (1 - rho)) - 1).max() < 0.02  # as the bake's own bound

@@ -78,7 +78,7 @@ def test_bad_numbers_in_obj_and_toml_are_refused(tmp_path):
         load_scene(toml)
     write_exr(tmp_path / "max.exr", np.full((8, 16, 3), np.finfo(np.float32).max, np.float32))
     toml.write_text('scene = "builtin:cornell"\n[environment]\nmap = "max.exr"\n')
-    with pytest.raises(GiError, match="brightest texel"):
+    with pytest.raises(GiError, match="brightest texel is"):
         load_scene(toml)
     with pytest.raises(GiError, match="albedo"):
         load_scene("builtin:sphere-interior?albedo=1.5")
@@ -91,3 +91,15 @@ def test_the_cli_refuses_with_one_line_and_writes_nothing(tmp_path):
     assert r.returncode == 1, r.stderr
     assert r.stderr.count("\n") == 1 and "intensity must be finite" in r.stderr
     assert not out.exists()
+
+
+def test_an_image_is_read_by_what_it_holds_not_its_name(tmp_path):
+    """An 8-bit PNG renamed .hdr must not be baked as linear HDR."""
+    from PIL import Image
+
+    from gi.envmap.load import load_envmap
+
+    path = tmp_path / "sky.hdr"
+    Image.fromarray(np.full((8, 16, 3), 200, np.uint8)).save(path, format="PNG")
+    with pytest.raises(GiError, match="not an OpenEXR or Radiance HDR file inside"):
+        load_envmap(path)

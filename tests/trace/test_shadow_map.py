@@ -6,6 +6,8 @@ caster lies within the bias of the receiver (peter-panning), or where the bias i
 the receiver to pass its own depth test (acne). The bounds below are those three statements.
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from shapely.geometry import Point, Polygon
@@ -144,3 +146,19 @@ def test_the_room_map_converges_to_its_rays(rt):
         errors.append(np.abs(m.direct[:, 0] - rays).mean() / rays.mean())
     assert errors[0] > errors[1] > errors[2], errors
     assert errors[2] < errors[0] / 2, errors
+
+
+@pytest.mark.xfail(strict=True, reason="known leak: where the Cornell box's red wall meets its "
+                   "back wall, a sun grazing down behind the back wall lights ~0.5% of the "
+                   "texels through the map (the rays keep it out); found by the sweep test")
+def test_a_sun_behind_the_cornell_box_stays_out_of_the_map(rt):
+    from gi.scene.file import load_scene
+
+    scene = load_scene("builtin:cornell")
+    scene.lights.append(Light("directional", np.ones(3), 50000.0, np.zeros(3),
+                              np.array([0.05, -1, -0.05]) / np.linalg.norm([0.05, -1, -0.05])))
+    s = BakeSettings(resolution=128, directions=4, bounces=0, light_samples=4)
+    rays = bake(rt, scene, s).direct
+    mapped = bake(rt, scene, replace(s, shadows="map")).direct
+    assert rays.max() < 100  # the Cornell light alone: the sun is kept out
+    assert mapped.max() < 100
