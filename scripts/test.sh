@@ -3,4 +3,6 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-exec .venv/bin/python -m pytest "$@"
+# tests in parallel (pytest-xdist), one worker a core, at most 4: most tests wait on process start-up,
+# kernel builds and the unwrapper as much as on the kernels, so two cores run two at once
+exec .venv/bin/python -m pytest -n auto --maxprocesses 4 "$@"

@@ -25,3 +25,17 @@ def run_entry(*args, timeout: float = DEFAULT_TIMEOUT_S, **kwargs) -> subprocess
     return subprocess.run([sys.executable, "-c", "import gi_entry; gi_entry.bake()",
                            *map(str, args)], capture_output=True, text=True, timeout=timeout,
                           **kwargs)
+
+
+def run_gi_all(arg_lists, timeout: float = DEFAULT_TIMEOUT_S,
+               **kwargs) -> list[subprocess.CompletedProcess]:
+    """`gi-bake ARGS...` for each argument list, all at once (child processes mostly wait on
+    imports and startup; side by side they finish sooner), in order."""
+    procs = [subprocess.Popen([sys.executable, "-m", "gi", *map(str, args)],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                              **kwargs) for args in arg_lists]
+    out = []
+    for args, p in zip(arg_lists, procs):
+        stdout, stderr = p.communicate(timeout=timeout)
+        out.append(subprocess.CompletedProcess(p.args, p.returncode, stdout, stderr))
+    return out

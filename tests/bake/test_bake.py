@@ -13,7 +13,7 @@ from gi.core.errors import GiError
 from gi.scene.builtin import load_builtin
 from gi.scene.model import Environment
 
-from gi_cli import run_gi, run_view
+from gi_cli import run_gi, run_gi_all, run_view
 
 
 def _bake(rt, spec, all_effects=False, **kw):
@@ -237,19 +237,21 @@ def test_bake_command_writes_every_output(tmp_path):
 
 
 def test_bake_bad_input_is_one_line(tmp_path):
-
-    for args, words in ((["builtin:cornell", "--directions", "0"], "directions"),
-                        (["builtin:cornell", "--bounces", "many"], "bounces"),
-                        (["builtin:cornell", "--resolution", "99999"], "resolution"),
-                        (["builtin:cornell", "--seed", "-1"], "--seed -1"),
-                        (["builtin:cornell", "--seed", str(2**40)], "--seed"),
-                        (["builtin:cornell", "--bounces", "1000000"], "--bounces"),
-                        (["builtin:cornell", "--light-samples", "1000000000"], "light-samples"),
-                        (["builtin:cornell", "--padding", "1000000"], "--padding"),
-                        (["builtin:cornell", "--resolution", "64", "--texel-density", "20"],
-                         "not both"),
-                        (["builtin:cornell", "--resolution", "64", "--max-rays", "1000"],
-                         "would cast"),
-                        (["missing.glb"], "no such file")):
-        r = run_gi("bake", *args, "-o", str(tmp_path / "o"), timeout=120)
-        assert r.returncode == 1 and r.stderr.count("\n") == 1 and words in r.stderr, r.stderr
+    cases = [(["builtin:cornell", "--directions", "0"], "directions"),
+             (["builtin:cornell", "--bounces", "many"], "bounces"),
+             (["builtin:cornell", "--resolution", "99999"], "resolution"),
+             (["builtin:cornell", "--seed", "-1"], "--seed -1"),
+             (["builtin:cornell", "--seed", str(2**40)], "--seed"),
+             (["builtin:cornell", "--bounces", "1000000"], "--bounces"),
+             (["builtin:cornell", "--light-samples", "1000000000"], "light-samples"),
+             (["builtin:cornell", "--padding", "1000000"], "--padding"),
+             (["builtin:cornell", "--resolution", "64", "--texel-density", "20"],
+              "not both"),
+             (["builtin:cornell", "--resolution", "64", "--max-rays", "1000"],
+              "would cast"),
+             (["missing.glb"], "no such file")]
+    runs = run_gi_all([["bake", *args, "-o", tmp_path / f"o{k}"]
+                       for k, (args, _) in enumerate(cases)], timeout=120)
+    for (args, words), r in zip(cases, runs):
+        assert r.returncode == 1 and r.stderr.count("\n") == 1 and words in r.stderr, \
+            (args, r.stderr)
