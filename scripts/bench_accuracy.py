@@ -122,7 +122,8 @@ def reference(spec: str, spp: int, batches: int, rerender: bool) -> dict:
     import mitsuba
 
     ref = {"scene": spec, "renderer": f"Mitsuba {mitsuba.__version__} scalar_rgb, path, "
-           f"max_depth -1, {batches} x {spp} samples per meter",
+           f"max_depth -1, {batches} x {spp} samples per meter; lights without area "
+           "in closed form with Mitsuba's shadow rays",
            "seconds": round(time.perf_counter() - t, 1),
            "points": [{"label": m.label, "position": m.position.tolist(),
                        "normal": m.normal.tolist(), "half_size": m.half_size,

@@ -5,7 +5,8 @@ The gi scene goes over as it is baked: the static meshes (one-sided diffuse, `tw
 the material is double-sided; gi's back faces are black as Mitsuba's are), area emitters of
 radiance Le on the front side, directional and point lights, and the environment as an equirect
 `envmap` (constant, gradient or map, through gi's own radiance function so both see the same
-sky). Each point gets an `irradiancemeter` on a small square facing the surface normal, a
+sky), lights without area added in closed form (delta_lights). Each point gets an
+`irradiancemeter` on a small square facing the surface normal, a
 tenth of a millimetre above it, with a `null` BSDF so that it shadows nothing. The path tracer
 runs unbiased (no depth limit; Russian roulette only) in independent batches: their spread
 gives the reference's own standard error.
@@ -148,5 +149,47 @@ def irradiance(scene: Scene, meters: list[Meter], spp: int = 1 << 18,
                                             seed=(1 + b) * 1009 + k)).reshape(-1)[:3]
                          for k in range(len(meters))])
     runs = np.array(runs, float)  # (batches, n, 3)
-    return runs.mean(axis=0), runs.std(axis=0, ddof=1) / np.sqrt(batches)
+    return (runs.mean(axis=0) + delta_lights(scene, meters),
+            runs.std(axis=0, ddof=1) / np.sqrt(batches))
+
+
+def delta_lights(scene: Scene, meters: list[Meter]) -> np.ndarray:
+    """(n, 3) the direct irradiance of the directional and point lights at each meter.
+
+    An irradiance meter's paths start on the meter and only find what they hit: a light with
+    no area is never hit, so its direct light is missing from the render (the light it sends
+    off other surfaces is in it). It is added here in closed form, E = I cos / d^2 (or I cos
+    for a directional light), with the shadow ray Mitsuba traces in the scene without the
+    meters."""
+    import mitsuba as mi
+
+    mi.set_variant("scalar_rgb")
+    out = np.zeros((len(meters), 3))
+    if not any(light.kind in ("directional", "point") for light in scene.lights):
+        return out
+    with tempfile.TemporaryDirectory() as tmp:
+        d = scene_dict(scene, [], 1, 0, Path(tmp))
+        d.pop("environment", None)
+        for key in [k for k in d if k.startswith("light")]:
+            d.pop(key)
+        blockers = mi.load_dict(d)
+        for k, m in enumerate(meters):
+            origin = m.position + LIFT * m.normal
+            for light in scene.lights:
+                if light.kind == "directional":
+                    w, dist, falloff = -light.direction, np.inf, 1.0
+                elif light.kind == "point":
+                    w = light.position - origin
+                    dist = float(np.linalg.norm(w))
+                    w, falloff = w / dist, 1.0 / dist**2
+                else:
+                    continue
+                cos = float(w @ m.normal)
+                if cos <= 0:
+                    continue
+                ray = mi.Ray3f(mi.ScalarPoint3f(*origin), mi.ScalarVector3f(*w))
+                ray.maxt = float(dist * (1 - 1e-6)) if np.isfinite(dist) else 1e30
+                if not blockers.ray_test(ray):
+                    out[k] += light.color * light.intensity * cos * falloff
+    return out
 

@@ -240,8 +240,15 @@ def _refinable_settings(settings: BakeSettings) -> None:
 def first_settings(settings: BakeSettings, target: float | None = None) -> BakeSettings:
     """The first bake's settings: bounces to `auto`, their truncation (bias the estimate
     cannot see) kept to a tenth of the target."""
+    if target is not None:
+        check_target(target)
     tolerance = settings.tolerance if target is None else min(settings.tolerance, target / 10)
     return replace(settings, bounces="auto", tolerance=tolerance).check()
+
+
+def check_target(target: float) -> None:
+    if not 0 < target < 1:
+        raise SettingError("target_error", target, "a relative error in (0, 1), e.g. 0.02")
 
 
 def _auto_bounces(plan: Plan | None) -> Plan | None:
@@ -253,8 +260,7 @@ def bake_to_target(rt: Runtime, scene: Scene, settings: BakeSettings, target: fl
                    plan: Plan | None = None, cache: StageCache | None = None,
                    progress: Progress | None = None) -> BakeResult:
     """Refine until every texel's estimated 95% relative error is at most `target`."""
-    if not 0 < target < 1:
-        raise SettingError("target_error", target, "a relative error in (0, 1), e.g. 0.02")
+    check_target(target)
     _refinable_settings(settings)
     # bounce truncation is bias the estimate cannot see: keep it well under the target
     result = bake(rt, scene, first_settings(settings, target), plan=_auto_bounces(plan),

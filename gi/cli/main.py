@@ -2,8 +2,8 @@
 commands live by group in gi/cli/ (sh, scene, bake, folder), their flags in gi/cli/options.py.
 
 Errors a user can cause are `GiError`s: printed as one line (in flags, not setting names),
-exit status 1. Ctrl-C exits 130 with nothing half-written (every output is renamed into place
-only when complete).
+exit status 1. Ctrl-C exits 130 and SIGTERM 143, with nothing half-written (every output is
+renamed into place only when complete, a bake folder swapped in whole).
 """
 
 from __future__ import annotations
@@ -61,10 +61,14 @@ def _did_you_mean(parser: argparse.ArgumentParser, argv: list[str]) -> None:
         parser.error(f"no command {word!r}: did you mean {close[0]!r}?")
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, unwinding as Ctrl-C does; the exit status says which (143, not 130)."""
+
+
 def _terminate_like_interrupt() -> None:
     """SIGTERM unwinds like Ctrl-C, so temporary files are removed and finished outputs kept."""
     def handler(_signum, _frame):
-        raise KeyboardInterrupt
+        raise Terminated
 
     try:
         signal.signal(signal.SIGTERM, handler)
@@ -83,10 +87,10 @@ def main(argv: list[str] | None = None) -> int:
     except GiError as err:
         print(f"gi-bake: error: {in_flags(err)}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as stop:
         print("gi-bake: interrupted; finished outputs are intact, none is half-written",
               file=sys.stderr)
-        return 130
+        return 143 if isinstance(stop, Terminated) else 130  # 128 + SIGTERM or SIGINT
     except Exception as err:  # a bug in gi, not the user's input: one line unless debugging
         if os.environ.get("GI_DEBUG"):
             raise

@@ -21,6 +21,7 @@ import numpy as np
 
 from gi.core.errors import GiError
 from gi.core.fileio import referenced_path
+from gi.core.limits import MAX_INSTANCES
 from gi.scene.model import Light, Material, Mesh, Scene, clean_mesh, normalize_rows
 
 SUFFIXES = (".gltf", ".glb", ".obj", ".ply")
@@ -121,6 +122,16 @@ def _tag_gltf(tree: dict) -> dict:
     return tree
 
 
+def _check_instances(tree: dict) -> None:
+    """Refuse a node graph that instances more meshes than gi handles, before trimesh walks
+    it (a 100,000-instance file took minutes there)."""
+    nodes = tree.get("nodes", []) if isinstance(tree, dict) else []
+    count = sum(1 for n in nodes if isinstance(n, dict) and "mesh" in n)
+    if count > MAX_INSTANCES:
+        raise GiError(f"{count:,} mesh instances: gi loads at most {MAX_INSTANCES:,} (merge "
+                      "them into fewer meshes)")
+
+
 def _srgb_to_linear(image) -> np.ndarray:
     """(H, W, 3) linear float32 from an 8-bit sRGB PIL image (glTF colour textures are sRGB)."""
     x = np.asarray(image.convert("RGB"), np.float32) / 255.0
@@ -154,11 +165,13 @@ def _load_gltf(path: Path) -> Scene:
     raw = path.read_bytes()
     if path.suffix.lower() == ".glb":
         tree, binary = split_glb(raw)
+        _check_instances(tree)
         tagged = _tag_gltf(tree)
         tm = trimesh.load(io.BytesIO(join_glb(tagged, binary)), file_type="glb",
                           force="scene", merge_primitives=False)
     else:
         tree = json.loads(raw.decode("utf-8"))
+        _check_instances(tree)
         tagged = _tag_gltf(tree)
         tm = trimesh.load(io.BytesIO(json.dumps(tagged).encode()), file_type="gltf",
                           force="scene", merge_primitives=False,

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from gi.core.errors import GiError
-from gi.core.limits import MAX_COORDINATE, MAX_INTENSITY, MAX_RADIANCE
+from gi.core.limits import MAX_COORDINATE, MAX_INTENSITY, MAX_RADIANCE, MAX_TRIANGLES
 from gi.envmap.load import load_envmap
 from gi.scene.model import Environment, Light, Material, Scene
 
@@ -22,6 +22,8 @@ from gi.scene.model import Environment, Light, Material, Scene
 
 def check_scene(scene: Scene) -> Scene:
     """`scene` unchanged, or a GiError naming the first value that cannot be baked."""
+    if scene.triangle_count > MAX_TRIANGLES:
+        raise GiError(f"{scene.triangle_count:,} triangles: gi bakes at most {MAX_TRIANGLES:,}")
     for m in scene.materials:
         _check_material(m)
     for mesh in scene.meshes:

@@ -249,6 +249,7 @@ def test_bake_bad_input_is_one_line(tmp_path):
               "not both"),
              (["builtin:cornell", "--resolution", "64", "--max-rays", "1000"],
               "would cast"),
+             (["builtin:cornell", "--target-error", "0"], "--target-error 0"),
              (["missing.glb"], "no such file")]
     runs = run_gi_all([["bake", *args, "-o", tmp_path / f"o{k}"]
                        for k, (args, _) in enumerate(cases)], timeout=120)

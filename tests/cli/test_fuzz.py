@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 
 from gi.core.errors import GiError
 
+from gi_cli import run_gi_all
 from gltf_builder import GltfBuilder, quad
 
 FUZZ = settings(max_examples=100, deadline=None, derandomize=True,
@@ -74,3 +75,21 @@ def test_corrupted_files_give_one_line(valid, tmp_path, name, cut, flips):
                 assert np.all(np.isfinite(m.positions)) and np.all(np.isfinite(m.normals))
     except GiError as err:
         assert "\n" not in str(err) and str(err)
+
+
+@pytest.mark.parametrize("name", ["scene.glb", "scene.gltf", "scene.obj", "scene.toml",
+                                  "env.exr", "env.hdr"])
+def test_corrupted_files_through_the_cli_end_in_time(valid, tmp_path, name):
+    """The same mutations as a user meets them: `gi-bake info` / `gi-bake sh` in a child
+    process, each within a minute (a hang fails), exit 0 or 1 with one line, never 70."""
+    rng = np.random.default_rng(7)
+    args = []
+    for k in range(6):
+        path = tmp_path / f"{k}-{name}"
+        flips = [(int(rng.integers(0, 10**6)), int(rng.integers(0, 256))) for _ in range(4)]
+        path.write_bytes(_mutate(valid[name], int(rng.integers(1, 101)), flips))
+        args.append(["sh", path, "--json"] if name.startswith("env.") else ["info", path])
+    for a, r in zip(args, run_gi_all(args, timeout=60)):
+        assert r.returncode in (0, 1), (a, r.returncode, r.stderr)
+        if r.returncode == 1:
+            assert r.stderr.strip().count("\n") == 0 and "error" in r.stderr, (a, r.stderr)

@@ -29,7 +29,7 @@ def test_interrupted_bake_keeps_the_previous_outputs(tmp_path, sig):
     time.sleep(4.0)
     slow.send_signal(sig)
     _, err = slow.communicate(timeout=300)
-    assert slow.returncode == 130, err
+    assert slow.returncode == 128 + sig, err  # 130 for SIGINT, 143 for SIGTERM
     assert "interrupted" in err and err.count("\n") == 1
     assert _digests(out) == before  # every earlier output intact, nothing half-written
     # no temporary files left (they start with a dot; the stage cache is a folder), and no

@@ -243,3 +243,16 @@ def test_obj_material_libraries_stay_in_the_scene_folder(tmp_path, ref):
         load_scene(path)
     if ref == "../outside.mtl":
         assert load_scene(path, allow_outside=True).meshes
+
+
+def test_the_gltf_default_material_only_where_a_primitive_has_none(tmp_path):
+    g = GltfBuilder()
+    pos, faces, normals, uv = quad()
+    mat = g.material(name="tiles", pbrMetallicRoughness={"baseColorFactor": [0.5, 0.5, 0.5, 1]})
+    g.node(name="floor", mesh=g.mesh([g.primitive(pos, faces, normals, uv, material=mat)]))
+    path = tmp_path / "one.gltf"
+    path.write_text(g.gltf())
+    assert [m.name for m in load_scene(path).materials] == ["tiles"]
+    g.node(name="bare", mesh=g.mesh([g.primitive(pos, faces, normals, uv)]))
+    path.write_text(g.gltf())
+    assert [m.name for m in load_scene(path).materials] == ["tiles", "default"]

@@ -103,3 +103,24 @@ def test_an_image_is_read_by_what_it_holds_not_its_name(tmp_path):
     Image.fromarray(np.full((8, 16, 3), 200, np.uint8)).save(path, format="PNG")
     with pytest.raises(GiError, match="not an OpenEXR or Radiance HDR file inside"):
         load_envmap(path)
+
+
+def test_absurd_scenes_are_refused_before_they_load(tmp_path):
+    """100,000 instances of one mesh: refused from the node graph, before trimesh walks it."""
+    g = GltfBuilder()
+    pos, faces, normals, uv = quad()
+    mesh = g.mesh([g.primitive(pos, faces, normals, uv)])
+    for k in range(100_000):
+        g.node(mesh=mesh, translation=[k * 2.0, 0, 0])
+    path = tmp_path / "many.gltf"
+    path.write_text(g.gltf())
+    with pytest.raises(GiError, match="100,000 mesh instances"):
+        load_scene(path)
+
+
+def test_outputs_at_a_file_are_one_line(tmp_path):
+    (tmp_path / "file").write_text("x")
+    r = run_gi("sweep", "builtin:plane-sky", "--resolution", 16, "--vary", "directions=4,8",
+               "-o", tmp_path / "file", "--quiet")
+    assert r.returncode == 1 and r.stderr.count("\n") == 1 and "cannot write" in r.stderr, \
+        r.stderr
