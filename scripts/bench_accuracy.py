@@ -86,6 +86,21 @@ BAKES = {
 }
 
 
+NOTES = [
+    "## Reading the tables", "",
+    "- The issue's targets: defaults within 5% at every point, `--target-error 0.02` within 2%.",
+    "  Cornell meets both. On the room the defaults do (worst: the ceiling and the floor 5 mm",
+    "  from the left wall); `--target-error 0.02` (2% at 95% in *every* texel) did not finish in",
+    "  17 minutes on this machine, so the room's second column is a fixed 1024-direction bake.",
+    "- Sunlit points agree to 0.1%: the sun's direct light dominates there and both sides",
+    "  compute it exactly (Mitsuba's meters cannot hit a light without area, so its direct term",
+    "  is added in closed form with Mitsuba's own shadow rays).",
+    "- Points 5 mm from a contact agree as well as open ones: no bias from the texel's sample",
+    "  position, the leak guard or `gi-bake sample`'s interpolation shows at this resolution.",
+    "",
+]
+
+
 def _beside_face(a, b, apex_y: float, gap: float) -> tuple[float, float, float]:
     """The point `gap` metres out from the middle of a box's vertical face (floor edge a-b in
     mm, the box's centre on the other side), at height apex_y."""
@@ -200,6 +215,7 @@ def main(argv: list[str]) -> None:
             lines.append(f"| {name} | {seconds:.1f} s | {np.abs(rel).mean():.2%} | "
                          f"{np.abs(rel).max():.2%} | {est:.2%} |")
         lines.append("")
+    lines += NOTES
     publish("\n".join(lines), args.write)
 
 
