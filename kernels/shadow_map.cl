@@ -45,7 +45,8 @@ __kernel void shadow_rasterize(__global const float *tris, const int n_tris,
 // test, filtered by percentage-closer filtering over (2 pcf + 1)^2 map pixels. Each tap compares
 // the map's depth at its pixel centre with the receiver's own plane there (receiver-plane depth
 // bias), so a flat receiver never shadows itself through slope alone; `bias` (world units)
-// covers the rest: rounding, curvature, the neighbouring triangles. Outside the map: lit.
+// covers the rest: rounding, curvature, the neighbouring triangles. Taps outside the map or on
+// empty pixels do not count; a receiver with no tap on any surface is lit.
 inline float shadow_lookup(__global const float *frame, __global const uint *depth, float3 p,
                            float3 ng, float bias, int pcf)
 {
@@ -60,14 +61,18 @@ inline float shadow_lookup(__global const float *frame, __global const uint *dep
     for (int dy = -pcf; dy <= pcf; ++dy)
         for (int dx = -pcf; dx <= pcf; ++dx) {
             const int u = x + dx, v = y + dy;
-            ++taps;
-            if (u < 0 || v < 0 || u >= f.res || v >= f.res) {
-                ++lit;
+            if (u < 0 || v < 0 || u >= f.res || v >= f.res)
                 continue;
-            }
+            const float occluder = as_float(depth[v * f.res + u]);
+            // an empty pixel (no surface at all along it) says nothing of this receiver: its
+            // plane, extrapolated there, has left the geometry. Counted lit, such taps leaked
+            // a sun behind a wall into the texels on the scene's silhouette (Cornell box).
+            if (isinf(occluder))
+                continue;
+            ++taps;
             const float2 off = (float2)((float)u + 0.5f - q.x, (float)v + 0.5f - q.y);
             const float z = q.z + dot(slope, off);
-            lit += (z - bias * f.s <= as_float(depth[v * f.res + u]));
+            lit += (z - bias * f.s <= occluder);
         }
-    return (float)lit / (float)taps;
+    return taps ? (float)lit / (float)taps : 1.0f; // nothing there at all: lit
 }

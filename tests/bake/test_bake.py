@@ -193,6 +193,24 @@ def test_tiny_and_huge_scenes_bake_alike(rt):
         assert np.abs(r.irradiance / pi - 1).max() < 1e-4  # no acne: every ray escapes
 
 
+def test_a_micrometre_cornell_box_bakes_as_the_metre_one(rt):
+    """Radiometry does not depend on scale (L is per area and solid angle): the Cornell box
+    at 1e-6 of its size bakes the same E, the emitter's own texels included (reported 70% low
+    at this scale once), with the same seeds, texels and rays."""
+    by_scale = []
+    for scale in (1.0, 1e-6):
+        scene = load_builtin("builtin:cornell")
+        for m in scene.meshes:
+            m.positions = m.positions * scale
+        by_scale.append(bake(rt, scene, BakeSettings(resolution=48, directions=32, bounces=1)))
+    a, b = by_scale
+    assert np.array_equal(a.samples.texel, b.samples.texel)
+    light = a.atlas.layout.mesh_ids[a.atlas.triangle.ravel()[a.samples.texel]] == 5
+    assert light.any()  # the emitter's own texels
+    np.testing.assert_allclose(b.irradiance, a.irradiance, rtol=1e-3,
+                               atol=1e-4 * a.irradiance.max())
+
+
 def test_bake_command_writes_every_output(tmp_path):
     import json
 

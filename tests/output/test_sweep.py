@@ -48,9 +48,10 @@ def test_sweep_of_the_shadow_method(tmp_path):
     # the Cornell light is ~10 lx on the floor: a leak of the sun's 50,000 would be a factor
     # 1000; what remains is the 64-direction bake's noise against the reference (a few %)
     assert rows[0]["rel_mean"] < 0.1, rows
-    # the map row really used the map: one shadow ray per texel fewer (the sun's), while
-    # its light is kept out but for the corner test_shadow_map.py marks as a known leak
-    assert rows[0]["rays"] > rows[1]["rays"]
+    # the map row really used the map (one shadow ray per texel fewer: the sun's) and keeps
+    # the sun out as well (it did not at the box's silhouette before empty map pixels were
+    # left out of the filter: tests/trace/test_shadow_map.py)
+    assert rows[0]["rays"] > rows[1]["rays"] and rows[1]["rel_mean"] < 0.1, rows
     bad = run_gi("sweep", "builtin:cornell", "--vary", "shadows=rays,stencil", "-o",
                  str(tmp_path / "x"), timeout=300)
     assert bad.returncode != 0 and "stencil" in bad.stderr

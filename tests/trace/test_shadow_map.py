@@ -148,10 +148,10 @@ def test_the_room_map_converges_to_its_rays(rt):
     assert errors[2] < errors[0] / 2, errors
 
 
-@pytest.mark.xfail(strict=True, reason="known leak: where the Cornell box's red wall meets its "
-                   "back wall, a sun grazing down behind the back wall lights ~0.5% of the "
-                   "texels through the map (the rays keep it out); found by the sweep test")
 def test_a_sun_behind_the_cornell_box_stays_out_of_the_map(rt):
+    """A 50 klx sun grazing down behind the back wall: where the red wall meets it, on the
+    scene's silhouette as the sun sees it, one PCF tap of nine fell on an empty map pixel
+    and counted as lit (5.5 klx in ~0.5% of the texels); empty pixels now do not count."""
     from gi.scene.file import load_scene
 
     scene = load_scene("builtin:cornell")
