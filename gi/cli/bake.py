@@ -131,13 +131,17 @@ def bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> N
         info(f"{out.resolve()} is up to date: the scene and settings are unchanged, nothing "
              "to do")
         return
+    progress = Progress(args.quiet, args.log)
     with writing_bake(out) as folder:  # whole or not at all, one bake at a time
         result = _bake_by_mode(args, rt, scene, settings, plan, client,
-                               StageCache(out / ".gi-cache"))
+                               StageCache(out / ".gi-cache"), progress)
         result.key = key
+        progress.close()
         _say_how_it_went(result, settings)
         t_probes = time.perf_counter()
-        probes = bake_probes(rt, result, earlier.earlier_probes()) if plan.probes else None
+        probes = bake_probes(rt, result, earlier.earlier_probes(), progress=progress) \
+            if plan.probes else None
+        progress.close()
         extra = {"load": load_s}
         if probes is not None:
             folder.write_probes(probes)
@@ -159,10 +163,9 @@ def bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> N
 
 
 def _bake_by_mode(args: argparse.Namespace, rt, scene: Scene, settings, plan, client,
-                  cache: StageCache) -> BakeResult:
+                  cache: StageCache, progress: Progress) -> BakeResult:
     """A bake by the mode the flags ask for: to a target error, in a time budget, or plain
     (on a Dask cluster when `client` is given)."""
-    progress = Progress(args.quiet)
     if args.target_error is not None:
         return bake_to_target(rt, scene, settings, args.target_error, plan, cache, progress)
     if args.time_budget is not None:
@@ -226,9 +229,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             args.reference).is_dir():
         raise SettingError("reference", args.reference, "use auto, analytic, converged or the "
                            "folder of an earlier gi-bake bake")
+    progress = Progress(args.quiet, args.log)
     rows, reference = sweep(get_runtime(args.device), args.scene,
-                            lambda: load_scene(args.scene, allow_outside(args)), base, vary, args.reference,
-                            Progress(args.quiet), StageCache(Path(args.output) / ".gi-cache"))
+                            lambda: load_scene(args.scene, allow_outside(args)), base, vary,
+                            args.reference, progress, StageCache(Path(args.output) / ".gi-cache"))
+    progress.close()
     print(table(rows))
     files = write_sweep(Path(args.output), args.scene, rows, reference)
     info(f"reference: {reference}; wrote {', '.join(str(f) for f in files)}")

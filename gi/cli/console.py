@@ -3,8 +3,11 @@ output that scripts read)."""
 
 from __future__ import annotations
 
+import json
 import sys
 import time
+
+from tqdm import tqdm
 
 
 def warn(msg: str) -> None:
@@ -17,18 +20,59 @@ def info(msg: str, quiet: bool = False) -> None:
 
 
 class Progress:
-    """A one-line progress bar on stderr for passes that take more than a moment."""
+    """Progress of the passes that take more than a moment, on stderr.
 
-    def __init__(self, quiet: bool):
-        self.quiet, self.start, self.last = quiet or not sys.stderr.isatty(), time.time(), ""
+    On a terminal, a tqdm bar a pass (done/total, elapsed, rate, ETA from the rate so far); on
+    anything else one line when a pass ends; `log="json"`: one JSON object a line (pass, done,
+    total, elapsed and ETA in seconds) for scripts and CI, at most two a second a pass and the
+    last. Passes run one after another: a new pass name ends the one before."""
+
+    def __init__(self, quiet: bool, log: str = "text"):
+        self.quiet, self.log = quiet, log
+        self.tty = sys.stderr.isatty()
+        self.current: str | None = None
+        self.bar = None
+        self.started = 0.0
+        self.last_json = 0.0
+        self.done = self.total = 0
 
     def __call__(self, what: str, done: int, total: int) -> None:
         if self.quiet:
             return
-        width = 30
-        filled = int(width * done / max(total, 1))
-        line = f"\r{what:7s} [{'#' * filled}{'.' * (width - filled)}] {done}/{total}"
-        if line != self.last:
-            sys.stderr.write(line + ("\n" if done >= total and what != "bounce" else ""))
-            sys.stderr.flush()
-            self.last = line
+        if what != self.current:
+            self.close()
+            self.current, self.started = what, time.perf_counter()
+            self.last_json = self.started  # the first line half a second in
+            if self.tty and self.log == "text":
+                self.bar = tqdm(total=total, desc=f"{what:7s}", file=sys.stderr, leave=True,
+                                dynamic_ncols=True, mininterval=0.2)
+        self.done, self.total = done, max(total, done)
+        if self.bar is not None:
+            self.bar.total = self.total
+            self.bar.n = done
+            self.bar.refresh()
+        elif self.log == "json":
+            now = time.perf_counter()
+            if now - self.last_json >= 0.5:  # and the last, when the pass ends (close)
+                self.last_json = now
+                self._json()
+
+    def _json(self) -> None:
+        elapsed = time.perf_counter() - self.started
+        eta = elapsed * (self.total - self.done) / self.done if self.done else None
+        print(json.dumps({"pass": self.current, "done": self.done, "total": self.total,
+                          "elapsed_s": round(elapsed, 3),
+                          "eta_s": None if eta is None else round(eta, 3)}), file=sys.stderr)
+
+    def close(self) -> None:
+        """End the pass in progress (its bar, or its one line off a terminal)."""
+        if self.current is None:
+            return
+        if self.bar is not None:
+            self.bar.close()
+        elif self.log == "json":
+            self._json()
+        else:
+            elapsed = time.perf_counter() - self.started
+            print(f"{self.current}: {self.done}/{self.total} in {elapsed:.1f} s", file=sys.stderr)
+        self.current, self.bar = None, None

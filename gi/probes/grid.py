@@ -113,9 +113,11 @@ def probe_keys(base: str, positions: np.ndarray, size: int, lmax: int) -> list[s
 
 def bake_probes(rt: Runtime, result: BakeResult, earlier: ProbeSet | None = None,
                 size: int = 128, lmax: int = PROBE_LMAX,
-                grid_shape: tuple[int, int, int] | None = None) -> ProbeSet | None:
+                grid_shape: tuple[int, int, int] | None = None,
+                progress=None) -> ProbeSet | None:
     """Probes for a finished bake: a grid when the scene has dynamic meshes, plus the scene's
-    requested positions; unchanged probes of an `earlier` bake are reused."""
+    requested positions; unchanged probes of an `earlier` bake are reused. `progress(what,
+    done, total)` hears of each batch captured."""
     scene = result.scene
     grid = None
     positions = [np.zeros((0, 3))]
@@ -132,19 +134,25 @@ def bake_probes(rt: Runtime, result: BakeResult, earlier: ProbeSet | None = None
     capturer = Capturer(rt, result.bvh, result.atlas.layout.uv, result.two_sided,
                         result.image(result.radiance, rt), scene.environment, size, lmax)
     keys = probe_keys(scene_key(scene, result.settings), positions, size, lmax)
-    return update_probes(capturer, positions, keys, probe_cache(earlier), grid)
+    return update_probes(capturer, positions, keys, probe_cache(earlier), grid, progress)
+
+
+CAPTURE_BATCH = 16  # probes captured a launch, so progress can be shown
 
 
 def update_probes(capturer, positions: np.ndarray, keys: list[str],
-                  cache: dict[str, tuple[np.ndarray, bool]], grid: ProbeGrid | None = None
-                  ) -> ProbeSet:
+                  cache: dict[str, tuple[np.ndarray, bool]], grid: ProbeGrid | None = None,
+                  progress=None) -> ProbeSet:
     """Capture the probes whose keys are not in `cache` (key -> (coeffs, inside))."""
     positions = np.asarray(positions, float).reshape(-1, 3)
     stale = [i for i, k in enumerate(keys) if k not in cache]
-    if stale:
-        cap = capturer.capture(positions[stale])
-        for n, i in enumerate(stale):
+    for first in range(0, len(stale), CAPTURE_BATCH):
+        batch = stale[first:first + CAPTURE_BATCH]
+        cap = capturer.capture(positions[batch])
+        for n, i in enumerate(batch):
             cache[keys[i]] = (cap.coeffs[n], bool(cap.backface_fraction[n] > INSIDE_FRACTION))
+        if progress:
+            progress("probes", first + len(batch), len(stale))
     coeffs = np.stack([cache[k][0] for k in keys]) if keys else np.zeros((0, 1, 3))
     inside = np.array([cache[k][1] for k in keys], bool)
     return ProbeSet(positions, coeffs, inside, list(keys), capturer.lmax, grid, stale)

@@ -12,6 +12,9 @@
     positions = [[1.0, 1.2, 0.5]]
     [dynamic]
     meshes = ["vase"]                  # node/mesh names lit by SH probes instead of lightmaps
+    [camera]                           # the preview's and gi-view's camera (else the glTF's)
+    eye = [5.6, 1.9, 0.4]
+    target = [2.0, 0.6, 3.6]
     [bake]                             # defaults for the bake; CLI flags override them
     texel_density = 20                 # texels per metre
     directions = 256
@@ -49,6 +52,7 @@ SECTIONS = {  # every key a scene file may hold, by section
     "sun": {"direction", "elevation", "azimuth", "irradiance", "color"},
     "probes": {"positions"},
     "dynamic": {"meshes"},
+    "camera": {"eye", "target"},
     "bake": set(BAKE_KEYS),
 }
 MAX_PROBES = 10_000
@@ -112,6 +116,15 @@ def load_toml(path: Path, allow_outside: bool = False, _including: tuple = ()) -
         scene.environment = _environment(doc["environment"], path, allow_outside)
     if "sun" in doc:
         scene.lights.append(_sun(doc["sun"], path))
+    if "camera" in doc:
+        cam = doc["camera"]
+        if set(cam) != {"eye", "target"}:
+            raise GiError(f"{path}: [camera] needs eye = [x, y, z] and target = [x, y, z]")
+        eye, target = _vec3(cam["eye"], "camera.eye", path), _vec3(cam["target"],
+                                                                    "camera.target", path)
+        if np.allclose(eye, target):
+            raise GiError(f"{path}: camera.eye and camera.target must differ")
+        scene.camera = (eye, target)
     if "positions" in doc.get("probes", {}):
         scene.probes = _probes(doc["probes"]["positions"], path)
     names = doc.get("dynamic", {}).get("meshes", [])

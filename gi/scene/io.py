@@ -218,7 +218,41 @@ def _load_gltf(path: Path) -> Scene:
     if all(m.material != default_material for m in meshes):
         materials.pop()  # the glTF default material only where a primitive has none
     lights = _gltf_lights(tree, tm, node_names)
-    return Scene(path.stem, meshes, materials, lights, warnings=warnings)
+    return Scene(path.stem, meshes, materials, lights, warnings=warnings,
+                 camera=_gltf_camera(tree))
+
+
+def _node_matrix(node: dict) -> np.ndarray:
+    """A glTF node's local transform: its `matrix` (column-major), else T * R * S."""
+    if "matrix" in node:
+        return np.asarray(node["matrix"], float).reshape(4, 4).T
+    x, y, z, w = np.asarray(node.get("rotation", [0, 0, 0, 1]), float)
+    r = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                  [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                  [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    m = np.eye(4)
+    m[:3, :3], m[:3, 3] = r * np.asarray(node.get("scale", [1, 1, 1]), float), \
+        node.get("translation", [0, 0, 0])
+    return m
+
+
+def _gltf_camera(tree: dict) -> tuple | None:
+    """(eye, target) of the first node with a camera: its origin, looking down its -Z (trimesh
+    keeps no graph frame for camera nodes, so the node chain is composed here)."""
+    nodes = tree.get("nodes", [])
+    parent = {c: i for i, n in enumerate(nodes) if isinstance(n, dict)
+              for c in n.get("children", [])}
+    for i, node in enumerate(nodes):
+        if isinstance(node, dict) and "camera" in node:
+            transform, k, seen = np.eye(4), i, set()
+            while k is not None and k not in seen:  # up to the root (a cycle is broken)
+                seen.add(k)
+                transform = _node_matrix(nodes[k]) @ transform
+                k = parent.get(k)
+            eye, forward = transform[:3, 3], transform[:3, :3] @ np.array([0.0, 0.0, -1.0])
+            ok = np.all(np.isfinite(forward)) and np.linalg.norm(forward) > 0
+            return (eye.copy(), eye + forward / np.linalg.norm(forward)) if ok else None
+    return None
 
 
 def _world_mesh(geom, transform: np.ndarray, name: str, material: int,

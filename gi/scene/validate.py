@@ -36,6 +36,8 @@ def check_scene(scene: Scene) -> Scene:
     for light in scene.lights:
         _check_light(light)
     _check_environment(scene.environment)
+    if scene.camera is not None and not np.isfinite(np.asarray(scene.camera, float)).all():
+        raise GiError("the camera's eye and target must be finite")
     if not np.isfinite(np.asarray(scene.probes, float)).all():
         raise GiError("probe positions must be finite")
     return scene

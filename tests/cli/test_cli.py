@@ -12,7 +12,7 @@ from gi.envmap.layout import Layout, image_to_texels, texels_to_image
 from gi.envmap.load import sky
 from gi.sh.project import project_f64
 
-from gi_cli import run_entry, run_gi
+from gi_cli import run_entry, run_gi, run_gi_all
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -177,3 +177,19 @@ def test_device_option_before_or_after_the_subcommand():
         assert r.returncode == 0 and "using " in r.stdout
     r = run_gi("devices", "--device", "no-such-device")
     assert r.returncode == 1 and "no OpenCL device matches" in r.stderr
+
+
+def test_progress_off_a_terminal_and_as_json_lines(tmp_path):
+    """Off a terminal each pass says one line when it ends; --log json gives scripts one JSON
+    object a line with the pass, done/total, elapsed and ETA."""
+    base = ["bake", "builtin:cornell", "--resolution", 48, "--directions", 8, "--bounces", 2]
+    text, js = run_gi_all([base + ["-o", tmp_path / "a"], base + ["-o", tmp_path / "b",
+                                                                  "--log", "json"]])
+    assert text.returncode == 0 and js.returncode == 0, (text.stderr, js.stderr)
+    passes = [line.split(":")[0] for line in text.stderr.splitlines() if " in " in line
+              and "/" in line and not line.startswith("baked")]
+    assert passes[:2] == ["trace", "bounce"], text.stderr
+    events = [json.loads(line) for line in js.stderr.splitlines() if line.startswith("{")]
+    assert {e["pass"] for e in events} >= {"trace", "bounce"}
+    last = [e for e in events if e["pass"] == "trace"][-1]
+    assert last["done"] == last["total"] > 0 and last["elapsed_s"] >= 0 and last["eta_s"] == 0

@@ -256,3 +256,22 @@ def test_the_gltf_default_material_only_where_a_primitive_has_none(tmp_path):
     g.node(name="bare", mesh=g.mesh([g.primitive(pos, faces, normals, uv)]))
     path.write_text(g.gltf())
     assert [m.name for m in load_scene(path).materials] == ["tiles", "default"]
+
+
+def test_a_gltf_camera_and_a_scene_file_camera_frame_the_preview(tmp_path):
+    g = GltfBuilder()
+    pos, faces, normals, uv = quad()
+    g.node(name="floor", mesh=g.mesh([g.primitive(pos, faces, normals, uv)]))
+    g.tree["cameras"] = [{"type": "perspective", "perspective": {"yfov": 0.8, "znear": 0.1}}]
+    c = math.cos(math.pi / 8)  # turned -45 degrees about X: looking down and ahead (-Z)
+    g.node(name="cam", translation=[0, 2, 3], rotation=[-math.sin(math.pi / 8), 0, 0, c],
+           camera=0)
+    path = tmp_path / "cam.gltf"
+    path.write_text(g.gltf())
+    eye, target = load_scene(path).view()
+    np.testing.assert_allclose(eye, [0, 2, 3], atol=1e-9)
+    np.testing.assert_allclose(target - eye, [0, -math.sqrt(0.5), -math.sqrt(0.5)], atol=1e-9)
+    toml = tmp_path / "s.toml"
+    toml.write_text('scene = "cam.gltf"\n[camera]\neye = [1, 1, 1]\ntarget = [0, 0, 0]\n')
+    eye, target = load_scene(toml).view()
+    assert eye.tolist() == [1, 1, 1] and target.tolist() == [0, 0, 0]
