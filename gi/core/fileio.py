@@ -139,9 +139,11 @@ def read_image_channels(path: str | os.PathLike, channels: int) -> np.ndarray:
 
 
 def write_exr(path: str | os.PathLike, pixels: np.ndarray,
-              channel_names: list[str] | None = None, finite: bool = True) -> None:
+              channel_names: list[str] | None = None, finite: bool = True,
+              metadata: dict[str, str] | None = None) -> None:
     """Write an H×W×C float32 array as a float EXR, atomically. `finite`: refuse NaN and Inf
-    (every output of gi; only a test that makes bad input on purpose says False)."""
+    (every output of gi; only a test that makes bad input on purpose says False). `metadata`:
+    string attributes of the header (what the pixels are, in which units)."""
     oiio = _oiio()
     pixels = np.ascontiguousarray(pixels, dtype=np.float32)
     if finite and not np.isfinite(pixels).all():
@@ -154,6 +156,8 @@ def write_exr(path: str | os.PathLike, pixels: np.ndarray,
     spec = oiio.ImageSpec(w, h, c, oiio.FLOAT)
     if channel_names is not None:
         spec.channelnames = tuple(channel_names)
+    for key, value in (metadata or {}).items():
+        spec.attribute(key, str(value))
     with atomic_path(path) as tmp:
         out = oiio.ImageOutput.create(str(tmp))
         if out is None or not out.open(str(tmp), spec):

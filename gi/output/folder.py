@@ -47,6 +47,16 @@ OUTPUTS = tuple(f"{name}.exr" for name in IMAGES[:4]) + GLBS + (
     "texels.npz", "report.json", "preview.png")
 
 
+# what each image holds, in its EXR header (docs/conventions.md has the units)
+QUANTITIES = {
+    "lightmap": "irradiance E, linear RGB (W/m^2; lux for photometric lights)",
+    "direct": "irradiance E of the direct light alone (no bounce), linear RGB",
+    "radiance": "outgoing radiance Le + albedo E / pi, linear RGB",
+    "error": "relative standard error of E's luminance (1 sigma, calibrated)",
+    "albedo": "diffuse albedo, linear RGB", "emission": "emitted radiance Le, linear RGB",
+    "chart": "chart index per texel (-1: no texel)",
+    "alm_rgba": "A_lm table over normals (paper eq. 9), RGBA-packed",
+}
 # what a bake writes, beside OUTPUTS: the rest of a bake folder's own files
 OWNED = set(OUTPUTS) | {f"{n}.exr" for n in IMAGES} | {"dynamic.npz", "probes.json",
                                                        "probes_threejs.json"}
@@ -193,10 +203,13 @@ class BakeFolder:
 
     # --- writing ----------------------------------------------------------------------------
 
-    def write_image(self, name: str, pixels: np.ndarray) -> Path:
+    def write_image(self, name: str, pixels: np.ndarray,
+                    metadata: dict[str, str] | None = None) -> Path:
+        """One of IMAGES, its header saying what it holds (QUANTITIES) and `metadata`."""
         if name not in IMAGES:
             raise ValueError(f"not a bake image: {name}")
-        write_exr(self.file(f"{name}.exr"), pixels)
+        write_exr(self.file(f"{name}.exr"), pixels,
+                  metadata={"gi:quantity": QUANTITIES[name], **(metadata or {})})
         return self.file(f"{name}.exr")
 
     def write_glb(self, name: str, data: bytes) -> Path:

@@ -8,6 +8,8 @@ settings ask.
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import shlex
 import subprocess
 import sys
@@ -216,7 +218,9 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFo
              "error": result.image(relative_error(result), rt), "albedo": images["albedo"],
              "emission": images["emission"], "chart": chart.astype(np.float32),
              "alm_rgba": pack_rgba(alm_table_analytic(rt, ALM_SIZE, PROBE_LMAX), ALM_SIZE)}
-    written = [folder.write_image(name, img) for name, img in files.items()]
+    about = {"gi:version": __version__, "gi:scene": result.scene.name,
+             "gi:settings": json.dumps(dataclasses.asdict(result.settings), default=str)}
+    written = [folder.write_image(name, img, about) for name, img in files.items()]
     exposure = exposure_for(result.radiance)
     radiance8 = tonemap(radiance, exposure)
     layout = result.atlas.layout

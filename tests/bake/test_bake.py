@@ -228,6 +228,11 @@ def test_bake_command_writes_every_output(tmp_path):
     from gi.core.fileio import read_image
 
     assert np.all(np.isfinite(read_image(out / "lightmap.exr")))
+    import OpenImageIO as oiio  # the EXR header says what the pixels are and how they were made
+
+    header = oiio.ImageInput.open(str(out / "lightmap.exr")).spec()
+    assert header.getattribute("gi:quantity").startswith("irradiance E")
+    assert json.loads(header.getattribute("gi:settings"))["directions"] == 16
     # the .glb variants load back through gi's own glTF reader, lightmap UVs included
     from gi.scene.file import load_scene
 
