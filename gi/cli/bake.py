@@ -63,9 +63,7 @@ def cmd_bake(args: argparse.Namespace) -> int:
     if distributed and (args.target_error is not None or args.time_budget is not None):
         raise GiError("--target-error and --time-budget run on one device for now: drop "
                       "--cluster/--workers")
-    out = Path(args.output) if args.output else Path(f"{folder_names([args.scene])[0]}-bake")
-    if not args.output:
-        info(f"no -o given: baking into {out.resolve()}")
+    out = output_folder(args, args.scene, "bake")
     if not distributed:
         bake_scene(args, args.scene, out)
         return 0
@@ -96,6 +94,16 @@ def cmd_batch(args: argparse.Namespace) -> int:
          f"{root.resolve()}" + (f"; failed: {', '.join(s for s, _ in failed)}" if failed
                                 else ""))
     return 1 if failed else 0
+
+
+def output_folder(args: argparse.Namespace, spec: str, kind: str) -> Path:
+    """-o, else SCENE-KIND beside the current folder, said aloud: nothing lands in the
+    current folder under a name the user did not see."""
+    if args.output:
+        return Path(args.output)
+    out = Path(f"{folder_names([spec])[0]}-{kind}")
+    info(f"no -o given: writing into {out.resolve()}")
+    return out
 
 
 def folder_names(specs: list[str]) -> list[str]:
@@ -222,6 +230,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
+    out = output_folder(args, args.scene, "sweep")
     vary = parse_vary(args.vary or [])
     scene = load(args.scene, args)
     base = bake_settings(args, scene)
@@ -232,10 +241,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     progress = Progress(args.quiet, args.log)
     rows, reference = sweep(get_runtime(args.device), args.scene,
                             lambda: load_scene(args.scene, allow_outside(args)), base, vary,
-                            args.reference, progress, StageCache(Path(args.output) / ".gi-cache"))
+                            args.reference, progress, StageCache(out / ".gi-cache"))
     progress.close()
     print(table(rows))
-    files = write_sweep(Path(args.output), args.scene, rows, reference)
+    files = write_sweep(out, args.scene, rows, reference)
     info(f"reference: {reference}; wrote {', '.join(str(f) for f in files)}")
     return 0
 
@@ -275,7 +284,8 @@ def add_commands(sub) -> None:
     p.add_argument("--reference", default="auto", metavar="auto|analytic|converged|DIR",
                    help="the closed form of a built-in (auto when it has one), else a "
                         "converged bake (cached in DIR/.gi-cache), or an earlier bake's folder")
-    p.add_argument("-o", "--output", default="sweep", help="output folder")
+    p.add_argument("-o", "--output", default=None,
+                   help="output folder (default: SCENE-sweep, named after the scene)")
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("demo", help="bake the embedded default scene (the Cornell box)")

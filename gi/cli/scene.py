@@ -4,12 +4,11 @@ position/normal atlases, paper §6.1)."""
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from gi.atlas.raster import build_atlases
 from gi.atlas.report import atlas_record, scene_summary, write_atlas_json, write_atlas_outputs
 from gi.atlas.seams import find_seams
-from gi.cli.bake import load
+from gi.cli.bake import load, output_folder
 from gi.cli.console import info, warn
 from gi.cli.options import add_atlas_options, allow_outside, uv_settings
 from gi.core.runtime import get_runtime
@@ -27,7 +26,7 @@ def cmd_atlas(args: argparse.Namespace) -> int:
     scene = load(args.scene, args)
     settings = uv_settings(args, scene)
     rt = get_runtime(args.device)
-    out = Path(args.output)
+    out = output_folder(args, args.scene, "atlas")
     atlases = build_atlases(rt, scene, settings)
     records = []
     for i, atlas in enumerate(atlases):
@@ -58,5 +57,6 @@ def add_commands(sub) -> None:
 
     p = sub.add_parser("atlas", help="lightmap UVs and the position/normal/... atlases")
     add_atlas_options(p)
-    p.add_argument("-o", "--output", default="atlas", help="output folder")
+    p.add_argument("-o", "--output", default=None,
+                   help="output folder (default: SCENE-atlas, named after the scene)")
     p.set_defaults(func=cmd_atlas)

@@ -193,3 +193,17 @@ def test_progress_off_a_terminal_and_as_json_lines(tmp_path):
     assert {e["pass"] for e in events} >= {"trace", "bounce"}
     last = [e for e in events if e["pass"] == "trace"][-1]
     assert last["done"] == last["total"] > 0 and last["elapsed_s"] >= 0 and last["eta_s"] == 0
+
+
+def test_nothing_lands_in_the_current_folder_unannounced(tmp_path):
+    """A bake without -o writes SCENE-bake and says so; `sh` without -o writes nothing."""
+    layout = Layout("equirect", 8)
+    write_exr(tmp_path / "sky.exr", texels_to_image(sky(layout).texels, layout))
+    bake, sh = run_gi_all([["bake", "builtin:cornell", "--resolution", 32, "--directions", 4,
+                            "--bounces", 0, "--quiet"], ["sh", tmp_path / "sky.exr"]],
+                          cwd=tmp_path)
+    assert bake.returncode == 0 and sh.returncode == 0, (bake.stderr, sh.stderr)
+    assert f"no -o given: writing into {tmp_path / 'cornell-bake'}" in bake.stderr
+    assert sorted(p.name for p in tmp_path.iterdir() if not p.name.startswith(".")) == [
+        "cornell-bake", "sky.exr"]
+    assert "nothing written" in sh.stderr
