@@ -12,6 +12,12 @@
     positions = [[1.0, 1.2, 0.5]]
     [dynamic]
     meshes = ["vase"]                  # node/mesh names lit by SH probes instead of lightmaps
+    [[lights]]                         # any number: point/spot in candela, directional in lux
+    type = "spot"                      # KHR_lights_punctual's fields; cones in degrees
+    position = [2.0, 2.5, 1.0]
+    direction = [0, -1, 0]
+    intensity = 800
+    outer_cone = 40
     [camera]                           # the preview's and gi-view's camera (else the glTF's)
     eye = [5.6, 1.9, 0.4]
     target = [2.0, 0.6, 3.6]
@@ -55,6 +61,8 @@ SECTIONS = {  # every key a scene file may hold, by section
     "camera": {"eye", "target"},
     "bake": set(BAKE_KEYS),
 }
+LIGHT_KEYS = {"type", "position", "direction", "color", "intensity", "inner_cone",
+              "outer_cone", "range", "name"}  # [[lights]]: KHR_lights_punctual's fields
 MAX_PROBES = 10_000
 
 
@@ -116,6 +124,7 @@ def load_toml(path: Path, allow_outside: bool = False, _including: tuple = ()) -
         scene.environment = _environment(doc["environment"], path, allow_outside)
     if "sun" in doc:
         scene.lights.append(_sun(doc["sun"], path))
+    scene.lights += [_light(spec, n, path) for n, spec in enumerate(doc.get("lights", []), 1)]
     if "camera" in doc:
         cam = doc["camera"]
         if set(cam) != {"eye", "target"}:
@@ -148,9 +157,13 @@ def _check_keys(doc: dict, path: Path) -> None:
     for key, value in doc.items():
         if key == "scene":
             continue
+        if key == "lights":
+            _check_lights(value, path)
+            continue
         if key not in SECTIONS:
-            raise GiError(f"{path}: unknown key {key!r}{_suggest(key, {'scene', *SECTIONS})} "
-                          f"(known: {', '.join(sorted({'scene', *SECTIONS}))})")
+            known = {"scene", "lights", *SECTIONS}
+            raise GiError(f"{path}: unknown key {key!r}{_suggest(key, known)} "
+                          f"(known: {', '.join(sorted(known))})")
         if not isinstance(value, dict):
             raise GiError(f"{path}: {key} must be a table ([{key}]), not a "
                           f"{type(value).__name__}")
@@ -159,6 +172,40 @@ def _check_keys(doc: dict, path: Path) -> None:
                 raise GiError(f"{path}: unknown key {key}.{name}"
                               f"{_suggest(name, SECTIONS[key])} (known: "
                               f"{', '.join(sorted(SECTIONS[key]))})")
+
+
+def _check_lights(value, path: Path) -> None:
+    if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+        raise GiError(f"{path}: lights must be tables: [[lights]] type = \"point\" ...")
+    for n, light in enumerate(value, 1):
+        for name in light:
+            if name not in LIGHT_KEYS:
+                raise GiError(f"{path}: unknown key lights[{n}].{name}"
+                              f"{_suggest(name, LIGHT_KEYS)} (known: "
+                              f"{', '.join(sorted(LIGHT_KEYS))})")
+
+
+def _light(spec: dict, n: int, path: Path) -> Light:
+    """A [[lights]] table as KHR_lights_punctual has it: candela for point and spot, lux
+    for directional; cone angles in degrees; `direction` the way the light travels."""
+    what = f"lights[{n}]"
+    kind = spec.get("type")
+    if kind not in ("point", "spot", "directional"):
+        raise GiError(f"{path}: {what}.type must be \"point\", \"spot\" or \"directional\"")
+    position = _vec3(spec.get("position", [0, 0, 0]), f"{what}.position", path)
+    direction = _vec3(spec.get("direction", [0, -1, 0]), f"{what}.direction", path)
+    if kind != "point" and np.linalg.norm(direction) == 0:
+        raise GiError(f"{path}: {what}.direction must not be zero")
+    if kind != "directional" and "position" not in spec:
+        raise GiError(f"{path}: {what} ({kind}) needs position = [x, y, z]")
+    light_range = spec.get("range")
+    return Light(kind, _vec3(spec.get("color", [1, 1, 1]), f"{what}.color", path),
+                 _number(spec.get("intensity", 1.0), f"{what}.intensity", path), position,
+                 direction / max(np.linalg.norm(direction), 1e-300),
+                 str(spec.get("name", f"light {n}")),
+                 None if light_range is None else _number(light_range, f"{what}.range", path),
+                 np.radians(_number(spec.get("inner_cone", 0.0), f"{what}.inner_cone", path)),
+                 np.radians(_number(spec.get("outer_cone", 45.0), f"{what}.outer_cone", path)))
 
 
 def _suggest(word: str, known) -> str:

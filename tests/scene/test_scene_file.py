@@ -85,3 +85,23 @@ def test_scene_file_errors_are_one_line(tmp_path, text, words):
     with pytest.raises(GiError) as err:
         load_scene(_write(tmp_path, text))
     assert words in str(err.value) and "\n" not in str(err.value)
+
+
+def test_lights_in_the_scene_file(tmp_path):
+    scene = load_scene(_write(tmp_path, 'scene = "builtin:plane-sky?light=sky"\n'
+                              '[[lights]]\ntype = "spot"\nposition = [0, 2, 0]\n'
+                              'direction = [0, -1, 0]\nintensity = 80\ninner_cone = 10\n'
+                              'outer_cone = 30\n[[lights]]\ntype = "point"\n'
+                              'position = [1, 1, 1]\ncolor = [1, 0.5, 0.25]\n'))
+    spot, point = scene.lights[-2:]
+    assert spot.kind == "spot" and spot.intensity == 80
+    assert np.isclose(spot.outer_cone, np.radians(30)) and np.allclose(spot.direction, [0, -1, 0])
+    assert point.kind == "point" and np.allclose(point.color, [1, 0.5, 0.25])
+    for text, words in (('[[lights]]\ntype = "area"\n', "type must be"),
+                        ('[[lights]]\ntype = "point"\n', "needs position"),
+                        ('[[lights]]\ntype = "point"\nposition = [0, 1, 0]\nintesity = 3\n',
+                         "did you mean 'intensity'"),
+                        ('[[lights]]\ntype = "spot"\nposition = [0, 1, 0]\ninner_cone = 50\n'
+                         'outer_cone = 40\n', "inner cone")):
+        with pytest.raises(GiError, match=words):
+            load_scene(_write(tmp_path, 'scene = "builtin:cornell"\n' + text))
