@@ -237,6 +237,9 @@ def _refinable_settings(settings: BakeSettings) -> None:
                            "a target error or a time budget refines with rays: use rays")
 
 
+MAX_BUDGET_S = 7 * 24 * 3600.0  # a week: beyond, a budget is no budget (and inf is not one)
+
+
 def first_settings(settings: BakeSettings, target: float | None = None) -> BakeSettings:
     """The first bake's settings: bounces to `auto`, their truncation (bias the estimate
     cannot see) kept to a tenth of the target."""
@@ -285,8 +288,9 @@ def bake_in_budget(rt: Runtime, scene: Scene, settings: BakeSettings, seconds: f
                    plan: Plan | None = None, cache: StageCache | None = None,
                    progress: Progress | None = None) -> BakeResult:
     """The lowest estimated error this device reaches in `seconds` (first bake included)."""
-    if not seconds > 0:
-        raise SettingError("time_budget", seconds, "a number of seconds > 0")
+    if not 0 < seconds < MAX_BUDGET_S:
+        raise SettingError("time_budget", seconds,
+                           f"a number of seconds > 0 and below {MAX_BUDGET_S:g}")
     _refinable_settings(settings)
     t0 = time.perf_counter()
     result = bake(rt, scene, first_settings(settings), plan=_auto_bounces(plan), cache=cache,

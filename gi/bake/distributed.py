@@ -177,6 +177,8 @@ def dask_client(address: str | None = None, workers: int | None = None,
     except ImportError:
         raise GiError("distributed bakes need dask.distributed: pip install distributed") \
             from None
+    if not 0 < timeout < 86400:  # also NaN
+        raise SettingError("connect_timeout", timeout, "seconds, above 0 and below a day")
     cluster = None
     try:
         if address:

@@ -77,6 +77,7 @@ FLAGS = {
     "ShadowMapSettings.resolution": "--shadow-map-resolution",
     "ShadowMapSettings.bias": "--shadow-bias", "ShadowMapSettings.pcf": "--shadow-pcf",
     "target_error": "--target-error", "time_budget": "--time-budget", "workers": "--workers",
+    "connect_timeout": "--connect-timeout",
     "show": "--show", "screenshot": "--screenshot", "size": "--size", "reference": "--reference",
     "vary": "--vary", "lmax": "--lmax", "alm_size": "--alm-size",
 }

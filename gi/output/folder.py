@@ -36,8 +36,8 @@ from pathlib import Path
 import numpy as np
 
 from gi.core.errors import GiError
-from gi.core.fileio import (read_image, read_image_channels, write_bytes_atomic, write_exr,
-                            write_json_atomic, write_png)
+from gi.core.fileio import (read_image, read_image_channels, umask, write_bytes_atomic,
+                            write_exr, write_json_atomic, write_png)
 from gi.probes.grid import ProbeSet, probes_from_json, probes_to_json, probes_to_threejs
 
 IMAGES = ("lightmap", "direct", "radiance", "error", "albedo", "emission", "chart", "alm_rgba")
@@ -267,16 +267,15 @@ def writing_bake(out: str | Path) -> Iterator[BakeFolder]:
     out = Path(out).absolute()
     _check_target(out)
     with _locked(out):
-        for stale in out.parent.glob(f".{out.name}.new-*"):  # from a killed bake
+        for stale in [*out.parent.glob(f".{out.name}.new-*"),
+                      *out.parent.glob(f".{out.name}.old-*")]:  # left by a killed bake
             shutil.rmtree(stale, ignore_errors=True)
         try:
             staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
         except OSError as err:
             raise GiError(f"{out}: cannot write there ({err.strerror})") from None
         try:
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(staging, 0o777 & ~umask)  # mkdtemp makes 0700
+            os.chmod(staging, 0o777 & ~umask())  # mkdtemp makes 0700
             yield BakeFolder(staging)
             _swap_in(staging, out)
         finally:

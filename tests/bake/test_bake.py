@@ -273,6 +273,10 @@ def test_bake_bad_input_is_one_line(tmp_path):
              (["builtin:cornell", "--resolution", "64", "--max-rays", "1000"],
               "would cast"),
              (["builtin:cornell", "--target-error", "0"], "--target-error 0"),
+             (["builtin:cornell", "--time-budget", "inf"], "--time-budget inf"),
+             (["builtin:cornell", "--shadows", "map", "--shadow-bias", "nan"], "--shadow-bias"),
+             (["builtin:cornell", "--cluster", "tcp://127.0.0.1:9", "--connect-timeout", "nan"],
+              "--connect-timeout"),
              (["missing.glb"], "no such file")]
     runs = run_gi_all([["bake", *args, "-o", tmp_path / f"o{k}"]
                        for k, (args, _) in enumerate(cases)], timeout=120)

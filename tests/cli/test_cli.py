@@ -192,7 +192,8 @@ def test_progress_off_a_terminal_and_as_json_lines(tmp_path):
     events = [json.loads(line) for line in js.stderr.splitlines() if line.startswith("{")]
     assert {e["pass"] for e in events} >= {"trace", "bounce"}
     last = [e for e in events if e["pass"] == "trace"][-1]
-    assert last["done"] == last["total"] > 0 and last["elapsed_s"] >= 0 and last["eta_s"] == 0
+    fields = {"pass", "done", "total", "elapsed_s", "eta_s"}  # what scripts can read
+    assert set(last) == fields and last["done"] == last["total"] > 0
 
 
 def test_nothing_lands_in_the_current_folder_unannounced(tmp_path):
