@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from gi.core.errors import GiError
+from gi.core.limits import MAX_RADIANCE
 from gi.envmap.layout import Layout, direction_to_texel, directions, equirect_directions
 from gi.envmap.load import load_envmap
 from gi.scene.model import Environment
@@ -26,6 +28,11 @@ def environment_params(env: Environment) -> tuple[np.ndarray, np.ndarray]:
     image = np.zeros((1, 3), np.float32)
     if kind == 3:
         src = load_envmap(env.map_path)
+        peak = float(src.texels.max(initial=0.0)) * env.intensity
+        if not peak <= MAX_RADIANCE:
+            raise GiError(f"environment map {env.map_path} x intensity {env.intensity:g}: its "
+                          f"brightest texel is {peak:.3g}, beyond the {MAX_RADIANCE:g} gi "
+                          "accepts (float32 sums would overflow)")
         height = min(ENV_MAP_HEIGHT, max(src.layout.n, 8))
         d = equirect_directions(height)
         image = src.texels[direction_to_texel(src.layout, d)].reshape(-1, 3)

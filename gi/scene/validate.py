@@ -15,7 +15,6 @@ import numpy as np
 
 from gi.core.errors import GiError
 from gi.core.limits import MAX_COORDINATE, MAX_INTENSITY, MAX_RADIANCE, MAX_TRIANGLES
-from gi.envmap.load import load_envmap
 from gi.scene.model import Environment, Light, Material, Scene
 
 
@@ -100,7 +99,5 @@ def _check_environment(env: Environment) -> None:
     for name in ("color", "zenith", "horizon", "ground"):
         _finite_range(np.asarray(getattr(env, name), float) * env.intensity,
                       f"environment {name}", 0.0, MAX_RADIANCE)
-    if env.kind == "map":
-        peak = float(load_envmap(env.map_path).texels.max(initial=0.0)) * env.intensity
-        _finite_range(peak, f"environment map {env.map_path} x intensity: its brightest texel",
-                      0.0, MAX_RADIANCE)
+    # a map's texels are checked where it is read (gi.envmap.load, environment_params), not
+    # read here a second time

@@ -76,12 +76,28 @@ def test_bad_numbers_in_obj_and_toml_are_refused(tmp_path):
                     'intensity = 1e300\n')
     with pytest.raises(GiError, match="environment intensity"):
         load_scene(toml)
-    write_exr(tmp_path / "max.exr", np.full((8, 16, 3), np.finfo(np.float32).max, np.float32))
-    toml.write_text('scene = "builtin:cornell"\n[environment]\nmap = "max.exr"\n')
-    with pytest.raises(GiError, match="brightest texel is"):
-        load_scene(toml)
     with pytest.raises(GiError, match="albedo"):
         load_scene("builtin:sphere-interior?albedo=1.5")
+
+
+@pytest.mark.parametrize("peak,intensity", [(np.finfo(np.float32).max, 1.0), (1e9, 1e6)])
+def test_an_environment_map_too_bright_is_refused_where_it_is_read(rt, tmp_path, peak,
+                                                                    intensity):
+    """FLT_MAX texels, or bright ones times a huge intensity: refused where the map is read
+    (for the kernels or `gi-bake sh`), once, not by reading it again at load."""
+    from gi.bake import BakeSettings, bake
+    from gi.envmap.load import load_envmap
+
+    write_exr(tmp_path / "max.exr", np.full((8, 16, 3), peak, np.float32))
+    toml = tmp_path / "s.toml"
+    toml.write_text(f'scene = "builtin:cornell"\n[environment]\nmap = "max.exr"\n'
+                    f'intensity = {intensity}\n')
+    scene = load_scene(toml)
+    with pytest.raises(GiError, match="brightest texel is"):
+        bake(rt, scene, BakeSettings(resolution=32, directions=4, bounces=0))
+    if intensity == 1.0:
+        with pytest.raises(GiError, match="brightest texel is"):
+            load_envmap(tmp_path / "max.exr")
 
 
 def test_the_cli_refuses_with_one_line_and_writes_nothing(tmp_path):
