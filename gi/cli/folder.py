@@ -11,7 +11,7 @@ from gi.cli.console import info, warn
 from gi.core.errors import SettingError
 from gi.output.folder import BakeFolder
 from gi.output.inspect import SHOW, inspect_bake
-from gi.output.sample import sample_points, texel_size
+from gi.output.sample import OFF_SURFACE_TEXELS, sample_points
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -32,15 +32,14 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def cmd_sample(args: argparse.Namespace) -> int:
-    folder = BakeFolder(args.folder)
-    rows, gap = sample_points(folder, Path(args.points))
+    rows, gap = sample_points(BakeFolder(args.folder), Path(args.points))
     print("x,y,z,E_r,E_g,E_b")
     for row in rows:
         print(",".join(f"{v:.6g}" for v in row))
-    far = np.flatnonzero(gap > 4 * texel_size(folder.texels()))  # off every baked surface
+    far = np.flatnonzero(gap > OFF_SURFACE_TEXELS)
     if len(far):
         warn(f"{len(far)} of {len(rows)} points lie off every baked surface (the first, "
-             f"row {far[0] + 1}, {gap[far[0]]:.3g} m from the nearest): their E is that "
+             f"row {far[0] + 1}, {gap[far[0]]:.3g} texels from the nearest): their E is that "
              "surface's")
     return 0
 

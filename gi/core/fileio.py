@@ -52,13 +52,13 @@ def referenced_path(folder: Path, ref: str, what: str, allow_outside: bool = Fal
     the scene's folder. References that leave it (an absolute path, `..`, a `file:` URI, a link
     out) are refused unless `allow_outside`: scenes from others must not read /etc/passwd."""
     folder = Path(folder)
-    text = ref[5:].lstrip("/") if ref.lower().startswith("file:") else ref
-    target = folder / (ref[5:] if ref.lower().startswith("file:") else ref)
-    if not allow_outside:
-        inside = (folder / text).resolve().is_relative_to(folder.resolve())
-        if ref.lower().startswith("file:") or Path(text).is_absolute() or not inside:
-            raise GiError(f"{what} {ref!r} leaves the scene's folder {folder}: refused "
-                          "(--allow-outside-files reads it)")
+    uri = ref.lower().startswith("file:")
+    given = Path(ref[5:] if uri else ref)
+    target = folder / given  # an absolute path replaces the folder
+    if not allow_outside and (uri or given.is_absolute()
+                              or not target.resolve().is_relative_to(folder.resolve())):
+        raise GiError(f"{what} {ref!r} leaves the scene's folder {folder}: refused "
+                      "(--allow-outside-files reads it)")
     return target
 
 

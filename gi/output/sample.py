@@ -17,7 +17,8 @@ from scipy.spatial import cKDTree
 
 from gi.core.errors import GiError
 from gi.core.limits import MAX_COORDINATE
-from gi.output.folder import BakeFolder
+from gi.output.folder import BakeFolder, Texels
+from gi.scene.model import triangle_areas
 
 
 CANDIDATES = 8  # nearest texel samples whose triangles a point is tried against
@@ -88,28 +89,31 @@ def closest_barycentric(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
     return bary / np.maximum(bary.sum(axis=1, keepdims=True), 1e-300)
 
 
+OFF_SURFACE_TEXELS = 4  # a point farther than this from every baked triangle is not on one
+
+
 def texel_size(texels) -> float:
     """The side of the mean texel in metres: the baked area over the texel count."""
-    tri = texels.tri_pos.astype(float)
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]),
-                                axis=1).sum()
+    area = float(triangle_areas(texels.tri_pos.astype(float)).sum())
     return float(np.sqrt(area / max(len(texels.texel), 1)))
 
 
 def sample_points(folder: BakeFolder, points_csv: Path) -> tuple[np.ndarray, np.ndarray]:
     """(n, 6) rows x, y, z, E_r, E_g, E_b; and (n,) each point's distance to the surface it
-    was read on (far from 0: the point is off every baked surface)."""
+    was read on, in mean texels (above OFF_SURFACE_TEXELS: off every baked surface)."""
     pts = read_points(points_csv)
-    e, gap = sample_image(folder, pts, "lightmap")
-    return np.concatenate([pts, e], axis=1), gap
+    texels = folder.texels()
+    e, gap = sample_image(folder, pts, "lightmap", texels)
+    return np.concatenate([pts, e], axis=1), gap / max(texel_size(texels), 1e-300)
 
 
-def sample_image(folder: BakeFolder, pts: np.ndarray,
-                 name: str) -> tuple[np.ndarray, np.ndarray]:
+def sample_image(folder: BakeFolder, pts: np.ndarray, name: str,
+                 texels: Texels | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(n, C) one of the bake's images (BakeFolder.image) read at points (n, 3): the
     lightmap's E, or the error image's relative standard error beside it; and (n,) each
-    point's distance to the triangle it was read on."""
-    texels = folder.texels()
+    point's distance to the triangle it was read on, in metres. `texels`: the folder's, when
+    the caller has read them already."""
+    texels = texels if texels is not None else folder.texels()
     image = folder.image(name)
     if image.ndim == 2:
         image = image[..., None]
