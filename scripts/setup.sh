@@ -19,3 +19,14 @@ if [ ! -f "$stamp" ]; then
   rm -f .venv/.gi-installed-*
   touch "$stamp"
 fi
+# the web page's three.js and the glTF validator the tests run: npm, pinned in web/package-lock.json,
+# into web/node_modules (gi-bake web copies three.js from there)
+if command -v npm >/dev/null; then
+  web_stamp="web/node_modules/.gi-installed-$(sha256sum web/package-lock.json | cut -c1-16)"
+  if [ ! -f "$web_stamp" ]; then
+    npm ci --prefix web --no-audit --no-fund --loglevel=error >/dev/null
+    touch "$web_stamp"
+  fi
+else
+  echo "gi setup: no npm: gi-bake web and the glTF validator's tests need Node.js with npm" >&2
+fi

@@ -22,7 +22,7 @@ import numpy as np
 from gi.core.errors import GiError
 from gi.output.folder import BakeFolder
 from gi.scene.file import load_scene
-from gi.scene.io import split_glb
+from gi.scene.glb import split_glb
 
 from .shaders import DISPLAY, SH_IRRADIANCE, set_sh_uniforms
 
@@ -174,25 +174,26 @@ def load_bake(path: Path) -> BakeScene:
 
 
 def load_glb(path: Path) -> BakeScene:
-    """A `baked.glb`: its static meshes and RGBM lightmap (gi's `extras.gi_lightmap`)."""
+    """A `baked.glb`: its static meshes and the RGBM lightmap its materials name through
+    `MSFT_lightmap` (gi.scene.gltf_export)."""
 
     from PIL import Image
 
     data = path.read_bytes()
     tree, blob = split_glb(data)
-    spec = next((m.get("extras", {}).get("gi_lightmap") for m in tree.get("materials", [])
-                 if m.get("extras", {}).get("gi_lightmap")), None)
-    if spec is None:
+    spec = next((m["extensions"]["MSFT_lightmap"] for m in tree.get("materials", [])
+                 if "MSFT_lightmap" in m.get("extensions", {})), None)
+    if spec is None or spec.get("extras", {}).get("encoding") != "RGBM":
         raise GiError(f"{path}: no gi lightmap in this glTF: give a baked.glb from `gi-bake bake`")
-    image = tree["images"][tree["textures"][spec["index"]]["source"]]
+    image = tree["images"][tree["textures"][spec["lightmapTexture"]["index"]]["source"]]
     view = tree["bufferViews"][image["bufferView"]]
     png = blob[view.get("byteOffset", 0): view.get("byteOffset", 0) + view["byteLength"]]
     rgbm = np.asarray(Image.open(io.BytesIO(png)).convert("RGBA"), np.float32) / 255.0
-    lightmap = rgbm[..., :3] * rgbm[..., 3:] * float(spec["range"])
+    lightmap = rgbm[..., :3] * rgbm[..., 3:] * float(spec["extras"]["range"])
     scene = load_scene(path)
     pos, nrm, uv, alb, emi = [], [], [], [], []
     for m in scene.meshes:
-        if m.uv1 is None:
+        if m.uv1 is None or m.dynamic:
             continue
         mat = scene.materials[m.material]
         pos.append(m.positions[m.faces].reshape(-1, 3))

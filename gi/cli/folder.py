@@ -1,4 +1,4 @@
-"""The commands that read a finished bake folder: `inspect` (pyvista) and `sample`."""
+"""The commands that read a finished bake folder: `inspect` (pyvista), `sample` and `web`."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from gi.core.errors import SettingError
 from gi.output.folder import BakeFolder
 from gi.output.inspect import SHOW, inspect_bake
 from gi.output.sample import OFF_SURFACE_TEXELS, sample_points
+from gi.output.web import export_site, serve
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -44,6 +45,21 @@ def cmd_sample(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_web(args: argparse.Namespace) -> int:
+    bake = Path(args.folder)
+    site = Path(args.output) if args.output else bake.with_name(f"{bake.resolve().name}-web")
+    if not args.output:
+        info(f"no -o given: writing into {site.resolve()}")
+    if not 0 <= args.port <= 65535:
+        raise SettingError("port", str(args.port), "0..65535 (0: any free port)")
+    export_site(bake, site)
+    info(f"wrote {site.resolve()} (index.html, baked.glb, three.js): any static server shows it")
+    if args.serve:
+        serve(site, args.port, ready=lambda url: print(f"serving {site.resolve()} at {url} "
+                                                       "(Ctrl-C stops)", flush=True))
+    return 0
+
+
 def add_commands(sub) -> None:
     p = sub.add_parser("inspect", help="the baked meshes in 3D coloured by irradiance, error, "
                        "variance, charts, probes or the leak guard's rejected texels (pyvista)")
@@ -58,3 +74,13 @@ def add_commands(sub) -> None:
     p.add_argument("folder", help="a folder written by gi-bake bake")
     p.add_argument("--points", required=True, help="CSV with columns x,y,z")
     p.set_defaults(func=cmd_sample)
+
+    p = sub.add_parser("web", help="the bake as a static web page (three.js, offline): static "
+                       "meshes from the lightmap, dynamic ones from the probes, gi-view's modes")
+    p.add_argument("folder", help="a folder written by gi-bake bake")
+    p.add_argument("-o", "--output", default=None, metavar="SITE",
+                   help="the site folder (default: FOLDER-web beside the bake)")
+    p.add_argument("--serve", action="store_true",
+                   help="then serve the site on localhost and print its URL")
+    p.add_argument("--port", type=int, default=8000, help="the port --serve listens on")
+    p.set_defaults(func=cmd_web)

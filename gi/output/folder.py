@@ -264,11 +264,21 @@ def writing_bake(out: str | Path) -> Iterator[BakeFolder]:
     new EXRs beside old texels). Files of the old folder that the new bake does not write (its
     .gi-cache, a screenshot) move over. A lock beside `out` refuses a second bake into it while
     one runs. An interrupted bake leaves the old folder as it was."""
+    with writing_folder(out, {"report.json", "texels.npz"}, OWNED, "bake") as staging:
+        yield BakeFolder(staging)
+
+
+@contextmanager
+def writing_folder(out: str | Path, markers: set[str], owned: set[str],
+                   what: str) -> Iterator[Path]:
+    """A folder of gi's written whole (see writing_bake): `markers` are the files that say an
+    existing folder is one of this kind (any other non-empty folder is refused), `owned` the
+    names the new one replaces; every other file of the old folder moves over."""
     out = Path(out).absolute()
-    _check_target(out)
+    _check_target(out, markers, what)
     with _locked(out):
         for stale in [*out.parent.glob(f".{out.name}.new-*"),
-                      *out.parent.glob(f".{out.name}.old-*")]:  # left by a killed bake
+                      *out.parent.glob(f".{out.name}.old-*")]:  # left by a killed writer
             shutil.rmtree(stale, ignore_errors=True)
         try:
             staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
@@ -276,23 +286,23 @@ def writing_bake(out: str | Path) -> Iterator[BakeFolder]:
             raise GiError(f"{out}: cannot write there ({err.strerror})") from None
         try:
             os.chmod(staging, 0o777 & ~umask())  # mkdtemp makes 0700
-            yield BakeFolder(staging)
-            _swap_in(staging, out)
+            yield staging
+            _swap_in(staging, out, owned)
         finally:
             shutil.rmtree(staging, ignore_errors=True)
 
 
-def _check_target(out: Path) -> None:
+def _check_target(out: Path, markers: set[str], what: str) -> None:
     if out.exists() and not out.is_dir():
-        raise GiError(f"{out}: exists and is not a folder: give a folder for the bake")
+        raise GiError(f"{out}: exists and is not a folder: give a folder for the {what}")
     if out.is_dir():
         try:
             names = {p.name for p in out.iterdir() if not p.name.startswith(".")}
         except OSError as err:
             raise GiError(f"{out}: cannot read it ({err.strerror})") from None
-        if names and not ({"report.json", "texels.npz"} & names):
-            raise GiError(f"{out}: a folder that holds other files than a bake's: give a new "
-                          "or empty folder, or an earlier bake's")
+        if names and not (markers & names):
+            raise GiError(f"{out}: a folder that holds other files than a {what}'s: give a new "
+                          f"or empty folder, or an earlier {what}'s")
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as err:
@@ -317,15 +327,15 @@ def _locked(out: Path) -> Iterator[None]:
         os.close(fd)  # releases the lock; the file stays (removing it would race a waiter)
 
 
-def _swap_in(staging: Path, out: Path) -> None:
+def _swap_in(staging: Path, out: Path, owned: set[str]) -> None:
     if not out.is_dir():
         os.replace(staging, out)
         return
     made = {p.name for p in staging.iterdir()}
-    for p in out.iterdir():  # what the new bake does not make: its cache, the user's files
-        if p.name not in made and p.name not in OWNED:
+    for p in out.iterdir():  # what the new one does not make: a bake's cache, the user's files
+        if p.name not in made and p.name not in owned:
             os.replace(p, staging / p.name)
     old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
-    os.replace(out, old / "bake")
+    os.replace(out, old / "previous")
     os.replace(staging, out)
     shutil.rmtree(old, ignore_errors=True)

@@ -30,7 +30,7 @@ from gi.core.runtime import Runtime
 from gi.envmap.preview import tonemap
 from gi.output.folder import BakeFolder, DynamicMesh, Texels, writing_bake
 from gi.probes.grid import PROBE_LMAX
-from gi.scene.gltf_export import baked_glb
+from gi.scene.gltf_export import Primitive, baked_glb, lightmap_texture, unlit_glb
 from gi.scene.model import Scene
 from gi.sh.irradiance import alm_table_analytic, pack_rgba
 
@@ -118,19 +118,26 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict,
     }
 
 
-def glb_meshes(result: BakeResult, pos: np.ndarray, nrm: np.ndarray) -> list[dict]:
-    """Unindexed triangles of each static mesh with its lightmap UVs (normalised); pos and nrm
-    are the layout's triangle corners and normals (gi.atlas.raster.triangle_arrays)."""
+def glb_primitives(result: BakeResult, pos: np.ndarray, nrm: np.ndarray) -> list[Primitive]:
+    """The static meshes as the atlas cut them, with their lightmap UVs (normalised), and the
+    dynamic meshes as they are; pos and nrm are the layout's triangle corners and normals
+    (gi.atlas.raster.triangle_arrays)."""
     scene, layout = result.scene, result.atlas.layout
     uv = layout.uv / [layout.width, layout.height]
     out = []
     for mesh_id in np.unique(layout.mesh_ids):
         sel = layout.mesh_ids == mesh_id
         mesh = scene.meshes[mesh_id]
-        m = scene.materials[mesh.material]
-        out.append({"name": mesh.name, "positions": pos[sel].reshape(-1, 3),
-                    "normals": nrm[sel].reshape(-1, 3), "uv1": uv[sel].reshape(-1, 2),
-                    "albedo": m.albedo, "emission": m.emission, "double_sided": m.double_sided})
+        corners = mesh.faces[layout.face_ids[sel]].ravel()
+        out.append(Primitive(mesh.name, mesh.node, mesh.material, pos[sel].reshape(-1, 3),
+                             nrm[sel].reshape(-1, 3),
+                             None if mesh.uv0 is None else mesh.uv0[corners],
+                             uv[sel].reshape(-1, 2)))
+    for mesh in scene.dynamic_meshes:
+        corners = mesh.faces.ravel()
+        out.append(Primitive(mesh.name, mesh.node, mesh.material, mesh.positions[corners],
+                             mesh.normals[corners],
+                             None if mesh.uv0 is None else mesh.uv0[corners], None, True))
     return out
 
 
@@ -225,9 +232,15 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFo
     radiance8 = tonemap(radiance, exposure)
     layout = result.atlas.layout
     pos, nrm, _ = triangle_arrays(result.scene, layout)
-    meshes = glb_meshes(result, pos, nrm)
-    for name, unlit in (("baked.glb", False), ("baked_unlit.glb", True)):
-        written.append(folder.write_glb(name, baked_glb(meshes, lightmap, radiance8, unlit)))
+    prims = glb_primitives(result, pos, nrm)
+    glb, glb_warnings = baked_glb(result.scene, prims, lightmap_texture(lightmap, exposure),
+                                  "probes.json" if folder.has_probes() else None)
+    written.append(folder.write_glb("baked.glb", glb))
+    written.append(folder.write_glb("baked_unlit.glb", unlit_glb(prims, radiance8)))
+    for text in glb_warnings:
+        result.scene.warnings.append(text)
+        if warn:
+            warn(text)
     samples = result.samples
     written.append(folder.write_texels(Texels(
         samples.texel, samples.position, layout.width, layout.height,

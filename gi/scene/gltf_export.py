@@ -1,70 +1,62 @@
-"""Write baked scenes as glTF 2.0 binaries (.glb): plain JSON + one buffer, no dependencies.
+"""Baked scenes out as glTF 2.0 binaries (.glb). Two variants (docs/bake.md, docs/consume.md):
 
-Two variants (docs/bake.md):
-- `baked.glb`: the scene's materials, the lightmap UVs as TEXCOORD_1 and the lightmap as its own
-  texture, RGBM-encoded (rgb x a x range, linear irradiance E), named in each material's
-  `extras.gi_lightmap` for viewers that apply lightmaps;
-- `baked_unlit.glb`: `KHR_materials_unlit` with the outgoing radiance (Le + rho E / pi),
-  tone-mapped to sRGB, as the base colour texture on TEXCOORD_0 = the lightmap UVs, which any
-  glTF viewer shows as baked.
+- `baked.glb`: the scene as it came in, with the lightmap. A glTF input keeps its node
+  hierarchy and names, materials, textures, samplers, cameras and KHR_lights_punctual lights;
+  its meshes are written again (the unwrap split vertices at chart borders) in each node's own
+  space, with TEXCOORD_0 as given and the lightmap UVs as TEXCOORD_1. Static materials name the
+  lightmap through `MSFT_lightmap` (the extension Babylon.js's loader reads): an RGBM PNG,
+  E = rgb * a * range in W/m^2, linear, with the range, the exposure and the quantity in the
+  extension's `extras`. Dynamic meshes have no TEXCOORD_1, materials without the lightmap and
+  `extras.gi.dynamic = true` on their node: an engine lights them, gi's web page from the probes
+  (`extras.gi.probes` names the sidecar). What a re-written mesh cannot keep (skins, morph
+  targets, animations, GPU instancing, compressed geometry) is dropped with a warning.
+- `baked_unlit.glb`: `KHR_materials_unlit` with the outgoing radiance Le + rho E / pi,
+  tone-mapped to sRGB, as the base colour on TEXCOORD_0 = the lightmap UVs, which any glTF
+  viewer shows as baked.
 """
 
 from __future__ import annotations
 
-import io
-import json
-import struct
+import base64
+import copy
+from dataclasses import dataclass
 
 import numpy as np
 
+from gi.core.errors import GiError
+from gi.core.fileio import referenced_path
+from gi.scene.glb import GlbWriter, png_bytes
+from gi.scene.io import world_matrix
+from gi.scene.model import GltfSource, Light, Material, Scene, normalize_rows
 
-class _Glb:
-    def __init__(self):
-        self.tree = {"asset": {"version": "2.0", "generator": "gi"}, "scene": 0,
-                     "scenes": [{"nodes": []}], "nodes": [], "meshes": [], "materials": [],
-                     "accessors": [], "bufferViews": [], "buffers": [], "images": [],
-                     "textures": [], "samplers": [{"magFilter": 9729, "minFilter": 9729,
-                                                   "wrapS": 33071, "wrapT": 33071}]}
-        self.blob = bytearray()
+GENERATOR = "gi (https://github.com/gi-toolkit/gi)"
+YFOV_DEG = 50.0  # gi-view's and the web page's vertical field of view
+# what re-written meshes cannot carry: dropped from the tree and from extensionsUsed/Required
+GEOMETRY_EXTENSIONS = {"KHR_draco_mesh_compression", "EXT_meshopt_compression",
+                       "KHR_mesh_quantization", "EXT_mesh_gpu_instancing"}
 
-    def view(self, data: bytes, target: int | None = None) -> int:
-        offset = len(self.blob)
-        self.blob += data
-        self.blob += b"\0" * (-len(self.blob) % 4)
-        v = {"buffer": 0, "byteOffset": offset, "byteLength": len(data)}
-        if target:
-            v["target"] = target
-        self.tree["bufferViews"].append(v)
-        return len(self.tree["bufferViews"]) - 1
 
-    def accessor(self, array: np.ndarray, kind: str) -> int:
-        array = np.ascontiguousarray(array, np.float32)
-        acc = {"bufferView": self.view(array.tobytes(), 34962), "componentType": 5126,
-               "count": int(array.shape[0]), "type": kind}
-        if kind == "VEC3":
-            acc["min"], acc["max"] = array.min(axis=0).tolist(), array.max(axis=0).tolist()
-        self.tree["accessors"].append(acc)
-        return len(self.tree["accessors"]) - 1
+@dataclass
+class Primitive:
+    """One baked or dynamic primitive: unindexed world-space triangle corners."""
 
-    def png_texture(self, rgba8: np.ndarray) -> int:
-        from PIL import Image
+    name: str
+    node: int | None  # the source glTF node (GltfSource), None: a new node
+    material: int  # index into Scene.materials
+    positions: np.ndarray  # (3F, 3)
+    normals: np.ndarray  # (3F, 3) unit
+    uv0: np.ndarray | None  # (3F, 2) the material's texture coordinates, glTF convention
+    uv1: np.ndarray | None  # (3F, 2) lightmap UVs in [0, 1]; None for a dynamic mesh
+    dynamic: bool = False
 
-        out = io.BytesIO()
-        Image.fromarray(rgba8).save(out, format="PNG")
-        self.tree["images"].append({"bufferView": self.view(out.getvalue()),
-                                    "mimeType": "image/png"})
-        self.tree["textures"].append({"source": len(self.tree["images"]) - 1, "sampler": 0})
-        return len(self.tree["textures"]) - 1
 
-    def bytes(self) -> bytes:
-        tree = dict(self.tree)
-        tree["buffers"] = [{"byteLength": len(self.blob)}]
-        tree = {k: v for k, v in tree.items() if v != []}
-        text = json.dumps(tree).encode()
-        text += b" " * (-len(text) % 4)
-        body = (struct.pack("<II", len(text), 0x4E4F534A) + text
-                + struct.pack("<II", len(self.blob), 0x004E4942) + bytes(self.blob))
-        return struct.pack("<III", 0x46546C67, 2, 12 + len(body)) + body
+@dataclass
+class Lightmap:
+    """The lightmap as the file carries it."""
+
+    png: bytes  # RGBM: E = rgb * a * range
+    range: float
+    exposure: float  # what the preview and gi-view multiply radiance by before tone mapping
 
 
 def rgbm_encode(linear: np.ndarray, value_range: float) -> np.ndarray:
@@ -76,52 +68,295 @@ def rgbm_encode(linear: np.ndarray, value_range: float) -> np.ndarray:
                           axis=-1).astype(np.uint8)
 
 
-def baked_glb(meshes: list[dict], lightmap: np.ndarray, radiance_srgb8: np.ndarray,
-              unlit: bool) -> bytes:
-    """meshes: dicts of name, positions (V,3), normals (V,3), uv1 (V,2) normalised, albedo,
-    emission, double_sided; unindexed triangles (V = 3F)."""
-    g = _Glb()
-    if unlit:
-        tex = g.png_texture(np.concatenate([radiance_srgb8, np.full(
-            radiance_srgb8.shape[:2] + (1,), 255, np.uint8)], axis=-1))
-        g.tree["extensionsUsed"] = ["KHR_materials_unlit"]
-        g.tree["materials"].append({"name": "baked", "extensions": {"KHR_materials_unlit": {}},
-                                    "pbrMetallicRoughness": {"baseColorTexture": {
-                                        "index": tex, "texCoord": 0}, "metallicFactor": 0.0}})
+def rgbm_range(lightmap: np.ndarray) -> float:
+    """The range an RGBM lightmap is stored with: its brightest value, so that nothing clips.
+    A value v >= range/255 keeps a relative error <= 0.5/255 in each channel; below that the
+    absolute error is at most 0.5 range/255^2."""
+    return float(max(np.max(np.nan_to_num(lightmap), initial=0.0), 1e-6))
+
+
+def lightmap_texture(lightmap: np.ndarray, exposure: float) -> Lightmap:
+    r = rgbm_range(lightmap)
+    return Lightmap(png_bytes(rgbm_encode(lightmap, r)), r, exposure)
+
+
+# --- baked.glb ----------------------------------------------------------------------------
+
+
+def baked_glb(scene: Scene, prims: list[Primitive], lightmap: Lightmap,
+              probes: str | None = None) -> tuple[bytes, list[str]]:
+    """The lightmapped .glb and what it had to leave out of the source."""
+    warnings: list[str] = []
+    src = scene.source
+    g = GlbWriter(_base_tree(src, warnings) if src is not None else _new_tree())
+    g.tree["asset"]["generator"] = GENERATOR
+    if src is not None:
+        _copy_images(g, src, warnings)
     else:
-        value_range = float(max(np.percentile(lightmap, 99.9), 1e-6) * 1.0001)
-        value_range = max(value_range, float(lightmap.max()) / 255.0 * 1.0001)
-        tex = g.png_texture(rgbm_encode(lightmap, value_range))
-    for mesh in meshes:
-        attrs = {"POSITION": g.accessor(mesh["positions"], "VEC3"),
-                 "NORMAL": g.accessor(mesh["normals"], "VEC3")}
-        if unlit:
-            attrs["TEXCOORD_0"] = g.accessor(mesh["uv1"], "VEC2")
-            material = 0
-        else:
-            attrs["TEXCOORD_1"] = g.accessor(mesh["uv1"], "VEC2")
-            g.tree["materials"].append({
-                "name": mesh["name"],
-                "pbrMetallicRoughness": {"baseColorFactor": [*map(float, mesh["albedo"]), 1.0],
-                                         "metallicFactor": 0.0, "roughnessFactor": 1.0},
-                "emissiveFactor": [float(min(c, 1.0)) for c in mesh["emission"]],
-                "doubleSided": bool(mesh["double_sided"]),
-                "extras": {"gi_lightmap": {"index": tex, "texCoord": 1, "encoding": "RGBM",
-                                           "range": value_range,
-                                           "quantity": "irradiance E, linear RGB"}},
-            })
-            if max(mesh["emission"]) > 1.0:
-                strength = float(max(mesh["emission"]))
-                g.tree["materials"][-1]["emissiveFactor"] = [
-                    float(c / strength) for c in mesh["emission"]]
-                g.tree["materials"][-1]["extensions"] = {
-                    "KHR_materials_emissive_strength": {"emissiveStrength": strength}}
-                g.tree.setdefault("extensionsUsed", [])
-                if "KHR_materials_emissive_strength" not in g.tree["extensionsUsed"]:
-                    g.tree["extensionsUsed"].append("KHR_materials_emissive_strength")
-            material = len(g.tree["materials"]) - 1
-        g.tree["meshes"].append({"name": mesh["name"],
-                                 "primitives": [{"attributes": attrs, "material": material}]})
-        g.tree["nodes"].append({"name": mesh["name"], "mesh": len(g.tree["meshes"]) - 1})
-        g.tree["scenes"][0]["nodes"].append(len(g.tree["nodes"]) - 1)
+        _materials(g, scene.materials)
+    lm_sampler = g.linear_clamp_sampler()
+    lm_image = g.image(lightmap.png, "image/png", "gi lightmap (RGBM)")
+    lm_texture = g.texture(lm_image, lm_sampler, "gi lightmap")
+    lit = _MaterialMap(g, scene.materials, {
+        "lightmapTexture": {"index": lm_texture, "texCoord": 1},
+        "extras": {"encoding": "RGBM", "range": lightmap.range, "decode": "rgb * a * range",
+                   "quantity": "irradiance E, linear RGB", "units": "W/m^2",
+                   "exposure": lightmap.exposure}}, {p.material for p in prims if not p.dynamic})
+    by_node: dict[int, list[dict]] = {}
+    for prim in prims:
+        node = prim.node if prim.node is not None else _new_node(g, prim.name)
+        world = world_matrix(g.tree["nodes"], node)
+        by_node.setdefault(node, []).append(_primitive(g, prim, world, lit, warnings))
+        if prim.dynamic:
+            g.tree["nodes"][node].setdefault("extras", {}).setdefault("gi", {})["dynamic"] = True
+    for node, primitives in by_node.items():
+        g.tree.setdefault("meshes", []).append(
+            {"name": g.tree["nodes"][node].get("name", f"node {node}"), "primitives": primitives})
+        g.tree["nodes"][node]["mesh"] = len(g.tree["meshes"]) - 1
+    _lights(g, [light for light in scene.lights if light.node is None or src is None])
+    if not g.tree.get("cameras") and scene.camera is not None:
+        _camera(g, *scene.camera)
+    _extensions_used(g, ["MSFT_lightmap"])
+    gi_extras = {"exposure": lightmap.exposure}
+    if probes:
+        gi_extras["probes"] = probes
+    g.tree.setdefault("extras", {})["gi"] = gi_extras
+    return g.bytes(), warnings
+
+
+def _new_tree() -> dict:
+    return {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": []}], "nodes": []}
+
+
+def _base_tree(src: GltfSource, warnings: list[str]) -> dict:
+    """The source's JSON without its geometry: nodes, scenes, materials, textures, samplers,
+    cameras and extensions stay; meshes, accessors, buffers and what depends on them go."""
+    tree = copy.deepcopy(src.tree)
+    dropped = [key for key in ("animations", "skins") if tree.pop(key, None)]
+    for key in ("meshes", "accessors", "bufferViews", "buffers"):
+        tree.pop(key, None)
+    for node in tree.get("nodes", []):
+        node.pop("mesh", None)
+        if node.pop("skin", None) is not None or node.pop("weights", None) is not None:
+            dropped.append("skinning")
+        for ext in GEOMETRY_EXTENSIONS & set(node.get("extensions", {})):
+            del node["extensions"][ext]
+            dropped.append(ext)
+    for key in ("extensionsUsed", "extensionsRequired"):
+        if key in tree:
+            gone = GEOMETRY_EXTENSIONS & set(tree[key])
+            dropped += sorted(gone)
+            tree[key] = [e for e in tree[key] if e not in gone]
+    if not tree.get("scenes"):
+        roots = set(range(len(tree.get("nodes", [])))) - {
+            c for n in tree.get("nodes", []) for c in n.get("children", [])}
+        tree["scenes"], tree["scene"] = [{"nodes": sorted(roots)}], 0
+    tree.setdefault("nodes", [])
+    if dropped:
+        warnings.append("baked.glb: the meshes are written again, without "
+                        + ", ".join(sorted(set(dropped))))
+    return tree
+
+
+def _source_bytes(src: GltfSource, uri: str) -> bytes:
+    if uri.startswith("data:"):
+        return base64.b64decode(uri.split(",", 1)[1])
+    from urllib.parse import unquote
+
+    return referenced_path(src.folder, unquote(uri), "uri", True).read_bytes()
+
+
+def _copy_images(g: GlbWriter, src: GltfSource, warnings: list[str]) -> None:
+    """Every source image into the one buffer (a .glb must not depend on files beside it)."""
+    images, g.tree["images"] = g.tree.get("images", []), []
+    views = src.tree.get("bufferViews", [])
+    buffers = src.tree.get("buffers", [])
+    for i, image in enumerate(images):
+        try:
+            if "bufferView" in image:
+                view = views[image["bufferView"]]
+                buf = buffers[view.get("buffer", 0)]
+                data = (src.binary if "uri" not in buf else _source_bytes(src, buf["uri"]))
+                start = view.get("byteOffset", 0)
+                blob = bytes(data[start: start + view["byteLength"]])
+            else:
+                blob = _source_bytes(src, image["uri"])
+        except (OSError, GiError, IndexError, KeyError, TypeError, ValueError):
+            warnings.append(f"baked.glb: image {i} could not be read: a white pixel instead")
+            blob = png_bytes(np.full((1, 1, 3), 255, np.uint8))
+        mime = image.get("mimeType") or ("image/png" if blob[:4] == b"\x89PNG" else
+                                         "image/webp" if blob[8:12] == b"WEBP" else "image/jpeg")
+        g.image(blob, mime, image.get("name"))
+
+
+def _materials(g: GlbWriter, materials: list[Material]) -> None:
+    """glTF materials for a scene that did not come from glTF (OBJ, PLY, builtin)."""
+    from gi.envmap.preview import srgb_encode
+
+    out = g.tree.setdefault("materials", [])
+    sampler = None
+    for m in materials:
+        pbr = {"baseColorFactor": [*np.clip(m.albedo, 0, 1).tolist(), 1.0],
+               "metallicFactor": 0.0, "roughnessFactor": 1.0}
+        if m.albedo_texture is not None:
+            sampler = g.linear_clamp_sampler() if sampler is None else sampler
+            img = g.image(png_bytes(np.round(255 * srgb_encode(np.clip(
+                m.albedo_texture, 0, 1))).astype(np.uint8)), "image/png")
+            pbr["baseColorTexture"] = {"index": g.texture(img, sampler)}
+        spec = {"name": m.name, "pbrMetallicRoughness": pbr, "doubleSided": bool(m.double_sided)}
+        strength = float(np.max(m.emission))
+        if strength > 0:
+            spec["emissiveFactor"] = (np.asarray(m.emission) / max(strength, 1.0)).tolist()
+            if strength > 1.0:
+                spec["extensions"] = {"KHR_materials_emissive_strength": {
+                    "emissiveStrength": strength}}
+                _extensions_used(g, ["KHR_materials_emissive_strength"])
+        out.append(spec)
+
+
+class _MaterialMap:
+    """Output material indices: a static primitive's material with the lightmap extension; a
+    dynamic one's without (a copy where a static primitive shares it); gi's stand-in for the
+    glTF default material made real where a primitive used it."""
+
+    def __init__(self, g: GlbWriter, materials: list[Material], lightmap: dict,
+                 static_materials: set[int]):
+        self.g, self.materials, self.lightmap = g, materials, lightmap
+        self.static_materials = static_materials
+        self.made: dict[tuple[int, bool], int] = {}
+
+    def index(self, material: int, dynamic: bool) -> int:
+        key = (material, dynamic)
+        if key not in self.made:
+            out = self.g.tree.setdefault("materials", [])
+            if material >= len(out):  # the glTF default material gi baked as white diffuse
+                out.append({"name": self.materials[material].name, "pbrMetallicRoughness": {
+                    "metallicFactor": 0.0, "roughnessFactor": 1.0}})
+                material = len(out) - 1
+            if dynamic and material in self.static_materials:
+                out.append(copy.deepcopy(out[material]))
+                out[-1]["name"] = f"{out[material].get('name', 'material')} (dynamic)"
+                out[-1].get("extensions", {}).pop("MSFT_lightmap", None)
+                material = len(out) - 1
+            elif not dynamic:
+                out[material].setdefault("extensions", {})["MSFT_lightmap"] = self.lightmap
+            self.made[key] = material
+        return self.made[key]
+
+
+def _primitive(g: GlbWriter, prim: Primitive, world: np.ndarray, materials: _MaterialMap,
+               warnings: list[str]) -> dict:
+    """Indexed attributes in the node's own space; TEXCOORD_0 is always there when TEXCOORD_1
+    is (the validator's semantic continuity): the lightmap UVs stand in where none were given."""
+    linear = world[:3, :3]
+    if abs(np.linalg.det(linear)) < 1e-12:
+        warnings.append(f"baked.glb: node of {prim.name!r} has a singular transform: its "
+                        "mesh is written in world space under it")
+        world, linear = np.eye(4), np.eye(3)
+    inv = np.linalg.inv(world)
+    pos = prim.positions @ inv[:3, :3].T + inv[:3, 3]
+    nrm = normalize_rows(prim.normals @ linear)  # n_local ~ M^T n_world
+    uv0 = prim.uv0 if prim.uv0 is not None else prim.uv1
+    corners = np.arange(len(pos)).reshape(-1, 3)
+    if np.linalg.det(linear) < 0:  # a mirroring node flips the winding back (spec 3.7.4)
+        corners = corners[:, ::-1]
+    columns = [pos, nrm] + [a for a in (uv0, prim.uv1) if a is not None]
+    rows = np.concatenate(columns, axis=1).astype(np.float32)[corners.ravel()]
+    unique, index = np.unique(rows, axis=0, return_inverse=True)
+    attrs = {"POSITION": g.accessor(unique[:, 0:3], "VEC3"),
+             "NORMAL": g.accessor(normalize_rows(unique[:, 3:6].astype(float)), "VEC3")}
+    if uv0 is not None:
+        attrs["TEXCOORD_0"] = g.accessor(unique[:, 6:8], "VEC2")
+    if prim.uv1 is not None:
+        attrs["TEXCOORD_1"] = g.accessor(unique[:, 8:10], "VEC2")
+    return {"attributes": attrs, "indices": g.indices(index.ravel(), len(unique)),
+            "material": materials.index(prim.material, prim.dynamic)}
+
+
+def _new_node(g: GlbWriter, name: str, **fields) -> int:
+    g.tree["nodes"].append({"name": name, **fields})
+    index = len(g.tree["nodes"]) - 1
+    g.tree["scenes"][g.tree.get("scene", 0)]["nodes"].append(index)
+    return index
+
+
+def _look_rotation(forward: np.ndarray, up=(0.0, 1.0, 0.0)) -> list[float]:
+    """The unit quaternion (x, y, z, w) that turns a node's -Z onto `forward`."""
+    f = forward / np.linalg.norm(forward)
+    up = np.asarray(up, float)
+    if abs(f @ up) > 0.999:
+        up = np.array([1.0, 0.0, 0.0])
+    x = np.cross(up, -f)
+    x /= np.linalg.norm(x)
+    y = np.cross(-f, x)
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(np.column_stack([x, y, -f])).as_quat().tolist()
+
+
+def _lights(g: GlbWriter, lights: list[Light]) -> None:
+    """KHR_lights_punctual lights and nodes for the lights the source did not hold."""
+    if not lights:
+        return
+    specs = g.tree.setdefault("extensions", {}).setdefault(
+        "KHR_lights_punctual", {}).setdefault("lights", [])
+    for light in lights:
+        spec = {"type": light.kind, "color": np.asarray(light.color, float).tolist(),
+                "intensity": float(light.intensity)}
+        if light.name:
+            spec["name"] = light.name
+        if light.range is not None and light.kind != "directional":
+            spec["range"] = float(light.range)
+        if light.kind == "spot":
+            spec["spot"] = {"innerConeAngle": float(light.inner_cone),
+                            "outerConeAngle": float(light.outer_cone)}
+        specs.append(spec)
+        fields = {"extensions": {"KHR_lights_punctual": {"light": len(specs) - 1}}}
+        if light.kind != "point" and np.linalg.norm(light.direction) > 0:
+            fields["rotation"] = _look_rotation(np.asarray(light.direction, float))
+        if light.kind != "directional":
+            fields["translation"] = np.asarray(light.position, float).tolist()
+        _new_node(g, light.name or f"{light.kind} light", **fields)
+    _extensions_used(g, ["KHR_lights_punctual"])
+
+
+def _camera(g: GlbWriter, eye, target) -> None:
+    eye, target = np.asarray(eye, float), np.asarray(target, float)
+    distance = float(np.linalg.norm(target - eye))
+    g.tree.setdefault("cameras", []).append({"name": "gi preview", "type": "perspective",
+                                             "perspective": {"yfov": float(np.radians(YFOV_DEG)),
+                                                             "znear": 0.01 * distance,
+                                                             "zfar": 1000.0 * distance}})
+    _new_node(g, "gi preview camera", camera=len(g.tree["cameras"]) - 1,
+              translation=eye.tolist(), rotation=_look_rotation(target - eye))
+
+
+def _extensions_used(g: GlbWriter, names: list[str]) -> None:
+    used = g.tree.setdefault("extensionsUsed", [])
+    used += [n for n in names if n not in used]
+
+
+# --- baked_unlit.glb ----------------------------------------------------------------------
+
+
+def unlit_glb(prims: list[Primitive], radiance_srgb8: np.ndarray) -> bytes:
+    """The static primitives with the tone-mapped radiance as an unlit base colour."""
+    g = GlbWriter(_new_tree())
+    g.tree["asset"]["generator"] = GENERATOR
+    rgba = np.concatenate([radiance_srgb8, np.full(radiance_srgb8.shape[:2] + (1,), 255,
+                                                   np.uint8)], axis=-1)
+    tex = g.texture(g.image(png_bytes(rgba), "image/png"), g.linear_clamp_sampler())
+    g.tree["materials"] = [{"name": "baked", "extensions": {"KHR_materials_unlit": {}},
+                            "pbrMetallicRoughness": {"baseColorTexture": {"index": tex},
+                                                     "metallicFactor": 0.0}}]
+    _extensions_used(g, ["KHR_materials_unlit"])
+    for prim in prims:
+        if prim.dynamic:
+            continue
+        attrs = {"POSITION": g.accessor(prim.positions, "VEC3"),
+                 "NORMAL": g.accessor(prim.normals, "VEC3"),
+                 "TEXCOORD_0": g.accessor(prim.uv1, "VEC2")}
+        g.tree.setdefault("meshes", []).append(
+            {"name": prim.name, "primitives": [{"attributes": attrs, "material": 0}]})
+        _new_node(g, prim.name, mesh=len(g.tree["meshes"]) - 1)
     return g.bytes()

@@ -14,7 +14,6 @@ from __future__ import annotations
 import io
 import json
 import re
-import struct
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +21,9 @@ import numpy as np
 from gi.core.errors import GiError
 from gi.core.fileio import referenced_path
 from gi.core.limits import MAX_INSTANCES
-from gi.scene.model import Light, Material, Mesh, Scene, clean_mesh, normalize_rows
+from gi.scene.glb import join_glb, split_glb
+from gi.scene.model import (GltfSource, Light, Material, Mesh, Scene, clean_mesh,
+                            normalize_rows)
 
 SUFFIXES = (".gltf", ".glb", ".obj", ".ply")
 
@@ -55,43 +56,6 @@ def load_scene_file(path: str | Path, allow_outside: bool = False) -> Scene:
 
 
 # --- glTF ---------------------------------------------------------------------------------
-
-_GLB_MAGIC, _JSON, _BIN = 0x46546C67, 0x4E4F534A, 0x004E4942
-
-
-def split_glb(data: bytes) -> tuple[dict, bytes | None]:
-    if len(data) < 20:
-        raise GiError("the GLB is truncated")
-    magic, version, length = struct.unpack_from("<III", data, 0)
-    if magic != _GLB_MAGIC or version != 2:
-        raise GiError("not a glTF 2.0 binary (bad GLB header)")
-    if length > len(data):
-        raise GiError(f"the GLB is truncated ({len(data)} of {length} bytes)")
-    offset, tree, binary = 12, None, None
-    while offset + 8 <= length:
-        size, kind = struct.unpack_from("<II", data, offset)
-        chunk = data[offset + 8: offset + 8 + size]
-        if len(chunk) != size:
-            raise GiError("the GLB is truncated inside a chunk")
-        if kind == _JSON:
-            tree = json.loads(chunk.decode("utf-8"))
-        elif kind == _BIN and binary is None:
-            binary = chunk
-        offset += 8 + size
-    if tree is None:
-        raise GiError("the GLB has no JSON chunk")
-    return tree, binary
-
-
-def join_glb(tree: dict, binary: bytes | None) -> bytes:
-    text = json.dumps(tree).encode()
-    text += b" " * (-len(text) % 4)
-    chunks = struct.pack("<II", len(text), _JSON) + text
-    if binary is not None:
-        binary = binary + b"\0" * (-len(binary) % 4)
-        chunks += struct.pack("<II", len(binary), _BIN) + binary
-    return struct.pack("<III", _GLB_MAGIC, 2, 12 + len(chunks)) + chunks
-
 
 def _tag_gltf(tree: dict) -> dict:
     """Rewrite the glTF JSON so trimesh's names say which node/primitive/material they are."""
@@ -140,7 +104,7 @@ def _srgb_to_linear(image) -> np.ndarray:
 
 def _gltf_material(index: int, spec: dict, decoded, warnings: list[str]) -> Material:
     pbr = spec.get("pbrMetallicRoughness", {})
-    name = spec.get("_gi_name") or f"material {index}"
+    name = spec.get("name") or f"material {index}"
     albedo = np.asarray(pbr.get("baseColorFactor", [1, 1, 1, 1])[:3], float)
     strength = spec.get("extensions", {}).get("KHR_materials_emissive_strength", {}).get(
         "emissiveStrength", 1.0)
@@ -170,7 +134,7 @@ def _load_gltf(path: Path) -> Scene:
         tm = trimesh.load(io.BytesIO(join_glb(tagged, binary)), file_type="glb",
                           force="scene", merge_primitives=False)
     else:
-        tree = json.loads(raw.decode("utf-8"))
+        tree, binary = json.loads(raw.decode("utf-8")), None
         _check_instances(tree)
         tagged = _tag_gltf(tree)
         tm = trimesh.load(io.BytesIO(json.dumps(tagged).encode()), file_type="gltf",
@@ -188,8 +152,6 @@ def _load_gltf(path: Path) -> Scene:
         if match:
             decoded[int(match.group(1))] = mat
     specs = tree.get("materials", [])
-    for i, spec in enumerate(specs):
-        spec["_gi_name"] = spec.get("name") or f"material {i}"
     materials = [_gltf_material(i, s, decoded.get(i), warnings) for i, s in enumerate(specs)]
     default_material = len(materials)
     materials.append(Material("default", np.full(3, 1.0), np.zeros(3)))  # the glTF default
@@ -210,6 +172,10 @@ def _load_gltf(path: Path) -> Scene:
         mesh = _world_mesh(geom, np.asarray(transform, float), owner,
                            prim.get("material", default_material),
                            "NORMAL" in prim.get("attributes", {}))
+        if node_match:  # the node it hangs from; gi's own baked.glb marks dynamic meshes
+            mesh.node = int(node_match.group(1))
+            extras = nodes[mesh.node].get("extras")
+            mesh.dynamic = isinstance(extras, dict) and extras.get("gi", {}).get("dynamic") is True
         if (mesh := clean_mesh(mesh, warnings)) is not None:
             meshes.append(mesh)
     if skipped_other:
@@ -219,10 +185,10 @@ def _load_gltf(path: Path) -> Scene:
         materials.pop()  # the glTF default material only where a primitive has none
     lights = _gltf_lights(tree, tm, node_names)
     return Scene(path.stem, meshes, materials, lights, warnings=warnings,
-                 camera=_gltf_camera(tree))
+                 camera=_gltf_camera(tree), source=GltfSource(tree, binary, path.parent))
 
 
-def _node_matrix(node: dict) -> np.ndarray:
+def node_matrix(node: dict) -> np.ndarray:
     """A glTF node's local transform: its `matrix` (column-major), else T * R * S."""
     if "matrix" in node:
         return np.asarray(node["matrix"], float).reshape(4, 4).T
@@ -236,19 +202,26 @@ def _node_matrix(node: dict) -> np.ndarray:
     return m
 
 
+def world_matrix(nodes: list[dict], index: int) -> np.ndarray:
+    """A node's world transform: the chain of local transforms up to its root (a cycle, which
+    the spec forbids, is cut where it closes)."""
+    parent = {c: i for i, n in enumerate(nodes) if isinstance(n, dict)
+              for c in n.get("children", [])}
+    transform, k, seen = np.eye(4), index, set()
+    while k is not None and k not in seen:
+        seen.add(k)
+        transform = node_matrix(nodes[k]) @ transform
+        k = parent.get(k)
+    return transform
+
+
 def _gltf_camera(tree: dict) -> tuple | None:
     """(eye, target) of the first node with a camera: its origin, looking down its -Z (trimesh
     keeps no graph frame for camera nodes, so the node chain is composed here)."""
     nodes = tree.get("nodes", [])
-    parent = {c: i for i, n in enumerate(nodes) if isinstance(n, dict)
-              for c in n.get("children", [])}
     for i, node in enumerate(nodes):
         if isinstance(node, dict) and "camera" in node:
-            transform, k, seen = np.eye(4), i, set()
-            while k is not None and k not in seen:  # up to the root (a cycle is broken)
-                seen.add(k)
-                transform = _node_matrix(nodes[k]) @ transform
-                k = parent.get(k)
+            transform = world_matrix(nodes, i)
             eye, forward = transform[:3, 3], transform[:3, :3] @ np.array([0.0, 0.0, -1.0])
             ok = np.all(np.isfinite(forward)) and np.linalg.norm(forward) > 0
             return (eye.copy(), eye + forward / np.linalg.norm(forward)) if ok else None
@@ -298,6 +271,7 @@ def _gltf_lights(tree: dict, tm, node_names: list[str]) -> list[Light]:
             direction=direction / length if (length := np.linalg.norm(direction)) > 0
             else np.zeros(3),  # zero scale: no direction (gi.scene.validate says so)
             name=spec.get("name") or node_names[i],
+            node=i,
             range=spec.get("range"),
             inner_cone=float(spot.get("innerConeAngle", 0.0)),
             outer_cone=float(spot.get("outerConeAngle", np.pi / 4)),

@@ -9,6 +9,7 @@ E = I cos(theta) / d^2, a directional light of intensity I (lux) gives E = I cos
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -41,6 +42,7 @@ class Mesh:
     uv0: np.ndarray | None = None  # (V, 2) texture coordinates, glTF convention (v down)
     uv1: np.ndarray | None = None  # (V, 2) lightmap coordinates as given (TEXCOORD_1)
     dynamic: bool = False  # lit by SH probes, left out of the lightmap bake
+    node: int | None = None  # the glTF node it hangs from (Scene.source), for the export
 
     @property
     def triangle_count(self) -> int:
@@ -60,6 +62,7 @@ class Light:
     range: float | None = None
     inner_cone: float = 0.0  # radians (spot)
     outer_cone: float = np.pi / 4  # radians (spot)
+    node: int | None = None  # the glTF node that holds it (Scene.source); None: from a TOML file
 
 
 @dataclass
@@ -86,6 +89,16 @@ class Environment:
 
 
 @dataclass
+class GltfSource:
+    """The glTF a scene was read from, as it was: the export writes its node hierarchy, names,
+    materials, textures, cameras and lights back out around the baked meshes."""
+
+    tree: dict  # the JSON, unmodified
+    binary: bytes | None  # a .glb's binary chunk
+    folder: Path  # where its relative URIs point
+
+
+@dataclass
 class Scene:
     name: str
     meshes: list[Mesh]
@@ -96,6 +109,7 @@ class Scene:
     settings: dict = field(default_factory=dict)  # bake settings from a scene file
     warnings: list[str] = field(default_factory=list)  # what the loader repaired or ignored
     camera: tuple | None = None  # (eye, target) for previews; None: framed from the bounds
+    source: GltfSource | None = None  # set when the scene came from one glTF file
 
     @property
     def static_meshes(self) -> list[Mesh]:

@@ -1,0 +1,112 @@
+"""`gi-bake web DIR -o SITE`: a bake folder as a static web page (three.js), docs/consume.md.
+
+SITE holds everything the page loads, nothing from a CDN:
+
+    index.html, gi-web.js     the page (gi/output/site/)
+    gi-site.json              the camera, exposure and direct-light texture gi-view uses
+    baked.glb, probes.json    the bake's own files, as gi-bake bake wrote them
+    direct.png                the direct-only lightmap, RGBM like baked.glb's (the "direct" mode)
+    three/                    the three.js modules the page imports, from web/node_modules/three
+                              (npm, pinned in web/package.json; scripts/setup.sh installs it)
+
+The page is a second face on the same files, not a second bake: it computes no lighting.
+"""
+
+from __future__ import annotations
+
+import functools
+import http.server
+import json
+import os
+import re
+import shutil
+import socketserver
+from pathlib import Path
+
+from gi.core.errors import GiError
+from gi.core.fileio import write_bytes_atomic, write_json_atomic
+from gi.output.folder import BakeFolder, writing_folder
+from gi.scene.gltf_export import YFOV_DEG, lightmap_texture
+
+PAGE = Path(__file__).with_name("site")
+PAGE_FILES = ("index.html", "gi-web.js")
+SITE_FILES = {*PAGE_FILES, "gi-site.json", "baked.glb", "probes.json", "direct.png", "three"}
+# the modules gi-web.js imports; what they import in turn is followed from their source
+THREE_ENTRY = ("build/three.module.js", "examples/jsm/loaders/GLTFLoader.js",
+               "examples/jsm/controls/OrbitControls.js")
+_RELATIVE_IMPORT = re.compile(r"""(?:import|export)[^'"]*?from\s*['"](\.{1,2}/[^'"]+)['"]""")
+
+
+def three_dir() -> Path:
+    """Where three.js is: $GI_THREE, else web/node_modules/three in gi's source tree."""
+    given = os.environ.get("GI_THREE")
+    path = Path(given) if given else Path(__file__).resolve().parents[2] / "web" / \
+        "node_modules" / "three"
+    if not (path / "build" / "three.module.js").is_file():
+        raise GiError(f"three.js is not installed at {path}: run `npm ci --prefix web` in gi's "
+                      "source tree (scripts/setup.sh does), or set GI_THREE to a `three` "
+                      "package folder")
+    return path
+
+
+def three_files(root: Path) -> list[str]:
+    """The three.js files the page needs: the entry modules and every relative import."""
+    todo, seen = list(THREE_ENTRY), set()
+    while todo:
+        rel = todo.pop()
+        if rel in seen:
+            continue
+        seen.add(rel)
+        text = (root / rel).read_text(encoding="utf-8")
+        for ref in _RELATIVE_IMPORT.findall(text):
+            todo.append(os.path.normpath(os.path.join(os.path.dirname(rel), ref)))
+    return sorted(seen) + ["LICENSE"]
+
+
+def export_site(bake: str | Path, site: str | Path) -> Path:
+    """Write the static site of a bake folder; returns the site folder."""
+    folder = BakeFolder(bake).require()
+    if not folder.file("baked.glb").is_file():
+        raise GiError(f"{folder.path}: no baked.glb in the bake: bake it again")
+    three = three_dir()
+    eye, target, exposure = folder.camera()
+    report = folder.report()
+    direct = lightmap_texture(folder.image("direct"), exposure)
+    with writing_folder(site, {"gi-site.json"}, SITE_FILES, "site") as out:
+        for name in PAGE_FILES:
+            shutil.copyfile(PAGE / name, out / name)
+        for rel in three_files(three):
+            (out / "three" / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(three / rel, out / "three" / rel)
+        shutil.copyfile(folder.file("baked.glb"), out / "baked.glb")
+        if folder.has_probes():
+            shutil.copyfile(folder.file("probes.json"), out / "probes.json")
+        write_bytes_atomic(out / "direct.png", direct.png)
+        write_json_atomic(out / "gi-site.json", {
+            "scene": report.get("scene", folder.path.name), "glb": "baked.glb",
+            "camera": {"eye": eye.tolist(), "target": target.tolist(), "fov": YFOV_DEG},
+            "exposure": exposure, "direct": {"png": "direct.png", "range": direct.range},
+            "three": json.loads((three / "package.json").read_text())["version"]})
+    return Path(site)
+
+
+class _QuietHandler(http.server.SimpleHTTPRequestHandler):
+    extensions_map = {**http.server.SimpleHTTPRequestHandler.extensions_map,
+                      ".js": "text/javascript", ".glb": "model/gltf-binary"}
+
+    def log_message(self, *args) -> None:  # the command prints the URL; no line per request
+        pass
+
+
+def serve(site: str | Path, port: int = 8000, host: str = "127.0.0.1",
+          ready=None) -> None:
+    """Serve a site folder over HTTP until interrupted; `ready(url)` hears where."""
+    handler = functools.partial(_QuietHandler, directory=str(site))
+    try:
+        server = socketserver.ThreadingTCPServer((host, port), handler)
+    except OSError as err:
+        raise GiError(f"cannot serve on {host}:{port} ({err.strerror}): give another --port")
+    with server:
+        if ready:
+            ready(f"http://{host}:{server.server_address[1]}/")
+        server.serve_forever()
