@@ -5,10 +5,20 @@ PyGObject also installs a top-level module named `gi`. If it shadows this projec
 says what happened in one line.
 """
 
+import signal
 import sys
 
 
+def _stopped_while_starting(signum, _frame):
+    """Ctrl-C or SIGTERM before the command has started (the imports take seconds): nothing
+    was written yet, so say so in one line, with the status the command itself would give."""
+    print("gi: interrupted while starting; nothing was written", file=sys.stderr)
+    sys.exit(128 + signum)
+
+
 def _load_cli():
+    for sig in (signal.SIGINT, signal.SIGTERM):  # the command's own handlers replace these
+        signal.signal(sig, _stopped_while_starting)
     try:
         import gi
     except ImportError as err:
@@ -20,6 +30,8 @@ def _load_cli():
         )
     from gi.cli import main as cli
 
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # KeyboardInterrupt again
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # gi-bake's main installs its own
     return cli
 
 

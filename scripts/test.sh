@@ -10,5 +10,6 @@ if ! command -v chromium >/dev/null && [ "$(id -u)" = 0 ] && command -v apt-get 
     { apt-get update -qq >/dev/null && apt-get install -y -qq chromium >/dev/null; }
 fi
 # tests in parallel (pytest-xdist), one worker a core, at most 4: most tests wait on process start-up,
-# kernel builds and the unwrapper as much as on the kernels, so two cores run two at once
-exec .venv/bin/python -m pytest -n auto --maxprocesses 4 "$@"
+# kernel builds and the unwrapper as much as on the kernels, so two cores run two at once;
+# loadgroup keeps a marked module's tests on one worker, where its fixtures are made once
+exec .venv/bin/python -m pytest -n auto --maxprocesses 4 --dist loadgroup "$@"

@@ -201,15 +201,13 @@ def load_glb(path: Path) -> BakeScene:
         uv.append(m.uv1[m.faces].reshape(-1, 2))
         alb.append(np.tile(mat.albedo, (3 * len(m.faces), 1)))
         emi.append(np.tile(mat.emission, (3 * len(m.faces), 1)))
-    positions = np.concatenate(pos)
-    lo, hi = positions.min(axis=0), positions.max(axis=0)
-    eye = (lo + hi) / 2 + np.array([0.55, 0.45, 1.0]) * np.linalg.norm(hi - lo) * 0.9
+    eye, target = scene.view()  # the file's camera (the bake's preview camera), else framed
+    exposure = spec["extras"].get("exposure") or 1.0 / max(float(lightmap.mean()) / np.pi, 1e-9)
     h, w = lightmap.shape[:2]
     # per-vertex albedo/emission go through 1x1 "atlases": the glb keeps them per material
-    return BakeScene(positions, np.concatenate(nrm), np.concatenate(uv), lightmap, lightmap,
-                     np.ones((1, 1, 3), np.float32), np.zeros((1, 1, 3), np.float32),
-                     np.zeros((h, w), np.float32), (tuple(eye), tuple((lo + hi) / 2)),
-                     1.0 / max(float(lightmap.mean()) / np.pi, 1e-9),
+    return BakeScene(np.concatenate(pos), np.concatenate(nrm), np.concatenate(uv), lightmap,
+                     lightmap, np.ones((1, 1, 3), np.float32), np.zeros((1, 1, 3), np.float32),
+                     np.zeros((h, w), np.float32), (tuple(eye), tuple(target)), float(exposure),
                      vertex_albedo=np.concatenate(alb), vertex_emission=np.concatenate(emi))
 
 

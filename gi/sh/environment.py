@@ -18,7 +18,8 @@ from gi.envmap.layout import Layout, texels_to_image
 from gi.envmap.load import EnvMap
 from gi.envmap.preview import panorama, panorama_directions, tonemap
 from gi.sh.basis import band_of, coeff_count
-from gi.sh.irradiance import alm_table_analytic, alm_table_numeric, irradiance, pack_rgba
+from gi.sh.irradiance import (alm_table_analytic, alm_table_numeric, filament_prescaled,
+                              irradiance, pack_rgba)
 from gi.sh.project import Projector
 from gi.sh.tables import ylm_dw_table
 from gi.sh.window import window_weights
@@ -54,6 +55,10 @@ class SHResult:
             "window": self.window_name,
             "window_weights": [float(w) for w in self.window],
             "layout": {"kind": self.env.layout.kind, "n": self.env.layout.n},
+            # Filament's IndirectLight.irradiance(sh) form (E / pi, bare polynomials)
+            "filament_prescaled": [[float(c) for c in row] for row in
+                                   filament_prescaled(self.windowed)] if self.lmax >= 2
+            else None,
         }
 
 

@@ -48,6 +48,25 @@ def irradiance_coeffs(coeffs: np.ndarray, lmax: int, window: np.ndarray | None =
     return np.asarray(coeffs, float).reshape(-1, 3) * scale[:, None]
 
 
+# Filament's 9 polynomials (cmgen --sh-shader, libs/ibl CubemapSH::renderPreScaledSH3Bands) in
+# gi's k order, and the constant of gi's orthonormal Y_k that each one carries
+FILAMENT_POLYNOMIALS = ("1", "y", "z", "x", "y*x", "y*z", "3*z*z - 1", "z*x", "x*x - y*y")
+_Y_CONSTANT = np.array([0.5 / np.sqrt(pi), *[np.sqrt(3 / (4 * pi))] * 3,
+                        np.sqrt(15 / (4 * pi)), np.sqrt(15 / (4 * pi)), np.sqrt(5 / (16 * pi)),
+                        np.sqrt(15 / (4 * pi)), np.sqrt(15 / (16 * pi))])
+
+
+def filament_prescaled(coeffs: np.ndarray) -> np.ndarray:
+    """(9, 3) gi's radiance L_lm (lmax >= 2, the first nine used) in the pre-scaled form
+    Filament's shaders take: sum_i sh_i P_i(n) = E(n) / pi with P_i the FILAMENT_POLYNOMIALS,
+    i.e. sh_i = Â_l c_i L_i / pi (c_i: Y_i = c_i P_i); Filament's own Condon-Shortley signs
+    cancel between its projection and its reconstruction, so none appear here."""
+    c = np.asarray(coeffs, float).reshape(-1, 3)[:9]
+    if len(c) < 9:
+        raise ValueError("Filament's form needs lmax >= 2 (nine coefficients)")
+    return c * (clamped_cosine_per_coeff(2) * _Y_CONSTANT / pi)[:, None]
+
+
 def irradiance(rt: Runtime, coeffs: np.ndarray, lmax: int, normals: np.ndarray,
                window: np.ndarray | None = None) -> np.ndarray:
     """(n, 3) float32 E(n) at each normal from radiance coefficients L_lm (eq. 8)."""

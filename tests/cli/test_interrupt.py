@@ -36,3 +36,17 @@ def test_interrupted_bake_keeps_the_previous_outputs(tmp_path, sig):
     # half-made bake folder beside it (gi.output.folder.writing_bake)
     assert not [p for p in out.rglob("*") if p.is_file() and p.name.startswith(".")]
     assert not list(tmp_path.glob(".bake.new-*"))
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_interrupt_while_starting_is_one_line(tmp_path, sig):
+    """Ctrl-C in the first second, while numpy and OpenCL still load: one line, 130/143."""
+    slow = subprocess.Popen([sys.executable, "-m", "gi", "bake", "builtin:cornell", "-o",
+                             str(tmp_path / "bake"), "--quiet"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    time.sleep(0.3)
+    slow.send_signal(sig)
+    _, err = slow.communicate(timeout=300)
+    assert slow.returncode == 128 + sig, err
+    assert "interrupted" in err and err.count("\n") == 1 and "Traceback" not in err
+    assert not (tmp_path / "bake").exists()

@@ -195,3 +195,27 @@ def test_baked_glb_is_valid_and_keeps_the_scene(tmp_path):
     bound = 0.5 / 255 * rgbm[..., 3:] * lm["extras"]["range"] * (1 + 1e-6)
     assert np.all(np.abs(decoded - exr) <= bound)
     assert lm["extras"]["range"] == pytest.approx(exr.max(), rel=1e-6)  # nothing clips
+
+
+def test_lights_of_a_scene_file_become_gltf_lights(tmp_path):
+    """A TOML file's sun and [[lights]] are not in the glTF it names: the export adds them as
+    KHR_lights_punctual nodes that load back where and as they were."""
+    house_glb(tmp_path / "house.glb")
+    (tmp_path / "scene.toml").write_text(
+        'scene = "house.glb"\n[sun]\ndirection = [0.3, -0.8, 0.5]\nirradiance = 2.0\n'
+        '[[lights]]\ntype = "spot"\nposition = [3.2, 1.4, -1.1]\ndirection = [0, -1, 0.2]\n'
+        'intensity = 5\nouter_cone = 40\n')
+    out = tmp_path / "bake"
+    r = run_gi("bake", tmp_path / "scene.toml", "-o", out, "--resolution", "64",
+               "--directions", "16", "--bounces", "0", timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert validate(out / "baked.glb")["numErrors"] == 0
+    before, after = load_scene(tmp_path / "scene.toml"), load_scene(out / "baked.glb")
+    assert len(after.lights) == len(before.lights) == 3
+    for a, b in zip(sorted(before.lights, key=lambda x: x.kind),
+                    sorted(after.lights, key=lambda x: x.kind)):
+        assert a.kind == b.kind and a.intensity == pytest.approx(b.intensity)
+        np.testing.assert_allclose(b.direction, a.direction, atol=1e-9)
+        if a.kind != "directional":
+            np.testing.assert_allclose(b.position, a.position, atol=1e-9)
+            assert b.outer_cone == pytest.approx(a.outer_cone)

@@ -13,6 +13,7 @@ from gi.output.folder import BakeFolder
 from browser import browser, frame, open_page, served
 from gi_cli import run_gi, run_gi_all, run_view
 
+pytestmark = pytest.mark.xdist_group("web")  # one worker: the bakes of `sites` are made once
 SIZE = (320, 240)
 SCENES = {"cornell": ["--resolution", "128", "--directions", "32", "--bounces", "2"],
           "room": ["--resolution", "128", "--directions", "16", "--bounces", "1"]}
@@ -129,6 +130,30 @@ def test_probe_interpolation_in_javascript_is_gis(sites):
     for p, c in zip(points, js):
         np.testing.assert_allclose(np.asarray(c), probes.irradiance_coeffs_at(p), rtol=1e-9,
                                    atol=1e-12)
+
+
+def test_serve_prints_its_url_and_serves_the_site(sites, tmp_path):
+    import re
+    import signal
+    import subprocess
+    import sys
+    import urllib.request
+
+    site = tmp_path / "site"
+    p = subprocess.Popen([sys.executable, "-m", "gi", "web", sites / "room", "-o", site,
+                          "--serve", "--port", "0"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    try:
+        line = p.stdout.readline()
+        url = re.search(r"at (http://127\.0\.0\.1:\d+/)", line).group(1)
+        page = urllib.request.urlopen(url, timeout=10).read().decode()
+        glb = urllib.request.urlopen(url + "baked.glb", timeout=10).read()
+    finally:
+        p.send_signal(signal.SIGTERM)
+        p.wait(timeout=20)
+    assert '<script type="module" src="./gi-web.js">' in page
+    assert glb == (site / "baked.glb").read_bytes() == (sites / "room" / "baked.glb").read_bytes()
+    assert p.returncode == 143  # SIGTERM, as every gi-bake command
 
 
 def test_web_refuses_what_is_not_a_bake(tmp_path):

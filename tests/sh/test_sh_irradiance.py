@@ -150,3 +150,20 @@ def test_pack_rgba_layout():
     assert np.array_equal(tex[m + 2, m + 1], cube[4:8, 1, 2, 1])
     # coefficient 8 sits in group 2's red channel; the padding is zero
     assert tex[2 * m, 0, 0] == cube[8, 0, 0, 0] and np.all(tex[2 * m:, :, 1:] == 0)
+
+
+def test_filament_prescaled_form_gives_irradiance_over_pi():
+    """Filament's shader evaluates sum_i sh_i P_i(n) with bare polynomials and expects
+    E(n) / pi: the conversion must give that for any coefficients at any normal."""
+    from gi.sh.irradiance import FILAMENT_POLYNOMIALS, filament_prescaled, irradiance_f64
+
+    rng = np.random.default_rng(11)
+    coeffs = rng.normal(size=(9, 3))
+    n = rng.normal(size=(500, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    x, y, z = n.T
+    poly = np.stack([eval(p, {"x": x, "y": y, "z": z}) * np.ones_like(x)
+                     for p in FILAMENT_POLYNOMIALS], 1)
+    e_over_pi = poly @ filament_prescaled(coeffs)
+    np.testing.assert_allclose(e_over_pi, irradiance_f64(coeffs, 2, n) / np.pi, rtol=1e-12,
+                               atol=1e-12)
