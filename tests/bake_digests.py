@@ -97,8 +97,22 @@ def _drop_times(obj):
     return obj
 
 
+def _drop_paths(obj):
+    """A scene file's absolute paths by their file name: where the test ran is not what the
+    bake made."""
+    if isinstance(obj, dict):
+        return {k: _drop_paths(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_drop_paths(v) for v in obj]
+    return Path(obj).name if isinstance(obj, str) and obj.startswith("/") else obj
+
+
 def file_digest(path: Path) -> str:
     data = path.read_bytes()
+    if path.name == "scene.toml":
+        import tomllib
+
+        data = json.dumps(_drop_paths(tomllib.loads(data.decode())), sort_keys=True).encode()
     if path.suffix == ".exr":
         return _exr_digest(path)
     if path.suffix == ".npz" and zipfile.is_zipfile(io.BytesIO(data)):

@@ -286,10 +286,17 @@ def device_passes(settings: BakeSettings, geo: Geometry) -> PassesFactory:
 
 
 @contextmanager
-def timed(timings: dict[str, float], name: str):
+def timed(timings: dict[str, float], name: str, progress: Progress | None = None,
+          what: str | None = None):
+    """Time a stage into timings[name]; with `progress`, announce it as the one-unit pass
+    `what` (its start and its end: a stage with no parts to count still shows it runs)."""
+    if progress and what:
+        progress(what, 0, 1)
     t = time.perf_counter()
     yield
     timings[name] = time.perf_counter() - t
+    if progress and what:
+        progress(what, 1, 1)
 
 
 # --- the bake -----------------------------------------------------------------------------
@@ -309,25 +316,25 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
     timings: dict[str, float] = {}
     reused: list[str] = []
 
-    with timed(timings, "atlas_s"):
+    with timed(timings, "atlas_s", progress, "atlas"):
         atlas, akey, hit = atlas_stage(rt, scene, settings, cache)
     reused += ["atlas"] if hit else []
     with timed(timings, "bvh_s"):
         geo = geometry_stage(rt, scene, atlas)
     rejected = None
     if plan.leak_guard:
-        with timed(timings, "leak_guard_s"):
+        with timed(timings, "leak_guard_s", progress, "leak guard"):
             rejected = leak_guard_stage(rt, geo, settings.seed)
     maps = None
     if settings.shadows == "map" and plan.shadows:
-        with timed(timings, "shadow_map_s"):
+        with timed(timings, "shadow_map_s", progress, "shadow map"):
             maps = shadow_maps(rt, geo.tri_pos, pack_lights(scene),
                                settings.shadow_map_settings())
     job = make_job(rt, scene, settings, plan, atlas, geo, maps, rejected)
     check_work(job, settings, plan)
     run = (passes or device_passes(settings, geo))(rt, job, geo.bvh, geo.samples)
 
-    with timed(timings, "direct_s"):
+    with timed(timings, "direct_s", progress, "direct"):
         e_direct, var_direct = direct_stage(run, scene, plan, geo.samples.normal)
         var_direct = pool_variance(var_direct, geo.samples.texel, atlas.mask)
     count = len(geo.samples.texel)

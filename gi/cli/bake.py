@@ -30,15 +30,16 @@ from gi.output.write import write_bake_outputs
 from gi.probes.grid import bake_probes
 from gi.scene.file import load_scene
 from gi.scene.model import Scene
+from gi.scene.recipe import recipe_toml
 
 DEMO_SCENE = "builtin:cornell"
 
 
-def load(spec: str, args: argparse.Namespace) -> Scene:
-    """A scene, its load warnings said."""
+def load(spec: str, args: argparse.Namespace, say: Progress | None = None) -> Scene:
+    """A scene, its load warnings said (through `say`'s log format when given)."""
     scene = load_scene(spec, allow_outside(args))
     for w in scene.warnings:
-        warn(w)
+        (say.warn if say else warn)(w)
     return scene
 
 
@@ -102,7 +103,7 @@ def output_folder(args: argparse.Namespace, spec: str, kind: str) -> Path:
     if args.output:
         return Path(args.output)
     out = Path(f"{folder_names([spec])[0]}-{kind}")
-    info(f"no -o given: writing into {out.resolve()}")
+    info(f"no -o given: writing into {out.resolve()}", log=getattr(args, "log", "text"))
     return out
 
 
@@ -120,13 +121,19 @@ def folder_names(specs: list[str]) -> list[str]:
 def bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> None:
     """One scene baked into `out` by `args` (on `client`'s cluster when given)."""
     t0 = time.perf_counter()
-    scene = load(spec, args)
+    progress = Progress(args.quiet, args.log)
+    scene = load(spec, args, progress)
+    for key in ("target_error", "time_budget"):  # a flag, else the scene file's [bake]
+        if getattr(args, key, None) is None and key in scene.settings:
+            setattr(args, key, scene.settings[key])
     adaptive = args.target_error is not None or args.time_budget is not None
     directions = args.directions
     if adaptive and directions is None and "directions" not in scene.settings:
         args.directions = 16  # a cheap start: the rounds add directions where they are needed
     settings = bake_settings(args, scene)
     args.directions = directions
+    recipe = recipe_toml(scene.recipe, settings, {"target_error": args.target_error,
+                                                  "time_budget": args.time_budget})
     if adaptive:
         settings = first_settings(settings, args.target_error)
     rt = get_runtime(args.device)
@@ -136,38 +143,38 @@ def bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> N
                                            "time_budget": args.time_budget})
     earlier = BakeFolder(out)
     if earlier.is_current(key):
-        info(f"{out.resolve()} is up to date: the scene and settings are unchanged, nothing "
-             "to do")
+        progress.info(f"{out.resolve()} is up to date: the scene and settings are unchanged, "
+                      "nothing to do")
         return
-    progress = Progress(args.quiet, args.log)
     with writing_bake(out) as folder:  # whole or not at all, one bake at a time
         result = _bake_by_mode(args, rt, scene, settings, plan, client,
                                StageCache(out / ".gi-cache"), progress)
         result.key = key
         progress.close()
-        _say_how_it_went(result, settings)
+        _say_how_it_went(result, settings, progress)
         t_probes = time.perf_counter()
         probes = bake_probes(rt, result, earlier.earlier_probes(), progress=progress) \
             if plan.probes else None
         progress.close()
         extra = {"load": load_s}
+        folder.write_recipe(recipe)
         if probes is not None:
             folder.write_probes(probes)
             extra["probes"] = time.perf_counter() - t_probes
             inside = int(probes.inside.sum())
-            info(f"probes: {len(probes.keys)} ({len(probes.recomputed)} captured, "
-                 f"{len(probes.keys) - len(probes.recomputed)} unchanged and reused"
-                 f"{f', {inside} inside geometry' if inside else ''})")
-        write_bake_outputs(rt, result, folder, extra, warn)
+            progress.info(f"probes: {len(probes.keys)} ({len(probes.recomputed)} captured, "
+                          f"{len(probes.keys) - len(probes.recomputed)} unchanged and reused"
+                          f"{f', {inside} inside geometry' if inside else ''})")
+        write_bake_outputs(rt, result, folder, extra, progress.warn)
     t = result.timings
-    info(f"baked {scene.name}: {result.atlas.layout.width}x{result.atlas.layout.height} "
+    progress.info(f"baked {scene.name}: {result.atlas.layout.width}x{result.atlas.layout.height} "
          f"atlas, {len(result.samples.texel)} texels, {directions_text(result)} directions, "
          f"{result.bounces_run} bounces in {time.perf_counter() - t0:.1f} s ("
          + ("the gather record reused" if "record" in result.reused else
             f"depth separation {t['trace_s']:.1f} s" if settings.visibility == "peel" else
             f"trace {result.rays['gather'] / max(t['trace_s'], 1e-9) / 1e6:.1f} Mrays/s")
          + ")")
-    info(f"wrote {out.resolve()} (lightmap.exr, baked.glb, report.json, preview.png)")
+    progress.info(f"wrote {out.resolve()} (lightmap.exr, baked.glb, report.json, preview.png)")
 
 
 def _bake_by_mode(args: argparse.Namespace, rt, scene: Scene, settings, plan, client,
@@ -183,18 +190,18 @@ def _bake_by_mode(args: argparse.Namespace, rt, scene: Scene, settings, plan, cl
     return bake(rt, scene, settings, plan=plan, cache=cache, progress=progress, passes=passes)
 
 
-def _say_how_it_went(result: BakeResult, settings) -> None:
+def _say_how_it_went(result: BakeResult, settings, say: Progress) -> None:
     if result.adaptive:
-        report_adaptive(result.adaptive)
+        report_adaptive(result.adaptive, say)
     for w in result.atlas.layout.warnings:
-        warn(w)
+        say.warn(w)
     if result.converged is False:
-        warn(f"auto bounces stopped at {result.bounces_run} without meeting the tolerance")
+        say.warn(f"auto bounces stopped at {result.bounces_run} without meeting the tolerance")
     if result.peel_overflow:
-        warn(f"--visibility peel: {result.peel_overflow} layer fragments did not fit "
-             f"--peel-layers {settings.peel_layers}; raise it for exact visibility")
+        say.warn(f"--visibility peel: {result.peel_overflow} layer fragments did not fit "
+                 f"--peel-layers {settings.peel_layers}; raise it for exact visibility")
     if result.reused:
-        info(f"reused from the last bake: {', '.join(result.reused)} (inputs unchanged)")
+        say.info(f"reused from the last bake: {', '.join(result.reused)} (inputs unchanged)")
 
 
 def directions_text(result: BakeResult) -> str:
@@ -203,15 +210,16 @@ def directions_text(result: BakeResult) -> str:
         str(d["min"] if d else result.settings.directions)
 
 
-def report_adaptive(adaptive: dict) -> None:
+def report_adaptive(adaptive: dict, say: Progress) -> None:
     err, d = adaptive["estimated_error_95"], adaptive["directions"]
     goal = (f"target error {adaptive['goal']:g}" if adaptive["mode"] == "target-error"
             else f"time budget {adaptive['goal']:g} s")
-    info(f"{goal}: {'met' if adaptive['met'] else 'NOT met'}; estimated 95% relative error "
-         f"mean {err['mean']:.3g}, max {err['max']:.3g} after {adaptive['rounds']} refinement "
-         f"rounds; directions per texel {d['min']}..{d['max']} (mean {d['mean']:.0f})")
+    say.info(f"{goal}: {'met' if adaptive['met'] else 'NOT met'}; estimated 95% relative "
+             f"error mean {err['mean']:.3g}, max {err['max']:.3g} after {adaptive['rounds']} "
+             f"refinement rounds; directions per texel {d['min']}..{d['max']} (mean "
+             f"{d['mean']:.0f})")
     if not adaptive["met"]:
-        warn(f"the {goal} was not met: see report.json's adaptive section")
+        say.warn(f"the {goal} was not met: see report.json's adaptive section")
 
 
 def cmd_plan(args: argparse.Namespace) -> int:

@@ -10,22 +10,27 @@ import time
 from tqdm import tqdm
 
 
-def warn(msg: str) -> None:
-    print(f"gi-bake: warning: {msg}", file=sys.stderr)
+def warn(msg: str, log: str = "text") -> None:
+    """A warning on stderr; `log="json"`: as {"warning": msg}, a line."""
+    print(json.dumps({"warning": msg}) if log == "json" else f"gi-bake: warning: {msg}",
+          file=sys.stderr)
 
 
-def info(msg: str, quiet: bool = False) -> None:
+def info(msg: str, quiet: bool = False, log: str = "text") -> None:
+    """A note on stderr; `log="json"`: as {"info": msg}, a line."""
     if not quiet:
-        print(msg, file=sys.stderr)
+        print(json.dumps({"info": msg}) if log == "json" else msg, file=sys.stderr)
 
 
 class Progress:
-    """Progress of the passes that take more than a moment, on stderr.
+    """Progress of the passes that take more than a moment, and the bake's warnings and
+    notes, on stderr.
 
     On a terminal, a tqdm bar a pass (done/total, elapsed, rate, ETA from the rate so far); on
     anything else one line when a pass ends; `log="json"`: one JSON object a line (pass, done,
     total, elapsed and ETA in seconds) for scripts and CI, at most two a second a pass and the
-    last. Passes run one after another: a new pass name ends the one before."""
+    last; warnings and notes as {"warning": ...} / {"info": ...}. Passes run one after another:
+    a new pass name ends the one before."""
 
     def __init__(self, quiet: bool, log: str = "text"):
         self.quiet, self.log = quiet, log
@@ -56,6 +61,14 @@ class Progress:
             if now - self.last_json >= 0.5:  # and the last, when the pass ends (close)
                 self.last_json = now
                 self._json()
+
+    def warn(self, msg: str) -> None:
+        self.close()
+        warn(msg, log=self.log)
+
+    def info(self, msg: str) -> None:
+        self.close()
+        info(msg, log=self.log)
 
     def _json(self) -> None:
         elapsed = time.perf_counter() - self.started

@@ -109,7 +109,8 @@ def allow_outside(args: argparse.Namespace) -> bool:
     return bool(getattr(args, "allow_outside_files", False))
 
 
-def add_atlas_options(p: argparse.ArgumentParser, scene: bool = True) -> None:
+def add_atlas_options(p: argparse.ArgumentParser, scene: bool = True,
+                      per_object: bool = True) -> None:
     if scene:
         p.add_argument("scene", help="a .gltf/.glb/.obj/.ply, a .toml scene file or "
                        "builtin:NAME")
@@ -118,12 +119,13 @@ def add_atlas_options(p: argparse.ArgumentParser, scene: bool = True) -> None:
     for f in ATLAS_FLAGS:
         p.add_argument(f.flag, type=f.type, default=None,
                        help=_defaults_help(f, getattr(defaults, f.field)))
-    p.add_argument("--atlas", choices=["shared", "per-object"], default=None,
-                   help="one atlas for all static meshes, or one each (default: shared)")
+    if per_object:  # `gi-bake atlas` only: a bake's one lightmap has one shared atlas
+        p.add_argument("--atlas", choices=["shared", "per-object"], default=None,
+                       help="one atlas for all static meshes, or one each (default: shared)")
 
 
 def add_bake_options(p: argparse.ArgumentParser, scene: bool = True) -> None:
-    add_atlas_options(p, scene)
+    add_atlas_options(p, scene, per_object=False)
     defaults = BakeSettings()
     for f in BAKE_FLAGS:
         if f.negate or f.switch:
@@ -165,7 +167,7 @@ def uv_settings(args: argparse.Namespace, scene: Scene) -> UVSettings:
                       if v is not None)
     padding = next(v for v in (args.padding, cfg.get("padding"), defaults.padding)
                    if v is not None)
-    per_object = (args.atlas or cfg.get("atlas", "shared")) == "per-object"
+    per_object = (getattr(args, "atlas", None) or cfg.get("atlas", "shared")) == "per-object"
     return UVSettings(density, int(resolution), int(padding), per_object).check()
 
 
@@ -173,6 +175,9 @@ def bake_settings(args: argparse.Namespace, scene: Scene) -> BakeSettings:
     """BakeSettings from the flags (BAKE_FLAGS), else the scene file's [bake], else defaults."""
     cfg, defaults = scene.settings, BakeSettings()
     uv = uv_settings(args, scene)
+    if uv.per_object:  # one lightmap, one atlas: per-object atlases are `gi-bake atlas`'s
+        raise GiError("--atlas per-object: a bake writes one lightmap from one shared atlas; "
+                      "per-object atlases are for `gi-bake atlas`")
     values = {}
     for f in BAKE_FLAGS:
         given = getattr(args, f.field, None)

@@ -4,12 +4,24 @@ from __future__ import annotations
 
 import numpy as np
 
+from gi.core.color import LUMINANCE
 from gi.envmap.layout import Layout, direction_to_texel, equirect_directions
 
 
 def srgb_encode(linear: np.ndarray) -> np.ndarray:
     x = np.clip(linear, 0.0, 1.0)
     return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+
+
+KEY = 0.8  # the mean luminance a preview's exposure brings the picture to
+
+
+def exposure_for(radiance: np.ndarray) -> float:
+    """The exposure of every preview (the bake's, gi-view's, the web page's, gi-bake sh's):
+    KEY over the mean luminance of the radiance shown."""
+    r = np.asarray(radiance, float).reshape(-1, 3)
+    level = float(np.mean(np.maximum(r, 0) @ LUMINANCE)) if len(r) else 0.0
+    return KEY / level if level > 0 else 1.0
 
 
 def tonemap(linear: np.ndarray, exposure: float) -> np.ndarray:

@@ -12,6 +12,7 @@ Every file name and format of a bake folder is known here and nowhere else; `gi-
     texels.npz     the texel samples and the layout's triangles (for sample, inspect, the viewer)
     dynamic.npz    the dynamic meshes, lit by the probes in the viewer
     probes.json, probes_threejs.json       SH probes (when the scene has dynamic meshes or asks)
+    scene.toml     the scene file that makes this bake again (gi.scene.recipe)
     report.json    what ran, how long it took, its error estimate; preview.png
 
 Each file is written atomically (gi.core.fileio), and the folder as a whole through
@@ -59,7 +60,7 @@ QUANTITIES = {
 }
 # what a bake writes, beside OUTPUTS: the rest of a bake folder's own files
 OWNED = set(OUTPUTS) | {f"{n}.exr" for n in IMAGES} | {"dynamic.npz", "probes.json",
-                                                       "probes_threejs.json"}
+                                                       "probes_threejs.json", "scene.toml"}
 
 
 @dataclass
@@ -211,6 +212,12 @@ class BakeFolder:
         write_exr(self.file(f"{name}.exr"), pixels,
                   metadata={"gi:quantity": QUANTITIES[name], **(metadata or {})})
         return self.file(f"{name}.exr")
+
+    def write_recipe(self, text: str) -> Path:
+        """scene.toml: the scene file that makes this bake again (gi.scene.recipe)."""
+        path = self.file("scene.toml")
+        write_bytes_atomic(path, text.encode())
+        return path
 
     def write_glb(self, name: str, data: bytes) -> Path:
         if name not in GLBS:

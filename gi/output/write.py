@@ -27,7 +27,7 @@ from gi.bake.denoise import denoise_lightmap
 from gi.bake.pipeline import BakeResult
 from gi.core.color import LUMINANCE
 from gi.core.runtime import Runtime
-from gi.envmap.preview import tonemap
+from gi.envmap.preview import exposure_for, tonemap
 from gi.output.folder import BakeFolder, DynamicMesh, Texels, writing_bake
 from gi.probes.grid import PROBE_LMAX
 from gi.scene.gltf_export import Primitive, baked_glb, lightmap_texture, unlit_glb
@@ -151,11 +151,6 @@ def dynamic_meshes(scene: Scene) -> list[DynamicMesh]:
                                np.asarray(mat.albedo, np.float32),
                                np.asarray(mat.emission, np.float32)))
     return out
-
-
-def exposure_for(radiance: np.ndarray) -> float:
-    level = float(np.mean(radiance @ LUMINANCE)) if len(radiance) else 0.0
-    return 0.8 / level if level > 0 else 1.0
 
 
 def render_preview(folder: Path, png: Path, size=(640, 480)) -> None:

@@ -21,18 +21,32 @@
     [camera]                           # the preview's and gi-view's camera (else the glTF's)
     eye = [5.6, 1.9, 0.4]
     target = [2.0, 0.6, 3.6]
+    [[materials]]                      # change a material of the scene, found by name
+    name = "floor"
+    albedo = [0.6, 0.5, 0.4]           # rho, linear; multiplies albedo_texture
+    emission = [0, 0, 0]               # Le
+    albedo_texture = "oak.png"         # 8-bit sRGB, on the mesh's TEXCOORD_0
+    double_sided = false
+    [[meshes]]                         # more meshes, from any scene file gi reads
+    file = "chair.glb"
+    translation = [1.0, 0.0, 2.0]
+    rotation = [0, 90, 0]              # degrees about X, then Y, then Z
+    scale = 1.0                        # or [sx, sy, sz]
+    dynamic = false                    # lit by SH probes instead of the lightmap
     [bake]                             # defaults for the bake; CLI flags override them
     texel_density = 20                 # texels per metre
     directions = 256
     bounces = 3                        # or "auto"; any key of BAKE_KEYS (BakeSettings' names)
 
-Files the scene refers to (`scene`, `environment.map`, and a scene file's own references) must
-lie in its folder unless the caller allows otherwise; unknown keys are errors.
+`scene` may be left out when [[meshes]] bring the geometry. Files the scene refers to (`scene`,
+`environment.map`, `meshes.file`, `materials.albedo_texture`, and a scene file's own
+references) must lie in its folder unless the caller allows otherwise; unknown keys are errors.
+`Scene.recipe` is the file as it resolved (references absolute, no [bake]): a bake writes it
+with its settings as `scene.toml` (gi.scene.recipe), and baking that file makes the same bake.
 """
 
 from __future__ import annotations
 
-import difflib
 import tomllib
 from pathlib import Path
 
@@ -41,6 +55,7 @@ import numpy as np
 from gi.core.errors import GiError
 from gi.core.fileio import referenced_path
 from gi.scene.builtin import is_builtin, load_builtin
+from gi.scene.compose import add_meshes, number, set_material, suggest, vec3
 from gi.scene.io import load_scene_file
 from gi.scene.model import Environment, Light, Scene
 from gi.scene.validate import check_scene
@@ -52,6 +67,7 @@ BAKE_KEYS = {
     "seed": int, "env_lmax": int, "shadows": str, "shadow_map_resolution": int,
     "shadow_bias": float, "shadow_pcf": int, "visibility": str, "peel_resolution": int,
     "peel_layers": int, "leak_guard": bool, "stitch": bool, "denoise": bool, "max_rays": int,
+    "target_error": float, "time_budget": float,  # --target-error, --time-budget
 }
 SECTIONS = {  # every key a scene file may hold, by section
     "environment": {"map", "constant", "zenith", "horizon", "ground", "intensity"},
@@ -63,6 +79,9 @@ SECTIONS = {  # every key a scene file may hold, by section
 }
 LIGHT_KEYS = {"type", "position", "direction", "color", "intensity", "inner_cone",
               "outer_cone", "range", "name"}  # [[lights]]: KHR_lights_punctual's fields
+MATERIAL_KEYS = {"name", "albedo", "emission", "albedo_texture", "double_sided"}
+MESH_KEYS = {"file", "translation", "rotation", "scale", "dynamic"}
+ARRAYS = {"lights": LIGHT_KEYS, "materials": MATERIAL_KEYS, "meshes": MESH_KEYS}
 MAX_PROBES = 10_000
 
 
@@ -71,29 +90,15 @@ def load_scene(spec: str | Path, allow_outside: bool = False) -> Scene:
     file refers to must lie in its folder unless `allow_outside`."""
     text = str(spec)
     if is_builtin(text):
-        return check_scene(load_builtin(text))
+        scene = load_builtin(text)
+        scene.recipe = {"scene": text}
+        return check_scene(scene)
     path = Path(text)
     if path.suffix.lower() == ".toml":
         return check_scene(load_toml(path, allow_outside))
-    return check_scene(load_scene_file(path, allow_outside))
-
-
-def _vec3(value, what: str, path: Path) -> np.ndarray:
-    try:
-        v = np.asarray(value, float).reshape(3)
-    except (ValueError, TypeError):
-        raise GiError(f"{path}: {what} must be three numbers") from None
-    if not np.all(np.isfinite(v)):
-        raise GiError(f"{path}: {what} must be finite")
-    return v
-
-
-def _number(value, what: str, path: Path, lo: float = 0.0) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
-        raise GiError(f"{path}: {what} must be a number")
-    if value < lo:
-        raise GiError(f"{path}: {what} must be at least {lo}")
-    return float(value)
+    scene = load_scene_file(path, allow_outside)
+    scene.recipe = {"scene": str(path.resolve())}
+    return check_scene(scene)
 
 
 def load_toml(path: Path, allow_outside: bool = False, _including: tuple = ()) -> Scene:
@@ -104,13 +109,20 @@ def load_toml(path: Path, allow_outside: bool = False, _including: tuple = ()) -
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise GiError(f"{path}: not valid TOML ({err})") from None
     _check_keys(doc, path)
-    if "scene" not in doc or not isinstance(doc["scene"], str):
-        raise GiError(f"{path}: say which scene to load: scene = \"file.glb\" or \"builtin:NAME\"")
-    target = doc["scene"]
-    if is_builtin(target):
+    if "scene" not in doc and not doc.get("meshes"):
+        raise GiError(f"{path}: say which scene to load: scene = \"file.glb\" or "
+                      "\"builtin:NAME\" (or give [[meshes]])")
+    recipe = {k: v for k, v in doc.items() if k != "bake"}
+    target = doc.get("scene")
+    if target is None:
+        scene = Scene(path.stem, [], [])
+    elif not isinstance(target, str):
+        raise GiError(f"{path}: scene must be a file name or \"builtin:NAME\"")
+    elif is_builtin(target):
         scene = load_builtin(target)
     else:
         ref = referenced_path(path.parent, target, "scene", allow_outside)
+        recipe["scene"] = str(ref.resolve())
         chain = (*_including, path.resolve())
         if ref.suffix.lower() == ".toml":
             if ref.resolve() in chain:
@@ -119,9 +131,18 @@ def load_toml(path: Path, allow_outside: bool = False, _including: tuple = ()) -
             scene = load_toml(ref, allow_outside, chain)
         else:
             scene = load_scene_file(ref, allow_outside)
+    for n, spec in enumerate(doc.get("meshes", []), 1):
+        recipe["meshes"][n - 1] = {**spec, "file": add_meshes(scene, spec, n, path,
+                                                               allow_outside)}
+    for n, spec in enumerate(doc.get("materials", []), 1):
+        texture = set_material(scene, spec, n, path, allow_outside)
+        if texture is not None:
+            recipe["materials"][n - 1] = {**spec, "albedo_texture": texture}
 
     if "environment" in doc:
         scene.environment = _environment(doc["environment"], path, allow_outside)
+        if scene.environment.map_path:
+            recipe["environment"] = {**doc["environment"], "map": scene.environment.map_path}
     if "sun" in doc:
         scene.lights.append(_sun(doc["sun"], path))
     scene.lights += [_light(spec, n, path) for n, spec in enumerate(doc.get("lights", []), 1)]
@@ -129,7 +150,7 @@ def load_toml(path: Path, allow_outside: bool = False, _including: tuple = ()) -
         cam = doc["camera"]
         if set(cam) != {"eye", "target"}:
             raise GiError(f"{path}: [camera] needs eye = [x, y, z] and target = [x, y, z]")
-        eye, target = _vec3(cam["eye"], "camera.eye", path), _vec3(cam["target"],
+        eye, target = vec3(cam["eye"], "camera.eye", path), vec3(cam["target"],
                                                                     "camera.target", path)
         if np.allclose(eye, target):
             raise GiError(f"{path}: camera.eye and camera.target must differ")
@@ -148,6 +169,7 @@ def load_toml(path: Path, allow_outside: bool = False, _including: tuple = ()) -
         if m.name in names:
             m.dynamic = True
     scene.settings.update(_bake_settings(doc.get("bake", {}), path))
+    scene.recipe = recipe
     return scene
 
 
@@ -157,12 +179,12 @@ def _check_keys(doc: dict, path: Path) -> None:
     for key, value in doc.items():
         if key == "scene":
             continue
-        if key == "lights":
-            _check_lights(value, path)
+        if key in ARRAYS:
+            _check_array(key, value, path)
             continue
         if key not in SECTIONS:
-            known = {"scene", "lights", *SECTIONS}
-            raise GiError(f"{path}: unknown key {key!r}{_suggest(key, known)} "
+            known = {"scene", *ARRAYS, *SECTIONS}
+            raise GiError(f"{path}: unknown key {key!r}{suggest(key, known)} "
                           f"(known: {', '.join(sorted(known))})")
         if not isinstance(value, dict):
             raise GiError(f"{path}: {key} must be a table ([{key}]), not a "
@@ -170,19 +192,19 @@ def _check_keys(doc: dict, path: Path) -> None:
         for name in value:
             if name not in SECTIONS[key]:
                 raise GiError(f"{path}: unknown key {key}.{name}"
-                              f"{_suggest(name, SECTIONS[key])} (known: "
+                              f"{suggest(name, SECTIONS[key])} (known: "
                               f"{', '.join(sorted(SECTIONS[key]))})")
 
 
-def _check_lights(value, path: Path) -> None:
+def _check_array(key: str, value, path: Path) -> None:
     if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
-        raise GiError(f"{path}: lights must be tables: [[lights]] type = \"point\" ...")
-    for n, light in enumerate(value, 1):
-        for name in light:
-            if name not in LIGHT_KEYS:
-                raise GiError(f"{path}: unknown key lights[{n}].{name}"
-                              f"{_suggest(name, LIGHT_KEYS)} (known: "
-                              f"{', '.join(sorted(LIGHT_KEYS))})")
+        raise GiError(f"{path}: {key} must be tables: [[{key}]] ...")
+    for n, item in enumerate(value, 1):
+        for name in item:
+            if name not in ARRAYS[key]:
+                raise GiError(f"{path}: unknown key {key}[{n}].{name}"
+                              f"{suggest(name, ARRAYS[key])} (known: "
+                              f"{', '.join(sorted(ARRAYS[key]))})")
 
 
 def _light(spec: dict, n: int, path: Path) -> Light:
@@ -192,25 +214,20 @@ def _light(spec: dict, n: int, path: Path) -> Light:
     kind = spec.get("type")
     if kind not in ("point", "spot", "directional"):
         raise GiError(f"{path}: {what}.type must be \"point\", \"spot\" or \"directional\"")
-    position = _vec3(spec.get("position", [0, 0, 0]), f"{what}.position", path)
-    direction = _vec3(spec.get("direction", [0, -1, 0]), f"{what}.direction", path)
+    position = vec3(spec.get("position", [0, 0, 0]), f"{what}.position", path)
+    direction = vec3(spec.get("direction", [0, -1, 0]), f"{what}.direction", path)
     if kind != "point" and np.linalg.norm(direction) == 0:
         raise GiError(f"{path}: {what}.direction must not be zero")
     if kind != "directional" and "position" not in spec:
         raise GiError(f"{path}: {what} ({kind}) needs position = [x, y, z]")
     light_range = spec.get("range")
-    return Light(kind, _vec3(spec.get("color", [1, 1, 1]), f"{what}.color", path),
-                 _number(spec.get("intensity", 1.0), f"{what}.intensity", path), position,
+    return Light(kind, vec3(spec.get("color", [1, 1, 1]), f"{what}.color", path),
+                 number(spec.get("intensity", 1.0), f"{what}.intensity", path), position,
                  direction / max(np.linalg.norm(direction), 1e-300),
                  str(spec.get("name", f"light {n}")),
-                 None if light_range is None else _number(light_range, f"{what}.range", path),
-                 np.radians(_number(spec.get("inner_cone", 0.0), f"{what}.inner_cone", path)),
-                 np.radians(_number(spec.get("outer_cone", 45.0), f"{what}.outer_cone", path)))
-
-
-def _suggest(word: str, known) -> str:
-    close = difflib.get_close_matches(word, sorted(known), n=1)
-    return f" (did you mean {close[0]!r}?)" if close else ""
+                 None if light_range is None else number(light_range, f"{what}.range", path),
+                 np.radians(number(spec.get("inner_cone", 0.0), f"{what}.inner_cone", path)),
+                 np.radians(number(spec.get("outer_cone", 45.0), f"{what}.outer_cone", path)))
 
 
 def _probes(value, path: Path) -> np.ndarray:
@@ -231,7 +248,7 @@ def _probes(value, path: Path) -> np.ndarray:
 
 
 def _environment(env: dict, path: Path, allow_outside: bool) -> Environment:
-    intensity = _number(env.get("intensity", 1.0), "environment.intensity", path)
+    intensity = number(env.get("intensity", 1.0), "environment.intensity", path)
     if "map" in env:
         if not isinstance(env["map"], str):
             raise GiError(f"{path}: environment.map must be a file name")
@@ -240,12 +257,12 @@ def _environment(env: dict, path: Path, allow_outside: bool) -> Environment:
             raise GiError(f"{path}: environment map {map_path} does not exist")
         return Environment("map", map_path=str(map_path), intensity=intensity)
     if "constant" in env:
-        return Environment("constant", color=_vec3(env["constant"], "environment.constant", path),
+        return Environment("constant", color=vec3(env["constant"], "environment.constant", path),
                            intensity=intensity)
     if "zenith" in env:
-        zen = _vec3(env["zenith"], "environment.zenith", path)
-        hor = _vec3(env.get("horizon", env["zenith"]), "environment.horizon", path)
-        gnd = _vec3(env.get("ground", [0, 0, 0]), "environment.ground", path)
+        zen = vec3(env["zenith"], "environment.zenith", path)
+        hor = vec3(env.get("horizon", env["zenith"]), "environment.horizon", path)
+        gnd = vec3(env.get("ground", [0, 0, 0]), "environment.ground", path)
         return Environment("gradient", zenith=zen * intensity, horizon=hor * intensity,
                            ground=gnd * intensity)
     raise GiError(f"{path}: [environment] needs map, constant or zenith (and horizon, ground)")
@@ -253,17 +270,17 @@ def _environment(env: dict, path: Path, allow_outside: bool) -> Environment:
 
 def _sun(sun: dict, path: Path) -> Light:
     if "direction" in sun:
-        d = _vec3(sun["direction"], "sun.direction", path)
+        d = vec3(sun["direction"], "sun.direction", path)
     elif "elevation" in sun:
-        el = np.radians(_number(sun["elevation"], "sun.elevation", path, lo=-90))
-        az = np.radians(_number(sun.get("azimuth", 0.0), "sun.azimuth", path, lo=-np.inf))
+        el = np.radians(number(sun["elevation"], "sun.elevation", path, lo=-90))
+        az = np.radians(number(sun.get("azimuth", 0.0), "sun.azimuth", path, lo=-np.inf))
         d = -np.array([np.cos(el) * np.sin(az), np.sin(el), np.cos(el) * np.cos(az)])
     else:
         raise GiError(f"{path}: [sun] needs direction = [x, y, z] or elevation (degrees)")
     if np.linalg.norm(d) == 0:
         raise GiError(f"{path}: sun.direction must not be zero")
-    return Light("directional", _vec3(sun.get("color", [1, 1, 1]), "sun.color", path),
-                 _number(sun.get("irradiance", 1.0), "sun.irradiance", path), np.zeros(3),
+    return Light("directional", vec3(sun.get("color", [1, 1, 1]), "sun.color", path),
+                 number(sun.get("irradiance", 1.0), "sun.irradiance", path), np.zeros(3),
                  d / np.linalg.norm(d), "sun")
 
 

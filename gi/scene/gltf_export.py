@@ -25,6 +25,7 @@ import numpy as np
 
 from gi.core.errors import GiError
 from gi.core.fileio import referenced_path
+from gi.envmap.preview import srgb_encode
 from gi.scene.glb import GlbWriter, png_bytes
 from gi.scene.io import world_matrix
 from gi.scene.model import GltfSource, Light, Material, Scene, normalize_rows
@@ -104,7 +105,8 @@ def baked_glb(scene: Scene, prims: list[Primitive], lightmap: Lightmap,
                    "exposure": lightmap.exposure}}, {p.material for p in prims if not p.dynamic})
     by_node: dict[int, list[dict]] = {}
     for prim in prims:
-        node = prim.node if prim.node is not None else _new_node(g, prim.name)
+        node = prim.node if src is not None and prim.node is not None else \
+            _new_node(g, prim.name)
         world = world_matrix(g.tree["nodes"], node)
         by_node.setdefault(node, []).append(_primitive(g, prim, world, lit, warnings))
         if prim.dynamic:
@@ -191,8 +193,6 @@ def _copy_images(g: GlbWriter, src: GltfSource, warnings: list[str]) -> None:
 
 def _materials(g: GlbWriter, materials: list[Material]) -> None:
     """glTF materials for a scene that did not come from glTF (OBJ, PLY, builtin)."""
-    from gi.envmap.preview import srgb_encode
-
     out = g.tree.setdefault("materials", [])
     sampler = None
     for m in materials:

@@ -96,7 +96,7 @@ def _check_instances(tree: dict) -> None:
                       "them into fewer meshes)")
 
 
-def _srgb_to_linear(image) -> np.ndarray:
+def srgb_to_linear(image) -> np.ndarray:
     """(H, W, 3) linear float32 from an 8-bit sRGB PIL image (glTF colour textures are sRGB)."""
     x = np.asarray(image.convert("RGB"), np.float32) / 255.0
     return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4).astype(np.float32)
@@ -116,7 +116,7 @@ def _gltf_material(index: int, spec: dict, decoded, warnings: list[str]) -> Mate
         image = getattr(decoded, attr, None) if decoded is not None else None
         if wanted and image is None:
             warnings.append(f"material {name!r}: its {key} could not be loaded: using the factor")
-        textures[key] = _srgb_to_linear(image) if image is not None else None
+        textures[key] = srgb_to_linear(image) if image is not None else None
     if spec.get("extensions", {}).get("KHR_materials_pbrSpecularGlossiness") and not pbr:
         warnings.append(f"material {name!r}: specular-glossiness only: base colour taken as 1")
     return Material(name, albedo, emission, textures["baseColorTexture"],
@@ -345,7 +345,7 @@ def _load_obj(path: Path, allow_outside: bool) -> Scene:
                 warnings.append(f"material {mat_name!r} has no diffuse part (Kd 0): gi bakes "
                                 "it as a black diffuse surface")
             image = getattr(mat, "image", None)
-            texture = _srgb_to_linear(image) if image is not None else None
+            texture = srgb_to_linear(image) if image is not None else None
             index[mat_name] = len(materials)
             materials.append(Material(mat_name, kd, ke, texture))
         uv = getattr(geom.visual, "uv", None)

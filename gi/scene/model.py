@@ -110,6 +110,7 @@ class Scene:
     warnings: list[str] = field(default_factory=list)  # what the loader repaired or ignored
     camera: tuple | None = None  # (eye, target) for previews; None: framed from the bounds
     source: GltfSource | None = None  # set when the scene came from one glTF file
+    recipe: dict = field(default_factory=dict)  # the scene file that makes it (gi.scene.file)
 
     @property
     def static_meshes(self) -> list[Mesh]:

@@ -16,7 +16,7 @@ from gi.core.fileio import write_exr, write_json_atomic, write_png
 from gi.core.runtime import Runtime
 from gi.envmap.layout import Layout, texels_to_image
 from gi.envmap.load import EnvMap
-from gi.envmap.preview import panorama, panorama_directions, tonemap
+from gi.envmap.preview import exposure_for, panorama, panorama_directions, tonemap
 from gi.sh.basis import band_of, coeff_count
 from gi.sh.irradiance import (alm_table_analytic, alm_table_numeric, filament_prescaled,
                               irradiance, pack_rgba)
@@ -104,7 +104,6 @@ def preview_image(rt: Runtime, result: SHResult, height: int = 128) -> np.ndarra
     env = panorama(result.env.layout, result.env.texels, height)
     e = irradiance(rt, result.coeffs, result.lmax, panorama_directions(height), result.window)
     e = e.reshape(height, 2 * height, 3) / np.pi
-    level = float(np.mean(np.maximum(e, 0)))
-    exposure = 1.0 / level if level > 0 else 1.0
+    exposure = exposure_for(e)  # the bake preview's rule, on the irradiance half
     gap = np.full((height, 4, 3), 255, np.uint8)
     return np.concatenate([tonemap(env, exposure), gap, tonemap(e, exposure)], axis=1)

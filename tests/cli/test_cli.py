@@ -56,6 +56,28 @@ def test_sh_writes_every_output(equirect_exr, tmp_path):
     assert not list(tmp_path.glob(".*"))  # no temporary files left behind
 
 
+def test_sh_preview_is_exposed_as_the_bake_preview(tmp_path):
+    """A constant grey sky L = 5: E/pi = 5 on the irradiance half; the bake's rule (mean
+    luminance to 0.8, Reinhard, sRGB) makes that 0.8 / 1.8 -> sRGB 0.6975 -> 178 of 255, and
+    sh.json carries Filament's pre-scaled form: sh_0 = 0.282095 L_00."""
+    from PIL import Image
+
+    path = tmp_path / "grey.exr"
+    write_exr(path, np.full((32, 64, 3), 5.0, np.float32))
+    r = run_gi("sh", path, "-o", tmp_path / "sh")
+    assert r.returncode == 0, r.stderr
+    png = np.asarray(Image.open(tmp_path / "sh" / "preview.png").convert("RGB")).astype(int)
+    right = png[:, png.shape[1] // 2 + 8:]
+    assert np.abs(right - 178).max() <= 1
+    data = json.loads((tmp_path / "sh" / "sh.json").read_text())
+    from gi.sh.irradiance import filament_prescaled
+
+    l00 = np.array(data["coefficients"][0])
+    np.testing.assert_allclose(data["filament_prescaled"][0], 0.282095 * l00, rtol=1e-5)
+    np.testing.assert_allclose(data["filament_prescaled"],
+                               filament_prescaled(np.array(data["coefficients"])), rtol=1e-12)
+
+
 def test_json_flag_prints_only_json(equirect_exr, tmp_path):
     path, _, _ = equirect_exr
     r = run_gi("sh", path, "--json", "--window", "auto", cwd=tmp_path)
@@ -181,15 +203,27 @@ def test_device_option_before_or_after_the_subcommand():
 
 def test_progress_off_a_terminal_and_as_json_lines(tmp_path):
     """Off a terminal each pass says one line when it ends; --log json gives scripts one JSON
-    object a line with the pass, done/total, elapsed and ETA."""
-    base = ["bake", "builtin:cornell", "--resolution", 48, "--directions", 8, "--bounces", 2]
-    text, js = run_gi_all([base + ["-o", tmp_path / "a"], base + ["-o", tmp_path / "b",
-                                                                  "--log", "json"]])
+    object a line with the pass, done/total, elapsed and ETA, and the warnings and notes as
+    JSON too: every line of stderr parses."""
+    (tmp_path / "floor.obj").write_text("mtllib missing.mtl\nv 0 0 0\nv 1 0 0\nv 1 0 1\n"
+                                        "v 0 0 1\nf 1 3 2\nf 1 4 3\n")  # a warning
+    (tmp_path / "warm.toml").write_text('scene = "floor.obj"\n[sun]\nelevation = 60\n')
+    base = ["--resolution", 48, "--directions", 8, "--bounces", 2]
+    text, js, warned = run_gi_all([
+        ["bake", "builtin:cornell", *base, "-o", tmp_path / "a"],
+        ["bake", "builtin:cornell", *base, "--log", "json"],
+        ["bake", tmp_path / "warm.toml", *base, "-o", tmp_path / "c", "--log", "json"]],
+        cwd=tmp_path)
+    assert warned.returncode == 0, warned.stderr
+    warnings = [json.loads(line).get("warning", "") for line in warned.stderr.splitlines()]
+    assert any("missing material library" in w for w in warnings), warned.stderr
     assert text.returncode == 0 and js.returncode == 0, (text.stderr, js.stderr)
     passes = [line.split(":")[0] for line in text.stderr.splitlines() if " in " in line
               and "/" in line and not line.startswith("baked")]
-    assert passes[:2] == ["trace", "bounce"], text.stderr
-    events = [json.loads(line) for line in js.stderr.splitlines() if line.startswith("{")]
+    assert passes[:5] == ["atlas", "leak guard", "direct", "trace", "bounce"], text.stderr
+    lines = [json.loads(line) for line in js.stderr.splitlines()]  # all of them JSON
+    assert any(e.get("info", "").startswith("no -o given") for e in lines)
+    events = [e for e in lines if "pass" in e]
     assert {e["pass"] for e in events} >= {"trace", "bounce"}
     last = [e for e in events if e["pass"] == "trace"][-1]
     fields = {"pass", "done", "total", "elapsed_s", "eta_s"}  # what scripts can read

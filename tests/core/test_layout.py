@@ -91,10 +91,15 @@ def test_every_flag_names_a_real_setting():
 
 
 def test_every_scene_file_bake_key_is_a_setting():
-    """A TOML [bake] key names a BakeSettings field (or `atlas`, UVSettings.per_object), so
-    the scene file, the flags and the library speak one set of names."""
+    """A TOML [bake] key names a BakeSettings field (or `atlas`, UVSettings.per_object, or an
+    adaptive bake's target), so the scene file, the flags and the library speak one set of
+    names; and the bake's scene.toml writes every field it can."""
+    from gi.scene.recipe import SETTING_KEYS
+
     names = {f.name for f in fields(BakeSettings)}
-    assert set(BAKE_KEYS) - {"atlas"} <= names
+    assert set(BAKE_KEYS) - {"atlas", "target_error", "time_budget"} <= names
+    assert set(SETTING_KEYS) == names - {"tolerance", "max_bounces"}
+    assert set(SETTING_KEYS) <= set(BAKE_KEYS)
     assert {f.field for f in BAKE_FLAGS} <= set(BAKE_KEYS)  # every flag has its TOML key
 
 

@@ -1,0 +1,28 @@
+"""`scene.toml` in a bake folder: the scene file that makes the same bake again.
+
+It is the scene's recipe (`Scene.recipe`: the scene file as it resolved, every reference an
+absolute path, gi.scene.file) with a [bake] table of every setting the bake used, command-line
+flags included. `gi-bake bake DIR/scene.toml` gives the same bake (same key, same pixels; the
+absolute paths need `--allow-outside-files` where they leave DIR).
+"""
+
+from __future__ import annotations
+
+import tomli_w
+
+from gi.bake.settings import BakeSettings
+
+# the [bake] keys a recipe writes, from the settings the bake ran with (gi.scene.file.BAKE_KEYS)
+SETTING_KEYS = ("texel_density", "resolution", "padding", "directions", "bounces", "estimator",
+                "light_samples", "seed", "env_lmax", "shadows", "shadow_map_resolution",
+                "shadow_bias", "shadow_pcf", "visibility", "peel_resolution", "peel_layers",
+                "leak_guard", "stitch", "denoise", "max_rays")
+
+
+def recipe_toml(recipe: dict, settings: BakeSettings, adaptive: dict | None = None) -> str:
+    """The TOML text: the recipe, then [bake] (None values, which TOML cannot hold, left out:
+    they are the defaults); `adaptive` adds target_error / time_budget when given."""
+    bake = {k: getattr(settings, k) for k in SETTING_KEYS if getattr(settings, k) is not None}
+    bake.update({k: v for k, v in (adaptive or {}).items() if v is not None})
+    head = "# the scene file of this bake: `gi-bake bake scene.toml` makes it again\n"
+    return head + tomli_w.dumps({**recipe, "bake": bake})
