@@ -38,7 +38,7 @@ LUM = np.array([0.2126, 0.7152, 0.0722])
 
 BAKES = [
     ("builtin:sphere-interior?albedo=0.8", BakeSettings(resolution=64),
-     {"directions": [16, 64, 256], "bounces": [0, 2, 8, "auto"]}),
+     {"directions": [16, 64, 256, 1024], "bounces": [0, 2, 8, "auto"]}),
     ("builtin:plane-sky?light=point&intensity=100&height=2", BakeSettings(resolution=64),
      {"resolution": [32, 64, 128, 256]}),
     ("builtin:cornell", BakeSettings(resolution=128),

@@ -49,8 +49,45 @@ def gather_rays(rt, result, count: int):
     return org, dirs, org_buf, dir_buf
 
 
-def ratio_to_embree(rt, result, count: int) -> tuple[float, float]:
-    """(gi Mrays/s, embree Mrays/s) on the same rays, each kernel-only / call-only."""
+def _embree_worker(tris, org, dirs, barrier, out) -> None:
+    """One process's share: its own embree scene, then its rays traced after the barrier."""
+    import embreex.rtcore_scene as rtcs
+    from embreex.mesh_construction import TriangleMesh
+
+    scene = rtcs.EmbreeScene()
+    TriangleMesh(scene, tris)
+    scene.run(org[:1000], dirs[:1000], output=1)  # built and warm
+    barrier.wait()
+    t = time.perf_counter()
+    scene.run(org, dirs, output=1)
+    out.put(time.perf_counter() - t)
+
+
+def embree_all_cores(tris: np.ndarray, org: np.ndarray, dirs: np.ndarray,
+                     processes: int | None = None) -> float:
+    """Mrays/s of embree using the whole machine as gi does: a process a core, each with the
+    scene, the rays split between them, timed from a common start to the last to finish
+    (embreex's `run` loops over rays in one thread)."""
+    import multiprocessing as mp
+    import os
+
+    n = processes or os.cpu_count() or 1
+    ctx = mp.get_context("fork")
+    barrier, out = ctx.Barrier(n), ctx.Queue()
+    parts = np.array_split(np.arange(len(org)), n)
+    procs = [ctx.Process(target=_embree_worker, args=(tris.astype(np.float32), org[p],
+                                                      dirs[p], barrier, out)) for p in parts]
+    for p in procs:
+        p.start()
+    seconds = max(out.get(timeout=600) for _ in procs)
+    for p in procs:
+        p.join()
+    return len(org) / seconds / 1e6
+
+
+def ratio_to_embree(rt, result, count: int) -> tuple[float, float, float]:
+    """(gi Mrays/s, embree Mrays/s on one core, embree on all cores) on the same rays, each
+    kernel-only / call-only."""
     import embreex.rtcore_scene as rtcs
     from embreex.mesh_construction import TriangleMesh
 
@@ -74,7 +111,7 @@ def ratio_to_embree(rt, result, count: int) -> tuple[float, float]:
     t = time.perf_counter()
     scene.run(org, dirs, output=1)
     t_em = time.perf_counter() - t
-    return n / t_gi / 1e6, n / t_em / 1e6
+    return n / t_gi / 1e6, n / t_em / 1e6, embree_all_cores(tris, org, dirs)
 
 
 def run(resolutions, directions: int, bounces: int, sample_rays: int):
@@ -87,13 +124,14 @@ def run(resolutions, directions: int, bounces: int, sample_rays: int):
             t = time.perf_counter()
             result = bake(rt, scene, settings)
             total = time.perf_counter() - t
-            gi_mr, em_mr = ratio_to_embree(rt, result, sample_rays)
+            gi_mr, em_mr, em_all = ratio_to_embree(rt, result, sample_rays)
             tm = result.timings
             rows.append(dict(name=name, res=res, texels=len(result.samples.texel), total=total,
                              **tm, mrays=result.rays["gather"] / tm["trace_s"] / 1e6,
-                             gi_mr=gi_mr, em_mr=em_mr))
+                             gi_mr=gi_mr, em_mr=em_mr, em_all=em_all))
             print(f"{name} {res}: {total:.1f} s, gather {rows[-1]['mrays']:.2f} Mrays/s, "
-                  f"same rays: gi {gi_mr:.2f} embree {em_mr:.2f}", file=sys.stderr)
+                  f"same rays: gi {gi_mr:.2f} embree {em_mr:.2f} (one core), {em_all:.2f} "
+                  "(all cores)", file=sys.stderr)
     return rt, rows
 
 
@@ -114,19 +152,22 @@ def report(rt, rows, command: str, directions: int, bounces: int,
         "",
         f"Made by `{command}` on {rt.label} ({platform.machine()}); {directions} directions, "
         f"{bounces} bounces. Times in seconds; the first bake of a run includes kernel builds. "
-        "'same rays' traces a sample of the gather's own rays with gi's kernel and with embree "
-        "(embreex, one call) in this run.",
+        "'same rays' traces a sample of the gather's own rays with gi's kernel (PoCL, every "
+        "core) and with embree (embreex) in this run: in one process (embreex's `run` is one "
+        "thread), and on all cores as gi runs (a process a core, each with the scene, the rays "
+        "split; timed from a common start to the last to finish). The ratio that matters is "
+        "the last column.",
         "",
         "| scene | atlas | texels | total | atlas | bvh | direct | trace | bounces | gather "
-        "Mrays/s | same rays: gi | embree | gi / embree |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "Mrays/s | same rays: gi | embree, 1 core | embree, all cores | gi / embree all cores |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['name']} | {r['res']}² | {r['texels']} | {r['total']:.2f} | "
             f"{r['atlas_s']:.2f} | {r['bvh_s']:.2f} | {r['direct_s']:.2f} | {r['trace_s']:.2f} "
             f"| {r['bounces_s']:.2f} | {r['mrays']:.2f} | {r['gi_mr']:.2f} | {r['em_mr']:.2f} | "
-            f"{r['gi_mr'] / r['em_mr']:.2f} |")
+            f"{r['em_all']:.2f} | {r['gi_mr'] / r['em_all']:.2f} |")
     lines += ["", f"BVH build of a {build[0]:,}-triangle icosphere: {build[1]:.2f} s (Morton codes "
               "and sort on the host, tree and boxes on the device, 4-wide collapse)."]
     return "\n".join(lines) + "\n"

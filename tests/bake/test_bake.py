@@ -280,6 +280,10 @@ def test_bake_bad_input_is_one_line(tmp_path):
              (["missing.glb"], "no such file")]
     runs = run_gi_all([["bake", *args, "-o", tmp_path / f"o{k}"]
                        for k, (args, _) in enumerate(cases)], timeout=120)
+    import re
+
     for (args, words), r in zip(cases, runs):
-        assert r.returncode == 1 and r.stderr.count("\n") == 1 and words in r.stderr, \
-            (args, r.stderr)
+        # a pass that ran before the refusal (the atlas, for --max-rays) may say so first
+        said = [line for line in r.stderr.splitlines()
+                if not re.fullmatch(r"[a-z ]+: \d+/\d+ in [\d.]+ s", line)]
+        assert r.returncode == 1 and len(said) == 1 and words in said[0], (args, r.stderr)
