@@ -120,6 +120,8 @@ inline float3 gather_sample(uint r, uint j, const TexelFrame *frame, float3 n, f
                                                    : vload3(r, radiosity);
         return radiance * (2.0f * M_PI_F * fmax(dot(n, w), 0.0f));
     }
+    if (r == GATHER_MISS && env->kind == 0) // no environment: a miss brings nothing
+        return (float3)(0.0f);
     const int emits = mis_lights >= 0 && r != GATHER_MISS && emit_pdf[r] > 0.0f;
     if (!sphere && r != GATHER_MISS && !emits) // a hit needs no direction back
         return vload3(r, radiosity) * M_PI_F;
