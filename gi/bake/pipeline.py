@@ -365,6 +365,11 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
                           var_gather=no_gather, bounces_run=0, converged=None,
                           calibration=cal)
 
+    expect = getattr(progress, "expect", None)
+    if expect and timings.get("leak_guard_s", 0) > 0 and settings.visibility == "rays":
+        # the plan's time for the trace: its rays at the rate the leak guard's rays just ran
+        rate = rays["leak_guard"] / timings["leak_guard_s"]
+        expect("trace", gather_rays(count, settings.directions, True) / rate)
     with timed(timings, "trace_s"):
         record, hit = record_stage(run, cache, record_key(scene, settings, akey), progress)
     reused += ["record"] if hit else []

@@ -40,6 +40,12 @@ class Progress:
         self.started = 0.0
         self.last_json = 0.0
         self.done = self.total = 0
+        self.expected: dict[str, float] = {}  # seconds a pass is planned to take
+
+    def expect(self, what: str, seconds: float) -> None:
+        """The plan's time for a pass (before it starts): the ETA until its first units are
+        done, blended into the measured rate as they finish."""
+        self.expected[what] = float(seconds)
 
     def __call__(self, what: str, done: int, total: int) -> None:
         if self.quiet:
@@ -51,6 +57,8 @@ class Progress:
             if self.tty and self.log == "text":
                 self.bar = tqdm(total=total, desc=f"{what:7s}", file=sys.stderr, leave=True,
                                 dynamic_ncols=True, mininterval=0.2)
+                if what in self.expected:
+                    self.bar.set_postfix_str(f"planned {self.expected[what]:.1f} s")
         self.done, self.total = done, max(total, done)
         if self.bar is not None:
             self.bar.total = self.total
@@ -70,9 +78,23 @@ class Progress:
         self.close()
         info(msg, log=self.log)
 
+    def eta(self) -> float | None:
+        """Seconds left: the plan's time less what has passed, moving to the measured rate
+        in proportion to the work done."""
+        elapsed = time.perf_counter() - self.started
+        measured = elapsed * (self.total - self.done) / self.done if self.done else None
+        planned = self.expected.get(self.current)
+        if planned is None:
+            return measured
+        planned = max(planned - elapsed, 0.0)
+        if measured is None:
+            return planned
+        w = self.done / max(self.total, 1)
+        return w * measured + (1 - w) * planned
+
     def _json(self) -> None:
         elapsed = time.perf_counter() - self.started
-        eta = elapsed * (self.total - self.done) / self.done if self.done else None
+        eta = self.eta()
         print(json.dumps({"pass": self.current, "done": self.done, "total": self.total,
                           "elapsed_s": round(elapsed, 3),
                           "eta_s": None if eta is None else round(eta, 3)}), file=sys.stderr)
@@ -87,5 +109,8 @@ class Progress:
             self._json()
         else:
             elapsed = time.perf_counter() - self.started
-            print(f"{self.current}: {self.done}/{self.total} in {elapsed:.1f} s", file=sys.stderr)
+            planned = self.expected.get(self.current)
+            print(f"{self.current}: {self.done}/{self.total} in {elapsed:.1f} s"
+                  + (f" (planned {planned:.1f} s)" if planned is not None else ""),
+                  file=sys.stderr)
         self.current, self.bar = None, None
