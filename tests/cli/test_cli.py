@@ -242,3 +242,24 @@ def test_nothing_lands_in_the_current_folder_unannounced(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir() if not p.name.startswith(".")) == [
         "cornell-bake", "sky.exr"]
     assert "nothing written" in sh.stderr
+
+
+def test_eta_moves_from_the_plan_to_the_measured_rate(monkeypatch):
+    """ETA = w * measured + (1 - w) * (planned - elapsed), w the fraction done."""
+    from gi.cli import console
+
+    now = [100.0]
+    monkeypatch.setattr(console.time, "perf_counter", lambda: now[0])
+    p = console.Progress(quiet=False, log="json")
+    p.expect("trace", 10.0)
+    p.current, p.started, p.done, p.total = "trace", 100.0, 0, 100
+    now[0] = 101.0
+    assert p.eta() == pytest.approx(9.0)  # nothing done: the plan, less the second gone
+    p.done = 50
+    now[0] = 102.0  # half done in 2 s: the rate says 2 s more, the plan 8
+    assert p.eta() == pytest.approx(0.5 * 2.0 + 0.5 * 8.0)
+    p.done = 100
+    assert p.eta() == pytest.approx(0.0)
+    p.current = "bounce"  # no plan: the rate alone
+    p.done, p.total = 1, 4
+    assert p.eta() == pytest.approx(2.0 * 3)
