@@ -68,7 +68,7 @@ __kernel void direct_light(__global const BVH4Node *nodes, __global const float4
                 falloff *= a * a;
             }
         }
-        const float cos_x = dot(n, w);
+        const float cos_x = shading_cosine(n, ng, w);
         if (cos_x <= 0.0f || falloff <= 0.0f)
             continue;
         const int m = sm_index[l];
@@ -127,7 +127,7 @@ __kernel void direct_light(__global const BVH4Node *nodes, __global const float4
             if (!(d > 0.0f))
                 continue;
             const float3 w = to / d;
-            const float cos_x = dot(n, w);
+            const float cos_x = shading_cosine(n, ng, w);
             float cos_y = -dot(ny, w);
             if (E[13] > 0.5f)
                 cos_y = fabs(cos_y);
@@ -142,7 +142,7 @@ __kernel void direct_light(__global const BVH4Node *nodes, __global const float4
             // alone (luminance x sides / total power), which the gather uses for its weights
             const float weight = mis_dirs > 0
                 ? power_heuristic((float)mis_lights, E[14] * d2 / cos_y, (float)mis_dirs,
-                                  mis_sphere ? 0.25f * M_1_PI_F : cos_x * M_1_PI_F)
+                                  gather_pdf(n, ng, w, mis_sphere))
                 : 1.0f;
             const float3 sample = (float3)(E[9], E[10], E[11]) *
                                   (weight * cos_x * cos_y / d2 * E[12] / p_pick);

@@ -131,8 +131,8 @@ inline float3 gather_sample(uint r, uint j, const TexelFrame *frame, float3 n, f
     if (r == GATHER_MISS)
         return environment_radiance(env, env_map, ray_direction(w, ng)) * scale;
     float3 radiance = vload3(r, radiosity);
-    if (emits) {
-        const float pdf_b = sphere ? 0.25f * M_1_PI_F : cos_x * M_1_PI_F;
+    if (emits) { // the pdf of the direction the ray took, as direct.cl weighs it
+        const float pdf_b = gather_pdf(n, ng, ray_direction(w, ng), sphere);
         radiance += vload3(r, emission) *
                     power_heuristic((float)mis_dirs, pdf_b, (float)mis_lights, emit_pdf[r] * *g);
     }

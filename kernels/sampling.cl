@@ -96,6 +96,36 @@ inline float pair_variance(float d2, uint pairs, uint n)
     return pairs > 0u ? d2 / (2.0f * (float)pairs) / (float)n : 0.0f;
 }
 
+// Light arriving along w (unit, leaving the surface) at a point of shading normal n on a
+// triangle of normal ng is weighted by the cosine with n, plus that of w's mirror image below
+// the triangle's plane: a gather direction there is folded onto w (gather.cl, ray_direction),
+// so with interpolated normals on a faceted mesh both count w. Directions below the plane see
+// the surface's own back: 0. On a flat surface (n = ng) it is plain max(n . w, 0). Light
+// samples and the gather weight by this one function, so that both estimate the same
+// integral and their MIS weights sum to one (docs/conventions.md).
+inline float shading_cosine(float3 n, float3 ng, float3 w)
+{
+    const float d = dot(w, ng);
+    if (!(d > 0.0f))
+        return 0.0f;
+    return fmax(dot(n, w), 0.0f) + fmax(dot(n, w - 2.0f * d * ng), 0.0f);
+}
+
+// The gather's pdf of sending a ray along w (after the fold): cosine-weighted, shading_cosine
+// / pi; uniform over the sphere (sphere = 1), 1 / 4 pi for each of w and its mirror image
+// that lies in n's hemisphere.
+inline float gather_pdf(float3 n, float3 ng, float3 w, int sphere)
+{
+    if (!sphere)
+        return shading_cosine(n, ng, w) * M_1_PI_F;
+    const float d = dot(w, ng);
+    if (!(d > 0.0f))
+        return 0.0f;
+    const float count = (dot(n, w) > 0.0f ? 1.0f : 0.0f) +
+                        (dot(n, w - 2.0f * d * ng) > 0.0f ? 1.0f : 0.0f);
+    return count * 0.25f * M_1_PI_F;
+}
+
 // Multiple importance sampling (Veach 1997), the power heuristic (beta = 2): the weight of a
 // sample drawn by a strategy of pdf pa with na samples against one of pdf pb with nb samples.
 inline float power_heuristic(float na, float pa, float nb, float pb)

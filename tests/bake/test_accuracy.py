@@ -104,3 +104,20 @@ def test_integrating_sphere_estimates_against_the_closed_form(rt):
     # and the 95% relative errors the adaptive bakes judge texels by are made of the same
     err = estimated_error(r.irradiance, r.std_error, r.calibration.z95)
     assert np.all(np.isfinite(err)) and err.mean() > 0
+
+
+@pytest.mark.parametrize("estimator", ["cosine", "uniform"])
+def test_smooth_normals_on_facets_give_no_bias(rt, estimator):
+    """The integrating sphere at 320 facets, its interpolated normals 10 degrees off each
+    facet: the direct light must be pi Le at every texel. Light samples weighted by the plain
+    cosine with the shading normal missed the sliver of its hemisphere below the facet's
+    plane, which the gather folds back above it: -1.5e-3 on the mean, against a mean's
+    standard error of ~2e-5 (the texels' own estimates, independent between texels)."""
+    spec = "builtin:sphere-interior?albedo=0.8&subdivisions=2"
+    scene = load_builtin(spec)
+    r = bake(rt, scene, BakeSettings(resolution=64, directions=512, bounces=0,
+                                     estimator=estimator))
+    exact = np.pi * scene.materials[0].emission @ LUMINANCE
+    rel = r.irradiance @ LUMINANCE / exact - 1
+    se_mean = np.sqrt(np.sum((r.std_error / exact) ** 2)) / len(rel)
+    assert abs(rel.mean()) <= 4 * se_mean, (rel.mean(), se_mean)
