@@ -79,10 +79,10 @@ POINTS = {
 
 # The bakes of each scene: defaults, and the one that should be within 2% everywhere. On the
 # room, --target-error 0.02 (a 95% interval of 2% at every texel) ran over 17 minutes here
-# without finishing, so the table shows a fixed 1024-direction bake beside the defaults.
+# without finishing, so the table shows fixed 1024- and 4096-direction bakes beside the defaults.
 BAKES = {
     "builtin:cornell": [[], ["--target-error", "0.02"]],
-    "builtin:room": [[], ["--directions", "1024"]],
+    "builtin:room": [[], ["--directions", "1024"], ["--directions", "4096"]],
 }
 
 
