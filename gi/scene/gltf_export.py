@@ -165,7 +165,7 @@ def _source_bytes(src: GltfSource, uri: str) -> bytes:
         return base64.b64decode(uri.split(",", 1)[1])
     from urllib.parse import unquote
 
-    return referenced_path(src.folder, unquote(uri), "uri", True).read_bytes()
+    return referenced_path(src.folder, unquote(uri), "uri", src.allow_outside).read_bytes()
 
 
 def _copy_images(g: GlbWriter, src: GltfSource, warnings: list[str]) -> None:
@@ -237,6 +237,8 @@ class _MaterialMap:
                 out.append(copy.deepcopy(out[material]))
                 out[-1]["name"] = f"{out[material].get('name', 'material')} (dynamic)"
                 out[-1].get("extensions", {}).pop("MSFT_lightmap", None)
+                if out[-1].get("extensions") == {}:
+                    del out[-1]["extensions"]
                 material = len(out) - 1
             elif not dynamic:
                 out[material].setdefault("extensions", {})["MSFT_lightmap"] = self.lightmap

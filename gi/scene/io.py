@@ -39,7 +39,7 @@ def load_scene_file(path: str | Path, allow_outside: bool = False) -> Scene:
         raise GiError(f"{path}: unsupported scene type {suffix!r}: use {', '.join(SUFFIXES)}")
     try:
         if suffix in (".gltf", ".glb"):
-            scene = _load_gltf(path)
+            scene = _load_gltf(path, allow_outside)
         elif suffix == ".obj":
             scene = _load_obj(path, allow_outside)
         else:
@@ -123,7 +123,7 @@ def _gltf_material(index: int, spec: dict, decoded, warnings: list[str]) -> Mate
                     textures["emissiveTexture"], bool(spec.get("doubleSided", False)))
 
 
-def _load_gltf(path: Path) -> Scene:
+def _load_gltf(path: Path, allow_outside: bool) -> Scene:
     import trimesh
 
     raw = path.read_bytes()
@@ -185,7 +185,8 @@ def _load_gltf(path: Path) -> Scene:
         materials.pop()  # the glTF default material only where a primitive has none
     lights = _gltf_lights(tree, tm, node_names)
     return Scene(path.stem, meshes, materials, lights, warnings=warnings,
-                 camera=_gltf_camera(tree), source=GltfSource(tree, binary, path.parent))
+                 camera=_gltf_camera(tree),
+                 source=GltfSource(tree, binary, path.parent, allow_outside))
 
 
 def node_matrix(node: dict) -> np.ndarray:

@@ -96,6 +96,7 @@ class GltfSource:
     tree: dict  # the JSON, unmodified
     binary: bytes | None  # a .glb's binary chunk
     folder: Path  # where its relative URIs point
+    allow_outside: bool = False  # whether those may leave the folder (gi.core.fileio)
 
 
 @dataclass

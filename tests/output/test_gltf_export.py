@@ -219,3 +219,27 @@ def test_lights_of_a_scene_file_become_gltf_lights(tmp_path):
         if a.kind != "directional":
             np.testing.assert_allclose(b.position, a.position, atol=1e-9)
             assert b.outer_cone == pytest.approx(a.outer_cone)
+
+
+def test_an_image_outside_the_scene_folder_is_not_copied_in(tmp_path):
+    """baked.glb embeds the input's images; one that a URI finds outside the scene's folder
+    stays out (as every file a scene names, unless --allow-outside-files)."""
+    secret = _png([[[1, 2, 3]]])
+    (tmp_path / "secret.png").write_bytes(secret)
+    (tmp_path / "scene").mkdir()
+    g = GltfBuilder()
+    g.tree["images"] = [{"uri": "../secret.png"}]
+    g.tree["textures"] = [{"source": 0}]
+    mat = g.material(name="m", pbrMetallicRoughness={"baseColorTexture": {"index": 0}})
+    pos, faces, normals, uv = [[-1, 0, -1], [1, 0, -1], [1, 0, 1], [-1, 0, 1]], \
+        [[0, 2, 1], [0, 3, 2]], [[0, 1, 0]] * 4, [[0, 0], [1, 0], [1, 1], [0, 1]]
+    g.node(name="floor", mesh=g.mesh([g.primitive(pos, faces, normals, uv, material=mat)]))
+    (tmp_path / "scene" / "s.gltf").write_text(g.gltf())
+    (tmp_path / "scene" / "s.toml").write_text('scene = "s.gltf"\n[sun]\nelevation = 50\n')
+    out = tmp_path / "bake"
+    r = run_gi("bake", tmp_path / "scene" / "s.toml", "-o", out, "--resolution", "32",
+               "--directions", "4", timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert secret not in (out / "baked.glb").read_bytes()
+    assert "image 0 could not be read" in r.stderr
+    assert validate(out / "baked.glb")["numErrors"] == 0
