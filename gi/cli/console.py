@@ -26,11 +26,12 @@ class Progress:
     """Progress of the passes that take more than a moment, and the bake's warnings and
     notes, on stderr.
 
-    On a terminal, a tqdm bar a pass (done/total, elapsed, rate, ETA from the rate so far); on
-    anything else one line when a pass ends; `log="json"`: one JSON object a line (pass, done,
-    total, elapsed and ETA in seconds) for scripts and CI, at most two a second a pass and the
-    last; warnings and notes as {"warning": ...} / {"info": ...}. Passes run one after another:
-    a new pass name ends the one before."""
+    On a terminal, a tqdm bar a pass (done/total, elapsed, rate, tqdm's ETA, and the planned
+    time of a pass that has one, `expect`); on anything else one line when a pass ends (with
+    its planned time); `log="json"`: one JSON object a line (pass, done, total, elapsed and ETA
+    in seconds, the ETA starting from the plan and moving to the rate, `eta`) for scripts and
+    CI, at most two a second a pass and the last; warnings and notes as {"warning": ...} and
+    {"info": ...}. Passes run one after another: a new pass name ends the one before."""
 
     def __init__(self, quiet: bool, log: str = "text"):
         self.quiet, self.log = quiet, log

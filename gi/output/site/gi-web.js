@@ -69,10 +69,11 @@ class MSFTLightmap {
 export function probeSH(probes, point) {
   const items = probes.probes;
   const valid = items.map((p) => !p.inside);
-  const nearest = (count) => {
+  const anyValid = valid.some((v) => v);
+  const nearest = (count) => { // the nearest valid probe (any probe when none is valid)
     let best = -1, bestD = Infinity;
     for (let i = 0; i < count; i++) {
-      if (!valid[i] && valid.some((v) => v)) continue;
+      if (!valid[i] && anyValid) continue;
       const q = items[i].position;
       const d = (q[0] - point[0]) ** 2 + (q[1] - point[1]) ** 2 + (q[2] - point[2]) ** 2;
       if (d < bestD) { bestD = d; best = i; }
