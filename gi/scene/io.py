@@ -96,6 +96,19 @@ def _check_instances(tree: dict) -> None:
                       "them into fewer meshes)")
 
 
+def _check_uris(tree: dict, folder: Path, allow_outside: bool) -> None:
+    """A glTF's buffers and images by URI follow the rule of every file a scene names: in its
+    folder unless allowed (trimesh's resolver would read any path)."""
+    from urllib.parse import unquote
+
+    for key in ("buffers", "images"):
+        items = tree.get(key, []) if isinstance(tree, dict) else []
+        for item in items if isinstance(items, list) else []:
+            uri = item.get("uri") if isinstance(item, dict) else None
+            if isinstance(uri, str) and not uri.startswith("data:"):
+                referenced_path(folder, unquote(uri), f"{key[:-1]} uri", allow_outside)
+
+
 def srgb_to_linear(image) -> np.ndarray:
     """(H, W, 3) linear float32 from an 8-bit sRGB PIL image (glTF colour textures are sRGB)."""
     x = np.asarray(image.convert("RGB"), np.float32) / 255.0
@@ -130,12 +143,14 @@ def _load_gltf(path: Path, allow_outside: bool) -> Scene:
     if path.suffix.lower() == ".glb":
         tree, binary = split_glb(raw)
         _check_instances(tree)
+        _check_uris(tree, path.parent, allow_outside)
         tagged = _tag_gltf(tree)
         tm = trimesh.load(io.BytesIO(join_glb(tagged, binary)), file_type="glb",
                           force="scene", merge_primitives=False)
     else:
         tree, binary = json.loads(raw.decode("utf-8")), None
         _check_instances(tree)
+        _check_uris(tree, path.parent, allow_outside)
         tagged = _tag_gltf(tree)
         tm = trimesh.load(io.BytesIO(json.dumps(tagged).encode()), file_type="gltf",
                           force="scene", merge_primitives=False,

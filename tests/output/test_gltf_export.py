@@ -221,9 +221,9 @@ def test_lights_of_a_scene_file_become_gltf_lights(tmp_path):
             assert b.outer_cone == pytest.approx(a.outer_cone)
 
 
-def test_an_image_outside_the_scene_folder_is_not_copied_in(tmp_path):
-    """baked.glb embeds the input's images; one that a URI finds outside the scene's folder
-    stays out (as every file a scene names, unless --allow-outside-files)."""
+def test_an_image_outside_the_scene_folder_is_refused(tmp_path):
+    """A glTF's image URI that leaves the scene's folder is refused in one line, as every
+    file a scene names; allowed, the image is read and baked.glb carries it."""
     secret = _png([[[1, 2, 3]]])
     (tmp_path / "secret.png").write_bytes(secret)
     (tmp_path / "scene").mkdir()
@@ -237,9 +237,12 @@ def test_an_image_outside_the_scene_folder_is_not_copied_in(tmp_path):
     (tmp_path / "scene" / "s.gltf").write_text(g.gltf())
     (tmp_path / "scene" / "s.toml").write_text('scene = "s.gltf"\n[sun]\nelevation = 50\n')
     out = tmp_path / "bake"
-    r = run_gi("bake", tmp_path / "scene" / "s.toml", "-o", out, "--resolution", "32",
-               "--directions", "4", timeout=300)
+    base = ["bake", tmp_path / "scene" / "s.toml", "-o", out, "--resolution", "32",
+            "--directions", "4"]
+    r = run_gi(*base, timeout=300)
+    assert r.returncode == 1 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "leaves the scene's folder" in r.stderr and not out.exists()
+    r = run_gi(*base, "--allow-outside-files", timeout=300)
     assert r.returncode == 0, r.stderr
-    assert secret not in (out / "baked.glb").read_bytes()
-    assert "image 0 could not be read" in r.stderr
+    assert secret in (out / "baked.glb").read_bytes()
     assert validate(out / "baked.glb")["numErrors"] == 0
