@@ -110,7 +110,7 @@ def baked_glb(scene: Scene, prims: list[Primitive], lightmap: Lightmap,
         world = world_matrix(g.tree["nodes"], node)
         by_node.setdefault(node, []).append(_primitive(g, prim, world, lit, warnings))
         if prim.dynamic:
-            g.tree["nodes"][node].setdefault("extras", {}).setdefault("gi", {})["dynamic"] = True
+            _gi_extras(g.tree["nodes"][node])["dynamic"] = True
     for node, primitives in by_node.items():
         g.tree.setdefault("meshes", []).append(
             {"name": g.tree["nodes"][node].get("name", f"node {node}"), "primitives": primitives})
@@ -119,11 +119,20 @@ def baked_glb(scene: Scene, prims: list[Primitive], lightmap: Lightmap,
     if not g.tree.get("cameras") and scene.camera is not None:
         _camera(g, *scene.camera)
     _extensions_used(g, ["MSFT_lightmap"])
-    gi_extras = {"exposure": lightmap.exposure}
+    _gi_extras(g.tree)["exposure"] = lightmap.exposure
     if probes:
-        gi_extras["probes"] = probes
-    g.tree.setdefault("extras", {})["gi"] = gi_extras
+        _gi_extras(g.tree)["probes"] = probes
     return g.bytes(), warnings
+
+
+def _gi_extras(obj: dict) -> dict:
+    """obj's extras.gi, made where missing (a source's extras that are not objects give way:
+    the spec allows any JSON there, gi needs an object)."""
+    if not isinstance(obj.get("extras"), dict):
+        obj["extras"] = {}
+    if not isinstance(obj["extras"].get("gi"), dict):
+        obj["extras"]["gi"] = {}
+    return obj["extras"]["gi"]
 
 
 def _new_tree() -> dict:

@@ -190,7 +190,8 @@ def _load_gltf(path: Path, allow_outside: bool) -> Scene:
         if node_match:  # the node it hangs from; gi's own baked.glb marks dynamic meshes
             mesh.node = int(node_match.group(1))
             extras = nodes[mesh.node].get("extras")
-            mesh.dynamic = isinstance(extras, dict) and extras.get("gi", {}).get("dynamic") is True
+            mark = extras.get("gi") if isinstance(extras, dict) else None
+            mesh.dynamic = isinstance(mark, dict) and mark.get("dynamic") is True
         if (mesh := clean_mesh(mesh, warnings)) is not None:
             meshes.append(mesh)
     if skipped_other:
