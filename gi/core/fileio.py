@@ -173,12 +173,20 @@ def write_exr(path: str | os.PathLike, pixels: np.ndarray,
             raise GiError(f"{path}: cannot write EXR ({_first_line(oiio.geterror())})")
 
 
-def write_png(path: str | os.PathLike, rgb8: np.ndarray) -> None:
-    """Write an H×W×3 uint8 array as PNG, atomically."""
+def png_bytes(pixels: np.ndarray) -> bytes:
+    """An 8-bit PNG of (H, W, 3|4) uint8 pixels (RGB or RGBA)."""
+    import io
+
     from PIL import Image
 
-    with atomic_path(path) as tmp:
-        Image.fromarray(np.ascontiguousarray(rgb8, dtype=np.uint8)).save(tmp, format="PNG")
+    out = io.BytesIO()
+    Image.fromarray(np.ascontiguousarray(pixels, dtype=np.uint8)).save(out, format="PNG")
+    return out.getvalue()
+
+
+def write_png(path: str | os.PathLike, rgb8: np.ndarray) -> None:
+    """Write an H×W×3 uint8 array as PNG, atomically."""
+    write_bytes_atomic(path, png_bytes(rgb8))
 
 
 def _first_line(text: str) -> str:

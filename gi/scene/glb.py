@@ -5,7 +5,6 @@ format: the glTF reader (gi.scene.io), the exporter (gi.scene.gltf_export) and t
 
 from __future__ import annotations
 
-import io
 import json
 import struct
 
@@ -120,12 +119,3 @@ class GlbWriter:
             tree["buffers"] = [{"byteLength": len(self.blob)}]
         tree = {k: v for k, v in tree.items() if v not in ([], {})}
         return join_glb(tree, bytes(self.blob) if self.blob else None)
-
-
-def png_bytes(pixels: np.ndarray) -> bytes:
-    """An 8-bit PNG of (H, W, 3|4) uint8 pixels."""
-    from PIL import Image
-
-    out = io.BytesIO()
-    Image.fromarray(np.ascontiguousarray(pixels)).save(out, format="PNG")
-    return out.getvalue()

@@ -24,10 +24,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from gi.core.errors import GiError
-from gi.core.fileio import referenced_path
+from gi.core.fileio import png_bytes
 from gi.envmap.preview import srgb_encode
-from gi.scene.glb import GlbWriter, png_bytes
-from gi.scene.io import world_matrix
+from gi.scene.glb import GlbWriter
+from gi.scene.io import gltf_uri_path, world_matrix
 from gi.scene.model import GltfSource, Light, Material, Scene, normalize_rows
 
 GENERATOR = "gi (https://github.com/gi-toolkit/gi)"
@@ -172,9 +172,7 @@ def _base_tree(src: GltfSource, warnings: list[str]) -> dict:
 def _source_bytes(src: GltfSource, uri: str) -> bytes:
     if uri.startswith("data:"):
         return base64.b64decode(uri.split(",", 1)[1])
-    from urllib.parse import unquote
-
-    return referenced_path(src.folder, unquote(uri), "uri", src.allow_outside).read_bytes()
+    return gltf_uri_path(src.folder, uri, src.allow_outside).read_bytes()
 
 
 def _copy_images(g: GlbWriter, src: GltfSource, warnings: list[str]) -> None:

@@ -96,17 +96,22 @@ def _check_instances(tree: dict) -> None:
                       "them into fewer meshes)")
 
 
-def _check_uris(tree: dict, folder: Path, allow_outside: bool) -> None:
-    """A glTF's buffers and images by URI follow the rule of every file a scene names: in its
-    folder unless allowed (trimesh's resolver would read any path)."""
+def gltf_uri_path(folder: Path, uri: str, allow_outside: bool, what: str = "uri") -> Path:
+    """The file a glTF URI names (percent-decoded, relative to the glTF), by the rule of every
+    file a scene names: in its folder unless allowed (gi.core.fileio.referenced_path)."""
     from urllib.parse import unquote
 
+    return referenced_path(folder, unquote(uri), what, allow_outside)
+
+
+def _check_uris(tree: dict, folder: Path, allow_outside: bool) -> None:
+    """A glTF's buffers and images by URI, checked before trimesh's resolver reads any path."""
     for key in ("buffers", "images"):
         items = tree.get(key, []) if isinstance(tree, dict) else []
         for item in items if isinstance(items, list) else []:
             uri = item.get("uri") if isinstance(item, dict) else None
             if isinstance(uri, str) and not uri.startswith("data:"):
-                referenced_path(folder, unquote(uri), f"{key[:-1]} uri", allow_outside)
+                gltf_uri_path(folder, uri, allow_outside, f"{key[:-1]} uri")
 
 
 def srgb_to_linear(image) -> np.ndarray:
