@@ -8,15 +8,16 @@ absolute paths need `--allow-outside-files` where they leave DIR).
 
 from __future__ import annotations
 
+from dataclasses import fields
+
 import tomli_w
 
 from gi.bake.settings import BakeSettings
+from gi.scene.file import BAKE_KEYS
 
-# the [bake] keys a recipe writes, from the settings the bake ran with (gi.scene.file.BAKE_KEYS)
-SETTING_KEYS = ("texel_density", "resolution", "padding", "directions", "bounces", "estimator",
-                "light_samples", "seed", "env_lmax", "shadows", "shadow_map_resolution",
-                "shadow_bias", "shadow_pcf", "visibility", "peel_resolution", "peel_layers",
-                "leak_guard", "stitch", "denoise", "max_rays")
+# the [bake] keys a recipe writes: the settings the scene file's [bake] can hold (the rest,
+# tolerance and max_bounces, have no flag and no key)
+SETTING_KEYS = tuple(f.name for f in fields(BakeSettings) if f.name in BAKE_KEYS)
 
 
 def recipe_toml(recipe: dict, settings: BakeSettings, adaptive: dict | None = None) -> str:
