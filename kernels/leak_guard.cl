@@ -1,7 +1,9 @@
 // The leak guard's probe (as lightmapper.h and Godot's lightmapper do): the fraction of a
 // texel's hemisphere that shows the back of a surface. A sample point inside a wall or under
 // an object sees backs nearly everywhere; one in open space sees them only where one-sided
-// surfaces turn away. Host twin: gi/leak_guard.py.
+// surfaces turn away. The same rays give the harmonic mean distance to what the texel sees
+// (Ward, Rubinstein and Clear 1988: the scale over which its irradiance can change), which
+// gi/bake/sparse.py reads. Host twin: gi/bake/leak_guard.py.
 
 #define TRACE_NO_KERNELS
 #include "trace.cl"
@@ -10,7 +12,8 @@
 __kernel void backface_fraction(__global const BVH4Node *nodes, __global const float4 *tris,
                                 const int n_tris, __global const float *pos,
                                 __global const float *geo_n, const uint count, const float eps,
-                                const uint rays, const uint seed, __global float *out)
+                                const uint rays, const uint seed, __global float *out,
+                                __global float *harmonic)
 {
     const uint i = get_global_id(0);
     if (i >= count)
@@ -20,13 +23,16 @@ __kernel void backface_fraction(__global const BVH4Node *nodes, __global const f
     onb(ng, &t, &b);
     const float2 shift = (float2)(to_unit(hash3(seed, i, 0x1EA4u)), to_unit(hash3(seed, i, 0x6A4Du)));
     uint back = 0;
+    float inv_sum = 0.0f; // sum of 1 / t; a miss adds 0 (t = infinity)
     for (uint j = 0; j < rays; ++j) {
         const float3 w = cosine_direction(hammersley(j, rays, shift), t, b, ng);
         const Hit h = trace_ray(nodes, tris, n_tris, p + ng * eps, w, 0.0f, TRACE_INF, 0);
         if (h.tri >= 0) {
             const float4 a = tris[3 * h.tri], c1 = tris[3 * h.tri + 1], c2 = tris[3 * h.tri + 2];
             back += dot(cross(c1.xyz - a.xyz, c2.xyz - a.xyz), w) > 0.0f;
+            inv_sum += 1.0f / fmax(h.t, eps);
         }
     }
     out[i] = (float)back / (float)rays;
+    harmonic[i] = inv_sum > 0.0f ? (float)rays / inv_sum : TRACE_INF;
 }

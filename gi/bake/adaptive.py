@@ -38,7 +38,8 @@ from gi.bake.calibrate import (REPLICATES, SEED_STRIDE, Calibration, calibrate, 
                                pilot_texels, standard_error)
 from gi.bake.leak_guard import fill_rejected
 from gi.bake.passes import DevicePasses, Progress, direct_rays
-from gi.bake.pipeline import BakeResult, bake, direct_stage
+from gi.bake.lights import direct_stage
+from gi.bake.pipeline import BakeResult, bake
 from gi.bake.plan import Plan
 from gi.bake.settings import MAX_DIRECTIONS, BakeSettings
 from gi.core.errors import SettingError
@@ -242,11 +243,16 @@ MAX_BUDGET_S = 7 * 24 * 3600.0  # a week: beyond, a budget is no budget (and inf
 
 def first_settings(settings: BakeSettings, target: float | None = None) -> BakeSettings:
     """The first bake's settings: bounces to `auto`, their truncation (bias the estimate
-    cannot see) kept to a tenth of the target."""
+    cannot see) kept to a tenth of the target; every texel gathered (gi.bake.sparse's blend
+    has a bias the rounds cannot refine away)."""
     if target is not None:
         check_target(target)
+    if settings.indirect_spacing not in ("auto", 1):  # rounds refine texel by texel
+        raise SettingError("BakeSettings.indirect_spacing", settings.indirect_spacing,
+                           "a target error or a time budget refines every texel's own gather:"
+                           " use 1 or auto (which is 1 here)")
     tolerance = settings.tolerance if target is None else min(settings.tolerance, target / 10)
-    return replace(settings, bounces="auto", tolerance=tolerance).check()
+    return replace(settings, bounces="auto", tolerance=tolerance, indirect_spacing=1).check()
 
 
 def check_target(target: float) -> None:
@@ -254,9 +260,12 @@ def check_target(target: float) -> None:
         raise SettingError("target_error", target, "a relative error in (0, 1), e.g. 0.02")
 
 
-def _auto_bounces(plan: Plan | None) -> Plan | None:
-    """A plan that bounces runs them to `auto`."""
-    return plan if plan is None or plan.bounces == 0 else replace(plan, bounces="auto")
+def _first_plan(plan: Plan | None) -> Plan | None:
+    """The first bake's plan: one that bounces runs them to `auto`, every texel gathered."""
+    if plan is None:
+        return None
+    return replace(plan, bounces=plan.bounces if plan.bounces == 0 else "auto",
+                   indirect_spacing=1)
 
 
 def bake_to_target(rt: Runtime, scene: Scene, settings: BakeSettings, target: float,
@@ -266,7 +275,7 @@ def bake_to_target(rt: Runtime, scene: Scene, settings: BakeSettings, target: fl
     check_target(target)
     _refinable_settings(settings)
     # bounce truncation is bias the estimate cannot see: keep it well under the target
-    result = bake(rt, scene, first_settings(settings, target), plan=_auto_bounces(plan),
+    result = bake(rt, scene, first_settings(settings, target), plan=_first_plan(plan),
                   cache=cache, progress=progress)
     t = time.perf_counter()
     ref = Refiner(rt, result)
@@ -293,7 +302,7 @@ def bake_in_budget(rt: Runtime, scene: Scene, settings: BakeSettings, seconds: f
                            f"a number of seconds > 0 and below {MAX_BUDGET_S:g}")
     _refinable_settings(settings)
     t0 = time.perf_counter()
-    result = bake(rt, scene, first_settings(settings), plan=_auto_bounces(plan), cache=cache,
+    result = bake(rt, scene, first_settings(settings), plan=_first_plan(plan), cache=cache,
                   progress=progress)
     t = time.perf_counter()
     tm = result.timings  # rays per second of the passes that trace (not the atlas's set-up)

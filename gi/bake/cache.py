@@ -43,8 +43,12 @@ def atlas_key(scene: Scene, settings: BakeSettings) -> str:
     return h.hexdigest()[:32]
 
 
-def record_key(scene: Scene, settings: BakeSettings, atlas: str) -> str:
+def record_key(scene: Scene, settings: BakeSettings, atlas: str,
+               points: np.ndarray | None = None) -> str:
+    """`points`: the texels gathered at (gi.bake.sparse), where not every texel is."""
     h = hashlib.sha256(atlas.encode())
+    if points is not None:
+        h.update(np.ascontiguousarray(points, np.int64).tobytes())
     for m in scene.static_meshes:  # which triangles reflect from both sides
         h.update(bytes([scene.materials[m.material].double_sided]))
     h.update(json.dumps([settings.directions, settings.estimator, settings.seed]).encode())

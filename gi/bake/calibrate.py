@@ -24,13 +24,19 @@ of a tiny one.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.ndimage import uniform_filter
 from scipy.stats import chi2
 
+from gi.bake.lights import direct_stage
+from gi.bake.passes import BakeJob, DevicePasses
+from gi.bake.plan import Plan
 from gi.core.color import LUMINANCE
+from gi.core.runtime import Runtime
+from gi.scene.model import Scene
+from gi.trace.bvh import BVH
 
 Z_NORMAL = 1.96  # the two-sided 95% point of the normal distribution
 FLOOR = 0.01  # relative errors are taken against max(E, FLOOR x mean E)
@@ -133,3 +139,28 @@ def estimated_error(e: np.ndarray, std: np.ndarray, z: float = Z_NORMAL) -> np.n
     lum = e @ LUMINANCE
     floor = FLOOR * max(float(np.abs(lum).mean()), 1e-30)
     return z * std / np.maximum(np.abs(lum), floor)
+
+
+def calibration_stage(rt: Runtime, job: BakeJob, bvh: BVH, scene: Scene, plan: Plan,
+                      radiosity: np.ndarray | None, var_lights: np.ndarray,
+                      var_gather: np.ndarray, rejected: np.ndarray | None) -> Calibration:
+    """The pilot (gi.bake.calibrate): REPLICATES bakes of a few texels with other seeds, the
+    same counts and the radiosity the last gather read (None: no gather). Depth separation's
+    directions are shared by every texel, so its gather is not replicated (c_gather = 1)."""
+    index = pilot_texels(job.texels, job.seed, rejected)
+    lights, gather = [], []
+    for r in range(1, REPLICATES + 1):
+        sub = job.subset(index, seed=job.seed + SEED_STRIDE * r)
+        run = DevicePasses(rt, sub, bvh)
+        lights.append(direct_stage(run, scene, plan, sub.normal)[0])
+        zero = np.zeros((len(index), 3), np.float32)
+        if radiosity is None or sub.global_directions is not None:
+            gather.append(zero)
+            continue
+        record = run.record()
+        gather.append(run.bounce(record, radiosity, zero)[0])
+        run.release(record)
+    cal = calibrate(np.stack(lights), np.stack(gather), var_lights[index], var_gather[index])
+    if radiosity is not None and job.global_directions is not None:
+        cal = replace(cal, gather=1.0)
+    return cal

@@ -28,18 +28,28 @@ BACKFACE_LIMIT = 0.5  # more than half the hemisphere shows backs: the point is 
 FILL_STEPS = 4  # rejected runs up to this many texels wide are filled from both sides
 
 
-def backface_fraction(rt: Runtime, bvh, samples, eps: float, rays: int = PROBE_RAYS,
-                      seed: int = 0) -> np.ndarray:
-    """(T,) the fraction of each texel's (cosine-weighted) hemisphere that is a back face."""
+def hemisphere_probe(rt: Runtime, bvh, samples, eps: float, rays: int = PROBE_RAYS,
+                     seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(T,) the fraction of each texel's (cosine-weighted) hemisphere that is a back face, and
+    (T,) the harmonic mean distance of what its rays hit (inf where all miss)."""
     count = len(samples.position)
     out = np.empty(count, np.float32)
-    buf = device_buffer(rt, out.nbytes)
+    harmonic = np.empty(count, np.float32)
+    buf, h_buf = device_buffer(rt, out.nbytes), device_buffer(rt, harmonic.nbytes)
     get_program(rt, "leak_guard.cl").backface_fraction(
         rt.queue, *spread(count), *bvh.kernel_args(), samples.position_buf,
         samples.geo_normal_buf, np.uint32(count), np.float32(eps), np.uint32(rays),
-        np.uint32(seed), buf)
+        np.uint32(seed), buf, h_buf)
     cl.enqueue_copy(rt.queue, out, buf)
-    return out
+    cl.enqueue_copy(rt.queue, harmonic, h_buf)
+    harmonic[harmonic >= 1e38] = np.inf
+    return out, harmonic
+
+
+def backface_fraction(rt: Runtime, bvh, samples, eps: float, rays: int = PROBE_RAYS,
+                      seed: int = 0) -> np.ndarray:
+    """(T,) the fraction of each texel's (cosine-weighted) hemisphere that is a back face."""
+    return hemisphere_probe(rt, bvh, samples, eps, rays, seed)[0]
 
 
 def landing_mask(shape: tuple[int, int], texel: np.ndarray,

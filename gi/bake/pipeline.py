@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -22,11 +22,12 @@ from gi.atlas.dilate import dilate
 from gi.atlas.raster import Atlas, apply_textures, build_atlases, triangle_arrays
 from gi.atlas.uv import AtlasLayout
 from gi.bake.bounces import propagated_variance, run_bounces, variance_radiosity
-from gi.bake.calibrate import (REPLICATES, SEED_STRIDE, UNCALIBRATED, Calibration, calibrate,
-                               pilot_texels, pool_variance, standard_error)
+from gi.bake.calibrate import (UNCALIBRATED, Calibration, calibration_stage, pool_variance,
+                               standard_error)
 from gi.bake.cache import StageCache, atlas_key, record_key
 from gi.bake.direct import emitters, pack_lights
-from gi.bake.leak_guard import (BACKFACE_LIMIT, PROBE_RAYS, backface_fraction, fill_rejected,
+from gi.bake.lights import direct_stage
+from gi.bake.leak_guard import (BACKFACE_LIMIT, PROBE_RAYS, fill_rejected, hemisphere_probe,
                                 landing_mask)
 from gi.bake.mis import MIS, emitter_atlases
 from gi.bake.passes import (BakeJob, DevicePasses, Passes, PassesFactory, PeelPasses, Progress,
@@ -36,9 +37,11 @@ from gi.bake.plan import Plan, make_plan
 from gi.bake.record import Record
 from gi.bake.samples import Samples, ray_offset, texel_samples
 from gi.bake.settings import BakeSettings
+from gi.bake.sparse import (InterpolatedPasses, Interpolation, atlas_interpolation,
+                            atlas_interpolation_bias, lattice_spacing)
 from gi.core.errors import GiError, SettingError
 from gi.core.runtime import Runtime
-from gi.envmap.environment import environment_irradiance, environment_params
+from gi.envmap.environment import environment_params
 from gi.scene.model import Scene
 from gi.scene.validate import check_scene
 from gi.trace.bvh import BVH, build_bvh
@@ -79,6 +82,7 @@ class BakeResult:
     calibration: Calibration = UNCALIBRATED  # the pilot's (gi.bake.calibrate)
     adaptive: dict | None = None  # what gi.bake.adaptive did, for the report
     key: str | None = None  # the stage cache's key of the whole bake (gi.bake.cache.bake_key)
+    interpolation: Interpolation | None = None  # where the gather ran (gi.bake.sparse)
 
     def image(self, values: np.ndarray, dilate_rt: Runtime | None = None) -> np.ndarray:
         """(H, W, C) atlas image of per-texel values, gutters dilated when a runtime is given."""
@@ -168,9 +172,19 @@ def geometry_stage(rt: Runtime, scene: Scene, atlas: Atlas) -> Geometry:
     return Geometry(tri_pos, tri_mat, two_sided, samples, bvh, ray_offset(scene, samples))
 
 
-def leak_guard_stage(rt: Runtime, geo: Geometry, seed: int) -> np.ndarray:
-    """(T,) bool: texels whose sample point is inside geometry (gi.bake.leak_guard)."""
-    return backface_fraction(rt, geo.bvh, geo.samples, geo.eps, seed=seed) > BACKFACE_LIMIT
+def probe_stage(rt: Runtime, geo: Geometry, seed: int, leak_guard: bool
+                ) -> tuple[np.ndarray | None, np.ndarray]:
+    """(T,) bool: texels whose sample point is inside geometry (gi.bake.leak_guard; None
+    without the guard), and (T,) the harmonic mean distance each texel sees (gi.bake.sparse)."""
+    back, harmonic = hemisphere_probe(rt, geo.bvh, geo.samples, geo.eps, seed=seed)
+    return (back > BACKFACE_LIMIT if leak_guard else None), harmonic
+
+
+def sparse_stage(rt: Runtime, make: PassesFactory, run: Passes, job: BakeJob, atlas: Atlas,
+                 geo: Geometry, harmonic: np.ndarray, spacing: int) -> InterpolatedPasses:
+    """Passes that gather at the interpolation's points only (gi.bake.sparse)."""
+    interp = atlas_interpolation(atlas, geo.samples, harmonic, spacing)
+    return InterpolatedPasses(run, make(rt, job.subset(interp.points), geo.bvh, None), interp)
 
 
 def make_job(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan, atlas: Atlas,
@@ -217,24 +231,6 @@ def check_work(job: BakeJob, settings: BakeSettings, plan: Plan) -> None:
                            "limit")
 
 
-def unoccluded_environment(scene: Scene, plan: Plan, normals: np.ndarray) -> np.ndarray | float:
-    """E from an environment nothing occludes, without rays (the plan's analytic/sh rules);
-    0 when the gather samples the environment instead."""
-    env = scene.environment
-    if plan.environment == "analytic":  # uniform, unoccluded: E = pi L
-        return np.pi * np.asarray(env.color, np.float32) * env.intensity
-    if plan.environment == "sh":
-        return environment_irradiance(env, plan.env_lmax, normals).astype(np.float32)
-    return 0.0
-
-
-def direct_stage(passes: Passes, scene: Scene, plan: Plan,
-                 normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(E of the lights and of an unoccluded environment, its variance)."""
-    e, var = passes.direct()
-    return e + unoccluded_environment(scene, plan, normals), var
-
-
 def record_stage(passes: Passes, cache: StageCache | None, key: str,
                  progress: Progress | None) -> tuple[Record, bool]:
     """The gather record: from the stage cache when its key matches (and these passes can
@@ -249,31 +245,6 @@ def record_stage(passes: Passes, cache: StageCache | None, key: str,
     if host is not None:
         cache.put("record", key, host)
     return record, False
-
-
-def calibration_stage(rt: Runtime, job: BakeJob, bvh: BVH, scene: Scene, plan: Plan,
-                      radiosity: np.ndarray | None, var_lights: np.ndarray,
-                      var_gather: np.ndarray, rejected: np.ndarray | None) -> Calibration:
-    """The pilot (gi.bake.calibrate): REPLICATES bakes of a few texels with other seeds, the
-    same counts and the radiosity the last gather read (None: no gather). Depth separation's
-    directions are shared by every texel, so its gather is not replicated (c_gather = 1)."""
-    index = pilot_texels(job.texels, job.seed, rejected)
-    lights, gather = [], []
-    for r in range(1, REPLICATES + 1):
-        sub = job.subset(index, seed=job.seed + SEED_STRIDE * r)
-        run = DevicePasses(rt, sub, bvh)
-        lights.append(direct_stage(run, scene, plan, sub.normal)[0])
-        zero = np.zeros((len(index), 3), np.float32)
-        if radiosity is None or sub.global_directions is not None:
-            gather.append(zero)
-            continue
-        record = run.record()
-        gather.append(run.bounce(record, radiosity, zero)[0])
-        run.release(record)
-    cal = calibrate(np.stack(lights), np.stack(gather), var_lights[index], var_gather[index])
-    if radiosity is not None and job.global_directions is not None:
-        cal = replace(cal, gather=1.0)
-    return cal
 
 
 def device_passes(settings: BakeSettings, geo: Geometry) -> PassesFactory:
@@ -321,10 +292,13 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
     reused += ["atlas"] if hit else []
     with timed(timings, "bvh_s"):
         geo = geometry_stage(rt, scene, atlas)
-    rejected = None
-    if plan.leak_guard:
-        with timed(timings, "leak_guard_s", progress, "leak guard"):
-            rejected = leak_guard_stage(rt, geo, settings.seed)
+    rejected, harmonic = None, None
+    spacing = lattice_spacing(plan.indirect_spacing, atlas.layout.width, atlas.layout.height)
+    sparse = plan.gather and spacing > 1
+    if plan.leak_guard or sparse:
+        with timed(timings, "leak_guard_s", progress, "leak guard" if plan.leak_guard
+                   else "probe"):
+            rejected, harmonic = probe_stage(rt, geo, settings.seed, plan.leak_guard)
     maps = None
     if settings.shadows == "map" and plan.shadows:
         with timed(timings, "shadow_map_s", progress, "shadow map"):
@@ -332,7 +306,13 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
                                settings.shadow_map_settings())
     job = make_job(rt, scene, settings, plan, atlas, geo, maps, rejected)
     check_work(job, settings, plan)
-    run = (passes or device_passes(settings, geo))(rt, job, geo.bvh, geo.samples)
+    make = passes or device_passes(settings, geo)
+    run = make(rt, job, geo.bvh, geo.samples)
+    interp = None
+    if sparse:
+        with timed(timings, "sparse_s"):
+            run = sparse_stage(rt, make, run, job, atlas, geo, harmonic, spacing)
+        interp = run.interp
 
     with timed(timings, "direct_s", progress, "direct"):
         e_direct, var_direct = direct_stage(run, scene, plan, geo.samples.normal)
@@ -341,7 +321,7 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
     mapped = int((maps.index >= 0).sum()) if maps is not None else 0
     rays = {"direct": direct_rays(count, len(scene.lights), mapped, job.light_samples,
                                   plan.shadows),
-            "leak_guard": count * PROBE_RAYS if rejected is not None else 0}
+            "leak_guard": count * PROBE_RAYS if harmonic is not None else 0}
 
     def fill(e: np.ndarray) -> np.ndarray:  # what the lightmap shows at rejected texels
         if rejected is None:
@@ -350,8 +330,9 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
                              geo.samples.texel, e, rejected)
 
     common = dict(scene=scene, atlas=atlas, samples=geo.samples, settings=settings, plan=plan,
-                  job=job, bvh=geo.bvh, two_sided=geo.two_sided, var_lights=var_direct, timings=timings, rays=rays, reused=reused,
-                  shadow_maps=maps, rejected=rejected)
+                  job=job, bvh=geo.bvh, two_sided=geo.two_sided, var_lights=var_direct,
+                  timings=timings, rays=rays, reused=reused, shadow_maps=maps,
+                  rejected=rejected, interpolation=interp)
     if not plan.gather:
         timings["trace_s"] = timings["bounces_s"] = 0.0
         rays["gather"] = 0
@@ -369,9 +350,11 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
     if expect and timings.get("leak_guard_s", 0) > 0 and settings.visibility == "rays":
         # the plan's time for the trace: its rays at the rate the leak guard's rays just ran
         rate = rays["leak_guard"] / timings["leak_guard_s"]
-        expect("trace", gather_rays(count, settings.directions, True) / rate)
+        gathered = len(interp.points) if interp is not None else count
+        expect("trace", gather_rays(gathered, settings.directions, True) / rate)
     with timed(timings, "trace_s"):
-        record, hit = record_stage(run, cache, record_key(scene, settings, akey), progress)
+        rkey = record_key(scene, settings, akey, None if interp is None else interp.points)
+        record, hit = record_stage(run, cache, rkey, progress)
     reused += ["record"] if hit else []
     rays["gather"] = record.rays
     with timed(timings, "bounces_s"):
@@ -381,11 +364,18 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
         e, direct_total = fill(b.irradiance), fill(b.direct)
     b.var_gather = pool_variance(b.var_gather, geo.samples.texel, atlas.mask)
     with timed(timings, "calibrate_s"):
+        # the pilot replicates gathers where the bake gathered, not where it interpolated
+        skip = rejected if interp is None else np.isin(
+            np.arange(count), interp.points, invert=True) | (
+            rejected if rejected is not None else False)
         cal = calibration_stage(rt, job, geo.bvh, scene, plan, b.radiosity, var_direct,
-                                b.var_gather, rejected) if calibrated else UNCALIBRATED
+                                b.var_gather, skip) if calibrated else UNCALIBRATED
         var_b = propagated_variance(run, record, variance_radiosity(
             rt, atlas, geo.samples, standard_error(cal, var_direct, b.var_gather) ** 2,
             settings.padding, rejected), settings.directions) if b.count else 0.0
+        if interp is not None and run.last is not None:
+            var_b = var_b + atlas_interpolation_bias(interp, atlas, geo.samples, harmonic,
+                                                     *run.last)
     return BakeResult(**common, irradiance=e, direct=direct_total, lights=e_direct,
                       std_error=standard_error(cal, var_direct, b.var_gather, var_b),
                       var_bounces=var_b, calibration=cal,

@@ -45,6 +45,8 @@ class Plan:
     environment: str = "sampled"  # "none" | "sampled" | "analytic" | "sh"
     env_lmax: int | None = None
     probes: bool = False
+    # the gather's lattice spacing in texels, or auto: by the atlas's size (gi.bake.sparse)
+    indirect_spacing: int | str = 1
 
     def add(self, name: str, runs: bool, why: str) -> None:
         self.passes.append(PlannedPass(name, runs, why))
@@ -108,6 +110,7 @@ def make_plan(scene: Scene, settings, all_effects: bool = False) -> Plan:
         plan.add("environment", True, "--all-effects: sampled by the gather")
         plan.add("gather trace", True, "--all-effects")
         plan.add("bounces", True, f"--all-effects: {settings.bounces}")
+        _plan_spacing(plan, settings)
         plan.probes = bool(scene.dynamic_meshes) or len(scene.probes) > 0
         plan.add("probes", plan.probes, "--all-effects: wherever the scene has any")
         return plan
@@ -174,8 +177,27 @@ def make_plan(scene: Scene, settings, all_effects: bool = False) -> Plan:
              f"{settings.bounces} over the gather record" if bounce else
              "every albedo is 0: nothing reflects" if not reflective else
              "no surface sees another (a single convex object or a plane)")
+    _plan_spacing(plan, settings)
     plan.probes = bool(scene.dynamic_meshes) or len(scene.probes) > 0
     plan.add("probes", plan.probes,
              f"{_count(len(scene.dynamic_meshes), 'dynamic mesh')}, "
              f"{_count(len(scene.probes), 'requested position')}" if plan.probes else "no dynamic mesh and no requested probe")
     return plan
+
+
+def _plan_spacing(plan: Plan, settings) -> None:
+    """The gather's lattice (gi.bake.sparse) where rays gather, refined by Ward's rule wherever
+    the geometry says indirect light may change faster."""
+    chosen = settings.indirect_spacing
+    if not plan.gather:
+        return
+    if settings.visibility != "rays":
+        plan.add("sparse gather", False, "depth separation gathers every texel")
+        return
+    plan.indirect_spacing = chosen
+    plan.add("sparse gather", chosen != 1,
+             "every texel (--indirect-spacing 1)" if chosen == 1 else
+             (f"every {chosen}th texel" if chosen != "auto" else
+              "one texel in (atlas side / 64)^2, at most 8 x 8,") +
+             " where indirect light is smooth, denser near contacts and creases (Ward's "
+             "radius), interpolated within charts")

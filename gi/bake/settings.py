@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from gi.atlas.uv import DEFAULT_RESOLUTION, UVSettings
 from gi.bake.gather import ESTIMATORS
 from gi.bake.peel import PeelSettings
+from gi.bake.sparse import MAX_SPACING
 from gi.core.errors import SettingError
 from gi.trace.shadow_map import ShadowMapSettings
 
@@ -30,6 +31,9 @@ class BakeSettings:
     bounces: int | str = "auto"  # auto: until the next bounce adds less than `tolerance`
     estimator: str = "cosine"  # or "uniform", the paper's eq. 11
     light_samples: int | None = None  # area-light samples per texel; None: as many as directions
+    # the gather at every s-th texel where E is smooth (gi.bake.sparse): a power of two, 1 for
+    # every texel, auto for the planner's choice
+    indirect_spacing: int | str = "auto"
     seed: int = 1
     tolerance: float = 1e-3  # for auto bounces
     max_bounces: int = 1000  # auto: albedo 0.99 needs ~230 to meet 1e-3
@@ -64,6 +68,11 @@ class BakeSettings:
             raise bad("estimator", "use cosine or uniform")
         if self.light_samples is not None and not 0 <= self.light_samples <= MAX_DIRECTIONS:
             raise bad("light_samples", f"a whole number 0..{MAX_DIRECTIONS}")
+        sp = self.indirect_spacing
+        if sp != "auto" and (isinstance(sp, bool) or not isinstance(sp, int) or sp < 1
+                             or sp > MAX_SPACING or sp & (sp - 1)):
+            raise bad("indirect_spacing", f"a power of two 1..{MAX_SPACING} (1: every texel) "
+                      "or auto")
         if not 0 < self.tolerance < 1:
             raise bad("tolerance", "must be in (0, 1)")
         if self.env_lmax is not None and not 0 <= self.env_lmax <= 8:

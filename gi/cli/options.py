@@ -39,6 +39,9 @@ BAKE_FLAGS = (
          "paper's eq. 11", choices=("cosine", "uniform")),
     Flag("light_samples", "--light-samples", "area-light samples per texel (default: as many "
          "as --directions)", int),
+    Flag("indirect_spacing", "--indirect-spacing", "gather every N-th texel where indirect "
+         "light is smooth and interpolate between (a power of two; 1: every texel; default: "
+         "auto, the planner's)"),
     Flag("seed", "--seed", "random seed (same seed, same bake)", int),
     Flag("env_lmax", "--env-lmax", "SH band limit of an unoccluded environment (default: the "
          "planner's)", int),
@@ -183,13 +186,14 @@ def bake_settings(args: argparse.Namespace, scene: Scene) -> BakeSettings:
         given = getattr(args, f.field, None)
         values[f.field] = given if given is not None else cfg.get(f.field,
                                                                    getattr(defaults, f.field))
-    bounces = values["bounces"]
-    if isinstance(bounces, str) and bounces != "auto":
-        try:
-            values["bounces"] = int(bounces)
-        except ValueError:
-            raise SettingError("BakeSettings.bounces", bounces,
-                               "a whole number or auto") from None
+    for name in ("bounces", "indirect_spacing"):  # a number or auto
+        value = values[name]
+        if isinstance(value, str) and value != "auto":
+            try:
+                values[name] = int(value)
+            except ValueError:
+                raise SettingError(f"BakeSettings.{name}", value,
+                                   "a whole number or auto") from None
     known = {f.name for f in fields(BakeSettings)}
     return BakeSettings(texel_density=uv.texel_density, resolution=uv.resolution,
                         padding=uv.padding, **{k: v for k, v in values.items() if k in known}

@@ -34,7 +34,7 @@ from gi.scene.model import Scene
 
 VARY_KEYS = {"directions": int, "bounces": str, "resolution": int, "light_samples": int,
              "lmax": int, "shadows": str, "visibility": str, "shadow_map_resolution": int,
-             "peel_resolution": int}
+             "peel_resolution": int, "indirect_spacing": str}
 SETTING_NAME = {"lmax": "env_lmax"}  # --vary name -> BakeSettings field
 
 
@@ -50,7 +50,7 @@ def parse_vary(items: list[str]) -> dict[str, list]:
         parsed = []
         for v in values.split(","):
             v = v.strip()
-            if key == "bounces":
+            if key in ("bounces", "indirect_spacing"):  # a number or auto
                 parsed.append(v if v == "auto" else _int(v, item))
             elif VARY_KEYS[key] is str:  # a method name: BakeSettings.check refuses others
                 parsed.append(v)

@@ -1,0 +1,263 @@
+"""Indirect light where it varies: the gather at a sparse set of texels, interpolated between
+them edge-aware (irradiance caching in texel space).
+
+Indirect irradiance is smooth except near contacts, creases and chart borders, so the gather
+(gi.bake.gather) need not run at every texel. The gather points are the texels of a lattice of
+spacing s in the atlas, refined where the geometry says E may change faster, and every other
+texel takes the bilinear blend of the four lattice points of its cell:
+
+    E(t) = E_lights(t) + sum_k w_k G(g_k),   w_k = bilinear weights, renormalised over the
+                                             corners that may stand in for t
+
+where G is the gather's part of E at a gather point. A corner g may stand in for texel t when
+they lie on the same chart (never across a chart border, so never across a wall), their normals
+agree (n_t . n_g >= COS_NORMAL), and their distance is within Ward's radius (Ward, Rubinstein and
+Clear 1988, eq. 4's translational term: irradiance changes by about |x_t - x_g| / R over a
+distance, R the harmonic mean distance of what the texel sees, so keeping |x_t - x_g| <= A * R
+holds that first-order change to A): |x_t - x_g| <= WARD_A * min(R_t, R_g). A cell where a corner of
+t's own chart fails the test is split: the texel tries the lattice of spacing s/2, then s/4, down
+to 1 (the texel is a gather point itself). So near a contact (R small) every texel is gathered,
+on an open wall one in s^2.
+
+Direct light stays at full resolution: only the gather is interpolated, which here includes
+what the gather carries of the environment and (by MIS) of emitters.
+
+The noise of an interpolated texel is sum_k w_k^2 Var G(g_k) (independent gather points); its
+bias is estimated by leaving points out (`interpolation_bias`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import uniform_filter
+
+from gi.atlas.raster import Atlas
+from gi.bake.passes import BakeJob, Passes
+from gi.bake.record import Record
+from gi.bake.samples import Samples
+from gi.core.color import LUMINANCE
+
+WARD_A = 0.25  # the first-order relative change of E a gather point may stand in for
+COS_NORMAL = 0.95  # normals within ~18 degrees
+MIN_COVER = 0.25  # of a cell's bilinear weight on corners that stand in: less is extrapolation
+MAX_SPACING = 16
+AUTO_CELLS = 64  # auto: a lattice of about 64 cells across the atlas's side...
+AUTO_MAX = 8  # ...and at most one gather in 8 x 8 texels
+
+
+def lattice_spacing(chosen: int | str, width: int, height: int) -> int:
+    """The lattice spacing of `chosen` (BakeSettings.indirect_spacing) for a width x height
+    atlas. auto: the largest power of two <= side / AUTO_CELLS, at most AUTO_MAX, so a small
+    atlas (whose charts are a few cells wide, and whose gather is cheap) gathers every texel."""
+    if chosen != "auto":
+        return int(chosen)
+    s = 1
+    while 2 * s <= min(AUTO_MAX, max(width, height) // AUTO_CELLS):
+        s *= 2
+    return s
+
+
+@dataclass
+class Interpolation:
+    """Which texels are gathered and how the others blend them."""
+
+    points: np.ndarray  # (G,) sorted texel-sample indices of the gather points
+    corner: np.ndarray  # (T, 4) index into `points`, -1 for no corner
+    weight: np.ndarray  # (T, 4) float64, each row sums to 1
+    level: np.ndarray  # (T,) the lattice spacing each texel was interpolated at (1: gathered)
+
+    def expand(self, at_points: np.ndarray) -> np.ndarray:
+        """(T, ...) the blend of per-point values (G, ...) at every texel."""
+        v = at_points[np.maximum(self.corner, 0)]
+        w = self.weight.reshape(self.weight.shape + (1,) * (v.ndim - 2))
+        return (w * v).sum(axis=1).astype(at_points.dtype)
+
+    def expand_variance(self, var_points: np.ndarray) -> np.ndarray:
+        """(T,) sum_k w_k^2 Var(g_k): the noise of the blend of independent points."""
+        return ((self.weight ** 2) * var_points[np.maximum(self.corner, 0)]).sum(axis=1)
+
+
+def _corners(x: np.ndarray, y: np.ndarray, s: int) -> tuple[np.ndarray, np.ndarray,
+                                                             np.ndarray]:
+    """(n, 4) corner x, y of each texel's lattice cell at spacing s, and bilinear weights."""
+    x0, y0 = (x // s) * s, (y // s) * s
+    fx, fy = (x - x0) / s, (y - y0) / s
+    cx = np.stack([x0, x0 + s, x0, x0 + s], axis=1)
+    cy = np.stack([y0, y0, y0 + s, y0 + s], axis=1)
+    w = np.stack([(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy], axis=1)
+    return cx, cy, w
+
+
+def _stand_in(sub: np.ndarray, c: np.ndarray, position: np.ndarray, normal: np.ndarray,
+              radius: np.ndarray) -> np.ndarray:
+    """(n, 4) whether corner c may stand in for texel sub (normals and Ward's radius)."""
+    cc = np.maximum(c, 0)
+    agree = np.einsum("nkj,nj->nk", normal[cc], normal[sub]) >= COS_NORMAL
+    dist = np.linalg.norm(position[cc] - position[sub][:, None], axis=2)
+    return agree & (dist <= WARD_A * np.minimum(radius[cc], radius[sub][:, None]))
+
+
+def interpolation(shape: tuple[int, int], texel: np.ndarray, chart: np.ndarray,
+                  position: np.ndarray, normal: np.ndarray, radius: np.ndarray,
+                  spacing: int) -> Interpolation:
+    """The gather points and blend weights of T texels (flat atlas indices `texel`, their
+    `chart`, position, shading normal and harmonic distance `radius`) at lattice `spacing` (a
+    power of two; 1: every texel is gathered)."""
+    h, w = shape
+    count = len(texel)
+    index = np.full(h * w, -1, np.int64)
+    index[texel] = np.arange(count)
+    x, y = texel % w, texel // w
+    corner = np.full((count, 4), -1, np.int64)
+    weight = np.zeros((count, 4))
+    level = np.ones(count, np.int32)
+    todo = np.arange(count)
+    s = spacing
+    while s > 1 and len(todo):
+        cx, cy, bw = _corners(x[todo], y[todo], s)
+        inside = (cx < w) & (cy < h)
+        c = np.where(inside, index[np.minimum(cy, h - 1) * w + np.minimum(cx, w - 1)], -1)
+        own = (c >= 0) & (chart[np.maximum(c, 0)] == chart[todo][:, None]) & (bw > 0)
+        ok = own & _stand_in(todo, c, position, normal, radius)
+        keep = ~(own & ~ok).any(axis=1) & (np.where(ok, bw, 0.0).sum(axis=1) >= MIN_COVER)
+        wk = np.where(ok, bw, 0.0)[keep]
+        rows = todo[keep]
+        corner[rows] = np.where(ok[keep], c[keep], -1)
+        weight[rows] = wk / wk.sum(axis=1, keepdims=True)
+        level[rows] = s
+        todo = todo[~keep]
+        s //= 2
+    corner[todo, 0] = todo  # gathered where it is: a point of its own
+    weight[todo, 0] = 1.0
+    level[(weight.max(axis=1) == 1.0) & (corner[np.arange(count), weight.argmax(axis=1)]
+                                         == np.arange(count))] = 1  # a lattice point: gathered
+    points = np.unique(corner[corner >= 0])
+    remap = np.full(count, -1, np.int64)
+    remap[points] = np.arange(len(points))
+    corner = np.where(corner >= 0, remap[np.maximum(corner, 0)], -1)
+    return Interpolation(points, corner, weight, level)
+
+
+def atlas_interpolation(atlas: Atlas, samples: Samples, radius: np.ndarray,
+                        spacing: int) -> Interpolation:
+    """`interpolation` of an atlas's texel samples."""
+    return interpolation(atlas.mask.shape, samples.texel, texel_charts(atlas, samples),
+                         samples.position, samples.normal, radius, spacing)
+
+
+def atlas_interpolation_bias(interp: Interpolation, atlas: Atlas, samples: Samples,
+                             radius: np.ndarray, gather: np.ndarray,
+                             var: np.ndarray) -> np.ndarray:
+    """`interpolation_bias` of an atlas's texel samples."""
+    return interpolation_bias(interp, atlas.mask.shape, samples.texel,
+                              texel_charts(atlas, samples), samples.position, samples.normal,
+                              radius, gather, var)
+
+
+def interpolation_bias(interp: Interpolation, shape: tuple[int, int], texel: np.ndarray,
+                       chart: np.ndarray, position: np.ndarray, normal: np.ndarray,
+                       radius: np.ndarray, gather: np.ndarray, var: np.ndarray) -> np.ndarray:
+    """(T,) an estimate of each interpolated texel's squared bias (luminance): leave points out.
+
+    A gather point g on the lattice of spacing L but not on that of 2L is predicted from the
+    2L lattice's points as if it were interpolated there; (G(g) - prediction)^2, less the two
+    estimates' own noise, measures the bias of interpolating over 2L. Texels interpolated at
+    spacing L take the mean of that over the left-out points of their level within 2L, times
+    1/4 (the level's mean where none is that near; where a level has no point to leave out,
+    4 x the finer level's): the first-order
+    model (bias proportional to the spacing), which overstates a smooth E's second-order bias
+    and is right at a kink. Gathered texels have none."""
+    h, w = shape
+    g_lum = gather @ LUMINANCE
+    tex_pts = interp.points
+    xg, yg = texel[tex_pts] % w, texel[tex_pts] // w
+    index = np.full(h * w, -1, np.int64)
+    index[texel[tex_pts]] = np.arange(len(tex_pts))
+    out = np.zeros(len(texel))
+    finer = 0.0  # the last level's mean squared bias
+    for s in range(2, int(interp.level.max()) + 1):
+        if s & (s - 1):
+            continue
+        on = (xg % s == 0) & (yg % s == 0) & ((xg % (2 * s) != 0) | (yg % (2 * s) != 0))
+        pts = np.nonzero(on)[0]
+        mine = interp.level == s
+        if not len(pts):  # no point to leave out: the finer level's, at twice the spacing
+            out[mine] = finer * 4.0
+            finer *= 4.0
+            continue
+        cx, cy, bw = _corners(xg[pts], yg[pts], 2 * s)
+        inside = (cx < w) & (cy < h)
+        c = np.where(inside, index[np.minimum(cy, h - 1) * w + np.minimum(cx, w - 1)], -1)
+        sub = tex_pts[pts]
+        own = (c >= 0) & (chart[tex_pts[np.maximum(c, 0)]] == chart[sub][:, None]) & (bw > 0)
+        ok = own & _stand_in(sub, np.where(c >= 0, tex_pts[np.maximum(c, 0)], -1), position,
+                             normal, radius)
+        usable = ~(own & ~ok).any(axis=1) & (np.where(ok, bw, 0.0).sum(axis=1) >= MIN_COVER)
+        if not usable.any():
+            out[mine] = finer * 4.0
+            finer *= 4.0
+            continue
+        wk = np.where(ok, bw, 0.0)[usable]
+        wk /= wk.sum(axis=1, keepdims=True)
+        cu = np.maximum(c[usable], 0)
+        pred = (wk * g_lum[cu]).sum(axis=1)
+        noise = var[pts[usable]] + (wk ** 2 * var[cu]).sum(axis=1)
+        bias2 = np.maximum((g_lum[pts[usable]] - pred) ** 2 - noise, 0.0)
+        # each texel of this level: the mean over the left-out points within 2s of it (the
+        # bias is local: a contact, a light's edge), the level's mean where there is none
+        at = tex_pts[pts[usable]]
+        total, hits = np.zeros(h * w), np.zeros(h * w)
+        total[texel[at]], hits[texel[at]] = bias2, 1.0
+        size = 4 * s + 1
+        total = uniform_filter(total.reshape(h, w), size, mode="constant").ravel()
+        hits = uniform_filter(hits.reshape(h, w), size, mode="constant").ravel()
+        near = hits[texel[mine]] > 1e-9
+        local = np.where(near, total[texel[mine]] / np.maximum(hits[texel[mine]], 1e-9),
+                         bias2.mean())
+        out[mine] = local / 4.0
+        finer = bias2.mean() / 4.0
+    return out
+
+
+def texel_charts(atlas: Atlas, samples: Samples) -> np.ndarray:
+    """(T,) a chart id per texel sample, unique across meshes."""
+    layout = atlas.layout
+    tri = atlas.triangle.ravel()[samples.texel]
+    return layout.mesh_ids[tri].astype(np.int64) * (int(layout.chart.max()) + 1) \
+        + layout.chart[tri]
+
+
+class InterpolatedPasses:
+    """`Passes` for every texel of `job` from passes that gather at the interpolation's points
+    only: direct light is the full job's, each bounce gathers at the points and blends."""
+
+    def __init__(self, full: Passes, points: Passes, interp: Interpolation):
+        self.full, self.points, self.interp = full, points, interp
+        self.job: BakeJob = full.job
+        # the last full bounce's gather part at the points (G, 3) and its variance (G,)
+        self.last: tuple[np.ndarray, np.ndarray] | None = None
+
+    def direct(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.full.direct()
+
+    def record(self, progress=None) -> Record:
+        return self.points.record(progress)
+
+    def bounce(self, record: Record, radiosity: np.ndarray, e_direct: np.ndarray,
+               sources: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        at = e_direct[self.interp.points]
+        e, var = self.points.bounce(record, radiosity, at, sources)
+        if sources:
+            self.last = (e - at, var)
+        return e_direct + self.interp.expand(e - at), self.interp.expand_variance(var)
+
+    def record_to_host(self, record: Record):
+        return self.points.record_to_host(record)
+
+    def record_from_host(self, host):
+        return self.points.record_from_host(host)
+
+    def release(self, record: Record) -> None:
+        self.points.release(record)

@@ -1,0 +1,94 @@
+"""The sparse gather (gi.bake.sparse): gather points chosen by the geometry, blended edge-aware."""
+
+import numpy as np
+import pytest
+
+from gi.bake import BakeSettings, bake
+from gi.bake.calibrate import Z_NORMAL
+from gi.bake.sparse import interpolation, lattice_spacing
+from gi.core.color import LUMINANCE
+from gi.core.errors import SettingError
+from gi.output.sweep import analytic_reference
+from gi.scene.builtin import load_builtin
+
+
+def _plane(w: int, h: int, chart_split: int | None = None, radius: float = 1e9):
+    """Every texel of a w x h atlas on the plane z = 0 (texel = 0.1 m), normal +z; charts
+    split at column `chart_split`."""
+    yy, xx = np.mgrid[0:h, 0:w]
+    texel = (yy * w + xx).ravel()
+    pos = np.stack([xx.ravel() * 0.1, yy.ravel() * 0.1, np.zeros(w * h)], axis=1)
+    normal = np.tile([0.0, 0.0, 1.0], (w * h, 1))
+    chart = np.zeros(w * h, np.int64) if chart_split is None else (xx.ravel() >= chart_split)
+    return texel, chart.astype(np.int64), pos, normal, np.full(w * h, radius)
+
+
+def test_a_linear_field_is_blended_exactly_and_weights_sum_to_one():
+    texel, chart, pos, normal, radius = _plane(33, 17)
+    it = interpolation((17, 33), texel, chart, pos, normal, radius, 8)
+    assert np.allclose(it.weight.sum(axis=1), 1.0, atol=1e-12)
+    assert len(it.points) == 5 * 3  # the 8-lattice: x 0..32, y 0, 8, 16
+    f = 2.0 + 3.0 * pos[:, 0] - 1.5 * pos[:, 1]
+    assert np.allclose(it.expand(f[it.points]), f, atol=1e-12)  # bilinear: exact on a plane
+    gathered = np.isin(np.arange(len(f)), it.points)
+    assert np.all(it.level[gathered] == 1) and np.all(it.level[~gathered] == 8)
+
+
+def test_no_texel_blends_a_point_of_another_chart():
+    texel, chart, pos, normal, radius = _plane(32, 16, chart_split=13)
+    it = interpolation((16, 32), texel, chart, pos, normal, radius, 8)
+    used = it.corner >= 0
+    corner_chart = chart[it.points[np.maximum(it.corner, 0)]]
+    assert np.all(corner_chart[used] == np.repeat(chart[:, None], 4, axis=1)[used])
+    # the second chart's first column has no lattice point of its own chart to its left:
+    # it takes the ones to its right (renormalised), never the first chart's at x = 8
+    f = np.where(chart == 1, 5.0, 1.0)
+    assert np.array_equal(it.expand(f[it.points]), f)
+
+
+def test_a_short_harmonic_distance_makes_texels_gather_themselves():
+    texel, chart, pos, normal, radius = _plane(32, 32)
+    near = pos[:, 0] < 0.5  # a wall stands at x = 0: what these texels see is close
+    radius = np.where(near, pos[:, 0] + 0.05, 1e9)
+    it = interpolation((32, 32), texel, chart, pos, normal, radius, 8)
+    # Ward's test: a point stands in only within WARD_A x R, which near the wall is below a
+    # texel; so every texel there is a gather point
+    assert np.all(it.level[near & (pos[:, 0] < 0.3)] == 1)
+    assert np.all(np.isin(np.nonzero(near & (pos[:, 0] < 0.3))[0], it.points))
+    assert np.mean(it.level[~near] == 8) > 0.5  # and far from it the lattice is sparse
+
+
+def test_auto_spacing_follows_the_atlas_side():
+    assert [lattice_spacing("auto", n, n) for n in (48, 128, 256, 512, 2048)] == [1, 2, 4, 8, 8]
+    assert lattice_spacing(2, 512, 512) == 2
+    with pytest.raises(SettingError, match="indirect_spacing"):
+        BakeSettings(indirect_spacing=3).check()
+
+
+def test_a_sparse_gather_matches_the_closed_form_within_its_error(rt):
+    # the integrating sphere: E is the same everywhere, so any blend of it is exact and what is
+    # left is noise, which the (interpolated) error estimate must cover
+    spec = "builtin:sphere-interior?albedo=0.5"
+    r = bake(rt, load_builtin(spec), BakeSettings(resolution=128, directions=64,
+                                                  indirect_spacing=4))
+    assert r.interpolation is not None and len(r.interpolation.points) < len(r.irradiance) / 4
+    exact = analytic_reference(spec)(r.samples.position.astype(float))
+    diff = r.irradiance @ LUMINANCE - exact
+    assert np.mean(np.abs(diff) <= Z_NORMAL * r.std_error) >= 0.9
+    # unbiased: the texels' mean error within 4 standard errors of a mean (texels blend shared
+    # points, so the mean's error is that of the points' own mean: G of them, not T)
+    g = len(r.interpolation.points)
+    assert abs(diff.mean()) <= 4 * np.sqrt(np.mean(r.std_error ** 2) * 16 / g)
+
+
+def test_a_sparse_cornell_box_agrees_with_every_texel_gathered(rt):
+    scene = load_builtin("builtin:cornell")
+    dense = bake(rt, scene, BakeSettings(resolution=256, directions=128, indirect_spacing=1))
+    sparse = bake(rt, scene, BakeSettings(resolution=256, directions=128, seed=2))  # auto: 4
+    assert sparse.rays["gather"] < 0.5 * dense.rays["gather"]
+    assert sparse.interpolation is not None and sparse.interpolation.level.max() == 4
+    a, b = dense.irradiance @ LUMINANCE, sparse.irradiance @ LUMINANCE
+    # two independent estimates, each with its own error estimate (the sparse one's includes
+    # its blend's bias): their difference within z sqrt(s1^2 + s2^2) at most texels
+    sigma = np.sqrt(dense.std_error ** 2 + sparse.std_error ** 2)
+    assert np.mean(np.abs(a - b) <= Z_NORMAL * sigma) >= 0.9
