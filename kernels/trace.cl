@@ -109,17 +109,20 @@ __kernel void bvh_bounds(__global const float4 *tris, const int n, __global BVHN
 }
 
 // --- 4-wide nodes for traversal -----------------------------------------------------------
-// The host collapses the binary tree (gi/trace.py): each BVH4 node holds up to four children,
-// the grandchildren of a binary node, with their boxes in SoA float4s so one visit tests four
-// boxes with vector arithmetic (PoCL does not vectorise across work-items, so SIMD is written
-// out). An empty slot has an inverted box and child BVH4_EMPTY.
+// The host collapses the binary tree (gi/trace/bvh.py): each BVH4 node holds up to four
+// children (the greedy collapse: the largest inner child opened while a slot is free), with
+// their boxes in SoA float4s so one visit tests four boxes with vector arithmetic (PoCL does not
+// vectorise across work-items, so SIMD is written out), and its leaf children's triangles in
+// SoA too, so one visit tests them all at once. An empty slot has an inverted box and child
+// BVH4_EMPTY.
 
 #define BVH4_EMPTY 0xFFFFFFFFu
 
 typedef struct {
     float4 lo_x, lo_y, lo_z, hi_x, hi_y, hi_z;
     uint4 child; // LEAF_BIT | sorted triangle, a BVH4 node index, or BVH4_EMPTY
-    uint4 pad;
+    uint4 pad;   // x: float4 offset in this buffer of the leaf children's corner block, or
+                 // BVH4_EMPTY; the block is 9 float4, corner k's axis a at 3k + a, a lane a slot
 } BVH4Node;
 
 // --- traversal ----------------------------------------------------------------------------
@@ -129,6 +132,12 @@ typedef struct {
     uint4 perm;                   // (kx, ky, kz, 3): the axes in the sheared frame
     float sx, sy, sz;
 } Ray;
+
+// Component k (0, 1, 2) of four vectors given by their x, y and z.
+inline float4 axis4(float4 x, float4 y, float4 z, uint k)
+{
+    return k == 0u ? x : (k == 1u ? y : z);
+}
 
 inline Ray make_ray(float3 org, float3 dir)
 {
@@ -188,6 +197,53 @@ typedef struct {
     float u, v;
 } Hit;
 
+// intersect_triangle on the four triangles of a node's leaf block at once: the same operations
+// lane by lane (so the same results, watertight alike), lanes `live` only. The nearest hit in
+// (t_min, hit->t) replaces *hit; on equal t the lowest slot wins, as testing them in turn would.
+inline void intersect_block(const Ray *r, __global const float4 *blk, int4 live,
+                            uint4 child, float t_min, Hit *hit)
+{
+    const float4 ox = (float4)(r->org.x), oy = (float4)(r->org.y), oz = (float4)(r->org.z);
+    const uint kx = r->perm.x, ky = r->perm.y, kz = r->perm.z;
+    float4 ex[3], ey[3], ez[3];
+    for (int k = 0; k < 3; ++k) {
+        const float4 px = blk[3 * k] - ox, py = blk[3 * k + 1] - oy, pz = blk[3 * k + 2] - oz;
+        ez[k] = axis4(px, py, pz, kz);
+        ex[k] = axis4(px, py, pz, kx) - r->sx * ez[k];
+        ey[k] = axis4(px, py, pz, ky) - r->sy * ez[k];
+    }
+    const float4 u = ex[2] * ey[1] - ey[2] * ex[1];
+    const float4 v = ex[0] * ey[2] - ey[0] * ex[2];
+    const float4 w = ex[1] * ey[0] - ey[1] * ex[0];
+    const float4 zero = (float4)(0.0f);
+    const int4 mixed = (isless(u, zero) | isless(v, zero) | isless(w, zero)) &
+                       (isgreater(u, zero) | isgreater(v, zero) | isgreater(w, zero));
+    const float4 det = u + v + w;
+    const float4 t = (u * ez[0] + v * ez[1] + w * ez[2]) * r->sz / det;
+    const int4 ok = live & ~mixed & isnotequal(det, zero) & isgreater(t, (float4)(t_min)) &
+                    isless(t, (float4)(hit->t));
+    if (!any(ok))
+        return;
+    const float ts[4] = {t.x, t.y, t.z, t.w};
+    const int oks[4] = {ok.x, ok.y, ok.z, ok.w};
+    int best = -1;
+    float best_t = hit->t;
+    for (int q = 0; q < 4; ++q)
+        if (oks[q] && ts[q] < best_t) {
+            best = q;
+            best_t = ts[q];
+        }
+    if (best < 0)
+        return;
+    const float dets[4] = {det.x, det.y, det.z, det.w};
+    const float vs[4] = {v.x, v.y, v.z, v.w}, ws[4] = {w.x, w.y, w.z, w.w};
+    const uint cs[4] = {child.x, child.y, child.z, child.w};
+    hit->t = best_t;
+    hit->tri = (int)(cs[best] & ~LEAF_BIT);
+    hit->u = vs[best] / dets[best];
+    hit->v = ws[best] / dets[best];
+}
+
 #define TRACE_STACK 96
 
 inline void test_leaf(const Ray *r, __global const float4 *tris, uint t, float t_min, Hit *hit)
@@ -233,20 +289,28 @@ inline Hit trace_ray(__global const BVH4Node *nodes, __global const float4 *tris
                                   fmin(fmax(az, bz), (float4)(hit.t)));
         const int4 ok = isless(enter, leave * 1.00000024f) | isequal(enter, leave * 1.00000024f);
         const uint4 child = node->child;
-        // visit leaves at once; queue inner children, the nearest last (popped first)
+        // an empty slot's inverted box passes the slab test (-inf..inf on every axis)
+        const int4 full = child != (uint4)(BVH4_EMPTY);
+        const int4 leaf = ((child & (uint4)(LEAF_BIT)) != (uint4)(0u)) & full;
+        const int4 inner = full & ~leaf;
+        // the leaves at once, four triangles in one test
+        if (any(ok & leaf)) {
+            intersect_block(&r, (__global const float4 *)nodes + node->pad.x, ok & leaf, child,
+                            t_min, &hit);
+            if (any_hit && hit.tri >= 0)
+                return hit;
+        }
+        // queue inner children, the nearest last (popped first)
         uint next = BVH4_EMPTY;
         float next_t = TRACE_INF;
         const float e[4] = {enter.x, enter.y, enter.z, enter.w};
         const uint c[4] = {child.x, child.y, child.z, child.w};
-        const int k[4] = {ok.x, ok.y, ok.z, ok.w};
+        const int4 go = ok & inner;
+        const int k[4] = {go.x, go.y, go.z, go.w};
         for (int q = 0; q < 4; ++q) {
-            if (!k[q] || c[q] == BVH4_EMPTY)
+            if (!k[q])
                 continue;
-            if (c[q] & LEAF_BIT) {
-                test_leaf(&r, tris, c[q] & ~LEAF_BIT, t_min, &hit);
-                if (any_hit && hit.tri >= 0)
-                    return hit;
-            } else if (e[q] < next_t) {
+            if (e[q] < next_t) {
                 if (next != BVH4_EMPTY && top < TRACE_STACK)
                     stack[top++] = next;
                 next = c[q];

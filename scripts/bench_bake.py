@@ -1,7 +1,9 @@
 #!/usr/bin/env python
 """Benchmark: the GI bake of `cornell` and `room`, 256 directions, 3 bounces, at 256^2 and
-512^2: time per pass, the gather's Mrays/s, and embree (embreex) tracing the same rays in the
-same run (a sample of the gather's rays, made by the bake's own kernel).
+512^2, every texel gathered and sparse: time per pass, the gather's Mrays/s, and embree
+(embreex) tracing the same rays in the same run (a sample of the gather's rays, made by the
+bake's own kernel); the Cornell box's fast bake against its converged one, and Blender Cycles
+(where `blender` is installed) on the same atlas at the same error.
 
     .venv/bin/python scripts/bench_bake.py --write docs/bench-bake.md
 """
@@ -20,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchlib import command_line, publish  # noqa: E402
 
-from gi.bake import BakeSettings, bake  # noqa: E402
+from gi.bake import BakeResult, BakeSettings, bake  # noqa: E402
 from gi.bake.samples import ray_offset
 from gi.core.runtime import device_buffer, get_program, get_runtime, spread  # noqa: E402
 from gi.scene.builtin import load_builtin  # noqa: E402
@@ -115,24 +117,120 @@ def ratio_to_embree(rt, result, count: int) -> tuple[float, float, float]:
 
 
 def run(resolutions, directions: int, bounces: int, sample_rays: int):
+    """Each scene and atlas baked with every texel gathered (`--indirect-spacing 1`) and with
+    the planner's sparse gather (auto), and the same rays traced by gi and by embree."""
     rt = get_runtime()
     rows = []
     for name in ("cornell", "room"):
         for res in resolutions:
             scene = load_builtin(f"builtin:{name}")
-            settings = BakeSettings(resolution=res, directions=directions, bounces=bounces)
-            t = time.perf_counter()
-            result = bake(rt, scene, settings)
-            total = time.perf_counter() - t
-            gi_mr, em_mr, em_all = ratio_to_embree(rt, result, sample_rays)
-            tm = result.timings
-            rows.append(dict(name=name, res=res, texels=len(result.samples.texel), total=total,
-                             **tm, mrays=result.rays["gather"] / tm["trace_s"] / 1e6,
-                             gi_mr=gi_mr, em_mr=em_mr, em_all=em_all))
-            print(f"{name} {res}: {total:.1f} s, gather {rows[-1]['mrays']:.2f} Mrays/s, "
-                  f"same rays: gi {gi_mr:.2f} embree {em_mr:.2f} (one core), {em_all:.2f} "
-                  "(all cores)", file=sys.stderr)
+            row = dict(name=name, res=res)
+            for mode, spacing in (("dense", 1), ("sparse", "auto")):
+                settings = BakeSettings(resolution=res, directions=directions, bounces=bounces,
+                                        indirect_spacing=spacing)
+                t = time.perf_counter()
+                result = bake(rt, scene, settings)
+                row[mode] = dict(total=time.perf_counter() - t, **result.timings,
+                                 gathered=len(result.interpolation.points)
+                                 if result.interpolation is not None else len(result.irradiance),
+                                 mrays=result.rays["gather"] / result.timings["trace_s"] / 1e6)
+            row["texels"] = len(result.samples.texel)
+            row["gi_mr"], row["em_mr"], row["em_all"] = ratio_to_embree(rt, result, sample_rays)
+            # what embree on all cores takes to trace `directions` rays from every texel
+            row["em_whole"] = row["texels"] * directions / (row["em_all"] * 1e6)
+            rows.append(row)
+            print(f"{name} {res}: dense {row['dense']['total']:.1f} s, sparse "
+                  f"{row['sparse']['total']:.1f} s; same rays: gi {row['gi_mr']:.2f}, embree "
+                  f"{row['em_mr']:.2f} (one core), {row['em_all']:.2f} (all cores)",
+                  file=sys.stderr)
     return rt, rows
+
+
+def target_bake(rt, reference_directions: int) -> dict:
+    """builtin:cornell at 512^2 for the issue's target (<= 4.5% mean texel error): 128
+    directions, 32 light samples, the sparse gather; its error against a bake with
+    `reference_directions` directions and light samples, every texel gathered."""
+    from gi.core.color import LUMINANCE
+
+    scene = load_builtin("builtin:cornell")
+    ref = bake(rt, scene, BakeSettings(resolution=512, directions=reference_directions,
+                                       light_samples=reference_directions, bounces=3,
+                                       indirect_spacing=1, seed=99), calibrated=False)
+    t = time.perf_counter()
+    fast = bake(rt, scene, BakeSettings(resolution=512, directions=128, light_samples=32,
+                                        bounces=3))
+    seconds = time.perf_counter() - t
+    e0, e = ref.irradiance @ LUMINANCE, fast.irradiance @ LUMINANCE
+    lit = e0 > 1e-3 * e0.mean()
+    rel = np.abs(e - e0)[lit] / e0[lit]
+    # the reference's own noise, from its (uncalibrated) standard error: what it adds to `rel`
+    ref_rel = (ref.std_error[lit] / e0[lit]).mean() * np.sqrt(2 / np.pi)
+    return dict(seconds=seconds, mean=float(rel.mean()), p95=float(np.quantile(rel, 0.95)),
+                ref_noise=float(ref_rel), reference_directions=reference_directions,
+                results=(ref, fast))
+
+
+def cycles_baseline(rt, reference: BakeResult, fast: BakeResult, fast_seconds: float,
+                    samples=(16, 64, 256), reference_samples: int = 1024) -> dict | None:
+    """Blender Cycles' bake of the same scene on the same atlas (scripts/cycles_bake.py, CPU,
+    every thread, no denoiser), at `samples` per texel and a `reference_samples` bake that
+    stands for its converged answer; None where no `blender` is installed. Each renderer's
+    error is judged against its own converged bake, over the same texels (gi's, two texels in
+    from chart borders, emitters and rejected texels left out): the time Cycles would take
+    for gi's error follows from its nearest measured point by error ~ 1/sqrt(samples)."""
+    import json
+    import shutil
+    import subprocess
+    import tempfile
+
+    from scipy.ndimage import binary_erosion
+
+    from gi.core.color import LUMINANCE
+    from gi.output.write import write_bake_outputs
+
+    blender = shutil.which("blender")
+    if blender is None:
+        return None
+    script = Path(__file__).with_name("cycles_bake.py")
+    h, w = reference.atlas.layout.height, reference.atlas.layout.width
+    with tempfile.TemporaryDirectory() as tmp:
+        write_bake_outputs(rt, reference, Path(tmp) / "bake")
+        glb = str(Path(tmp) / "bake" / "baked.glb")
+
+        def cycles(spp: int) -> tuple[np.ndarray, float, str]:
+            out = str(Path(tmp) / f"cycles{spp}.f32")
+            subprocess.run([blender, "-b", "--factory-startup", "--python", str(script), "--",
+                            glb, str(w), str(spp), out], check=True, capture_output=True)
+            px = np.fromfile(out, np.float32).reshape(h, w, 4)[::-1, :, :3]
+            about = json.loads(Path(out + ".json").read_text())
+            return np.pi * (px @ LUMINANCE), about["seconds"], about["blender"]
+
+        ref_c, ref_seconds, version = cycles(reference_samples)
+        runs = [(spp, *cycles(spp)[:2]) for spp in samples]
+    s = reference.samples
+    inner = binary_erosion(reference.atlas.mask, iterations=2).ravel()[s.texel]
+    keep = inner & (s.emission.max(axis=1) == 0) & (ref_c.ravel()[s.texel] > 0)
+    if reference.rejected is not None:
+        keep &= ~reference.rejected
+    e_ref = reference.irradiance @ LUMINANCE
+    keep &= e_ref > 1e-2 * e_ref.mean()
+    c_ref = ref_c.ravel()[s.texel][keep]
+
+    def error(e: np.ndarray, truth: np.ndarray) -> float:
+        return float(np.mean(np.abs(e - truth) / truth))
+
+    # the reference's own noise is in each error: with both ~ 1/sqrt(samples), Cycles' own
+    # is measured / sqrt(1 + spp / reference_samples) (in Cycles' favour: gi's is left whole)
+    rows = [dict(samples=spp, seconds=sec, error=error(img.ravel()[s.texel][keep], c_ref),
+                 own=error(img.ravel()[s.texel][keep], c_ref) / np.sqrt(
+                     1 + spp / reference_samples)) for spp, img, sec in runs]
+    gi_error = error((fast.irradiance @ LUMINANCE)[keep], e_ref[keep])
+    near = min(rows, key=lambda r: abs(np.log(r["own"] / gi_error)))
+    at_gi_error = near["seconds"] * (near["own"] / gi_error) ** 2
+    return dict(rows=rows, version=version, reference_samples=reference_samples,
+                reference_seconds=ref_seconds, gi_error=gi_error, gi_seconds=fast_seconds,
+                cycles_at_gi_error=at_gi_error, agreement=float(np.median(c_ref / e_ref[keep])),
+                texels=int(keep.sum()))
 
 
 def bvh_build_time(rt, subdivisions: int = 8) -> tuple[int, float]:
@@ -146,28 +244,61 @@ def bvh_build_time(rt, subdivisions: int = 8) -> tuple[int, float]:
 
 
 def report(rt, rows, command: str, directions: int, bounces: int,
-           build: tuple[int, float]) -> str:
+           build: tuple[int, float], target: dict | None, cycles: dict | None) -> str:
     lines = [
         "# Benchmark: the GI bake",
         "",
         f"Made by `{command}` on {rt.label} ({platform.machine()}); {directions} directions, "
         f"{bounces} bounces. Times in seconds; the first bake of a run includes kernel builds. "
-        "'same rays' traces a sample of the gather's own rays with gi's kernel (PoCL, every "
-        "core) and with embree (embreex) in this run: in one process (embreex's `run` is one "
-        "thread), and on all cores as gi runs (a process a core, each with the scene, the rays "
-        "split; timed from a common start to the last to finish). The ratio that matters is "
-        "the last column.",
+        "Each scene is baked twice: every texel gathered (`--indirect-spacing 1`), and with "
+        "the planner's sparse gather (the default: a lattice of atlas side / 64, at most 8, "
+        "refined by Ward's radius; docs/bake.md). 'same rays' traces a sample of the gather's "
+        "own rays with gi's kernel (PoCL, every core) and with embree (embreex) in this run: in "
+        "one process (embreex's `run` is one thread), and on all cores as gi runs (a process a "
+        "core, each with the scene, the rays split; timed from a common start to the last to "
+        "finish). 'embree, whole' is the time embree on all cores takes to trace "
+        f"{directions} rays from every texel, at its rate on those rays: the issue's bar for "
+        "the whole bake.",
         "",
-        "| scene | atlas | texels | total | atlas | bvh | direct | trace | bounces | gather "
-        "Mrays/s | same rays: gi | embree, 1 core | embree, all cores | gi / embree all cores |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| scene | atlas | texels | bake, dense | trace, dense | bounces, dense | gathered, "
+        "sparse | bake, sparse | trace, sparse | bounces, sparse | same rays: gi Mrays/s | "
+        "embree, 1 core | embree, all cores | gi / embree all cores | embree, whole | "
+        "sparse bake / embree whole |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
+        d, s = r["dense"], r["sparse"]
         lines.append(
-            f"| {r['name']} | {r['res']}² | {r['texels']} | {r['total']:.2f} | "
-            f"{r['atlas_s']:.2f} | {r['bvh_s']:.2f} | {r['direct_s']:.2f} | {r['trace_s']:.2f} "
-            f"| {r['bounces_s']:.2f} | {r['mrays']:.2f} | {r['gi_mr']:.2f} | {r['em_mr']:.2f} | "
-            f"{r['em_all']:.2f} | {r['gi_mr'] / r['em_all']:.2f} |")
+            f"| {r['name']} | {r['res']}² | {r['texels']} | {d['total']:.2f} | "
+            f"{d['trace_s']:.2f} | {d['bounces_s']:.2f} | {s['gathered']} | {s['total']:.2f} | "
+            f"{s['trace_s']:.2f} | {s['bounces_s']:.2f} | {r['gi_mr']:.2f} | {r['em_mr']:.2f} | "
+            f"{r['em_all']:.2f} | {r['gi_mr'] / r['em_all']:.2f} | {r['em_whole']:.2f} | "
+            f"{s['total'] / r['em_whole']:.2f} |")
+    if target:
+        lines += ["", f"builtin:cornell 512², 128 directions, 32 light samples, sparse gather "
+                  f"(auto), 3 bounces: **{target['seconds']:.2f} s**, mean texel error "
+                  f"**{100 * target['mean']:.2f}%** (95th percentile "
+                  f"{100 * target['p95']:.2f}%) against a bake of "
+                  f"{target['reference_directions']} directions and light samples with every "
+                  f"texel gathered, whose own noise accounts for about "
+                  f"{100 * target['ref_noise']:.2f}% of that."]
+    if cycles:
+        lines += ["", f"Blender {cycles['version']} Cycles on the same atlas (`scripts/cycles_bake.py`"
+                  ": DIFFUSE pass, direct + indirect, CPU, every thread, no denoiser, Lambert "
+                  "surfaces, one-sided emitters), each renderer's mean texel error against its "
+                  f"own converged bake (Cycles {cycles['reference_samples']} samples, "
+                  f"{cycles['reference_seconds']:.0f} s; gi as above) over the same "
+                  f"{cycles['texels']} texels. The two converged answers agree to a median "
+                  f"ratio of {cycles['agreement']:.3f} (Cycles / gi).", "",
+                  "| Cycles samples | seconds | mean texel error | less the reference's noise |",
+                  "|---|---|---|---|"]
+        lines += [f"| {r['samples']} | {r['seconds']:.1f} | {100 * r['error']:.2f}% | "
+                  f"{100 * r['own']:.2f}% |" for r in cycles["rows"]]
+        lines += ["", f"gi at {100 * cycles['gi_error']:.2f}% (its reference's noise left in) in "
+                  f"{cycles['gi_seconds']:.2f} s; "
+                  f"Cycles would take {cycles['cycles_at_gi_error']:.1f} s for that error (its "
+                  "nearest point, error ~ 1/sqrt(samples)): **gi / Cycles = "
+                  f"{cycles['gi_seconds'] / cycles['cycles_at_gi_error']:.3f}** (target <= 0.1)."]
     lines += ["", f"BVH build of a {build[0]:,}-triangle icosphere: {build[1]:.2f} s (Morton codes "
               "and sort on the host, tree and boxes on the device, 4-wide collapse)."]
     return "\n".join(lines) + "\n"
@@ -179,12 +310,20 @@ def main() -> None:
     p.add_argument("--directions", type=int, default=256)
     p.add_argument("--bounces", type=int, default=3)
     p.add_argument("--sample-rays", type=int, default=2_000_000)
+    p.add_argument("--reference-directions", type=int, default=1024,
+                   help="the Cornell target's reference bake (0: no target row)")
+    p.add_argument("--no-cycles", action="store_true",
+                   help="leave out Blender Cycles' baseline (run where `blender` is installed)")
     p.add_argument("--write")
     args = p.parse_args()
     res = [int(r) for r in args.resolutions.split(",")]
     rt, rows = run(res, args.directions, args.bounces, args.sample_rays)
+    target = target_bake(rt, args.reference_directions) if args.reference_directions else None
+    cycles = None
+    if target and not args.no_cycles:
+        cycles = cycles_baseline(rt, *target["results"], target["seconds"])
     text = report(rt, rows, command_line("bench_bake.py", sys.argv[1:]), args.directions,
-                  args.bounces, bvh_build_time(rt))
+                  args.bounces, bvh_build_time(rt), target, cycles)
     publish(text, args.write)
 
 

@@ -101,7 +101,7 @@ def build_bvh(rt: Runtime, triangles: np.ndarray) -> BVH:
         binary["left"], binary["right"] = left, right
         corners = np.zeros((n, 3, 4), np.float32)
         corners[..., :3] = tris
-        nodes = to_device(rt, collapse_to_bvh4(binary))
+        nodes = to_device(rt, collapse_to_bvh4(binary, tris.astype(np.float32)))
         rt.queue.finish()
         return BVH(nodes, to_device(rt, corners), np.arange(n), n, time.perf_counter() - t0)
     codes = morton_codes(tris.mean(axis=1))
@@ -122,107 +122,149 @@ def build_bvh(rt: Runtime, triangles: np.ndarray) -> BVH:
         prg.bvh_bounds(q, (n,), None, tri_buf, np.int32(n), nodes, parent, visits)
         binary = np.empty(n - 1, _NODE)
         cl.enqueue_copy(q, binary, nodes)
-        nodes = to_device(rt, collapse_to_bvh4(binary))
+        nodes = to_device(rt, collapse_to_bvh4(binary, sorted_tris[..., :3]))
     q.finish()
     return BVH(nodes, tri_buf, order, n, time.perf_counter() - t0)
 
 
+def _surface_area(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    d = np.maximum(hi - lo, 0)
+    return d[..., 0] * d[..., 1] + d[..., 1] * d[..., 2] + d[..., 2] * d[..., 0]
+
+
+def _best_split(lo_t: np.ndarray, hi_t: np.ndarray, c: np.ndarray, bins: int):
+    """(cost, axis, bin of each triangle, last bin on the left) of the cheapest binned-SAH
+    split over the three axes (pbrt-v4's BVHAggregate bins one axis; all three find better
+    splits of long thin rooms); cost inf where no split separates the centroids."""
+    clo, chi = c.min(axis=0), c.max(axis=0)
+    best = (np.inf, 0, None, 0)
+    n = len(c)
+    for axis in range(3):
+        span = chi[axis] - clo[axis]
+        if span <= 0:
+            continue
+        b = np.minimum(((c[:, axis] - clo[axis]) / span * bins).astype(int), bins - 1)
+        cnt = np.bincount(b, minlength=bins)
+        blo = np.full((bins, 3), np.inf)
+        bhi = np.full((bins, 3), -np.inf)
+        np.minimum.at(blo, b, lo_t)
+        np.maximum.at(bhi, b, hi_t)
+        llo, lhi = np.minimum.accumulate(blo, axis=0), np.maximum.accumulate(bhi, axis=0)
+        rlo = np.minimum.accumulate(blo[::-1], axis=0)[::-1]
+        rhi = np.maximum.accumulate(bhi[::-1], axis=0)[::-1]
+        lc = np.cumsum(cnt)
+        rc = n - lc
+        cost = _surface_area(llo[:-1], lhi[:-1]) * lc[:-1] + \
+            _surface_area(rlo[1:], rhi[1:]) * rc[:-1]
+        cost[(lc[:-1] == 0) | (rc[:-1] == 0)] = np.inf
+        k = int(np.argmin(cost))
+        if cost[k] < best[0]:
+            best = (float(cost[k]), axis, b, k)
+    return best
+
+
 def sah_binary(tris: np.ndarray, bins: int = 16):
-    """A binary tree by binned SAH (16 bins on the longest centroid axis), one triangle a
-    leaf: (left, right, boxes (n-1, 4, 3): lo_l, hi_l, lo_r, hi_r) as bvh_internal makes."""
+    """A binary tree by binned SAH (`bins` bins on each axis, the cheapest split), one
+    triangle a leaf: (left, right, boxes (n-1, 4, 3): lo_l, hi_l, lo_r, hi_r) as bvh_internal
+    makes."""
     n = len(tris)
     lo_t, hi_t = tris.min(axis=1), tris.max(axis=1)
     cent = (lo_t + hi_t) / 2
-    nodes_left = np.zeros(n - 1, np.uint32); nodes_right = np.zeros(n - 1, np.uint32)
+    nodes_left = np.zeros(n - 1, np.uint32)
+    nodes_right = np.zeros(n - 1, np.uint32)
     box = np.zeros((n - 1, 4, 3), np.float32)  # lo_l, hi_l, lo_r, hi_r
-    LEAF = np.uint32(0x80000000)
-    next_id = [1]
+    next_id = 1
     stack = [(0, np.arange(n))]
-    def bounds(idx):
-        return lo_t[idx].min(axis=0), hi_t[idx].max(axis=0)
-    def area(lo, hi):
-        d = np.maximum(hi - lo, 0)
-        return d[..., 0]*d[..., 1] + d[..., 1]*d[..., 2] + d[..., 2]*d[..., 0]
     while stack:
         node, idx = stack.pop()
         c = cent[idx]
-        clo, chi = c.min(axis=0), c.max(axis=0)
-        axis = int(np.argmax(chi - clo))
-        span = chi[axis] - clo[axis]
         split = None
-        if span > 0 and len(idx) > 2:
-            b = np.minimum(((c[:, axis] - clo[axis]) / span * bins).astype(int), bins - 1)
-            cnt = np.bincount(b, minlength=bins)
-            blo = np.full((bins, 3), np.inf); bhi = np.full((bins, 3), -np.inf)
-            np.minimum.at(blo, b, lo_t[idx]); np.maximum.at(bhi, b, hi_t[idx])
-            llo = np.minimum.accumulate(blo, axis=0); lhi = np.maximum.accumulate(bhi, axis=0)
-            rlo = np.minimum.accumulate(blo[::-1], axis=0)[::-1]; rhi = np.maximum.accumulate(bhi[::-1], axis=0)[::-1]
-            lc = np.cumsum(cnt); rc = len(idx) - lc
-            cost = area(llo[:-1], lhi[:-1]) * lc[:-1] + area(rlo[1:], rhi[1:]) * rc[:-1]
-            cost[(lc[:-1] == 0) | (rc[:-1] == 0)] = np.inf
-            k = int(np.argmin(cost))
-            if np.isfinite(cost[k]):
+        if len(idx) > 2:
+            cost, axis, b, k = _best_split(lo_t[idx], hi_t[idx], c, bins)
+            if np.isfinite(cost):
                 mask = b <= k
                 split = (idx[mask], idx[~mask])
         if split is None:  # equal centroids or two triangles: halve in index order
+            axis = int(np.argmax(c.max(axis=0) - c.min(axis=0)))
             order = idx[np.argsort(c[:, axis], kind="stable")]
             h = len(order) // 2
             split = (order[:h], order[h:])
         children = []
         for side, sub in enumerate(split):
-            lo, hi = bounds(sub)
-            box[node, 2 * side], box[node, 2 * side + 1] = lo, hi
+            box[node, 2 * side] = lo_t[sub].min(axis=0)
+            box[node, 2 * side + 1] = hi_t[sub].max(axis=0)
             if len(sub) == 1:
-                children.append(LEAF | np.uint32(sub[0]))
+                children.append(LEAF_BIT | np.uint32(sub[0]))
             else:
-                cid = next_id[0]; next_id[0] += 1
-                children.append(np.uint32(cid))
-                stack.append((cid, sub))
+                children.append(np.uint32(next_id))
+                stack.append((next_id, sub))
+                next_id += 1
         nodes_left[node], nodes_right[node] = children
     return nodes_left, nodes_right, box
 
-def collapse_to_bvh4(binary: np.ndarray) -> np.ndarray:
-    """4-wide nodes from the binary LBVH: each takes the children of its binary node's
-    children (a leaf child stays as it is). Breadth first, vectorised per level."""
-    is_leaf = lambda c: (c & LEAF_BIT) != 0  # noqa: E731
-    out_nodes = []
+
+def collapse_to_bvh4(binary: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """4-wide nodes from a binary tree, and their leaves' triangles packed for a 4-wide test:
+    the float32 words of the traversal buffer (kernels/trace.cl).
+
+    Each 4-wide node starts from its binary node's two children and twice opens the inner one
+    of largest surface area, in place of it its two children (the greedy collapse embree and
+    pbrt-v4 use for wide BVHs: the nodes are full and the tree shallower). A node with leaf
+    children gets a block of their corners, 9 float4 (corner k, axis a: word 4 (3k + a) + slot),
+    after all nodes; its pad.x is the block's offset in float4s (BVH4_EMPTY: none).
+    `corners` (n, 3, 3): the triangles as the tree numbers them. Vectorised per level."""
+    fields = (("left", "lo_l", "hi_l"), ("right", "lo_r", "hi_r"))
+    nodes_out, blocks_out = [], []
     frontier = np.array([0], np.int64)  # binary node ids that become BVH4 nodes
-    first_index = 0
+    first_index, block_count = 0, 0
     while len(frontier):
         m = len(frontier)
         child = np.full((m, 4), EMPTY, np.uint32)
         lo = np.full((m, 4, 3), np.inf, np.float32)
         hi = np.full((m, 4, 3), -np.inf, np.float32)
         node = binary[frontier]
-        for side, (c, l, h) in enumerate((("left", "lo_l", "hi_l"), ("right", "lo_r", "hi_r"))):
-            ref = node[c]
-            leaf = is_leaf(ref)
-            slot = 2 * side
-            # a leaf child keeps its own box in slot 2*side
-            child[leaf, slot] = ref[leaf]
-            lo[leaf, slot], hi[leaf, slot] = node[l][leaf], node[h][leaf]
-            # an inner child gives its two children to slots 2*side and 2*side + 1
-            inner = ~leaf
-            sub = binary[ref[inner].astype(np.int64)]
-            for k, (cc, ll, hh) in enumerate((("left", "lo_l", "hi_l"),
-                                              ("right", "lo_r", "hi_r"))):
-                child[inner, slot + k] = sub[cc]
-                lo[inner, slot + k], hi[inner, slot + k] = sub[ll], sub[hh]
+        for slot, (c, lk, hk) in enumerate(fields):
+            child[:, slot], lo[:, slot], hi[:, slot] = node[c], node[lk], node[hk]
+        rows = np.arange(m)
+        for free in (2, 3):  # open the largest inner child into slot `free`
+            inner = (child != EMPTY) & ((child & LEAF_BIT) == 0)
+            d = np.maximum(hi - lo, 0)
+            area = np.where(inner, d[..., 0] * d[..., 1] + d[..., 1] * d[..., 2]
+                            + d[..., 2] * d[..., 0], -1.0)
+            pick = np.argmax(area, axis=1)
+            go = inner[rows, pick]
+            r, q = rows[go], pick[go]
+            sub = binary[child[r, q].astype(np.int64)]
+            child[r, q], lo[r, q], hi[r, q] = sub["left"], sub["lo_l"], sub["hi_l"]
+            child[r, free], lo[r, free], hi[r, free] = sub["right"], sub["lo_r"], sub["hi_r"]
         # number the inner children in order: they are the next level's nodes
         inner_slots = (child != EMPTY) & ((child & LEAF_BIT) == 0)
         next_frontier = child[inner_slots].astype(np.int64)
         base = first_index + m
-        numbers = base + np.arange(len(next_frontier))
         child_out = child.copy()
-        child_out[inner_slots] = numbers.astype(np.uint32)
+        child_out[inner_slots] = (base + np.arange(len(next_frontier))).astype(np.uint32)
         level = np.zeros((m, 32), np.float32)
         level[:, 0:4], level[:, 4:8], level[:, 8:12] = lo[:, :, 0], lo[:, :, 1], lo[:, :, 2]
         level[:, 12:16], level[:, 16:20], level[:, 20:24] = hi[:, :, 0], hi[:, :, 1], hi[:, :, 2]
-        level.view(np.uint32)[:, 24:28] = child_out
-        out_nodes.append(level)
+        words = level.view(np.uint32)
+        words[:, 24:28] = child_out
+        leaf_slots = (child != EMPTY) & ((child & LEAF_BIT) != 0)
+        has = leaf_slots.any(axis=1)
+        words[:, 28] = EMPTY
+        words[has, 28] = block_count + np.arange(int(has.sum()))  # block number, for now
+        block = np.zeros((int(has.sum()), 4, 3, 3), np.float32)  # slot, corner, axis
+        tri = (child[has] & ~LEAF_BIT).astype(np.int64)
+        block[leaf_slots[has]] = corners[tri[leaf_slots[has]]]
+        blocks_out.append(block.transpose(0, 2, 3, 1).reshape(-1, 36))  # corner, axis, slot
+        block_count += int(has.sum())
+        nodes_out.append(level)
         first_index = base
         frontier = next_frontier
-    return np.ascontiguousarray(np.concatenate(out_nodes))
+    nodes = np.concatenate(nodes_out)
+    words = nodes.view(np.uint32)
+    has = words[:, 28] != EMPTY
+    words[has, 28] = len(nodes) * 8 + words[has, 28] * 9  # float4 offset of the block
+    return np.ascontiguousarray(np.concatenate([nodes.ravel(), *[b.ravel() for b in blocks_out]]))
 
 
 @dataclass
