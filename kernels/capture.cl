@@ -10,7 +10,7 @@
 #include "envmap_layout.cl"
 
 // out: (2 n^2, 3) radiance per texel; backfaces[0] += texels that saw a back face.
-__kernel void capture_probe(__global const BVH4Node *nodes, __global const float4 *tris,
+__kernel void capture_probe(__global const WideNode *nodes, __global const float4 *tris,
                             const int n_tris, __global const uint *order,
                             __global const float *tri_uv, __global const uchar *two_sided,
                             __global const float *radiance, const int width, const int height,

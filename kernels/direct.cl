@@ -24,7 +24,7 @@
 // sample (luminance x sides / total power); cdf: their power CDF.
 // Per texel out: E (rgb) and the variance of its area-light estimate (luminance), at k = i - first
 // (a work unit computes texels first .. first + count - 1; random numbers hash the texel's i).
-__kernel void direct_light(__global const BVH4Node *nodes, __global const float4 *tris,
+__kernel void direct_light(__global const WideNode *nodes, __global const float4 *tris,
                            const int n_tris, __global const float *pos, __global const float *geo_n,
                            __global const float *shade_n, const uint first, const uint count,
                            const float eps,

@@ -58,7 +58,7 @@ inline float3 ray_direction(float3 w, float3 ng)
 // sorted triangles to layout triangles; two_sided: 1 where the material is double-sided.
 // Texels first .. first + count - 1, directions j_first .. j_first + j_count - 1 of n_dirs (a
 // work unit: atlas tile x direction batch); record row i - rec_first holds j_count entries.
-__kernel void gather_trace(__global const BVH4Node *nodes, __global const float4 *tris,
+__kernel void gather_trace(__global const WideNode *nodes, __global const float4 *tris,
                            const int n_tris, __global const uint *order,
                            __global const float *tri_uv, __global const uchar *two_sided,
                            __global const float *pos, __global const float *geo_n,

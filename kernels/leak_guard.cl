@@ -9,7 +9,7 @@
 #include "trace.cl"
 #include "sampling.cl"
 
-__kernel void backface_fraction(__global const BVH4Node *nodes, __global const float4 *tris,
+__kernel void backface_fraction(__global const WideNode *nodes, __global const float4 *tris,
                                 const int n_tris, __global const float *pos,
                                 __global const float *geo_n, const uint count, const float eps,
                                 const uint rays, const uint seed, __global float *out,

@@ -6,7 +6,7 @@
 // of the n-1 from the codes alone (a work-item each); bvh_bounds walks up from each leaf and the
 // second child to arrive at a node writes its box (atomic counters), so the build is O(n) work
 // in parallel. Node i stores the boxes of both children; the host then collapses the binary
-// tree into 4-wide nodes for traversal (BVH4Node below).
+// tree into 8-wide nodes for traversal (WideNode below).
 //
 // Intersection: Woop, Benthin and Wald 2013, "Watertight ray/triangle intersection": the ray is
 // sheared so it runs along +z and edge functions are evaluated in that frame; an edge shared by
@@ -108,22 +108,23 @@ __kernel void bvh_bounds(__global const float4 *tris, const int n, __global BVHN
     }
 }
 
-// --- 4-wide nodes for traversal -----------------------------------------------------------
-// The host collapses the binary tree (gi/trace/bvh.py): each BVH4 node holds up to four
-// children (the greedy collapse: the largest inner child opened while a slot is free), with
-// their boxes in SoA float4s so one visit tests four boxes with vector arithmetic (PoCL does not
-// vectorise across work-items, so SIMD is written out), and its leaf children's triangles in
-// SoA too, so one visit tests them all at once. An empty slot has an inverted box and child
-// BVH4_EMPTY.
+// --- 8-wide nodes for traversal -----------------------------------------------------------
+// The host collapses the binary tree (gi/trace/bvh.py): each node holds up to eight children
+// (the greedy collapse: the largest inner child opened while a slot is free), with their boxes
+// in SoA float8s so one visit tests eight boxes with vector arithmetic (PoCL does not vectorise
+// across work-items, so SIMD is written out: one AVX register a component), and its leaf
+// children's triangles in SoA too, so one visit tests them all at once. An empty slot has an
+// inverted box and child WIDE_EMPTY.
 
-#define BVH4_EMPTY 0xFFFFFFFFu
+#define WIDE_EMPTY 0xFFFFFFFFu
 
 typedef struct {
-    float4 lo_x, lo_y, lo_z, hi_x, hi_y, hi_z;
-    uint4 child; // LEAF_BIT | sorted triangle, a BVH4 node index, or BVH4_EMPTY
-    uint4 pad;   // x: float4 offset in this buffer of the leaf children's corner block, or
-                 // BVH4_EMPTY; the block is 9 float4, corner k's axis a at 3k + a, a lane a slot
-} BVH4Node;
+    float8 lo_x, lo_y, lo_z, hi_x, hi_y, hi_z;
+    uint8 child;  // LEAF_BIT | sorted triangle, a node index, or WIDE_EMPTY
+    uint block;   // float8 offset in this buffer of the leaf children's corner block, or
+                  // WIDE_EMPTY; the block is 9 float8, corner k's axis a at 3k + a, a lane a slot
+    uint pad[7];
+} WideNode;
 
 // --- traversal ----------------------------------------------------------------------------
 
@@ -133,8 +134,8 @@ typedef struct {
     float sx, sy, sz;
 } Ray;
 
-// Component k (0, 1, 2) of four vectors given by their x, y and z.
-inline float4 axis4(float4 x, float4 y, float4 z, uint k)
+// Component k (0, 1, 2) of eight vectors given by their x, y and z.
+inline float8 axis8(float8 x, float8 y, float8 z, uint k)
 {
     return k == 0u ? x : (k == 1u ? y : z);
 }
@@ -197,47 +198,52 @@ typedef struct {
     float u, v;
 } Hit;
 
-// intersect_triangle on the four triangles of a node's leaf block at once: the same operations
-// lane by lane (so the same results, watertight alike), lanes `live` only. The nearest hit in
-// (t_min, hit->t) replaces *hit; on equal t the lowest slot wins, as testing them in turn would.
-inline void intersect_block(const Ray *r, __global const float4 *blk, int4 live,
-                            uint4 child, float t_min, Hit *hit)
+// intersect_triangle on the eight triangles of a node's leaf block at once: the same
+// operations lane by lane (so the same results, watertight alike), lanes `live` only. The
+// nearest hit in (t_min, hit->t) replaces *hit; on equal t the lowest slot wins, as testing
+// them in turn would.
+inline void intersect_block(const Ray *r, __global const float8 *blk, int8 live,
+                            uint8 child, float t_min, Hit *hit)
 {
-    const float4 ox = (float4)(r->org.x), oy = (float4)(r->org.y), oz = (float4)(r->org.z);
+    const float8 ox = (float8)(r->org.x), oy = (float8)(r->org.y), oz = (float8)(r->org.z);
     const uint kx = r->perm.x, ky = r->perm.y, kz = r->perm.z;
-    float4 ex[3], ey[3], ez[3];
+    float8 ex[3], ey[3], ez[3];
     for (int k = 0; k < 3; ++k) {
-        const float4 px = blk[3 * k] - ox, py = blk[3 * k + 1] - oy, pz = blk[3 * k + 2] - oz;
-        ez[k] = axis4(px, py, pz, kz);
-        ex[k] = axis4(px, py, pz, kx) - r->sx * ez[k];
-        ey[k] = axis4(px, py, pz, ky) - r->sy * ez[k];
+        const float8 px = blk[3 * k] - ox, py = blk[3 * k + 1] - oy, pz = blk[3 * k + 2] - oz;
+        ez[k] = axis8(px, py, pz, kz);
+        ex[k] = axis8(px, py, pz, kx) - r->sx * ez[k];
+        ey[k] = axis8(px, py, pz, ky) - r->sy * ez[k];
     }
-    const float4 u = ex[2] * ey[1] - ey[2] * ex[1];
-    const float4 v = ex[0] * ey[2] - ey[0] * ex[2];
-    const float4 w = ex[1] * ey[0] - ey[1] * ex[0];
-    const float4 zero = (float4)(0.0f);
-    const int4 mixed = (isless(u, zero) | isless(v, zero) | isless(w, zero)) &
+    const float8 u = ex[2] * ey[1] - ey[2] * ex[1];
+    const float8 v = ex[0] * ey[2] - ey[0] * ex[2];
+    const float8 w = ex[1] * ey[0] - ey[1] * ex[0];
+    const float8 zero = (float8)(0.0f);
+    const int8 mixed = (isless(u, zero) | isless(v, zero) | isless(w, zero)) &
                        (isgreater(u, zero) | isgreater(v, zero) | isgreater(w, zero));
-    const float4 det = u + v + w;
-    const float4 t = (u * ez[0] + v * ez[1] + w * ez[2]) * r->sz / det;
-    const int4 ok = live & ~mixed & isnotequal(det, zero) & isgreater(t, (float4)(t_min)) &
-                    isless(t, (float4)(hit->t));
+    const float8 det = u + v + w;
+    const float8 t = (u * ez[0] + v * ez[1] + w * ez[2]) * r->sz / det;
+    const int8 ok = live & ~mixed & isnotequal(det, zero) & isgreater(t, (float8)(t_min)) &
+                    isless(t, (float8)(hit->t));
     if (!any(ok))
         return;
-    const float ts[4] = {t.x, t.y, t.z, t.w};
-    const int oks[4] = {ok.x, ok.y, ok.z, ok.w};
+    float ts[8], dets[8], vs[8], ws[8];
+    int oks[8];
+    uint cs[8];
+    vstore8(t, 0, ts);
+    vstore8(det, 0, dets);
+    vstore8(v, 0, vs);
+    vstore8(w, 0, ws);
+    vstore8(ok, 0, oks);
+    vstore8(child, 0, cs);
     int best = -1;
     float best_t = hit->t;
-    for (int q = 0; q < 4; ++q)
+    for (int q = 0; q < 8; ++q)
         if (oks[q] && ts[q] < best_t) {
             best = q;
             best_t = ts[q];
         }
     if (best < 0)
         return;
-    const float dets[4] = {det.x, det.y, det.z, det.w};
-    const float vs[4] = {v.x, v.y, v.z, v.w}, ws[4] = {w.x, w.y, w.z, w.w};
-    const uint cs[4] = {child.x, child.y, child.z, child.w};
     hit->t = best_t;
     hit->tri = (int)(cs[best] & ~LEAF_BIT);
     hit->u = vs[best] / dets[best];
@@ -260,7 +266,7 @@ inline void test_leaf(const Ray *r, __global const float4 *tris, uint t, float t
 }
 
 // Closest hit in (t_min, t_max), or any hit when any_hit is set (shadow rays).
-inline Hit trace_ray(__global const BVH4Node *nodes, __global const float4 *tris, int n,
+inline Hit trace_ray(__global const WideNode *nodes, __global const float4 *tris, int n,
                      float3 org, float3 dir, float t_min, float t_max, int any_hit)
 {
     Ray r = make_ray(org, dir);
@@ -274,44 +280,52 @@ inline Hit trace_ray(__global const BVH4Node *nodes, __global const float4 *tris
             hit.t = TRACE_INF;
         return hit;
     }
-    const float4 ix = (float4)(r.inv_dir.x), iy = (float4)(r.inv_dir.y), iz = (float4)(r.inv_dir.z);
-    const float4 ox = (float4)(r.org_inv.x), oy = (float4)(r.org_inv.y), oz = (float4)(r.org_inv.z);
+    const float8 ix = (float8)(r.inv_dir.x), iy = (float8)(r.inv_dir.y), iz = (float8)(r.inv_dir.z);
+    const float8 ox = (float8)(r.org_inv.x), oy = (float8)(r.org_inv.y), oz = (float8)(r.org_inv.z);
     uint stack[TRACE_STACK];
     int top = 0;
     uint current = 0u;
     for (;;) {
-        __global const BVH4Node *node = &nodes[current];
-        const float4 ax = node->lo_x * ix - ox, bx = node->hi_x * ix - ox;
-        const float4 ay = node->lo_y * iy - oy, by = node->hi_y * iy - oy;
-        const float4 az = node->lo_z * iz - oz, bz = node->hi_z * iz - oz;
-        const float4 enter = fmax(fmax(fmin(ax, bx), fmin(ay, by)), fmax(fmin(az, bz), (float4)(0.0f)));
-        const float4 leave = fmin(fmin(fmax(ax, bx), fmax(ay, by)),
-                                  fmin(fmax(az, bz), (float4)(hit.t)));
-        const int4 ok = isless(enter, leave * 1.00000024f) | isequal(enter, leave * 1.00000024f);
-        const uint4 child = node->child;
+        __global const WideNode *node = &nodes[current];
+        const float8 ax = node->lo_x * ix - ox, bx = node->hi_x * ix - ox;
+        const float8 ay = node->lo_y * iy - oy, by = node->hi_y * iy - oy;
+        const float8 az = node->lo_z * iz - oz, bz = node->hi_z * iz - oz;
+        const float8 enter = fmax(fmax(fmin(ax, bx), fmin(ay, by)), fmax(fmin(az, bz), (float8)(0.0f)));
+        const float8 leave = fmin(fmin(fmax(ax, bx), fmax(ay, by)),
+                                  fmin(fmax(az, bz), (float8)(hit.t)));
+        const int8 ok = isless(enter, leave * 1.00000024f) | isequal(enter, leave * 1.00000024f);
+        const uint8 child = node->child;
         // an empty slot's inverted box passes the slab test (-inf..inf on every axis)
-        const int4 full = child != (uint4)(BVH4_EMPTY);
-        const int4 leaf = ((child & (uint4)(LEAF_BIT)) != (uint4)(0u)) & full;
-        const int4 inner = full & ~leaf;
-        // the leaves at once, four triangles in one test
+        const int8 full = child != (uint8)(WIDE_EMPTY);
+        const int8 leaf = ((child & (uint8)(LEAF_BIT)) != (uint8)(0u)) & full;
+        // the leaves at once, eight triangles in one test
         if (any(ok & leaf)) {
-            intersect_block(&r, (__global const float4 *)nodes + node->pad.x, ok & leaf, child,
+            intersect_block(&r, (__global const float8 *)nodes + node->block, ok & leaf, child,
                             t_min, &hit);
             if (any_hit && hit.tri >= 0)
                 return hit;
         }
         // queue inner children, the nearest last (popped first)
-        uint next = BVH4_EMPTY;
+        const int8 go = ok & full & ~leaf;
+        if (!any(go)) {
+            if (top == 0)
+                break;
+            current = stack[--top];
+            continue;
+        }
+        float e[8];
+        uint c[8];
+        int k[8];
+        vstore8(enter, 0, e);
+        vstore8(child, 0, c);
+        vstore8(go, 0, k);
+        uint next = WIDE_EMPTY;
         float next_t = TRACE_INF;
-        const float e[4] = {enter.x, enter.y, enter.z, enter.w};
-        const uint c[4] = {child.x, child.y, child.z, child.w};
-        const int4 go = ok & inner;
-        const int k[4] = {go.x, go.y, go.z, go.w};
-        for (int q = 0; q < 4; ++q) {
+        for (int q = 0; q < 8; ++q) {
             if (!k[q])
                 continue;
             if (e[q] < next_t) {
-                if (next != BVH4_EMPTY && top < TRACE_STACK)
+                if (next != WIDE_EMPTY && top < TRACE_STACK)
                     stack[top++] = next;
                 next = c[q];
                 next_t = e[q];
@@ -319,13 +333,7 @@ inline Hit trace_ray(__global const BVH4Node *nodes, __global const float4 *tris
                 stack[top++] = c[q];
             }
         }
-        if (next != BVH4_EMPTY) {
-            current = next;
-        } else {
-            if (top == 0)
-                break;
-            current = stack[--top];
-        }
+        current = next;
     }
     if (hit.tri < 0)
         hit.t = TRACE_INF;
@@ -335,7 +343,7 @@ inline Hit trace_ray(__global const BVH4Node *nodes, __global const float4 *tris
 #ifndef TRACE_NO_KERNELS
 // One ray per work-item: origins and directions (3 floats each) in, hits out (for tests and
 // the benchmark). t_max < 0 means unbounded; any_hit != 0 asks only whether something is hit.
-__kernel void trace_rays(__global const BVH4Node *nodes, __global const float4 *tris,
+__kernel void trace_rays(__global const WideNode *nodes, __global const float4 *tris,
                          const int n, __global const float *org, __global const float *dir,
                          const uint count, const float t_min, const float t_max,
                          const int any_hit, __global float *t_out, __global int *tri_out,

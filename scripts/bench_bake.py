@@ -300,7 +300,7 @@ def report(rt, rows, command: str, directions: int, bounces: int,
                   "nearest point, error ~ 1/sqrt(samples)): **gi / Cycles = "
                   f"{cycles['gi_seconds'] / cycles['cycles_at_gi_error']:.3f}** (target <= 0.1)."]
     lines += ["", f"BVH build of a {build[0]:,}-triangle icosphere: {build[1]:.2f} s (Morton codes "
-              "and sort on the host, tree and boxes on the device, 4-wide collapse)."]
+              "and sort on the host, tree and boxes on the device, 8-wide collapse)."]
     return "\n".join(lines) + "\n"
 
 

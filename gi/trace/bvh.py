@@ -18,7 +18,8 @@ from gi.core.runtime import (Runtime, check_allocation, device_buffer, get_progr
                              to_device)
 
 NODE_BYTES = 64  # 12 floats (two child boxes) + 2 child indices + 2 pad: kernels/trace.cl
-NODE4_BYTES = 128  # 6 float4 (four child boxes, SoA) + uint4 children + pad
+WIDTH = 8  # children per traversal node: kernels/trace.cl's WideNode
+WIDE_WORDS = 8 * WIDTH  # 6 float8 (the children's boxes, SoA) + uint8 children + block + pad
 LEAF_BIT = np.uint32(0x80000000)
 EMPTY = np.uint32(0xFFFFFFFF)
 _NODE = np.dtype([("lo_l", "<f4", 3), ("hi_l", "<f4", 3), ("lo_r", "<f4", 3),
@@ -41,7 +42,7 @@ class BVH:
 class BVHArrays:
     """A built BVH on the host, to ship to another process or machine."""
 
-    nodes: np.ndarray  # raw BVH4 nodes (bytes as uint8)
+    nodes: np.ndarray  # the raw traversal buffer (bytes as uint8)
     tris: np.ndarray  # (n, 3, 4) float32 sorted triangle corners
     order: np.ndarray
     count: int
@@ -101,7 +102,7 @@ def build_bvh(rt: Runtime, triangles: np.ndarray) -> BVH:
         binary["left"], binary["right"] = left, right
         corners = np.zeros((n, 3, 4), np.float32)
         corners[..., :3] = tris
-        nodes = to_device(rt, collapse_to_bvh4(binary, tris.astype(np.float32)))
+        nodes = to_device(rt, collapse_wide(binary, tris.astype(np.float32)))
         rt.queue.finish()
         return BVH(nodes, to_device(rt, corners), np.arange(n), n, time.perf_counter() - t0)
     codes = morton_codes(tris.mean(axis=1))
@@ -122,7 +123,7 @@ def build_bvh(rt: Runtime, triangles: np.ndarray) -> BVH:
         prg.bvh_bounds(q, (n,), None, tri_buf, np.int32(n), nodes, parent, visits)
         binary = np.empty(n - 1, _NODE)
         cl.enqueue_copy(q, binary, nodes)
-        nodes = to_device(rt, collapse_to_bvh4(binary, sorted_tris[..., :3]))
+        nodes = to_device(rt, collapse_wide(binary, sorted_tris[..., :3]))
     q.finish()
     return BVH(nodes, tri_buf, order, n, time.perf_counter() - t0)
 
@@ -203,31 +204,35 @@ def sah_binary(tris: np.ndarray, bins: int = 16):
     return nodes_left, nodes_right, box
 
 
-def collapse_to_bvh4(binary: np.ndarray, corners: np.ndarray) -> np.ndarray:
-    """4-wide nodes from a binary tree, and their leaves' triangles packed for a 4-wide test:
-    the float32 words of the traversal buffer (kernels/trace.cl).
+def collapse_wide(binary: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """WIDTH-wide nodes from a binary tree, and their leaves' triangles packed for a WIDTH-wide
+    test: the float32 words of the traversal buffer (kernels/trace.cl's WideNode).
 
-    Each 4-wide node starts from its binary node's two children and twice opens the inner one
-    of largest surface area, in place of it its two children (the greedy collapse embree and
-    pbrt-v4 use for wide BVHs: the nodes are full and the tree shallower). A node with leaf
-    children gets a block of their corners, 9 float4 (corner k, axis a: word 4 (3k + a) + slot),
-    after all nodes; its pad.x is the block's offset in float4s (BVH4_EMPTY: none).
-    `corners` (n, 3, 3): the triangles as the tree numbers them. Vectorised per level."""
+    Each wide node starts from its binary node's two children and opens the inner one of
+    largest surface area, in place of it its two children, while a slot is free (the greedy
+    collapse embree and pbrt-v4 use for wide BVHs: the nodes are full and the tree shallow).
+    A node with leaf children gets a block of their corners, 9 vectors of WIDTH (corner k,
+    axis a: word WIDTH (3k + a) + slot), after all nodes; its `block` word is the block's
+    offset in vectors (EMPTY: none). `corners` (n, 3, 3): the triangles as the tree numbers
+    them. Vectorised per level."""
     fields = (("left", "lo_l", "hi_l"), ("right", "lo_r", "hi_r"))
     nodes_out, blocks_out = [], []
-    frontier = np.array([0], np.int64)  # binary node ids that become BVH4 nodes
+    frontier = np.array([0], np.int64)  # binary node ids that become wide nodes
     first_index, block_count = 0, 0
+    W = WIDTH
     while len(frontier):
         m = len(frontier)
-        child = np.full((m, 4), EMPTY, np.uint32)
-        lo = np.full((m, 4, 3), np.inf, np.float32)
-        hi = np.full((m, 4, 3), -np.inf, np.float32)
+        child = np.full((m, W), EMPTY, np.uint32)
+        lo = np.full((m, W, 3), np.inf, np.float32)
+        hi = np.full((m, W, 3), -np.inf, np.float32)
         node = binary[frontier]
         for slot, (c, lk, hk) in enumerate(fields):
             child[:, slot], lo[:, slot], hi[:, slot] = node[c], node[lk], node[hk]
         rows = np.arange(m)
-        for free in (2, 3):  # open the largest inner child into slot `free`
+        for free in range(2, W):  # open the largest inner child into slot `free`
             inner = (child != EMPTY) & ((child & LEAF_BIT) == 0)
+            if not inner.any():
+                break
             d = np.maximum(hi - lo, 0)
             area = np.where(inner, d[..., 0] * d[..., 1] + d[..., 1] * d[..., 2]
                             + d[..., 2] * d[..., 0], -1.0)
@@ -243,27 +248,29 @@ def collapse_to_bvh4(binary: np.ndarray, corners: np.ndarray) -> np.ndarray:
         base = first_index + m
         child_out = child.copy()
         child_out[inner_slots] = (base + np.arange(len(next_frontier))).astype(np.uint32)
-        level = np.zeros((m, 32), np.float32)
-        level[:, 0:4], level[:, 4:8], level[:, 8:12] = lo[:, :, 0], lo[:, :, 1], lo[:, :, 2]
-        level[:, 12:16], level[:, 16:20], level[:, 20:24] = hi[:, :, 0], hi[:, :, 1], hi[:, :, 2]
+        level = np.zeros((m, WIDE_WORDS), np.float32)
+        for k, arr in enumerate((lo[..., 0], lo[..., 1], lo[..., 2], hi[..., 0], hi[..., 1],
+                                 hi[..., 2])):
+            level[:, k * W:(k + 1) * W] = arr
         words = level.view(np.uint32)
-        words[:, 24:28] = child_out
+        words[:, 6 * W:7 * W] = child_out
         leaf_slots = (child != EMPTY) & ((child & LEAF_BIT) != 0)
         has = leaf_slots.any(axis=1)
-        words[:, 28] = EMPTY
-        words[has, 28] = block_count + np.arange(int(has.sum()))  # block number, for now
-        block = np.zeros((int(has.sum()), 4, 3, 3), np.float32)  # slot, corner, axis
+        words[:, 7 * W] = EMPTY
+        words[has, 7 * W] = block_count + np.arange(int(has.sum()))  # block number, for now
+        block = np.zeros((int(has.sum()), W, 3, 3), np.float32)  # slot, corner, axis
         tri = (child[has] & ~LEAF_BIT).astype(np.int64)
         block[leaf_slots[has]] = corners[tri[leaf_slots[has]]]
-        blocks_out.append(block.transpose(0, 2, 3, 1).reshape(-1, 36))  # corner, axis, slot
+        blocks_out.append(block.transpose(0, 2, 3, 1).reshape(-1, 9 * W))  # corner, axis, slot
         block_count += int(has.sum())
         nodes_out.append(level)
         first_index = base
         frontier = next_frontier
     nodes = np.concatenate(nodes_out)
     words = nodes.view(np.uint32)
-    has = words[:, 28] != EMPTY
-    words[has, 28] = len(nodes) * 8 + words[has, 28] * 9  # float4 offset of the block
+    has = words[:, 7 * W] != EMPTY
+    # in vectors of WIDTH floats: a node is 8 of them, a block 9
+    words[has, 7 * W] = len(nodes) * 8 + words[has, 7 * W] * 9
     return np.ascontiguousarray(np.concatenate([nodes.ravel(), *[b.ravel() for b in blocks_out]]))
 
 
