@@ -9,21 +9,26 @@
 #include "trace.cl"
 #include "sampling.cl"
 
+// Texels index[0 .. count) (or 0 .. count when use_index is 0): `rays` cosine-weighted rays
+// each, a Hammersley set shifted by a hash of (seed, texel); out: how many hit a back face,
+// and the sum of 1 / t over those that hit (a miss adds 0, t being infinite).
 __kernel void backface_fraction(__global const WideNode *nodes, __global const float4 *tris,
                                 const int n_tris, __global const float *pos,
                                 __global const float *geo_n, const uint count, const float eps,
-                                const uint rays, const uint seed, __global float *out,
-                                __global float *harmonic)
+                                const uint rays, const uint seed, const int use_index,
+                                __global const uint *index, __global float *back_out,
+                                __global float *inv_out)
 {
-    const uint i = get_global_id(0);
-    if (i >= count)
+    const uint k = get_global_id(0);
+    if (k >= count)
         return;
+    const uint i = use_index ? index[k] : k;
     const float3 p = vload3(i, pos), ng = vload3(i, geo_n);
     float3 t, b;
     onb(ng, &t, &b);
     const float2 shift = (float2)(to_unit(hash3(seed, i, 0x1EA4u)), to_unit(hash3(seed, i, 0x6A4Du)));
     uint back = 0;
-    float inv_sum = 0.0f; // sum of 1 / t; a miss adds 0 (t = infinity)
+    float inv_sum = 0.0f;
     for (uint j = 0; j < rays; ++j) {
         const float3 w = cosine_direction(hammersley(j, rays, shift), t, b, ng);
         const Hit h = trace_ray(nodes, tris, n_tris, p + ng * eps, w, 0.0f, TRACE_INF, 0);
@@ -33,6 +38,6 @@ __kernel void backface_fraction(__global const WideNode *nodes, __global const f
             inv_sum += 1.0f / fmax(h.t, eps);
         }
     }
-    out[i] = (float)back / (float)rays;
-    harmonic[i] = inv_sum > 0.0f ? (float)rays / inv_sum : TRACE_INF;
+    back_out[k] = (float)back;
+    inv_out[k] = inv_sum;
 }

@@ -45,6 +45,8 @@ BAKES = [
      {"directions": [16, 64, 256, 1024]}),
     ("builtin:room", BakeSettings(resolution=128),
      {"directions": [16, 64, 256, 1024]}),
+    ("builtin:cornell", BakeSettings(resolution=256, directions=128),  # gi.bake.sparse
+     {"indirect_spacing": [1, 2, 4, 8], "light_samples": [32, 128]}),
     ("builtin:plane-sky?zenith=2&horizon=0.5", BakeSettings(resolution=32),
      {"lmax": [0, 1, 2, 4, 6, 8]}),
 ]

@@ -147,18 +147,18 @@ def run(resolutions, directions: int, bounces: int, sample_rays: int):
 
 
 def target_bake(rt, reference_directions: int) -> dict:
-    """builtin:cornell at 512^2 for the issue's target (<= 4.5% mean texel error): 128
-    directions, 32 light samples, the sparse gather; its error against a bake with
-    `reference_directions` directions and light samples, every texel gathered."""
+    """builtin:cornell at 512^2 for the issue's target (<= 4.5% mean texel error against a
+    converged bake): 64 directions, 16 light samples, the sparse gather, bounces to auto; its
+    error against a bake with `reference_directions` directions and light samples, every
+    texel gathered, bounces to auto."""
     from gi.core.color import LUMINANCE
 
     scene = load_builtin("builtin:cornell")
     ref = bake(rt, scene, BakeSettings(resolution=512, directions=reference_directions,
-                                       light_samples=reference_directions, bounces=3,
+                                       light_samples=reference_directions,
                                        indirect_spacing=1, seed=99), calibrated=False)
     t = time.perf_counter()
-    fast = bake(rt, scene, BakeSettings(resolution=512, directions=128, light_samples=32,
-                                        bounces=3))
+    fast = bake(rt, scene, BakeSettings(resolution=512, directions=64, light_samples=16))
     seconds = time.perf_counter() - t
     e0, e = ref.irradiance @ LUMINANCE, fast.irradiance @ LUMINANCE
     lit = e0 > 1e-3 * e0.mean()
@@ -275,12 +275,12 @@ def report(rt, rows, command: str, directions: int, bounces: int,
             f"{r['em_all']:.2f} | {r['gi_mr'] / r['em_all']:.2f} | {r['em_whole']:.2f} | "
             f"{s['total'] / r['em_whole']:.2f} |")
     if target:
-        lines += ["", f"builtin:cornell 512², 128 directions, 32 light samples, sparse gather "
-                  f"(auto), 3 bounces: **{target['seconds']:.2f} s**, mean texel error "
+        lines += ["", f"builtin:cornell 512², 64 directions, 16 light samples, sparse gather "
+                  f"(auto), bounces to auto: **{target['seconds']:.2f} s**, mean texel error "
                   f"**{100 * target['mean']:.2f}%** (95th percentile "
                   f"{100 * target['p95']:.2f}%) against a bake of "
                   f"{target['reference_directions']} directions and light samples with every "
-                  f"texel gathered, whose own noise accounts for about "
+                  f"texel gathered (bounces to auto), whose own noise accounts for about "
                   f"{100 * target['ref_noise']:.2f}% of that."]
     if cycles:
         lines += ["", f"Blender {cycles['version']} Cycles on the same atlas (`scripts/cycles_bake.py`"

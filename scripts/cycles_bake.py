@@ -59,6 +59,7 @@ def main() -> None:
     scene.cycles.device = "CPU"
     scene.cycles.samples = spp
     scene.cycles.use_denoising = False
+    scene.cycles.use_adaptive_sampling = False  # every texel gets `spp`: error ~ 1/sqrt(spp)
     scene.cycles.max_bounces = scene.cycles.diffuse_bounces = bounces
     scene.render.threads_mode = "AUTO"
     world = bpy.data.worlds.new("black")

@@ -21,29 +21,52 @@ import numpy as np
 import pyopencl as cl
 
 from gi.atlas.dilate import dilate
-from gi.core.runtime import Runtime, device_buffer, get_program, spread
+from gi.core.runtime import Runtime, device_buffer, get_program, spread, to_device
 
 PROBE_RAYS = 32
 BACKFACE_LIMIT = 0.5  # more than half the hemisphere shows backs: the point is inside
 FILL_STEPS = 4  # rejected runs up to this many texels wide are filled from both sides
 
 
-def hemisphere_probe(rt: Runtime, bvh, samples, eps: float, rays: int = PROBE_RAYS,
-                     seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """(T,) the fraction of each texel's (cosine-weighted) hemisphere that is a back face, and
-    (T,) the harmonic mean distance of what its rays hit (inf where all miss)."""
-    count = len(samples.position)
-    out = np.empty(count, np.float32)
-    harmonic = np.empty(count, np.float32)
-    buf, h_buf = device_buffer(rt, out.nbytes), device_buffer(rt, harmonic.nbytes)
+def _probe(rt: Runtime, bvh, samples, eps: float, rays: int, seed: int,
+           index: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """(back-face hits, sum of 1 / t) of `rays` rays from texels `index` (None: all)."""
+    count = len(samples.position) if index is None else len(index)
+    back, inv = np.empty(count, np.float32), np.empty(count, np.float32)
+    if count == 0:
+        return back, inv
+    bufs = device_buffer(rt, back.nbytes), device_buffer(rt, inv.nbytes)
+    idx = to_device(rt, np.ascontiguousarray(index if index is not None else [0], np.uint32))
     get_program(rt, "leak_guard.cl").backface_fraction(
         rt.queue, *spread(count), *bvh.kernel_args(), samples.position_buf,
         samples.geo_normal_buf, np.uint32(count), np.float32(eps), np.uint32(rays),
-        np.uint32(seed), buf, h_buf)
-    cl.enqueue_copy(rt.queue, out, buf)
-    cl.enqueue_copy(rt.queue, harmonic, h_buf)
-    harmonic[harmonic >= 1e38] = np.inf
-    return out, harmonic
+        np.uint32(seed), np.int32(index is not None), idx, *bufs)
+    for host, buf in zip((back, inv), bufs):
+        cl.enqueue_copy(rt.queue, host, buf)
+    return back, inv
+
+
+def hemisphere_probe(rt: Runtime, bvh, samples, eps: float, rays: int = PROBE_RAYS,
+                     seed: int = 0) -> tuple[np.ndarray, np.ndarray, int]:
+    """(T,) the fraction of each texel's (cosine-weighted) hemisphere that is a back face, as
+    the rays cast there saw it; (T,) the harmonic mean distance of what its rays hit (inf where
+    all miss); and the rays cast.
+
+    In two halves: rays / 2 at every texel, the other half (another shift) only where the
+    first saw a back face. A texel whose first half saw none has at most half its rays on
+    backs, which is not over BACKFACE_LIMIT: the guard's verdict is the one all its rays would
+    give, and most texels (those that see no back face) cost half the rays."""
+    half = max(rays // 2, 1)
+    back, inv = _probe(rt, bvh, samples, eps, half, seed, None)
+    count = np.full(len(back), half, np.float32)
+    again = np.nonzero(back > 0)[0] if rays > half else np.zeros(0, np.int64)
+    more_back, more_inv = _probe(rt, bvh, samples, eps, rays - half, seed + 0x5EED, again)
+    back[again] += more_back
+    inv[again] += more_inv
+    count[again] += rays - half
+    with np.errstate(divide="ignore"):
+        harmonic = np.where(inv > 0, count / np.maximum(inv, 1e-30), np.inf).astype(np.float32)
+    return back / count, harmonic, int(count.sum())
 
 
 def backface_fraction(rt: Runtime, bvh, samples, eps: float, rays: int = PROBE_RAYS,

@@ -27,8 +27,7 @@ from gi.bake.calibrate import (UNCALIBRATED, Calibration, calibration_stage, poo
 from gi.bake.cache import StageCache, atlas_key, record_key
 from gi.bake.direct import emitters, pack_lights
 from gi.bake.lights import direct_stage
-from gi.bake.leak_guard import (BACKFACE_LIMIT, PROBE_RAYS, fill_rejected, hemisphere_probe,
-                                landing_mask)
+from gi.bake.leak_guard import BACKFACE_LIMIT, fill_rejected, hemisphere_probe, landing_mask
 from gi.bake.mis import MIS, emitter_atlases
 from gi.bake.passes import (BakeJob, DevicePasses, Passes, PassesFactory, PeelPasses, Progress,
                             direct_rays, gather_rays, light_samples_per_texel)
@@ -173,11 +172,12 @@ def geometry_stage(rt: Runtime, scene: Scene, atlas: Atlas) -> Geometry:
 
 
 def probe_stage(rt: Runtime, geo: Geometry, seed: int, leak_guard: bool
-                ) -> tuple[np.ndarray | None, np.ndarray]:
+                ) -> tuple[np.ndarray | None, np.ndarray, int]:
     """(T,) bool: texels whose sample point is inside geometry (gi.bake.leak_guard; None
-    without the guard), and (T,) the harmonic mean distance each texel sees (gi.bake.sparse)."""
-    back, harmonic = hemisphere_probe(rt, geo.bvh, geo.samples, geo.eps, seed=seed)
-    return (back > BACKFACE_LIMIT if leak_guard else None), harmonic
+    without the guard), (T,) the harmonic mean distance each texel sees (gi.bake.sparse), and
+    the rays cast."""
+    back, harmonic, rays = hemisphere_probe(rt, geo.bvh, geo.samples, geo.eps, seed=seed)
+    return (back > BACKFACE_LIMIT if leak_guard else None), harmonic, rays
 
 
 def sparse_stage(rt: Runtime, make: PassesFactory, run: Passes, job: BakeJob, atlas: Atlas,
@@ -292,13 +292,14 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
     reused += ["atlas"] if hit else []
     with timed(timings, "bvh_s"):
         geo = geometry_stage(rt, scene, atlas)
-    rejected, harmonic = None, None
+    rejected, harmonic, probe_rays = None, None, 0
     spacing = lattice_spacing(plan.indirect_spacing, atlas.layout.width, atlas.layout.height)
     sparse = plan.gather and spacing > 1
     if plan.leak_guard or sparse:
         with timed(timings, "leak_guard_s", progress, "leak guard" if plan.leak_guard
                    else "probe"):
-            rejected, harmonic = probe_stage(rt, geo, settings.seed, plan.leak_guard)
+            rejected, harmonic, probe_rays = probe_stage(rt, geo, settings.seed,
+                                                         plan.leak_guard)
     maps = None
     if settings.shadows == "map" and plan.shadows:
         with timed(timings, "shadow_map_s", progress, "shadow map"):
@@ -321,7 +322,7 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
     mapped = int((maps.index >= 0).sum()) if maps is not None else 0
     rays = {"direct": direct_rays(count, len(scene.lights), mapped, job.light_samples,
                                   plan.shadows),
-            "leak_guard": count * PROBE_RAYS if harmonic is not None else 0}
+            "leak_guard": probe_rays}
 
     def fill(e: np.ndarray) -> np.ndarray:  # what the lightmap shows at rejected texels
         if rejected is None:

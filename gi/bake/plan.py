@@ -74,9 +74,9 @@ def nothing_occludes(scene: Scene) -> bool | None:
     n = n[keep] / length[keep, None]
     p0 = tris[keep, 0]
     eps = 1e-6 * max(scene.size, 1e-30)
+    offset = np.einsum("fk,fk->f", p0, n)
     for start in range(0, len(n), 512):  # vertices in front of a face's plane can be seen
-        d = np.einsum("fvk,fk->fv", verts[None, :, :] - p0[start:start + 512, None, :],
-                      n[start:start + 512])
+        d = verts @ n[start:start + 512].T - offset[start:start + 512]
         if np.any(d > eps):
             return False
     return True

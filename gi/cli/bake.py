@@ -287,8 +287,8 @@ def add_commands(sub) -> None:
     p = sub.add_parser("sweep", help="what accuracy costs in time: a table and a Pareto plot")
     add_bake_options(p)
     p.add_argument("--vary", action="append", metavar="NAME=V1,V2",
-                   help="directions, bounces, resolution, light_samples or lmax (the SH band "
-                        "limit of an unoccluded environment); repeatable")
+                   help="directions, bounces, resolution, light_samples, indirect_spacing or "
+                        "lmax (the SH band limit of an unoccluded environment); repeatable")
     p.add_argument("--reference", default="auto", metavar="auto|analytic|converged|DIR",
                    help="the closed form of a built-in (auto when it has one), else a "
                         "converged bake (cached in DIR/.gi-cache), or an earlier bake's folder")
