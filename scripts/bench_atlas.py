@@ -1,10 +1,11 @@
 #!/usr/bin/env python
 """Benchmark: lightmap UVs and atlas rasterisation, from the Cornell box to 1M triangles.
 
-For each scene: the unwrap time (xatlas, or the triangle-pair fallback past
-gi.atlas.uv.XATLAS_MAX_TRIANGLES), the rasteriser time, atlas size, charts and utilisation.
-Times are per stage in this run; the ratio column compares each stage's throughput
-(triangles per second) with the Cornell box's in the same run.
+For each scene: the unwrap time (xatlas, or past gi.atlas.uv.XATLAS_MAX_TRIANGLES each mesh
+on its own and planar charts for the biggest), the rasteriser time, atlas size, charts and
+utilisation, up to a scene of a million triangles in 252 meshes (`city_scene`), which is also
+baked whole at 1024². Times are per stage in this run; the ratio column compares each stage's
+throughput (triangles per second) with the Cornell box's in the same run.
 
     .venv/bin/python scripts/bench_atlas.py --write docs/bench-atlas.md
 """
@@ -24,7 +25,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchlib import command_line, publish  # noqa: E402
 
 from gi.atlas.raster import rasterize  # noqa: E402
-from gi.atlas.uv import XATLAS_MAX_TRIANGLES, UVSettings, lightmap_layouts  # noqa: E402
+from gi.atlas.uv import (XATLAS_MAX_TRIANGLES, XATLAS_MESH_MAX_TRIANGLES, UVSettings,  # noqa: E402
+                         lightmap_layouts)
 from gi.core.runtime import get_runtime  # noqa: E402
 from gi.scene.builtin import load_builtin  # noqa: E402
 from gi.scene.model import Material, Mesh, Scene  # noqa: E402
@@ -40,13 +42,62 @@ def sphere_scene(subdivisions: int) -> Scene:
                                                                   np.zeros(3))])
 
 
+def city_scene(rooms_per_side: int = 6, seed: int = 0) -> Scene:
+    """About a million triangles in many objects: rooms_per_side^2 rooms (boxes with their
+    walls subdivided into quads, open to the sky above, lit by a sun) on a floor, each holding
+    trimesh primitives: icospheres, capsules, cylinders, tori-free boxes."""
+    import trimesh
+
+    from gi.scene.model import Environment, Light
+
+    rng = np.random.default_rng(seed)
+    meshes = []
+
+    def add(mesh, name: str, material: int) -> None:
+        v = np.asarray(mesh.vertices, float)
+        f = np.asarray(mesh.faces, np.int64)
+        n = np.asarray(mesh.vertex_normals, float)
+        meshes.append(Mesh(name, v, f, n, material))
+
+    for i in range(rooms_per_side):
+        for j in range(rooms_per_side):
+            x, z = 6.0 * i, 6.0 * j
+            room = trimesh.creation.box(extents=(5, 3, 5))
+            for _ in range(5):  # 2 x 4^5 quads a wall: ~12k triangles a room
+                room = room.subdivide()
+            room.apply_translation((x, 1.5, z))
+            room.update_faces(room.face_normals[:, 1] < 0.99)  # no ceiling: the sun comes in
+            room.remove_unreferenced_vertices()
+            room.invert()  # seen from inside
+            add(room, f"room-{i}-{j}", 0)
+            for k in range(6):
+                kind = rng.integers(0, 3)
+                if kind == 0:
+                    prim = trimesh.creation.icosphere(subdivisions=4, radius=0.4)
+                elif kind == 1:
+                    prim = trimesh.creation.capsule(height=0.8, radius=0.3, count=[48, 48])
+                else:
+                    prim = trimesh.creation.cylinder(radius=0.35, height=1.0, sections=256)
+                px, pz = rng.uniform(-1.8, 1.8, 2)
+                prim.apply_translation((x + px, 0.5, z + pz))
+                add(prim, f"object-{i}-{j}-{k}", 1)
+    d = np.array([0.3, -1.0, 0.2]) / np.linalg.norm([0.3, -1.0, 0.2])
+    sun = Light(kind="directional", color=np.ones(3), intensity=3.0, position=np.zeros(3),
+                direction=d, name="sun")
+    return Scene("city", meshes, [Material("wall", np.full(3, 0.7), np.zeros(3)),
+                                  Material("object", np.array([0.6, 0.4, 0.3]), np.zeros(3))],
+                 lights=[sun], environment=Environment(kind="constant",
+                                                       color=np.array([0.4, 0.5, 0.7])))
+
+
 def run(scenes, resolution: int):
     rt = get_runtime()
     rows = []
-    for scene in scenes:
+    for scene, res in scenes:
+        resolution_here = res or resolution
         tris = sum(m.triangle_count for m in scene.static_meshes)
         t0 = time.perf_counter()
-        layout = lightmap_layouts(scene, UVSettings(resolution=resolution))[0]
+        layout = lightmap_layouts(scene, UVSettings(resolution=resolution_here))[0]
         t1 = time.perf_counter()
         rasterize(rt, scene, layout)  # warm: builds the kernels once
         t2 = time.perf_counter()
@@ -68,8 +119,12 @@ def report(rt, rows, command: str) -> str:
         "# Benchmark: lightmap UVs and atlas rasterisation",
         "",
         f"Made by `{command}` on {rt.label} ({platform.machine()}). xatlas unwraps up to "
-        f"{XATLAS_MAX_TRIANGLES} triangles an atlas; larger ones take the triangle-pair "
-        "fallback. Rasterise = both kernel passes, the orphan repair and the read-back.",
+        f"{XATLAS_MAX_TRIANGLES} triangles an atlas in one chart search; past that each mesh of "
+        f"up to {XATLAS_MESH_MAX_TRIANGLES} by xatlas on its own (in parallel processes, once "
+        "per distinct shape: moved copies share it), bigger ones in near-planar charts by "
+        "normal, all shelf-packed (gi/atlas/uv.py's large_layout). 'texels used' counts "
+        "texels a triangle covers. Rasterise = both kernel passes, the orphan repair and the "
+        "read-back.",
         "",
         "| scene | triangles | unwrap | atlas | charts | texels used | unwrap s | rasterise s "
         "| rasterise tris/s vs cornell |",
@@ -83,18 +138,41 @@ def report(rt, rows, command: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def city_bake(rt, scene: Scene, directions: int) -> str:
+    """The whole bake of the many-object scene at 1024^2: its time by pass."""
+    from gi.bake import BakeSettings, bake
+
+    t = time.perf_counter()
+    r = bake(rt, scene, BakeSettings(resolution=1024, directions=directions))
+    total = time.perf_counter() - t
+    tm = r.timings
+    gathered = len(r.interpolation.points) if r.interpolation is not None else len(r.irradiance)
+    return ("\n" + f"The whole bake of `{scene.name}` ({sum(m.triangle_count for m in scene.meshes):,}"
+            f" triangles in {len(scene.meshes)} meshes) at 1024², {directions} directions, "
+            f"bounces to auto ({r.bounces_run} run), a sun and a sky: **{total:.0f} s** — "
+            + ", ".join(f"{k[:-2].replace('_', ' ')} {v:.1f} s" for k, v in tm.items())
+            + f"; {len(r.samples.texel):,} texels, the gather at {gathered:,} of them, "
+            f"{r.rays['gather'] / max(tm['trace_s'], 1e-9) / 1e6:.2f} Mrays/s in the trace.\n")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--resolution", type=int, default=512)
     p.add_argument("--big", type=int, default=8, help="icosphere subdivisions of the big mesh "
                    "(8: 1.3M triangles)")
+    p.add_argument("--bake-directions", type=int, default=256,
+                   help="bake the million-triangle scene at 1024^2 with this many directions "
+                   "(0: no bake)")
     p.add_argument("--write")
     args = p.parse_args()
-    scenes = [load_builtin("builtin:cornell"), load_builtin("builtin:room"),
-              sphere_scene(6), sphere_scene(args.big)]
+    city = city_scene()
+    scenes = [(load_builtin("builtin:cornell"), None), (load_builtin("builtin:room"), None),
+              (sphere_scene(6), None), (sphere_scene(args.big), None), (city, 1024)]
     rt, rows = run(scenes, args.resolution)
     command = command_line("bench_atlas.py", sys.argv[1:])
     text = report(rt, rows, command)
+    if args.bake_directions:
+        text += city_bake(rt, city, args.bake_directions)
     publish(text, args.write)
 
 

@@ -171,7 +171,7 @@ def target_bake(rt, reference_directions: int) -> dict:
 
 
 def cycles_baseline(rt, reference: BakeResult, fast: BakeResult, fast_seconds: float,
-                    samples=(16, 64, 256), reference_samples: int = 1024) -> dict | None:
+                    samples=(16, 64, 256), reference_samples: int = 512) -> dict | None:
     """Blender Cycles' bake of the same scene on the same atlas (scripts/cycles_bake.py, CPU,
     every thread, no denoiser), at `samples` per texel and a `reference_samples` bake that
     stands for its converged answer; None where no `blender` is installed. Each renderer's

@@ -21,26 +21,45 @@ import bpy
 
 
 def as_gi_material(mat) -> None:
-    """The Principled BSDF made gi's surface: no specular layer (its 4% Fresnel reflection
-    would add light gi's Lambert surfaces do not reflect), and emission from the front only
-    (gi's emitters shine one way; Cycles' from both sides): Emission Strength x (1 - Backfacing)."""
+    """The glTF importer's Principled BSDF made gi's surface: a Diffuse BSDF of roughness 0
+    (Lambert; the Principled's diffuse is Disney's, which at roughness 1 reflects more than
+    its base colour at grazing angles, and its specular layer adds 4% more), plus emission
+    from the front only (gi's emitters shine one way; Cycles' from both sides)."""
     if not mat.use_nodes:
         return
     tree = mat.node_tree
-    for node in tree.nodes:
-        if node.type != "BSDF_PRINCIPLED":
-            continue
-        node.inputs["Specular"].default_value = 0.0  # Lambert only, as gi's surfaces
-        socket = node.inputs["Emission Strength"]
-        if socket.is_linked or socket.default_value == 0:
-            continue
+    output = next((n for n in tree.nodes if n.type == "OUTPUT_MATERIAL"), None)
+    bsdf = next((n for n in tree.nodes if n.type == "BSDF_PRINCIPLED"), None)
+    if output is None or bsdf is None:
+        return
+    diffuse = tree.nodes.new("ShaderNodeBsdfDiffuse")
+    diffuse.inputs["Roughness"].default_value = 0.0
+    color = bsdf.inputs["Base Color"]
+    if color.is_linked:  # a base colour texture stays
+        tree.links.new(color.links[0].from_socket, diffuse.inputs["Color"])
+    else:
+        diffuse.inputs["Color"].default_value = color.default_value
+    surface = diffuse.outputs["BSDF"]
+    strength = bsdf.inputs["Emission Strength"].default_value
+    emission_color = bsdf.inputs["Emission"]
+    if strength > 0 and (emission_color.is_linked or any(emission_color.default_value[:3])):
+        emission = tree.nodes.new("ShaderNodeEmission")
+        if emission_color.is_linked:
+            tree.links.new(emission_color.links[0].from_socket, emission.inputs["Color"])
+        else:
+            emission.inputs["Color"].default_value = emission_color.default_value
         geometry = tree.nodes.new("ShaderNodeNewGeometry")
         front = tree.nodes.new("ShaderNodeMath")
         front.operation = "MULTIPLY_ADD"  # backfacing x (-strength) + strength
-        front.inputs[1].default_value = -socket.default_value
-        front.inputs[2].default_value = socket.default_value
+        front.inputs[1].default_value = -strength
+        front.inputs[2].default_value = strength
         tree.links.new(geometry.outputs["Backfacing"], front.inputs[0])
-        tree.links.new(front.outputs[0], socket)
+        tree.links.new(front.outputs[0], emission.inputs["Strength"])
+        add = tree.nodes.new("ShaderNodeAddShader")
+        tree.links.new(surface, add.inputs[0])
+        tree.links.new(emission.outputs["Emission"], add.inputs[1])
+        surface = add.outputs["Shader"]
+    tree.links.new(surface, output.inputs["Surface"])
 
 
 def main() -> None:

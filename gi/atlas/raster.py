@@ -109,6 +109,7 @@ def rasterize(rt: Runtime, scene: Scene, layout: AtlasLayout) -> Atlas:
 
 
 _ID_MASK = 0xFFFFFF
+MAX_ORPHAN_REPAIRS = 20_000  # past this many orphans the texels are too few to share out
 
 
 def _texel_hash(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -157,6 +158,11 @@ def _give_orphans_a_texel(rt: Runtime, layout: AtlasLayout, key_buf) -> None:
     area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
     orphans = np.nonzero((counts == 0) & (area > 1e-9))[0]
     if not len(orphans):
+        return
+    if len(orphans) > MAX_ORPHAN_REPAIRS:  # triangles finer than texels: nothing to share out
+        layout.warnings.append(
+            f"{len(orphans)} triangles are smaller than a texel and own none: a ray that hits "
+            "one reads its neighbour's texel (raise the resolution to give each its own)")
         return
     owner_of = dict(zip(filled.tolist(), owner.tolist()))
     for t in orphans:

@@ -6,23 +6,30 @@ those outside [0, 1], degenerate, or (found by the rasteriser) overlapping are r
 with a warning.
 
 Large scenes: xatlas's chart search grows superlinearly (4.6 s for 20k triangles here, no end in
-sight at 82k), so above `XATLAS_MAX_TRIANGLES` an atlas takes the fast fallback, which packs
-triangles in pairs into square cells (`triangle_pair_layout`): no chart search, linear time,
-more seams.
+sight at 82k), so above `XATLAS_MAX_TRIANGLES` an atlas is made piece by piece (`large_layout`): each mesh
+of up to `XATLAS_MESH_MAX_TRIANGLES` by xatlas on its own (the meshes in parallel processes),
+bigger ones cut into near-planar charts by normal (gi.atlas.charts, linear time), and all the
+pieces shelf-packed into one atlas (gi.atlas.pack).
 """
 
 from __future__ import annotations
 
+import hashlib
+import os
 import time
-from dataclasses import dataclass, field
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from gi.atlas.charts import planar_charts
+from gi.atlas.pack import pack_square
 from gi.core.errors import GiError, SettingError
 from gi.core.isolate import run_isolated
 from gi.scene.model import Mesh, Scene, triangle_areas
 
-XATLAS_MAX_TRIANGLES = 30_000
+XATLAS_MAX_TRIANGLES = 30_000  # one chart search over the whole atlas up to here
+XATLAS_MESH_MAX_TRIANGLES = 20_000  # past it, a mesh of a large atlas gets planar charts
 DEFAULT_RESOLUTION = 512
 MAX_ATLAS_SIDE = 16384
 
@@ -37,7 +44,7 @@ class AtlasLayout:
     face_ids: np.ndarray  # (F,) the triangle's index within that mesh
     uv: np.ndarray  # (F, 3, 2) float64 texel coordinates of each corner
     chart: np.ndarray  # (F,) chart index within this atlas
-    method: str  # "texcoord1" | "xatlas" | "triangle-pairs"
+    method: str  # "texcoord1" | "xatlas" | "xatlas-per-mesh" | "planar-charts" | "xatlas+planar"
     seconds: float = 0.0
     warnings: list[str] = field(default_factory=list)
 
@@ -120,8 +127,8 @@ def _layout_group(group: list[tuple[int, Mesh]], settings: UVSettings, progress)
     triangles = sum(m.triangle_count for _, m in group)
     if triangles > XATLAS_MAX_TRIANGLES:
         warnings.append(f"{triangles} triangles: past xatlas's practical size "
-                        f"({XATLAS_MAX_TRIANGLES}), packing triangle pairs instead (more seams)")
-        layout = triangle_pair_layout(group, settings, progress)
+                        f"({XATLAS_MAX_TRIANGLES}), planar charts by normal instead")
+        layout = large_layout(group, settings, progress)
     else:
         layout = xatlas_layout(group, settings)
     layout.warnings = warnings + layout.warnings
@@ -227,7 +234,10 @@ def _xatlas_pack(meshes: list[Mesh], settings: UVSettings, density: float,
 
 
 def _xatlas_generate(meshes: list[Mesh], settings: UVSettings, density: float,
-                     resolution: int) -> _Packed:
+                     resolution: int, fast: bool = False) -> _Packed:
+    """`fast`: no chart-growing iterations and block-aligned packing (measured on trimesh
+    primitives: 2-3x faster, per-mesh utilisation alike), for the per-mesh unwraps of large
+    atlases."""
     import xatlas
 
     # xatlas has absolute epsilons: hand it the meshes scaled to a unit box (UVs do not
@@ -244,7 +254,11 @@ def _xatlas_generate(meshes: list[Mesh], settings: UVSettings, density: float,
     pack.bilinear = True
     pack.texels_per_unit = float(density * scale)
     pack.resolution = int(resolution)
-    atlas.generate(xatlas.ChartOptions(), pack)
+    charts = xatlas.ChartOptions()
+    if fast:
+        charts.max_iterations = 0
+        pack.blockAlign = True
+    atlas.generate(charts, pack)
     out = []
     for k in range(len(meshes)):
         _, indices, uv = atlas.get_mesh(k)
@@ -252,38 +266,124 @@ def _xatlas_generate(meshes: list[Mesh], settings: UVSettings, density: float,
     return _Packed(int(atlas.atlas_count), int(atlas.width), int(atlas.height), out)
 
 
-def triangle_pair_layout(group: list[tuple[int, Mesh]], settings: UVSettings,
-                         progress=None) -> AtlasLayout:
-    """The fast fallback: every two triangles share one square cell of `cell` texels, each
-    mapped to a right triangle on its side of a gutter along the diagonal; cells are laid in
-    rows with `padding` texels between them. Linear time; each triangle is its own chart."""
+def _xatlas_meshes(meshes: list[Mesh], settings: UVSettings, density: float) -> list[_Packed]:
+    """Each mesh's own xatlas atlas at `density` (texels per unit, no size limit), with twice
+    the padding, so that packing them at down to half the density keeps `padding` texels."""
+    inner = replace(settings, padding=2 * settings.padding)
+    return [_xatlas_generate([m], inner, density, 0, fast=True) for m in meshes]
+
+
+_UNWRAPS: dict[str, _Packed] = {}  # by mesh content (gi.atlas.uv._content_key), this process
+UNWRAP_CACHE = 4096
+
+
+def _content_key(mesh: Mesh, settings: UVSettings, density: float) -> str:
+    """What a mesh's own unwrap depends on: its shape up to translation (xatlas sees it
+    centred and scaled to a unit box), its faces and normals, the density and padding."""
+    p = mesh.positions
+    scale = float(np.ptp(p, axis=0).max()) or 1.0
+    h = hashlib.sha256()
+    for a in (np.round((p - (p.min(axis=0) + p.max(axis=0)) / 2) / scale, 7) + 0.0,
+              mesh.faces, np.round(mesh.normals, 7) + 0.0):  # + 0.0: -0.0 is 0.0
+        h.update(np.ascontiguousarray(a).tobytes())
+    h.update(repr((round(density * scale, 6), settings.padding)).encode())
+    return h.hexdigest()
+
+
+def _unwrap_in_parallel(meshes: list[Mesh], settings: UVSettings,
+                        density: float) -> list[_Packed]:
+    """_xatlas_meshes over the meshes, once per distinct content (copies of a mesh moved
+    elsewhere share one unwrap; unwraps are kept for the process's next atlases), a child
+    process a core (xatlas in its own processes, as _xatlas_pack runs it), the meshes dealt
+    out by size."""
+    keys = [_content_key(m, settings, density) for m in meshes]
+    todo = {}
+    for k, key in enumerate(keys):
+        if key not in _UNWRAPS and key not in todo:
+            todo[key] = k
+    if todo:
+        first = list(todo.values())
+        workers = max(1, min(os.cpu_count() or 1, len(first)))
+        order = sorted(first, key=lambda k: -meshes[k].triangle_count)
+        shares = [order[w::workers] for w in range(workers)]
+        with ThreadPoolExecutor(workers) as pool:
+            parts = list(pool.map(lambda share: run_isolated(
+                _xatlas_meshes, [meshes[i] for i in share], settings, density,
+                what="xatlas (the UV unwrapper)"), shares))
+        if len(_UNWRAPS) > UNWRAP_CACHE:
+            _UNWRAPS.clear()
+        for share, part in zip(shares, parts):
+            for i, packed in zip(share, part):
+                _UNWRAPS[keys[i]] = packed
+    return [_UNWRAPS[key] for key in keys]
+
+
+def _large_pieces(meshes: list[Mesh], small: list[int], settings: UVSettings, d0: float,
+                  progress) -> tuple[list, np.ndarray]:
+    """large_layout's pieces: per mesh (its index, each face's rectangle, its corners in world
+    units, xatlas's indices or None, each face's chart), and every rectangle's extent."""
+    unwrapped = dict(zip(small, _unwrap_in_parallel([meshes[k] for k in small], settings, d0)))
+    pieces, extent = [], []
+    for k, mesh in enumerate(meshes):
+        if k in unwrapped:
+            p = unwrapped[k]
+            indices, uv01 = p.meshes[0]
+            corners = uv01[indices] * [p.width, p.height] / d0
+            pieces.append((k, np.zeros(len(indices), np.int64), corners, indices,
+                           _uv_charts(indices, uv01)))
+            extent.append([[p.width / d0, p.height / d0]])
+        else:
+            chart, corners = planar_charts(mesh.positions, mesh.faces)
+            pieces.append((k, chart, corners, None, chart))
+            box = np.zeros((int(chart.max()) + 1, 2))
+            np.maximum.at(box, chart, corners.max(axis=1))
+            extent.append(box)
+        if progress:
+            progress(k + 1, len(meshes))
+    return pieces, np.concatenate(extent)
+
+
+def large_layout(group: list[tuple[int, Mesh]], settings: UVSettings,
+                 progress=None) -> AtlasLayout:
+    """An atlas past xatlas's size for one chart search: each mesh of up to
+    XATLAS_MESH_MAX_TRIANGLES unwrapped by xatlas alone (in parallel processes), bigger ones
+    cut into near-planar charts by normal (gi.atlas.charts), and all of them - a whole mesh's
+    atlas, or a planar chart - shelf-packed into one atlas at one texel density (the given
+    one, or the largest that fits the resolution; gi.atlas.pack)."""
     meshes = [m for _, m in group]
-    faces_total = sum(m.triangle_count for m in meshes)
-    pad = settings.padding
+    small = [k for k, m in enumerate(meshes) if m.triangle_count <= XATLAS_MESH_MAX_TRIANGLES]
     if settings.texel_density is not None:
-        areas = np.concatenate([triangle_areas(m.positions[m.faces]) for m in meshes])
-        cell = int(np.clip(np.ceil(np.sqrt(2 * np.median(areas)) * settings.texel_density),
-                           3, 64))
+        side_from_density(meshes, settings.texel_density)  # refuses absurd densities
+        d0 = settings.texel_density
     else:
-        cells_per_side = int(np.ceil(np.sqrt((faces_total + 1) // 2)))
-        cell = max(3, settings.resolution // max(cells_per_side, 1) - pad)
-    cells = (faces_total + 1) // 2
-    per_row = int(np.ceil(np.sqrt(cells)))
-    side = per_row * (cell + pad)
-    if side > MAX_ATLAS_SIDE:
-        raise GiError(f"{faces_total} triangles at {cell} texels a cell need a {side}^2 atlas: "
-                      "lower UVSettings.texel_density or UVSettings.resolution")
-    k = np.arange(faces_total)
-    c = k // 2
-    x0 = (c % per_row) * (cell + pad) + pad / 2
-    y0 = (c // per_row) * (cell + pad) + pad / 2
-    a = np.array([[0.0, 0.0], [cell - 1.0, 0.0], [0.0, cell - 1.0]])  # lower-left triangle
-    b = np.array([[cell, cell], [1.0, cell], [cell, 1.0]])  # upper-right, one texel of gutter
-    shape = np.where((k % 2 == 0)[:, None, None], a, b)
-    uv = shape + np.stack([x0, y0], 1)[:, None, :]
-    mesh_ids = np.concatenate([np.full(m.triangle_count, i) for i, m in group])
-    face_ids = np.concatenate([np.arange(m.triangle_count) for m in meshes])
-    if progress:
-        progress(faces_total, faces_total)
-    return AtlasLayout(side, side, mesh_ids, face_ids, uv, k.copy(), "triangle-pairs")
+        d0 = 0.9 * settings.resolution / np.sqrt(max(sum(_surface_area(m) for m in meshes),
+                                                     1e-30))
+    for _ in range(3):  # a density that packs below half of d0: unwrap again at it
+        pieces, sizes = _large_pieces(meshes, small, settings, d0, progress)
+        offsets, density, w, h = pack_square(
+            sizes, settings.padding, None if settings.texel_density else settings.resolution,
+            settings.texel_density)
+        if offsets is None or not small or density >= 0.5 * d0:
+            break
+        d0 = density
+    if offsets is None or max(w, h) > MAX_ATLAS_SIDE or (small and density < 0.5 * d0):
+        raise GiError(f"{len(sizes)} charts do not fit one atlas: raise UVSettings.resolution "
+                      "or lower UVSettings.texel_density")
+    mesh_ids, face_ids, uvs, charts = [], [], [], []
+    base_rect, base_chart = 0, 0
+    for k, rect, corners, indices, chart in pieces:
+        # a piece's corners from its rectangle's offset; a planar chart's half a texel in, so
+        # its texels' centres cover it (a mesh's atlas has its own padding inside)
+        inset = 0.5 if indices is None else -settings.padding
+        uvs.append(corners * density + offsets[base_rect + rect][:, None, :] + inset)
+        mesh_ids.append(np.full(len(corners), group[k][0]))
+        face_ids.append(np.arange(len(corners)))
+        charts.append(chart + base_chart)
+        base_rect += int(rect.max()) + 1
+        base_chart += int(chart.max()) + 1
+    method = ("xatlas+planar" if 0 < len(small) < len(meshes) else
+              "xatlas-per-mesh" if small else "planar-charts")
+    return AtlasLayout(int(w), int(h), np.concatenate(mesh_ids), np.concatenate(face_ids),
+                       np.concatenate(uvs), np.concatenate(charts), method)
+
 
