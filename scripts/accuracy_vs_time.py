@@ -45,13 +45,22 @@ BAKES = [
      {"directions": [16, 64, 256, 1024]}),
     ("builtin:room", BakeSettings(resolution=128),
      {"directions": [16, 64, 256, 1024]}),
-    ("builtin:cornell", BakeSettings(resolution=256, directions=128),  # gi.bake.sparse
-     {"indirect_spacing": [1, 2, 4, 8], "light_samples": [32, 128]}),
     ("builtin:plane-sky?zenith=2&horizon=0.5", BakeSettings(resolution=32),
      {"lmax": [0, 1, 2, 4, 6, 8]}),
+    ("builtin:cornell", BakeSettings(resolution=256, directions=128),  # gi.bake.sparse
+     {"indirect_spacing": [1, 2, 4, 8], "light_samples": [32, 128]}),
 ]
 TARGET_SCENE = "builtin:sphere-interior?albedo=0.5"
 BUDGET_SCENE = "builtin:cornell"
+
+
+def sweep_command(spec: str, base: BakeSettings, vary: dict) -> str:
+    """The `gi-bake sweep` line that makes a BAKES entry: its base settings as flags."""
+    default = BakeSettings()
+    flags = [f"--{name} {getattr(base, name)}" for name in ("resolution", "directions")
+             if getattr(base, name) != getattr(default, name)]
+    return " ".join([f"gi-bake sweep '{spec}'", *flags, *(
+        f"--vary {k}={','.join(map(str, v))}" for k, v in vary.items())])
 
 
 def sun_sky(height: int):
@@ -243,8 +252,7 @@ def main() -> None:
         png = images / f"pareto-{n}.png"
         write_bytes_atomic(png, pareto_png(rows, spec, reference))
         parts += [f"## `{spec}` (reference: {reference})", "",
-                  f"`gi-bake sweep '{spec}' " + " ".join(
-                      f"--vary {k}={','.join(map(str, v))}" for k, v in vary.items()) + "`", "",
+                  f"`{sweep_command(spec, base, vary)}`", "",
                   table(rows), "", f"![Pareto plot](images/{png.name})", ""]
     rows, cmd = target_side(rt)
     parts += ["## --target-error (adaptive directions)", "",
