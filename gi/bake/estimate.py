@@ -10,11 +10,13 @@ import numpy as np
 
 from gi.atlas.raster import atlas_memory, build_atlases, triangle_arrays
 from gi.bake.direct import emitters
-from gi.bake.leak_guard import PROBE_RAYS
+from gi.bake.leak_guard import PROBE_RAYS, hemisphere_probe
 from gi.bake.passes import direct_rays, gather_rays, light_samples_per_texel
 from gi.bake.plan import Plan
 from gi.bake.record import record_bytes
+from gi.bake.samples import ray_offset, texel_samples
 from gi.bake.settings import BakeSettings
+from gi.bake.sparse import atlas_interpolation, lattice_spacing
 from gi.core.runtime import Runtime
 from gi.scene.model import Scene
 from gi.trace.bvh import build_bvh, trace
@@ -22,9 +24,24 @@ from gi.trace.bvh import build_bvh, trace
 CALIBRATION_RAYS = 20000
 
 
+def gathered_texels(rt: Runtime, scene: Scene, atlas, tris: np.ndarray, bvh, settings,
+                    plan: Plan) -> int:
+    """How many texels the gather runs at: every one, or the sparse gather's points
+    (gi.bake.sparse), found as the bake finds them (the probe's rays, then Ward's rule)."""
+    texels = atlas.texel_count
+    spacing = lattice_spacing(plan.indirect_spacing, atlas.layout.width, atlas.layout.height)
+    if not plan.gather or spacing == 1:
+        return texels
+    samples = texel_samples(rt, atlas, tris)
+    _, harmonic, _ = hemisphere_probe(rt, bvh, samples, ray_offset(scene, samples),
+                                      seed=settings.seed)
+    return len(atlas_interpolation(atlas, samples, harmonic, spacing).points)
+
+
 def estimate(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan) -> dict:
     """Expected rays, memory and time of a bake by `plan` (random rays from the texels
-    measure this device's rate)."""
+    measure this device's rate; the leak guard's probe counted at all its rays, an upper
+    bound: its second half runs only where the first saw a back face)."""
     atlas = build_atlases(rt, scene, settings.uv_settings())[0]
     texels = atlas.texel_count
     tris, _, tri_mat = triangle_arrays(scene, atlas.layout)
@@ -36,11 +53,13 @@ def estimate(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan) -> d
     direct = direct_rays(texels, len(scene.lights), mapped, light_samples, plan.shadows)
     direct += texels * PROBE_RAYS if plan.leak_guard else 0
     peel = settings.visibility == "peel"
-    gather = gather_rays(texels, settings.directions, plan.gather and not peel)
-    memory = atlas_memory(atlas.layout.width, atlas.layout.height) + (
-        record_bytes(texels, settings.directions) if plan.gather else 0) + (
-        4 * settings.peel_resolution ** 2 * (settings.peel_layers + 1) if peel else 0)
     bvh = build_bvh(rt, tris)
+    gathered = gathered_texels(rt, scene, atlas, tris, bvh, settings, plan)
+    direct += texels * PROBE_RAYS // 2 if gathered < texels and not plan.leak_guard else 0
+    gather = gather_rays(gathered, settings.directions, plan.gather and not peel)
+    memory = atlas_memory(atlas.layout.width, atlas.layout.height) + (
+        record_bytes(gathered, settings.directions) if plan.gather else 0) + (
+        4 * settings.peel_resolution ** 2 * (settings.peel_layers + 1) if peel else 0)
     rng = np.random.default_rng(0)
     pick = rng.integers(0, max(texels, 1), CALIBRATION_RAYS)
     org = atlas.position[atlas.mask][pick] + 1e-4 * scene.size * atlas.normal[atlas.mask][pick]
@@ -50,7 +69,7 @@ def estimate(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan) -> d
     t = time.perf_counter()
     trace(rt, bvh, org, dirs)
     rate = len(pick) / max(time.perf_counter() - t, 1e-9)
-    return {"texels": int(texels), "rays": int(direct + gather), "memory_mib":
+    return {"texels": int(texels), "gathered": int(gathered), "rays": int(direct + gather), "memory_mib":
             round(memory / 2**20, 1), "rays_per_s": round(rate), "seconds": round(
                 (direct + gather) / rate, 2),
             # passes that cast no rays are not in "seconds"

@@ -230,7 +230,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     for line in plan.lines():
         print("  " + line)
     est = estimate(get_runtime(args.device), scene, settings, plan)
-    print(f"estimate: {est['texels']} texels, {est['rays']:,} rays, {est['memory_mib']} MiB on "
+    print(f"estimate: {est['texels']} texels (the gather at {est['gathered']}), {est['rays']:,} "
+          f"rays, {est['memory_mib']} MiB on "
           f"the device, about {est['seconds']} s of tracing at {est['rays_per_s']:,} rays/s "
           "(measured now)" + (f"; not timed: {', '.join(est['not_timed'])}"
                               if est["not_timed"] else ""))

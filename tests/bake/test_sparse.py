@@ -92,3 +92,14 @@ def test_a_sparse_cornell_box_agrees_with_every_texel_gathered(rt):
     # its blend's bias): their difference within z sqrt(s1^2 + s2^2) at most texels
     sigma = np.sqrt(dense.std_error ** 2 + sparse.std_error ** 2)
     assert np.mean(np.abs(a - b) <= Z_NORMAL * sigma) >= 0.9
+
+
+def test_the_estimate_counts_the_points_the_bake_gathers_at(rt):
+    from gi.bake.estimate import estimate
+    from gi.bake.plan import make_plan
+
+    settings = BakeSettings(resolution=256, directions=16)
+    scene = load_builtin("builtin:cornell")
+    est = estimate(rt, scene, settings, make_plan(scene, settings))
+    r = bake(rt, load_builtin("builtin:cornell"), settings)
+    assert est["gathered"] == len(r.interpolation.points) < est["texels"]
