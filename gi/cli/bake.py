@@ -168,7 +168,10 @@ def bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> N
         write_bake_outputs(rt, result, folder, extra, progress.warn)
     t = result.timings
     progress.info(f"baked {scene.name}: {result.atlas.layout.width}x{result.atlas.layout.height} "
-         f"atlas, {len(result.samples.texel)} texels, {directions_text(result)} directions, "
+         f"atlas, {len(result.samples.texel)} texels"
+         + (f" (the gather at {len(result.interpolation.points)}, blended between)"
+            if result.interpolation is not None else "")
+         + f", {directions_text(result)} directions, "
          f"{result.bounces_run} bounces in {time.perf_counter() - t0:.1f} s ("
          + ("the gather record reused" if "record" in result.reused else
             f"depth separation {t['trace_s']:.1f} s" if settings.visibility == "peel" else

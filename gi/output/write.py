@@ -72,7 +72,7 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict,
                      "texel_density": s.texel_density, "directions": s.directions,
                      "bounces": s.bounces, "estimator": s.estimator,
                      "light_samples": result.job.light_samples, "seed": s.seed,
-                     "tolerance": s.tolerance},
+                     "tolerance": s.tolerance, "indirect_spacing": s.indirect_spacing},
         "passes": {
             "atlas": {"ran": True, "seconds": round(t["atlas_s"], 4), "method": layout.method,
                       "charts": layout.chart_count, "texels": int(len(result.samples.texel))},
@@ -86,7 +86,12 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict,
                        "lights": len(result.scene.lights)},
             "trace": {"ran": rays_gather > 0, "seconds": round(t["trace_s"], 4),
                       "rays": rays_gather,
-                      "mrays_per_s": round(rays_gather / max(t["trace_s"], 1e-9) / 1e6, 3)},
+                      "mrays_per_s": round(rays_gather / max(t["trace_s"], 1e-9) / 1e6, 3),
+                      # gi.bake.sparse: where the gather ran, and the coarsest lattice
+                      "gathered_texels": int(len(result.interpolation.points))
+                      if result.interpolation is not None else int(len(result.samples.texel)),
+                      "lattice_spacing": int(result.interpolation.level.max())
+                      if result.interpolation is not None else 1},
             "bounces": {"ran": result.bounces_run > 0, "seconds": round(t["bounces_s"], 4),
                         "count": result.bounces_run, "converged": result.converged},
             "refine": {"ran": "refine_s" in t, "seconds": round(t.get("refine_s", 0.0), 4),
