@@ -15,7 +15,8 @@ from gi.scene.builtin import load_builtin
 
 from gi_cli import run_gi
 
-SETTINGS = BakeSettings(resolution=96, directions=64, bounces=3, light_samples=8)
+# 128²: the sparse gather (auto: a 2-lattice) runs its points on the cluster too
+SETTINGS = BakeSettings(resolution=128, directions=64, bounces=3, light_samples=8)
 
 
 @pytest.fixture(scope="module")
@@ -39,6 +40,8 @@ def test_distributed_bake_equals_the_single_process_bake(rt, client, single):
     # so on the same device kind the result is the same bit for bit (==, no tolerance)
     r = bake(rt, load_builtin("builtin:cornell"), SETTINGS,
              passes=dask_passes(client, tile_texels=1000, batch_directions=16))
+    assert r.interpolation is not None  # the sparse gather's points, on the cluster
+    assert np.array_equal(r.interpolation.points, single.interpolation.points)
     assert np.array_equal(r.irradiance, single.irradiance)
     assert np.array_equal(r.std_error, single.std_error)
     assert np.array_equal(r.direct, single.direct)
