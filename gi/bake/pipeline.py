@@ -216,13 +216,16 @@ def make_job(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan, atla
                    shadow_points=points)
 
 
-def check_work(job: BakeJob, settings: BakeSettings, plan: Plan) -> None:
+def check_work(job: BakeJob, settings: BakeSettings, plan: Plan,
+               gathered: int | None = None) -> None:
     """Refuse absurd work before any of it is done: the rays the job's passes would cast (by
-    gi.bake.passes' counting rules) against BakeSettings.max_rays."""
+    gi.bake.passes' counting rules; the gather at `gathered` texels, default all) against
+    BakeSettings.max_rays."""
     texels = len(job.position)
     mapped = int((job.shadow_maps.index >= 0).sum()) if job.shadow_maps is not None else 0
     rays = direct_rays(texels, len(job.lights), mapped, job.light_samples, job.shadows) + \
-        gather_rays(texels, job.directions, plan.gather and settings.visibility == "rays")
+        gather_rays(texels if gathered is None else gathered, job.directions,
+                    plan.gather and settings.visibility == "rays")
     if rays > settings.max_rays:
         raise SettingError("BakeSettings.max_rays", settings.max_rays,
                            f"this bake would cast {rays:.3g} rays ({texels} texels x "
@@ -306,7 +309,6 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
             maps = shadow_maps(rt, geo.tri_pos, pack_lights(scene),
                                settings.shadow_map_settings())
     job = make_job(rt, scene, settings, plan, atlas, geo, maps, rejected)
-    check_work(job, settings, plan)
     make = passes or device_passes(settings, geo)
     run = make(rt, job, geo.bvh, geo.samples)
     interp = None
@@ -314,6 +316,7 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
         with timed(timings, "sparse_s"):
             run = sparse_stage(rt, make, run, job, atlas, geo, harmonic, spacing)
         interp = run.interp
+    check_work(job, settings, plan, None if interp is None else len(interp.points))
 
     with timed(timings, "direct_s", progress, "direct"):
         e_direct, var_direct = direct_stage(run, scene, plan, geo.samples.normal)

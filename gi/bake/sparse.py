@@ -12,10 +12,11 @@ texel takes the bilinear blend of the four lattice points of its cell:
 where G is the gather's part of E at a gather point. A corner g may stand in for texel t when
 they lie on the same chart (never across a chart border, so never across a wall), their normals
 agree (n_t . n_g >= COS_NORMAL), and their distance is within Ward's radius (Ward, Rubinstein and
-Clear 1988, eq. 4's translational term: irradiance changes by about |x_t - x_g| / R over a
-distance, R the harmonic mean distance of what the texel sees, so keeping |x_t - x_g| <= A * R
-holds that first-order change to A): |x_t - x_g| <= WARD_A * min(R_t, R_g). A cell where a corner of
-t's own chart fails the test is split: the texel tries the lattice of spacing s/2, then s/4, down
+Clear 1988, the translational term of their error bound: irradiance changes by about
+|x_t - x_g| / R over a distance, R the harmonic mean distance of what the texel sees, so keeping
+|x_t - x_g| <= A R holds that first-order change to A): |x_t - x_g| <= WARD_A min(R_t, R_g). A
+cell where a corner of t's own chart fails the test, or whose standing corners hold under
+MIN_COVER of its weight, is split: the texel tries the lattice of spacing s/2, then s/4, down
 to 1 (the texel is a gather point itself). So near a contact (R small) every texel is gathered,
 on an open wall one in s^2.
 
@@ -90,13 +91,25 @@ def _corners(x: np.ndarray, y: np.ndarray, s: int) -> tuple[np.ndarray, np.ndarr
     return cx, cy, w
 
 
-def _stand_in(sub: np.ndarray, c: np.ndarray, position: np.ndarray, normal: np.ndarray,
-              radius: np.ndarray) -> np.ndarray:
-    """(n, 4) whether corner c may stand in for texel sub (normals and Ward's radius)."""
+def _standing_corners(x: np.ndarray, y: np.ndarray, s: int, index: np.ndarray,
+                      shape: tuple[int, int], sub: np.ndarray, chart: np.ndarray,
+                      position: np.ndarray, normal: np.ndarray, radius: np.ndarray):
+    """For texels `sub` at atlas (x, y): their cell's corners at spacing s as texel-sample
+    indices (n, 4; -1 where `index`, the atlas's map to samples, has none), the bilinear
+    weights, which corners may stand in (same chart, normals within COS_NORMAL, within Ward's
+    radius), and whether the cell may blend at all: no corner of the texel's own chart fails
+    the test and the standing ones hold at least MIN_COVER of the weight."""
+    h, w = shape
+    cx, cy, bw = _corners(x, y, s)
+    inside = (cx < w) & (cy < h)
+    c = np.where(inside, index[np.minimum(cy, h - 1) * w + np.minimum(cx, w - 1)], -1)
     cc = np.maximum(c, 0)
+    own = (c >= 0) & (chart[cc] == chart[sub][:, None]) & (bw > 0)
     agree = np.einsum("nkj,nj->nk", normal[cc], normal[sub]) >= COS_NORMAL
     dist = np.linalg.norm(position[cc] - position[sub][:, None], axis=2)
-    return agree & (dist <= WARD_A * np.minimum(radius[cc], radius[sub][:, None]))
+    ok = own & agree & (dist <= WARD_A * np.minimum(radius[cc], radius[sub][:, None]))
+    blends = ~(own & ~ok).any(axis=1) & (np.where(ok, bw, 0.0).sum(axis=1) >= MIN_COVER)
+    return c, bw, ok, blends
 
 
 def interpolation(shape: tuple[int, int], texel: np.ndarray, chart: np.ndarray,
@@ -116,12 +129,8 @@ def interpolation(shape: tuple[int, int], texel: np.ndarray, chart: np.ndarray,
     todo = np.arange(count)
     s = spacing
     while s > 1 and len(todo):
-        cx, cy, bw = _corners(x[todo], y[todo], s)
-        inside = (cx < w) & (cy < h)
-        c = np.where(inside, index[np.minimum(cy, h - 1) * w + np.minimum(cx, w - 1)], -1)
-        own = (c >= 0) & (chart[np.maximum(c, 0)] == chart[todo][:, None]) & (bw > 0)
-        ok = own & _stand_in(todo, c, position, normal, radius)
-        keep = ~(own & ~ok).any(axis=1) & (np.where(ok, bw, 0.0).sum(axis=1) >= MIN_COVER)
+        c, bw, ok, keep = _standing_corners(x[todo], y[todo], s, index, shape, todo, chart,
+                                            position, normal, radius)
         wk = np.where(ok, bw, 0.0)[keep]
         rows = todo[keep]
         corner[rows] = np.where(ok[keep], c[keep], -1)
@@ -173,8 +182,10 @@ def interpolation_bias(interp: Interpolation, shape: tuple[int, int], texel: np.
     g_lum = gather @ LUMINANCE
     tex_pts = interp.points
     xg, yg = texel[tex_pts] % w, texel[tex_pts] // w
-    index = np.full(h * w, -1, np.int64)
-    index[texel[tex_pts]] = np.arange(len(tex_pts))
+    index = np.full(h * w, -1, np.int64)  # the atlas's map to samples, gather points only
+    index[texel[tex_pts]] = tex_pts
+    point_of = np.full(len(texel), -1, np.int64)
+    point_of[tex_pts] = np.arange(len(tex_pts))
     out = np.zeros(len(texel))
     finer = 0.0  # the last level's mean squared bias
     for s in range(2, int(interp.level.max()) + 1):
@@ -187,21 +198,15 @@ def interpolation_bias(interp: Interpolation, shape: tuple[int, int], texel: np.
             out[mine] = finer * 4.0
             finer *= 4.0
             continue
-        cx, cy, bw = _corners(xg[pts], yg[pts], 2 * s)
-        inside = (cx < w) & (cy < h)
-        c = np.where(inside, index[np.minimum(cy, h - 1) * w + np.minimum(cx, w - 1)], -1)
-        sub = tex_pts[pts]
-        own = (c >= 0) & (chart[tex_pts[np.maximum(c, 0)]] == chart[sub][:, None]) & (bw > 0)
-        ok = own & _stand_in(sub, np.where(c >= 0, tex_pts[np.maximum(c, 0)], -1), position,
-                             normal, radius)
-        usable = ~(own & ~ok).any(axis=1) & (np.where(ok, bw, 0.0).sum(axis=1) >= MIN_COVER)
+        c, bw, ok, usable = _standing_corners(xg[pts], yg[pts], 2 * s, index, shape,
+                                              tex_pts[pts], chart, position, normal, radius)
         if not usable.any():
             out[mine] = finer * 4.0
             finer *= 4.0
             continue
         wk = np.where(ok, bw, 0.0)[usable]
         wk /= wk.sum(axis=1, keepdims=True)
-        cu = np.maximum(c[usable], 0)
+        cu = point_of[np.maximum(c[usable], 0)]
         pred = (wk * g_lum[cu]).sum(axis=1)
         noise = var[pts[usable]] + (wk ** 2 * var[cu]).sum(axis=1)
         bias2 = np.maximum((g_lum[pts[usable]] - pred) ** 2 - noise, 0.0)
