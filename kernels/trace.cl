@@ -18,6 +18,13 @@
 #pragma OPENCL FP_CONTRACT OFF
 
 #define LEAF_BIT 0x80000000u
+
+// any() of an int8 mask as an OR of its lanes: PoCL's any() measured 6-7% slower on the whole
+// trace (its lanes are tested one by one).
+inline int any8(int8 m)
+{
+    return ((m.s0 | m.s1 | m.s2 | m.s3) | (m.s4 | m.s5 | m.s6 | m.s7)) < 0;
+}
 #define TRACE_INF 3.0e38f
 
 typedef struct {
@@ -224,7 +231,7 @@ inline void intersect_block(const Ray *r, __global const float8 *blk, int8 live,
     const float8 t = (u * ez[0] + v * ez[1] + w * ez[2]) * r->sz / det;
     const int8 ok = live & ~mixed & isnotequal(det, zero) & isgreater(t, (float8)(t_min)) &
                     isless(t, (float8)(hit->t));
-    if (!any(ok))
+    if (!any8(ok))
         return;
     float ts[8], dets[8], vs[8], ws[8];
     int oks[8];
@@ -299,7 +306,7 @@ inline Hit trace_ray(__global const WideNode *nodes, __global const float4 *tris
         const int8 full = child != (uint8)(WIDE_EMPTY);
         const int8 leaf = ((child & (uint8)(LEAF_BIT)) != (uint8)(0u)) & full;
         // the leaves at once, eight triangles in one test
-        if (any(ok & leaf)) {
+        if (any8(ok & leaf)) {
             intersect_block(&r, (__global const float8 *)nodes + node->block, ok & leaf, child,
                             t_min, &hit);
             if (any_hit && hit.tri >= 0)
@@ -307,7 +314,7 @@ inline Hit trace_ray(__global const WideNode *nodes, __global const float4 *tris
         }
         // queue inner children, the nearest last (popped first)
         const int8 go = ok & full & ~leaf;
-        if (!any(go)) {
+        if (!any8(go)) {
             if (top == 0)
                 break;
             current = stack[--top];
