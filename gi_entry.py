@@ -5,6 +5,7 @@ PyGObject also installs a top-level module named `gi`. If it shadows this projec
 says what happened in one line.
 """
 
+import os
 import signal
 import sys
 
@@ -12,8 +13,10 @@ import sys
 def _stopped_while_starting(signum, _frame):
     """Ctrl-C or SIGTERM before the command has started (the imports take seconds): nothing
     was written yet, so say so in one line, with the status the command itself would give."""
-    print("gi: interrupted while starting; nothing was written", file=sys.stderr)
-    sys.exit(128 + signum)
+    print("gi: interrupted while starting; nothing was written", file=sys.stderr, flush=True)
+    # os._exit, not sys.exit: the signal lands inside whatever import is running, and a
+    # library's `except BaseException` there swallowed SystemExit once (the bake then ran on)
+    os._exit(128 + signum)
 
 
 def _load_cli():

@@ -4,14 +4,16 @@ Each face's normal falls in one cell of a cube map of directions (6 x N x N cell
 NORMAL_CELLS); a chart is a connected set of faces (sharing an edge) whose normals fall in the
 same cell, so every chart is a near-planar patch: its normals lie within one cell (at most
 ~arctan(1/N)·√2 from the cell's centre). A chart is projected onto the plane of its mean normal
-and turned to the tightest of a few bounding boxes (principal axes, its largest triangle's edges), in world units. Linear time in
-faces (one sort of the edges, one connected-components pass): a million triangles in seconds.
+and turned to the tightest of a few bounding boxes (principal axes, its largest triangle's
+edges), in world units. Near-linear time in faces (trimesh's face adjacency, one
+connected-components pass): a million triangles in seconds.
 A box's faces are one chart each; a sphere is 6 N² patches.
 """
 
 from __future__ import annotations
 
 import numpy as np
+import trimesh
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
@@ -32,29 +34,17 @@ def normal_cells(normals: np.ndarray, cells: int = NORMAL_CELLS) -> np.ndarray:
     return (face * cells + iu) * cells + iv
 
 
-def face_adjacency(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Pairs (i, j) of faces that share an edge (by vertex index)."""
-    f = len(faces)
-    edges = np.sort(np.stack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], axis=1),
-                    axis=2).reshape(-1, 2)
-    owner = np.repeat(np.arange(f), 3)
-    key = edges[:, 0].astype(np.int64) * (int(faces.max()) + 1 if f else 1) + edges[:, 1]
-    order = np.argsort(key, kind="stable")
-    key, owner = key[order], owner[order]
-    same = np.nonzero(key[1:] == key[:-1])[0]
-    return owner[same], owner[same + 1]
-
-
 def planar_charts(positions: np.ndarray, faces: np.ndarray,
                   cells: int = NORMAL_CELLS) -> tuple[np.ndarray, np.ndarray]:
     """(F,) chart index of each face, and (F, 3, 2) its corners projected on its chart's
-    plane along the chart's principal axes, in world units (each chart's minimum at 0, 0)."""
+    plane, turned to its tightest box (_tight_rotation), in world units (each chart's minimum
+    at 0, 0)."""
     tri = positions[faces]
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     area2 = np.linalg.norm(n, axis=1)
     unit = n / np.maximum(area2, 1e-30)[:, None]
     cell = normal_cells(unit, cells)
-    i, j = face_adjacency(faces)
+    i, j = trimesh.graph.face_adjacency(faces=faces).T
     keep = cell[i] == cell[j]
     f = len(faces)
     graph = coo_matrix((np.ones(int(keep.sum())), (i[keep], j[keep])), shape=(f, f))

@@ -6,10 +6,10 @@ those outside [0, 1], degenerate, or (found by the rasteriser) overlapping are r
 with a warning.
 
 Large scenes: xatlas's chart search grows superlinearly (4.6 s for 20k triangles here, no end in
-sight at 82k), so above `XATLAS_MAX_TRIANGLES` an atlas is made piece by piece (`large_layout`): each mesh
-of up to `XATLAS_MESH_MAX_TRIANGLES` by xatlas on its own (the meshes in parallel processes),
-bigger ones cut into near-planar charts by normal (gi.atlas.charts, linear time), and all the
-pieces shelf-packed into one atlas (gi.atlas.pack).
+sight at 82k), so above `XATLAS_MAX_TRIANGLES` an atlas is made piece by piece
+(`large_layout`): each mesh of up to `XATLAS_MESH_MAX_TRIANGLES` by xatlas on its own (the
+meshes in parallel processes), bigger ones cut into near-planar charts by normal
+(gi.atlas.charts), and all the pieces shelf-packed into one atlas (gi.atlas.pack).
 """
 
 from __future__ import annotations
@@ -127,7 +127,8 @@ def _layout_group(group: list[tuple[int, Mesh]], settings: UVSettings, progress)
     triangles = sum(m.triangle_count for _, m in group)
     if triangles > XATLAS_MAX_TRIANGLES:
         warnings.append(f"{triangles} triangles: past xatlas's practical size "
-                        f"({XATLAS_MAX_TRIANGLES}), planar charts by normal instead")
+                        f"({XATLAS_MAX_TRIANGLES}), unwrapping each mesh on its own instead "
+                        f"(planar charts by normal past {XATLAS_MESH_MAX_TRIANGLES})")
         layout = large_layout(group, settings, progress)
     else:
         layout = xatlas_layout(group, settings)

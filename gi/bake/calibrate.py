@@ -143,11 +143,12 @@ def estimated_error(e: np.ndarray, std: np.ndarray, z: float = Z_NORMAL) -> np.n
 
 def calibration_stage(rt: Runtime, job: BakeJob, bvh: BVH, scene: Scene, plan: Plan,
                       radiosity: np.ndarray | None, var_lights: np.ndarray,
-                      var_gather: np.ndarray, rejected: np.ndarray | None) -> Calibration:
-    """The pilot (gi.bake.calibrate): REPLICATES bakes of a few texels with other seeds, the
-    same counts and the radiosity the last gather read (None: no gather). Depth separation's
-    directions are shared by every texel, so its gather is not replicated (c_gather = 1)."""
-    index = pilot_texels(job.texels, job.seed, rejected)
+                      var_gather: np.ndarray, exclude: np.ndarray | None) -> Calibration:
+    """The pilot (gi.bake.calibrate): REPLICATES bakes of a few texels (none of `exclude`:
+    the rejected ones, and those the sparse gather blends) with other seeds, the same counts
+    and the radiosity the last gather read (None: no gather). Depth separation's directions
+    are shared by every texel, so its gather is not replicated (c_gather = 1)."""
+    index = pilot_texels(job.texels, job.seed, exclude)
     lights, gather = [], []
     for r in range(1, REPLICATES + 1):
         sub = job.subset(index, seed=job.seed + SEED_STRIDE * r)

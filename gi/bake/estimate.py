@@ -69,8 +69,8 @@ def estimate(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan) -> d
     t = time.perf_counter()
     trace(rt, bvh, org, dirs)
     rate = len(pick) / max(time.perf_counter() - t, 1e-9)
-    return {"texels": int(texels), "gathered": int(gathered), "rays": int(direct + gather), "memory_mib":
-            round(memory / 2**20, 1), "rays_per_s": round(rate), "seconds": round(
+    return {"texels": int(texels), "gathered": int(gathered), "rays": int(direct + gather),
+            "memory_mib": round(memory / 2**20, 1), "rays_per_s": round(rate), "seconds": round(
                 (direct + gather) / rate, 2),
             # passes that cast no rays are not in "seconds"
             "not_timed": [name for name, on in (("shadow maps", bool(mapped)),

@@ -64,8 +64,7 @@ def hemisphere_probe(rt: Runtime, bvh, samples, eps: float, rays: int = PROBE_RA
     back[again] += more_back
     inv[again] += more_inv
     count[again] += rays - half
-    with np.errstate(divide="ignore"):
-        harmonic = np.where(inv > 0, count / np.maximum(inv, 1e-30), np.inf).astype(np.float32)
+    harmonic = np.where(inv > 0, count / np.maximum(inv, 1e-30), np.inf).astype(np.float32)
     return back / count, harmonic, int(count.sum())
 
 

@@ -233,9 +233,7 @@ def collapse_wide(binary: np.ndarray, corners: np.ndarray) -> np.ndarray:
             inner = (child != EMPTY) & ((child & LEAF_BIT) == 0)
             if not inner.any():
                 break
-            d = np.maximum(hi - lo, 0)
-            area = np.where(inner, d[..., 0] * d[..., 1] + d[..., 1] * d[..., 2]
-                            + d[..., 2] * d[..., 0], -1.0)
+            area = np.where(inner, _surface_area(lo, hi), -1.0)
             pick = np.argmax(area, axis=1)
             go = inner[rows, pick]
             r, q = rows[go], pick[go]
