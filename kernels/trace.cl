@@ -19,11 +19,25 @@
 
 #define LEAF_BIT 0x80000000u
 
-// any() of an int8 mask as an OR of its lanes: PoCL's any() measured 6-7% slower on the whole
-// trace (its lanes are tested one by one).
+// This PoCL build leaves OpenCL's builtins (fmin, isless, shuffle, vstore8, ...) as
+// out-of-line calls, and every call spills the live ymm registers around it: the disassembly
+// of a node visit was mostly calls and spills. The traversal therefore uses operators and
+// unions, which compile to single instructions with any OpenCL compiler. VMIN and VMAX agree
+// with fmin and fmax where no argument is NaN (none is here: boxes and 1/d are finite or inf,
+// never inf - inf).
+#define VMIN(a, b) ((a) < (b) ? (a) : (b))
+#define VMAX(a, b) ((a) > (b) ? (a) : (b))
+
+typedef union { float8 v; float s[8]; } Float8Lanes;
+typedef union { int8 v; int s[8]; } Int8Lanes;
+typedef union { uint8 v; uint s[8]; } Uint8Lanes;
+
+// any() of an int8 mask, as an OR of its halves.
 inline int any8(int8 m)
 {
-    return ((m.s0 | m.s1 | m.s2 | m.s3) | (m.s4 | m.s5 | m.s6 | m.s7)) < 0;
+    const int4 q = m.lo | m.hi;
+    const int2 h = q.lo | q.hi;
+    return (h.x | h.y) < 0;
 }
 #define TRACE_INF 3.0e38f
 
@@ -136,10 +150,16 @@ typedef struct {
 // --- traversal ----------------------------------------------------------------------------
 
 typedef struct {
-    float3 org, inv_dir, org_inv; // org_inv = org * inv_dir, for one fma per slab
-    uint4 perm;                   // (kx, ky, kz, 3): the axes in the sheared frame
+    float3 org, inv_dir, org_inv; // org_inv = org * inv_dir, for one multiply-subtract a slab
+    uint kx, ky, kz;              // the axes in the sheared frame
     float sx, sy, sz;
 } Ray;
+
+// Component k (0, 1, 2) of v.
+inline float axis3(float3 v, uint k)
+{
+    return k == 0u ? v.x : (k == 1u ? v.y : v.z);
+}
 
 // Component k (0, 1, 2) of eight vectors given by their x, y and z.
 inline float8 axis8(float8 x, float8 y, float8 z, uint k)
@@ -147,29 +167,33 @@ inline float8 axis8(float8 x, float8 y, float8 z, uint k)
     return k == 0u ? x : (k == 1u ? y : z);
 }
 
+// 1 / d, with a zero component made +-1e-20 (its sign kept) rather than +-0: with 1/0 = inf
+// the slab test's lo * inv - org * inv would make inf - inf = NaN and lose axis-aligned rays.
+inline float safe_inverse(float d)
+{
+    const float tiny = as_float((as_uint(d) & 0x80000000u) | as_uint(1e-20f));
+    return 1.0f / ((d > 1e-20f || d < -1e-20f) ? d : tiny);
+}
+
 inline Ray make_ray(float3 org, float3 dir)
 {
     Ray r;
     r.org = org;
-    // Zero components become +-1e-20, not +-0: with 1/0 = inf the fma form of the slab test
-    // (lo * inv - org * inv) makes inf - inf = NaN and loses axis-aligned rays.
-    const float3 safe = select(copysign((float3)(1e-20f), dir), dir, fabs(dir) > (float3)(1e-20f));
-    r.inv_dir = (float3)(1.0f) / safe;
+    r.inv_dir = (float3)(safe_inverse(dir.x), safe_inverse(dir.y), safe_inverse(dir.z));
     r.org_inv = org * r.inv_dir;
-    const float3 ad = fabs(dir);
-    const uint kz = (ad.x > ad.y) ? (ad.x > ad.z ? 0u : 2u) : (ad.y > ad.z ? 1u : 2u);
-    uint kx = (kz + 1u) % 3u, ky = (kx + 1u) % 3u;
-    const float4 d4 = (float4)(dir, 0.0f);
-    if (shuffle(d4, (uint4)(kz)).x < 0.0f) { // keep the winding: swap kx and ky
-        const uint t = kx;
-        kx = ky;
-        ky = t;
+    const float3 ad = as_float3(as_uint3(dir) & (uint3)(0x7FFFFFFFu)); // |dir|
+    r.kz = (ad.x > ad.y) ? (ad.x > ad.z ? 0u : 2u) : (ad.y > ad.z ? 1u : 2u);
+    r.kx = r.kz == 2u ? 0u : r.kz + 1u;
+    r.ky = r.kx == 2u ? 0u : r.kx + 1u;
+    const float dz = axis3(dir, r.kz);
+    if (dz < 0.0f) { // keep the winding: swap kx and ky
+        const uint t = r.kx;
+        r.kx = r.ky;
+        r.ky = t;
     }
-    r.perm = (uint4)(kx, ky, kz, 3u);
-    const float4 pd = shuffle(d4, r.perm);
-    r.sx = pd.x / pd.z;
-    r.sy = pd.y / pd.z;
-    r.sz = 1.0f / pd.z;
+    r.sx = axis3(dir, r.kx) / dz;
+    r.sy = axis3(dir, r.ky) / dz;
+    r.sz = 1.0f / dz;
     return r;
 }
 
@@ -177,12 +201,11 @@ inline Ray make_ray(float3 org, float3 dir)
 inline float intersect_triangle(const Ray *r, float3 v0, float3 v1, float3 v2, float t_min,
                                 float t_max, float *bu, float *bv)
 {
-    const float4 a = shuffle((float4)(v0 - r->org, 0.0f), r->perm);
-    const float4 b = shuffle((float4)(v1 - r->org, 0.0f), r->perm);
-    const float4 c = shuffle((float4)(v2 - r->org, 0.0f), r->perm);
-    const float ax = a.x - r->sx * a.z, ay = a.y - r->sy * a.z;
-    const float bx = b.x - r->sx * b.z, by = b.y - r->sy * b.z;
-    const float cx = c.x - r->sx * c.z, cy = c.y - r->sy * c.z;
+    const float3 pa = v0 - r->org, pb = v1 - r->org, pc = v2 - r->org;
+    const float az = axis3(pa, r->kz), bz = axis3(pb, r->kz), cz = axis3(pc, r->kz);
+    const float ax = axis3(pa, r->kx) - r->sx * az, ay = axis3(pa, r->ky) - r->sy * az;
+    const float bx = axis3(pb, r->kx) - r->sx * bz, by = axis3(pb, r->ky) - r->sy * bz;
+    const float cx = axis3(pc, r->kx) - r->sx * cz, cy = axis3(pc, r->ky) - r->sy * cz;
     const float u = cx * by - cy * bx;
     const float v = ax * cy - ay * cx;
     const float w = bx * ay - by * ax;
@@ -191,7 +214,7 @@ inline float intersect_triangle(const Ray *r, float3 v0, float3 v1, float3 v2, f
     const float det = u + v + w;
     if (det == 0.0f)
         return -1.0f;
-    const float t = (u * a.z + v * b.z + w * c.z) * r->sz / det;
+    const float t = (u * az + v * bz + w * cz) * r->sz / det;
     if (!(t > t_min && t < t_max))
         return -1.0f;
     *bu = v / det;
@@ -213,48 +236,42 @@ inline void intersect_block(const Ray *r, __global const float8 *blk, int8 live,
                             uint8 child, float t_min, Hit *hit)
 {
     const float8 ox = (float8)(r->org.x), oy = (float8)(r->org.y), oz = (float8)(r->org.z);
-    const uint kx = r->perm.x, ky = r->perm.y, kz = r->perm.z;
     float8 ex[3], ey[3], ez[3];
     for (int k = 0; k < 3; ++k) {
         const float8 px = blk[3 * k] - ox, py = blk[3 * k + 1] - oy, pz = blk[3 * k + 2] - oz;
-        ez[k] = axis8(px, py, pz, kz);
-        ex[k] = axis8(px, py, pz, kx) - r->sx * ez[k];
-        ey[k] = axis8(px, py, pz, ky) - r->sy * ez[k];
+        ez[k] = axis8(px, py, pz, r->kz);
+        ex[k] = axis8(px, py, pz, r->kx) - r->sx * ez[k];
+        ey[k] = axis8(px, py, pz, r->ky) - r->sy * ez[k];
     }
     const float8 u = ex[2] * ey[1] - ey[2] * ex[1];
     const float8 v = ex[0] * ey[2] - ey[0] * ex[2];
     const float8 w = ex[1] * ey[0] - ey[1] * ex[0];
     const float8 zero = (float8)(0.0f);
-    const int8 mixed = (isless(u, zero) | isless(v, zero) | isless(w, zero)) &
-                       (isgreater(u, zero) | isgreater(v, zero) | isgreater(w, zero));
-    const float8 det = u + v + w;
-    const float8 t = (u * ez[0] + v * ez[1] + w * ez[2]) * r->sz / det;
-    const int8 ok = live & ~mixed & isnotequal(det, zero) & isgreater(t, (float8)(t_min)) &
-                    isless(t, (float8)(hit->t));
-    if (!any8(ok))
+    const int8 mixed = ((u < zero) | (v < zero) | (w < zero)) & ((u > zero) | (v > zero) | (w > zero));
+    Float8Lanes det, t, vs, ws;
+    det.v = u + v + w;
+    t.v = (u * ez[0] + v * ez[1] + w * ez[2]) * r->sz / det.v;
+    Int8Lanes ok;
+    ok.v = live & ~mixed & (det.v != zero) & (t.v > (float8)(t_min)) & (t.v < (float8)(hit->t));
+    if (!any8(ok.v))
         return;
-    float ts[8], dets[8], vs[8], ws[8];
-    int oks[8];
-    uint cs[8];
-    vstore8(t, 0, ts);
-    vstore8(det, 0, dets);
-    vstore8(v, 0, vs);
-    vstore8(w, 0, ws);
-    vstore8(ok, 0, oks);
-    vstore8(child, 0, cs);
     int best = -1;
     float best_t = hit->t;
     for (int q = 0; q < 8; ++q)
-        if (oks[q] && ts[q] < best_t) {
+        if (ok.s[q] && t.s[q] < best_t) {
             best = q;
-            best_t = ts[q];
+            best_t = t.s[q];
         }
     if (best < 0)
         return;
+    Uint8Lanes c;
+    c.v = child;
+    vs.v = v;
+    ws.v = w;
     hit->t = best_t;
-    hit->tri = (int)(cs[best] & ~LEAF_BIT);
-    hit->u = vs[best] / dets[best];
-    hit->v = ws[best] / dets[best];
+    hit->tri = (int)(c.s[best] & ~LEAF_BIT);
+    hit->u = vs.s[best] / det.s[best];
+    hit->v = ws.s[best] / det.s[best];
 }
 
 #define TRACE_STACK 96
@@ -297,47 +314,44 @@ inline Hit trace_ray(__global const WideNode *nodes, __global const float4 *tris
         const float8 ax = node->lo_x * ix - ox, bx = node->hi_x * ix - ox;
         const float8 ay = node->lo_y * iy - oy, by = node->hi_y * iy - oy;
         const float8 az = node->lo_z * iz - oz, bz = node->hi_z * iz - oz;
-        const float8 enter = fmax(fmax(fmin(ax, bx), fmin(ay, by)), fmax(fmin(az, bz), (float8)(0.0f)));
-        const float8 leave = fmin(fmin(fmax(ax, bx), fmax(ay, by)),
-                                  fmin(fmax(az, bz), (float8)(hit.t)));
-        const int8 ok = isless(enter, leave * 1.00000024f) | isequal(enter, leave * 1.00000024f);
-        const uint8 child = node->child;
+        Float8Lanes enter;
+        enter.v = VMAX(VMAX(VMIN(ax, bx), VMIN(ay, by)), VMAX(VMIN(az, bz), (float8)(0.0f)));
+        const float8 leave = VMIN(VMIN(VMAX(ax, bx), VMAX(ay, by)),
+                                  VMIN(VMAX(az, bz), (float8)(hit.t)));
+        const int8 ok = enter.v <= leave * 1.00000024f;
+        Uint8Lanes child;
+        child.v = node->child;
         // an empty slot's inverted box passes the slab test (-inf..inf on every axis)
-        const int8 full = child != (uint8)(WIDE_EMPTY);
-        const int8 leaf = ((child & (uint8)(LEAF_BIT)) != (uint8)(0u)) & full;
+        const int8 full = child.v != (uint8)(WIDE_EMPTY);
+        const int8 leaf = ((child.v & (uint8)(LEAF_BIT)) != (uint8)(0u)) & full;
         // the leaves at once, eight triangles in one test
         if (any8(ok & leaf)) {
-            intersect_block(&r, (__global const float8 *)nodes + node->block, ok & leaf, child,
-                            t_min, &hit);
+            intersect_block(&r, (__global const float8 *)nodes + node->block, ok & leaf,
+                            child.v, t_min, &hit);
             if (any_hit && hit.tri >= 0)
                 return hit;
         }
         // queue inner children, the nearest last (popped first)
-        const int8 go = ok & full & ~leaf;
-        if (!any8(go)) {
+        Int8Lanes go;
+        go.v = ok & full & ~leaf;
+        if (!any8(go.v)) {
             if (top == 0)
                 break;
             current = stack[--top];
             continue;
         }
-        float e[8];
-        uint c[8];
-        int k[8];
-        vstore8(enter, 0, e);
-        vstore8(child, 0, c);
-        vstore8(go, 0, k);
         uint next = WIDE_EMPTY;
         float next_t = TRACE_INF;
         for (int q = 0; q < 8; ++q) {
-            if (!k[q])
+            if (!go.s[q])
                 continue;
-            if (e[q] < next_t) {
+            if (enter.s[q] < next_t) {
                 if (next != WIDE_EMPTY && top < TRACE_STACK)
                     stack[top++] = next;
-                next = c[q];
-                next_t = e[q];
+                next = child.s[q];
+                next_t = enter.s[q];
             } else if (top < TRACE_STACK) {
-                stack[top++] = c[q];
+                stack[top++] = child.s[q];
             }
         }
         current = next;
