@@ -1,12 +1,6 @@
-// Ray casting (paper §6.3, by rays instead of depth peeling): an LBVH built on the device and
-// its traversal, with a watertight ray-triangle test. Host twin: gi/trace.py.
-//
-// Build (Karras 2012, "Maximizing parallelism in the construction of BVHs"): triangles sorted by
-// the 30-bit Morton code of their centroid (the host sorts); bvh_internal makes internal node i
-// of the n-1 from the codes alone (a work-item each); bvh_bounds walks up from each leaf and the
-// second child to arrive at a node writes its box (atomic counters), so the build is O(n) work
-// in parallel. Node i stores the boxes of both children; the host then collapses the binary
-// tree into 8-wide nodes for traversal (WideNode below).
+// Ray casting (paper §6.3, by rays instead of depth peeling): traversal of the 8-wide BVH
+// that gi/trace/bvh.py builds (kernels/bvh.cl) and collapses, with a watertight ray-triangle
+// test. Host twin: gi/trace/bvh.py.
 //
 // Intersection: Woop, Benthin and Wald 2013, "Watertight ray/triangle intersection": the ray is
 // sheared so it runs along +z and edge functions are evaluated in that frame; an edge shared by
@@ -41,95 +35,7 @@ inline int any8(int8 m)
 }
 #define TRACE_INF 3.0e38f
 
-typedef struct {
-    float lo_l[3], hi_l[3], lo_r[3], hi_r[3];
-    uint left, right; // child index, LEAF_BIT set for a leaf (then: a sorted triangle index)
-    uint pad[2];
-} BVHNode;
-
-// --- build --------------------------------------------------------------------------------
-
-inline int bvh_delta(__global const uint *codes, int n, int i, int j)
-{
-    if (j < 0 || j >= n)
-        return -1;
-    const uint a = codes[i], b = codes[j];
-    return a != b ? (int)clz(a ^ b) : 32 + (int)clz((uint)i ^ (uint)j);
-}
-
-__kernel void bvh_internal(__global const uint *codes, const int n, __global BVHNode *nodes,
-                           __global uint *parent /* n-1 internal, then n leaves */)
-{
-    const int i = get_global_id(0);
-    if (i >= n - 1)
-        return;
-    const int d = (bvh_delta(codes, n, i, i + 1) - bvh_delta(codes, n, i, i - 1)) >= 0 ? 1 : -1;
-    const int delta_min = bvh_delta(codes, n, i, i - d);
-    int l_max = 2;
-    while (bvh_delta(codes, n, i, i + l_max * d) > delta_min)
-        l_max *= 2;
-    int l = 0;
-    for (int t = l_max / 2; t >= 1; t /= 2)
-        if (bvh_delta(codes, n, i, i + (l + t) * d) > delta_min)
-            l += t;
-    const int j = i + l * d;
-    const int delta_node = bvh_delta(codes, n, i, j);
-    int s = 0;
-    for (int t = (l + 1) / 2;; t = (t + 1) / 2) {
-        if (bvh_delta(codes, n, i, i + (s + t) * d) > delta_node)
-            s += t;
-        if (t == 1)
-            break;
-    }
-    const int gamma = i + s * d + min(d, 0);
-    const int lo = min(i, j), hi = max(i, j);
-    const uint left = (lo == gamma) ? (LEAF_BIT | (uint)gamma) : (uint)gamma;
-    const uint right = (hi == gamma + 1) ? (LEAF_BIT | (uint)(gamma + 1)) : (uint)(gamma + 1);
-    nodes[i].left = left;
-    nodes[i].right = right;
-    parent[(left & LEAF_BIT) ? (n - 1) + (left & ~LEAF_BIT) : left] = (uint)i;
-    parent[(right & LEAF_BIT) ? (n - 1) + (right & ~LEAF_BIT) : right] = (uint)i;
-}
-
-inline void write_box(__global BVHNode *node, int right_side, float3 lo, float3 hi)
-{
-    __global float *l = right_side ? node->lo_r : node->lo_l;
-    __global float *h = right_side ? node->hi_r : node->hi_l;
-    l[0] = lo.x, l[1] = lo.y, l[2] = lo.z;
-    h[0] = hi.x, h[1] = hi.y, h[2] = hi.z;
-}
-
-// tris: sorted triangles, 3 float4 corners each (w unused).
-__kernel void bvh_bounds(__global const float4 *tris, const int n, __global BVHNode *nodes,
-                         __global const uint *parent, volatile __global int *visits)
-{
-    const int leaf = get_global_id(0);
-    if (leaf >= n)
-        return;
-    const float4 a = tris[3 * leaf], b = tris[3 * leaf + 1], c = tris[3 * leaf + 2];
-    float3 lo = fmin(a.xyz, fmin(b.xyz, c.xyz)), hi = fmax(a.xyz, fmax(b.xyz, c.xyz));
-    uint child = LEAF_BIT | (uint)leaf;
-    if (n == 1)
-        return;
-    uint node = parent[(n - 1) + leaf];
-    for (;;) {
-        __global BVHNode *p = &nodes[node];
-        write_box(p, p->right == child, lo, hi);
-        mem_fence(CLK_GLOBAL_MEM_FENCE);
-        if (atomic_inc(&visits[node]) == 0)
-            return; // the sibling's box is not there yet: its work-item carries on
-        mem_fence(CLK_GLOBAL_MEM_FENCE);
-        const volatile __global float *q = (const volatile __global float *)p;
-        lo = fmin((float3)(q[0], q[1], q[2]), (float3)(q[6], q[7], q[8]));
-        hi = fmax((float3)(q[3], q[4], q[5]), (float3)(q[9], q[10], q[11]));
-        if (node == 0)
-            return;
-        child = node;
-        node = parent[node];
-    }
-}
-
-// --- 8-wide nodes for traversal -----------------------------------------------------------
+// --- 8-wide nodes ---------------------------------------------------------------------------
 // The host collapses the binary tree (gi/trace/bvh.py): each node holds up to eight children
 // (the greedy collapse: the largest inner child opened while a slot is free), with their boxes
 // in SoA float8s so one visit tests eight boxes with vector arithmetic (PoCL does not vectorise
@@ -141,7 +47,7 @@ __kernel void bvh_bounds(__global const float4 *tris, const int n, __global BVHN
 
 typedef struct {
     float8 lo_x, lo_y, lo_z, hi_x, hi_y, hi_z;
-    uint8 child;  // LEAF_BIT | sorted triangle, a node index, or WIDE_EMPTY
+    uint8 child;  // LEAF_BIT | the tree's triangle index, a node index, or WIDE_EMPTY
     uint block;   // float8 offset in this buffer of the leaf children's corner block, or
                   // WIDE_EMPTY; the block is 9 float8, corner k's axis a at 3k + a, a lane a slot
     uint pad[7];

@@ -3,7 +3,8 @@
 512^2, every texel gathered and sparse: time per pass, the gather's Mrays/s, and embree
 (embreex) tracing the same rays in the same run (a sample of the gather's rays, made by the
 bake's own kernel); the Cornell box's fast bake against its converged one, and Blender Cycles
-(where `blender` is installed) on the same atlas at the same error.
+(where `blender` is installed) on the same atlas at the same error; the same rays at a million
+triangles (bench_atlas.py's city).
 
     .venv/bin/python scripts/bench_bake.py --write docs/bench-bake.md
 """
@@ -29,10 +30,11 @@ from gi.scene.builtin import load_builtin  # noqa: E402
 from gi.trace.bvh import build_bvh  # noqa: E402
 
 
-def gather_rays(rt, result, count: int):
-    """`count` of the bake's own gather rays, from texels spread over the atlas."""
+def gather_rays(rt, result, count: int, directions: int | None = None):
+    """`count` of the gather rays of the bake's texels (spread over the atlas), `directions`
+    of them a texel (the bake's own count by default)."""
     s = result.samples
-    n_dirs = result.settings.directions
+    n_dirs = directions or result.settings.directions
     texels = max(1, min(count // n_dirs, len(s.texel)))
     stride = len(s.texel) // texels
     prg = get_program(rt, "gather.cl")
@@ -87,7 +89,8 @@ def embree_all_cores(tris: np.ndarray, org: np.ndarray, dirs: np.ndarray,
     return len(org) / seconds / 1e6
 
 
-def ratio_to_embree(rt, result, count: int) -> tuple[float, float, float]:
+def ratio_to_embree(rt, result, count: int,
+                    directions: int | None = None) -> tuple[float, float, float]:
     """(gi Mrays/s, embree Mrays/s on one core, embree on all cores) on the same rays, each
     kernel-only / call-only."""
     import embreex.rtcore_scene as rtcs
@@ -96,7 +99,7 @@ def ratio_to_embree(rt, result, count: int) -> tuple[float, float, float]:
     from gi.atlas.raster import triangle_arrays
 
     tris, _, _ = triangle_arrays(result.scene, result.atlas.layout)
-    org, dirs, org_buf, dir_buf = gather_rays(rt, result, count)
+    org, dirs, org_buf, dir_buf = gather_rays(rt, result, count, directions)
     bvh = build_bvh(rt, tris)
     n = len(org)
     prg = get_program(rt, "trace.cl")
@@ -144,6 +147,19 @@ def run(resolutions, directions: int, bounces: int, sample_rays: int):
                   f"{row['em_mr']:.2f} (one core), {row['em_all']:.2f} (all cores)",
                   file=sys.stderr)
     return rt, rows
+
+
+def big_scene(rt, sample_rays: int, directions: int) -> dict:
+    """The same-rays comparison at a million triangles: bench_atlas.py's city (1.1 M triangles
+    in 252 meshes) on a 1024² atlas, `directions` gather rays a texel."""
+    from bench_atlas import city_scene
+
+    scene = city_scene()
+    # a quick bake for the texels' samples: the rays compared are made from them
+    result = bake(rt, scene, BakeSettings(resolution=1024, directions=16, bounces=1))
+    gi_mr, em_mr, em_all = ratio_to_embree(rt, result, sample_rays, directions)
+    return dict(triangles=sum(len(m.faces) for m in scene.meshes), gi_mr=gi_mr, em_mr=em_mr,
+                em_all=em_all)
 
 
 def target_bake(rt, reference_directions: int) -> dict:
@@ -244,7 +260,8 @@ def bvh_build_time(rt, subdivisions: int = 8) -> tuple[int, float]:
 
 
 def report(rt, rows, command: str, directions: int, bounces: int,
-           build: tuple[int, float], target: dict | None, cycles: dict | None) -> str:
+           build: tuple[int, float], big: dict | None, target: dict | None,
+           cycles: dict | None) -> str:
     lines = [
         "# Benchmark: the GI bake",
         "",
@@ -274,6 +291,12 @@ def report(rt, rows, command: str, directions: int, bounces: int,
             f"{s['trace_s']:.2f} | {s['bounces_s']:.2f} | {r['gi_mr']:.2f} | {r['em_mr']:.2f} | "
             f"{r['em_all']:.2f} | {r['gi_mr'] / r['em_all']:.2f} | {r['em_whole']:.2f} | "
             f"{s['total'] / r['em_whole']:.2f} |")
+    if big:
+        lines += ["", f"A million triangles: bench_atlas.py's city ({big['triangles']:,} "
+                  f"triangles in 252 meshes, a 1024² atlas), {directions} gather rays a texel, "
+                  f"the same rays: gi {big['gi_mr']:.2f} Mrays/s, embree {big['em_mr']:.2f} on "
+                  f"one core and {big['em_all']:.2f} on all cores: **gi / embree all cores = "
+                  f"{big['gi_mr'] / big['em_all']:.2f}** (target >= 0.7)."]
     if target:
         lines += ["", f"builtin:cornell 512², 64 directions, 16 light samples, sparse gather "
                   f"(auto), bounces to auto: **{target['seconds']:.2f} s**, mean texel error "
@@ -299,8 +322,8 @@ def report(rt, rows, command: str, directions: int, bounces: int,
                   f"Cycles would take {cycles['cycles_at_gi_error']:.1f} s for that error (its "
                   "nearest point, error ~ 1/sqrt(samples)): **gi / Cycles = "
                   f"{cycles['gi_seconds'] / cycles['cycles_at_gi_error']:.3f}** (target <= 0.1)."]
-    lines += ["", f"BVH build of a {build[0]:,}-triangle icosphere: {build[1]:.2f} s (Morton codes "
-              "and sort on the host, tree and boxes on the device, 8-wide collapse)."]
+    lines += ["", f"BVH build of a {build[0]:,}-triangle icosphere: {build[1]:.2f} s (binned SAH "
+              "on the device, a level of the tree a launch; 8-wide collapse on the host)."]
     return "\n".join(lines) + "\n"
 
 
@@ -312,18 +335,21 @@ def main() -> None:
     p.add_argument("--sample-rays", type=int, default=2_000_000)
     p.add_argument("--reference-directions", type=int, default=1024,
                    help="the Cornell target's reference bake (0: no target row)")
+    p.add_argument("--no-city", action="store_true",
+                   help="leave out the million-triangle same-rays row (bench_atlas.py's city)")
     p.add_argument("--no-cycles", action="store_true",
                    help="leave out Blender Cycles' baseline (run where `blender` is installed)")
     p.add_argument("--write")
     args = p.parse_args()
     res = [int(r) for r in args.resolutions.split(",")]
     rt, rows = run(res, args.directions, args.bounces, args.sample_rays)
+    big = None if args.no_city else big_scene(rt, args.sample_rays, args.directions)
     target = target_bake(rt, args.reference_directions) if args.reference_directions else None
     cycles = None
     if target and not args.no_cycles:
         cycles = cycles_baseline(rt, *target["results"], target["seconds"])
     text = report(rt, rows, command_line("bench_bake.py", sys.argv[1:]), args.directions,
-                  args.bounces, bvh_build_time(rt), target, cycles)
+                  args.bounces, bvh_build_time(rt), big, target, cycles)
     publish(text, args.write)
 
 

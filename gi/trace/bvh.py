@@ -1,7 +1,7 @@
-"""Ray casting on the device (kernels/trace.cl): LBVH build and traversal.
+"""Ray casting on the device: the BVH's build (kernels/bvh.cl) and traversal (kernels/trace.cl).
 
-The host computes the Morton codes of the triangle centroids and sorts them (numpy); the
-device builds the tree (Karras 2012) and its boxes in parallel. `trace` casts one ray per
+The device splits the nodes of one level of a binary binned-SAH tree a launch; the host
+numbers the children and collapses the tree into 8-wide nodes. `trace` casts one ray per
 work-item and returns hits in the caller's triangle numbering.
 """
 
@@ -17,11 +17,13 @@ from gi.core.errors import GiError
 from gi.core.runtime import (Runtime, check_allocation, device_buffer, get_program, spread,
                              to_device)
 
-NODE_BYTES = 64  # 12 floats (two child boxes) + 2 child indices + 2 pad: kernels/trace.cl
+ELEM_BYTES = 32  # a triangle's box and index while the tree is built: kernels/bvh.cl
 WIDTH = 8  # children per traversal node: kernels/trace.cl's WideNode
 WIDE_WORDS = 8 * WIDTH  # 6 float8 (the children's boxes, SoA) + uint8 children + block + pad
 LEAF_BIT = np.uint32(0x80000000)
 EMPTY = np.uint32(0xFFFFFFFF)
+# a binary node as the host assembles it: the boxes of both children and their indices
+# (LEAF_BIT | triangle for a leaf)
 _NODE = np.dtype([("lo_l", "<f4", 3), ("hi_l", "<f4", 3), ("lo_r", "<f4", 3),
                   ("hi_r", "<f4", 3), ("left", "<u4"), ("right", "<u4"), ("pad", "<u4", 2)])
 
@@ -29,8 +31,8 @@ _NODE = np.dtype([("lo_l", "<f4", 3), ("hi_l", "<f4", 3), ("lo_r", "<f4", 3),
 @dataclass
 class BVH:
     nodes: cl.Buffer
-    tris: cl.Buffer  # sorted triangles, 3 float4 corners each
-    order: np.ndarray  # order[sorted index] = the caller's triangle index
+    tris: cl.Buffer  # triangles, 3 float4 corners each
+    order: np.ndarray  # order[the tree's triangle index] = the caller's triangle index
     count: int
     seconds: float  # build time
 
@@ -43,7 +45,7 @@ class BVHArrays:
     """A built BVH on the host, to ship to another process or machine."""
 
     nodes: np.ndarray  # the raw traversal buffer (bytes as uint8)
-    tris: np.ndarray  # (n, 3, 4) float32 sorted triangle corners
+    tris: np.ndarray  # (n, 3, 4) float32 triangle corners, as the tree numbers them
     order: np.ndarray
     count: int
 
@@ -62,30 +64,9 @@ def bvh_to_device(rt: Runtime, arrays: BVHArrays) -> BVH:
                arrays.count, 0.0)
 
 
-def _expand_bits(v: np.ndarray) -> np.ndarray:
-    """Spread the low 10 bits of v so that two zero bits follow each (Morton interleave)."""
-    v = v.astype(np.uint32)
-    v = (v * np.uint32(0x00010001)) & np.uint32(0xFF0000FF)
-    v = (v * np.uint32(0x00000101)) & np.uint32(0x0F00F00F)
-    v = (v * np.uint32(0x00000011)) & np.uint32(0xC30C30C3)
-    v = (v * np.uint32(0x00000005)) & np.uint32(0x49249249)
-    return v
-
-
-def morton_codes(centroids: np.ndarray) -> np.ndarray:
-    lo, hi = centroids.min(axis=0), centroids.max(axis=0)
-    span = np.where(hi > lo, hi - lo, 1.0)
-    q = np.clip(((centroids - lo) / span * 1023.0).astype(np.int64), 0, 1023)
-    return (_expand_bits(q[:, 0]) << np.uint32(2)) | (_expand_bits(q[:, 1]) << np.uint32(1)) \
-        | _expand_bits(q[:, 2])
-
-
-SAH_MAX_TRIANGLES = 12_000  # up to here a binned-SAH tree on the host; past it the LBVH
-
-
 def build_bvh(rt: Runtime, triangles: np.ndarray) -> BVH:
-    """BVH over (F, 3, 3) world-space triangles: binned SAH for small scenes (a better tree,
-    ~0.5 s for 5k triangles in numpy), the device LBVH for large ones (1 M in ~1 s)."""
+    """BVH over (F, 3, 3) world-space triangles: a binned-SAH binary tree built on the device
+    (kernels/bvh.cl), collapsed into 8-wide nodes on the host."""
     t0 = time.perf_counter()
     tris = np.asarray(triangles, np.float64).reshape(-1, 3, 3)
     n = len(tris)
@@ -93,115 +74,65 @@ def build_bvh(rt: Runtime, triangles: np.ndarray) -> BVH:
         raise GiError("nothing to trace: the scene has no static triangles")
     if not np.all(np.isfinite(tris)):
         raise GiError("triangle corners must be finite to build the ray-casting BVH")
-    check_allocation(rt, max(n - 1, 1) * NODE_BYTES + n * 48, "the triangle count")
-    if 1 < n <= SAH_MAX_TRIANGLES:
-        left, right, box = sah_binary(tris)
-        binary = np.zeros(n - 1, _NODE)
-        binary["lo_l"], binary["hi_l"] = box[:, 0], box[:, 1]
-        binary["lo_r"], binary["hi_r"] = box[:, 2], box[:, 3]
-        binary["left"], binary["right"] = left, right
-        corners = np.zeros((n, 3, 4), np.float32)
-        corners[..., :3] = tris
-        nodes = to_device(rt, collapse_wide(binary, tris.astype(np.float32)))
-        rt.queue.finish()
-        return BVH(nodes, to_device(rt, corners), np.arange(n), n, time.perf_counter() - t0)
-    codes = morton_codes(tris.mean(axis=1))
-    order = np.argsort(codes, kind="stable")
-    codes = np.ascontiguousarray(codes[order], np.uint32)
-    sorted_tris = np.zeros((n, 3, 4), np.float32)
-    sorted_tris[..., :3] = tris[order]
-    prg = get_program(rt, "trace.cl")
+    check_allocation(rt, n * (ELEM_BYTES + 48), "the triangle count")
+    corners = tris.astype(np.float32)
+    padded = np.zeros((n, 3, 4), np.float32)
+    padded[..., :3] = corners
+    if n == 1:
+        nodes = to_device(rt, np.zeros(WIDE_WORDS, np.float32))  # unused: one triangle is tested alone
+    else:
+        nodes = to_device(rt, collapse_wide(sah_binary(rt, corners), corners))
+    rt.queue.finish()
+    return BVH(nodes, to_device(rt, padded), np.arange(n), n, time.perf_counter() - t0)
+
+
+def sah_binary(rt: Runtime, corners: np.ndarray) -> np.ndarray:
+    """The binary binned-SAH tree over (n >= 2, 3, 3) float32 triangles, one triangle a leaf,
+    as `_NODE` records (node 0 the root). The device splits every node of a level at once
+    (kernels/bvh.cl's sah_split); the host numbers the inner children: nodes in level order."""
+    n = len(corners)
+    elems = np.zeros((n, 8), np.float32)
+    elems[:, :3] = corners.min(axis=1)
+    elems[:, 3] = np.arange(n, dtype=np.uint32).view(np.float32)
+    elems[:, 4:7] = corners.max(axis=1)
+    prg = get_program(rt, "bvh.cl")
     q = rt.queue
-    nodes = device_buffer(rt, max(n - 1, 1) * NODE_BYTES)
-    tri_buf = to_device(rt, sorted_tris)
-    if n > 1:
-        parent = device_buffer(rt, 4 * (2 * n - 1))
-        visits = device_buffer(rt, 4 * (n - 1))
-        cl.enqueue_fill_buffer(q, visits, np.int32(0), 0, 4 * (n - 1))
-        code_buf = to_device(rt, codes)
-        prg.bvh_internal(q, (n - 1,), None, code_buf, np.int32(n), nodes, parent)
-        prg.bvh_bounds(q, (n,), None, tri_buf, np.int32(n), nodes, parent, visits)
-        binary = np.empty(n - 1, _NODE)
-        cl.enqueue_copy(q, binary, nodes)
-        nodes = to_device(rt, collapse_wide(binary, sorted_tris[..., :3]))
-    q.finish()
-    return BVH(nodes, tri_buf, order, n, time.perf_counter() - t0)
+    elem_buf = to_device(rt, elems)
+    binary = np.zeros(n - 1, _NODE)
+    segs = np.array([[0, n]], np.uint32)  # (begin, end) of this level's nodes
+    ids = np.array([0], np.int64)
+    next_id = 1
+    while len(segs):
+        m = len(segs)
+        box_buf, split_buf = device_buffer(rt, 48 * m), device_buffer(rt, 16 * m)
+        prg.sah_split(q, *spread(m), elem_buf, to_device(rt, segs), np.uint32(m), box_buf,
+                      split_buf)
+        box = np.empty((m, 4, 3), np.float32)
+        split = np.empty((m, 4), np.uint32)
+        cl.enqueue_copy(q, box, box_buf)
+        cl.enqueue_copy(q, split, split_buf)
+        node = binary[ids]
+        node["lo_l"], node["hi_l"], node["lo_r"], node["hi_r"] = box.transpose(1, 0, 2)
+        sides = (np.stack([segs[:, 0], split[:, 0]], 1), np.stack([split[:, 0], segs[:, 1]], 1))
+        next_segs, next_ids = [], []
+        for field, side, tri in (("left", sides[0], split[:, 1]), ("right", sides[1], split[:, 2])):
+            inner = side[:, 1] - side[:, 0] > 1
+            child = LEAF_BIT | tri
+            new = next_id + np.arange(int(inner.sum()))
+            child[inner] = new
+            next_id += len(new)
+            node[field] = child
+            next_segs.append(side[inner])
+            next_ids.append(new)
+        binary[ids] = node
+        segs = np.ascontiguousarray(np.concatenate(next_segs), np.uint32)
+        ids = np.concatenate(next_ids)
+    return binary
 
 
 def _surface_area(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     d = np.maximum(hi - lo, 0)
     return d[..., 0] * d[..., 1] + d[..., 1] * d[..., 2] + d[..., 2] * d[..., 0]
-
-
-def _best_split(lo_t: np.ndarray, hi_t: np.ndarray, c: np.ndarray, bins: int):
-    """(cost, axis, bin of each triangle, last bin on the left) of the cheapest binned-SAH
-    split over the three axes (pbrt-v4's BVHAggregate bins one axis; all three find better
-    splits of long thin rooms); cost inf where no split separates the centroids."""
-    clo, chi = c.min(axis=0), c.max(axis=0)
-    best = (np.inf, 0, None, 0)
-    n = len(c)
-    for axis in range(3):
-        span = chi[axis] - clo[axis]
-        if span <= 0:
-            continue
-        b = np.minimum(((c[:, axis] - clo[axis]) / span * bins).astype(int), bins - 1)
-        cnt = np.bincount(b, minlength=bins)
-        blo = np.full((bins, 3), np.inf)
-        bhi = np.full((bins, 3), -np.inf)
-        np.minimum.at(blo, b, lo_t)
-        np.maximum.at(bhi, b, hi_t)
-        llo, lhi = np.minimum.accumulate(blo, axis=0), np.maximum.accumulate(bhi, axis=0)
-        rlo = np.minimum.accumulate(blo[::-1], axis=0)[::-1]
-        rhi = np.maximum.accumulate(bhi[::-1], axis=0)[::-1]
-        lc = np.cumsum(cnt)
-        rc = n - lc
-        cost = _surface_area(llo[:-1], lhi[:-1]) * lc[:-1] + \
-            _surface_area(rlo[1:], rhi[1:]) * rc[:-1]
-        cost[(lc[:-1] == 0) | (rc[:-1] == 0)] = np.inf
-        k = int(np.argmin(cost))
-        if cost[k] < best[0]:
-            best = (float(cost[k]), axis, b, k)
-    return best
-
-
-def sah_binary(tris: np.ndarray, bins: int = 16):
-    """A binary tree by binned SAH (`bins` bins on each axis, the cheapest split), one
-    triangle a leaf: (left, right, boxes (n-1, 4, 3): lo_l, hi_l, lo_r, hi_r) as bvh_internal
-    makes."""
-    n = len(tris)
-    lo_t, hi_t = tris.min(axis=1), tris.max(axis=1)
-    cent = (lo_t + hi_t) / 2
-    nodes_left = np.zeros(n - 1, np.uint32)
-    nodes_right = np.zeros(n - 1, np.uint32)
-    box = np.zeros((n - 1, 4, 3), np.float32)  # lo_l, hi_l, lo_r, hi_r
-    next_id = 1
-    stack = [(0, np.arange(n))]
-    while stack:
-        node, idx = stack.pop()
-        c = cent[idx]
-        split = None
-        if len(idx) > 2:
-            cost, axis, b, k = _best_split(lo_t[idx], hi_t[idx], c, bins)
-            if np.isfinite(cost):
-                mask = b <= k
-                split = (idx[mask], idx[~mask])
-        if split is None:  # equal centroids or two triangles: halve in index order
-            axis = int(np.argmax(c.max(axis=0) - c.min(axis=0)))
-            order = idx[np.argsort(c[:, axis], kind="stable")]
-            h = len(order) // 2
-            split = (order[:h], order[h:])
-        children = []
-        for side, sub in enumerate(split):
-            box[node, 2 * side] = lo_t[sub].min(axis=0)
-            box[node, 2 * side + 1] = hi_t[sub].max(axis=0)
-            if len(sub) == 1:
-                children.append(LEAF_BIT | np.uint32(sub[0]))
-            else:
-                children.append(np.uint32(next_id))
-                stack.append((next_id, sub))
-                next_id += 1
-        nodes_left[node], nodes_right[node] = children
-    return nodes_left, nodes_right, box
 
 
 def collapse_wide(binary: np.ndarray, corners: np.ndarray) -> np.ndarray:

@@ -1,9 +1,10 @@
 """Ray casting: the device BVH against brute force in float64, watertightness, axis rays."""
 
 import numpy as np
+import pytest
 import trimesh
 
-from gi.trace.bvh import build_bvh, trace
+from gi.trace.bvh import build_bvh, sah_binary, trace
 
 
 def brute_force(tris, org, dirs):
@@ -70,21 +71,66 @@ def test_any_hit_and_t_max(rt):
     assert trace(rt, bvh, o, d, t_max=0.5).triangle.tolist() == [-1, -1]
 
 
-def test_sah_and_lbvh_trees_give_the_same_hits(rt, monkeypatch):
-    # small scenes get a binned-SAH tree on the host, large ones the device LBVH: both must
-    # find the same closest hits
-    import gi.trace.bvh as trace_mod
+def _leaves(binary, child, leaf_bit=0x80000000):
+    """The triangles under a binary child reference (a node index or LEAF_BIT | triangle)."""
+    out, stack = [], [child]
+    while stack:
+        c = stack.pop()
+        if c & leaf_bit:
+            out.append(c & ~leaf_bit)
+        else:
+            stack += [int(binary[c]["left"]), int(binary[c]["right"])]
+    return out
 
+
+def _half_area(lo, hi):
+    d = np.maximum(hi - lo, 0)
+    return d[..., 0] * d[..., 1] + d[..., 1] * d[..., 2] + d[..., 2] * d[..., 0]
+
+
+def test_sah_tree_holds_every_triangle_once_in_exact_boxes(rt):
+    # random boxes, and 30 copies of one triangle (centroids that coincide: the halving path)
     rng = np.random.default_rng(4)
     boxes = [trimesh.creation.box(extents=rng.uniform(0.1, 0.6, 3)).apply_translation(
         rng.uniform(-2, 2, 3)) for _ in range(40)]
-    tris = np.concatenate([np.asarray(m.vertices)[np.asarray(m.faces)] for m in boxes])
-    org = rng.uniform(-3, 3, (4000, 3))
-    dirs = rng.normal(size=(4000, 3))
-    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
-    sah = trace(rt, build_bvh(rt, tris), org, dirs)
-    monkeypatch.setattr(trace_mod, "SAH_MAX_TRIANGLES", 0)
-    lbvh = trace(rt, build_bvh(rt, tris), org, dirs)
-    assert np.array_equal(np.isfinite(sah.t), np.isfinite(lbvh.t))
-    both = np.isfinite(sah.t)
-    assert np.allclose(sah.t[both], lbvh.t[both], rtol=1e-6)
+    same = np.repeat([[[0, 0, 0], [1, 0, 0], [0, 1, 0.0]]], 30, axis=0)
+    tris = np.concatenate([*[np.asarray(m.vertices)[np.asarray(m.faces)] for m in boxes],
+                           same]).astype(np.float32)
+    binary = sah_binary(rt, tris)
+    assert sorted(_leaves(binary, 0)) == list(range(len(tris)))
+    lo, hi = tris.min(axis=1), tris.max(axis=1)
+    for i, rec in enumerate(binary):
+        for side, key in ((0, "left"), (1, "right")):
+            under = _leaves(binary, int(rec[key]))
+            assert np.array_equal(rec[("lo_l", "lo_r")[side]], lo[under].min(axis=0)), i
+            assert np.array_equal(rec[("hi_l", "hi_r")[side]], hi[under].max(axis=0)), i
+
+
+def test_sah_root_split_is_the_cheapest_of_the_binned_candidates(rt):
+    # the device's root split against every candidate of the same 16 bins on each axis,
+    # evaluated here in float64 (bins found with the kernel's float32 operations)
+    rng = np.random.default_rng(7)
+    mesh = trimesh.creation.icosphere(subdivisions=2)
+    parts = [np.asarray(mesh.vertices)[np.asarray(mesh.faces)] * rng.uniform(0.2, 1.0)
+             + rng.uniform(-4, 4, 3) for _ in range(6)]
+    tris = np.concatenate(parts).astype(np.float32)
+    binary = sah_binary(rt, tris)
+    lo, hi = tris.min(axis=1), tris.max(axis=1)
+    c = (lo + hi) * np.float32(0.5)
+    clo, span = c.min(axis=0), c.max(axis=0) - c.min(axis=0)
+    scale = np.float32(16) / span
+    costs = []
+    for a in range(3):
+        b = np.minimum(((c[:, a] - clo[a]) * scale[a]).astype(np.int64), 15)
+        for k in range(15):
+            left = b <= k
+            if left.all() or not left.any():
+                continue
+            costs.append(_half_area(lo[left].min(0).astype(float), hi[left].max(0)) * left.sum()
+                         + _half_area(lo[~left].min(0).astype(float), hi[~left].max(0))
+                         * (~left).sum())
+    root = binary[0]
+    n_left = len(_leaves(binary, int(root["left"])))
+    got = (_half_area(root["lo_l"].astype(float), root["hi_l"]) * n_left
+           + _half_area(root["lo_r"].astype(float), root["hi_r"]) * (len(tris) - n_left))
+    assert got == pytest.approx(min(costs), rel=1e-6)
