@@ -16,13 +16,12 @@
 
 #define SAH_BINS 16
 
-// Builtins such as fmin are out-of-line calls under PoCL (see trace.cl): operators instead.
-#define BMIN(a, b) ((a) < (b) ? (a) : (b))
-#define BMAX(a, b) ((a) > (b) ? (a) : (b))
+// VMIN and VMAX: operators, not out-of-line builtins
+#include "inline_math.cl"
 
 inline float half_area(float3 lo, float3 hi)
 {
-    const float3 d = BMAX(hi - lo, (float3)(0.0f));
+    const float3 d = VMAX(hi - lo, (float3)(0.0f));
     return d.x * d.y + d.y * d.z + d.z * d.x;
 }
 
@@ -55,8 +54,8 @@ __kernel void sah_split(__global float8 *elems, __global const uint2 *segs, cons
     float3 clo = (float3)(INFINITY), chi = (float3)(-INFINITY);
     for (uint i = begin; i < end; ++i) {
         const float3 c = centroid(elems[i]);
-        clo = BMIN(clo, c);
-        chi = BMAX(chi, c);
+        clo = VMIN(clo, c);
+        chi = VMAX(chi, c);
     }
     float3 blo[3 * SAH_BINS], bhi[3 * SAH_BINS];
     uint cnt[3 * SAH_BINS];
@@ -66,14 +65,14 @@ __kernel void sah_split(__global float8 *elems, __global const uint2 *segs, cons
         cnt[b] = 0u;
     }
     const float3 span = chi - clo;
-    const float3 scale = (float3)(SAH_BINS) / BMAX(span, (float3)(1e-30f));
+    const float3 scale = (float3)(SAH_BINS) / VMAX(span, (float3)(1e-30f));
     for (uint i = begin; i < end; ++i) {
         const float8 e = elems[i];
         const float3 c = centroid(e);
         for (int a = 0; a < 3; ++a) {
             const int b = a * SAH_BINS + bin_of(axis_of(c, a), axis_of(clo, a), axis_of(scale, a));
-            blo[b] = BMIN(blo[b], e.s012);
-            bhi[b] = BMAX(bhi[b], e.s456);
+            blo[b] = VMIN(blo[b], e.s012);
+            bhi[b] = VMAX(bhi[b], e.s456);
             ++cnt[b];
         }
     }
@@ -89,8 +88,8 @@ __kernel void sah_split(__global float8 *elems, __global const uint2 *segs, cons
         float3 rlo = (float3)(INFINITY), rhi = (float3)(-INFINITY);
         uint rc = 0u;
         for (int k = SAH_BINS - 1; k > 0; --k) {
-            rlo = BMIN(rlo, blo[a * SAH_BINS + k]);
-            rhi = BMAX(rhi, bhi[a * SAH_BINS + k]);
+            rlo = VMIN(rlo, blo[a * SAH_BINS + k]);
+            rhi = VMAX(rhi, bhi[a * SAH_BINS + k]);
             rc += cnt[a * SAH_BINS + k];
             right_area[k] = half_area(rlo, rhi);
             right_count[k] = rc;
@@ -98,8 +97,8 @@ __kernel void sah_split(__global float8 *elems, __global const uint2 *segs, cons
         float3 llo = (float3)(INFINITY), lhi = (float3)(-INFINITY);
         uint lc = 0u;
         for (int k = 0; k < SAH_BINS - 1; ++k) {
-            llo = BMIN(llo, blo[a * SAH_BINS + k]);
-            lhi = BMAX(lhi, bhi[a * SAH_BINS + k]);
+            llo = VMIN(llo, blo[a * SAH_BINS + k]);
+            lhi = VMAX(lhi, bhi[a * SAH_BINS + k]);
             lc += cnt[a * SAH_BINS + k];
             if (lc == 0u || right_count[k + 1] == 0u)
                 continue;
@@ -135,8 +134,8 @@ __kernel void sah_split(__global float8 *elems, __global const uint2 *segs, cons
     for (uint i = begin; i < end; ++i) {
         const float8 e = elems[i];
         const int side = i < mid ? 0 : 2;
-        box[side] = BMIN(box[side], e.s012);
-        box[side + 1] = BMAX(box[side + 1], e.s456);
+        box[side] = VMIN(box[side], e.s012);
+        box[side + 1] = VMAX(box[side + 1], e.s456);
     }
     for (int k = 0; k < 4; ++k)
         vstore3(box[k], 4 * s + k, box_out);

@@ -114,27 +114,27 @@ __kernel void direct_light(__global const WideNode *nodes, __global const float4
             if (!(p_pick > 0.0f))
                 continue;
             // u.x's place inside the emitter's CDF interval: a second stratified number
-            const float r1 = sqrt(clamp((u.x - c0) / p_pick, 0.0f, 1.0f)), r2 = u.y;
+            const float r1 = sqrt(VMIN(VMAX((u.x - c0) / p_pick, 0.0f), 1.0f)), r2 = u.y;
             const float3 a = (float3)(E[0], E[1], E[2]), b = (float3)(E[3], E[4], E[5]);
             const float3 c = (float3)(E[6], E[7], E[8]);
             const float3 y = a * (1.0f - r1) + b * (r1 * (1.0f - r2)) + c * (r1 * r2);
-            const float3 ny = normalize(cross(b - a, c - a));
+            const float3 face = cross3(b - a, c - a), ny = face / sqrt(dot3(face, face));
             // The geometry term is taken from the surface point itself, not the offset ray
             // origin: from the origin, points on the texel's own plane would see
             // cos_x = eps/d > 0 and a 1/d^4 spike; from p they rightly give 0.
             const float3 to = y - p;
-            const float d2 = dot(to, to), d = sqrt(d2);
+            const float d2 = dot3(to, to), d = sqrt(d2);
             if (!(d > 0.0f))
                 continue;
             const float3 w = to / d;
             const float cos_x = shading_cosine(n, ng, w);
-            float cos_y = -dot(ny, w);
+            float cos_y = -dot3(ny, w);
             if (E[13] > 0.5f)
-                cos_y = fabs(cos_y);
+                cos_y = cos_y < 0.0f ? -cos_y : cos_y;
             if (!(cos_x > 0.0f && cos_y > 0.0f))
                 continue;
             const float3 so = y - org;
-            const float sd = length(so);
+            const float sd = sqrt(dot3(so, so));
             if (shadows && trace_ray(nodes, tris, n_tris, org, so / sd, 0.0f,
                                      sd * (1.0f - 1e-4f), 1).tri >= 0)
                 continue;

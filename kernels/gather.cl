@@ -50,7 +50,7 @@ inline float3 gather_direction(const TexelFrame *f, uint j, uint n_dirs, int sph
 // The direction a ray actually takes: w, mirrored above the triangle's plane (normal ng).
 inline float3 ray_direction(float3 w, float3 ng)
 {
-    const float d = dot(w, ng);
+    const float d = dot3(w, ng);
     return d < 0.0f ? w - 2.0f * d * ng : w;
 }
 
@@ -72,7 +72,7 @@ __kernel void gather_trace(__global const WideNode *nodes, __global const float4
     const uint i = first + get_global_id(0);
     if (i >= first + count)
         return;
-    const float3 p = vload3(i, pos), ng = vload3(i, geo_n), n = vload3(i, shade_n);
+    const float3 p = load3(pos, i), ng = load3(geo_n, i), n = load3(shade_n, i);
     const float3 org = p + ng * eps;
     const TexelFrame frame = texel_frame(seed, i, n);
     for (uint j = j_first; j < j_first + j_count; ++j) {
@@ -80,13 +80,13 @@ __kernel void gather_trace(__global const WideNode *nodes, __global const float4
         const float3 w = ray_direction(ws, ng);
         uint out = GATHER_BLACK;
         float g = 0.0f;
-        if (dot(ws, n) > 0.0f) {
+        if (dot3(ws, n) > 0.0f) {
             const Hit h = trace_ray(nodes, tris, n_tris, org, w, 0.0f, TRACE_INF, 0);
             if (h.tri < 0) {
                 out = GATHER_MISS;
             } else {
                 const float4 a = tris[3 * h.tri], b = tris[3 * h.tri + 1], c = tris[3 * h.tri + 2];
-                const float3 face = cross(b.xyz - a.xyz, c.xyz - a.xyz);
+                const float3 face = cross3(b.xyz - a.xyz, c.xyz - a.xyz);
                 out = landing_texel(face, order[h.tri], (float2)(h.u, h.v), w, tri_uv,
                                     two_sided, valid, width, height);
                 // d^2 / cos at an emitter's hit: turns its area pdf into a solid-angle one

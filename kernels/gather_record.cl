@@ -1,6 +1,8 @@
 // What one gather sample records (gather.cl's rays, peel.cl's depth layers): 4 bytes, the
 // atlas texel it lands on or one of two markers. Host twin: gi/gather.py.
 
+#include "inline_math.cl"
+
 #define GATHER_MISS 0xFFFFFFFFu  // nothing hit: the environment
 #define GATHER_BLACK 0xFFFFFFFEu // the back of a one-sided surface, or below the horizon
 
@@ -15,13 +17,12 @@ inline uint landing_texel(float3 face, uint t, float2 uv, float3 w, __global con
                           __global const uchar *two_sided, __global const uchar *valid,
                           int width, int height)
 {
-    if (!(dot(face, w) < 0.0f || two_sided[t]))
+    if (!(dot3(face, w) < 0.0f || two_sided[t]))
         return GATHER_BLACK;
-    const float2 u0 = vload2(3 * t, tri_uv), u1 = vload2(3 * t + 1, tri_uv);
-    const float2 u2 = vload2(3 * t + 2, tri_uv);
+    const float2 u0 = load2(tri_uv, 3 * t), u1 = load2(tri_uv, 3 * t + 1);
+    const float2 u2 = load2(tri_uv, 3 * t + 2);
     const float2 st = u0 * (1.0f - uv.x - uv.y) + u1 * uv.x + u2 * uv.y;
-    const int x = clamp((int)floor(st.x), 0, width - 1);
-    const int y = clamp((int)floor(st.y), 0, height - 1);
+    const int x = texel_index(st.x, width), y = texel_index(st.y, height);
     uint out = (uint)(y * width + x);
     if (!valid[out]) {
         float best = MAXFLOAT;

@@ -1,6 +1,8 @@
 // Random numbers and directions for the bake, all deterministic functions of (seed, texel,
 // sample) so the same settings give the same lightmap bit for bit on a device.
 
+#include "inline_math.cl"
+
 // PCG hash (Jarzynski and Olano 2020, "Hash functions for GPU rendering").
 inline uint pcg_hash(uint v)
 {
@@ -34,8 +36,8 @@ inline float radical_inverse2(uint i)
 // rotation): stratified within a texel, decorrelated between texels.
 inline float2 hammersley(uint j, uint n, float2 shift)
 {
-    float2 p = (float2)(((float)j + 0.5f) / (float)n, radical_inverse2(j)) + shift;
-    return p - floor(p);
+    const float2 p = (float2)(((float)j + 0.5f) / (float)n, radical_inverse2(j)) + shift;
+    return p - (float2)(p.x >= 1.0f ? 1.0f : 0.0f, p.y >= 1.0f ? 1.0f : 0.0f); // p in [0, 2)
 }
 
 // Orthonormal basis around unit n (Duff et al. 2017, "Building an orthonormal basis, revisited").
@@ -48,24 +50,40 @@ inline void onb(float3 n, float3 *t, float3 *b)
     *b = (float3)(c, s + n.y * n.y * a, -n.y);
 }
 
+// sin(2 pi u), and cos(2 pi u) in *c, for u in [0, 1]: reduced to the nearest quarter turn k
+// (u - k/4 is exact) and x = 2 pi (u - k/4) in [-pi/4, pi/4], where the Taylor series to x^9
+// and x^10 leave at most 1.8e-9 and 1.1e-10: the error is float32 rounding, a few ulp.
+// PoCL's sincos (its argument reduction for any angle) cost as much as a ray's whole trace.
+inline float sincos_turn(float u, float *c)
+{
+    const int k = (int)(u * 4.0f + 0.5f);
+    const float x = (u - (float)k * 0.25f) * (2.0f * M_PI_F), x2 = x * x;
+    const float s = x * (1.0f + x2 * (-1.66666667e-1f + x2 * (8.33333333e-3f +
+                    x2 * (-1.98412698e-4f + x2 * 2.75573192e-6f))));
+    const float co = 1.0f + x2 * (-0.5f + x2 * (4.16666667e-2f + x2 * (-1.38888889e-3f +
+                     x2 * (2.48015873e-5f + x2 * -2.75573192e-7f))));
+    // sin and cos of k pi/2 + x, without a branch
+    *c = ((k & 1) ? s : co) * (((k + 1) & 2) ? -1.0f : 1.0f);
+    return ((k & 1) ? co : s) * ((k & 2) ? -1.0f : 1.0f);
+}
+
 // Cosine-weighted hemisphere direction around n, with (t, b, n) an orthonormal basis
 // (pdf cos/pi). The result is unit to float32 rounding: no normalize needed.
 inline float3 cosine_direction(float2 u, float3 t, float3 b, float3 n)
 {
-    const float r = sqrt(u.x), phi = 2.0f * M_PI_F * u.y;
-    const float z = sqrt(fmax(1.0f - u.x, 0.0f));
+    const float r = sqrt(u.x);
+    const float z = sqrt(VMAX(1.0f - u.x, 0.0f));
     float c;
-    const float sn = sincos(phi, &c);
+    const float sn = sincos_turn(u.y, &c);
     return (r * c) * t + (r * sn) * b + z * n;
 }
 
 // Uniform sphere direction (pdf 1/4pi): the paper's eq. 11 sampling.
 inline float3 sphere_direction(float2 u)
 {
-    const float z = 1.0f - 2.0f * u.x, r = sqrt(fmax(1.0f - z * z, 0.0f));
-    const float phi = 2.0f * M_PI_F * u.y;
+    const float z = 1.0f - 2.0f * u.x, r = sqrt(VMAX(1.0f - z * z, 0.0f));
     float c;
-    const float sn = sincos(phi, &c);
+    const float sn = sincos_turn(u.y, &c);
     return (float3)(r * c, r * sn, z);
 }
 
@@ -105,10 +123,10 @@ inline float pair_variance(float d2, uint pairs, uint n)
 // integral and their MIS weights sum to one (docs/conventions.md).
 inline float shading_cosine(float3 n, float3 ng, float3 w)
 {
-    const float d = dot(w, ng);
+    const float d = dot3(w, ng);
     if (!(d > 0.0f))
         return 0.0f;
-    return fmax(dot(n, w), 0.0f) + fmax(dot(n, w - 2.0f * d * ng), 0.0f);
+    return VMAX(dot3(n, w), 0.0f) + VMAX(dot3(n, w - 2.0f * d * ng), 0.0f);
 }
 
 // The gather's pdf of sending a ray along w (after the fold): cosine-weighted, shading_cosine
@@ -118,11 +136,11 @@ inline float gather_pdf(float3 n, float3 ng, float3 w, int sphere)
 {
     if (!sphere)
         return shading_cosine(n, ng, w) * M_1_PI_F;
-    const float d = dot(w, ng);
+    const float d = dot3(w, ng);
     if (!(d > 0.0f))
         return 0.0f;
-    const float count = (dot(n, w) > 0.0f ? 1.0f : 0.0f) +
-                        (dot(n, w - 2.0f * d * ng) > 0.0f ? 1.0f : 0.0f);
+    const float count = (dot3(n, w) > 0.0f ? 1.0f : 0.0f) +
+                        (dot3(n, w - 2.0f * d * ng) > 0.0f ? 1.0f : 0.0f);
     return count * 0.25f * M_1_PI_F;
 }
 

@@ -13,14 +13,9 @@
 
 #define LEAF_BIT 0x80000000u
 
-// This PoCL build leaves OpenCL's builtins (fmin, isless, shuffle, vstore8, ...) as
-// out-of-line calls, and every call spills the live ymm registers around it: the disassembly
-// of a node visit was mostly calls and spills. The traversal therefore uses operators and
-// unions, which compile to single instructions with any OpenCL compiler. VMIN and VMAX agree
-// with fmin and fmax where no argument is NaN (none is here: boxes and 1/d are finite or inf,
-// never inf - inf).
-#define VMIN(a, b) ((a) < (b) ? (a) : (b))
-#define VMAX(a, b) ((a) > (b) ? (a) : (b))
+// Operators and unions rather than builtins (inline_math.cl says why); no NaN reaches VMIN
+// and VMAX here: boxes and 1/d are finite or inf, never inf - inf.
+#include "inline_math.cl"
 
 typedef union { float8 v; float s[8]; } Float8Lanes;
 typedef union { int8 v; int s[8]; } Int8Lanes;
