@@ -89,10 +89,13 @@ def embree_all_cores(tris: np.ndarray, org: np.ndarray, dirs: np.ndarray,
     return len(org) / seconds / 1e6
 
 
+REPEATS = 3  # timings of the same rays: the best of this many
+
+
 def ratio_to_embree(rt, result, count: int,
                     directions: int | None = None) -> tuple[float, float, float]:
     """(gi Mrays/s, embree Mrays/s on one core, embree on all cores) on the same rays, each
-    kernel-only / call-only."""
+    kernel-only / call-only, each the best of REPEATS runs."""
     import embreex.rtcore_scene as rtcs
     from embreex.mesh_construction import TriangleMesh
 
@@ -107,16 +110,21 @@ def ratio_to_embree(rt, result, count: int,
     args = (*bvh.kernel_args(), org_buf, dir_buf, np.uint32(n), np.float32(0.0),
             np.float32(-1.0), np.int32(0), *outs)
     prg.trace_rays(rt.queue, *spread(n), *args).wait()
-    t = time.perf_counter()
-    prg.trace_rays(rt.queue, *spread(n), *args).wait()
-    t_gi = time.perf_counter() - t
+    t_gi = np.inf  # each the best of REPEATS: this machine is shared
+    for _ in range(REPEATS):
+        t = time.perf_counter()
+        prg.trace_rays(rt.queue, *spread(n), *args).wait()
+        t_gi = min(t_gi, time.perf_counter() - t)
     scene = rtcs.EmbreeScene()
     TriangleMesh(scene, tris.astype(np.float32))
     scene.run(org[:1000], dirs[:1000], output=1)
-    t = time.perf_counter()
-    scene.run(org, dirs, output=1)
-    t_em = time.perf_counter() - t
-    return n / t_gi / 1e6, n / t_em / 1e6, embree_all_cores(tris, org, dirs)
+    t_em = np.inf
+    for _ in range(REPEATS):
+        t = time.perf_counter()
+        scene.run(org, dirs, output=1)
+        t_em = min(t_em, time.perf_counter() - t)
+    all_cores = max(embree_all_cores(tris, org, dirs) for _ in range(REPEATS))
+    return n / t_gi / 1e6, n / t_em / 1e6, all_cores
 
 
 def run(resolutions, directions: int, bounces: int, sample_rays: int):
@@ -273,9 +281,9 @@ def report(rt, rows, command: str, directions: int, bounces: int,
         "own rays with gi's kernel (PoCL, every core) and with embree (embreex) in this run: in "
         "one process (embreex's `run` is one thread), and on all cores as gi runs (a process a "
         "core, each with the scene, the rays split; timed from a common start to the last to "
-        "finish). 'embree, whole' is the time embree on all cores takes to trace "
-        f"{directions} rays from every texel, at its rate on those rays: the issue's bar for "
-        "the whole bake.",
+        f"finish); each rate the best of {REPEATS} runs. 'embree, whole' is the time embree on "
+        f"all cores takes to trace {directions} rays from every texel, at its rate on those "
+        "rays: the issue's bar for the whole bake.",
         "",
         "| scene | atlas | texels | bake, dense | trace, dense | bounces, dense | gathered, "
         "sparse | bake, sparse | trace, sparse | bounces, sparse | same rays: gi Mrays/s | "

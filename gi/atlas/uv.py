@@ -274,10 +274,6 @@ def _xatlas_meshes(meshes: list[Mesh], settings: UVSettings, density: float) -> 
     return [_xatlas_generate([m], inner, density, 0, fast=True) for m in meshes]
 
 
-_UNWRAPS: dict[str, _Packed] = {}  # by mesh content (gi.atlas.uv._content_key), this process
-UNWRAP_CACHE = 4096
-
-
 def _content_key(mesh: Mesh, settings: UVSettings, density: float) -> str:
     """What a mesh's own unwrap depends on: its shape up to translation (xatlas sees it
     centred and scaled to a unit box), its faces and normals, the density and padding."""
@@ -294,29 +290,26 @@ def _content_key(mesh: Mesh, settings: UVSettings, density: float) -> str:
 def _unwrap_in_parallel(meshes: list[Mesh], settings: UVSettings,
                         density: float) -> list[_Packed]:
     """_xatlas_meshes over the meshes, once per distinct content (copies of a mesh moved
-    elsewhere share one unwrap; unwraps are kept for the process's next atlases), a child
-    process a core (xatlas in its own processes, as _xatlas_pack runs it), the meshes dealt
-    out by size."""
+    elsewhere share one unwrap), a child process a core (xatlas in its own processes, as
+    _xatlas_pack runs it), the meshes dealt out by size."""
+    if not meshes:
+        return []
     keys = [_content_key(m, settings, density) for m in meshes]
-    todo = {}
+    first, seen = [], set()  # each content's first mesh
     for k, key in enumerate(keys):
-        if key not in _UNWRAPS and key not in todo:
-            todo[key] = k
-    if todo:
-        first = list(todo.values())
-        workers = max(1, min(os.cpu_count() or 1, len(first)))
-        order = sorted(first, key=lambda k: -meshes[k].triangle_count)
-        shares = [order[w::workers] for w in range(workers)]
-        with ThreadPoolExecutor(workers) as pool:
-            parts = list(pool.map(lambda share: run_isolated(
-                _xatlas_meshes, [meshes[i] for i in share], settings, density,
-                what="xatlas (the UV unwrapper)"), shares))
-        if len(_UNWRAPS) > UNWRAP_CACHE:
-            _UNWRAPS.clear()
-        for share, part in zip(shares, parts):
-            for i, packed in zip(share, part):
-                _UNWRAPS[keys[i]] = packed
-    return [_UNWRAPS[key] for key in keys]
+        if key not in seen:
+            seen.add(key)
+            first.append(k)
+    workers = max(1, min(os.cpu_count() or 1, len(first)))
+    order = sorted(first, key=lambda k: -meshes[k].triangle_count)
+    shares = [order[w::workers] for w in range(workers)]
+    with ThreadPoolExecutor(workers) as pool:
+        parts = list(pool.map(lambda share: run_isolated(
+            _xatlas_meshes, [meshes[i] for i in share], settings, density,
+            what="xatlas (the UV unwrapper)"), shares))
+    unwraps = {keys[i]: packed for share, part in zip(shares, parts)
+               for i, packed in zip(share, part)}
+    return [unwraps[key] for key in keys]
 
 
 def _large_pieces(meshes: list[Mesh], small: list[int], settings: UVSettings, d0: float,

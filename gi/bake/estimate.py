@@ -8,34 +8,31 @@ import time
 
 import numpy as np
 
-from gi.atlas.raster import atlas_memory, build_atlases, triangle_arrays
+from gi.atlas.raster import Atlas, atlas_memory, build_atlases
 from gi.bake.direct import emitters
-from gi.bake.leak_guard import PROBE_RAYS, hemisphere_probe
+from gi.bake.leak_guard import PROBE_RAYS
 from gi.bake.passes import direct_rays, gather_rays, light_samples_per_texel
+from gi.bake.pipeline import Geometry, geometry_stage, probe_stage
 from gi.bake.plan import Plan
 from gi.bake.record import record_bytes
-from gi.bake.samples import ray_offset, texel_samples
 from gi.bake.settings import BakeSettings
 from gi.bake.sparse import atlas_interpolation, lattice_spacing
 from gi.core.runtime import Runtime
 from gi.scene.model import Scene
-from gi.trace.bvh import build_bvh, trace
+from gi.trace.bvh import trace
 
 CALIBRATION_RAYS = 20000
 
 
-def gathered_texels(rt: Runtime, scene: Scene, atlas, tris: np.ndarray, bvh, settings,
+def gathered_texels(rt: Runtime, atlas: Atlas, geo: Geometry, settings: BakeSettings,
                     plan: Plan) -> int:
     """How many texels the gather runs at: every one, or the sparse gather's points
-    (gi.bake.sparse), found as the bake finds them (the probe's rays, then Ward's rule)."""
-    texels = atlas.texel_count
+    (gi.bake.sparse), found by the bake's own stages (its probe, then Ward's rule)."""
     spacing = lattice_spacing(plan.indirect_spacing, atlas.layout.width, atlas.layout.height)
     if not plan.gather or spacing == 1:
-        return texels
-    samples = texel_samples(rt, atlas, tris)
-    _, harmonic, _ = hemisphere_probe(rt, bvh, samples, ray_offset(scene, samples),
-                                      seed=settings.seed)
-    return len(atlas_interpolation(atlas, samples, harmonic, spacing).points)
+        return atlas.texel_count
+    _, harmonic, _ = probe_stage(rt, geo, settings.seed, plan.leak_guard)
+    return len(atlas_interpolation(atlas, geo.samples, harmonic, spacing).points)
 
 
 def estimate(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan) -> dict:
@@ -44,7 +41,8 @@ def estimate(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan) -> d
     bound: its second half runs only where the first saw a back face)."""
     atlas = build_atlases(rt, scene, settings.uv_settings())[0]
     texels = atlas.texel_count
-    tris, _, tri_mat = triangle_arrays(scene, atlas.layout)
+    geo = geometry_stage(rt, scene, atlas)
+    tris, tri_mat, bvh = geo.tri_pos, geo.tri_mat, geo.bvh
     light_samples = light_samples_per_texel(settings.light_samples, settings.directions,
                                             len(emitters(scene, tris, tri_mat).rows),
                                             plan.area_lights)
@@ -53,8 +51,7 @@ def estimate(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan) -> d
     direct = direct_rays(texels, len(scene.lights), mapped, light_samples, plan.shadows)
     direct += texels * PROBE_RAYS if plan.leak_guard else 0
     peel = settings.visibility == "peel"
-    bvh = build_bvh(rt, tris)
-    gathered = gathered_texels(rt, scene, atlas, tris, bvh, settings, plan)
+    gathered = gathered_texels(rt, atlas, geo, settings, plan)
     direct += texels * PROBE_RAYS // 2 if gathered < texels and not plan.leak_guard else 0
     gather = gather_rays(gathered, settings.directions, plan.gather and not peel)
     memory = atlas_memory(atlas.layout.width, atlas.layout.height) + (

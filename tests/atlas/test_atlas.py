@@ -176,7 +176,14 @@ def test_a_large_atlas_unwraps_each_mesh_once_and_packs_them(rt, monkeypatch):
 
     # past the one-search limit: each mesh by xatlas on its own, copies sharing one unwrap
     monkeypatch.setattr(atlas_uv, "XATLAS_MAX_TRIANGLES", 10)
-    monkeypatch.setattr(atlas_uv, "_UNWRAPS", {})
+    unwrapped = []  # the meshes handed to xatlas
+    isolated = atlas_uv.run_isolated
+
+    def counting(fn, meshes, *args, **kw):
+        unwrapped.extend(meshes)
+        return isolated(fn, meshes, *args, **kw)
+
+    monkeypatch.setattr(atlas_uv, "run_isolated", counting)
     base = load_builtin("builtin:cornell")
     moved = [dataclasses.replace(m, name=m.name + "-copy", positions=m.positions + [3, 0, 0])
              for m in base.meshes]
@@ -184,7 +191,7 @@ def test_a_large_atlas_unwraps_each_mesh_once_and_packs_them(rt, monkeypatch):
     atlas = build_atlases(rt, scene, UVSettings(resolution=512))[0]
     lay = atlas.layout
     assert lay.method == "xatlas-per-mesh"
-    assert len(atlas_uv._UNWRAPS) == len(base.meshes)  # a moved copy is the same unwrap
+    assert len(unwrapped) == len(base.meshes)  # a moved copy is the same unwrap
     owned = np.zeros(len(lay.uv), bool)
     owned[atlas.triangle[atlas.mask]] = True
     assert owned.all() and overlapping_texels(atlas) == 0
