@@ -11,8 +11,7 @@
 
 // out: (2 n^2, 3) radiance per texel; backfaces[0] += texels that saw a back face.
 __kernel void capture_probe(__global const WideNode *nodes, __global const float4 *tris,
-                            const int n_tris, __global const uint *order,
-                            __global const float *tri_uv, __global const uchar *two_sided,
+                            const int n_tris, __global const float *tri_uv, __global const uchar *two_sided,
                             __global const float *radiance, const int width, const int height,
                             __global const float *env_params, __global const float *env_map,
                             const float px, const float py, const float pz, const uint n,
@@ -30,7 +29,7 @@ __kernel void capture_probe(__global const WideNode *nodes, __global const float
         value = environment_radiance(&env, env_map, d);
     } else {
         const float4 a = tris[3 * h.tri], b = tris[3 * h.tri + 1], c = tris[3 * h.tri + 2];
-        const uint tri = order[h.tri];
+        const uint tri = (uint)h.tri;
         if (dot(cross(b.xyz - a.xyz, c.xyz - a.xyz), d) < 0.0f || two_sided[tri]) {
             const float2 uv = vload2(3 * tri, tri_uv) * (1.0f - h.u - h.v) +
                               vload2(3 * tri + 1, tri_uv) * h.u + vload2(3 * tri + 2, tri_uv) * h.v;

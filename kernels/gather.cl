@@ -54,13 +54,12 @@ inline float3 ray_direction(float3 w, float3 ng)
     return d < 0.0f ? w - 2.0f * d * ng : w;
 }
 
-// tri_uv: the layout's triangles' lightmap UVs in texels (6 floats each); order maps the BVH's
-// sorted triangles to layout triangles; two_sided: 1 where the material is double-sided.
+// tri_uv: the layout's triangles' lightmap UVs in texels (6 floats each; the BVH numbers the
+// triangles as the layout does); two_sided: 1 where the material is double-sided.
 // Texels first .. first + count - 1, directions j_first .. j_first + j_count - 1 of n_dirs (a
 // work unit: atlas tile x direction batch); record row i - rec_first holds j_count entries.
 __kernel void gather_trace(__global const WideNode *nodes, __global const float4 *tris,
-                           const int n_tris, __global const uint *order,
-                           __global const float *tri_uv, __global const uchar *two_sided,
+                           const int n_tris, __global const float *tri_uv, __global const uchar *two_sided,
                            __global const float *pos, __global const float *geo_n,
                            __global const float *shade_n, const uint first, const uint count,
                            const uint rec_first, const uint j_first, const uint j_count,
@@ -87,10 +86,10 @@ __kernel void gather_trace(__global const WideNode *nodes, __global const float4
             } else {
                 const float4 a = tris[3 * h.tri], b = tris[3 * h.tri + 1], c = tris[3 * h.tri + 2];
                 const float3 face = cross3(b.xyz - a.xyz, c.xyz - a.xyz);
-                out = landing_texel(face, order[h.tri], (float2)(h.u, h.v), w, tri_uv,
+                out = landing_texel(face, (uint)h.tri, (float2)(h.u, h.v), w, tri_uv,
                                     two_sided, valid, width, height);
                 // d^2 / cos at an emitter's hit: turns its area pdf into a solid-angle one
-                if (want_geom && tri_emit[order[h.tri]] > 0.0f) {
+                if (want_geom && tri_emit[h.tri] > 0.0f) {
                     const float cos_y = fabs(dot(normalize(face), w));
                     g = cos_y > 0.0f ? h.t * h.t / cos_y : 0.0f;
                 }

@@ -125,7 +125,7 @@ inline float intersect_triangle(const Ray *r, float3 v0, float3 v1, float3 v2, f
 
 typedef struct {
     float t;   // TRACE_INF for a miss
-    int tri;   // sorted triangle index, -1 for a miss
+    int tri;   // the triangle's index, -1 for a miss
     float u, v;
 } Hit;
 

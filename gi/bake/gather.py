@@ -42,13 +42,12 @@ def trace_record(rt: Runtime, bvh, samples, layout, two_sided: np.ndarray, eps: 
     if want:  # 0 where no emitter was hit: such entries are never written
         cl.enqueue_fill_buffer(rt.queue, geom_buf, np.float32(0), 0, need)
     tri_emit = to_device(rt, np.ascontiguousarray(geom if want else np.zeros(1), np.float32))
-    order = to_device(rt, np.ascontiguousarray(bvh.order, np.uint32))
     tri_uv = to_device(rt, layout.uv.astype(np.float32))
     sided = to_device(rt, np.ascontiguousarray(two_sided, np.uint8))
     valid_buf = to_device(rt, landing_valid(layout, valid))
     for offset, n in launch_ranges(count, jn, pieces=32):  # 32 at least, for progress
         start = first + offset
-        prg.gather_trace(rt.queue, *spread(n), *bvh.kernel_args(), order, tri_uv, sided,
+        prg.gather_trace(rt.queue, *spread(n), *bvh.kernel_args(), tri_uv, sided,
                          samples.position_buf, samples.geo_normal_buf, samples.normal_buf,
                          np.uint32(start), np.uint32(n), np.uint32(first), np.uint32(j0),
                          np.uint32(jn), np.float32(eps), np.uint32(directions),

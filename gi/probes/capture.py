@@ -35,7 +35,6 @@ class Capturer:
                  lmax: int = 2):
         self.rt, self.bvh, self.layout, self.lmax = rt, bvh, Layout("paraboloid", size), lmax
         self.prg = get_program(rt, "capture.cl", layout_defines(self.layout, lmax))
-        self.order = to_device(rt, np.ascontiguousarray(bvh.order, np.uint32))
         self.tri_uv = to_device(rt, np.ascontiguousarray(tri_uv, np.float32))
         self.two_sided = to_device(rt, np.ascontiguousarray(two_sided, np.uint8))
         h, w = radiance.shape[:2]
@@ -58,7 +57,7 @@ class Capturer:
         cl.enqueue_fill_buffer(q, self.backfaces, np.int32(0), 0, 4)
         p = np.asarray(position, np.float32)
         self.prg.capture_probe(q, *spread(self.layout.texel_count, 64), *self.bvh.kernel_args(),
-                               self.order, self.tri_uv, self.two_sided, self.radiance,
+                               self.tri_uv, self.two_sided, self.radiance,
                                np.int32(self.size_wh[0]), np.int32(self.size_wh[1]),
                                self.env_params, self.env_map, p[0], p[1], p[2],
                                np.uint32(self.layout.n), self.texels, self.backfaces)

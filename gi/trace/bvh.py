@@ -31,8 +31,7 @@ _NODE = np.dtype([("lo_l", "<f4", 3), ("hi_l", "<f4", 3), ("lo_r", "<f4", 3),
 @dataclass
 class BVH:
     nodes: cl.Buffer
-    tris: cl.Buffer  # triangles, 3 float4 corners each
-    order: np.ndarray  # order[the tree's triangle index] = the caller's triangle index
+    tris: cl.Buffer  # the triangles in the caller's order, 3 float4 corners each
     count: int
     seconds: float  # build time
 
@@ -45,8 +44,7 @@ class BVHArrays:
     """A built BVH on the host, to ship to another process or machine."""
 
     nodes: np.ndarray  # the raw traversal buffer (bytes as uint8)
-    tris: np.ndarray  # (n, 3, 4) float32 triangle corners, as the tree numbers them
-    order: np.ndarray
+    tris: np.ndarray  # (n, 3, 4) float32 triangle corners
     count: int
 
 
@@ -55,13 +53,12 @@ def bvh_to_host(rt: Runtime, bvh: BVH) -> BVHArrays:
     tris = np.empty((bvh.count, 3, 4), np.float32)
     cl.enqueue_copy(rt.queue, nodes, bvh.nodes)
     cl.enqueue_copy(rt.queue, tris, bvh.tris)
-    return BVHArrays(nodes, tris, np.asarray(bvh.order), bvh.count)
+    return BVHArrays(nodes, tris, bvh.count)
 
 
 def bvh_to_device(rt: Runtime, arrays: BVHArrays) -> BVH:
     """The same tree on this runtime's device (no rebuild: traversal is bit-identical)."""
-    return BVH(to_device(rt, arrays.nodes), to_device(rt, arrays.tris), arrays.order,
-               arrays.count, 0.0)
+    return BVH(to_device(rt, arrays.nodes), to_device(rt, arrays.tris), arrays.count, 0.0)
 
 
 def build_bvh(rt: Runtime, triangles: np.ndarray) -> BVH:
@@ -83,7 +80,7 @@ def build_bvh(rt: Runtime, triangles: np.ndarray) -> BVH:
     else:
         nodes = to_device(rt, collapse_wide(sah_binary(rt, corners), corners))
     rt.queue.finish()
-    return BVH(nodes, to_device(rt, padded), np.arange(n), n, time.perf_counter() - t0)
+    return BVH(nodes, to_device(rt, padded), n, time.perf_counter() - t0)
 
 
 def sah_binary(rt: Runtime, corners: np.ndarray) -> np.ndarray:
@@ -227,7 +224,5 @@ def trace(rt: Runtime, bvh: BVH, origins: np.ndarray, directions: np.ndarray,
                    np.int32(any_hit), *bufs)
     for a, b in zip((t, tri, uv), bufs):
         cl.enqueue_copy(rt.queue, a, b)
-    hit = tri >= 0
-    tri[hit] = bvh.order[tri[hit]]
-    t = np.where(hit, t, np.inf).astype(np.float32)
+    t = np.where(tri >= 0, t, np.inf).astype(np.float32)
     return Hits(t, tri, uv)
