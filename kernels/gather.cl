@@ -114,25 +114,25 @@ inline float3 gather_sample(uint r, uint j, const TexelFrame *frame, float3 n, f
                             __global const float *emission, __global const float *emit_pdf)
 {
     if (sphere == 2) {
-        const float3 d = vload3(j, dirs), w = dot(ng, d) >= 0.0f ? d : -d;
+        const float3 d = load3(dirs, j), w = dot3(ng, d) >= 0.0f ? d : -d;
         const float3 radiance = (r == GATHER_MISS) ? environment_radiance(env, env_map, w)
-                                                   : vload3(r, radiosity);
-        return radiance * (2.0f * M_PI_F * fmax(dot(n, w), 0.0f));
+                                                   : load3(radiosity, r);
+        return radiance * (2.0f * M_PI_F * VMAX(dot3(n, w), 0.0f));
     }
     if (r == GATHER_MISS && env->kind == 0) // no environment: a miss brings nothing
         return (float3)(0.0f);
     const int emits = mis_lights >= 0 && r != GATHER_MISS && emit_pdf[r] > 0.0f;
     if (!sphere && r != GATHER_MISS && !emits) // a hit needs no direction back
-        return vload3(r, radiosity) * M_PI_F;
+        return load3(radiosity, r) * M_PI_F;
     const float3 w = gather_direction(frame, j, n_dirs, sphere);
-    const float cos_x = fmax(dot(n, w), 0.0f);
+    const float cos_x = VMAX(dot3(n, w), 0.0f);
     const float scale = sphere ? 4.0f * M_PI_F * cos_x : M_PI_F; // 1 / pdf, times cos
     if (r == GATHER_MISS)
         return environment_radiance(env, env_map, ray_direction(w, ng)) * scale;
-    float3 radiance = vload3(r, radiosity);
+    float3 radiance = load3(radiosity, r);
     if (emits) { // the pdf of the direction the ray took, as direct.cl weighs it
         const float pdf_b = gather_pdf(n, ng, ray_direction(w, ng), sphere);
-        radiance += vload3(r, emission) *
+        radiance += load3(emission, r) *
                     power_heuristic((float)mis_dirs, pdf_b, (float)mis_lights, emit_pdf[r] * *g);
     }
     return radiance * scale;
@@ -159,7 +159,7 @@ __kernel void gather_bounce(__global const uint *record, __global const float *s
     if (k >= count)
         return;
     const EnvParams env = env_unpack(env_params);
-    const float3 n = vload3(i, shade_n), ng = vload3(i, geo_n);
+    const float3 n = load3(shade_n, i), ng = load3(geo_n, i);
     const float3 lum_w = (float3)(0.2126f, 0.7152f, 0.0722f);
     const TexelFrame frame = texel_frame(seed, i, n);
     const uint bit = pair_bit(n_dirs);
@@ -182,7 +182,7 @@ __kernel void gather_bounce(__global const uint *record, __global const float *s
                                            env_map, radiosity, mis_lights, mis_dirs, geom + slot,
                                            emission, emit_pdf);
             acc += y;
-            l[h] = dot(y, lum_w);
+            l[h] = dot3(y, lum_w);
         }
         if (present == 2u) {
             d2_sum += (l[0] - l[1]) * (l[0] - l[1]);

@@ -30,9 +30,11 @@ bias is estimated by leaving points out (`interpolation_bias`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.ndimage import uniform_filter
+from scipy.sparse import csr_matrix
 
 from gi.atlas.raster import Atlas
 from gi.bake.passes import BakeJob, Passes
@@ -69,15 +71,27 @@ class Interpolation:
     weight: np.ndarray  # (T, 4) float64, each row sums to 1
     level: np.ndarray  # (T,) the lattice spacing each texel was interpolated at (1: gathered)
 
+    @cached_property
+    def _blend(self) -> csr_matrix:
+        """(T, G) the weights as a sparse matrix: a blend is one product (per bounce, it was
+        a tenth of a default bake's time as a gather of (T, 4) rows)."""
+        t = np.nonzero(self.corner >= 0)
+        return csr_matrix((self.weight[t], (t[0], self.corner[t])),
+                          shape=(len(self.corner), len(self.points)))
+
     def expand(self, at_points: np.ndarray) -> np.ndarray:
         """(T, ...) the blend of per-point values (G, ...) at every texel."""
-        v = at_points[np.maximum(self.corner, 0)]
-        w = self.weight.reshape(self.weight.shape + (1,) * (v.ndim - 2))
-        return (w * v).sum(axis=1).astype(at_points.dtype)
+        flat = at_points.reshape(len(at_points), -1)
+        out = self._blend @ flat
+        return out.reshape((len(self.corner),) + at_points.shape[1:]).astype(at_points.dtype)
 
     def expand_variance(self, var_points: np.ndarray) -> np.ndarray:
         """(T,) sum_k w_k^2 Var(g_k): the noise of the blend of independent points."""
-        return ((self.weight ** 2) * var_points[np.maximum(self.corner, 0)]).sum(axis=1)
+        return self._blend_squared @ var_points
+
+    @cached_property
+    def _blend_squared(self) -> csr_matrix:
+        return self._blend.power(2)
 
 
 def _corners(x: np.ndarray, y: np.ndarray, s: int) -> tuple[np.ndarray, np.ndarray,
