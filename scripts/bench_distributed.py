@@ -64,7 +64,7 @@ def main() -> None:
             n_units = made[-1].units_run
             rows.append((f"Dask, {workers} worker{'s' * (workers > 1)}", workers, t, n_units,
                          "yes" if same else "NO"))
-            unit_costs[workers] = (t, n_units, runs["dist"].timings)
+            unit_costs[workers] = (t, n_units, runs["dist"].timings, runs["dist"].rays["gather"])
     lines = ["# Distributed bakes (Dask)", "",
              f"`{command_line('bench_distributed.py', sys.argv[1:])}` on {rt.label}; "
              f"{args.scene} at {args.resolution}², {args.directions} directions, 3 bounces: "
@@ -78,8 +78,7 @@ def main() -> None:
         lines.append(f"| {name} | {workers} | {t:.2f} | {t / t_single:.2f} | {n or '—'} | "
                      f"{n / t:.1f} | {same} |" if n else
                      f"| {name} | {workers} | {t:.2f} | 1.00 | — | — | — |")
-    t1, n1, tm1 = unit_costs[1]
-    rays = texels * args.directions
+    t1, n1, tm1, rays = unit_costs[1]  # rays: those traced (the sparse gather's points only)
     trace_rate = rays / max(tm1["trace_s"], 1e-9)  # rays/s of one worker through Dask
     overhead = t1 - t_single
     # the estimate: a 4096² atlas at this scene's fill, 256 directions, 3 bounces
@@ -98,7 +97,8 @@ def main() -> None:
               f"the single-process bake with one worker (scatter of the job, scheduling, "
               f"results). At this scene's atlas fill ({fill:.0%}) a 4096² atlas has "
               f"{big_texels / 1e6:.1f} M texels and {big_rays / 1e9:.2f} G gather rays at "
-              f"{args.directions} directions.", "",
+              f"{args.directions} directions with every texel gathered (the sparse gather "
+              "traces a fraction of them: this bound is for `--indirect-spacing 1`).", "",
               f"- tracing on {machines} machines like this one: {trace_s:.1f} s "
               f"({big_rays / 1e9:.2f} G rays / ({machines} × {trace_rate / 1e6:.2f} Mrays/s)), "
               f"in {int(np.ceil(big_texels / TILE_TEXELS)) * int(np.ceil(args.directions / BATCH_DIRECTIONS)):,} "
