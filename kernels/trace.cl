@@ -12,6 +12,7 @@
 #pragma OPENCL FP_CONTRACT OFF
 
 #define LEAF_BIT 0x80000000u
+#define BLOCK_BIT 0x40000000u // a slot holding a block of up to eight triangles
 
 // Operators and unions rather than builtins (inline_math.cl says why); no NaN reaches VMIN
 // and VMAX here: boxes and 1/d are finite or inf, never inf - inf.
@@ -34,17 +35,20 @@ inline int any8(int8 m)
 // The host collapses the binary tree (gi/trace/bvh.py): each node holds up to eight children
 // (the greedy collapse: the largest inner child opened while a slot is free), with their boxes
 // in SoA float8s so one visit tests eight boxes with vector arithmetic (PoCL does not vectorise
-// across work-items, so SIMD is written out: one AVX register a component), and its leaf
-// children's triangles in SoA too, so one visit tests them all at once. An empty slot has an
-// inverted box and child WIDE_EMPTY.
+// across work-items, so SIMD is written out: one AVX register a component). A slot holds a
+// single triangle (tested with the node's other single triangles from the node's own block,
+// lane = slot), a block of up to eight (a subtree that small: tested whole when its box is
+// entered, as embree's leaves are), a node, or nothing (WIDE_EMPTY, an inverted box). A block
+// is 10 float8: corner k's axis a at 3k + a, a lane a triangle, then the lanes' triangle
+// indices (LEAF_BIT | t, or WIDE_EMPTY).
 
 #define WIDE_EMPTY 0xFFFFFFFFu
 
 typedef struct {
     float8 lo_x, lo_y, lo_z, hi_x, hi_y, hi_z;
-    uint8 child;  // LEAF_BIT | the tree's triangle index, a node index, or WIDE_EMPTY
-    uint block;   // float8 offset in this buffer of the leaf children's corner block, or
-                  // WIDE_EMPTY; the block is 9 float8, corner k's axis a at 3k + a, a lane a slot
+    uint8 child;  // LEAF_BIT | triangle, BLOCK_BIT | a block's float8 offset in this buffer,
+                  // a node index, or WIDE_EMPTY
+    uint block;   // float8 offset of the node's own block (its single triangles), or WIDE_EMPTY
     uint pad[7];
 } WideNode;
 
@@ -129,12 +133,12 @@ typedef struct {
     float u, v;
 } Hit;
 
-// intersect_triangle on the eight triangles of a node's leaf block at once: the same
-// operations lane by lane (so the same results, watertight alike), lanes `live` only. The
-// nearest hit in (t_min, hit->t) replaces *hit; on equal t the lowest slot wins, as testing
-// them in turn would.
-inline void intersect_block(const Ray *r, __global const float8 *blk, int8 live,
-                            uint8 child, float t_min, Hit *hit)
+// intersect_triangle on the eight triangles of a block at once: the same operations lane by
+// lane (so the same results, watertight alike), lanes `live` only. The nearest hit in
+// (t_min, hit->t) replaces *hit, its triangle from the block's index lane; on equal t the
+// lowest lane wins, as testing them in turn would.
+inline void intersect_block(const Ray *r, __global const float8 *blk, int8 live, float t_min,
+                            Hit *hit)
 {
     const float8 ox = (float8)(r->org.x), oy = (float8)(r->org.y), oz = (float8)(r->org.z);
     float8 ex[3], ey[3], ez[3];
@@ -166,7 +170,7 @@ inline void intersect_block(const Ray *r, __global const float8 *blk, int8 live,
     if (best < 0)
         return;
     Uint8Lanes c;
-    c.v = child;
+    c.v = as_uint8(blk[9]);
     vs.v = v;
     ws.v = w;
     hit->t = best_t;
@@ -211,6 +215,16 @@ inline Hit trace_ray(__global const WideNode *nodes, __global const float4 *tris
     int top = 0;
     uint current = 0u;
     for (;;) {
+        if (current & BLOCK_BIT) { // a block's triangles at once, in its turn among the nodes
+            __global const float8 *blk = (__global const float8 *)nodes + (current & ~BLOCK_BIT);
+            intersect_block(&r, blk, as_uint8(blk[9]) != (uint8)(WIDE_EMPTY), t_min, &hit);
+            if (any_hit && hit.tri >= 0)
+                return hit;
+            if (top == 0)
+                break;
+            current = stack[--top];
+            continue;
+        }
         __global const WideNode *node = &nodes[current];
         const float8 ax = node->lo_x * ix - ox, bx = node->hi_x * ix - ox;
         const float8 ay = node->lo_y * iy - oy, by = node->hi_y * iy - oy;
@@ -225,14 +239,14 @@ inline Hit trace_ray(__global const WideNode *nodes, __global const float4 *tris
         // an empty slot's inverted box passes the slab test (-inf..inf on every axis)
         const int8 full = child.v != (uint8)(WIDE_EMPTY);
         const int8 leaf = ((child.v & (uint8)(LEAF_BIT)) != (uint8)(0u)) & full;
-        // the leaves at once, eight triangles in one test
+        // the single triangles at once, eight in one test from the node's own block
         if (any8(ok & leaf)) {
-            intersect_block(&r, (__global const float8 *)nodes + node->block, ok & leaf,
-                            child.v, t_min, &hit);
+            intersect_block(&r, (__global const float8 *)nodes + node->block, ok & leaf, t_min,
+                            &hit);
             if (any_hit && hit.tri >= 0)
                 return hit;
         }
-        // queue inner children, the nearest last (popped first)
+        // queue inner children and blocks, the nearest last (popped first)
         Int8Lanes go;
         go.v = ok & full & ~leaf;
         if (!any8(go.v)) {

@@ -21,11 +21,13 @@ ELEM_BYTES = 32  # a triangle's box and index while the tree is built: kernels/b
 WIDTH = 8  # children per traversal node: kernels/trace.cl's WideNode
 WIDE_WORDS = 8 * WIDTH  # 6 float8 (the children's boxes, SoA) + uint8 children + block + pad
 LEAF_BIT = np.uint32(0x80000000)
+BLOCK_BIT = np.uint32(0x40000000)  # a slot holding a block of triangles (kernels/trace.cl)
+BLOCK_VECTORS = 10  # a block: 9 vectors of corners and one of triangle indices
 EMPTY = np.uint32(0xFFFFFFFF)
 # a binary node as the host assembles it: the boxes of both children and their indices
 # (LEAF_BIT | triangle for a leaf)
 _NODE = np.dtype([("lo_l", "<f4", 3), ("hi_l", "<f4", 3), ("lo_r", "<f4", 3),
-                  ("hi_r", "<f4", 3), ("left", "<u4"), ("right", "<u4"), ("pad", "<u4", 2)])
+                  ("hi_r", "<f4", 3), ("left", "<u4"), ("right", "<u4"), ("range", "<u4", 2)])
 
 
 @dataclass
@@ -78,15 +80,17 @@ def build_bvh(rt: Runtime, triangles: np.ndarray) -> BVH:
     if n == 1:
         nodes = to_device(rt, np.zeros(WIDE_WORDS, np.float32))  # unused: one triangle is tested alone
     else:
-        nodes = to_device(rt, collapse_wide(sah_binary(rt, corners), corners))
+        nodes = to_device(rt, collapse_wide(*sah_binary(rt, corners), corners))
     rt.queue.finish()
     return BVH(nodes, to_device(rt, padded), n, time.perf_counter() - t0)
 
 
-def sah_binary(rt: Runtime, corners: np.ndarray) -> np.ndarray:
+def sah_binary(rt: Runtime, corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The binary binned-SAH tree over (n >= 2, 3, 3) float32 triangles, one triangle a leaf,
-    as `_NODE` records (node 0 the root). The device splits every node of a level at once
-    (kernels/bvh.cl's sah_split); the host numbers the inner children: nodes in level order."""
+    as `_NODE` records (node 0 the root), and the triangles in the order the build left them:
+    node i's are perm[range[i, 0]:range[i, 1]]. The device splits every node of a level at
+    once (kernels/bvh.cl's sah_split); the host numbers the inner children: nodes in level
+    order."""
     n = len(corners)
     elems = np.zeros((n, 8), np.float32)
     elems[:, :3] = corners.min(axis=1)
@@ -109,6 +113,7 @@ def sah_binary(rt: Runtime, corners: np.ndarray) -> np.ndarray:
         cl.enqueue_copy(q, box, box_buf)
         cl.enqueue_copy(q, split, split_buf)
         node = binary[ids]
+        node["range"] = segs
         node["lo_l"], node["hi_l"], node["lo_r"], node["hi_r"] = box.transpose(1, 0, 2)
         sides = (np.stack([segs[:, 0], split[:, 0]], 1), np.stack([split[:, 0], segs[:, 1]], 1))
         next_segs, next_ids = [], []
@@ -124,7 +129,8 @@ def sah_binary(rt: Runtime, corners: np.ndarray) -> np.ndarray:
         binary[ids] = node
         segs = np.ascontiguousarray(np.concatenate(next_segs), np.uint32)
         ids = np.concatenate(next_ids)
-    return binary
+    cl.enqueue_copy(q, elems, elem_buf)
+    return binary, elems[:, 3].view(np.uint32).copy()
 
 
 def _surface_area(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -132,22 +138,28 @@ def _surface_area(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return d[..., 0] * d[..., 1] + d[..., 1] * d[..., 2] + d[..., 2] * d[..., 0]
 
 
-def collapse_wide(binary: np.ndarray, corners: np.ndarray) -> np.ndarray:
-    """WIDTH-wide nodes from a binary tree, and their leaves' triangles packed for a WIDTH-wide
-    test: the float32 words of the traversal buffer (kernels/trace.cl's WideNode).
+def collapse_wide(binary: np.ndarray, perm: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """WIDTH-wide nodes from a binary tree, and their triangles packed for a WIDTH-wide test:
+    the float32 words of the traversal buffer (kernels/trace.cl's WideNode and blocks).
 
     Each wide node starts from its binary node's two children and opens the inner one of
     largest surface area, in place of it its two children, while a slot is free (the greedy
-    collapse embree and pbrt-v4 use for wide BVHs: the nodes are full and the tree shallow).
-    A node with leaf children gets a block of their corners, 9 vectors of WIDTH (corner k,
-    axis a: word WIDTH (3k + a) + slot), after all nodes; its `block` word is the block's
-    offset in vectors (EMPTY: none). `corners` (n, 3, 3): the triangles as the tree numbers
-    them. Vectorised per level."""
+    collapse embree and pbrt-v4 use for wide BVHs). What is left in the slots: single
+    triangles, tested together from the node's own block (lane = slot); subtrees of at most
+    WIDTH triangles, each a block slot (BLOCK_BIT | the block's offset) tested whole when its
+    box is hit, as embree's leaves are (as wide nodes they left the nodes half empty: 2.9
+    triangles a node on the city); and bigger subtrees, the next level's wide nodes. A block
+    is BLOCK_VECTORS vectors of WIDTH: corner k, axis a at vector 3k + a, a lane a triangle,
+    then the lanes' triangle indices (LEAF_BIT | t, or EMPTY), after all nodes; a node's
+    `block` word is its own block's offset in vectors (EMPTY: none). `binary`, `perm`: as
+    sah_binary returns them; `corners` (n, 3, 3). Vectorised per level."""
     fields = (("left", "lo_l", "hi_l"), ("right", "lo_r", "hi_r"))
-    nodes_out, blocks_out = [], []
+    size = (binary["range"][:, 1] - binary["range"][:, 0]).astype(np.int64)
+    nodes_out, blocks_out = [], []  # blocks: (tri indices (k, WIDTH), EMPTY where none)
     frontier = np.array([0], np.int64)  # binary node ids that become wide nodes
     first_index, block_count = 0, 0
     W = WIDTH
+    lanes = np.arange(W)
     while len(frontier):
         m = len(frontier)
         child = np.full((m, W), EMPTY, np.uint32)
@@ -168,36 +180,58 @@ def collapse_wide(binary: np.ndarray, corners: np.ndarray) -> np.ndarray:
             sub = binary[child[r, q].astype(np.int64)]
             child[r, q], lo[r, q], hi[r, q] = sub["left"], sub["lo_l"], sub["hi_l"]
             child[r, free], lo[r, free], hi[r, free] = sub["right"], sub["lo_r"], sub["hi_r"]
-        # number the inner children in order: they are the next level's nodes
-        inner_slots = (child != EMPTY) & ((child & LEAF_BIT) == 0)
-        next_frontier = child[inner_slots].astype(np.int64)
-        base = first_index + m
+        inner = (child != EMPTY) & ((child & LEAF_BIT) == 0)
+        small = inner.copy()
+        small[inner] = size[child[inner].astype(np.int64)] <= W
+        big = inner & ~small
         child_out = child.copy()
-        child_out[inner_slots] = (base + np.arange(len(next_frontier))).astype(np.uint32)
+        # the big subtrees, numbered in order: the next level's nodes
+        next_frontier = child[big].astype(np.int64)
+        base = first_index + m
+        child_out[big] = (base + np.arange(len(next_frontier))).astype(np.uint32)
+        # the small ones: a block each, its triangles the subtree's
+        rng = binary["range"][child[small].astype(np.int64)].astype(np.int64)
+        at = rng[:, :1] + lanes[None]
+        tris = np.where(at < rng[:, 1:], LEAF_BIT | perm[np.minimum(at, len(perm) - 1)], EMPTY)
+        child_out[small] = BLOCK_BIT | (block_count + np.arange(len(tris))).astype(np.uint32)
+        blocks_out.append(tris.astype(np.uint32))
+        block_count += len(tris)
+        # the single triangles: the node's own block, lane = slot
+        leaf = (child != EMPTY) & ((child & LEAF_BIT) != 0)
+        has = leaf.any(axis=1)
+        own = np.where(leaf[has], child[has], EMPTY).astype(np.uint32)
         level = np.zeros((m, WIDE_WORDS), np.float32)
         for k, arr in enumerate((lo[..., 0], lo[..., 1], lo[..., 2], hi[..., 0], hi[..., 1],
                                  hi[..., 2])):
             level[:, k * W:(k + 1) * W] = arr
         words = level.view(np.uint32)
         words[:, 6 * W:7 * W] = child_out
-        leaf_slots = (child != EMPTY) & ((child & LEAF_BIT) != 0)
-        has = leaf_slots.any(axis=1)
         words[:, 7 * W] = EMPTY
-        words[has, 7 * W] = block_count + np.arange(int(has.sum()))  # block number, for now
-        block = np.zeros((int(has.sum()), W, 3, 3), np.float32)  # slot, corner, axis
-        tri = (child[has] & ~LEAF_BIT).astype(np.int64)
-        block[leaf_slots[has]] = corners[tri[leaf_slots[has]]]
-        blocks_out.append(block.transpose(0, 2, 3, 1).reshape(-1, 9 * W))  # corner, axis, slot
-        block_count += int(has.sum())
+        words[has, 7 * W] = block_count + np.arange(len(own))  # block number, for now
+        blocks_out.append(own)
+        block_count += len(own)
         nodes_out.append(level)
         first_index = base
         frontier = next_frontier
     nodes = np.concatenate(nodes_out)
+    ids = np.concatenate(blocks_out)  # (blocks, WIDTH), in block-number order
     words = nodes.view(np.uint32)
+    # block numbers to offsets in vectors of WIDTH floats: a node is 8 of them, a block 10
+    start = len(nodes) * 8
     has = words[:, 7 * W] != EMPTY
-    # in vectors of WIDTH floats: a node is 8 of them, a block 9
-    words[has, 7 * W] = len(nodes) * 8 + words[has, 7 * W] * 9
-    return np.ascontiguousarray(np.concatenate([nodes.ravel(), *[b.ravel() for b in blocks_out]]))
+    words[has, 7 * W] = start + words[has, 7 * W] * BLOCK_VECTORS
+    slots = words[:, 6 * W:7 * W]
+    blk = (slots != EMPTY) & ((slots & LEAF_BIT) == 0) & ((slots & BLOCK_BIT) != 0)
+    slots[blk] = BLOCK_BIT | (start + (slots[blk] & ~BLOCK_BIT) * BLOCK_VECTORS)
+    if start + len(ids) * BLOCK_VECTORS >= int(BLOCK_BIT):
+        raise GiError("the scene is too large for one ray-casting BVH (2^30 vectors)")
+    live = ids != EMPTY
+    block = np.zeros((len(ids), W, 3, 3), np.float32)  # lane, corner, axis
+    block[live] = corners[(ids[live] & ~LEAF_BIT).astype(np.int64)]
+    out = np.zeros((len(ids), BLOCK_VECTORS, W), np.float32)
+    out[:, :9] = block.transpose(0, 2, 3, 1).reshape(-1, 9, W)  # corner, axis, lane
+    out[:, 9] = ids.view(np.float32)
+    return np.ascontiguousarray(np.concatenate([nodes.ravel(), out.ravel()]))
 
 
 @dataclass

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from gi.trace.bvh import build_bvh, sah_binary, trace
+from gi.trace.bvh import (BLOCK_BIT, BLOCK_VECTORS, EMPTY, LEAF_BIT, WIDE_WORDS, WIDTH,
+                          build_bvh, collapse_wide, sah_binary, trace)
 
 
 def brute_force(tris, org, dirs):
@@ -96,8 +97,12 @@ def test_sah_tree_holds_every_triangle_once_in_exact_boxes(rt):
     same = np.repeat([[[0, 0, 0], [1, 0, 0], [0, 1, 0.0]]], 30, axis=0)
     tris = np.concatenate([*[np.asarray(m.vertices)[np.asarray(m.faces)] for m in boxes],
                            same]).astype(np.float32)
-    binary = sah_binary(rt, tris)
+    binary, perm = sah_binary(rt, tris)
     assert sorted(_leaves(binary, 0)) == list(range(len(tris)))
+    # each node's triangles lie together in the build's order (collapse_wide's blocks)
+    for i, rec in enumerate(binary):
+        begin, end = rec["range"]
+        assert sorted(perm[begin:end]) == sorted(_leaves(binary, i)), i
     lo, hi = tris.min(axis=1), tris.max(axis=1)
     for i, rec in enumerate(binary):
         for side, key in ((0, "left"), (1, "right")):
@@ -114,7 +119,7 @@ def test_sah_root_split_is_the_cheapest_of_the_binned_candidates(rt):
     parts = [np.asarray(mesh.vertices)[np.asarray(mesh.faces)] * rng.uniform(0.2, 1.0)
              + rng.uniform(-4, 4, 3) for _ in range(6)]
     tris = np.concatenate(parts).astype(np.float32)
-    binary = sah_binary(rt, tris)
+    binary, _ = sah_binary(rt, tris)
     lo, hi = tris.min(axis=1), tris.max(axis=1)
     c = (lo + hi) * np.float32(0.5)
     clo, span = c.min(axis=0), c.max(axis=0) - c.min(axis=0)
@@ -134,3 +139,49 @@ def test_sah_root_split_is_the_cheapest_of_the_binned_candidates(rt):
     got = (_half_area(root["lo_l"].astype(float), root["hi_l"]) * n_left
            + _half_area(root["lo_r"].astype(float), root["hi_r"]) * (len(tris) - n_left))
     assert got == pytest.approx(min(costs), rel=1e-6)
+
+
+def test_wide_collapse_places_every_triangle_once_in_a_block_inside_its_box(rt):
+    # walk the traversal buffer from the root: single-triangle slots read the node's own
+    # block at their lane, block slots a block of their own; every triangle is reached once,
+    # with its own corners, inside the box of the slot that leads to it
+    rng = np.random.default_rng(5)
+    boxes = [trimesh.creation.box(extents=rng.uniform(0.1, 0.6, 3)).apply_translation(
+        rng.uniform(-2, 2, 3)) for _ in range(60)]
+    tris = np.concatenate([np.asarray(m.vertices)[np.asarray(m.faces)]
+                           for m in boxes]).astype(np.float32)
+    binary, perm = sah_binary(rt, tris)
+    buf = collapse_wide(binary, perm, tris)
+    words = buf.view(np.uint32)
+
+    def block(offset):  # (WIDTH, 3, 3) corners and (WIDTH,) indices of the block at `offset`
+        v = buf[offset * WIDTH:(offset + BLOCK_VECTORS) * WIDTH].reshape(BLOCK_VECTORS, WIDTH)
+        return v[:9].reshape(3, 3, WIDTH).transpose(2, 0, 1), v[9].view(np.uint32)
+
+    seen, kinds, stack = [], set(), [0]
+    while stack:
+        base = stack.pop() * WIDE_WORDS
+        lo = buf[base:base + 3 * WIDTH].reshape(3, WIDTH).T
+        hi = buf[base + 3 * WIDTH:base + 6 * WIDTH].reshape(3, WIDTH).T
+        node = words[base:base + WIDE_WORDS]
+        for q, c in enumerate(node[6 * WIDTH:7 * WIDTH]):
+            if c == EMPTY:
+                continue
+            if c & LEAF_BIT:
+                corners, ids = block(int(node[7 * WIDTH]))
+                got = [(corners[q], int(ids[q]))]
+                kinds.add("single")
+            elif c & BLOCK_BIT:
+                corners, ids = block(int(c & ~BLOCK_BIT))
+                got = [(corners[k], int(i)) for k, i in enumerate(ids) if i != EMPTY]
+                kinds.add("block")
+            else:
+                stack.append(int(c))
+                continue
+            for corner, i in got:
+                t = i & ~int(LEAF_BIT)
+                assert np.array_equal(corner, tris[t])
+                assert np.all(corner >= lo[q]) and np.all(corner <= hi[q])
+                seen.append(t)
+    assert sorted(seen) == list(range(len(tris)))
+    assert kinds == {"single", "block"}  # both kinds of slot were exercised
