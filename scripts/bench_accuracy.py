@@ -89,7 +89,7 @@ BAKES = {
 NOTES = [
     "## Reading the tables", "",
     "- The defaults gather sparsely (docs/bake.md, step 4; bench-bake.md has the time it saves",
-    "  in one run: 2.0-3.1x at 512^2). Their error is higher where the blend or the noise",
+    "  in one run: 2.3-3.4x at 512^2). Their error is higher where the blend or the noise",
     "  shows: Cornell within 5% at every point (4.9% worst, the dark front of the floor), the",
     "  room not (7.9%, the floor 5 mm from the left wall, a gathered texel whose noise gi",
     "  estimates at 6.2%); every texel gathered, the previous session's run had 2.8% and 4.7%.",
