@@ -11,7 +11,8 @@
 
 // out: (2 n^2, 3) radiance per texel; backfaces[0] += texels that saw a back face.
 __kernel void capture_probe(__global const WideNode *nodes, __global const float4 *tris,
-                            const int n_tris, __global const float *tri_uv, __global const uchar *two_sided,
+                            const int n_tris, __global const float *tri_uv,
+                            __global const uchar *two_sided,
                             __global const float *radiance, const int width, const int height,
                             __global const float *env_params, __global const float *env_map,
                             const float px, const float py, const float pz, const uint n,

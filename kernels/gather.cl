@@ -59,7 +59,8 @@ inline float3 ray_direction(float3 w, float3 ng)
 // Texels first .. first + count - 1, directions j_first .. j_first + j_count - 1 of n_dirs (a
 // work unit: atlas tile x direction batch); record row i - rec_first holds j_count entries.
 __kernel void gather_trace(__global const WideNode *nodes, __global const float4 *tris,
-                           const int n_tris, __global const float *tri_uv, __global const uchar *two_sided,
+                           const int n_tris, __global const float *tri_uv,
+                           __global const uchar *two_sided,
                            __global const float *pos, __global const float *geo_n,
                            __global const float *shade_n, const uint first, const uint count,
                            const uint rec_first, const uint j_first, const uint j_count,

@@ -152,7 +152,8 @@ inline void intersect_block(const Ray *r, __global const float8 *blk, int8 live,
     const float8 v = ex[0] * ey[2] - ey[0] * ex[2];
     const float8 w = ex[1] * ey[0] - ey[1] * ex[0];
     const float8 zero = (float8)(0.0f);
-    const int8 mixed = ((u < zero) | (v < zero) | (w < zero)) & ((u > zero) | (v > zero) | (w > zero));
+    const int8 mixed = ((u < zero) | (v < zero) | (w < zero)) &
+                       ((u > zero) | (v > zero) | (w > zero));
     Float8Lanes det, t, vs, ws;
     det.v = u + v + w;
     t.v = (u * ez[0] + v * ez[1] + w * ez[2]) * r->sz / det.v;

@@ -78,7 +78,8 @@ def build_bvh(rt: Runtime, triangles: np.ndarray) -> BVH:
     padded = np.zeros((n, 3, 4), np.float32)
     padded[..., :3] = corners
     if n == 1:
-        nodes = to_device(rt, np.zeros(WIDE_WORDS, np.float32))  # unused: one triangle is tested alone
+        # unused: one triangle is tested alone
+        nodes = to_device(rt, np.zeros(WIDE_WORDS, np.float32))
     else:
         nodes = to_device(rt, collapse_wide(*sah_binary(rt, corners), corners))
     rt.queue.finish()
@@ -117,7 +118,8 @@ def sah_binary(rt: Runtime, corners: np.ndarray) -> tuple[np.ndarray, np.ndarray
         node["lo_l"], node["hi_l"], node["lo_r"], node["hi_r"] = box.transpose(1, 0, 2)
         sides = (np.stack([segs[:, 0], split[:, 0]], 1), np.stack([split[:, 0], segs[:, 1]], 1))
         next_segs, next_ids = [], []
-        for field, side, tri in (("left", sides[0], split[:, 1]), ("right", sides[1], split[:, 2])):
+        for field, side, tri in (("left", sides[0], split[:, 1]),
+                                 ("right", sides[1], split[:, 2])):
             inner = side[:, 1] - side[:, 0] > 1
             child = LEAF_BIT | tri
             new = next_id + np.arange(int(inner.sum()))
