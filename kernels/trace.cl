@@ -37,8 +37,8 @@ inline int any8(int8 m)
 // in SoA float8s so one visit tests eight boxes with vector arithmetic (PoCL does not vectorise
 // across work-items, so SIMD is written out: one AVX register a component). A slot holds a
 // single triangle (tested with the node's other single triangles from the node's own block,
-// lane = slot), a block of up to eight (a subtree that small: tested whole when its box is
-// entered, as embree's leaves are), a node, or nothing (WIDE_EMPTY, an inverted box). A block
+// lane = slot), a block of up to eight (a subtree that small: queued like a node and tested
+// whole in its turn, as embree's leaves are), a node, or nothing (WIDE_EMPTY). A block
 // is 10 float8: corner k's axis a at 3k + a, a lane a triangle, then the lanes' triangle
 // indices (LEAF_BIT | t, or WIDE_EMPTY).
 

@@ -148,9 +148,10 @@ def collapse_wide(binary: np.ndarray, perm: np.ndarray, corners: np.ndarray) -> 
     largest surface area, in place of it its two children, while a slot is free (the greedy
     collapse embree and pbrt-v4 use for wide BVHs). What is left in the slots: single
     triangles, tested together from the node's own block (lane = slot); subtrees of at most
-    WIDTH triangles, each a block slot (BLOCK_BIT | the block's offset) tested whole when its
-    box is hit, as embree's leaves are (as wide nodes they left the nodes half empty: 2.9
-    triangles a node on the city); and bigger subtrees, the next level's wide nodes. A block
+    WIDTH triangles, each a block slot (BLOCK_BIT | the block's offset) that the traversal
+    queues like a node and tests whole, as embree's leaves are (as wide nodes of their own
+    they left the nodes 2.9 triangles full on the city); and bigger subtrees, the next
+    level's wide nodes. A block
     is BLOCK_VECTORS vectors of WIDTH: corner k, axis a at vector 3k + a, a lane a triangle,
     then the lanes' triangle indices (LEAF_BIT | t, or EMPTY), after all nodes; a node's
     `block` word is its own block's offset in vectors (EMPTY: none). `binary`, `perm`: as
