@@ -251,7 +251,10 @@ def first_settings(settings: BakeSettings, target: float | None = None) -> BakeS
         raise SettingError("BakeSettings.indirect_spacing", settings.indirect_spacing,
                            "a target error or a time budget refines every texel's own gather:"
                            " use 1 or auto (which is 1 here)")
-    tolerance = settings.tolerance if target is None else min(settings.tolerance, target / 10)
+    # auto bounces stop once a bounce changes E (over the atlas) by less than a tenth of the
+    # error budget, and the geometric tail is added: a tighter stop costs gathers no target
+    # asks for
+    tolerance = settings.tolerance if target is None else target / 10
     return replace(settings, bounces="auto", tolerance=tolerance, indirect_spacing=1).check()
 
 
