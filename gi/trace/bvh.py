@@ -18,14 +18,15 @@ from gi.core.runtime import (Runtime, check_allocation, device_buffer, get_progr
                              to_device)
 
 ELEM_BYTES = 32  # a triangle's box and index while the tree is built: kernels/bvh.cl
+WIDE_BYTES = 256  # the traversal buffer per triangle, at most: about twice the city's and room's
 WIDTH = 8  # children per traversal node: kernels/trace.cl's WideNode
 WIDE_WORDS = 8 * WIDTH  # 6 float8 (the children's boxes, SoA) + uint8 children + block + pad
 LEAF_BIT = np.uint32(0x80000000)
 BLOCK_BIT = np.uint32(0x40000000)  # a slot holding a block of triangles (kernels/trace.cl)
 BLOCK_VECTORS = 10  # a block: 9 vectors of corners and one of triangle indices
 EMPTY = np.uint32(0xFFFFFFFF)
-# a binary node as the host assembles it: the boxes of both children and their indices
-# (LEAF_BIT | triangle for a leaf)
+# a binary node as the host assembles it: the boxes of both children, their indices
+# (LEAF_BIT | triangle for a leaf) and where its triangles lie in sah_binary's permutation
 _NODE = np.dtype([("lo_l", "<f4", 3), ("hi_l", "<f4", 3), ("lo_r", "<f4", 3),
                   ("hi_r", "<f4", 3), ("left", "<u4"), ("right", "<u4"), ("range", "<u4", 2)])
 
@@ -73,7 +74,7 @@ def build_bvh(rt: Runtime, triangles: np.ndarray) -> BVH:
         raise GiError("nothing to trace: the scene has no static triangles")
     if not np.all(np.isfinite(tris)):
         raise GiError("triangle corners must be finite to build the ray-casting BVH")
-    check_allocation(rt, n * (ELEM_BYTES + 48), "the triangle count")
+    check_allocation(rt, n * (ELEM_BYTES + WIDE_BYTES + 48), "the triangle count")
     corners = tris.astype(np.float32)
     padded = np.zeros((n, 3, 4), np.float32)
     padded[..., :3] = corners
