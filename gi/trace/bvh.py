@@ -18,7 +18,7 @@ from gi.core.runtime import (Runtime, check_allocation, device_buffer, get_progr
                              to_device)
 
 ELEM_BYTES = 32  # a triangle's box and index while the tree is built: kernels/bvh.cl
-WIDE_BYTES = 256  # the traversal buffer per triangle, at most: about twice the city's and room's
+WIDE_BYTES = 256  # allowed for the traversal buffer a triangle: twice what the city and room take
 WIDTH = 8  # children per traversal node: kernels/trace.cl's WideNode
 WIDE_WORDS = 8 * WIDTH  # 6 float8 (the children's boxes, SoA) + uint8 children + block + pad
 LEAF_BIT = np.uint32(0x80000000)
