@@ -30,11 +30,6 @@ inline float3 centroid(float8 e)
     return (e.s012 + e.s456) * 0.5f;
 }
 
-inline float axis_of(float3 v, int a)
-{
-    return a == 0 ? v.x : (a == 1 ? v.y : v.z);
-}
-
 // The bin of centroid coordinate c on an axis whose centroids span [lo, lo + SAH_BINS / scale].
 inline int bin_of(float c, float lo, float scale)
 {
@@ -70,7 +65,7 @@ __kernel void sah_split(__global float8 *elems, __global const uint2 *segs, cons
         const float8 e = elems[i];
         const float3 c = centroid(e);
         for (int a = 0; a < 3; ++a) {
-            const int b = a * SAH_BINS + bin_of(axis_of(c, a), axis_of(clo, a), axis_of(scale, a));
+            const int b = a * SAH_BINS + bin_of(axis3(c, a), axis3(clo, a), axis3(scale, a));
             blo[b] = VMIN(blo[b], e.s012);
             bhi[b] = VMAX(bhi[b], e.s456);
             ++cnt[b];
@@ -81,7 +76,7 @@ __kernel void sah_split(__global float8 *elems, __global const uint2 *segs, cons
     int best_axis = -1, best_k = 0;
     float3 box[4];
     for (int a = 0; a < 3; ++a) {
-        if (!(axis_of(span, a) > 0.0f))
+        if (!(axis3(span, a) > 0.0f))
             continue;
         float right_area[SAH_BINS];
         uint right_count[SAH_BINS];
@@ -114,10 +109,10 @@ __kernel void sah_split(__global float8 *elems, __global const uint2 *segs, cons
     uint mid;
     if (best_axis >= 0) { // partition in place: the left side's triangles first
         uint i = begin, j = end;
-        const float lo_a = axis_of(clo, best_axis), scale_a = axis_of(scale, best_axis);
+        const float lo_a = axis3(clo, best_axis), scale_a = axis3(scale, best_axis);
         while (i < j) {
             const float8 e = elems[i];
-            if (bin_of(axis_of(centroid(e), best_axis), lo_a, scale_a) <= best_k) {
+            if (bin_of(axis3(centroid(e), best_axis), lo_a, scale_a) <= best_k) {
                 ++i;
             } else {
                 --j;

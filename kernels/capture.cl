@@ -32,10 +32,9 @@ __kernel void capture_probe(__global const WideNode *nodes, __global const float
         const float4 a = tris[3 * h.tri], b = tris[3 * h.tri + 1], c = tris[3 * h.tri + 2];
         const uint tri = (uint)h.tri;
         if (dot(cross(b.xyz - a.xyz, c.xyz - a.xyz), d) < 0.0f || two_sided[tri]) {
-            const float2 uv = vload2(3 * tri, tri_uv) * (1.0f - h.u - h.v) +
-                              vload2(3 * tri + 1, tri_uv) * h.u + vload2(3 * tri + 2, tri_uv) * h.v;
-            const int x = clamp((int)floor(uv.x), 0, width - 1);
-            const int y = clamp((int)floor(uv.y), 0, height - 1);
+            const float2 uv = load2(tri_uv, 3 * tri) * (1.0f - h.u - h.v) +
+                              load2(tri_uv, 3 * tri + 1) * h.u + load2(tri_uv, 3 * tri + 2) * h.v;
+            const int x = texel_index(uv.x, width), y = texel_index(uv.y, height);
             value = vload3(y * width + x, radiance);
         } else {
             value = (float3)(0.0f);

@@ -1,5 +1,5 @@
-// Operators in place of OpenCL builtins on the per-ray paths (trace.cl, gather.cl,
-// gather_record.cl, sampling.cl's directions).
+// Operators in place of OpenCL builtins on the per-ray paths (trace.cl, gather.cl, capture.cl,
+// gather_record.cl, sampling.cl's directions) and in the BVH build (bvh.cl).
 //
 // Why: this PoCL build (3.0, LLVM 14) calls its builtins out of line (fmin, dot, cross,
 // floor, clamp, vload2, shuffle, ...: read in the disassembly of gather_trace and trace_rays),
@@ -27,6 +27,12 @@ inline int texel_index(float x, int n)
 {
     const int i = (int)x;
     return x < 0.0f ? 0 : (i > n - 1 ? n - 1 : i);
+}
+
+// Component k (0, 1, 2) of v (a vector's component by a run-time index, without shuffle).
+inline float axis3(float3 v, uint k)
+{
+    return k == 0u ? v.x : (k == 1u ? v.y : v.z);
 }
 
 inline float3 load3(__global const float *p, size_t i)

@@ -60,12 +60,6 @@ typedef struct {
     float sx, sy, sz;
 } Ray;
 
-// Component k (0, 1, 2) of v.
-inline float axis3(float3 v, uint k)
-{
-    return k == 0u ? v.x : (k == 1u ? v.y : v.z);
-}
-
 // Component k (0, 1, 2) of eight vectors given by their x, y and z.
 inline float8 axis8(float8 x, float8 y, float8 z, uint k)
 {
