@@ -6,6 +6,7 @@
 
 #define TRACE_NO_KERNELS
 #include "trace.cl"
+#include "geometry.cl"
 #include "environment.cl"
 #include "envmap_layout.cl"
 
@@ -31,16 +32,18 @@ __kernel void capture_probe(__global const WideNode *nodes, __global const float
     } else {
         const float4 a = tris[3 * h.tri], b = tris[3 * h.tri + 1], c = tris[3 * h.tri + 2];
         const uint tri = (uint)h.tri;
-        if (dot(cross(b.xyz - a.xyz, c.xyz - a.xyz), d) < 0.0f || two_sided[tri]) {
+        if (dot3(face_normal(a.xyz, b.xyz, c.xyz), d) < 0.0f || two_sided[tri]) {
             const float2 uv = load2(tri_uv, 3 * tri) * (1.0f - h.u - h.v) +
                               load2(tri_uv, 3 * tri + 1) * h.u + load2(tri_uv, 3 * tri + 2) * h.v;
             const int x = texel_index(uv.x, width), y = texel_index(uv.y, height);
-            value = vload3(y * width + x, radiance);
+            value = load3(radiance, (size_t)(y * width + x));
         } else {
             value = (float3)(0.0f);
             if (dw > 0.0f)
                 atomic_inc(backfaces);
         }
     }
-    vstore3(value, t, out);
+    out[3 * t] = value.x;
+    out[3 * t + 1] = value.y;
+    out[3 * t + 2] = value.z;
 }

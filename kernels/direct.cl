@@ -15,6 +15,8 @@
 #define TRACE_NO_KERNELS
 #include "trace.cl"
 #include "sampling.cl"
+#include "geometry.cl"
+#include "color.cl"
 #define SHADOW_MAP_NO_KERNELS
 #include "shadow_map.cl"
 
@@ -35,14 +37,14 @@ __kernel void direct_light(__global const WideNode *nodes, __global const float4
                            __global const uint *sm_depth, __global const float *sm_pos,
                            const int sm_res, const float sm_bias,
                            const int sm_pcf, const int mis_lights, const int mis_dirs,
-                           const int mis_sphere,
+                           const int mis_sampling,
                            const uint seed, __global float *e_out, __global float *var_out)
 {
     const uint k = get_global_id(0), i = first + k; // texels first .. first + count - 1
     if (k >= count)
         return;
     const float3 p = vload3(i, pos), ng = vload3(i, geo_n), n = vload3(i, shade_n);
-    const float3 org = p + ng * eps;
+    const float3 org = ray_origin(p, ng, eps);
     float3 e = (float3)(0.0f);
     for (int l = 0; l < n_lights; ++l) {
         __global const float *L = lights + 16 * l;
@@ -83,21 +85,19 @@ __kernel void direct_light(__global const WideNode *nodes, __global const float4
     // Area lights: `samples` points of a Hammersley set over (which emitter by power, where on
     // it), shifted per texel, so that they stratify over the emitters and over each one's area;
     // each weighted against the gather's own samples of the emitters (the power heuristic for
-    // mis_lights light samples against mis_dirs gather directions of the `mis_sphere`
+    // mis_lights light samples against mis_dirs gather directions of the `mis_sampling`
     // estimator: the counts of the bake that set the weights, whatever this pass's own;
     // mis_dirs = 0: no MIS, the gather leaves emitters to these samples).
-    const float2 shift = (float2)(to_unit(hash3(seed, i, 0x11C4751Du)),
-                                  to_unit(hash3(seed, i, 0x5A3B1E77u)));
+    const float2 shift = texel_shift(seed, i, 0x11C4751Du, 0x5A3B1E77u);
     const uint bit = pair_bit((uint)samples);
     float3 acc = (float3)(0.0f);
-    float d2_sum = 0.0f;
-    uint pairs = 0u;
+    PairSums sums = {0.0f, 0u};
     for (uint q = 0u; n_emitters > 0 && samples > 0; ++q) {
-        const uint s0 = pair_first(q, bit);
-        if (s0 >= (uint)samples)
+        uint s0;
+        const uint present = pair_members(q, bit, (uint)samples, &s0);
+        if (!present)
             break;
         float lum[2] = {0.0f, 0.0f};
-        const uint present = s0 + (1u << bit) < (uint)samples ? 2u : 1u;
         for (uint h = 0u; h < present; ++h) {
             const uint s = s0 + (h << bit);
             const float2 u = hammersley(s, (uint)samples, shift);
@@ -118,7 +118,7 @@ __kernel void direct_light(__global const WideNode *nodes, __global const float4
             const float3 a = (float3)(E[0], E[1], E[2]), b = (float3)(E[3], E[4], E[5]);
             const float3 c = (float3)(E[6], E[7], E[8]);
             const float3 y = a * (1.0f - r1) + b * (r1 * (1.0f - r2)) + c * (r1 * r2);
-            const float3 face = cross3(b - a, c - a), ny = face / sqrt(dot3(face, face));
+            const float3 face = face_normal(a, b, c), ny = face / sqrt(dot3(face, face));
             // The geometry term is taken from the surface point itself, not the offset ray
             // origin: from the origin, points on the texel's own plane would see
             // cos_x = eps/d > 0 and a 1/d^4 spike; from p they rightly give 0.
@@ -142,20 +142,17 @@ __kernel void direct_light(__global const WideNode *nodes, __global const float4
             // alone (luminance x sides / total power), which the gather uses for its weights
             const float weight = mis_dirs > 0
                 ? power_heuristic((float)mis_lights, E[14] * d2 / cos_y, (float)mis_dirs,
-                                  gather_pdf(n, ng, w, mis_sphere))
+                                  gather_pdf(n, ng, w, mis_sampling))
                 : 1.0f;
             const float3 sample = (float3)(E[9], E[10], E[11]) *
                                   (weight * cos_x * cos_y / d2 * E[12] / p_pick);
             acc += sample;
-            lum[h] = 0.2126f * sample.x + 0.7152f * sample.y + 0.0722f * sample.z;
+            lum[h] = luminance(sample);
         }
-        if (present == 2u) {
-            d2_sum += (lum[0] - lum[1]) * (lum[0] - lum[1]);
-            ++pairs;
-        }
+        pair_add(&sums, present, lum[0], lum[1]);
     }
     if (samples > 0 && n_emitters > 0)
         e += acc / (float)samples;
     vstore3(e, k, e_out);
-    var_out[k] = n_emitters > 0 ? pair_variance(d2_sum, pairs, (uint)samples) : 0.0f;
+    var_out[k] = n_emitters > 0 ? pair_variance(sums.d2, sums.pairs, (uint)samples) : 0.0f;
 }

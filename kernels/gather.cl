@@ -23,6 +23,8 @@
 #define TRACE_NO_KERNELS
 #include "trace.cl"
 #include "sampling.cl"
+#include "geometry.cl"
+#include "color.cl"
 #include "environment.cl"
 #include "gather_record.cl"
 
@@ -35,16 +37,18 @@ typedef struct {
 inline TexelFrame texel_frame(uint seed, uint i, float3 n)
 {
     TexelFrame f;
-    f.shift = (float2)(to_unit(hash3(seed, i, 0xA5115EEDu)), to_unit(hash3(seed, i, 0x0B5E55EDu)));
+    f.shift = texel_shift(seed, i, 0xA5115EEDu, 0x0B5E55EDu);
     f.n = n;
     onb(n, &f.t, &f.b);
     return f;
 }
 
-inline float3 gather_direction(const TexelFrame *f, uint j, uint n_dirs, int sphere)
+// Direction j of n_dirs (SAMPLING_COSINE or SAMPLING_UNIFORM).
+inline float3 gather_direction(const TexelFrame *f, uint j, uint n_dirs, int sampling)
 {
     const float2 u = hammersley(j, n_dirs, f->shift);
-    return sphere ? sphere_direction(u) : cosine_direction(u, f->t, f->b, f->n);
+    return sampling == SAMPLING_UNIFORM ? sphere_direction(u)
+                                        : cosine_direction(u, f->t, f->b, f->n);
 }
 
 // The direction a ray actually takes: w, mirrored above the triangle's plane (normal ng).
@@ -64,7 +68,7 @@ __kernel void gather_trace(__global const WideNode *nodes, __global const float4
                            __global const float *pos, __global const float *geo_n,
                            __global const float *shade_n, const uint first, const uint count,
                            const uint rec_first, const uint j_first, const uint j_count,
-                           const float eps, const uint n_dirs, const int sphere,
+                           const float eps, const uint n_dirs, const int sampling,
                            const uint seed, __global const uchar *valid, const int width,
                            const int height, __global uint *record, const int want_geom,
                            __global const float *tri_emit, __global float *geom)
@@ -73,10 +77,10 @@ __kernel void gather_trace(__global const WideNode *nodes, __global const float4
     if (i >= first + count)
         return;
     const float3 p = load3(pos, i), ng = load3(geo_n, i), n = load3(shade_n, i);
-    const float3 org = p + ng * eps;
+    const float3 org = ray_origin(p, ng, eps);
     const TexelFrame frame = texel_frame(seed, i, n);
     for (uint j = j_first; j < j_first + j_count; ++j) {
-        const float3 ws = gather_direction(&frame, j, n_dirs, sphere);
+        const float3 ws = gather_direction(&frame, j, n_dirs, sampling);
         const float3 w = ray_direction(ws, ng);
         uint out = GATHER_BLACK;
         float g = 0.0f;
@@ -86,7 +90,7 @@ __kernel void gather_trace(__global const WideNode *nodes, __global const float4
                 out = GATHER_MISS;
             } else {
                 const float4 a = tris[3 * h.tri], b = tris[3 * h.tri + 1], c = tris[3 * h.tri + 2];
-                const float3 face = cross3(b.xyz - a.xyz, c.xyz - a.xyz);
+                const float3 face = face_normal(a.xyz, b.xyz, c.xyz);
                 out = landing_texel(face, (uint)h.tri, (float2)(h.u, h.v), w, tri_uv,
                                     two_sided, valid, width, height);
                 // d^2 / cos at an emitter's hit: turns its area pdf into a solid-angle one
@@ -108,13 +112,13 @@ __kernel void gather_trace(__global const WideNode *nodes, __global const float4
 // the direct pass's light samples (mis_lights of them against mis_dirs directions: the counts
 // of the bake that set the weights; mis_lights < 0: emitters are left to the light samples).
 inline float3 gather_sample(uint r, uint j, const TexelFrame *frame, float3 n, float3 ng,
-                            uint n_dirs, int sphere, __global const float *dirs,
+                            uint n_dirs, int sampling, __global const float *dirs,
                             const EnvParams *env, __global const float *env_map,
                             __global const float *radiosity, int mis_lights, int mis_dirs,
                             __global const float *g,
                             __global const float *emission, __global const float *emit_pdf)
 {
-    if (sphere == 2) {
+    if (sampling == SAMPLING_GLOBAL) {
         const float3 d = load3(dirs, j), w = dot3(ng, d) >= 0.0f ? d : -d;
         const float3 radiance = (r == GATHER_MISS) ? environment_radiance(env, env_map, w)
                                                    : load3(radiosity, r);
@@ -123,30 +127,32 @@ inline float3 gather_sample(uint r, uint j, const TexelFrame *frame, float3 n, f
     if (r == GATHER_MISS && env->kind == 0) // no environment: a miss brings nothing
         return (float3)(0.0f);
     const int emits = mis_lights >= 0 && r != GATHER_MISS && emit_pdf[r] > 0.0f;
-    if (!sphere && r != GATHER_MISS && !emits) // a hit needs no direction back
+    const int uniform = sampling == SAMPLING_UNIFORM;
+    if (!uniform && r != GATHER_MISS && !emits) // a hit needs no direction back
         return load3(radiosity, r) * M_PI_F;
-    const float3 w = gather_direction(frame, j, n_dirs, sphere);
+    const float3 w = gather_direction(frame, j, n_dirs, sampling);
     const float cos_x = VMAX(dot3(n, w), 0.0f);
-    const float scale = sphere ? 4.0f * M_PI_F * cos_x : M_PI_F; // 1 / pdf, times cos
+    const float scale = uniform ? 4.0f * M_PI_F * cos_x : M_PI_F; // 1 / pdf, times cos
     if (r == GATHER_MISS)
         return environment_radiance(env, env_map, ray_direction(w, ng)) * scale;
     float3 radiance = load3(radiosity, r);
     if (emits) { // the pdf of the direction the ray took, as direct.cl weighs it
-        const float pdf_b = gather_pdf(n, ng, ray_direction(w, ng), sphere);
+        const float pdf_b = gather_pdf(n, ng, ray_direction(w, ng), sampling);
         radiance += load3(emission, r) *
                     power_heuristic((float)mis_dirs, pdf_b, (float)mis_lights, emit_pdf[r] * *g);
     }
     return radiance * scale;
 }
 
-// radiosity: B = rho E / pi over the whole atlas (W x H x 3, gutters dilated); sphere: 0
-// cosine, 1 uniform, 2 global directions (dirs, 3 floats each; unused otherwise).
+// radiosity: B = rho E / pi over the whole atlas (W x H x 3, gutters dilated); sampling: a
+// SAMPLING_ mode (sampling.cl); SAMPLING_GLOBAL reads its directions from dirs (3 floats
+// each; unused otherwise).
 // mis_lights >= 0: geom (d^2 / cos at each hit, from gather_trace), emission (Le, W x H x 3)
 // and emit_pdf (a light sample's area pdf there, W x H) give the emitted light its MIS weight.
 // Variance: of the stratified mean, by pairs of samples (sampling.cl).
 __kernel void gather_bounce(__global const uint *record, __global const float *shade_n,
                             __global const float *geo_n, const uint first,
-                            const uint count, const uint n_dirs, const int sphere,
+                            const uint count, const uint n_dirs, const int sampling,
                             const uint seed, __global const float *dirs,
                             __global const float *env_params,
                             __global const float *env_map, __global const float *radiosity,
@@ -161,17 +167,15 @@ __kernel void gather_bounce(__global const uint *record, __global const float *s
         return;
     const EnvParams env = env_unpack(env_params);
     const float3 n = load3(shade_n, i), ng = load3(geo_n, i);
-    const float3 lum_w = (float3)(0.2126f, 0.7152f, 0.0722f);
     const TexelFrame frame = texel_frame(seed, i, n);
     const uint bit = pair_bit(n_dirs);
     float3 acc = (float3)(0.0f);
-    float d2_sum = 0.0f;
-    uint pairs = 0u;
+    PairSums sums = {0.0f, 0u};
     for (uint q = 0u;; ++q) {
-        const uint j0 = pair_first(q, bit);
-        if (j0 >= n_dirs)
+        uint j0;
+        const uint present = pair_members(q, bit, n_dirs, &j0);
+        if (!present)
             break;
-        const uint present = j0 + (1u << bit) < n_dirs ? 2u : 1u;
         float l[2] = {0.0f, 0.0f};
         for (uint h = 0u; h < present; ++h) {
             const uint j = j0 + (h << bit);
@@ -179,33 +183,30 @@ __kernel void gather_bounce(__global const uint *record, __global const float *s
             const uint r = record[slot];
             if (r == GATHER_BLACK)
                 continue;
-            const float3 y = gather_sample(r, j, &frame, n, ng, n_dirs, sphere, dirs, &env,
+            const float3 y = gather_sample(r, j, &frame, n, ng, n_dirs, sampling, dirs, &env,
                                            env_map, radiosity, mis_lights, mis_dirs, geom + slot,
                                            emission, emit_pdf);
             acc += y;
-            l[h] = dot3(y, lum_w);
+            l[h] = luminance(y);
         }
-        if (present == 2u) {
-            d2_sum += (l[0] - l[1]) * (l[0] - l[1]);
-            ++pairs;
-        }
+        pair_add(&sums, present, l[0], l[1]);
     }
     vstore3(vload3(k, e_direct) + acc / (float)n_dirs, k, e_out);
-    var_out[k] = pair_variance(d2_sum, pairs, n_dirs);
+    var_out[k] = pair_variance(sums.d2, sums.pairs, n_dirs);
 }
 
 // The rays gather_trace casts for every `stride`-th texel (origins and directions, n_dirs
 // each), for benchmarks that trace the very same rays with another ray tracer.
 __kernel void gather_rays(__global const float *pos, __global const float *geo_n,
                           __global const float *shade_n, const uint stride, const float eps,
-                          const uint n_dirs, const int sphere, const uint seed,
+                          const uint n_dirs, const int sampling, const uint seed,
                           const uint total, __global float *org_out, __global float *dir_out)
 {
     const uint k = get_global_id(0), i = (k / n_dirs) * stride, j = k % n_dirs;
     if (k >= total)
         return;
     const float3 ng = vload3(i, geo_n), n = vload3(i, shade_n);
-    vstore3(vload3(i, pos) + ng * eps, k, org_out);
+    vstore3(ray_origin(vload3(i, pos), ng, eps), k, org_out);
     const TexelFrame frame = texel_frame(seed, i, n);
-    vstore3(ray_direction(gather_direction(&frame, j, n_dirs, sphere), ng), k, dir_out);
+    vstore3(ray_direction(gather_direction(&frame, j, n_dirs, sampling), ng), k, dir_out);
 }

@@ -1,4 +1,4 @@
-// The leak guard's probe (as lightmapper.h and Godot's lightmapper do): the fraction of a
+// The leak guard's hemisphere survey (as lightmapper.h and Godot's lightmapper do): the fraction of a
 // texel's hemisphere that shows the back of a surface. A sample point inside a wall or under
 // an object sees backs nearly everywhere; one in open space sees them only where one-sided
 // surfaces turn away. The same rays give the harmonic mean distance to what the texel sees
@@ -8,6 +8,7 @@
 #define TRACE_NO_KERNELS
 #include "trace.cl"
 #include "sampling.cl"
+#include "geometry.cl"
 
 // Texels index[0 .. count) (or 0 .. count when use_index is 0): `rays` cosine-weighted rays
 // each, a Hammersley set shifted by a hash of (seed, texel); out: how many hit a back face,
@@ -23,19 +24,19 @@ __kernel void backface_fraction(__global const WideNode *nodes, __global const f
     if (k >= count)
         return;
     const uint i = use_index ? index[k] : k;
-    const float3 p = vload3(i, pos), ng = vload3(i, geo_n);
+    const float3 p = load3(pos, i), ng = load3(geo_n, i), org = ray_origin(p, ng, eps);
     float3 t, b;
     onb(ng, &t, &b);
-    const float2 shift = (float2)(to_unit(hash3(seed, i, 0x1EA4u)), to_unit(hash3(seed, i, 0x6A4Du)));
+    const float2 shift = texel_shift(seed, i, 0x1EA4u, 0x6A4Du);
     uint back = 0;
     float inv_sum = 0.0f;
     for (uint j = 0; j < rays; ++j) {
         const float3 w = cosine_direction(hammersley(j, rays, shift), t, b, ng);
-        const Hit h = trace_ray(nodes, tris, n_tris, p + ng * eps, w, 0.0f, TRACE_INF, 0);
+        const Hit h = trace_ray(nodes, tris, n_tris, org, w, 0.0f, TRACE_INF, 0);
         if (h.tri >= 0) {
             const float4 a = tris[3 * h.tri], c1 = tris[3 * h.tri + 1], c2 = tris[3 * h.tri + 2];
-            back += dot(cross(c1.xyz - a.xyz, c2.xyz - a.xyz), w) > 0.0f;
-            inv_sum += 1.0f / fmax(h.t, eps);
+            back += dot3(face_normal(a.xyz, c1.xyz, c2.xyz), w) > 0.0f;
+            inv_sum += 1.0f / VMAX(h.t, eps);
         }
     }
     back_out[k] = (float)back;

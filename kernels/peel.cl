@@ -10,6 +10,7 @@
 // Each texel uses w or -w, the one on its surface's side, so N directions give N samples.
 
 #include "ortho.cl"
+#include "geometry.cl"
 #include "gather_record.cl"
 
 // Work-items (triangle, band of rows): its index goes into every pixel it touches at all
@@ -116,7 +117,7 @@ __kernel void peel_visible(__global const float *frame, __global const float *di
     const float side = dot(ng, d) >= 0.0f ? 1.0f : -1.0f; // the texel looks along side * d
     uint out = GATHER_BLACK;
     if (dot(n, d) * side > 0.0f) {
-        const float3 q = ortho_project(&f, p + ng * eps);
+        const float3 q = ortho_project(&f, ray_origin(p, ng, eps));
         const int x = (int)floor(q.x), y = (int)floor(q.y);
         float best = MAXFLOAT;
         int hit = -1;
@@ -145,7 +146,7 @@ __kernel void peel_visible(__global const float *frame, __global const float *di
         if (hit >= 0) {
             const float3 v0 = vload3(3 * hit, tris), v1 = vload3(3 * hit + 1, tris);
             const float3 v2 = vload3(3 * hit + 2, tris);
-            out = landing_texel(cross(v1 - v0, v2 - v0), (uint)hit, hit_uv, side * d, tri_uv,
+            out = landing_texel(face_normal(v0, v1, v2), (uint)hit, hit_uv, side * d, tri_uv,
                                 two_sided, valid, width, height);
         }
     }

@@ -32,6 +32,20 @@ inline float radical_inverse2(uint i)
     return (float)(i >> 8) * (1.0f / 16777216.0f);
 }
 
+// The gather's sampling modes (gi/bake/gather.py's ESTIMATORS and GLOBAL_DIRECTIONS):
+// cosine-weighted over the hemisphere, uniform over the sphere (the paper's eq. 11), or the
+// global directions that depth separation shares between all texels (peel.cl).
+#define SAMPLING_COSINE 0
+#define SAMPLING_UNIFORM 1
+#define SAMPLING_GLOBAL 2
+
+// A texel's Cranley-Patterson shift of its Hammersley set: two hashes of (seed, texel), one per
+// salt; each pass has salts of its own, so that its samples are decorrelated from the others'.
+inline float2 texel_shift(uint seed, uint i, uint salt_x, uint salt_y)
+{
+    return (float2)(to_unit(hash3(seed, i, salt_x)), to_unit(hash3(seed, i, salt_y)));
+}
+
 // Point j of an n-point Hammersley set, shifted by a per-texel offset (Cranley-Patterson
 // rotation): stratified within a texel, decorrelated between texels.
 inline float2 hammersley(uint j, uint n, float2 shift)
@@ -107,6 +121,30 @@ inline uint pair_first(uint p, uint b)
     return ((p >> b) << (b + 1u)) | (p & ((1u << b) - 1u));
 }
 
+// Pair q of n points: its first index in *j0, and how many of its two points exist (0: q is
+// past the last pair, which ends the loop over pairs).
+inline uint pair_members(uint q, uint b, uint n, uint *j0)
+{
+    *j0 = pair_first(q, b);
+    if (*j0 >= n)
+        return 0u;
+    return *j0 + (1u << b) < n ? 2u : 1u;
+}
+
+// The squared differences of the pairs seen so far (a point alone adds nothing).
+typedef struct {
+    float d2;
+    uint pairs;
+} PairSums;
+
+inline void pair_add(PairSums *s, uint present, float l0, float l1)
+{
+    if (present == 2u) {
+        s->d2 += (l0 - l1) * (l0 - l1);
+        ++s->pairs;
+    }
+}
+
 // Var(mean of n samples) from the sum d2 of squared pair differences over `pairs` pairs,
 // scaled from the pairs seen to all n points.
 inline float pair_variance(float d2, uint pairs, uint n)
@@ -130,11 +168,11 @@ inline float shading_cosine(float3 n, float3 ng, float3 w)
 }
 
 // The gather's pdf of sending a ray along w (after the fold): cosine-weighted, shading_cosine
-// / pi; uniform over the sphere (sphere = 1), 1 / 4 pi for each of w and its mirror image
-// that lies in n's hemisphere.
-inline float gather_pdf(float3 n, float3 ng, float3 w, int sphere)
+// / pi; uniform over the sphere (SAMPLING_UNIFORM), 1 / 4 pi for each of w and its mirror
+// image that lies in n's hemisphere.
+inline float gather_pdf(float3 n, float3 ng, float3 w, int sampling)
 {
-    if (!sphere)
+    if (sampling == SAMPLING_COSINE)
         return shading_cosine(n, ng, w) * M_1_PI_F;
     const float d = dot3(w, ng);
     if (!(d > 0.0f))

@@ -69,7 +69,7 @@ def rows_for(rt, spec: str, res: int, repeat: int) -> list[tuple]:
         if r.peel_overflow:
             detail += f", {r.peel_overflow} dropped"
         out.append((shadows, vis, n, detail, t, t / t0, error(r.irradiance, ref.irradiance),
-                    error(r.direct, ref.direct)))
+                    error(r.no_bounce, ref.no_bounce)))
     return out
 
 

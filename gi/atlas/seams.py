@@ -19,9 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gi.atlas.raster import triangle_arrays
 from gi.atlas.uv import AtlasLayout
-from gi.scene.model import Scene
 
 
 @dataclass
@@ -40,10 +38,11 @@ SMOOTH_COS = 0.999  # shading normals within 2.6 degrees: one surface
 STITCH_WEIGHT = 16.0  # seam agreement against keeping each texel's value (least squares)
 
 
-def find_seams(scene: Scene, layout: AtlasLayout, weld: float | None = None) -> Seams:
-
-    pos, nrm, _ = triangle_arrays(scene, layout)
-    step = (weld if weld is not None else 1e-7 * max(scene.size, 1e-30))
+def find_seams(pos: np.ndarray, nrm: np.ndarray, layout: AtlasLayout, size: float,
+               weld: float | None = None) -> Seams:
+    """The seams of `layout`, whose triangles have corners `pos` and shading normals `nrm`
+    (F, 3, 3, gi.atlas.raster.triangle_arrays) in a scene `size` across."""
+    step = (weld if weld is not None else 1e-7 * max(size, 1e-30))
     q = np.round(pos.reshape(-1, 3) / step).astype(np.int64)
     _, vid = np.unique(q, axis=0, return_inverse=True)
     vid = vid.reshape(-1, 3)

@@ -37,9 +37,10 @@ from gi.bake.cache import StageCache
 from gi.bake.calibrate import (REPLICATES, SEED_STRIDE, Calibration, calibrate, estimated_error,
                                pilot_texels, standard_error)
 from gi.bake.leak_guard import fill_rejected
-from gi.bake.passes import DevicePasses, Progress, direct_rays
-from gi.bake.lights import direct_stage
-from gi.bake.pipeline import BakeResult, bake
+from gi.bake.direct import direct_rays
+from gi.bake.passes import DevicePasses, PassesFactory, Progress
+from gi.bake.lights import lights_stage
+from gi.bake.pipeline import BakeResult, bake, with_lightmaps
 from gi.bake.plan import Plan
 from gi.bake.settings import MAX_DIRECTIONS, BakeSettings
 from gi.core.errors import SettingError
@@ -86,10 +87,11 @@ def merge(mean: np.ndarray, var: np.ndarray, count: np.ndarray, index: np.ndarra
 
 class Refiner:
     """What every round needs, made once from the first bake. A round runs the bake's own
-    Passes (gi.bake.passes) over a subset of its job: the same kernels, the same rules."""
+    Passes (gi.bake.passes, made by `make`, the bake's factory) over a subset of its job: the
+    same kernels, the same rules."""
 
-    def __init__(self, rt: Runtime, result: BakeResult):
-        self.rt, self.result = rt, result
+    def __init__(self, rt: Runtime, result: BakeResult, make: PassesFactory):
+        self.rt, self.result, self.make = rt, result, make
         s = result.settings
         self.light_samples = result.job.light_samples
         self.gathers = result.plan.gather
@@ -148,16 +150,17 @@ class Refiner:
         """n new directions and m new area-light samples for each texel of `index`."""
         r, est = self.result, self.estimate
         job = r.job.subset(index, light_samples=m, directions=max(n, 1), seed=seed)
-        passes = DevicePasses(self.rt, job, r.bvh)
+        passes = self.make(self.rt, job, r.bvh, None)
         if self.light_samples:
-            e, v = direct_stage(passes, r.scene, r.plan, job.normal)
+            e, v = lights_stage(passes, r.scene, r.plan, job.normal)
             merge(est.lights, est.var_lights, est.light_count, index, e, v, m)
             est.rays += direct_rays(len(index), len(r.scene.lights), 0, m, r.plan.shadows)
         if self.gathers and n > 0:
             record = passes.record()
-            g, v = passes.bounce(record, self.b, np.zeros((len(index), 3), np.float32))
+            g = passes.bounce(record, self.b, np.zeros((len(index), 3), np.float32))
             passes.release(record)
-            merge(est.gather, est.var_gather, est.directions, index, g, v, n)
+            merge(est.gather, est.var_gather, est.directions, index, g.irradiance, g.variance,
+                  n)
             est.rays += record.rays
 
     def history(self, directions: int, light_count: int) -> list[tuple[int, int]]:
@@ -189,17 +192,17 @@ class Refiner:
                     seed = r.settings.seed + SEED_STRIDE * (rep + 1) + 7919 * t
                     job = r.job.subset(index[sel], light_samples=m if self.light_samples
                                        else 0, directions=n, seed=seed)
-                    passes = DevicePasses(self.rt, job, r.bvh)
+                    passes = self.make(self.rt, job, r.bvh, None)
                     rows = np.arange(len(sel))
                     if self.light_samples or t == 0:
-                        e, v = direct_stage(passes, r.scene, r.plan, job.normal)
+                        e, v = lights_stage(passes, r.scene, r.plan, job.normal)
                         merge(rl.lights, rl.var_lights, rl.light_count, rows, e, v, m)
                     if self.gathers:
                         record = passes.record()
-                        g, v = passes.bounce(record, self.b, np.zeros((len(sel), 3),
-                                                                      np.float32))
+                        g = passes.bounce(record, self.b, np.zeros((len(sel), 3), np.float32))
                         passes.release(record)
-                        merge(rl.gather, rl.var_gather, rl.directions, rows, g, v, n)
+                        merge(rl.gather, rl.var_gather, rl.directions, rows, g.irradiance,
+                              g.variance, n)
                 lights[rep, sel], gather[rep, sel] = rl.lights, rl.gather
         return calibrate(lights, gather, est.var_lights[index], est.var_gather[index])
 
@@ -224,11 +227,12 @@ class Refiner:
         if r.rejected is not None:
             e = fill_rejected(self.rt, r.atlas.mask.shape, r.atlas.mask, r.samples.texel, e,
                               r.rejected)
-        return replace(r, irradiance=e, std_error=std, calibration=cal, rays=rays,
-                       timings=timings,
-                       lights=est.lights.astype(np.float32),
-                       var_lights=est.var_lights.astype(np.float32),
-                       var_gather=est.var_gather.astype(np.float32), adaptive=info)
+        refined = replace(r, irradiance=e, std_error=std, calibration=cal, rays=rays,
+                          timings=timings,
+                          lights=est.lights.astype(np.float32),
+                          var_lights=est.var_lights.astype(np.float32),
+                          var_gather=est.var_gather.astype(np.float32), adaptive=info)
+        return with_lightmaps(self.rt, refined, timings)
 
 
 def _refinable_settings(settings: BakeSettings) -> None:
@@ -273,15 +277,17 @@ def _first_plan(plan: Plan | None) -> Plan | None:
 
 def bake_to_target(rt: Runtime, scene: Scene, settings: BakeSettings, target: float,
                    plan: Plan | None = None, cache: StageCache | None = None,
-                   progress: Progress | None = None) -> BakeResult:
-    """Refine until every texel's estimated 95% relative error is at most `target`."""
+                   progress: Progress | None = None,
+                   passes: PassesFactory = DevicePasses) -> BakeResult:
+    """Refine until every texel's estimated 95% relative error is at most `target`; the first
+    bake and every round run on `passes` (gi.bake.pipeline.bake's factory)."""
     check_target(target)
     _refinable_settings(settings)
     # bounce truncation is bias the estimate cannot see: keep it well under the target
     result = bake(rt, scene, first_settings(settings, target), plan=_first_plan(plan),
-                  cache=cache, progress=progress)
+                  cache=cache, progress=progress, passes=passes, post=False)
     t = time.perf_counter()
-    ref = Refiner(rt, result)
+    ref = Refiner(rt, result, passes)
     while ref.refinable:
         est = ref.estimate
         err = est.error(ref.cal)
@@ -298,20 +304,22 @@ def bake_to_target(rt: Runtime, scene: Scene, settings: BakeSettings, target: fl
 
 def bake_in_budget(rt: Runtime, scene: Scene, settings: BakeSettings, seconds: float,
                    plan: Plan | None = None, cache: StageCache | None = None,
-                   progress: Progress | None = None) -> BakeResult:
-    """The lowest estimated error this device reaches in `seconds` (first bake included)."""
+                   progress: Progress | None = None,
+                   passes: PassesFactory = DevicePasses) -> BakeResult:
+    """The lowest estimated error this device reaches in `seconds` (first bake included), the
+    first bake and every round on `passes`."""
     if not 0 < seconds < MAX_BUDGET_S:
         raise SettingError("time_budget", seconds,
                            f"a number of seconds > 0 and below {MAX_BUDGET_S:g}")
     _refinable_settings(settings)
     t0 = time.perf_counter()
     result = bake(rt, scene, first_settings(settings), plan=_first_plan(plan), cache=cache,
-                  progress=progress)
+                  progress=progress, passes=passes, post=False)
     t = time.perf_counter()
     tm = result.timings  # rays per second of the passes that trace (not the atlas's set-up)
     rate = (result.rays["gather"] + result.rays["direct"]) / max(
         tm["direct_s"] + tm["trace_s"] + tm["bounces_s"], 1e-9)
-    ref = Refiner(rt, result)
+    ref = Refiner(rt, result, passes)
     slow = 1.0
     while ref.refinable:
         est = ref.estimate

@@ -16,7 +16,7 @@ import numpy as np
 from gi.atlas.dilate import dilate
 from gi.atlas.raster import Atlas
 from gi.bake.leak_guard import fill_rejected
-from gi.bake.passes import Passes, Progress
+from gi.bake.passes import Gathered, Passes, Progress
 from gi.bake.record import Record
 from gi.bake.samples import Samples
 from gi.core.color import LUMINANCE
@@ -59,18 +59,19 @@ def propagated_variance(passes: Passes, record: Record, var_b: np.ndarray,
     (pi / N)^2 sum_j Var B(r_j) for independent landings, as (pi / N) x a gather of Var B
     (exact for the cosine estimator, the default; the others' weights are approximated by it)."""
     zero = np.zeros((passes.job.texels, 3), np.float32)
-    g, _ = passes.bounce(record, var_b, zero, sources=False)
+    g = passes.bounce(record, var_b, zero, sources=False).irradiance
     return (np.pi / directions) * g[:, 0]
 
 
 @dataclass
 class Bounced:
     irradiance: np.ndarray  # (T, 3) E after the bounces
-    direct: np.ndarray  # (T, 3) E with no bounce (direct light and the environment)
+    no_bounce: np.ndarray  # (T, 3) E with no bounce (direct light and the environment)
     var_gather: np.ndarray  # (T,) variance of the last gather's estimate
     count: int  # bounces run
     converged: bool | None  # auto: whether the tolerance was met; None for a fixed count
     radiosity: np.ndarray  # (H*W, 3) the B the last gather read
+    last: Gathered  # the last gather (gi.bake.sparse: with its part at the gather points)
 
 
 def run_bounces(rt: Runtime, passes: Passes, record: Record, atlas: Atlas, samples: Samples,
@@ -79,21 +80,23 @@ def run_bounces(rt: Runtime, passes: Passes, record: Record, atlas: Atlas, sampl
                 progress: Progress | None = None) -> Bounced:
     """E after `bounces` gathers over `record` (or `auto`: until the tolerance is met)."""
     zero = np.zeros((atlas.layout.height * atlas.layout.width, 3), np.float32)
+    b_last = zero
 
-    last = [zero]
+    def gather(e_prev: np.ndarray | None) -> Gathered:
+        nonlocal b_last
+        b_last = zero if e_prev is None else radiosity(rt, atlas, samples, e_prev, padding,
+                                                       rejected)
+        return passes.bounce(record, b_last, e_direct)
 
-    def gather(e_prev):
-        b = zero if e_prev is None else radiosity(rt, atlas, samples, e_prev, padding, rejected)
-        last[0] = b
-        return passes.bounce(record, b, e_direct)
-
-    e, var_gather = gather(None)  # bounces = 0: direct light and the environment
+    last = gather(None)  # bounces = 0: direct light and the environment
+    e, var_gather = last.irradiance, last.variance
     direct_total = e.copy()
     auto = bounces == "auto"
     limit = max_bounces if auto else bounces
     run, converged, prev_step = 0, None, None
     while run < limit:
-        e_next, var_gather = gather(e)
+        last = gather(e)
+        e_next, var_gather = last.irradiance, last.variance
         increment = e_next - e
         step = float(np.abs(increment).sum(axis=0) @ LUMINANCE)
         total = float(np.abs(e_next).sum(axis=0) @ LUMINANCE)
@@ -110,4 +113,4 @@ def run_bounces(rt: Runtime, passes: Passes, record: Record, atlas: Atlas, sampl
             prev_step = step
     if auto and converged is None:
         converged = False
-    return Bounced(e, direct_total, var_gather, run, converged, last[0])
+    return Bounced(e, direct_total, var_gather, run, converged, b_last, last)

@@ -30,8 +30,8 @@ import numpy as np
 from scipy.ndimage import uniform_filter
 from scipy.stats import chi2
 
-from gi.bake.lights import direct_stage
-from gi.bake.passes import BakeJob, DevicePasses
+from gi.bake.lights import lights_stage
+from gi.bake.passes import BakeJob, PassesFactory
 from gi.bake.plan import Plan
 from gi.core.color import LUMINANCE
 from gi.core.runtime import Runtime
@@ -141,25 +141,26 @@ def estimated_error(e: np.ndarray, std: np.ndarray, z: float = Z_NORMAL) -> np.n
     return z * std / np.maximum(np.abs(lum), floor)
 
 
-def calibration_stage(rt: Runtime, job: BakeJob, bvh: BVH, scene: Scene, plan: Plan,
-                      radiosity: np.ndarray | None, var_lights: np.ndarray,
+def calibration_stage(rt: Runtime, make: PassesFactory, job: BakeJob, bvh: BVH, scene: Scene,
+                      plan: Plan, radiosity: np.ndarray | None, var_lights: np.ndarray,
                       var_gather: np.ndarray, exclude: np.ndarray | None) -> Calibration:
     """The pilot (gi.bake.calibrate): REPLICATES bakes of a few texels (none of `exclude`:
     the rejected ones, and those the sparse gather blends) with other seeds, the same counts
-    and the radiosity the last gather read (None: no gather). Depth separation's directions
-    are shared by every texel, so its gather is not replicated (c_gather = 1)."""
+    and the radiosity the last gather read (None: no gather), by the bake's own passes
+    (`make`, its PassesFactory). Depth separation's directions are shared by every texel, so
+    its gather is not replicated (c_gather = 1)."""
     index = pilot_texels(job.texels, job.seed, exclude)
     lights, gather = [], []
     for r in range(1, REPLICATES + 1):
         sub = job.subset(index, seed=job.seed + SEED_STRIDE * r)
-        run = DevicePasses(rt, sub, bvh)
-        lights.append(direct_stage(run, scene, plan, sub.normal)[0])
+        run = make(rt, sub, bvh, None)
+        lights.append(lights_stage(run, scene, plan, sub.normal)[0])
         zero = np.zeros((len(index), 3), np.float32)
         if radiosity is None or sub.global_directions is not None:
             gather.append(zero)
             continue
         record = run.record()
-        gather.append(run.bounce(record, radiosity, zero)[0])
+        gather.append(run.bounce(record, radiosity, zero).irradiance)
         run.release(record)
     cal = calibrate(np.stack(lights), np.stack(gather), var_lights[index], var_gather[index])
     if radiosity is not None and job.global_directions is not None:

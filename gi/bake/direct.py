@@ -37,6 +37,13 @@ def pack_lights(scene: Scene) -> np.ndarray:
     return np.array(rows, np.float32).reshape(-1, 16)
 
 
+def direct_rays(texels: int, lights: int, mapped: int, light_samples: int,
+                shadows: bool) -> int:
+    """Shadow rays of the direct pass: one per punctual light not served by a shadow map
+    (`mapped`), plus the area-light samples; none where the plan proves nothing occludes."""
+    return texels * (lights - mapped + light_samples) if shadows else 0
+
+
 @dataclass
 class Emitters:
     rows: np.ndarray  # (M, 16): v0, v1, v2, Le, area, two-sided, area pdf
@@ -80,13 +87,13 @@ def direct_light(rt: Runtime, bvh, samples, eps: float, lights: np.ndarray, em: 
                  texels: tuple[int, int] | None = None,
                  maps: tuple | None = None,
                  mis_lights: int = 0, mis_directions: int = 0,
-                 mis_sphere: int = 0) -> tuple[np.ndarray, np.ndarray]:
+                 mis_sampling: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """(E (n, 3), variance (n,)) of the direct light at the texel samples [first, first + n)
     (`texels`; default all); `lights`: pack_lights of the scene; `maps`: shadow_map_args of the
     shadow maps that replace the directional lights' shadow rays (gi.trace.shadow_map; None:
     every light casts rays). `mis_directions` > 0: area-light samples
     are weighted as `mis_lights` of them against that many gather directions of estimator
-    `mis_sphere` (gi.bake.mis)."""
+    `mis_sampling` (gi.bake.mis)."""
     first, count = texels if texels is not None else (0, len(samples.position))
     if maps is None:
         maps = shadow_map_args(rt, None, len(lights))
@@ -98,14 +105,14 @@ def direct_light(rt: Runtime, bvh, samples, eps: float, lights: np.ndarray, em: 
     light_buf = to_device(rt, lights if len(lights) else dummy)
     rows, cdf = (to_device(rt, em.rows if len(em.rows) else dummy),
                  to_device(rt, em.cdf if len(em.cdf) else dummy[:1]))
-    rays = max(1, light_samples) + len(lights)  # shadow rays per texel
+    rays = max(1, direct_rays(1, len(lights), 0, light_samples, True))  # at most, a texel
     for offset, n in launch_ranges(count, rays):  # random numbers hash the texel: same result
         prg.direct_light(rt.queue, *spread(n), *bvh.kernel_args(), samples.position_buf,
                          samples.geo_normal_buf, samples.normal_buf, np.uint32(first + offset),
                          np.uint32(n), np.float32(eps), light_buf, np.int32(len(lights)),
                          rows, cdf, np.int32(len(em.rows)), np.int32(light_samples),
                          np.int32(shadows), *maps, np.int32(mis_lights),
-                         np.int32(mis_directions), np.int32(mis_sphere), np.uint32(seed),
+                         np.int32(mis_directions), np.int32(mis_sampling), np.uint32(seed),
                          e_buf, v_buf)
         cl.enqueue_copy(rt.queue, e[offset:offset + n], e_buf)  # blocking: Ctrl-C answered
         cl.enqueue_copy(rt.queue, var[offset:offset + n], v_buf)

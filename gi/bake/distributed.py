@@ -33,7 +33,7 @@ from contextlib import contextmanager
 import numpy as np
 import pyopencl as cl
 
-from gi.bake.passes import BakeJob, DevicePasses, PassesFactory, Progress, gather_rays
+from gi.bake.passes import BakeJob, DevicePasses, Gathered, PassesFactory, Progress, gather_rays
 from gi.bake.record import Record
 from gi.core.errors import GiError, SettingError
 from gi.core.runtime import get_runtime, list_devices
@@ -150,7 +150,7 @@ class DaskPasses:
         return Record(futures, gather_rays(self.job.texels, self.job.directions, True))
 
     def bounce(self, record: Record, radiosity: np.ndarray, e_direct: np.ndarray,
-               sources: bool = True) -> tuple[np.ndarray, np.ndarray]:
+               sources: bool = True) -> Gathered:
         self.bounces += 1
         b = self.client.scatter(radiosity, broadcast=True, hash=False)
         futures = [self.client.submit(unit_bounce, self.job_future, first, b,
@@ -158,13 +158,18 @@ class DaskPasses:
                                       key=self._key("bounce", self.bounces, first))
                    for (first, n), batches in zip(self.tiles, record.data)]
         parts = self._gather(futures, "bounce")
-        return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]))
+        return Gathered(np.concatenate([p[0] for p in parts]),
+                        np.concatenate([p[1] for p in parts]))
 
     def record_to_host(self, record: Record) -> None:
         return None  # the records live on the workers; nothing is cached on this machine
 
     def record_from_host(self, host: dict[str, np.ndarray]) -> None:
         return None  # and a cached record is not shipped to them: they trace their own
+
+    def release(self, record: Record) -> None:
+        """The workers drop the record's batches (nothing reads them again)."""
+        self.client.cancel([f for row in record.data for f in row])
 
 
 @contextmanager

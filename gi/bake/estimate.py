@@ -9,17 +9,19 @@ import time
 import numpy as np
 
 from gi.atlas.raster import Atlas, atlas_memory, build_atlases
-from gi.bake.direct import emitters
-from gi.bake.leak_guard import PROBE_RAYS
-from gi.bake.passes import direct_rays, gather_rays, light_samples_per_texel
-from gi.bake.pipeline import Geometry, geometry_stage, probe_stage
+from gi.bake.direct import direct_rays, emitters, pack_lights
+from gi.bake.leak_guard import survey_rays
+from gi.bake.mis import weighs_emitters
+from gi.bake.passes import gather_rays, light_samples_per_texel
+from gi.bake.pipeline import Geometry, gather_spacing, geometry_stage, survey_stage, surveys
 from gi.bake.plan import Plan
 from gi.bake.record import record_bytes
 from gi.bake.settings import BakeSettings
-from gi.bake.sparse import atlas_interpolation, lattice_spacing
+from gi.bake.sparse import atlas_interpolation
 from gi.core.runtime import Runtime
 from gi.scene.model import Scene
 from gi.trace.bvh import trace
+from gi.trace.shadow_map import mapped_kinds
 
 CALIBRATION_RAYS = 20000
 
@@ -27,35 +29,35 @@ CALIBRATION_RAYS = 20000
 def gathered_texels(rt: Runtime, atlas: Atlas, geo: Geometry, settings: BakeSettings,
                     plan: Plan) -> int:
     """How many texels the gather runs at: every one, or the sparse gather's points
-    (gi.bake.sparse), found by the bake's own stages (its probe, then Ward's rule)."""
-    spacing = lattice_spacing(plan.indirect_spacing, atlas.layout.width, atlas.layout.height)
-    if not plan.gather or spacing == 1:
+    (gi.bake.sparse), found by the bake's own stages (its survey, then Ward's rule)."""
+    spacing = gather_spacing(plan, atlas)
+    if spacing == 1:
         return atlas.texel_count
-    _, harmonic, _ = probe_stage(rt, geo, settings.seed, plan.leak_guard)
+    _, harmonic, _ = survey_stage(rt, geo, settings.seed, plan.leak_guard)
     return len(atlas_interpolation(atlas, geo.samples, harmonic, spacing).points)
 
 
 def estimate(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan) -> dict:
     """Expected rays, memory and time of a bake by `plan` (random rays from the texels
-    measure this device's rate; the leak guard's probe counted at all its rays, an upper
+    measure this device's rate; the hemisphere survey counted at all its rays, an upper
     bound: its second half runs only where the first saw a back face)."""
     atlas = build_atlases(rt, scene, settings.uv_settings())[0]
     texels = atlas.texel_count
     geo = geometry_stage(rt, scene, atlas)
     tris, tri_mat, bvh = geo.tri_pos, geo.tri_mat, geo.bvh
+    emitter_count = len(emitters(scene, tris, tri_mat).rows)
     light_samples = light_samples_per_texel(settings.light_samples, settings.directions,
-                                            len(emitters(scene, tris, tri_mat).rows),
-                                            plan.area_lights)
-    mapped = sum(light.kind == "directional" for light in scene.lights) \
+                                            emitter_count, plan.area_lights)
+    mapped = len(mapped_kinds(pack_lights(scene))) \
         if settings.shadows == "map" and plan.shadows else 0
-    direct = direct_rays(texels, len(scene.lights), mapped, light_samples, plan.shadows)
-    direct += texels * PROBE_RAYS if plan.leak_guard else 0
     peel = settings.visibility == "peel"
     gathered = gathered_texels(rt, atlas, geo, settings, plan)
-    direct += texels * PROBE_RAYS // 2 if gathered < texels and not plan.leak_guard else 0
+    direct = direct_rays(texels, len(scene.lights), mapped, light_samples, plan.shadows) + \
+        survey_rays(texels, surveys(plan, gather_spacing(plan, atlas)))
     gather = gather_rays(gathered, settings.directions, plan.gather and not peel)
+    mis = weighs_emitters(plan.gather, plan.area_lights, settings.visibility, emitter_count)
     memory = atlas_memory(atlas.layout.width, atlas.layout.height) + (
-        record_bytes(gathered, settings.directions) if plan.gather else 0) + (
+        record_bytes(gathered, settings.directions, mis) if plan.gather else 0) + (
         4 * settings.peel_resolution ** 2 * (settings.peel_layers + 1) if peel else 0)
     rng = np.random.default_rng(0)
     pick = rng.integers(0, max(texels, 1), CALIBRATION_RAYS)

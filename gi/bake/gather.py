@@ -15,6 +15,7 @@ from gi.core.errors import GiError
 from gi.core.runtime import (Runtime, check_allocation, device_buffer, get_program,
                              launch_ranges, spread, to_device)
 
+# the kernels' sampling modes (kernels/sampling.cl's SAMPLING_COSINE, _UNIFORM, _GLOBAL)
 ESTIMATORS = {"cosine": 0, "uniform": 1}
 GLOBAL_DIRECTIONS = 2  # gather_bounce's mode for gi.bake.peel's records
 
@@ -33,11 +34,12 @@ def trace_record(rt: Runtime, bvh, samples, layout, two_sided: np.ndarray, eps: 
     record's layout; 0 elsewhere), for MIS (gi.bake.mis)."""
     first, count = texels if texels is not None else (0, len(samples.position))
     j0, jn = batch if batch is not None else (0, directions)
-    need = record_bytes(count, jn)
-    check_allocation(rt, need, "BakeSettings.directions or BakeSettings.resolution")
+    want = geom is not None
+    check_allocation(rt, record_bytes(count, jn, want),
+                     "BakeSettings.directions or BakeSettings.resolution")
+    need = record_bytes(count, jn)  # each of the record and its geometry
     prg = get_program(rt, "gather.cl")
     record = device_buffer(rt, need)
-    want = geom is not None
     geom_buf = device_buffer(rt, need if want else 4)
     if want:  # 0 where no emitter was hit: such entries are never written
         cl.enqueue_fill_buffer(rt.queue, geom_buf, np.float32(0), 0, need)

@@ -5,7 +5,7 @@ the wall. Their rays start inside it and see the backs of its faces (or, double-
 lit face of the wall from behind); their value belongs to neither room, and any gather ray
 that lands on their footprint on the dark side would read it: light crossing the wall.
 
-The guard probes each texel's hemisphere with PROBE_RAYS rays; where more than BACKFACE_LIMIT
+The guard surveys each texel's hemisphere with SURVEY_RAYS rays; where more than BACKFACE_LIMIT
 of them hit a back face the texel is rejected (as lightmapper.h and Godot's lightmapper do):
   - its value is filled from its valid neighbours (the same dilation as the gutters), and
   - a gather sample landing on it takes the valid neighbour nearest the landing point
@@ -23,12 +23,12 @@ import pyopencl as cl
 from gi.atlas.dilate import dilate
 from gi.core.runtime import Runtime, device_buffer, get_program, spread, to_device
 
-PROBE_RAYS = 32
+SURVEY_RAYS = 32
 BACKFACE_LIMIT = 0.5  # more than half the hemisphere shows backs: the point is inside
 FILL_STEPS = 4  # rejected runs up to this many texels wide are filled from both sides
 
 
-def _probe(rt: Runtime, bvh, samples, eps: float, rays: int, seed: int,
+def _survey(rt: Runtime, bvh, samples, eps: float, rays: int, seed: int,
            index: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     """(back-face hits, sum of 1 / t) of `rays` rays from texels `index` (None: all)."""
     count = len(samples.position) if index is None else len(index)
@@ -46,7 +46,7 @@ def _probe(rt: Runtime, bvh, samples, eps: float, rays: int, seed: int,
     return back, inv
 
 
-def hemisphere_probe(rt: Runtime, bvh, samples, eps: float, rays: int = PROBE_RAYS,
+def hemisphere_survey(rt: Runtime, bvh, samples, eps: float, rays: int = SURVEY_RAYS,
                      seed: int = 0) -> tuple[np.ndarray, np.ndarray, int]:
     """(T,) the fraction of each texel's (cosine-weighted) hemisphere that is a back face, as
     the rays cast there saw it; (T,) the harmonic mean distance of what its rays hit (inf where
@@ -57,10 +57,10 @@ def hemisphere_probe(rt: Runtime, bvh, samples, eps: float, rays: int = PROBE_RA
     backs, which is not over BACKFACE_LIMIT: the guard's verdict is the one all its rays would
     give, and most texels (those that see no back face) cost half the rays."""
     half = max(rays // 2, 1)
-    back, inv = _probe(rt, bvh, samples, eps, half, seed, None)
+    back, inv = _survey(rt, bvh, samples, eps, half, seed, None)
     count = np.full(len(back), half, np.float32)
     again = np.nonzero(back > 0)[0] if rays > half else np.zeros(0, np.int64)
-    more_back, more_inv = _probe(rt, bvh, samples, eps, rays - half, seed + 0x5EED, again)
+    more_back, more_inv = _survey(rt, bvh, samples, eps, rays - half, seed + 0x5EED, again)
     back[again] += more_back
     inv[again] += more_inv
     count[again] += rays - half
@@ -68,10 +68,16 @@ def hemisphere_probe(rt: Runtime, bvh, samples, eps: float, rays: int = PROBE_RA
     return back / count, harmonic, int(count.sum())
 
 
-def backface_fraction(rt: Runtime, bvh, samples, eps: float, rays: int = PROBE_RAYS,
+def survey_rays(texels: int, runs: bool) -> int:
+    """At most the rays `hemisphere_survey` casts from `texels` texels: SURVEY_RAYS each (the
+    second half runs only where the first saw a back face); none where it does not run."""
+    return texels * SURVEY_RAYS if runs else 0
+
+
+def backface_fraction(rt: Runtime, bvh, samples, eps: float, rays: int = SURVEY_RAYS,
                       seed: int = 0) -> np.ndarray:
     """(T,) the fraction of each texel's (cosine-weighted) hemisphere that is a back face."""
-    return hemisphere_probe(rt, bvh, samples, eps, rays, seed)[0]
+    return hemisphere_survey(rt, bvh, samples, eps, rays, seed)[0]
 
 
 def landing_mask(shape: tuple[int, int], texel: np.ndarray,

@@ -1,5 +1,6 @@
-"""E of the lights: the direct pass (gi.bake.direct, behind the Passes interface) plus an
-environment nothing occludes, which needs no rays (the plan's analytic and SH rules)."""
+"""E of the lights, the bake's `lights_stage`: the direct pass (gi.bake.direct, behind the
+Passes interface) plus an environment nothing occludes, which needs no rays (the plan's
+analytic and SH rules)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import numpy as np
 
 from gi.bake.passes import Passes
 from gi.bake.plan import Plan
-from gi.envmap.environment import environment_irradiance
+from gi.sh.unoccluded import environment_irradiance
 from gi.scene.model import Scene
 
 
@@ -22,7 +23,7 @@ def unoccluded_environment(scene: Scene, plan: Plan, normals: np.ndarray) -> np.
     return 0.0
 
 
-def direct_stage(passes: Passes, scene: Scene, plan: Plan,
+def lights_stage(passes: Passes, scene: Scene, plan: Plan,
                  normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(E of the lights and of an unoccluded environment, its variance)."""
     e, var = passes.direct()

@@ -40,8 +40,16 @@ class MIS:
     estimator: str  # the gather's: cosine or uniform
 
     @property
-    def sphere(self) -> int:
+    def sampling(self) -> int:
+        """The estimator as the kernels' sampling mode (kernels/sampling.cl's SAMPLING_)."""
         return ESTIMATORS[self.estimator]
+
+
+def weighs_emitters(plan_gather: bool, area_lights: bool, visibility: str,
+                    emitter_count: int) -> bool:
+    """Whether a bake weighs emitters by MIS: the gather traces rays (depth separation keeps
+    no hit distance) and there are area lights that the direct pass samples."""
+    return plan_gather and visibility == "rays" and emitter_count > 0 and area_lights
 
 
 def emitter_atlases(rt: Runtime, atlas: Atlas, em: Emitters, padding: int

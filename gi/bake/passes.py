@@ -6,22 +6,29 @@ included): a pure function of scene and settings. Every way of running a bake im
 
     direct()                   E and variance of the direct light at every texel
     record(progress)           where each gather sample lands (traced once, or depth-separated)
-    bounce(record, B, E_d)     one gather over the record: E = E_d + gather(B), with the
-                               environment and (MIS-weighted) the emitters the record lands on;
-                               sources=False: of B alone
+    bounce(record, B, E_d)     one gather over the record, a `Gathered`: E = E_d + gather(B),
+                               with the environment and (MIS-weighted) the emitters the record
+                               lands on; sources=False: of B alone
     record_to_host(record)     the record as arrays for the stage cache (None: not kept)
     record_from_host(arrays)   a cached record back (None: this way cannot use it)
+    release(record)            the record's memory freed (it is not read again)
 
 - `DevicePasses`: on one device (this process's, or a Dask worker's);
 - `PeelPasses`: the same, with the record made by depth separation (paper §6.3, gi.bake.peel);
+- `gi.bake.sparse.InterpolatedPasses`: the gather at a sparse set of texels, blended between;
 - `gi.bake.distributed.DaskPasses`: units on a Dask cluster.
+
+A caller never looks past these methods: what a pass learned comes back in what it returns.
 
 Units are ranges of texels (and of directions). Every texel's random numbers hash its global
 index, so a unit computes exactly what the whole bake computes for its texels, and results
 joined in texel order are the single-process bake bit for bit.
 
-The two counting rules of a bake also live here, once, for the bake and the planner's
-estimate alike: how many area-light samples a texel gets, and how many rays each pass casts.
+The counting rules of a bake live with the passes, once, for the bake, `check_work` and the
+planner's estimate alike: here how many area-light samples a texel gets and how many rays the
+gather casts; the direct pass's rays in gi.bake.direct (`direct_rays`), the survey's in
+gi.bake.leak_guard (`survey_rays`), the lights a shadow map serves in gi.trace.shadow_map
+(`mapped_lights`), a record's bytes in gi.bake.record (`record_bytes`).
 """
 
 from __future__ import annotations
@@ -61,13 +68,6 @@ def light_samples_per_texel(requested: int | None, directions: int, emitter_coun
     if not (emitter_count and area_lights):
         return 0
     return directions if requested is None else requested
-
-
-def direct_rays(texels: int, lights: int, mapped: int, light_samples: int,
-                shadows: bool) -> int:
-    """Shadow rays of the direct pass: one per punctual light not served by a shadow map
-    (`mapped`), plus the area-light samples; none where the plan proves nothing occludes."""
-    return texels * (lights - mapped + light_samples) if shadows else 0
 
 
 def gather_rays(texels: int, directions: int, traced: bool) -> int:
@@ -141,6 +141,17 @@ class BakeJob:
 # --- the interface ------------------------------------------------------------------------
 
 
+@dataclass
+class Gathered:
+    """One gather over the record (`Passes.bounce`)."""
+
+    irradiance: np.ndarray  # (T, 3) E = E_d + the gather's estimate
+    variance: np.ndarray  # (T,) the gather estimate's variance (luminance)
+    # where the gather ran at a subset of the texels only (gi.bake.sparse): its part of E at
+    # those points (G, 3) and its variance there (G,); None where it ran at every texel
+    at_points: tuple[np.ndarray, np.ndarray] | None = None
+
+
 class Passes(Protocol):
     job: BakeJob
 
@@ -149,15 +160,18 @@ class Passes(Protocol):
     def record(self, progress: Progress | None = None) -> Record: ...
 
     def bounce(self, record: Record, radiosity: np.ndarray, e_direct: np.ndarray,
-               sources: bool = True) -> tuple[np.ndarray, np.ndarray]: ...
+               sources: bool = True) -> Gathered: ...
 
     def record_to_host(self, record: Record) -> dict[str, np.ndarray] | None: ...
 
     def record_from_host(self, host: dict[str, np.ndarray]) -> Record | None: ...
 
+    def release(self, record: Record) -> None: ...
 
-# makes the passes of a job: (runtime, job, the BVH on the device, the samples on the device)
-PassesFactory = Callable[[Runtime, BakeJob, BVH, Samples], Passes]
+
+# makes the passes of a job: (runtime, job, the BVH on the device, the samples on the device
+# or None: uploaded from the job)
+PassesFactory = Callable[[Runtime, BakeJob, BVH, "Samples | None"], Passes]
 
 
 class DevicePasses:
@@ -183,7 +197,7 @@ class DevicePasses:
         j = self.job
         return direct_light(self.rt, self.bvh, self.samples, j.eps, j.lights, j.emitters,
                             j.light_samples, j.seed, j.shadows, (first, count), self.maps,
-                            *((j.mis.light_samples, j.mis.directions, j.mis.sphere) if j.mis
+                            *((j.mis.light_samples, j.mis.directions, j.mis.sampling) if j.mis
                               else (0, 0, 0)))
 
     def trace_range(self, first: int, count: int, j0: int, jn: int,
@@ -240,8 +254,9 @@ class DevicePasses:
         return Record(buf, gather_rays(j.texels, j.directions, True), geom=geom)
 
     def bounce(self, record: Record, radiosity: np.ndarray, e_direct: np.ndarray,
-               sources: bool = True) -> tuple[np.ndarray, np.ndarray]:
-        return self.bounce_range(record.data, 0, radiosity, e_direct, record.geom, sources)
+               sources: bool = True) -> Gathered:
+        return Gathered(*self.bounce_range(record.data, 0, radiosity, e_direct, record.geom,
+                                           sources))
 
     def record_to_host(self, record: Record) -> dict[str, np.ndarray] | None:
         n = self.job.texels * self.job.directions
@@ -268,7 +283,7 @@ class PeelPasses(DevicePasses):
     """DevicePasses whose record is made by depth separation along the job's global
     directions (paper §6.3) instead of rays; everything else is the same."""
 
-    def __init__(self, rt: Runtime, job: BakeJob, bvh: BVH, samples: Samples,
+    def __init__(self, rt: Runtime, job: BakeJob, bvh: BVH, samples: Samples | None,
                  tri_pos: np.ndarray, settings: PeelSettings):
         super().__init__(rt, job, bvh, samples)
         self.tri_pos, self.settings = tri_pos, settings

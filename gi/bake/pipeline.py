@@ -1,9 +1,11 @@
 """The GI bake (paper §6), top to bottom, as the list of its stages:
 
-    scene -> plan -> atlas (gi.atlas) -> geometry: samples, BVH (gi.trace) -> leak guard
-          -> shadow maps -> job -> direct light (gi.bake.direct)
+    scene -> plan -> atlas (gi.atlas) -> geometry: samples, BVH (gi.trace)
+          -> hemisphere survey (the leak guard, Ward's distances) -> shadow maps -> job
+          -> the work checked -> direct light (gi.bake.lights, gi.bake.direct)
           -> gather record, made once (gi.bake.gather or gi.bake.peel)
-          -> bounces over the record (gi.bake.bounces) -> BakeResult
+          -> bounces over the record (gi.bake.bounces) -> calibration (gi.bake.calibrate)
+          -> post-process: the final images (gi.bake.post) -> BakeResult
 
 A lightmap texel holds the irradiance E it receives (linear RGB); a diffuse surface sends out
 Le + rho E / pi. Each stage is a function of plain inputs; the traced passes run behind the
@@ -18,21 +20,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gi.atlas.dilate import dilate
 from gi.atlas.raster import Atlas, apply_textures, build_atlases, triangle_arrays
 from gi.atlas.uv import AtlasLayout
 from gi.bake.bounces import propagated_variance, run_bounces, variance_radiosity
 from gi.bake.calibrate import (UNCALIBRATED, Calibration, calibration_stage, pool_variance,
                                standard_error)
 from gi.bake.cache import StageCache, atlas_key, record_key
-from gi.bake.direct import emitters, pack_lights
-from gi.bake.lights import direct_stage
-from gi.bake.leak_guard import BACKFACE_LIMIT, fill_rejected, hemisphere_probe, landing_mask
-from gi.bake.mis import MIS, emitter_atlases
+from gi.bake.direct import direct_rays, emitters, pack_lights
+from gi.bake.lights import lights_stage
+from gi.bake.leak_guard import BACKFACE_LIMIT, fill_rejected, hemisphere_survey, landing_mask
+from gi.bake.mis import MIS, emitter_atlases, weighs_emitters
 from gi.bake.passes import (BakeJob, DevicePasses, Passes, PassesFactory, PeelPasses, Progress,
-                            direct_rays, gather_rays, light_samples_per_texel)
+                            gather_rays, light_samples_per_texel)
 from gi.bake.peel import global_directions
 from gi.bake.plan import Plan, make_plan
+from gi.bake.post import Lightmaps, atlas_image, post_stage
 from gi.bake.record import Record
 from gi.bake.samples import Samples, ray_offset, texel_samples
 from gi.bake.settings import BakeSettings
@@ -44,13 +46,14 @@ from gi.envmap.environment import environment_params
 from gi.scene.model import Scene
 from gi.scene.validate import check_scene
 from gi.trace.bvh import BVH, build_bvh
-from gi.trace.shadow_map import ShadowMaps, lookup_points, shadow_maps
+from gi.trace.shadow_map import ShadowMaps, lookup_points, mapped_lights, shadow_maps
 
 
 @dataclass
 class BakeResult:
     """Everything the bake made; `job`, `bvh` and `two_sided` let probes be captured and
-    texels refined afterwards (gi.probes, gi.bake.adaptive)."""
+    texels refined afterwards (gi.probes, gi.bake.adaptive). Per-texel arrays are as the
+    passes made them; `lightmaps` are the final images (gi.bake.post) that gi.output writes."""
 
     scene: Scene
     atlas: Atlas
@@ -60,8 +63,11 @@ class BakeResult:
     job: BakeJob
     bvh: BVH
     two_sided: np.ndarray  # (F,) uint8 per layout triangle
+    tri_pos: np.ndarray  # (F, 3, 3) the layout's triangles' corners
+    tri_normal: np.ndarray  # (F, 3, 3) and their shading normals
     irradiance: np.ndarray  # (T, 3) E at each texel sample
-    direct: np.ndarray  # (T, 3) the direct part (bounces = 0)
+    no_bounce: np.ndarray  # (T, 3) E after no indirect bounce: the lights and what the
+    # gather sees of the environment and (by MIS) of emitters
     std_error: np.ndarray  # (T,) standard error of E's luminance, calibrated
     # E = lights + gather: the lights' part (lamps, area lights, an analytic environment) and
     # the pair variances of each part's mean (gi.bake.calibrate scales them to the truth),
@@ -82,18 +88,11 @@ class BakeResult:
     adaptive: dict | None = None  # what gi.bake.adaptive did, for the report
     key: str | None = None  # the stage cache's key of the whole bake (gi.bake.cache.bake_key)
     interpolation: Interpolation | None = None  # where the gather ran (gi.bake.sparse)
+    lightmaps: Lightmaps | None = None  # the final images (None: bake(post=False))
 
     def image(self, values: np.ndarray, dilate_rt: Runtime | None = None) -> np.ndarray:
         """(H, W, C) atlas image of per-texel values, gutters dilated when a runtime is given."""
-        h, w = self.atlas.layout.height, self.atlas.layout.width
-        out = np.zeros((h * w,) + values.shape[1:], np.float32)
-        out[self.samples.texel] = values
-        out = out.reshape((h, w) + values.shape[1:])
-        if dilate_rt is not None:
-            img = out if out.ndim == 3 else out[..., None]
-            img, _ = dilate(dilate_rt, img, self.atlas.mask, self.settings.padding + 1)
-            out = img if out.ndim == 3 else img[..., 0]
-        return out
+        return atlas_image(dilate_rt, self.atlas, self.samples, values, self.settings.padding)
 
     @property
     def radiance(self) -> np.ndarray:
@@ -156,6 +155,7 @@ class Geometry:
     """What the traced stages read of the static scene."""
 
     tri_pos: np.ndarray  # (F, 3, 3) triangles in layout order
+    tri_normal: np.ndarray  # (F, 3, 3) their corners' shading normals
     tri_mat: np.ndarray  # (F,) material index
     two_sided: np.ndarray  # (F,) uint8
     samples: Samples
@@ -164,27 +164,43 @@ class Geometry:
 
 
 def geometry_stage(rt: Runtime, scene: Scene, atlas: Atlas) -> Geometry:
-    tri_pos, _, tri_mat = triangle_arrays(scene, atlas.layout)
+    tri_pos, tri_normal, tri_mat = triangle_arrays(scene, atlas.layout)
     samples = texel_samples(rt, atlas, tri_pos)
     bvh = build_bvh(rt, tri_pos)
     two_sided = np.array([m.double_sided for m in scene.materials], np.uint8)[tri_mat]
-    return Geometry(tri_pos, tri_mat, two_sided, samples, bvh, ray_offset(scene, samples))
+    return Geometry(tri_pos, tri_normal, tri_mat, two_sided, samples, bvh,
+                    ray_offset(scene, samples))
 
 
-def probe_stage(rt: Runtime, geo: Geometry, seed: int, leak_guard: bool
-                ) -> tuple[np.ndarray | None, np.ndarray, int]:
+def gather_spacing(plan: Plan, atlas: Atlas) -> int:
+    """The sparse gather's lattice spacing (gi.bake.sparse; 1: every texel gathers)."""
+    return lattice_spacing(plan.indirect_spacing, atlas.layout.width, atlas.layout.height) \
+        if plan.gather else 1
+
+
+def surveys(plan: Plan, spacing: int) -> bool:
+    """Whether the bake surveys the hemispheres: for the leak guard, or for the distances
+    the sparse gather's lattice is refined by."""
+    return plan.leak_guard or spacing > 1
+
+
+def survey_stage(rt: Runtime, geo: Geometry, seed: int, leak_guard: bool
+                 ) -> tuple[np.ndarray | None, np.ndarray, int]:
     """(T,) bool: texels whose sample point is inside geometry (gi.bake.leak_guard; None
     without the guard), (T,) the harmonic mean distance each texel sees (gi.bake.sparse), and
     the rays cast."""
-    back, harmonic, rays = hemisphere_probe(rt, geo.bvh, geo.samples, geo.eps, seed=seed)
+    back, harmonic, rays = hemisphere_survey(rt, geo.bvh, geo.samples, geo.eps, seed=seed)
     return (back > BACKFACE_LIMIT if leak_guard else None), harmonic, rays
 
 
 def sparse_stage(rt: Runtime, make: PassesFactory, run: Passes, job: BakeJob, atlas: Atlas,
-                 geo: Geometry, harmonic: np.ndarray, spacing: int) -> InterpolatedPasses:
-    """Passes that gather at the interpolation's points only (gi.bake.sparse)."""
+                 geo: Geometry, harmonic: np.ndarray, spacing: int
+                 ) -> tuple[InterpolatedPasses, Interpolation]:
+    """Passes that gather at the interpolation's points only (gi.bake.sparse), and that
+    interpolation."""
     interp = atlas_interpolation(atlas, geo.samples, harmonic, spacing)
-    return InterpolatedPasses(run, make(rt, job.subset(interp.points), geo.bvh, None), interp)
+    return InterpolatedPasses(run, make(rt, job.subset(interp.points), geo.bvh, None),
+                              interp), interp
 
 
 def make_job(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan, atlas: Atlas,
@@ -194,10 +210,9 @@ def make_job(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan, atla
     shape = (atlas.layout.height, atlas.layout.width)
     light_samples = light_samples_per_texel(settings.light_samples, settings.directions,
                                             len(em.rows), plan.area_lights)
-    # emitters seen by both strategies: the gather traces rays (not depth separation) and
-    # there are area lights to sample
+    # emitters seen by both strategies (gi.bake.mis)
     mis = MIS(light_samples, settings.directions, settings.estimator) \
-        if plan.gather and settings.visibility == "rays" and len(em.rows) and plan.area_lights \
+        if weighs_emitters(plan.gather, plan.area_lights, settings.visibility, len(em.rows)) \
         else None
     emission, emit_pdf = emitter_atlases(rt, atlas, em, settings.padding) if mis else (None, None)
     points = None
@@ -216,20 +231,28 @@ def make_job(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan, atla
                    shadow_points=points)
 
 
-def check_work(job: BakeJob, settings: BakeSettings, plan: Plan,
-               gathered: int | None = None) -> None:
-    """Refuse absurd work before any of it is done: the rays the job's passes would cast (by
-    gi.bake.passes' counting rules; the gather at `gathered` texels, default all) against
-    BakeSettings.max_rays."""
+def work_rays(job: BakeJob, settings: BakeSettings, plan: Plan, gathered: int | None = None,
+              survey: int = 0) -> int:
+    """The rays of a bake of `job` by gi.bake.passes' counting rules: the direct pass's, the
+    gather's at `gathered` texels (default all), and `survey`, the hemisphere survey's."""
     texels = len(job.position)
-    mapped = int((job.shadow_maps.index >= 0).sum()) if job.shadow_maps is not None else 0
-    rays = direct_rays(texels, len(job.lights), mapped, job.light_samples, job.shadows) + \
+    return direct_rays(texels, len(job.lights), mapped_lights(job.shadow_maps),
+                       job.light_samples, job.shadows) + survey + \
         gather_rays(texels if gathered is None else gathered, job.directions,
                     plan.gather and settings.visibility == "rays")
+
+
+def check_work(job: BakeJob, settings: BakeSettings, plan: Plan, gathered: int | None = None,
+               survey: int = 0) -> None:
+    """Refuse absurd work before the traced passes run (direct light, the gather and its
+    bounces: all but the survey's rays, whose count is linear in the texels): the bake's
+    `work_rays` against BakeSettings.max_rays. The atlas, the BVH, the survey and the shadow
+    maps have run by then: they decide how many texels gather."""
+    rays = work_rays(job, settings, plan, gathered, survey)
     if rays > settings.max_rays:
         raise SettingError("BakeSettings.max_rays", settings.max_rays,
-                           f"this bake would cast {rays:.3g} rays ({texels} texels x "
-                           f"{job.directions} directions and {job.light_samples} light "
+                           f"this bake would cast {rays:.3g} rays ({len(job.position)} texels "
+                           f"x {job.directions} directions and {job.light_samples} light "
                            "samples): lower the directions or the resolution, or raise the "
                            "limit")
 
@@ -278,12 +301,14 @@ def timed(timings: dict[str, float], name: str, progress: Progress | None = None
 
 def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None = None,
          cache: StageCache | None = None, progress: Progress | None = None,
-         passes: PassesFactory | None = None, calibrated: bool = True) -> BakeResult:
+         passes: PassesFactory | None = None, calibrated: bool = True,
+         post: bool = True) -> BakeResult:
     """Bake by `plan` (make_plan of the scene by default: only the effects it has). With a
     StageCache the atlas and the gather record are reused when their inputs are unchanged
     (BakeResult.reused says which). `passes` makes the traced passes (gi.bake.distributed:
     on a Dask cluster); by default this device's. `calibrated`: run the pilot that calibrates
-    the error estimates (gi.bake.calibrate; gi.bake.adaptive runs its own at the end)."""
+    the error estimates (gi.bake.calibrate; gi.bake.adaptive runs its own at the end).
+    `post`: make the final images (gi.bake.post; gi.bake.adaptive makes them at its end)."""
     settings.check()
     check_bakeable(scene)
     plan = plan or make_plan(scene, settings)
@@ -295,14 +320,14 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
     reused += ["atlas"] if hit else []
     with timed(timings, "bvh_s"):
         geo = geometry_stage(rt, scene, atlas)
-    rejected, harmonic, probe_rays = None, None, 0
-    spacing = lattice_spacing(plan.indirect_spacing, atlas.layout.width, atlas.layout.height)
-    sparse = plan.gather and spacing > 1
-    if plan.leak_guard or sparse:
+    rejected, harmonic, surveyed = None, None, 0
+    spacing = gather_spacing(plan, atlas)
+    sparse = spacing > 1
+    if surveys(plan, spacing):
         with timed(timings, "leak_guard_s", progress, "leak guard" if plan.leak_guard
-                   else "probe"):
-            rejected, harmonic, probe_rays = probe_stage(rt, geo, settings.seed,
-                                                         plan.leak_guard)
+                   else "survey"):
+            rejected, harmonic, surveyed = survey_stage(rt, geo, settings.seed,
+                                                        plan.leak_guard)
     maps = None
     if settings.shadows == "map" and plan.shadows:
         with timed(timings, "shadow_map_s", progress, "shadow map"):
@@ -314,18 +339,16 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
     interp = None
     if sparse:
         with timed(timings, "sparse_s"):
-            run = sparse_stage(rt, make, run, job, atlas, geo, harmonic, spacing)
-        interp = run.interp
-    check_work(job, settings, plan, None if interp is None else len(interp.points))
+            run, interp = sparse_stage(rt, make, run, job, atlas, geo, harmonic, spacing)
+    check_work(job, settings, plan, None if interp is None else len(interp.points), surveyed)
 
     with timed(timings, "direct_s", progress, "direct"):
-        e_direct, var_direct = direct_stage(run, scene, plan, geo.samples.normal)
+        e_direct, var_direct = lights_stage(run, scene, plan, geo.samples.normal)
         var_direct = pool_variance(var_direct, geo.samples.texel, atlas.mask)
     count = len(geo.samples.texel)
-    mapped = int((maps.index >= 0).sum()) if maps is not None else 0
-    rays = {"direct": direct_rays(count, len(scene.lights), mapped, job.light_samples,
-                                  plan.shadows),
-            "leak_guard": probe_rays}
+    rays = {"direct": direct_rays(count, len(scene.lights), mapped_lights(maps),
+                                  job.light_samples, plan.shadows),
+            "leak_guard": surveyed}
 
     def fill(e: np.ndarray) -> np.ndarray:  # what the lightmap shows at rejected texels
         if rejected is None:
@@ -334,21 +357,22 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
                              geo.samples.texel, e, rejected)
 
     common = dict(scene=scene, atlas=atlas, samples=geo.samples, settings=settings, plan=plan,
-                  job=job, bvh=geo.bvh, two_sided=geo.two_sided, var_lights=var_direct,
-                  timings=timings, rays=rays, reused=reused, shadow_maps=maps,
-                  rejected=rejected, interpolation=interp)
+                  job=job, bvh=geo.bvh, two_sided=geo.two_sided, tri_pos=geo.tri_pos,
+                  tri_normal=geo.tri_normal, var_lights=var_direct, timings=timings, rays=rays,
+                  reused=reused, shadow_maps=maps, rejected=rejected, interpolation=interp)
     if not plan.gather:
         timings["trace_s"] = timings["bounces_s"] = 0.0
         rays["gather"] = 0
         e = fill(e_direct)
         no_gather = np.zeros_like(var_direct)
         with timed(timings, "calibrate_s"):
-            cal = calibration_stage(rt, job, geo.bvh, scene, plan, None, var_direct,
+            cal = calibration_stage(rt, make, job, geo.bvh, scene, plan, None, var_direct,
                                     no_gather, rejected) if calibrated else UNCALIBRATED
-        return BakeResult(**common, irradiance=e, direct=e.copy(), lights=e,
-                          std_error=standard_error(cal, var_direct, no_gather),
-                          var_gather=no_gather, bounces_run=0, converged=None,
-                          calibration=cal)
+        result = BakeResult(**common, irradiance=e, no_bounce=e.copy(), lights=e,
+                            std_error=standard_error(cal, var_direct, no_gather),
+                            var_gather=no_gather, bounces_run=0, converged=None,
+                            calibration=cal)
+        return with_lightmaps(rt, result, timings) if post else result
 
     expect = getattr(progress, "expect", None)
     if expect and timings.get("leak_guard_s", 0) > 0 and settings.visibility == "rays":
@@ -365,23 +389,35 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
         b = run_bounces(rt, run, record, atlas, geo.samples, e_direct, plan.bounces,
                         settings.max_bounces, settings.tolerance, settings.padding, rejected,
                         progress)
-        e, direct_total = fill(b.irradiance), fill(b.direct)
+        e, no_bounce = fill(b.irradiance), fill(b.no_bounce)
     b.var_gather = pool_variance(b.var_gather, geo.samples.texel, atlas.mask)
     with timed(timings, "calibrate_s"):
         # the pilot replicates gathers where the bake gathered, not where it interpolated
         skip = rejected if interp is None else np.isin(
             np.arange(count), interp.points, invert=True) | (
             rejected if rejected is not None else False)
-        cal = calibration_stage(rt, job, geo.bvh, scene, plan, b.radiosity, var_direct,
-                                b.var_gather, skip) if calibrated else UNCALIBRATED
+        cal = calibration_stage(rt, make, job, geo.bvh, scene, plan, b.radiosity,
+                                var_direct, b.var_gather, skip) if calibrated else UNCALIBRATED
         var_b = propagated_variance(run, record, variance_radiosity(
             rt, atlas, geo.samples, standard_error(cal, var_direct, b.var_gather) ** 2,
             settings.padding, rejected), settings.directions) if b.count else 0.0
-        if interp is not None and run.last is not None:
+        if b.last.at_points is not None:
             var_b = var_b + atlas_interpolation_bias(interp, atlas, geo.samples, harmonic,
-                                                     *run.last)
-    return BakeResult(**common, irradiance=e, direct=direct_total, lights=e_direct,
-                      std_error=standard_error(cal, var_direct, b.var_gather, var_b),
-                      var_bounces=var_b, calibration=cal,
-                      var_gather=b.var_gather, bounces_run=b.count, converged=b.converged,
-                      peel_overflow=record.overflow)
+                                                     *b.last.at_points)
+    run.release(record)
+    result = BakeResult(**common, irradiance=e, no_bounce=no_bounce, lights=e_direct,
+                        std_error=standard_error(cal, var_direct, b.var_gather, var_b),
+                        var_bounces=var_b, calibration=cal,
+                        var_gather=b.var_gather, bounces_run=b.count, converged=b.converged,
+                        peel_overflow=record.overflow)
+    return with_lightmaps(rt, result, timings) if post else result
+
+
+def with_lightmaps(rt: Runtime, result: BakeResult, timings: dict[str, float]) -> BakeResult:
+    """`result` with its final images (gi.bake.post), their time in timings["post_s"]."""
+    with timed(timings, "post_s"):
+        result.lightmaps = post_stage(rt, result.atlas, result.samples, result.settings,
+                                      result.irradiance, result.no_bounce, result.std_error,
+                                      result.radiance, result.tri_pos, result.tri_normal,
+                                      result.scene.size)
+    return result

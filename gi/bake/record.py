@@ -20,8 +20,10 @@ class Record:
     geom: object = None  # d^2 / cos at each hit, where emitters are weighted by MIS
 
 
-def record_bytes(texels: int, directions: int) -> int:
-    return 4 * texels * directions
+def record_bytes(texels: int, directions: int, mis: bool = False) -> int:
+    """Device bytes of a gather record: 4 a sample, and 4 more for d^2 / cos at each hit
+    where emitters are weighted by MIS (gi.bake.mis)."""
+    return 4 * texels * directions * (2 if mis else 1)
 
 
 def landing_valid(layout, valid: np.ndarray | None) -> np.ndarray:

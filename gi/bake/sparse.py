@@ -37,7 +37,7 @@ from scipy.ndimage import uniform_filter
 from scipy.sparse import csr_matrix
 
 from gi.atlas.raster import Atlas
-from gi.bake.passes import BakeJob, Passes
+from gi.bake.passes import BakeJob, Gathered, Passes, Progress
 from gi.bake.record import Record
 from gi.bake.samples import Samples
 from gi.core.color import LUMINANCE
@@ -255,27 +255,27 @@ class InterpolatedPasses:
     def __init__(self, full: Passes, points: Passes, interp: Interpolation):
         self.full, self.points, self.interp = full, points, interp
         self.job: BakeJob = full.job
-        # the last full bounce's gather part at the points (G, 3) and its variance (G,)
-        self.last: tuple[np.ndarray, np.ndarray] | None = None
 
     def direct(self) -> tuple[np.ndarray, np.ndarray]:
         return self.full.direct()
 
-    def record(self, progress=None) -> Record:
+    def record(self, progress: Progress | None = None) -> Record:
         return self.points.record(progress)
 
     def bounce(self, record: Record, radiosity: np.ndarray, e_direct: np.ndarray,
-               sources: bool = True) -> tuple[np.ndarray, np.ndarray]:
+               sources: bool = True) -> Gathered:
+        """Every texel's E, and (`at_points`) the gather's part at the points and its
+        variance there, which the blend's bias estimate reads."""
         at = e_direct[self.interp.points]
-        e, var = self.points.bounce(record, radiosity, at, sources)
-        if sources:
-            self.last = (e - at, var)
-        return e_direct + self.interp.expand(e - at), self.interp.expand_variance(var)
+        g = self.points.bounce(record, radiosity, at, sources)
+        part = g.irradiance - at
+        return Gathered(e_direct + self.interp.expand(part),
+                        self.interp.expand_variance(g.variance), (part, g.variance))
 
-    def record_to_host(self, record: Record):
+    def record_to_host(self, record: Record) -> dict[str, np.ndarray] | None:
         return self.points.record_to_host(record)
 
-    def record_from_host(self, host):
+    def record_from_host(self, host: dict[str, np.ndarray]) -> Record | None:
         return self.points.record_from_host(host)
 
     def release(self, record: Record) -> None:

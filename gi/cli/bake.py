@@ -30,7 +30,7 @@ from gi.output.write import write_bake_outputs
 from gi.probes.grid import bake_probes
 from gi.scene.file import load_scene
 from gi.scene.model import Scene
-from gi.scene.recipe import recipe_toml
+from gi.output.recipe import recipe_toml
 
 DEMO_SCENE = "builtin:cornell"
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from gi.atlas.raster import build_atlases
+from gi.atlas.raster import build_atlases, triangle_arrays
 from gi.atlas.report import atlas_record, scene_summary, write_atlas_json, write_atlas_outputs
 from gi.atlas.seams import find_seams
 from gi.cli.bake import load, output_folder
@@ -33,7 +33,8 @@ def cmd_atlas(args: argparse.Namespace) -> int:
         layout = atlas.layout
         for w in layout.warnings:
             warn(w)
-        seams = find_seams(scene, layout)
+        pos, nrm, _ = triangle_arrays(scene, layout)
+        seams = find_seams(pos, nrm, layout, scene.size)
         record = atlas_record(atlas, seams)
         if record["overlapping_texels"]:
             warn(f"atlas {i}: {record['overlapping_texels']} texels are covered twice "

@@ -7,3 +7,10 @@ import numpy as np
 # the luminance of linear Rec. 709 RGB (ITU-R BT.709): how E's colour is reduced to one number
 # for error estimates, convergence tests and power
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+
+
+def srgb_encode(linear: np.ndarray) -> np.ndarray:
+    """The sRGB transfer function (IEC 61966-2-1) of linear values, clipped to [0, 1]: how gi's
+    linear RGB is shown in 8-bit images (previews, the baked glTF's textures)."""
+    x = np.clip(linear, 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)

@@ -1,6 +1,6 @@
 """A scene's environment (gi.scene.model.Environment) as the kernels and the host read it:
-kernels/environment.cl's parameters, and its radiance on any map layout's texels, and its irradiance through SH where nothing occludes it
-(the planner's "sh" rule)."""
+kernels/environment.cl's parameters, and its radiance towards any direction or on any map
+layout's texels (its SH irradiance where nothing occludes it: gi.sh.unoccluded)."""
 
 from __future__ import annotations
 
@@ -11,12 +11,8 @@ from gi.core.limits import MAX_RADIANCE
 from gi.envmap.layout import Layout, direction_to_texel, directions, equirect_directions
 from gi.envmap.load import load_envmap
 from gi.scene.model import Environment
-from gi.sh.irradiance import irradiance_f64
-from gi.sh.project import project_f64
-from gi.sh.window import fibonacci_sphere
 
 ENV_MAP_HEIGHT = 256  # the equirect map the kernels sample a loaded environment through
-SH_TOLERANCE = 1e-3  # an unoccluded environment's SH irradiance error, relative to its mean
 
 
 def environment_params(env: Environment) -> tuple[np.ndarray, np.ndarray]:
@@ -57,26 +53,3 @@ def environment_radiance(env: Environment, d: np.ndarray) -> np.ndarray:
         src = load_envmap(env.map_path)
         return src.texels[direction_to_texel(src.layout, d)].astype(float) * env.intensity
     return np.zeros((len(d), 3))
-
-
-def environment_lmax(env: Environment, tolerance: float = SH_TOLERANCE, height: int = 64) -> int:
-    """The smallest lmax whose irradiance is within `tolerance` of the mean of lmax 8's."""
-    layout = Layout("equirect", height)
-    texels = environment_texels(env, layout)
-    coeffs = project_f64(texels, layout, 8)
-    normals = fibonacci_sphere(1024)
-    full = irradiance_f64(coeffs, 8, normals)
-    scale = max(float(np.abs(full).mean()), 1e-300)
-    for lmax in range(9):
-        k = (lmax + 1) ** 2
-        if np.abs(irradiance_f64(coeffs[:k], lmax, normals) - full).max() <= tolerance * scale:
-            return lmax
-    return 8
-
-
-def environment_irradiance(env: Environment, lmax: int, normals: np.ndarray) -> np.ndarray:
-    """E(n) of an unoccluded environment through its SH at lmax (the plan's "sh" rule)."""
-    # fine enough that the quadrature error (~h^2/24 of the mean) stays near 1e-5
-    layout = Layout("equirect", 512 if lmax <= 4 else 256)
-    coeffs = project_f64(environment_texels(env, layout), layout, lmax)
-    return irradiance_f64(coeffs, lmax, normals)

@@ -4,13 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from gi.core.color import LUMINANCE
+from gi.core.color import LUMINANCE, srgb_encode
 from gi.envmap.layout import Layout, direction_to_texel, equirect_directions
-
-
-def srgb_encode(linear: np.ndarray) -> np.ndarray:
-    x = np.clip(linear, 0.0, 1.0)
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
 
 
 KEY = 0.8  # the mean luminance a preview's exposure brings the picture to

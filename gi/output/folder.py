@@ -12,7 +12,7 @@ Every file name and format of a bake folder is known here and nowhere else; `gi-
     texels.npz     the texel samples and the layout's triangles (for sample, inspect, the viewer)
     dynamic.npz    the dynamic meshes, lit by the probes in the viewer
     probes.json, probes_threejs.json       SH probes (when the scene has dynamic meshes or asks)
-    scene.toml     the scene file that makes this bake again (gi.scene.recipe)
+    scene.toml     the scene file that makes this bake again (gi.output.recipe)
     report.json    what ran, how long it took, its error estimate; preview.png
 
 Each file is written atomically (gi.core.fileio), and the folder as a whole through
@@ -214,7 +214,7 @@ class BakeFolder:
         return self.file(f"{name}.exr")
 
     def write_recipe(self, text: str) -> Path:
-        """scene.toml: the scene file that makes this bake again (gi.scene.recipe)."""
+        """scene.toml: the scene file that makes this bake again (gi.output.recipe)."""
         path = self.file("scene.toml")
         write_bytes_atomic(path, text.encode())
         return path

@@ -1,9 +1,8 @@
 """A bake's outputs: from a BakeResult to the images, glTF, report and preview that
 gi.output.folder.BakeFolder writes (its docstring lists the files).
 
-The lightmap images are post-processed here, after the bake and before writing: gutters
-dilated, then denoised (OIDN, chart by chart) and stitched across smooth UV seams as the
-settings ask.
+The images are the bake's final ones (`BakeResult.lightmaps`, made by gi.bake.post: dilated,
+denoised and stitched as the settings ask); this module only encodes and writes them.
 """
 
 from __future__ import annotations
@@ -20,14 +19,10 @@ from pathlib import Path
 import numpy as np
 
 from gi import __version__
-from gi.atlas.dilate import dilate
-from gi.atlas.raster import triangle_arrays
-from gi.atlas.seams import find_seams, seam_jump, stitch
-from gi.bake.denoise import denoise_lightmap
 from gi.bake.pipeline import BakeResult
-from gi.core.color import LUMINANCE
+from gi.bake.post import Lightmaps, relative_error
 from gi.core.runtime import Runtime
-from gi.envmap.preview import exposure_for, tonemap
+from gi.envmap.preview import tonemap
 from gi.output.folder import BakeFolder, DynamicMesh, Texels, writing_bake
 from gi.probes.grid import PROBE_LMAX
 from gi.scene.gltf_export import Primitive, baked_glb, lightmap_texture, unlit_glb
@@ -35,11 +30,6 @@ from gi.scene.model import Scene
 from gi.sh.irradiance import alm_table_analytic, pack_rgba
 
 ALM_SIZE = 64  # the A_lm normal map's side for SH-lit objects in the viewer
-
-
-def relative_error(result: BakeResult) -> np.ndarray:
-    lum = result.irradiance @ LUMINANCE
-    return np.where(lum > 0, result.std_error / np.maximum(lum, 1e-30), 0.0)
 
 
 def variance_share(result: BakeResult) -> dict[str, float]:
@@ -53,10 +43,12 @@ def variance_share(result: BakeResult) -> dict[str, float]:
             for k, v in parts.items()}
 
 
-def report(result: BakeResult, rt: Runtime, extra_timings: dict,
-           post: dict | None = None) -> dict:
-    t = result.timings
-    rel = relative_error(result)
+def report(result: BakeResult, rt: Runtime, extra_timings: dict) -> dict:
+    """report.json. Its `outputs` pass is the post stage's time and the writing's (the schema
+    of the time when the post-processes ran as the outputs were written)."""
+    t = {k: v for k, v in result.timings.items() if k != "post_s"}  # counted in outputs
+    lightmaps = final_images(result)
+    rel = relative_error(result.irradiance, result.std_error)
     rays_gather, rays_direct = result.rays["gather"], result.rays["direct"]
     layout = result.atlas.layout
     s = result.settings
@@ -104,7 +96,7 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict,
         "rays": int(sum(result.rays.values())),
         "camera": {"eye": [float(v) for v in result.scene.view()[0]],
                    "target": [float(v) for v in result.scene.view()[1]],
-                   "exposure": exposure_for(result.radiance)},
+                   "exposure": lightmaps.exposure},
         "error": {"relative_standard_error_mean": float(rel.mean()) if len(rel) else 0.0,
                   "relative_standard_error_p95": float(np.percentile(rel, 95)) if len(rel)
                   else 0.0, "calibration": result.calibration.to_json(),
@@ -118,7 +110,7 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict,
                     if s.visibility == "peel" else None,
                     "leak_guard": {"rejected_texels": int(result.rejected.sum())}
                     if result.rejected is not None else None,
-                    **(post or {})},
+                    **lightmaps.info},
         "warnings": result.scene.warnings + layout.warnings,
     }
 
@@ -172,39 +164,12 @@ def render_preview(folder: Path, png: Path, size=(640, 480)) -> None:
         raise RuntimeError(lines[-1] if lines else f"exit status {r.returncode}")
 
 
-def lightmap_images(rt: Runtime, result: BakeResult) -> tuple[dict[str, np.ndarray], dict]:
-    """The atlas images of E (lightmap), its direct part and the radiance Le + rho E / pi,
-    gutters dilated, then denoised and stitched as the settings ask; and what that did."""
-    s = result.settings
-    mask = result.atlas.mask
-    albedo = dilate(rt, result.atlas.albedo, mask, s.padding + 1)[0]
-    emission = dilate(rt, result.atlas.emission, mask, s.padding + 1)[0]
-    images = {"lightmap": result.image(result.irradiance, rt),
-              "direct": result.image(result.direct, rt)}
-    info: dict = {}
-    if s.denoise:
-        chart = result.atlas.layout.chart[np.maximum(result.atlas.triangle, 0)]
-        for name in images:
-            images[name] = denoise_lightmap(rt, images[name], mask, chart, s.padding + 1)
-        info["denoise"] = {"ran": True}
-    if s.stitch:
-        seams = find_seams(result.scene, result.atlas.layout)
-        before = seam_jump(images["lightmap"], seams)
-        for name in images:
-            images[name] = stitch(images[name], seams)
-        after = seam_jump(images["lightmap"], seams)
-        scale = float(np.abs(result.irradiance).mean()) or 1.0
-        smooth = seams.smooth
-        info["seams"] = {"edges": len(seams), "smooth": int(smooth.sum()),
-                         "jump_before": float(before[smooth].mean()) / scale if smooth.any()
-                         else 0.0,
-                         "jump_after": float(after[smooth].mean()) / scale if smooth.any()
-                         else 0.0}
-    for name in ("lightmap", "direct"):  # E >= 0: the stitch's least-squares fit and the
-        images[name] = np.maximum(images[name], 0.0)  # denoiser can undershoot at an edge
-    images["radiance"] = emission + albedo * images["lightmap"] / np.pi
-    images["albedo"], images["emission"] = albedo, emission
-    return images, info
+def final_images(result: BakeResult) -> Lightmaps:
+    """The bake's final images; a bake made with post=False has none to write."""
+    if result.lightmaps is None:
+        raise ValueError("this BakeResult has no final images: bake it with post=True "
+                         "(gi.bake.pipeline.with_lightmaps)")
+    return result.lightmaps
 
 
 def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFolder,
@@ -217,21 +182,21 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFo
         return [Path(out) / p.name for p in written]
     folder = out
     t0 = time.perf_counter()
-    images, post = lightmap_images(rt, result)
-    lightmap, radiance = images["lightmap"], images["radiance"]
+    images = final_images(result)
+    lightmap, radiance = images.lightmap, images.radiance
     mask = result.atlas.mask
     chart = np.where(mask, result.atlas.layout.chart[np.maximum(result.atlas.triangle, 0)], -1)
-    files = {"lightmap": lightmap, "direct": images["direct"], "radiance": radiance,
-             "error": result.image(relative_error(result), rt), "albedo": images["albedo"],
-             "emission": images["emission"], "chart": chart.astype(np.float32),
+    files = {"lightmap": lightmap, "direct": images.no_bounce, "radiance": radiance,
+             "error": images.error, "albedo": images.albedo, "emission": images.emission,
+             "chart": chart.astype(np.float32),
              "alm_rgba": pack_rgba(alm_table_analytic(rt, ALM_SIZE, PROBE_LMAX), ALM_SIZE)}
     about = {"gi:version": __version__, "gi:scene": result.scene.name,
              "gi:settings": json.dumps(dataclasses.asdict(result.settings), default=str)}
     written = [folder.write_image(name, img, about) for name, img in files.items()]
-    exposure = exposure_for(result.radiance)
+    exposure = images.exposure
     radiance8 = tonemap(radiance, exposure)
     layout = result.atlas.layout
-    pos, nrm, _ = triangle_arrays(result.scene, layout)
+    pos, nrm = result.tri_pos, result.tri_normal
     prims = glb_primitives(result, pos, nrm)
     glb, glb_warnings = baked_glb(result.scene, prims, lightmap_texture(lightmap, exposure),
                                   "probes.json" if folder.has_probes() else None)
@@ -250,8 +215,8 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFo
     written.append(folder.write_dynamic_meshes(dynamic_meshes(result.scene)))
     t1 = time.perf_counter()
     extra = dict(timings or {})
-    extra["outputs"] = t1 - t0
-    folder.write_report(report(result, rt, extra, post))  # the viewer reads it
+    extra["outputs"] = result.timings.get("post_s", 0.0) + t1 - t0
+    folder.write_report(report(result, rt, extra))  # the viewer reads it
     try:
         render_preview(folder.path, folder.file("preview.png"))
     except Exception as err:  # no EGL: show the radiance atlas instead of a rendered view
@@ -260,4 +225,4 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFo
         folder.write_preview(radiance8)
     extra["preview"] = time.perf_counter() - t1
     return written + [folder.file("preview.png"), folder.write_report(
-        report(result, rt, extra, post))]
+        report(result, rt, extra))]

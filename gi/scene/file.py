@@ -42,7 +42,7 @@
 `environment.map`, `meshes.file`, `materials.albedo_texture`, and a scene file's own
 references) must lie in its folder unless the caller allows otherwise; unknown keys are errors.
 `Scene.recipe` is the file as it resolved (references absolute, no [bake]): a bake writes it
-with its settings as `scene.toml` (gi.scene.recipe), and baking that file makes the same bake.
+with its settings as `scene.toml` (gi.output.recipe), and baking that file makes the same bake.
 """
 
 from __future__ import annotations

@@ -23,9 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gi.core.color import srgb_encode
 from gi.core.errors import GiError
 from gi.core.fileio import png_bytes
-from gi.envmap.preview import srgb_encode
 from gi.scene.glb import GlbWriter
 from gi.scene.io import gltf_uri_path, world_matrix
 from gi.scene.model import GltfSource, Light, Material, Scene, normalize_rows

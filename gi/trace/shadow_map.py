@@ -55,13 +55,24 @@ class ShadowMaps:
         return self.settings.resolution
 
 
+def mapped_lights(maps: ShadowMaps | None) -> int:
+    """How many lights a shadow map serves (they cast no shadow rays): 0 without maps."""
+    return 0 if maps is None else int((maps.index >= 0).sum())
+
+
+def mapped_kinds(lights: np.ndarray) -> np.ndarray:
+    """The rows of `lights` (gi.bake.direct.pack_lights) that get a shadow map: the
+    directional ones."""
+    return np.nonzero(lights[:, 0] == DIRECTIONAL)[0] if len(lights) else np.zeros(0, int)
+
+
 def shadow_maps(rt: Runtime, triangles: np.ndarray, lights: np.ndarray,
                 settings: ShadowMapSettings) -> ShadowMaps:
     """Rasterise (F, 3, 3) triangles into a map for each directional row of `lights`
     (gi.bake.direct.pack_lights)."""
     settings.check()
     res = settings.resolution
-    directional = np.nonzero(lights[:, 0] == DIRECTIONAL)[0] if len(lights) else np.zeros(0, int)
+    directional = mapped_kinds(lights)
     index = np.full(len(lights), -1, np.int32)
     index[directional] = np.arange(len(directional))
     check_allocation(rt, 4 * res * res, "ShadowMapSettings.resolution")

@@ -227,7 +227,7 @@ def test_seams_join_the_same_3d_edge(atlases):
     from gi.atlas.raster import triangle_arrays
 
     scene, atlas = atlases["furnace"]
-    seams = find_seams(scene, atlas.layout)
+    seams = find_seams(*triangle_arrays(scene, atlas.layout)[:2], atlas.layout, scene.size)
     assert len(seams) > 0
     pos, _, _ = triangle_arrays(scene, atlas.layout)
     uv = atlas.layout.uv

@@ -5,7 +5,6 @@ import numpy as np
 
 from gi.atlas.seams import find_seams, seam_jump, stitch
 from gi.bake import BakeSettings, bake
-from gi.output.write import lightmap_images
 from gi.scene.builtin import _flat_mesh, _grid, _sphere, load_builtin
 from gi.scene.model import Light, Material, Scene
 
@@ -29,7 +28,7 @@ def split_floor():
 
 def jumps(rt, scene, settings):
     r = bake(rt, scene, settings)
-    seams = find_seams(r.scene, r.atlas.layout)
+    seams = find_seams(r.tri_pos, r.tri_normal, r.atlas.layout, r.scene.size)
     raw = r.image(r.irradiance, rt)
     return r, seams, raw, seam_jump(raw, seams), seam_jump(stitch(raw, seams), seams)
 
@@ -64,7 +63,7 @@ def test_two_objects_that_touch_are_stitched(rt):
 def test_creases_are_left_alone(rt):
     r = bake(rt, load_builtin("builtin:cornell"), BakeSettings(resolution=64, directions=4,
                                                                 bounces=0))
-    seams = find_seams(r.scene, r.atlas.layout)
+    seams = find_seams(r.tri_pos, r.tri_normal, r.atlas.layout, r.scene.size)
     # the box's walls meet at right angles: E jumps there for real
     assert len(seams) > 0 and not seams.smooth.any()
     raw = r.image(r.irradiance, rt)
@@ -73,14 +72,13 @@ def test_creases_are_left_alone(rt):
 
 def test_the_bake_outputs_are_stitched_and_report_it(rt):
     r = bake(rt, sunlit_sphere(), BakeSettings(resolution=64, directions=4, bounces=0))
-    images, info = lightmap_images(rt, r)
+    info = r.lightmaps.info
     assert info["seams"]["smooth"] > 0
     assert info["seams"]["jump_after"] < 0.1 * info["seams"]["jump_before"]
     # the stitched lightmap changes only texels under the seams' bilinear taps
     raw = r.image(r.irradiance, rt)
-    changed = np.any(images["lightmap"] != raw, axis=2)
+    changed = np.any(r.lightmaps.lightmap != raw, axis=2)
     assert 0 < changed.mean() < 0.5
     off = bake(rt, sunlit_sphere(), BakeSettings(resolution=64, directions=4, bounces=0,
                                                  stitch=False))
-    images_off, info_off = lightmap_images(rt, off)
-    assert "seams" not in info_off and np.array_equal(images_off["lightmap"], raw)
+    assert "seams" not in off.lightmaps.info and np.array_equal(off.lightmaps.lightmap, raw)

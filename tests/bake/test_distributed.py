@@ -44,7 +44,7 @@ def test_distributed_bake_equals_the_single_process_bake(rt, client, single):
     assert np.array_equal(r.interpolation.points, single.interpolation.points)
     assert np.array_equal(r.irradiance, single.irradiance)
     assert np.array_equal(r.std_error, single.std_error)
-    assert np.array_equal(r.direct, single.direct)
+    assert np.array_equal(r.no_bounce, single.no_bounce)
     assert r.bounces_run == single.bounces_run
 
 

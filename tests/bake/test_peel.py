@@ -65,13 +65,13 @@ def test_both_backends_converge_on_the_cornell_box(rt):
     scene = load_builtin("builtin:cornell")
     base = dict(resolution=64, bounces=3, light_samples=64)
     ref = bake(rt, scene, BakeSettings(**base, directions=4096))
-    ind_ref = (ref.irradiance - ref.direct) @ LUM
+    ind_ref = (ref.irradiance - ref.no_bounce) @ LUM
     errors = {}
     for vis in ("rays", "peel"):
         for n in (64, 256, 1024):
             r = bake(rt, scene, BakeSettings(**base, directions=n, visibility=vis,
                                              peel_resolution=256))
-            ind = (r.irradiance - r.direct) @ LUM
+            ind = (r.irradiance - r.no_bounce) @ LUM
             errors[vis, n] = np.abs(ind - ind_ref).mean() / ind_ref.mean()
             # unbiased: the mean over the box within 3 standard errors of the per-texel
             # estimate (peel's texels share their directions, so their errors add up, not

@@ -94,7 +94,7 @@ def test_every_scene_file_bake_key_is_a_setting():
     """A TOML [bake] key names a BakeSettings field (or `atlas`, UVSettings.per_object, or an
     adaptive bake's target), so the scene file, the flags and the library speak one set of
     names; and the bake's scene.toml writes every field it can."""
-    from gi.scene.recipe import SETTING_KEYS
+    from gi.output.recipe import SETTING_KEYS
 
     names = {f.name for f in fields(BakeSettings)}
     assert set(BAKE_KEYS) - {"atlas", "target_error", "time_budget"} <= names

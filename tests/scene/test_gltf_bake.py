@@ -100,4 +100,4 @@ def test_a_sealed_box_without_normals_stays_dark_under_the_sun(rt, tmp_path):
         np.testing.assert_allclose(m.normals[m.faces[:, k]], face_n, atol=1e-12)
     assert np.all(np.einsum("ij,ij->i", face_n, -p.mean(axis=1)) > 0)  # all face inwards
     r = bake(rt, scene, BakeSettings(resolution=48, directions=16, bounces=1))
-    assert np.all(r.direct == 0) and np.all(r.irradiance == 0)
+    assert np.all(r.no_bounce == 0) and np.all(r.irradiance == 0)

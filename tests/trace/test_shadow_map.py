@@ -83,7 +83,7 @@ def test_bias_trades_acne_for_peter_panning(rt):
     def mapped(bias, pcf=0):
         r = bake(rt, sc, BakeSettings(**BASE, shadows="map", shadow_map_resolution=res,
                                       shadow_bias=bias, shadow_pcf=pcf))
-        return r.direct[:, 0], pixel_size(r, res)
+        return r.no_bounce[:, 0], pixel_size(r, res)
 
     e0, s = mapped(0.0)
     # acne: with no bias a lit surface fails its own depth test at about half its texels

@@ -1,5 +1,5 @@
 """One reproducible file: the TOML scene file holds materials and meshes with transforms, and a
-bake writes the scene file that makes it again (scene.toml, gi.scene.recipe)."""
+bake writes the scene file that makes it again (scene.toml, gi.output.recipe)."""
 
 import tomllib
 

@@ -1,0 +1,98 @@
+"""The bake's last stage: its per-texel results as the final atlas images.
+
+Post-processes of the lightmap, in this order: every image's gutters dilated (gi.atlas.dilate,
+so that bilinear lookups near a chart's edge find the chart's values), then as the settings ask
+denoised chart by chart (gi.bake.denoise, OIDN) and stitched across smooth UV seams
+(gi.atlas.seams); E clamped at 0 (the stitch's least-squares fit and the denoiser can undershoot
+at an edge); the radiance Le + rho E / pi made from the final E. Also the exposure the previews
+and the baked glTF's 8-bit lightmap show the radiance at. gi.output only encodes and writes
+these images.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gi.atlas.dilate import dilate
+from gi.atlas.raster import Atlas
+from gi.atlas.seams import find_seams, seam_jump, stitch
+from gi.bake.denoise import denoise_lightmap
+from gi.bake.samples import Samples
+from gi.bake.settings import BakeSettings
+from gi.core.color import LUMINANCE
+from gi.core.runtime import Runtime
+from gi.envmap.preview import exposure_for
+
+
+@dataclass
+class Lightmaps:
+    """The final atlas images (H, W, 3), gutters filled, and what made them."""
+
+    lightmap: np.ndarray  # E
+    no_bounce: np.ndarray  # E after no indirect bounce (BakeResult.no_bounce)
+    radiance: np.ndarray  # Le + rho E / pi
+    albedo: np.ndarray
+    emission: np.ndarray
+    error: np.ndarray  # (H, W) each texel's relative standard error (`relative_error`)
+    exposure: float  # of the per-texel radiance, for 8-bit encodings (gi.envmap.preview)
+    info: dict = field(default_factory=dict)  # what denoising and stitching did, for the report
+
+
+def relative_error(irradiance: np.ndarray, std_error: np.ndarray) -> np.ndarray:
+    """(T,) each texel's standard error of E's luminance over that luminance (0 where E = 0)."""
+    lum = irradiance @ LUMINANCE
+    return np.where(lum > 0, std_error / np.maximum(lum, 1e-30), 0.0)
+
+
+def atlas_image(rt: Runtime | None, atlas: Atlas, samples: Samples, values: np.ndarray,
+                padding: int) -> np.ndarray:
+    """(H, W, C) atlas image of per-texel values (T, C) or (T,), gutters dilated `padding`
+    + 1 texels when a runtime is given."""
+    h, w = atlas.layout.height, atlas.layout.width
+    out = np.zeros((h * w,) + values.shape[1:], np.float32)
+    out[samples.texel] = values
+    out = out.reshape((h, w) + values.shape[1:])
+    if rt is not None:
+        img = out if out.ndim == 3 else out[..., None]
+        img, _ = dilate(rt, img, atlas.mask, padding + 1)
+        out = img if out.ndim == 3 else img[..., 0]
+    return out
+
+
+def post_stage(rt: Runtime, atlas: Atlas, samples: Samples, settings: BakeSettings,
+               irradiance: np.ndarray, no_bounce: np.ndarray, std_error: np.ndarray,
+               radiance: np.ndarray, tri_pos: np.ndarray, tri_normal: np.ndarray,
+               scene_size: float) -> Lightmaps:
+    """The final images of a bake's per-texel E, its no-bounce part, its standard error and
+    radiance; `tri_pos`, `tri_normal` (F, 3, 3): the layout's triangles, where seams are found."""
+    pad = settings.padding
+    mask = atlas.mask
+    albedo = dilate(rt, atlas.albedo, mask, pad + 1)[0]
+    emission = dilate(rt, atlas.emission, mask, pad + 1)[0]
+    images = {"lightmap": atlas_image(rt, atlas, samples, irradiance, pad),
+              "no_bounce": atlas_image(rt, atlas, samples, no_bounce, pad)}
+    info: dict = {}
+    if settings.denoise:
+        chart = atlas.layout.chart[np.maximum(atlas.triangle, 0)]
+        for name in images:
+            images[name] = denoise_lightmap(rt, images[name], mask, chart, pad + 1)
+        info["denoise"] = {"ran": True}
+    if settings.stitch:
+        seams = find_seams(tri_pos, tri_normal, atlas.layout, scene_size)
+        before = seam_jump(images["lightmap"], seams)
+        for name in images:
+            images[name] = stitch(images[name], seams)
+        after = seam_jump(images["lightmap"], seams)
+        scale = float(np.abs(irradiance).mean()) or 1.0
+        smooth = seams.smooth
+        info["seams"] = {"edges": len(seams), "smooth": int(smooth.sum()),
+                         "jump_before": float(before[smooth].mean()) / scale if smooth.any()
+                         else 0.0,
+                         "jump_after": float(after[smooth].mean()) / scale if smooth.any()
+                         else 0.0}
+    lightmap, bounce0 = (np.maximum(images[k], 0.0) for k in ("lightmap", "no_bounce"))
+    return Lightmaps(lightmap, bounce0, emission + albedo * lightmap / np.pi, albedo, emission,
+                     atlas_image(rt, atlas, samples, relative_error(irradiance, std_error), pad),
+                     exposure_for(radiance), info)
