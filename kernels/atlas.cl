@@ -1,5 +1,5 @@
 // Atlas rasterisation (paper §6.1): position, normal, albedo, emission, triangle id and
-// coverage of every lightmap texel, in UV space. Host twin: gi/atlas.py.
+// coverage of every lightmap texel, in UV space. Host twin: gi/atlas/raster.py.
 //
 // Pass 1, atlas_cover (a work-item per triangle): every texel whose square the triangle
 // touches, slivers included, gets the triangle's exact clipped area (triangle ∩ texel, by

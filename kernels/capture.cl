@@ -2,7 +2,7 @@
 // casting the static scene. A hit returns the baked outgoing radiance Le + rho E / pi there
 // (the bake's radiance atlas, nearest texel); a miss the environment; the back of a one-sided
 // surface returns black and is counted, so probes inside geometry can be told apart.
-// Host twin: gi/capture.py. Texel order and directions: envmap_layout.cl, ENV_LAYOUT 0.
+// Host twin: gi/probes/capture.py. Texel order and directions: envmap_layout.cl, ENV_LAYOUT 0.
 
 #define TRACE_NO_KERNELS
 #include "trace.cl"

@@ -1,6 +1,6 @@
 // Gutter dilation: each empty texel next to filled ones takes the mean of its filled
 // 8-neighbours, so bilinear taps at chart edges never read an empty texel. One step grows the
-// filled region by one texel; the host repeats it `padding` times. Host twin: gi/dilate.py.
+// filled region by one texel; the host repeats it `padding` times. Host twin: gi/atlas/dilate.py.
 
 __kernel void dilate_step(__global const float4 *src, __global const int *src_mask,
                           __global float4 *dst, __global int *dst_mask, const int width,

@@ -1,5 +1,5 @@
-// What a ray that leaves the scene sees (gi.scene.Environment): nothing, a constant, the
-// gradient sky of gi.envmap.sky (horizon to zenith above, ground below) or a map, resampled by
+// What a ray that leaves the scene sees (gi.scene.model.Environment): nothing, a constant, the
+// gradient sky of gi.envmap.load.sky (horizon to zenith above, ground below) or a map, resampled by
 // the host to an equirect W x H (row 0 = +Y, as three.js reads it) and looked up nearest.
 
 typedef struct {
@@ -14,7 +14,7 @@ inline float3 v3(const float *p)
     return (float3)(p[0], p[1], p[2]);
 }
 
-// The host packs EnvParams as 16 floats (gi/gather.py, environment_params).
+// The host packs EnvParams as 16 floats (gi/envmap/environment.py, environment_params).
 inline EnvParams env_unpack(__global const float *p)
 {
     EnvParams e;

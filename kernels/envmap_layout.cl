@@ -2,7 +2,7 @@
 //
 // ENV_LAYOUT (a -D define) picks one: 0 dual-paraboloid (2 x N^2), 1 cube (6 x N^2),
 // 2 equirect (2N x N). Texel t is flat in the order [side or face][row j][column i], row 0 at
-// the top. Host twin: gi/envmap_layout.py (float64), which the tests hold this file to.
+// the top. Host twin: gi/envmap/layout.py (float64), which the tests hold this file to.
 //
 // Solid angles are integrals of the layout's Jacobian over the texel, evaluated without the
 // cancellation that corner formulas suffer in float32 (a 512^2 texel is ~1e-5 of the corner

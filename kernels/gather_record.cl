@@ -1,5 +1,5 @@
 // What one gather sample records (gather.cl's rays, peel.cl's depth layers): 4 bytes, the
-// atlas texel it lands on or one of two markers. Host twin: gi/gather.py.
+// atlas texel it lands on or one of two markers. Host twin: gi/bake/record.py.
 
 #include "inline_math.cl"
 

@@ -1,5 +1,5 @@
 // Orthographic projection along a direction d, shared by the shadow map (shadow_map.cl, paper
-// §6.2) and depth separation (peel.cl, §6.3). Host twin: gi/ortho.py.
+// §6.2) and depth separation (peel.cl, §6.3). Host twin: gi/trace/ortho.py.
 //
 // A frame is 16 floats: origin o, axes t, b (pixels) and d (depth), the pixel size s and the
 // resolution r. A point p lands at pixel ((p - o).t / s, (p - o).b / s) with depth (p - o).d,

@@ -1,5 +1,5 @@
 // Depth separation along global directions (paper §6.3, after Hachisuka 2005): visibility for
-// the gather without rays. Host twin: gi/peel.py.
+// the gather without rays. Host twin: gi/bake/peel.py.
 //
 // For each global direction w the scene is rasterised orthographically (ortho.cl) into depth
 // layers: every pixel keeps the triangles whose surface crosses it, up to `layers` of them (a

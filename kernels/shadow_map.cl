@@ -1,6 +1,6 @@
 // Depth-buffer shadow map of a directional light (paper §6.2): the scene rasterised
 // orthographically along the light's direction; a point is lit where nothing in the map lies
-// nearer the light than itself (less a bias). Host twin: gi/shadow_map.py.
+// nearer the light than itself (less a bias). Host twin: gi/trace/shadow_map.py.
 //
 // Depths are >= 0 (ortho.cl), so their float bits compare as unsigned integers and one
 // atomic_min per covered pixel keeps the nearest (OpenCL 1.2 core atomics, no extension).

@@ -35,6 +35,7 @@ from mitsuba_reference import Meter, irradiance, on_surface  # noqa: E402
 
 from gi.core.color import LUMINANCE  # noqa: E402
 from gi.core.fileio import write_text_atomic  # noqa: E402
+from gi.output.folder import BakeFolder  # noqa: E402
 from gi.scene.file import load_scene  # noqa: E402
 
 MM = 1e-3
@@ -176,7 +177,7 @@ def gi_bake(spec: str, flags: list[str], points: np.ndarray, tmp: Path) -> tuple
     rows = run.stdout.split()
     e = np.array([[float(v) for v in r.split(",")[3:6]] for r in rows if r[0].isdigit()
                   or r[0] == "-"])
-    return seconds, e, json.loads((out / "report.json").read_text())
+    return seconds, e, BakeFolder(out).report()
 
 
 def main(argv: list[str]) -> None:

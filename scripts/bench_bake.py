@@ -210,6 +210,7 @@ def cycles_baseline(rt, reference: BakeResult, fast: BakeResult, fast_seconds: f
     from scipy.ndimage import binary_erosion
 
     from gi.core.color import LUMINANCE
+    from gi.output.folder import BakeFolder
     from gi.output.write import write_bake_outputs
 
     blender = shutil.which("blender")
@@ -219,7 +220,7 @@ def cycles_baseline(rt, reference: BakeResult, fast: BakeResult, fast_seconds: f
     h, w = reference.atlas.layout.height, reference.atlas.layout.width
     with tempfile.TemporaryDirectory() as tmp:
         write_bake_outputs(rt, reference, Path(tmp) / "bake")
-        glb = str(Path(tmp) / "bake" / "baked.glb")
+        glb = str(BakeFolder(Path(tmp) / "bake").baked_glb())
 
         def cycles(spp: int) -> tuple[np.ndarray, float, str]:
             out = str(Path(tmp) / f"cycles{spp}.f32")

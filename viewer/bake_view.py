@@ -160,7 +160,7 @@ def load_bake(path: Path) -> BakeScene:
         folder.image("lightmap"), folder.image("direct"), folder.image("albedo"),
         folder.image("emission"), folder.image("chart"),
         (tuple(eye), tuple(target)), exposure)
-    if folder.file("alm_rgba.exr").is_file() and folder.has_probes():
+    if folder.has_image("alm_rgba") and folder.has_probes():
         scene.alm_rgba = folder.image("alm_rgba")
         scene.alm_m = scene.alm_rgba.shape[1] // 2
         probes = folder.probes()

@@ -23,6 +23,7 @@ import numpy as np
 from gi.core.errors import GiError
 from gi.core.fileio import write_png
 from gi.output.folder import BakeFolder
+from gi.sh.folder import ShFolder
 
 from .bake_view import BakeRenderer, load_bake, load_glb
 from .camera import Camera, gl_matrix, parse_camera
@@ -40,7 +41,7 @@ def load_view(source, exposure: float | None, mode: str = "full", grid: bool = F
         scene = load_glb(path)
     elif BakeFolder(path).looks_like_bake():
         scene = load_bake(path)
-    elif (path / "sh.json").is_file():
+    elif ShFolder(path).looks_like_sh():
         sh = load_sh_scene(path)
         return (lambda ctx: SHSphereRenderer(ctx, sh, exposure)), Camera()
     else:

@@ -10,14 +10,12 @@ Reinhard tone curve, sRGB: the same display chain as gi's preview PNGs.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from gi.core.errors import GiError
-from gi.core.fileio import read_image_channels
+from gi.sh.folder import ALM_RGBA, ShFolder
 
 from .shaders import DISPLAY, SH_IRRADIANCE, set_sh_uniforms
 
@@ -58,28 +56,11 @@ class SHScene:
 
 
 def load_sh_scene(folder: str | Path) -> SHScene:
-    folder = Path(folder)
-    sh_path, alm_path = folder / "sh.json", folder / "alm_rgba.exr"
-    for p in (sh_path, alm_path):
-        if not p.is_file():
-            raise GiError(f"{folder}: no {p.name} (nor a bake's radiance.exr) here: give a "
-                          "folder written by `gi-bake bake`, `demo` or `sh`")
-    try:
-        data = json.loads(sh_path.read_text())
-        coeffs = np.asarray(data["coefficients"], float).reshape(-1, 3)
-        lmax = int(data["lmax"])
-    except (ValueError, KeyError, TypeError) as err:
-        raise GiError(f"{sh_path}: not an sh.json file ({err})") from None
-    if len(coeffs) != (lmax + 1) ** 2 or not np.all(np.isfinite(coeffs)):
-        raise GiError(f"{sh_path}: expected {(lmax + 1) ** 2} finite coefficients")
-
-    tex = read_image_channels(alm_path, 4)
-    groups = -(-len(coeffs) // 4)
-    m = tex.shape[1] // 2
-    if tex.shape[0] != groups * m or tex.shape[1] != 2 * m:
-        raise GiError(f"{alm_path}: a {tex.shape[1]}x{tex.shape[0]} texture does not hold "
-                      f"{len(coeffs)} coefficients")
-    return SHScene(coeffs, tex, m)
+    sh = ShFolder(folder)
+    sh.need(ALM_RGBA)  # both files there before either is read
+    coeffs, _ = sh.coefficients()
+    tex = sh.alm_rgba(len(coeffs))
+    return SHScene(coeffs, tex, tex.shape[1] // 2)
 
 
 def uv_sphere(rings: int = 96, segments: int = 192) -> tuple[np.ndarray, np.ndarray]:

@@ -2,6 +2,8 @@
 §5.2.4, eq. 8) and the display chain (exposure, Reinhard, sRGB). No lighting is computed here:
 E(n) = sum_k L_k A_k(n) is a texture read per coefficient group and a dot product."""
 
+import numpy as np
+
 SH_IRRADIANCE = """
 uniform sampler2D alm;        // alm_rgba.exr: four coefficients per texel, groups stacked
 uniform int alm_groups;
@@ -46,7 +48,6 @@ vec4 display(vec3 radiance) {
 
 
 def set_sh_uniforms(program, coeffs, m: int) -> None:
-    import numpy as np
 
     c = np.zeros((81, 3), np.float32)
     c[: len(coeffs)] = coeffs

@@ -18,7 +18,7 @@ from gi.trace.shadow_map import ShadowMapSettings
 SHADOW_METHODS = ("rays", "map")
 VISIBILITY_METHODS = ("rays", "peel")
 MAX_DIRECTIONS = 65536
-DEFAULT_MAX_RAYS = 10**11  # ~8 h at this 2-core CPU's 3.5 Mrays/s, ~10 min on a big GPU
+DEFAULT_MAX_RAYS = 10**11  # about 8 h on a 2-core CPU at 3.5 Mrays/s, minutes on a big GPU
 MAX_SEED = 2**31 - 1  # seeds are mixed into 32-bit hashes in the kernels
 
 

@@ -16,7 +16,7 @@ from gi.bake.distributed import dask_client, dask_passes
 from gi.bake.estimate import estimate
 from gi.bake.pipeline import BakeResult, bake
 from gi.bake.plan import make_plan
-from gi.cli.console import Progress, info, warn
+from gi.cli.console import Console, info, warn
 from gi.cli.options import (add_bake_options, add_cluster_options, allow_outside, bake_settings,
                             in_flags)
 from gi.cli.sh import run_sh
@@ -24,7 +24,7 @@ from gi.core.errors import GiError, SettingError
 from gi.core.runtime import get_runtime
 from gi.envmap.layout import Layout
 from gi.envmap.load import sky
-from gi.output.folder import BakeFolder, writing_bake
+from gi.output.folder import SUMMARY, BakeFolder, cache_dir, writing_bake
 from gi.output.sweep import parse_vary, sweep, table, write_sweep
 from gi.output.write import write_bake_outputs
 from gi.probes.grid import bake_probes
@@ -35,7 +35,7 @@ from gi.output.recipe import recipe_toml
 DEMO_SCENE = "builtin:cornell"
 
 
-def load(spec: str, args: argparse.Namespace, say: Progress | None = None) -> Scene:
+def load(spec: str, args: argparse.Namespace, say: Console | None = None) -> Scene:
     """A scene, its load warnings said (through `say`'s log format when given)."""
     scene = load_scene(spec, allow_outside(args))
     for w in scene.warnings:
@@ -121,7 +121,7 @@ def folder_names(specs: list[str]) -> list[str]:
 def bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> None:
     """One scene baked into `out` by `args` (on `client`'s cluster when given)."""
     t0 = time.perf_counter()
-    progress = Progress(args.quiet, args.log)
+    progress = Console(args.quiet, args.log)
     scene = load(spec, args, progress)
     for key in ("target_error", "time_budget"):  # a flag, else the scene file's [bake]
         if getattr(args, key, None) is None and key in scene.settings:
@@ -148,7 +148,7 @@ def bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> N
         return
     with writing_bake(out) as folder:  # whole or not at all, one bake at a time
         result = _bake_by_mode(args, rt, scene, settings, plan, client,
-                               StageCache(out / ".gi-cache"), progress)
+                               StageCache(earlier.cache_dir()), progress)
         result.key = key
         progress.close()
         _say_how_it_went(result, settings, progress)
@@ -177,11 +177,11 @@ def bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> N
             f"depth separation {t['trace_s']:.1f} s" if settings.visibility == "peel" else
             f"trace {result.rays['gather'] / max(t['trace_s'], 1e-9) / 1e6:.1f} Mrays/s")
          + ")")
-    progress.info(f"wrote {out.resolve()} (lightmap.exr, baked.glb, report.json, preview.png)")
+    progress.info(f"wrote {out.resolve()} ({', '.join(SUMMARY)})")
 
 
 def _bake_by_mode(args: argparse.Namespace, rt, scene: Scene, settings, plan, client,
-                  cache: StageCache, progress: Progress) -> BakeResult:
+                  cache: StageCache, progress: Console) -> BakeResult:
     """A bake by the mode the flags ask for: to a target error, in a time budget, or plain
     (on a Dask cluster when `client` is given)."""
     if args.target_error is not None:
@@ -193,7 +193,7 @@ def _bake_by_mode(args: argparse.Namespace, rt, scene: Scene, settings, plan, cl
     return bake(rt, scene, settings, plan=plan, cache=cache, progress=progress, passes=passes)
 
 
-def _say_how_it_went(result: BakeResult, settings, say: Progress) -> None:
+def _say_how_it_went(result: BakeResult, settings, say: Console) -> None:
     if result.adaptive:
         report_adaptive(result.adaptive, say)
     for w in result.atlas.layout.warnings:
@@ -213,7 +213,7 @@ def directions_text(result: BakeResult) -> str:
         str(d["min"] if d else result.settings.directions)
 
 
-def report_adaptive(adaptive: dict, say: Progress) -> None:
+def report_adaptive(adaptive: dict, say: Console) -> None:
     err, d = adaptive["estimated_error_95"], adaptive["directions"]
     goal = (f"target error {adaptive['goal']:g}" if adaptive["mode"] == "target-error"
             else f"time budget {adaptive['goal']:g} s")
@@ -250,10 +250,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             args.reference).is_dir():
         raise SettingError("reference", args.reference, "use auto, analytic, converged or the "
                            "folder of an earlier gi-bake bake")
-    progress = Progress(args.quiet, args.log)
+    progress = Console(args.quiet, args.log)
     rows, reference = sweep(get_runtime(args.device), args.scene,
                             lambda: load_scene(args.scene, allow_outside(args)), base, vary,
-                            args.reference, progress, StageCache(out / ".gi-cache"))
+                            args.reference, progress, StageCache(cache_dir(out)))
     progress.close()
     print(table(rows))
     files = write_sweep(out, args.scene, rows, reference)

@@ -22,9 +22,9 @@ def info(msg: str, quiet: bool = False, log: str = "text") -> None:
         print(json.dumps({"info": msg}) if log == "json" else msg, file=sys.stderr)
 
 
-class Progress:
-    """Progress of the passes that take more than a moment, and the bake's warnings and
-    notes, on stderr.
+class Console:
+    """The CLI's stderr: progress of the passes that take more than a moment (a callable
+    gi.bake.passes.Progress), and the bake's warnings and notes.
 
     On a terminal, a tqdm bar a pass (done/total, elapsed, rate, tqdm's ETA, and the planned
     time of a pass that has one, `expect`); on anything else one line when a pass ends (with

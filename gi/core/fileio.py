@@ -7,6 +7,7 @@ Image formats go through OpenImageIO (a maintained reader: no hand-written RGBE 
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import tempfile
@@ -175,8 +176,6 @@ def write_exr(path: str | os.PathLike, pixels: np.ndarray,
 
 def png_bytes(pixels: np.ndarray) -> bytes:
     """An 8-bit PNG of (H, W, 3|4) uint8 pixels (RGB or RGBA)."""
-    import io
-
     from PIL import Image
 
     out = io.BytesIO()

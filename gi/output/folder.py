@@ -42,10 +42,15 @@ from gi.core.fileio import (read_image, read_image_channels, umask, write_bytes_
 from gi.probes.grid import ProbeSet, probes_from_json, probes_to_json, probes_to_threejs
 
 IMAGES = ("lightmap", "direct", "radiance", "error", "albedo", "emission", "chart", "alm_rgba")
-GLBS = ("baked.glb", "baked_unlit.glb")
+BAKED_GLB, UNLIT_GLB = "baked.glb", "baked_unlit.glb"
+GLBS = (BAKED_GLB, UNLIT_GLB)
+TEXELS, REPORT, PREVIEW = "texels.npz", "report.json", "preview.png"
+DYNAMIC, RECIPE = "dynamic.npz", "scene.toml"
+PROBES, PROBES_THREEJS = "probes.json", "probes_threejs.json"
+CACHE = ".gi-cache"  # the stage cache (gi.bake.cache) of a bake or sweep folder
+SUMMARY = (f"{IMAGES[0]}.exr", BAKED_GLB, REPORT, PREVIEW)  # what to open first
 # the files every complete bake has (probes only where the scene has any)
-OUTPUTS = tuple(f"{name}.exr" for name in IMAGES[:4]) + GLBS + (
-    "texels.npz", "report.json", "preview.png")
+OUTPUTS = tuple(f"{name}.exr" for name in IMAGES[:4]) + GLBS + (TEXELS, REPORT, PREVIEW)
 
 
 # what each image holds, in its EXR header (docs/conventions.md has the units)
@@ -59,8 +64,12 @@ QUANTITIES = {
     "alm_rgba": "A_lm table over normals (paper eq. 9), RGBA-packed",
 }
 # what a bake writes, beside OUTPUTS: the rest of a bake folder's own files
-OWNED = set(OUTPUTS) | {f"{n}.exr" for n in IMAGES} | {"dynamic.npz", "probes.json",
-                                                       "probes_threejs.json", "scene.toml"}
+OWNED = set(OUTPUTS) | {f"{n}.exr" for n in IMAGES} | {DYNAMIC, PROBES, PROBES_THREEJS, RECIPE}
+
+
+def cache_dir(folder: str | Path) -> Path:
+    """The stage cache's folder inside an output folder (a bake's, or a sweep's)."""
+    return Path(folder) / CACHE
 
 
 @dataclass
@@ -104,11 +113,11 @@ class BakeFolder:
 
     def looks_like_bake(self) -> bool:
         """Whether the folder holds (parts of) a bake, complete or not."""
-        return self.file("lightmap.exr").is_file() or self.file("texels.npz").is_file()
+        return self.file(f"{IMAGES[0]}.exr").is_file() or self.file(TEXELS).is_file()
 
     def require(self) -> "BakeFolder":
         """This folder, or a one-line error when it holds no bake."""
-        if not self.file("texels.npz").is_file():
+        if not self.file(TEXELS).is_file():
             raise GiError(f"{self.path}: not a gi-bake output folder (no texels.npz): give a "
                           "folder written by `gi-bake bake`")
         return self
@@ -120,7 +129,7 @@ class BakeFolder:
     def is_current(self, key: str) -> bool:
         """Whether the folder holds a complete bake made from exactly the inputs of `key`."""
         try:
-            report = json.loads(self.file("report.json").read_text())
+            report = json.loads(self.file(REPORT).read_text())
         except (OSError, ValueError):
             return False
         return report.get("bake_key") == key and all(self.file(f).is_file() for f in OUTPUTS)
@@ -128,7 +137,7 @@ class BakeFolder:
     def texels(self) -> Texels:
         self.require()
         try:
-            with np.load(self.file("texels.npz")) as z:
+            with np.load(self.file(TEXELS)) as z:
                 texel = z["texel"]
                 t = Texels(texel, z["position"], int(z["width"]), int(z["height"]),
                            z["triangle"], z["tri_uv"], z["tri_pos"],
@@ -162,7 +171,7 @@ class BakeFolder:
 
     def report(self) -> dict:
         try:
-            return json.loads(self.file("report.json").read_text())
+            return json.loads(self.file(REPORT).read_text())
         except (OSError, ValueError) as err:
             raise self._damaged(err) from None
 
@@ -173,14 +182,34 @@ class BakeFolder:
                 np.asarray(cam.get("target", (0, 0, 0)), float), float(cam.get("exposure", 1.0)))
 
     def has_probes(self) -> bool:
-        return self.file("probes.json").is_file()
+        return self.file(PROBES).is_file()
+
+    def has_image(self, name: str) -> bool:
+        return name in IMAGES and self.file(f"{name}.exr").is_file()
+
+    def baked_glb(self) -> Path:
+        """baked.glb's path, or a one-line error where the bake has none."""
+        path = self.file(BAKED_GLB)
+        if not path.is_file():
+            raise GiError(f"{self.path}: no {BAKED_GLB} in the bake: bake it again")
+        return path
+
+    def probes_file(self) -> Path | None:
+        """probes.json's path (None: the bake has no probes)."""
+        return self.file(PROBES) if self.has_probes() else None
+
+    def preview_file(self) -> Path:
+        return self.file(PREVIEW)
+
+    def cache_dir(self) -> Path:
+        return cache_dir(self.path)
 
     def probes(self) -> ProbeSet | None:
         """The bake's probes, None where it has none."""
         if not self.has_probes():
             return None
         try:
-            return probes_from_json(json.loads(self.file("probes.json").read_text()))
+            return probes_from_json(json.loads(self.file(PROBES).read_text()))
         except (OSError, ValueError, KeyError, TypeError) as err:
             raise GiError(f"{self.path}: probes.json is broken ({err}): bake it again") from None
 
@@ -192,10 +221,10 @@ class BakeFolder:
             return None
 
     def dynamic_meshes(self) -> list[DynamicMesh]:
-        if not self.file("dynamic.npz").is_file():
+        if not self.file(DYNAMIC).is_file():
             return []
         try:
-            with np.load(self.file("dynamic.npz")) as z:
+            with np.load(self.file(DYNAMIC)) as z:
                 return [DynamicMesh(str(z[f"name_{i}"]), z[f"positions_{i}"],
                                     z[f"normals_{i}"], z[f"albedo_{i}"], z[f"emission_{i}"])
                         for i in range(int(z["count"]))]
@@ -215,23 +244,27 @@ class BakeFolder:
 
     def write_recipe(self, text: str) -> Path:
         """scene.toml: the scene file that makes this bake again (gi.output.recipe)."""
-        path = self.file("scene.toml")
+        path = self.file(RECIPE)
         write_bytes_atomic(path, text.encode())
         return path
 
-    def write_glb(self, name: str, data: bytes) -> Path:
-        if name not in GLBS:
-            raise ValueError(f"not a bake glb: {name}")
-        write_bytes_atomic(self.file(name), data)
-        return self.file(name)
+    def write_baked_glb(self, data: bytes) -> Path:
+        """baked.glb: the scene with its lightmap (it names probes.json by `PROBES`)."""
+        write_bytes_atomic(self.file(BAKED_GLB), data)
+        return self.file(BAKED_GLB)
+
+    def write_unlit_glb(self, data: bytes) -> Path:
+        """baked_unlit.glb: the scene with its radiance as unlit textures."""
+        write_bytes_atomic(self.file(UNLIT_GLB), data)
+        return self.file(UNLIT_GLB)
 
     def write_texels(self, t: Texels) -> Path:
         buf = io.BytesIO()
         np.savez_compressed(buf, texel=t.texel, position=t.position, width=t.width,
                             height=t.height, triangle=t.triangle, tri_uv=t.tri_uv,
                             tri_pos=t.tri_pos, rejected=t.rejected)
-        write_bytes_atomic(self.file("texels.npz"), buf.getvalue())
-        return self.file("texels.npz")
+        write_bytes_atomic(self.file(TEXELS), buf.getvalue())
+        return self.file(TEXELS)
 
     def write_dynamic_meshes(self, meshes: list[DynamicMesh]) -> Path:
         arrays = {"count": np.array(len(meshes))}
@@ -243,23 +276,23 @@ class BakeFolder:
             arrays[f"name_{i}"] = np.array(m.name)
         buf = io.BytesIO()
         np.savez_compressed(buf, **arrays)
-        write_bytes_atomic(self.file("dynamic.npz"), buf.getvalue())
-        return self.file("dynamic.npz")
+        write_bytes_atomic(self.file(DYNAMIC), buf.getvalue())
+        return self.file(DYNAMIC)
 
     def write_probes(self, probes: ProbeSet) -> list[Path]:
         """probes.json (gi's convention) and probes_threejs.json (three.js LightProbes)."""
-        paths = [self.file("probes.json"), self.file("probes_threejs.json")]
+        paths = [self.file(PROBES), self.file(PROBES_THREEJS)]
         write_json_atomic(paths[0], probes_to_json(probes))
         write_json_atomic(paths[1], probes_to_threejs(probes))
         return paths
 
     def write_report(self, report: dict) -> Path:
-        write_json_atomic(self.file("report.json"), report)
-        return self.file("report.json")
+        write_json_atomic(self.file(REPORT), report)
+        return self.file(REPORT)
 
     def write_preview(self, rgb8: np.ndarray) -> Path:
-        write_png(self.file("preview.png"), rgb8)
-        return self.file("preview.png")
+        write_png(self.file(PREVIEW), rgb8)
+        return self.file(PREVIEW)
 
 
 @contextmanager
@@ -271,7 +304,7 @@ def writing_bake(out: str | Path) -> Iterator[BakeFolder]:
     new EXRs beside old texels). Files of the old folder that the new bake does not write (its
     .gi-cache, a screenshot) move over. A lock beside `out` refuses a second bake into it while
     one runs. An interrupted bake leaves the old folder as it was."""
-    with writing_folder(out, {"report.json", "texels.npz"}, OWNED, "bake") as staging:
+    with writing_folder(out, {REPORT, TEXELS}, OWNED, "bake") as staging:
         yield BakeFolder(staging)
 
 

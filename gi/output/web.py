@@ -25,12 +25,12 @@ from pathlib import Path
 
 from gi.core.errors import GiError
 from gi.core.fileio import write_bytes_atomic, write_json_atomic
-from gi.output.folder import BakeFolder, writing_folder
+from gi.output.folder import BAKED_GLB, PROBES, BakeFolder, writing_folder
 from gi.scene.gltf_export import YFOV_DEG, lightmap_texture
 
 PAGE = Path(__file__).with_name("site")
 PAGE_FILES = ("index.html", "gi-web.js")
-SITE_FILES = {*PAGE_FILES, "gi-site.json", "baked.glb", "probes.json", "direct.png", "three"}
+SITE_FILES = {*PAGE_FILES, "gi-site.json", BAKED_GLB, PROBES, "direct.png", "three"}
 # the modules gi-web.js imports; what they import in turn is followed from their source
 THREE_ENTRY = ("build/three.module.js", "examples/jsm/loaders/GLTFLoader.js",
                "examples/jsm/controls/OrbitControls.js")
@@ -66,8 +66,7 @@ def three_files(root: Path) -> list[str]:
 def export_site(bake: str | Path, site: str | Path) -> Path:
     """Write the static site of a bake folder; returns the site folder."""
     folder = BakeFolder(bake).require()
-    if not folder.file("baked.glb").is_file():
-        raise GiError(f"{folder.path}: no baked.glb in the bake: bake it again")
+    glb = folder.baked_glb()
     three = three_dir()
     eye, target, exposure = folder.camera()
     report = folder.report()
@@ -78,12 +77,12 @@ def export_site(bake: str | Path, site: str | Path) -> Path:
         for rel in three_files(three):
             (out / "three" / rel).parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(three / rel, out / "three" / rel)
-        shutil.copyfile(folder.file("baked.glb"), out / "baked.glb")
+        shutil.copyfile(glb, out / BAKED_GLB)  # the page reads the bake's files by their names
         if folder.has_probes():
-            shutil.copyfile(folder.file("probes.json"), out / "probes.json")
+            shutil.copyfile(folder.probes_file(), out / PROBES)
         write_bytes_atomic(out / "direct.png", direct.png)
         write_json_atomic(out / "gi-site.json", {
-            "scene": report.get("scene", folder.path.name), "glb": "baked.glb",
+            "scene": report.get("scene", folder.path.name), "glb": BAKED_GLB,
             "camera": {"eye": eye.tolist(), "target": target.tolist(), "fov": YFOV_DEG},
             "exposure": exposure, "direct": {"png": "direct.png", "range": direct.range},
             "three": json.loads((three / "package.json").read_text())["version"]})

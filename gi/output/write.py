@@ -23,7 +23,7 @@ from gi.bake.pipeline import BakeResult
 from gi.bake.post import Lightmaps, relative_error
 from gi.core.runtime import Runtime
 from gi.envmap.preview import tonemap
-from gi.output.folder import BakeFolder, DynamicMesh, Texels, writing_bake
+from gi.output.folder import PROBES, BakeFolder, DynamicMesh, Texels, writing_bake
 from gi.probes.grid import PROBE_LMAX
 from gi.scene.gltf_export import Primitive, baked_glb, lightmap_texture, unlit_glb
 from gi.scene.model import Scene
@@ -199,9 +199,9 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFo
     pos, nrm = result.tri_pos, result.tri_normal
     prims = glb_primitives(result, pos, nrm)
     glb, glb_warnings = baked_glb(result.scene, prims, lightmap_texture(lightmap, exposure),
-                                  "probes.json" if folder.has_probes() else None)
-    written.append(folder.write_glb("baked.glb", glb))
-    written.append(folder.write_glb("baked_unlit.glb", unlit_glb(prims, radiance8)))
+                                  PROBES if folder.has_probes() else None)
+    written.append(folder.write_baked_glb(glb))
+    written.append(folder.write_unlit_glb(unlit_glb(prims, radiance8)))
     for text in glb_warnings:
         result.scene.warnings.append(text)
         if warn:
@@ -218,11 +218,11 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFo
     extra["outputs"] = result.timings.get("post_s", 0.0) + t1 - t0
     folder.write_report(report(result, rt, extra))  # the viewer reads it
     try:
-        render_preview(folder.path, folder.file("preview.png"))
+        render_preview(folder.path, folder.preview_file())
     except Exception as err:  # no EGL: show the radiance atlas instead of a rendered view
         if warn:
             warn(f"no OpenGL for the preview ({err}): preview.png shows the lightmap atlas")
         folder.write_preview(radiance8)
     extra["preview"] = time.perf_counter() - t1
-    return written + [folder.file("preview.png"), folder.write_report(
+    return written + [folder.preview_file(), folder.write_report(
         report(result, rt, extra))]

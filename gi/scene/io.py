@@ -15,6 +15,7 @@ import io
 import json
 import re
 from pathlib import Path
+from urllib.parse import unquote
 
 import numpy as np
 
@@ -99,8 +100,6 @@ def _check_instances(tree: dict) -> None:
 def gltf_uri_path(folder: Path, uri: str, allow_outside: bool, what: str = "uri") -> Path:
     """The file a glTF URI names (percent-decoded, relative to the glTF), by the rule of every
     file a scene names: in its folder unless allowed (gi.core.fileio.referenced_path)."""
-    from urllib.parse import unquote
-
     return referenced_path(folder, unquote(uri), what, allow_outside)
 
 

@@ -12,12 +12,12 @@ from pathlib import Path
 
 import numpy as np
 
-from gi.core.fileio import write_exr, write_json_atomic, write_png
 from gi.core.runtime import Runtime
 from gi.envmap.layout import Layout, texels_to_image
 from gi.envmap.load import EnvMap
 from gi.envmap.preview import exposure_for, panorama, panorama_directions, tonemap
 from gi.sh.basis import band_of, coeff_count
+from gi.sh.folder import ShFolder
 from gi.sh.irradiance import (alm_table_analytic, alm_table_numeric, filament_prescaled,
                               irradiance, pack_rgba)
 from gi.sh.project import Projector
@@ -74,27 +74,21 @@ def compute_sh(rt: Runtime, env: EnvMap, lmax: int, window: str = "none",
 
 def write_sh_outputs(rt: Runtime, result: SHResult, out_dir: str | Path, alm_size: int = 64,
                      alm_method: str = "analytic") -> list[Path]:
-    """sh.json, ylm_dw.exr, alm.exr (planar channels), alm_rgba.exr (packed) and preview.png."""
-    out = Path(out_dir)
+    """Every file of an SH folder (gi.sh.folder.ShFolder lists them)."""
+    out = ShFolder(out_dir)
     lmax, k = result.lmax, coeff_count(result.lmax)
     names = [f"Y{i}" for i in range(k)]
-    written = [out / "sh.json", out / "ylm_dw.exr", out / "alm.exr", out / "alm_rgba.exr",
-               out / "preview.png"]
-    write_json_atomic(written[0], result.to_json())
-
+    written = [out.write_sh(result.to_json())]
     layout = result.env.layout
     table = ylm_dw_table(rt, layout, lmax).ylm_dw  # (K, T)
-    write_exr(written[1], texels_to_image(table.T, layout), names)
-
+    written.append(out.write_ylm_dw(texels_to_image(table.T, layout), names))
     if alm_method == "numeric":
         alm = alm_table_numeric(rt, alm_size, lmax, layout)
     else:
         alm = alm_table_analytic(rt, alm_size, lmax)
-
-    write_exr(written[2], texels_to_image(alm.T, Layout("paraboloid", alm_size)), names)
-    write_exr(written[3], pack_rgba(alm, alm_size))
-
-    write_png(written[4], preview_image(rt, result))
+    written.append(out.write_alm(texels_to_image(alm.T, Layout("paraboloid", alm_size)), names))
+    written.append(out.write_alm_rgba(pack_rgba(alm, alm_size)))
+    written.append(out.write_preview(preview_image(rt, result)))
     return written
 
 

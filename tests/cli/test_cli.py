@@ -250,7 +250,7 @@ def test_eta_moves_from_the_plan_to_the_measured_rate(monkeypatch):
 
     now = [100.0]
     monkeypatch.setattr(console.time, "perf_counter", lambda: now[0])
-    p = console.Progress(quiet=False, log="json")
+    p = console.Console(quiet=False, log="json")
     p.expect("trace", 10.0)
     p.current, p.started, p.done, p.total = "trace", 100.0, 0, 100
     now[0] = 101.0
