@@ -4,7 +4,8 @@
     result = bake(rt, scene, BakeSettings(directions=256))
 """
 
-from gi.bake.pipeline import BakeResult, bake
+from gi.bake.pipeline import bake
+from gi.bake.result import BakeResult
 from gi.bake.settings import BakeSettings
 
 __all__ = ["BakeResult", "BakeSettings", "bake"]

@@ -40,7 +40,8 @@ from gi.bake.leak_guard import fill_rejected
 from gi.bake.direct import direct_rays
 from gi.bake.passes import DevicePasses, PassesFactory, Progress
 from gi.bake.lights import lights_stage
-from gi.bake.pipeline import BakeResult, bake, with_lightmaps
+from gi.bake.pipeline import bake, with_lightmaps
+from gi.bake.result import BakeResult
 from gi.bake.plan import Plan
 from gi.bake.settings import MAX_DIRECTIONS, BakeSettings
 from gi.core.errors import SettingError

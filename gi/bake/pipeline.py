@@ -16,15 +16,14 @@ from __future__ import annotations
 
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from gi.atlas.raster import Atlas, apply_textures, build_atlases, triangle_arrays
 from gi.atlas.uv import AtlasLayout
 from gi.bake.bounces import propagated_variance, run_bounces, variance_radiosity
-from gi.bake.calibrate import (UNCALIBRATED, Calibration, calibration_stage, pool_variance,
-                               standard_error)
+from gi.bake.calibrate import UNCALIBRATED, calibration_stage, pool_variance, standard_error
 from gi.bake.cache import StageCache, atlas_key, record_key
 from gi.bake.direct import direct_rays, emitters, pack_lights
 from gi.bake.lights import lights_stage
@@ -34,7 +33,8 @@ from gi.bake.passes import (BakeJob, DevicePasses, Passes, PassesFactory, PeelPa
                             gather_rays, light_samples_per_texel)
 from gi.bake.peel import global_directions
 from gi.bake.plan import Plan, make_plan
-from gi.bake.post import Lightmaps, atlas_image, post_stage
+from gi.bake.post import post_stage
+from gi.bake.result import BakeResult
 from gi.bake.record import Record
 from gi.bake.samples import Samples, ray_offset, texel_samples
 from gi.bake.settings import BakeSettings
@@ -47,57 +47,6 @@ from gi.scene.model import Scene
 from gi.scene.validate import check_scene
 from gi.trace.bvh import BVH, build_bvh
 from gi.trace.shadow_map import ShadowMaps, lookup_points, mapped_lights, shadow_maps
-
-
-@dataclass
-class BakeResult:
-    """Everything the bake made; `job`, `bvh` and `two_sided` let probes be captured and
-    texels refined afterwards (gi.probes, gi.bake.adaptive). Per-texel arrays are as the
-    passes made them; `lightmaps` are the final images (gi.bake.post) that gi.output writes."""
-
-    scene: Scene
-    atlas: Atlas
-    samples: Samples
-    settings: BakeSettings
-    plan: Plan
-    job: BakeJob
-    bvh: BVH
-    two_sided: np.ndarray  # (F,) uint8 per layout triangle
-    tri_pos: np.ndarray  # (F, 3, 3) the layout's triangles' corners
-    tri_normal: np.ndarray  # (F, 3, 3) and their shading normals
-    irradiance: np.ndarray  # (T, 3) E at each texel sample
-    no_bounce: np.ndarray  # (T, 3) E after no indirect bounce: the lights and what the
-    # gather sees of the environment and (by MIS) of emitters
-    std_error: np.ndarray  # (T,) standard error of E's luminance, calibrated
-    # E = lights + gather: the lights' part (lamps, area lights, an analytic environment) and
-    # the pair variances of each part's mean (gi.bake.calibrate scales them to the truth),
-    # which gi.bake.adaptive refines separately
-    lights: np.ndarray  # (T, 3)
-    var_lights: np.ndarray  # (T,)
-    var_gather: np.ndarray  # (T,)
-    bounces_run: int
-    converged: bool | None  # auto bounces: whether the tolerance was met
-    timings: dict[str, float] = field(default_factory=dict)
-    rays: dict[str, int] = field(default_factory=dict)
-    reused: list[str] = field(default_factory=list)  # stages taken from the stage cache
-    shadow_maps: ShadowMaps | None = None  # --shadows map's maps
-    peel_overflow: int = 0  # --visibility peel: depth layers dropped (raise peel_layers)
-    rejected: np.ndarray | None = None  # (T,) texels the leak guard rejected
-    var_bounces: np.ndarray | float = 0.0  # (T,) what the bounces carry of the gather's noise
-    calibration: Calibration = UNCALIBRATED  # the pilot's (gi.bake.calibrate)
-    adaptive: dict | None = None  # what gi.bake.adaptive did, for the report
-    key: str | None = None  # the stage cache's key of the whole bake (gi.bake.cache.bake_key)
-    interpolation: Interpolation | None = None  # where the gather ran (gi.bake.sparse)
-    lightmaps: Lightmaps | None = None  # the final images (None: bake(post=False))
-
-    def image(self, values: np.ndarray, dilate_rt: Runtime | None = None) -> np.ndarray:
-        """(H, W, C) atlas image of per-texel values, gutters dilated when a runtime is given."""
-        return atlas_image(dilate_rt, self.atlas, self.samples, values, self.settings.padding)
-
-    @property
-    def radiance(self) -> np.ndarray:
-        """(T, 3) outgoing radiance Le + rho E / pi."""
-        return self.samples.emission + self.samples.albedo * self.irradiance / np.pi
 
 
 # --- the stages ---------------------------------------------------------------------------

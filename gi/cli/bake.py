@@ -14,7 +14,8 @@ from gi.bake.adaptive import bake_in_budget, bake_to_target, first_settings
 from gi.bake.cache import StageCache, bake_key
 from gi.bake.distributed import dask_client, dask_passes
 from gi.bake.estimate import estimate
-from gi.bake.pipeline import BakeResult, bake
+from gi.bake.pipeline import bake
+from gi.bake.result import BakeResult
 from gi.bake.plan import make_plan
 from gi.cli.console import Console, info, warn
 from gi.cli.options import (add_bake_options, add_cluster_options, allow_outside, bake_settings,

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from gi import __version__
-from gi.bake.pipeline import BakeResult
+from gi.bake.result import BakeResult
 from gi.bake.post import Lightmaps, relative_error
 from gi.core.runtime import Runtime
 from gi.envmap.preview import tonemap

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gi.bake.cache import scene_key
-from gi.bake.pipeline import BakeResult
+from gi.bake.result import BakeResult
 from gi.core.runtime import Runtime
 from gi.probes.capture import Capturer
 from gi.sh.environment import CONVENTION

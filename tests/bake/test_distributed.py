@@ -14,6 +14,7 @@ from gi.bake.distributed import dask_client, dask_passes, units
 from gi.scene.builtin import load_builtin
 
 from gi_cli import run_gi
+from passes_contract import check_passes, sphere_job
 
 # 128²: the sparse gather (auto: a 2-lattice) runs its points on the cluster too
 SETTINGS = BakeSettings(resolution=128, directions=64, bounces=3, light_samples=8)
@@ -110,3 +111,9 @@ def test_an_unreachable_scheduler_is_one_line(tmp_path):
                str(tmp_path / "x"), "--quiet", "--connect-timeout", "2", timeout=120)
     assert r.returncode == 1 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert "cannot reach the Dask scheduler" in r.stderr
+
+
+def test_dask_passes_keep_the_contract(rt, client):
+    job, geo, atlas, settings, _ = sphere_job(rt)
+    make = dask_passes(client, visibility=settings.visibility)
+    check_passes(make(rt, job, geo.bvh, geo.samples), atlas.mask.size, exact=True)

@@ -1,0 +1,87 @@
+"""The contract every implementation of gi.bake.passes.Passes keeps, called member by member
+on a job of the integrating sphere (builtin:sphere-interior: closed, so every gather ray lands
+on a surface), where one gather has a closed form: over a radiosity atlas B = c at every texel,
+the cosine estimator's samples each bring pi c (its 1/pdf times cos is pi), so
+E = pi c with no variance, to float32 rounding of N equal terms."""
+
+import inspect
+from dataclasses import replace
+
+import numpy as np
+
+from gi.bake.passes import Gathered, Passes
+from gi.bake.pipeline import atlas_stage, geometry_stage, make_job
+from gi.bake.plan import make_plan
+from gi.bake.record import Record
+from gi.bake.settings import BakeSettings
+from gi.scene.builtin import load_builtin
+
+C = 0.25  # the constant radiosity the closed-form gather reads
+
+
+def protocol_members() -> set[str]:
+    """Every member of the Passes protocol: its methods and its attributes."""
+    methods = {n for n, v in vars(Passes).items() if callable(v) and not n.startswith("_")}
+    return methods | set(Passes.__annotations__)
+
+
+def signature_mismatches(impl: type) -> list[str]:
+    """The protocol methods `impl` lacks or takes other parameters for."""
+    out = []
+    for name in protocol_members() - set(Passes.__annotations__):
+        mine = getattr(impl, name, None)
+        if not callable(mine):
+            out.append(f"{name}: missing")
+            continue
+        want = list(inspect.signature(getattr(Passes, name)).parameters)
+        got = list(inspect.signature(mine).parameters)
+        if got != want:
+            out.append(f"{name}{tuple(got)} is not {name}{tuple(want)}")
+    return out
+
+
+def sphere_job(rt, **changes):
+    """(job, geometry, atlas, settings, plan) of the integrating sphere, built by the bake's
+    own stages."""
+    scene = load_builtin("builtin:sphere-interior?subdivisions=2")
+    settings = replace(BakeSettings(resolution=64, directions=16, bounces=1), **changes).check()
+    plan = make_plan(scene, settings)
+    atlas, _, _ = atlas_stage(rt, scene, settings, None)
+    geo = geometry_stage(rt, scene, atlas)
+    return make_job(rt, scene, settings, plan, atlas, geo, None, None), geo, atlas, settings, plan
+
+
+def check_passes(passes: Passes, atlas_texels: int, exact: bool) -> None:
+    """Call every member of `passes` and check what it returns; `exact`: its gather is the
+    cosine estimator over every texel, which the closed form holds to rounding."""
+    job = passes.job
+    t = job.texels
+    e, var = passes.direct()
+    assert e.shape == (t, 3) and var.shape == (t,)
+    assert np.isfinite(e).all() and (var >= 0).all()
+    seen = []
+    record = passes.record(lambda what, done, total: seen.append((what, done, total)))
+    assert isinstance(record, Record)
+    b = np.full((atlas_texels, 3), C, np.float32)
+    zero = np.zeros((t, 3), np.float32)
+    g = passes.bounce(record, b, zero, sources=False)
+    assert isinstance(g, Gathered) and g.irradiance.shape == (t, 3) and g.variance.shape == (t,)
+    if exact:
+        # N float32 additions of pi c and a division (N + 2 roundings of 2^-24), and where
+        # the gather is blended (gi.bake.sparse) its four products and sums and the cast
+        rtol = (job.directions + 8) * 2.0 ** -24
+        np.testing.assert_allclose(g.irradiance, np.pi * C, rtol=rtol)
+        assert np.all(g.variance == 0)
+    else:
+        assert np.isfinite(g.irradiance).all() and (g.irradiance >= 0).all()
+    lit = passes.bounce(record, b, e)  # the sources too: the emitters by MIS, no environment
+    assert np.isfinite(lit.irradiance).all()
+    assert np.all(lit.irradiance >= e + g.irradiance * (1 - 1e-5) - 1e-6)
+    host = passes.record_to_host(record)
+    if host is not None:
+        back = passes.record_from_host(host)
+        if back is not None:
+            again = passes.bounce(back, b, zero, sources=False)
+            assert np.array_equal(again.irradiance, g.irradiance)
+            passes.release(back)
+    passes.release(record)
