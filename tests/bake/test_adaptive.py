@@ -65,6 +65,8 @@ def test_refinement_stays_unbiased_and_calibrated(rt):
 
 
 def test_time_budget_refines_the_worst_texels(rt):
+    """Judged by the truth (the integrating sphere's closed form), not by the estimates: the
+    rounds lower the texels' real error, and most where the first bake was worst."""
     spec, kw = CASES[0]
     s = _settings(**kw)
     scene = load_builtin(spec)
@@ -73,11 +75,16 @@ def test_time_budget_refines_the_worst_texels(rt):
     first = bake(rt, scene, s, plan=plan)
     budget = 2 * (time.perf_counter() - t) + 1.0  # room for rounds after the first bake
     r = bake_in_budget(rt, load_builtin(spec), s, budget, plan)
-    info = r.adaptive
-    assert info["rounds"] >= 1
-    before = estimated_error(first.irradiance, first.std_error)
-    after = estimated_error(r.irradiance, r.std_error)
-    assert after.max() < before.max() and after.mean() < before.mean()
+    assert r.adaptive["rounds"] >= 1
+    exact = analytic_reference(spec)(r.samples.position.astype(float))
+    before = np.abs(first.irradiance @ LUMINANCE - exact) / exact
+    after = np.abs(r.irradiance @ LUMINANCE - exact) / exact
+    assert after.mean() < before.mean()
+    # the worst quarter by the truth: a texel refined once is the mean of its first estimate
+    # and as many new samples, (e1 + e2) / 2 with e2 independent of the e1 that put it here,
+    # about half its error; 0.8 leaves room for texels the estimate did not pick
+    worst = before >= np.percentile(before, 75)
+    assert after[worst].mean() < 0.8 * before[worst].mean()
 
 
 def test_bad_goals_are_one_line_errors(rt):

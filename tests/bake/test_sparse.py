@@ -5,11 +5,14 @@ import pytest
 
 from gi.bake import BakeSettings, bake
 from gi.bake.calibrate import Z_NORMAL
+from gi.bake.estimate import estimate
+from gi.bake.plan import make_plan
 from gi.bake.sparse import interpolation, lattice_spacing
 from gi.core.color import LUMINANCE
 from gi.core.errors import SettingError
 from gi.output.sweep import analytic_reference
 from gi.scene.builtin import load_builtin
+from gi.scene.model import Environment, Material, Mesh, Scene
 
 
 def _plane(w: int, h: int, chart_split: int | None = None, radius: float = 1e9):
@@ -94,12 +97,31 @@ def test_a_sparse_cornell_box_agrees_with_every_texel_gathered(rt):
     assert np.mean(np.abs(a - b) <= Z_NORMAL * sigma) >= 0.9
 
 
-def test_the_estimate_counts_the_points_the_bake_gathers_at(rt):
-    from gi.bake.estimate import estimate
-    from gi.bake.plan import make_plan
+def _lattice_plane(first: int, last: int, side: int) -> Scene:
+    """A 1 m floor under a constant sky, its lightmap UVs (TEXCOORD_1) the texels
+    first..last of a side x side atlas in both directions, borders on texel edges."""
+    a, b = first / side, (last + 1) / side
+    pos = np.array([[0.0, 0, 0], [1.0, 0, 0], [1.0, 0, 1.0], [0.0, 0, 1.0]])
+    uv1 = np.array([[a, a], [b, a], [b, b], [a, b]])
+    mesh = Mesh("floor", pos, np.array([[0, 2, 1], [0, 3, 2]]), np.tile([0.0, 1, 0], (4, 1)), 0,
+                uv1=uv1)
+    sky = Environment("constant", color=np.ones(3))
+    return Scene("lattice", [mesh], [Material("grey", np.full(3, 0.5), np.zeros(3))],
+                 environment=sky)
 
-    settings = BakeSettings(resolution=256, directions=16)
-    scene = load_builtin("builtin:cornell")
-    est = estimate(rt, scene, settings, make_plan(scene, settings))
-    r = bake(rt, load_builtin("builtin:cornell"), settings)
-    assert est["gathered"] == len(r.interpolation.points) < est["texels"]
+
+def test_the_bake_and_its_estimate_gather_at_a_hand_counted_lattice(rt):
+    # Texels 8..56 of a 64^2 atlas on one flat chart under an open sky (every survey ray
+    # misses: Ward's radius is infinite, so every corner may stand in) at spacing 4: every
+    # texel's cell has its corners on the chart (56 = 8 + 12 x 4), so the gather points are
+    # the lattice's alone, x and y in 8, 12, ..., 56: 13 x 13 = 169 of the 49^2 texels.
+    # (The plan would light the floor without a gather; every effect is asked for.)
+    scene = _lattice_plane(8, 56, 64)
+    settings = BakeSettings(resolution=64, directions=8, indirect_spacing=4)
+    plan = make_plan(scene, settings, all_effects=True)
+    r = bake(rt, scene, settings, plan=plan)
+    assert len(r.samples.texel) == 49 * 49
+    assert len(r.interpolation.points) == 13 * 13
+    assert r.rays["gather"] == 13 * 13 * 8
+    est = estimate(rt, scene, settings, plan)
+    assert est["texels"] == 49 * 49 and est["gathered"] == 13 * 13

@@ -17,6 +17,8 @@ from gi.sh.basis import basis_f64
 from gi.sh.irradiance import irradiance_f64
 from gi.sh.window import fibonacci_sphere
 
+from references import raycast_radiance
+
 
 def _baked(rt, spec, **kw):
     settings = dict(resolution=96, directions=64, bounces="auto")
@@ -59,34 +61,49 @@ def test_cornell_probe_sees_red_and_green(rt, cornell):
     assert l11[0] - l11[1] > 0.05 * cap.coeffs[0][0].mean()
 
 
-def test_probe_matches_a_brute_force_capture(rt, cornell):
+def test_probe_matches_a_float64_ray_cast_of_the_same_scene(rt, cornell):
+    """The capture (capture.cl's float32 rays through the BVH, then the SH projection kernel)
+    against a float64 brute-force ray cast of the baked scene (tests/references.py)."""
     p = [0.3, 0.3, 0.25]
-    low = _capturer(rt, cornell, 128).capture([p]).coeffs[0]
-    high_cap = _capturer(rt, cornell, 1024)
-    high = high_cap.capture([p]).coeffs[0]
-    # A posteriori bound: the 128^2 capture point-samples each texel, exact where radiance is
-    # smooth (an O(h^2) midpoint error) and off by up to the jump where an edge crosses it.
-    # Edge texels are those differing from a neighbour by > 5% of the maximum; each may be off
-    # by its jump L_max |Y| dw, and so may a neighbour.
-    low_cap = _capturer(rt, cornell, 128)
-    low_cap.capture([p])
-    texels = low_cap.texel_radiance().reshape(2, 128, 128, 3)
-    lmax_rad = texels.max()
-    jump = np.zeros((2, 128, 128))
-    for axis in (1, 2):
-        d = np.abs(np.diff(texels, axis=axis)).max(axis=-1)
-        pad = [(0, 0)] * 3
-        pad[axis] = (0, 1)
-        jump = np.maximum(jump, np.pad(d, pad))
-        pad[axis] = (1, 0)
-        jump = np.maximum(jump, np.pad(d, pad))
-    edge = (jump > 0.05 * lmax_rad).ravel()
-    layout = Layout("paraboloid", 128)
-    y = np.abs(basis_f64(directions(layout), 2))
-    dw = solid_angles(layout)
-    bound = 2 * (y[edge] * (jump.ravel()[edge] * dw[edge])[:, None]).sum(axis=0)
-    smooth = 1e-3 * np.abs(high).max()
-    assert np.all(np.abs(low - high) <= bound[:, None] + smooth)
+    size = 128
+    cap = _capturer(rt, cornell, size)
+    got = cap.capture([p]).coeffs[0]
+    texels = cap.texel_radiance().astype(float)
+    radiance = cornell.image(cornell.radiance, rt)
+    args = (cornell.tri_pos, cornell.atlas.layout.uv, cornell.two_sided, radiance, p)
+    layout = Layout("paraboloid", size)
+    ref, margin = raycast_radiance(*args, directions(layout))
+    # 1. Each texel's radiance is the reference's, except where the lookup is a tie that
+    # float32 may break the other way: a hit within 1e-4 (barycentric) of an edge, or
+    # lightmap coordinates within 1e-3 texels of a texel border (float32's relative 6e-8 of
+    # coordinates up to 128 texels is 8e-6 texels; 100x that)
+    same = np.all(np.abs(texels - ref) <= 1e-5 * np.maximum(np.abs(ref), 1e-3), axis=1)
+    assert np.all(same | (margin < 1e-3)), f"{np.count_nonzero(~same & (margin >= 1e-3))} texels"
+    # 2. The coefficients against the float64 projection of a finer ray cast (512^2). Both
+    # point-sample texels: exact where radiance is smooth (an O(h^2) midpoint error, below
+    # 1e-3 of the largest coefficient here) and off by up to a texel's jump where an edge
+    # crosses it. A texel is an edge texel where it differs from a neighbour by over 5% of
+    # the maximum; it and a neighbour may each be off by that jump L |Y| dw.
+    fine = Layout("paraboloid", 4 * size)
+    ref_fine, _ = raycast_radiance(*args, directions(fine))
+    want = (basis_f64(directions(fine), 2) * solid_angles(fine)[:, None]).T @ ref_fine
+
+    def edge_bound(values: np.ndarray, lay: Layout) -> np.ndarray:
+        img = values.reshape(2, lay.n, lay.n, 3)
+        jump = np.zeros((2, lay.n, lay.n))
+        for axis in (1, 2):
+            d = np.abs(np.diff(img, axis=axis)).max(axis=-1)
+            for pad in ((0, 1), (1, 0)):
+                widths = [(0, 0)] * 3
+                widths[axis] = pad
+                jump = np.maximum(jump, np.pad(d, widths))
+        edge = (jump > 0.05 * img.max()).ravel()
+        y = np.abs(basis_f64(directions(lay), 2))
+        return 2 * (y[edge] * (jump.ravel()[edge] * solid_angles(lay)[edge])[:, None]).sum(0)
+
+    bound = edge_bound(texels, layout) + edge_bound(ref_fine, fine)
+    smooth = 1e-3 * np.abs(want).max()
+    assert np.all(np.abs(got - want) <= bound[:, None] + smooth)
 
 
 def test_probe_inside_geometry_is_flagged_and_skipped(rt, cornell):
