@@ -24,6 +24,7 @@ sys.path.insert(0, str(ROOT))
 from benchlib import median_time  # noqa: E402
 
 from gi.bake.settings import BakeSettings  # noqa: E402
+from gi.core.color import LUMINANCE as LUM  # noqa: E402
 from gi.core.fileio import write_bytes_atomic, write_text_atomic  # noqa: E402
 from gi.core.runtime import get_runtime, to_device  # noqa: E402
 from gi.envmap.layout import Layout, directions, solid_angles  # noqa: E402
@@ -34,7 +35,6 @@ from gi.sh.irradiance import irradiance_f64  # noqa: E402
 from gi.sh.project import Projector  # noqa: E402
 from gi.sh.window import fibonacci_sphere, window_weights  # noqa: E402
 
-LUM = np.array([0.2126, 0.7152, 0.0722])
 
 BAKES = [
     ("builtin:sphere-interior?albedo=0.8", BakeSettings(resolution=64),
@@ -186,7 +186,7 @@ def sh_side(rt) -> str:
     normals = fibonacci_sphere(1024)
     d, dw = directions(layout), solid_angles(layout)
     truth = (np.maximum(normals @ d.T, 0) * dw) @ env.texels.astype(float)  # brute force
-    lum = np.array([0.2126, 0.7152, 0.0722])
+    lum = LUM
     t_lum = truth @ lum
     rows = ["| lmax | window | RMS error / mean E | max error / mean E | min E / mean E | "
             "projection ms |", "|---|---|---|---|---|---|"]

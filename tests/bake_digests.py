@@ -2,10 +2,10 @@
 
 A digest hashes what a file *says*, not its container's incidental bytes: an EXR its channel
 names and float pixels, an .npz its arrays by name (a zip stores write times), report.json
-without the measured times (and the device, recorded once beside the digests), PNG/GLB/other
+without the measured times (and the device: each device's digests are kept apart), PNG/GLB/other
 JSON byte for byte. This module imports nothing from gi, so it outlives any move of gi's code.
 
-    python tests/bake_digests.py --record    # rewrite tests/data/bake_digests.json
+    python tests/bake_digests.py --record    # this device's digests, into tests/data/bake_digests.json
 """
 
 from __future__ import annotations
@@ -145,16 +145,20 @@ def device_label() -> str:
 
 
 def record() -> None:
+    """Record this device's digests beside the other devices' (kernels compiled for another
+    device may round differently, so each device has its own)."""
     import tempfile
 
+    recorded = json.loads(DATA.read_text()) if DATA.is_file() else {"devices": {}}
     with tempfile.TemporaryDirectory() as tmp:
-        result = {"device": device_label(), "cases": {}}
+        cases = {}
         for name in CASES:
             work = Path(tmp) / name
             work.mkdir()
-            result["cases"][name] = folder_digests(bake_case(name, work))
+            cases[name] = folder_digests(bake_case(name, work))
+    recorded["devices"][device_label()] = cases
     DATA.parent.mkdir(exist_ok=True)
-    DATA.write_text(json.dumps(result, indent=1, sort_keys=True) + "\n")
+    DATA.write_text(json.dumps(recorded, indent=1, sort_keys=True) + "\n")
     print(f"wrote {DATA}")
 
 

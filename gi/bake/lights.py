@@ -8,8 +8,8 @@ import numpy as np
 
 from gi.bake.passes import Passes
 from gi.bake.plan import Plan
-from gi.sh.unoccluded import environment_irradiance
 from gi.scene.model import Scene
+from gi.sh.unoccluded import environment_irradiance
 
 
 def unoccluded_environment(scene: Scene, plan: Plan, normals: np.ndarray) -> np.ndarray | float:

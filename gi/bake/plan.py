@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gi.sh.unoccluded import SH_TOLERANCE, environment_lmax
 from gi.scene.model import Scene
+from gi.sh.unoccluded import SH_TOLERANCE, environment_lmax
 
 CONVEX_CHECK_MAX_TRIANGLES = 20_000  # past this the geometry is assumed to occlude
 

@@ -7,7 +7,6 @@ import numpy as np
 from gi.core.color import LUMINANCE, srgb_encode
 from gi.envmap.layout import Layout, direction_to_texel, equirect_directions
 
-
 KEY = 0.8  # the mean luminance a preview's exposure brings the picture to
 
 

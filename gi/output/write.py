@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from gi import __version__
-from gi.bake.result import BakeResult
 from gi.bake.post import Lightmaps, relative_error
+from gi.bake.result import BakeResult
 from gi.core.runtime import Runtime
 from gi.envmap.preview import tonemap
 from gi.output.folder import PROBES, BakeFolder, DynamicMesh, Texels, writing_bake

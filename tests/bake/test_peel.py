@@ -8,13 +8,13 @@ import pytest
 from gi.atlas.raster import triangle_arrays
 from gi.bake import BakeSettings, bake
 from gi.bake.peel import PeelSettings, global_directions, peel_record
+from gi.core.color import LUMINANCE as LUM
 from gi.core.errors import GiError
 from gi.scene.builtin import load_builtin
 from gi.trace.bvh import trace
 
 from gi_cli import run_gi
 
-LUM = np.array([0.2126, 0.7152, 0.0722])
 
 
 def traced_landing(rt, r, directions, eps):

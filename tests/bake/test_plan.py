@@ -6,9 +6,9 @@ import pytest
 
 from gi.bake import BakeSettings, bake
 from gi.bake.plan import make_plan, nothing_occludes
-from gi.sh.unoccluded import environment_lmax
 from gi.scene.builtin import load_builtin
 from gi.scene.model import Environment
+from gi.sh.unoccluded import environment_lmax
 
 from gi_cli import run_gi
 

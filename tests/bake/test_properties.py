@@ -6,6 +6,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from gi.core.color import LUMINANCE
 from gi.core.runtime import get_runtime
 from gi.envmap.layout import Layout, directions
 from gi.sh.basis import basis_f64
@@ -80,7 +81,7 @@ def test_energy_never_exceeds_what_the_lights_deliver(rho, le):
     rt = get_runtime()
     r = bake(rt, load_builtin(f"builtin:sphere-interior?albedo={rho}&emission={le}&subdivisions=2"),
              BakeSettings(resolution=32, directions=16, bounces=2, light_samples=8))
-    lum = r.radiance @ [0.2126, 0.7152, 0.0722]
+    lum = r.radiance @ LUMINANCE
     # area-light noise: within 6 reported standard errors of the bound
     se = rho * r.std_error / pi
     assert np.all(lum <= le / (1 - rho) + 6 * se + 1e-5 * le)

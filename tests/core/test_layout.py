@@ -12,10 +12,10 @@ import pytest
 from gi.atlas.uv import UVSettings
 from gi.bake.distributed import DaskPasses
 from gi.bake.passes import DevicePasses, PeelPasses
-from gi.bake.pipeline import device_passes, sparse_stage, survey_stage
-from gi.bake.sparse import InterpolatedPasses
 from gi.bake.peel import PeelSettings
+from gi.bake.pipeline import device_passes, sparse_stage, survey_stage
 from gi.bake.settings import BakeSettings
+from gi.bake.sparse import InterpolatedPasses
 from gi.cli.options import BAKE_FLAGS, FLAGS, in_flags
 from gi.core.errors import GiError, SettingError
 from gi.scene.file import BAKE_KEYS
@@ -44,7 +44,8 @@ FLOW = [
     ("gi.viewer", "gi-view: reads a bake or SH folder, computes no lighting"),
     ("gi.cli", "gi-bake: each command a thin call into the packages above"),
 ]
-FLOW_BEGIN = "<!-- the flow: made by `PYTHONPATH=tests python tests/core/test_layout.py --write` -->"
+FLOW_BEGIN = ("<!-- the flow: made by `PYTHONPATH=tests python tests/core/test_layout.py "
+              "--write` -->")
 FLOW_END = "<!-- end of the flow -->"
 
 

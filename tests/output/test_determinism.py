@@ -1,7 +1,9 @@
 """The same seed and settings give the same bake, bit for bit: every output file of `gi-bake
 bake` on builtin:cornell, builtin:room and a glTF scene matches the digests recorded in
-tests/data/bake_digests.json (made before gi's code moved into subpackages; re-record with
-`python tests/bake_digests.py --record` only for a change that is meant to alter results)."""
+tests/data/bake_digests.json, one set per device (the AMD EPYC's made before gi's code moved
+into subpackages, the Xeon's before the Passes interface and the post stage were drawn; add a
+device with `python tests/bake_digests.py --record`, and re-record only for a change that is
+meant to alter results)."""
 
 import json
 
@@ -17,11 +19,12 @@ def recorded():
 
 @pytest.mark.parametrize("case", sorted(bake_digests.CASES))
 def test_bake_outputs_match_the_recorded_digests(case, recorded, tmp_path):
-    if bake_digests.device_label() != recorded["device"]:
+    device = bake_digests.device_label()
+    if device not in recorded["devices"]:
         # float32 kernels compiled for another device may round differently
-        pytest.skip(f"digests were recorded on {recorded['device']!r}")
+        pytest.skip(f"no digests recorded on {device!r}: python tests/bake_digests.py --record")
     got = bake_digests.folder_digests(bake_digests.bake_case(case, tmp_path))
-    want = recorded["cases"][case]
+    want = recorded["devices"][device][case]
     assert sorted(got) == sorted(want), "the set of output files changed"
     changed = [name for name in want if got[name] != want[name]]
     assert not changed, f"{case}: outputs differ from the recorded bake: {changed}"

@@ -61,7 +61,7 @@ def test_difference_shrinks_with_resolution_and_stays_on_the_silhouette(rt):
     means = []
     for res in (128, 256, 512, 1024, 2048):
         m = bake(rt, sc, BakeSettings(**BASE, shadows="map", shadow_map_resolution=res))
-        diff = np.abs(m.direct[:, 0] - rays.direct[:, 0])
+        diff = np.abs(m.no_bounce[:, 0] - rays.no_bounce[:, 0])
         means.append(diff.mean())
         # aliasing: a tap reads the caster only if its pixel centre (within (pcf + 1/2) s on
         # each axis, so (pcf + 1/2) sqrt 2 s) is on the far side of the silhouette, seen from
@@ -77,7 +77,7 @@ def test_difference_shrinks_with_resolution_and_stays_on_the_silhouette(rt):
 def test_bias_trades_acne_for_peter_panning(rt):
     sc = scene(standing_box())
     rays = bake(rt, sc, BakeSettings(**BASE))
-    lit = rays.direct[:, 0] > 0.5 * rays.direct[:, 0].max()
+    lit = rays.no_bounce[:, 0] > 0.5 * rays.no_bounce[:, 0].max()
     res = 256
 
     def mapped(bias, pcf=0):
@@ -88,10 +88,10 @@ def test_bias_trades_acne_for_peter_panning(rt):
     e0, s = mapped(0.0)
     # acne: with no bias a lit surface fails its own depth test at about half its texels
     # (its depth and the map's differ by rounding only)
-    acne = lit & (e0 < 0.5 * rays.direct[:, 0].max())
+    acne = lit & (e0 < 0.5 * rays.no_bounce[:, 0].max())
     assert acne.sum() > 0.2 * lit.sum()
     e_small, _ = mapped(0.5)
-    assert (lit & (e_small < 0.5 * rays.direct[:, 0].max())).sum() < 0.02 * acne.sum()
+    assert (lit & (e_small < 0.5 * rays.no_bounce[:, 0].max())).sum() < 0.02 * acne.sum()
 
     # peter-panning: a large bias lights the floor next to the box's base, but only where
     # the box is within reach of the bias along the light (plus the box's own depth slope
@@ -99,7 +99,7 @@ def test_bias_trades_acne_for_peter_panning(rt):
     from gi.trace.bvh import trace
 
     def panned(e):
-        return ~lit & (e > 0.5 * rays.direct[:, 0].max())
+        return ~lit & (e > 0.5 * rays.no_bounce[:, 0].max())
 
     e_big, _ = mapped(8.0)
     assert panned(e_big).sum() > 3 * panned(e_small).sum()
@@ -128,8 +128,8 @@ def test_point_lights_keep_their_rays_and_no_light_no_map(rt):
     m = bake(rt, sc, BakeSettings(**BASE, shadows="map", shadow_map_resolution=2048))
     assert m.shadow_maps.index.tolist() == [0, -1]
     assert m.rays["direct"] == len(m.samples.texel)  # the lamp's rays only
-    lamp_only = rays.direct[:, 0] - m.direct[:, 0]  # differences are the sun's edges only
-    assert np.mean(np.abs(lamp_only)) < 0.01 * rays.direct[:, 0].mean()
+    lamp_only = rays.no_bounce[:, 0] - m.no_bounce[:, 0]  # differences are the sun's edges only
+    assert np.mean(np.abs(lamp_only)) < 0.01 * rays.no_bounce[:, 0].mean()
 
 
 def test_the_room_map_converges_to_its_rays(rt):
@@ -138,12 +138,12 @@ def test_the_room_map_converges_to_its_rays(rt):
     # at any resolution (the map's error stalled at 0.4 of the mean). Looked up inside their
     # triangle, the map's error falls as its pixels shrink, towards the rays' (0).
     base = dict(resolution=96, directions=16, bounces=0)
-    rays = bake(rt, load_builtin("builtin:room"), BakeSettings(**base)).direct[:, 0]
+    rays = bake(rt, load_builtin("builtin:room"), BakeSettings(**base)).no_bounce[:, 0]
     errors = []
     for res in (256, 1024, 4096):
         m = bake(rt, load_builtin("builtin:room"),
                  BakeSettings(**base, shadows="map", shadow_map_resolution=res))
-        errors.append(np.abs(m.direct[:, 0] - rays).mean() / rays.mean())
+        errors.append(np.abs(m.no_bounce[:, 0] - rays).mean() / rays.mean())
     assert errors[0] > errors[1] > errors[2], errors
     assert errors[2] < errors[0] / 2, errors
 
@@ -158,7 +158,7 @@ def test_a_sun_behind_the_cornell_box_stays_out_of_the_map(rt):
     scene.lights.append(Light("directional", np.ones(3), 50000.0, np.zeros(3),
                               np.array([0.05, -1, -0.05]) / np.linalg.norm([0.05, -1, -0.05])))
     s = BakeSettings(resolution=128, directions=4, bounces=0, light_samples=4)
-    rays = bake(rt, scene, s).direct
-    mapped = bake(rt, scene, replace(s, shadows="map")).direct
+    rays = bake(rt, scene, s).no_bounce
+    mapped = bake(rt, scene, replace(s, shadows="map")).no_bounce
     assert rays.max() < 100  # the Cornell light alone: the sun is kept out
     assert mapped.max() < 100
