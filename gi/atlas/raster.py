@@ -188,7 +188,8 @@ def _give_orphans_a_texel(rt: Runtime, layout: AtlasLayout, key_buf) -> None:
 
 
 def apply_textures(scene: Scene, atlas: Atlas) -> None:
-    """Multiply albedo/emission by their textures at each sample's texture coordinates."""
+    """Multiply albedo/emission by their textures at each sample's texture coordinates, and
+    the albedo by the mesh's vertex colours (COLOR_0) interpolated there."""
     layout = atlas.layout
     filled = np.nonzero(atlas.mask)
     if not len(filled[0]):
@@ -198,12 +199,19 @@ def apply_textures(scene: Scene, atlas: Atlas) -> None:
     for mesh_id in np.unique(mesh_of):
         mesh = scene.meshes[mesh_id]
         mat = scene.materials[mesh.material]
-        if mesh.uv0 is None or (mat.albedo_texture is None and mat.emission_texture is None):
+        textured = mesh.uv0 is not None and (mat.albedo_texture is not None
+                                             or mat.emission_texture is not None)
+        if not textured and mesh.color0 is None:
             continue
         sel = mesh_of == mesh_id
-        corners = mesh.uv0[mesh.faces[layout.face_ids[tri[sel]]]]  # (n, 3, 2)
-        st = np.einsum("nk,nkc->nc", atlas.bary[filled][sel].astype(float), corners)
+        faces = mesh.faces[layout.face_ids[tri[sel]]]  # (n, 3) the samples' triangles
+        bary = atlas.bary[filled][sel].astype(float)
         rows, cols = filled[0][sel], filled[1][sel]
+        if mesh.color0 is not None:
+            atlas.albedo[rows, cols] *= np.einsum("nk,nkc->nc", bary, mesh.color0[faces])
+        if not textured:
+            continue
+        st = np.einsum("nk,nkc->nc", bary, mesh.uv0[faces])
         for texture, plane in ((mat.albedo_texture, atlas.albedo),
                                (mat.emission_texture, atlas.emission)):
             if texture is not None:

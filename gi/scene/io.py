@@ -1,9 +1,9 @@
-"""Scene files in: glTF 2.0 (.gltf/.glb), OBJ + MTL and PLY, through trimesh.
+"""Scene files in: glTF 2.0 (.gltf/.glb) and PLY through trimesh, OBJ + MTL through gi's own
+reader (gi.scene.obj: trimesh's got relative indices wrong).
 
 trimesh decodes buffers, accessors, images and the node graph. What it drops is read from the
-file itself: for glTF, the second UV set (TEXCOORD_1, the lightmap UVs), `KHR_lights_punctual`
-and `KHR_materials_emissive_strength`; for OBJ, the MTL emission `Ke` (and `Kd` in full
-precision). To tie trimesh's objects back to the glTF they came from, the JSON is rewritten
+file itself: the second UV set (TEXCOORD_1, the lightmap UVs), `KHR_lights_punctual` and
+`KHR_materials_emissive_strength`. To tie trimesh's objects back to the glTF they came from, the JSON is rewritten
 before trimesh sees it: every node, material and primitive gets a name that carries its index,
 each primitive becomes its own mesh, and TEXCOORD_1 is renamed `_TEXCOORD_1` (trimesh keeps
 attributes that start with `_`).
@@ -19,12 +19,13 @@ from urllib.parse import unquote
 
 import numpy as np
 
+from gi.core.color import srgb_decode
 from gi.core.errors import GiError
 from gi.core.fileio import referenced_path
 from gi.core.limits import MAX_INSTANCES
 from gi.scene.glb import join_glb, split_glb
-from gi.scene.model import (GltfSource, Light, Material, Mesh, Scene, clean_mesh,
-                            normalize_rows)
+from gi.scene.model import GltfSource, Light, Material, Mesh, Scene, clean_mesh, normalize_rows
+from gi.scene.obj import read_obj
 
 SUFFIXES = (".gltf", ".glb", ".obj", ".ply")
 
@@ -42,7 +43,7 @@ def load_scene_file(path: str | Path, allow_outside: bool = False) -> Scene:
         if suffix in (".gltf", ".glb"):
             scene = _load_gltf(path, allow_outside)
         elif suffix == ".obj":
-            scene = _load_obj(path, allow_outside)
+            scene = read_obj(path, allow_outside)
         else:
             scene = _load_ply(path)
     except GiError as err:
@@ -115,8 +116,7 @@ def _check_uris(tree: dict, folder: Path, allow_outside: bool) -> None:
 
 def srgb_to_linear(image) -> np.ndarray:
     """(H, W, 3) linear float32 from an 8-bit sRGB PIL image (glTF colour textures are sRGB)."""
-    x = np.asarray(image.convert("RGB"), np.float32) / 255.0
-    return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4).astype(np.float32)
+    return srgb_decode(np.asarray(image.convert("RGB"), np.float32) / 255.0)
 
 
 def _gltf_material(index: int, spec: dict, decoded, warnings: list[str]) -> Material:
@@ -298,85 +298,6 @@ def _gltf_lights(tree: dict, tm, node_names: list[str]) -> list[Light]:
             outer_cone=float(spot.get("outerConeAngle", np.pi / 4)),
         ))
     return lights
-
-
-# --- OBJ + MTL ----------------------------------------------------------------------------
-
-
-def obj_text(data: bytes) -> str:
-    """An OBJ or MTL file's text as trimesh's parser reads it: without a UTF-8 byte-order mark,
-    and with runs of tabs and spaces as one space (trimesh skips `v<TAB>x y z` lines, and
-    relative face indices then resolve into the wrong vertices)."""
-    text = data.decode("utf-8-sig", errors="replace")
-    return re.sub(r"[ \t\f\v]+", " ", text)
-
-
-def _read_mtl(obj_path: Path, text: str, warnings: list[str],
-              allow_outside: bool) -> dict[str, dict[str, np.ndarray]]:
-    """Kd and Ke of every material in the OBJ's mtllib files (trimesh drops Ke)."""
-    out: dict[str, dict[str, np.ndarray]] = {}
-    for line in text.splitlines():
-        if not line.startswith("mtllib"):
-            continue
-        mtl = referenced_path(obj_path.parent, line.split(None, 1)[1].strip(), "mtllib",
-                              allow_outside)
-        if not mtl.is_file():
-            warnings.append(f"{mtl.name}: missing material library: default materials used")
-            continue
-        current = None
-        for row in obj_text(mtl.read_bytes()).splitlines():
-            parts = row.split()
-            if not parts:
-                continue
-            key = parts[0].lower()
-            if key == "newmtl":
-                current = out.setdefault(" ".join(parts[1:]), {})
-            elif current is not None and key in ("kd", "ke") and len(parts) >= 2:
-                try:
-                    values = [float(x) for x in parts[1:4]]
-                except ValueError:
-                    raise GiError(f"{mtl.name}: bad {parts[0]} line {row.strip()!r}") from None
-                current[key] = np.resize(np.asarray(values), 3)
-    return out
-
-
-def _load_obj(path: Path, allow_outside: bool) -> Scene:
-    import trimesh
-
-    warnings: list[str] = []
-    text = obj_text(path.read_bytes())
-    mtl = _read_mtl(path, text, warnings, allow_outside)
-    tm = trimesh.load(io.BytesIO(text.encode()), file_type="obj", force="scene",
-                      group_material=True, process=False,
-                      resolver=trimesh.resolvers.FilePathResolver(str(path)))
-    materials: list[Material] = []
-    index: dict[str, int] = {}
-    meshes: list[Mesh] = []
-    for geom_name, geom in tm.geometry.items():
-        if not hasattr(geom, "faces"):
-            warnings.append(f"{geom_name}: points or lines: ignored")
-            continue
-        mat = getattr(getattr(geom, "visual", None), "material", None)
-        mat_name = getattr(mat, "name", None) or "default"
-        if mat_name not in index:
-            props = mtl.get(mat_name, {})
-            kd = props.get("kd", np.full(3, 0.8))
-            ke = props.get("ke", np.zeros(3))
-            if not np.any(kd > 0):
-                warnings.append(f"material {mat_name!r} has no diffuse part (Kd 0): gi bakes "
-                                "it as a black diffuse surface")
-            image = getattr(mat, "image", None)
-            texture = srgb_to_linear(image) if image is not None else None
-            index[mat_name] = len(materials)
-            materials.append(Material(mat_name, kd, ke, texture))
-        uv = getattr(geom.visual, "uv", None)
-        v = np.asarray(geom.vertices, float)
-        normals = np.asarray(geom.vertex_normals, float) if len(v) else np.zeros((0, 3))
-        mesh = Mesh(geom_name, v, np.asarray(geom.faces, np.int64), normals, index[mat_name],
-                    None if uv is None else np.column_stack([uv[:, 0], 1.0 - uv[:, 1]]))
-        if (mesh := clean_mesh(mesh, warnings)) is not None:
-            meshes.append(mesh)
-    return Scene(path.stem, meshes, materials, warnings=warnings)
 
 
 # --- PLY ----------------------------------------------------------------------------------

@@ -43,6 +43,8 @@ class Mesh:
     uv1: np.ndarray | None = None  # (V, 2) lightmap coordinates as given (TEXCOORD_1)
     dynamic: bool = False  # lit by SH probes, left out of the lightmap bake
     node: int | None = None  # the glTF node it hangs from (Scene.source), for the export
+    # (V, 3) linear vertex colours (glTF COLOR_0, OBJ's `v x y z r g b`): the base colour's factor
+    color0: np.ndarray | None = None
 
     @property
     def triangle_count(self) -> int:
@@ -179,6 +181,7 @@ def flat_shaded(mesh: Mesh) -> Mesh:
     mesh.normals = np.repeat(n, 3, axis=0)
     mesh.uv0 = None if mesh.uv0 is None else np.asarray(mesh.uv0)[corners]
     mesh.uv1 = None if mesh.uv1 is None else np.asarray(mesh.uv1)[corners]
+    mesh.color0 = None if mesh.color0 is None else np.asarray(mesh.color0)[corners]
     mesh.faces = np.arange(len(corners), dtype=np.int64).reshape(-1, 3)
     return mesh
 

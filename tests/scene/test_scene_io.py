@@ -214,9 +214,8 @@ def test_truncated_glb(tmp_path):
 
 
 def test_obj_with_tabs_bom_and_relative_indices(tmp_path):
-    """Public datasets write `v<TAB>x y z` and negative (relative) face indices; trimesh's
-    parser skips tab lines, so gi normalises the text first. A UTF-8 BOM must not hide the
-    first line (here the mtllib, whose Ke makes the square an emitter)."""
+    """Public datasets write `v<TAB>x y z` and negative (relative) face indices. A UTF-8 BOM
+    must not hide the first line (here the mtllib, whose Ke makes the square an emitter)."""
     (tmp_path / "m.mtl").write_text("newmtl lamp\nKd\t0.5 0.5 0.5\nKe\t2 3 4\n")
     text = ("mtllib m.mtl\nv\t0 0 0\nv\t1 0 0\nv\t1 0 1\nv\t0 0 1\nusemtl lamp\n"
             "f\t-4 -1 -2\nf -4 -2 -3\n")
@@ -225,7 +224,8 @@ def test_obj_with_tabs_bom_and_relative_indices(tmp_path):
     scene = load_scene(path)
     (mesh,) = scene.meshes
     assert mesh.triangle_count == 2
-    np.testing.assert_allclose(sorted(map(tuple, mesh.positions.round(6))),
+    # no vn and no smoothing group: flat, a vertex per corner (as Blender shades it)
+    np.testing.assert_allclose(np.unique(mesh.positions.round(6), axis=0),
                                [(0, 0, 0), (0, 0, 1), (1, 0, 0), (1, 0, 1)])
     assert np.allclose(scene.materials[mesh.material].emission, [2, 3, 4])
 
