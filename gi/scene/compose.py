@@ -11,7 +11,8 @@ import numpy as np
 
 from gi.core.errors import GiError
 from gi.core.fileio import referenced_path
-from gi.scene.io import load_scene_file, srgb_to_linear
+from gi.scene.gltf import srgb_to_linear
+from gi.scene.io import load_scene_file
 from gi.scene.model import Scene, normalize_rows
 
 

@@ -1,6 +1,6 @@
 """The GLB container (glTF 2.0 spec §4.4): a JSON chunk and one binary chunk, and a small
 writer that appends buffer views and accessors to that binary chunk. The one owner of the
-format: the glTF reader (gi.scene.io), the exporter (gi.scene.gltf_export) and the viewer use it.
+format: the glTF reader (gi.scene.gltf), the exporter (gi.scene.gltf_export) and the viewer use it.
 """
 
 from __future__ import annotations
@@ -23,6 +23,9 @@ def split_glb(data: bytes) -> tuple[dict, bytes | None]:
     if len(data) < 20:
         raise GiError("the GLB is truncated")
     magic, version, length = struct.unpack_from("<III", data, 0)
+    if magic == MAGIC and version == 1:
+        raise GiError("a glTF 1.0 binary: not supported (gi reads glTF 2.0; convert it, e.g. "
+                      "with Blender)")
     if magic != MAGIC or version != 2:
         raise GiError("not a glTF 2.0 binary (bad GLB header)")
     if length > len(data):

@@ -27,7 +27,7 @@ from gi.core.color import srgb_encode
 from gi.core.errors import GiError
 from gi.core.fileio import png_bytes
 from gi.scene.glb import GlbWriter
-from gi.scene.io import gltf_uri_path, world_matrix
+from gi.scene.gltf_file import gltf_uri_path, world_matrix
 from gi.scene.model import GltfSource, Light, Material, Scene, normalize_rows
 
 GENERATOR = "gi (https://github.com/gi-toolkit/gi)"

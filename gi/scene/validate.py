@@ -18,7 +18,6 @@ from gi.core.limits import MAX_COORDINATE, MAX_INTENSITY, MAX_RADIANCE, MAX_TRIA
 from gi.scene.model import Environment, Light, Material, Scene
 
 
-
 def check_scene(scene: Scene) -> Scene:
     """`scene` unchanged, or a GiError naming the first value that cannot be baked."""
     if scene.triangle_count > MAX_TRIANGLES:

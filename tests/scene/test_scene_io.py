@@ -193,7 +193,7 @@ def test_ply(tmp_path):
     ("scene.fbx", b"x", "unsupported scene type"),
     ("garbage.glb", b"glTF\x02\x00\x00\x00" + b"\xff" * 40, "truncated"),
     ("garbage2.glb", b"glTF\x02\x00\x00\x00\x30\x00\x00\x00" + b"\xff" * 40, "garbage2.glb"),
-    ("garbage.gltf", b"{not json", "cannot read gltf"),
+    ("garbage.gltf", b"{not json", "not glTF JSON"),
     ("empty.obj", b"# nothing\n", "no triangles"),
 ])
 def test_bad_files_are_one_line(tmp_path, name, content, words):
