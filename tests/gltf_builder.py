@@ -63,6 +63,10 @@ class GltfBuilder:
         return index
 
     def material(self, **fields) -> int:
+        """A material; diffuse (metallicFactor 0, as exporters write a non-metal) unless the
+        fields say otherwise: glTF's default metallicFactor is 1, a metal."""
+        pbr = fields.setdefault("pbrMetallicRoughness", {})
+        pbr.setdefault("metallicFactor", 0.0)
         self.tree["materials"].append(fields)
         return len(self.tree["materials"]) - 1
 

@@ -71,7 +71,7 @@ def rasterize(rt: Runtime, scene: Scene, layout: AtlasLayout) -> Atlas:
     need = atlas_memory(w, h)
     check_allocation(rt, need, "UVSettings.texel_density or UVSettings.resolution")
     pos, nrm, mat = triangle_arrays(scene, layout)
-    table = np.stack([np.stack([m.albedo, m.emission]) for m in scene.materials]).astype(
+    table = np.stack([np.stack([m.diffuse, m.emission]) for m in scene.materials]).astype(
         np.float32)
     prg = get_program(rt, "atlas.cl")
     q = rt.queue
@@ -200,7 +200,8 @@ def apply_textures(scene: Scene, atlas: Atlas) -> None:
         mesh = scene.meshes[mesh_id]
         mat = scene.materials[mesh.material]
         textured = mesh.uv0 is not None and (mat.albedo_texture is not None
-                                             or mat.emission_texture is not None)
+                                             or mat.emission_texture is not None
+                                             or mat.metallic_texture is not None)
         if not textured and mesh.color0 is None:
             continue
         sel = mesh_of == mesh_id
@@ -216,6 +217,9 @@ def apply_textures(scene: Scene, atlas: Atlas) -> None:
                                (mat.emission_texture, atlas.emission)):
             if texture is not None:
                 plane[rows, cols] *= sample_bilinear(texture, st)
+        if mat.metallic_texture is not None:  # the diffuse share: 1 - metallic there
+            metal = sample_bilinear(mat.metallic_texture[..., None], st)[:, 0]
+            atlas.albedo[rows, cols] *= (1.0 - mat.metallic * metal)[:, None]
 
 
 def sample_bilinear(image: np.ndarray, st: np.ndarray) -> np.ndarray:

@@ -69,11 +69,17 @@ def scene_key(scene: Scene, settings: BakeSettings) -> str:
         h.update(np.ascontiguousarray(m.positions, np.float64).tobytes())
         h.update(np.ascontiguousarray(m.faces, np.int64).tobytes())
         h.update(str(m.material).encode())
+        if m.color0 is not None:
+            h.update(np.ascontiguousarray(m.color0, np.float64).tobytes())
     for mat in scene.materials:
         h.update(np.concatenate([mat.albedo, mat.emission]).tobytes())
         for tex in (mat.albedo_texture, mat.emission_texture):
             h.update(b"-" if tex is None else hashlib.sha256(tex.tobytes()).digest())
         h.update(bytes([mat.double_sided]))
+        if mat.metallic or mat.metallic_texture is not None:  # (none: keys as before)
+            h.update(np.float64(mat.metallic).tobytes())
+            if mat.metallic_texture is not None:
+                h.update(hashlib.sha256(mat.metallic_texture.tobytes()).digest())
     for light in scene.lights:
         h.update(json.dumps([light.kind, light.intensity, light.range, light.inner_cone,
                              light.outer_cone]).encode())

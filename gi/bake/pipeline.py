@@ -68,7 +68,7 @@ def atlas_materials(scene: Scene, atlas: Atlas) -> None:
     mask = atlas.mask
     tri = atlas.triangle[mask]
     mat = np.array([m.material for m in scene.meshes])[atlas.layout.mesh_ids[tri]]
-    albedo = np.array([m.albedo for m in scene.materials], np.float32)
+    albedo = np.array([m.diffuse for m in scene.materials], np.float32)
     emission = np.array([m.emission for m in scene.materials], np.float32)
     atlas.albedo[mask] = albedo[mat]
     atlas.emission[mask] = emission[mat]

@@ -159,7 +159,7 @@ def make_plan(scene: Scene, settings, all_effects: bool = False) -> Plan:
     else:
         plan.add("environment", True, "sampled by the gather rays (geometry can hide it)")
 
-    reflective = any(scene.materials[m.material].albedo.max() > 0 and
+    reflective = any(scene.materials[m.material].diffuse.max() > 0 and
                      (scene.materials[m.material].albedo_texture is None or
                       scene.materials[m.material].albedo_texture.max() > 0)
                      for m in scene.static_meshes)

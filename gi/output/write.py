@@ -145,7 +145,7 @@ def dynamic_meshes(scene: Scene) -> list[DynamicMesh]:
         mat = scene.materials[m.material]
         out.append(DynamicMesh(m.name, m.positions[m.faces].reshape(-1, 3).astype(np.float32),
                                m.normals[m.faces].reshape(-1, 3).astype(np.float32),
-                               np.asarray(mat.albedo, np.float32),
+                               np.asarray(mat.diffuse, np.float32),
                                np.asarray(mat.emission, np.float32)))
     return out
 

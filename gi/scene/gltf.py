@@ -6,7 +6,9 @@ the specification says and three.js's GLTFLoader reads it.
   POSITION, NORMAL (none: flat normals, as §3.7.2.1 asks), TEXCOORD_0, TEXCOORD_1 (the
   lightmap UVs), COLOR_0 (linear, multiplying the base colour). A node's transform places its
   meshes; a mirroring one flips their winding so that the front stays the front.
-- Materials: baseColorFactor and its texture (sRGB), emissiveFactor x
+- Materials: baseColorFactor and its texture (sRGB), metallicFactor (default 1, as the spec
+  and three.js have it) and the metallicRoughness texture's blue channel, which make the
+  diffuse albedo baseColor x (1 - metallic); emissiveFactor x
   `KHR_materials_emissive_strength` and its texture, doubleSided; the base colour texture's
   `KHR_texture_transform` applied to its texture coordinates.
 - Lights (`KHR_lights_punctual`) and the first camera, placed by their nodes.
@@ -113,7 +115,8 @@ class _Reader:
         specs = items_of(self.tree, "materials")
         materials = [self.material(i, s) for i, s in enumerate(specs)]
         default = len(materials)
-        materials.append(Material("default", np.full(3, 1.0), np.zeros(3)))  # the glTF default
+        # the glTF default material (§3.9.6): white, metallicFactor 1 as every omitted one
+        materials.append(Material("default", np.full(3, 1.0), np.zeros(3), metallic=1.0))
         nodes = items_of(self.tree, "nodes")
         placed = scene_nodes(self.tree)
         meshes, skipped = [], 0
@@ -241,8 +244,17 @@ class _Reader:
         if spec.get("extensions", {}).get("KHR_materials_pbrSpecularGlossiness") and not pbr:
             self.warnings.append(f"material {name!r}: specular-glossiness only: base colour "
                                  "taken as 1")
+        metal_texture = None
+        if "metallicRoughnessTexture" in pbr:  # metalness in blue, linear (not sRGB)
+            image = self.texture_image(pbr["metallicRoughnessTexture"])
+            if image is None:
+                self.warnings.append(f"material {name!r}: its metallicRoughnessTexture could "
+                                     "not be loaded: using the factor")
+            else:
+                metal_texture = np.asarray(image.convert("RGB"), np.float32)[..., 2] / 255.0
         return Material(name, albedo, emission, textures["baseColorTexture"],
-                        textures["emissiveTexture"], bool(spec.get("doubleSided", False)))
+                        textures["emissiveTexture"], bool(spec.get("doubleSided", False)),
+                        float(pbr.get("metallicFactor", 1.0)), metal_texture)
 
     def texture_image(self, info: dict):
         """The PIL image a textureInfo names (None where it cannot be read)."""

@@ -24,10 +24,22 @@ class Material:
     albedo_texture: np.ndarray | None = None  # (H, W, 3) linear, multiplied by `albedo`
     emission_texture: np.ndarray | None = None  # (H, W, 3) linear, multiplied by `emission`
     double_sided: bool = False
+    metallic: float = 0.0  # glTF's metallicFactor: the share of the surface that is metal
+    metallic_texture: np.ndarray | None = None  # (H, W) its texture (metallicRoughness's blue)
 
     @property
     def emits(self) -> bool:
         return bool(np.any(self.emission > 0))
+
+    @property
+    def diffuse(self) -> np.ndarray:
+        """(3,) the diffuse albedo a bake uses: the base colour x (1 - metallic), glTF's
+        metal-rough model (a metal reflects no light diffusely: it keeps its lightmap, but
+        sends none of it on). Where a texture modulates metallic, that factor is applied per
+        texel (gi.atlas.raster.apply_textures) and this is the base colour."""
+        if self.metallic_texture is not None:
+            return self.albedo
+        return self.albedo * (1.0 - self.metallic)
 
 
 @dataclass
