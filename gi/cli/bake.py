@@ -109,13 +109,21 @@ def output_folder(args: argparse.Namespace, spec: str, kind: str) -> Path:
 
 
 def folder_names(specs: list[str]) -> list[str]:
-    """An output folder name per scene: the built-in's name or the file's stem, made unique."""
-    names, seen = [], {}
+    """An output folder name per scene: the built-in's name or the file's stem, made unique
+    (`a`, `a-2`, ...: a suffix never takes a name another scene has or gets)."""
+    bases = []
     for spec in specs:
         base = spec[len("builtin:"):] if spec.startswith("builtin:") else Path(spec).stem
-        base = re.sub(r"[^A-Za-z0-9_.-]+", "_", base).strip("._") or "scene"
-        seen[base] = seen.get(base, 0) + 1
-        names.append(base if seen[base] == 1 else f"{base}-{seen[base]}")
+        bases.append(re.sub(r"[^A-Za-z0-9_.-]+", "_", base).strip("._") or "scene")
+    names: list[str] = []
+    taken = set()
+    for i, base in enumerate(bases):
+        name, k = base, 1
+        while name in taken or (name != base and name in bases[i + 1:]):
+            k += 1
+            name = f"{base}-{k}"
+        taken.add(name)
+        names.append(name)
     return names
 
 

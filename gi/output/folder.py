@@ -356,15 +356,25 @@ def _locked(out: Path) -> Iterator[None]:
         fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
     except OSError as err:
         raise GiError(f"{out}: cannot write there ({err.strerror})") from None
+    busy = GiError(f"{out}: another gi-bake is writing this folder now; wait for it or give "
+                   "another -o")
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise GiError(f"{out}: another gi-bake is writing this folder now; wait for it or "
-                          "give another -o") from None
-        yield
+            raise busy from None
+        try:  # the lock is the file at this path now, not one its last holder removed
+            same = os.stat(lock).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False
+        if not same:
+            raise busy
+        try:
+            yield
+        finally:
+            lock.unlink(missing_ok=True)  # while held: a later writer makes a new one
     finally:
-        os.close(fd)  # releases the lock; the file stays (removing it would race a waiter)
+        os.close(fd)
 
 
 def _swap_in(staging: Path, out: Path, owned: set[str]) -> None:

@@ -52,6 +52,36 @@ def test_one_bake_at_a_time(tmp_path):
             pass
     with writing_bake(out):  # released once the first is done
         pass
+    # and nothing is left beside the folder: no lock file, no staging folder
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bake"]
+
+
+def test_a_lock_its_holder_removed_is_not_taken(tmp_path, monkeypatch):
+    # a writer that opened the lock file just before its holder removed it must not think it
+    # holds the new one: the path's file is checked after the lock is taken
+    import gi.output.folder as folder
+
+    out = tmp_path / "bake"
+    real_open = folder.os.open
+
+    def open_then_lose(path, *args):
+        fd = real_open(path, *args)
+        folder.os.unlink(path)  # the holder's removal, between this open and its lock
+        return fd
+
+    monkeypatch.setattr(folder.os, "open", open_then_lose)
+    with pytest.raises(GiError, match="another gi-bake is writing"), writing_bake(out):
+        pass
+
+
+def test_batch_folder_names_never_collide():
+    from gi.cli.bake import folder_names
+
+    # the third would have been "a-2" beside the second's "a-2" before
+    assert folder_names(["a.glb", "a.obj", "a-2.glb"]) == ["a", "a-3", "a-2"]
+    assert folder_names(["x", "x", "x"]) == ["x", "x-2", "x-3"]
+    names = folder_names(["a-2.glb", "a.glb", "a.obj", "a-3.ply", "builtin:a"])
+    assert len(set(names)) == 5
 
 
 @pytest.mark.parametrize("where", ["file", "/dev/null", "/proc", "read-only", "foreign"])
