@@ -42,6 +42,7 @@ class Console:
         self.last_json = 0.0
         self.done = self.total = 0
         self.expected: dict[str, float] = {}  # seconds a pass is planned to take
+        self.said: set[str] = set()  # the warnings said so far
 
     def expect(self, what: str, seconds: float) -> None:
         """The plan's time for a pass (before it starts): the ETA until its first units are
@@ -72,6 +73,10 @@ class Console:
                 self._json()
 
     def warn(self, msg: str) -> None:
+        """A warning, said once however many stages report it."""
+        if msg in self.said:
+            return
+        self.said.add(msg)
         self.close()
         warn(msg, log=self.log)
 

@@ -111,7 +111,7 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict) -> dict:
                     "leak_guard": {"rejected_texels": int(result.rejected.sum())}
                     if result.rejected is not None else None,
                     **lightmaps.info},
-        "warnings": result.scene.warnings + layout.warnings,
+        "warnings": list(dict.fromkeys(result.scene.warnings + layout.warnings)),  # each once
     }
 
 

@@ -332,8 +332,12 @@ def _world_mesh(arrays: dict[str, np.ndarray], transform: np.ndarray, name: str,
     positions = v @ transform[:3, :3].T + transform[:3, 3]
     normals = None  # none given: clean_mesh makes the flat normals glTF asks for
     if "NORMAL" in arrays:
-        # normals transform by the inverse transpose (non-uniform scale, mirroring)
-        normals = normalize_rows(arrays["NORMAL"][:, :3] @ np.linalg.inv(transform[:3, :3]))
+        # normals transform by the inverse transpose (non-uniform scale, mirroring); zero or
+        # broken ones stay so, for clean_mesh to replace with the surface's own and say so
+        n = arrays["NORMAL"][:, :3] @ np.linalg.inv(transform[:3, :3])
+        length = np.linalg.norm(n, axis=1, keepdims=True)
+        usable = np.isfinite(length) & (length > 1e-30)
+        normals = np.where(usable, normalize_rows(n), n)
     faces = arrays["faces"]
     if np.linalg.det(transform[:3, :3]) < 0:
         faces = faces[:, ::-1]  # a mirroring transform flips winding: keep the front side

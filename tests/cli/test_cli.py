@@ -263,3 +263,14 @@ def test_eta_moves_from_the_plan_to_the_measured_rate(monkeypatch):
     p.current = "bounce"  # no plan: the rate alone
     p.done, p.total = 1, 4
     assert p.eta() == pytest.approx(2.0 * 3)
+
+
+def test_a_warning_is_said_once(capsys):
+    from gi.cli import console
+
+    say = console.Console(quiet=False)
+    for _ in range(3):
+        say.warn("mesh 'q': 4 normals are zero")
+    say.warn("another")
+    assert capsys.readouterr().err.splitlines() == [
+        "gi-bake: warning: mesh 'q': 4 normals are zero", "gi-bake: warning: another"]

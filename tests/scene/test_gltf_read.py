@@ -201,3 +201,13 @@ def test_data_uris_that_are_not_base64_are_one_line(tmp_path):
     path.write_text(json.dumps(tree))
     with pytest.raises(GiError, match="buffer 0: a data uri that is not base64"):
         load_scene_file(path)
+
+
+def test_zero_normals_are_replaced_and_said_once(tmp_path):
+    g = GltfBuilder()
+    g.node(name="q", mesh=g.mesh([g.primitive(QUAD, [[0, 1, 2], [0, 2, 3]], [[0, 0, 0]] * 4)]))
+    scene = load_scene_file(_write(tmp_path, g))
+    (mesh,) = scene.meshes
+    # the quad winds to face +y (QUAD's corners run counter-clockwise seen from above)
+    np.testing.assert_allclose(mesh.normals, np.tile([0, 1, 0], (4, 1)), atol=1e-12)
+    assert sum("normals are zero" in w for w in scene.warnings) == 1
