@@ -12,7 +12,7 @@
 
 // out: (2 n^2, 3) radiance per texel; backfaces[0] += texels that saw a back face.
 __kernel void capture_probe(__global const WideNode *nodes, __global const float4 *tris,
-                            const int n_tris, __global const float *tri_uv,
+                            const int n_tris, CUTOUT_PARAMS, __global const float *tri_uv,
                             __global const uchar *two_sided,
                             __global const float *radiance, const int width, const int height,
                             __global const float *env_params, __global const float *env_map,
@@ -24,7 +24,8 @@ __kernel void capture_probe(__global const WideNode *nodes, __global const float
         return;
     float dw;
     const float3 d = env_texel(t, n, &dw);
-    const Hit h = trace_ray(nodes, tris, n_tris, (float3)(px, py, pz), d, 0.0f, TRACE_INF, 0);
+    const Hit h = trace_visible(nodes, tris, n_tris, CUTOUT_ARGS, (float3)(px, py, pz), d, 0.0f,
+                                TRACE_INF, 0);
     float3 value;
     if (h.tri < 0) {
         const EnvParams env = env_unpack(env_params);

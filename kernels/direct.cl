@@ -27,7 +27,8 @@
 // Per texel out: E (rgb) and the variance of its area-light estimate (luminance), at k = i - first
 // (a work unit computes texels first .. first + count - 1; random numbers hash the texel's i).
 __kernel void direct_light(__global const WideNode *nodes, __global const float4 *tris,
-                           const int n_tris, __global const float *pos, __global const float *geo_n,
+                           const int n_tris, CUTOUT_PARAMS, __global const float *pos,
+                           __global const float *geo_n,
                            __global const float *shade_n, const uint first, const uint count,
                            const float eps,
                            __global const float *lights, const int n_lights,
@@ -78,8 +79,9 @@ __kernel void direct_light(__global const WideNode *nodes, __global const float4
             e += rgb * (cos_x * falloff *
                         shadow_lookup(sm_frames + 16 * m, sm_depth + (size_t)m * sm_res * sm_res,
                                       vload3(i, sm_pos), ng, sm_bias, sm_pcf));
-        else if (!shadows || trace_ray(nodes, tris, n_tris, org, w, 0.0f,
-                                       kind == 0 ? TRACE_INF : dist * (1.0f - 1e-5f), 1).tri < 0)
+        else if (!shadows || trace_visible(nodes, tris, n_tris, CUTOUT_ARGS, org, w, 0.0f,
+                                           kind == 0 ? TRACE_INF : dist * (1.0f - 1e-5f),
+                                           1).tri < 0)
             e += rgb * (cos_x * falloff);
     }
     // Area lights: `samples` points of a Hammersley set over (which emitter by power, where on
@@ -135,8 +137,8 @@ __kernel void direct_light(__global const WideNode *nodes, __global const float4
                 continue;
             const float3 so = y - org;
             const float sd = sqrt(dot3(so, so));
-            if (shadows && trace_ray(nodes, tris, n_tris, org, so / sd, 0.0f,
-                                     sd * (1.0f - 1e-4f), 1).tri >= 0)
+            if (shadows && trace_visible(nodes, tris, n_tris, CUTOUT_ARGS, org, so / sd, 0.0f,
+                                         sd * (1.0f - 1e-4f), 1).tri >= 0)
                 continue;
             // pdf: p_pick / area on the emitter; E[14] = the same as a function of the point
             // alone (luminance x sides / total power), which the gather uses for its weights

@@ -63,7 +63,7 @@ inline float3 ray_direction(float3 w, float3 ng)
 // Texels first .. first + count - 1, directions j_first .. j_first + j_count - 1 of n_dirs (a
 // work unit: atlas tile x direction batch); record row i - rec_first holds j_count entries.
 __kernel void gather_trace(__global const WideNode *nodes, __global const float4 *tris,
-                           const int n_tris, __global const float *tri_uv,
+                           const int n_tris, CUTOUT_PARAMS, __global const float *tri_uv,
                            __global const uchar *two_sided,
                            __global const float *pos, __global const float *geo_n,
                            __global const float *shade_n, const uint first, const uint count,
@@ -85,7 +85,8 @@ __kernel void gather_trace(__global const WideNode *nodes, __global const float4
         uint out = GATHER_BLACK;
         float g = 0.0f;
         if (dot3(ws, n) > 0.0f) {
-            const Hit h = trace_ray(nodes, tris, n_tris, org, w, 0.0f, TRACE_INF, 0);
+            const Hit h = trace_visible(nodes, tris, n_tris, CUTOUT_ARGS, org, w, 0.0f,
+                                        TRACE_INF, 0);
             if (h.tri < 0) {
                 out = GATHER_MISS;
             } else {

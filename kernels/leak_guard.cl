@@ -14,7 +14,7 @@
 // each, a Hammersley set shifted by a hash of (seed, texel); out: how many hit a back face,
 // and the sum of 1 / t over those that hit (a miss adds 0, t being infinite).
 __kernel void backface_fraction(__global const WideNode *nodes, __global const float4 *tris,
-                                const int n_tris, __global const float *pos,
+                                const int n_tris, CUTOUT_PARAMS, __global const float *pos,
                                 __global const float *geo_n, const uint count, const float eps,
                                 const uint rays, const uint seed, const int use_index,
                                 __global const uint *index, __global float *back_out,
@@ -32,7 +32,8 @@ __kernel void backface_fraction(__global const WideNode *nodes, __global const f
     float inv_sum = 0.0f;
     for (uint j = 0; j < rays; ++j) {
         const float3 w = cosine_direction(hammersley(j, rays, shift), t, b, ng);
-        const Hit h = trace_ray(nodes, tris, n_tris, org, w, 0.0f, TRACE_INF, 0);
+        const Hit h = trace_visible(nodes, tris, n_tris, CUTOUT_ARGS, org, w, 0.0f, TRACE_INF,
+                                    0);
         if (h.tri >= 0) {
             const float4 a = tris[3 * h.tri], c1 = tris[3 * h.tri + 1], c2 = tris[3 * h.tri + 2];
             back += dot3(face_normal(a.xyz, c1.xyz, c2.xyz), w) > 0.0f;

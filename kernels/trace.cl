@@ -271,11 +271,33 @@ inline Hit trace_ray(__global const WideNode *nodes, __global const float4 *tris
     return hit;
 }
 
+#include "cutout.cl"
+
+// trace_ray through the holes of cut-out triangles (cutout.cl): the nearest hit that is not
+// a hole. Shadow rays (any_hit) take the nearest too where there are cut-outs, as the first
+// hit found may be a hole with an opaque surface before it.
+inline Hit trace_visible(__global const WideNode *nodes, __global const float4 *tris, int n,
+                         CUTOUT_PARAMS, float3 org, float3 dir, float t_min, float t_max,
+                         int any_hit)
+{
+    if (n_cut == 0)
+        return trace_ray(nodes, tris, n, org, dir, t_min, t_max, any_hit);
+    Hit h;
+    for (int layer = 0; layer < CUT_LAYERS; ++layer) {
+        h = trace_ray(nodes, tris, n, org, dir, t_min, t_max, 0);
+        if (h.tri < 0 || !cut_through(CUTOUT_ARGS, h.tri, h.u, h.v, org, dir))
+            return h;
+        t_min = h.t; // on past the hole
+    }
+    return h; // past CUT_LAYERS holes: the last taken as a surface
+}
+
 #ifndef TRACE_NO_KERNELS
 // One ray per work-item: origins and directions (3 floats each) in, hits out (for tests and
 // the benchmark). t_max < 0 means unbounded; any_hit != 0 asks only whether something is hit.
 __kernel void trace_rays(__global const WideNode *nodes, __global const float4 *tris,
-                         const int n, __global const float *org, __global const float *dir,
+                         const int n, CUTOUT_PARAMS, __global const float *org,
+                         __global const float *dir,
                          const uint count, const float t_min, const float t_max,
                          const int any_hit, __global float *t_out, __global int *tri_out,
                          __global float *uv_out)
@@ -283,8 +305,8 @@ __kernel void trace_rays(__global const WideNode *nodes, __global const float4 *
     const uint i = get_global_id(0);
     if (i >= count)
         return;
-    const Hit h = trace_ray(nodes, tris, n, vload3(i, org), vload3(i, dir), t_min,
-                            t_max < 0.0f ? TRACE_INF : t_max, any_hit);
+    const Hit h = trace_visible(nodes, tris, n, CUTOUT_ARGS, vload3(i, org), vload3(i, dir),
+                                t_min, t_max < 0.0f ? TRACE_INF : t_max, any_hit);
     t_out[i] = h.t;
     tri_out[i] = h.tri;
     vstore2((float2)(h.u, h.v), i, uv_out);

@@ -76,6 +76,10 @@ def scene_key(scene: Scene, settings: BakeSettings) -> str:
         for tex in (mat.albedo_texture, mat.emission_texture):
             h.update(b"-" if tex is None else hashlib.sha256(tex.tobytes()).digest())
         h.update(bytes([mat.double_sided]))
+        if mat.alpha_mode != "OPAQUE":  # cut-outs change what every ray sees
+            h.update(repr((mat.alpha_mode, mat.alpha_cutoff, mat.alpha)).encode())
+            if mat.alpha_texture is not None:
+                h.update(hashlib.sha256(mat.alpha_texture.tobytes()).digest())
         if mat.metallic or mat.metallic_texture is not None:  # (none: keys as before)
             h.update(np.float64(mat.metallic).tobytes())
             if mat.metallic_texture is not None:

@@ -46,6 +46,7 @@ from gi.envmap.environment import environment_params
 from gi.scene.model import Scene
 from gi.scene.validate import check_scene
 from gi.trace.bvh import BVH, build_bvh
+from gi.trace.cutout import scene_cutouts
 from gi.trace.shadow_map import ShadowMaps, lookup_points, mapped_lights, shadow_maps
 
 
@@ -115,7 +116,8 @@ class Geometry:
 def geometry_stage(rt: Runtime, scene: Scene, atlas: Atlas) -> Geometry:
     tri_pos, tri_normal, tri_mat = triangle_arrays(scene, atlas.layout)
     samples = texel_samples(rt, atlas, tri_pos)
-    bvh = build_bvh(rt, tri_pos)
+    bvh = build_bvh(rt, tri_pos, scene_cutouts(scene, atlas.layout.mesh_ids,
+                                               atlas.layout.face_ids))
     two_sided = np.array([m.double_sided for m in scene.materials], np.uint8)[tri_mat]
     return Geometry(tri_pos, tri_normal, tri_mat, two_sided, samples, bvh,
                     ray_offset(scene, samples))

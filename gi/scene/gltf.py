@@ -11,6 +11,8 @@ the specification says and three.js's GLTFLoader reads it.
   diffuse albedo baseColor x (1 - metallic); emissiveFactor x
   `KHR_materials_emissive_strength` and its texture, doubleSided; the base colour texture's
   `KHR_texture_transform` applied to its texture coordinates.
+- Cut-outs: alphaMode MASK (alphaCutoff) and BLEND, alpha = baseColorFactor's alpha x the
+  base colour texture's (gi.trace.cutout makes holes of them in every visibility test).
 - Lights (`KHR_lights_punctual`) and the first camera, placed by their nodes.
 """
 
@@ -252,9 +254,21 @@ class _Reader:
                                      "not be loaded: using the factor")
             else:
                 metal_texture = np.asarray(image.convert("RGB"), np.float32)[..., 2] / 255.0
+        mode = spec.get("alphaMode", "OPAQUE")
+        if mode not in ("OPAQUE", "MASK", "BLEND"):
+            raise GiError(f"alphaMode {mode!r} is not OPAQUE, MASK or BLEND")
+        alpha_texture = None
+        image = self.texture_image(pbr["baseColorTexture"]) \
+            if mode != "OPAQUE" and "baseColorTexture" in pbr else None
+        if image is not None and (image.mode in ("RGBA", "LA", "PA")
+                                  or "transparency" in image.info):
+            alpha_texture = np.asarray(image.convert("RGBA"), np.float32)[..., 3] / 255.0
+        factor = pbr.get("baseColorFactor", [1, 1, 1, 1])
         return Material(name, albedo, emission, textures["baseColorTexture"],
                         textures["emissiveTexture"], bool(spec.get("doubleSided", False)),
-                        float(pbr.get("metallicFactor", 1.0)), metal_texture)
+                        float(pbr.get("metallicFactor", 1.0)), metal_texture, mode,
+                        float(spec.get("alphaCutoff", 0.5)),
+                        float(factor[3]) if len(factor) > 3 else 1.0, alpha_texture)
 
     def texture_image(self, info: dict):
         """The PIL image a textureInfo names (None where it cannot be read)."""

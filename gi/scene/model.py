@@ -26,6 +26,12 @@ class Material:
     double_sided: bool = False
     metallic: float = 0.0  # glTF's metallicFactor: the share of the surface that is metal
     metallic_texture: np.ndarray | None = None  # (H, W) its texture (metallicRoughness's blue)
+    # cut-outs (gi.trace.cutout): OPAQUE, MASK (a hole where alpha < alpha_cutoff) or BLEND
+    # (1 - alpha of the light through); alpha = the factor x the texture (TEXCOORD_0)
+    alpha_mode: str = "OPAQUE"
+    alpha_cutoff: float = 0.5
+    alpha: float = 1.0
+    alpha_texture: np.ndarray | None = None  # (H, W) linear alpha
 
     @property
     def emits(self) -> bool:

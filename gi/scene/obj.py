@@ -17,8 +17,9 @@ last four vertices. Here, as in Blender's and three.js's importers:
 - `l` and `p` (lines and points) are ignored with a warning.
 
 MTL: `newmtl`, `Kd` (default 0.8 grey, Blender's), `Ke` (emitted radiance), `map_Kd` (an sRGB
-colour texture, its options skipped), `d` / `Tr` / `map_d` (transparency: read, and said to be
-baked solid). Every fault is one line naming the line and what is wrong.
+colour texture, its options skipped), `d` / `Tr` / `map_d` (transparency: a BLEND cut-out,
+gi.trace.cutout, alpha = d x map_d's alpha or grey). Every fault is one line naming the line
+and what is wrong.
 """
 
 from __future__ import annotations
@@ -307,8 +308,14 @@ def _material(name: str | None, libraries: dict[str, ObjMaterial],
     if not np.any(spec.kd > 0):
         warnings.append(f"material {spec.name!r} has no diffuse part (Kd 0): gi bakes it as a "
                         "black diffuse surface")
-    if spec.opacity < 1.0 or spec.map_d is not None:
-        warnings.append(f"material {spec.name!r} is transparent (d, Tr or map_d): baked solid")
+    alpha_texture = None
+    if spec.map_d is not None:
+        if spec.map_d.is_file():
+            alpha_texture = alpha_map(spec.map_d)
+        else:
+            warnings.append(f"material {spec.name!r}: map_d {spec.map_d.name} is missing: its "
+                            "d alone")
+    transparent = spec.opacity < 1.0 or alpha_texture is not None
     texture = None
     if spec.map_kd is not None:
         if spec.map_kd.is_file():
@@ -316,7 +323,19 @@ def _material(name: str | None, libraries: dict[str, ObjMaterial],
         else:
             warnings.append(f"material {spec.name!r}: texture {spec.map_kd.name} is missing: "
                             "its Kd alone")
-    return Material(spec.name, spec.kd, spec.ke, texture)
+    return Material(spec.name, spec.kd, spec.ke, texture,
+                    alpha_mode="BLEND" if transparent else "OPAQUE", alpha=spec.opacity,
+                    alpha_texture=alpha_texture)
+
+
+def alpha_map(path: Path) -> np.ndarray:
+    """(H, W) a map_d's alphas: its alpha channel where it has one, else its grey level."""
+    from PIL import Image
+
+    with Image.open(path) as image:
+        if image.mode in ("RGBA", "LA", "PA") or "transparency" in image.info:
+            return np.asarray(image.convert("RGBA"), np.float32)[..., 3] / 255.0
+        return np.asarray(image.convert("L"), np.float32) / 255.0
 
 
 def srgb_texture(path: Path) -> np.ndarray:

@@ -64,6 +64,7 @@ def _check_material(m: Material) -> None:
     _finite_range(m.albedo, f"{what} base colour (albedo)", 0.0, 1.0)
     _finite_range(m.emission, f"{what} emission (radiance)", 0.0, MAX_RADIANCE)
     _finite_range(np.asarray([m.metallic], float), f"{what} metallic", 0.0, 1.0)
+    _finite_range(np.asarray([m.alpha, m.alpha_cutoff], float), f"{what} alpha", 0.0, 1.0)
     if m.albedo_texture is not None:
         _finite_range(m.albedo_texture, f"{what} base colour texture", 0.0, 1.0)
     if m.emission_texture is not None:

@@ -16,6 +16,7 @@ import pyopencl as cl
 from gi.core.errors import GiError
 from gi.core.runtime import (Runtime, check_allocation, device_buffer, get_program, spread,
                              to_device)
+from gi.trace.cutout import Cutouts, no_cutouts
 
 ELEM_BYTES = 32  # a triangle's box and index while the tree is built: kernels/bvh.cl
 WIDE_BYTES = 256  # allowed for the traversal buffer a triangle: twice what the city and room take
@@ -37,9 +38,14 @@ class BVH:
     tris: cl.Buffer  # the triangles in the caller's order, 3 float4 corners each
     count: int
     seconds: float  # build time
+    cutouts: Cutouts  # which triangles have holes (gi.trace.cutout), on the host
+    cut_buffers: tuple  # and on the device, as kernels/cutout.cl's CUTOUT_PARAMS take them
 
     def kernel_args(self):
-        return self.nodes, self.tris, np.int32(self.count)
+        """The traversal's arguments of every kernel that traces: the tree, the triangles,
+        their count, and the cut-outs (kernels/cutout.cl)."""
+        return (self.nodes, self.tris, np.int32(self.count), *self.cut_buffers,
+                np.int32(self.cutouts.count))
 
 
 @dataclass
@@ -49,6 +55,12 @@ class BVHArrays:
     nodes: np.ndarray  # the raw traversal buffer (bytes as uint8)
     tris: np.ndarray  # (n, 3, 4) float32 triangle corners
     count: int
+    cutouts: Cutouts
+
+
+def _cut_buffers(rt: Runtime, c: Cutouts) -> tuple:
+    return tuple(to_device(rt, np.ascontiguousarray(a)) for a in
+                 (c.tri_texture, c.tri_uv, c.texels, c.info, c.cutoff))
 
 
 def bvh_to_host(rt: Runtime, bvh: BVH) -> BVHArrays:
@@ -56,17 +68,19 @@ def bvh_to_host(rt: Runtime, bvh: BVH) -> BVHArrays:
     tris = np.empty((bvh.count, 3, 4), np.float32)
     cl.enqueue_copy(rt.queue, nodes, bvh.nodes)
     cl.enqueue_copy(rt.queue, tris, bvh.tris)
-    return BVHArrays(nodes, tris, bvh.count)
+    return BVHArrays(nodes, tris, bvh.count, bvh.cutouts)
 
 
 def bvh_to_device(rt: Runtime, arrays: BVHArrays) -> BVH:
     """The same tree on this runtime's device (no rebuild: traversal is bit-identical)."""
-    return BVH(to_device(rt, arrays.nodes), to_device(rt, arrays.tris), arrays.count, 0.0)
+    return BVH(to_device(rt, arrays.nodes), to_device(rt, arrays.tris), arrays.count, 0.0,
+               arrays.cutouts, _cut_buffers(rt, arrays.cutouts))
 
 
-def build_bvh(rt: Runtime, triangles: np.ndarray) -> BVH:
+def build_bvh(rt: Runtime, triangles: np.ndarray, cutouts: Cutouts | None = None) -> BVH:
     """BVH over (F, 3, 3) world-space triangles: a binned-SAH binary tree built on the device
-    (kernels/bvh.cl), collapsed into 8-wide nodes on the host."""
+    (kernels/bvh.cl), collapsed into 8-wide nodes on the host; `cutouts`: the triangles'
+    holes (gi.trace.cutout; default none)."""
     t0 = time.perf_counter()
     tris = np.asarray(triangles, np.float64).reshape(-1, 3, 3)
     n = len(tris)
@@ -83,8 +97,11 @@ def build_bvh(rt: Runtime, triangles: np.ndarray) -> BVH:
         nodes = to_device(rt, np.zeros(WIDE_WORDS, np.float32))
     else:
         nodes = to_device(rt, collapse_wide(*sah_binary(rt, corners), corners))
+    cutouts = cutouts if cutouts is not None else no_cutouts(n)
+    bvh = BVH(nodes, to_device(rt, padded), n, 0.0, cutouts, _cut_buffers(rt, cutouts))
     rt.queue.finish()
-    return BVH(nodes, to_device(rt, padded), n, time.perf_counter() - t0)
+    bvh.seconds = time.perf_counter() - t0
+    return bvh
 
 
 def sah_binary(rt: Runtime, corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

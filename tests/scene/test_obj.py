@@ -103,7 +103,8 @@ def test_what_the_features_file_says():
     p = dome.positions[dome.faces[1]]
     flat = np.cross(p[1] - p[0], p[2] - p[0])
     assert np.allclose(dome.normals[dome.faces[1]], flat / np.linalg.norm(flat))
-    assert any("transparent" in w for w in scene.warnings)
+    glass = next(m for m in scene.materials if m.name == "glass")
+    assert glass.alpha_mode == "BLEND" and glass.alpha == pytest.approx(0.4)
     assert any("line and point" in w for w in scene.warnings)
 
 
