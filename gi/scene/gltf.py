@@ -285,7 +285,7 @@ class _Reader:
                 if "bufferView" in spec:
                     data = self.gltf.view(spec["bufferView"])[0]
                 else:
-                    data = self.gltf._uri_bytes(spec.get("uri"), f"image {source}")
+                    data = self.gltf.uri_bytes(spec.get("uri"), f"image {source}")
                 image = Image.open(io.BytesIO(data))
                 image.load()
                 self.images[source] = image

@@ -72,14 +72,15 @@ class GltfFile:
                     raise GiError(f"buffer {index} has no uri and the file no GLB binary chunk")
                 data = self.binary
             else:
-                data = self._uri_bytes(uri, f"buffer {index}")
+                data = self.uri_bytes(uri, f"buffer {index}")
             if len(data) < int(spec.get("byteLength", 0)):
                 raise GiError(f"buffer {index} holds {len(data)} bytes of the "
                               f"{spec.get('byteLength')} it declares")
             self._buffers[index] = data
         return self._buffers[index]
 
-    def _uri_bytes(self, uri, what: str) -> bytes:
+    def uri_bytes(self, uri, what: str) -> bytes:
+        """The bytes a buffer's or image's uri holds: a data uri's, or its file's."""
         if not isinstance(uri, str):
             raise GiError(f"{what}: its uri is not a string")
         if uri.startswith("data:"):
