@@ -27,7 +27,7 @@ from gi.core.color import srgb_encode
 from gi.core.errors import GiError
 from gi.core.fileio import png_bytes
 from gi.scene.glb import GlbWriter
-from gi.scene.gltf_file import gltf_uri_path, world_matrix
+from gi.scene.gltf_file import gltf_uri_path, world_matrices
 from gi.scene.model import GltfSource, Light, Material, Scene, normalize_rows
 
 GENERATOR = "gi (https://github.com/gi-toolkit/gi)"
@@ -104,10 +104,11 @@ def baked_glb(scene: Scene, prims: list[Primitive], lightmap: Lightmap,
                    "quantity": "irradiance E, linear RGB", "units": "W/m^2",
                    "exposure": lightmap.exposure}}, {p.material for p in prims if not p.dynamic})
     by_node: dict[int, list[dict]] = {}
-    for prim in prims:
+    worlds = world_matrices(g.tree["nodes"])  # once: a node's chain walked per mesh was
+    for prim in prims:                          # quadratic in a big scene's nodes
         node = prim.node if src is not None and prim.node is not None else \
             _new_node(g, prim.name)
-        world = world_matrix(g.tree["nodes"], node)
+        world = worlds[node] if node < len(worlds) else np.eye(4)  # a new node: a bare root
         by_node.setdefault(node, []).append(_primitive(g, prim, world, lit, warnings))
         if prim.dynamic:
             _gi_extras(g.tree["nodes"][node])["dynamic"] = True

@@ -218,6 +218,15 @@ def world_matrix(nodes: list[dict], index: int) -> np.ndarray:
     return transform
 
 
+def world_matrices(nodes: list) -> list[np.ndarray]:
+    """Every node's world transform in one pass from the roots (the nodes no node lists as a
+    child); a node no root reaches (a cycle) by its own chain, cut where it closes."""
+    out: list[np.ndarray | None] = [None] * len(nodes)
+    for i, world in scene_nodes({"nodes": nodes}):
+        out[i] = world
+    return [w if w is not None else world_matrix(nodes, i) for i, w in enumerate(out)]
+
+
 def scene_nodes(tree: dict) -> list[tuple[int, np.ndarray]]:
     """(node, world transform) of every node of the default scene (all roots where the file
     has no scenes), depth first with a stack, each node once."""
