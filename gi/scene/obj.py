@@ -308,24 +308,25 @@ def _material(name: str | None, libraries: dict[str, ObjMaterial],
     if not np.any(spec.kd > 0):
         warnings.append(f"material {spec.name!r} has no diffuse part (Kd 0): gi bakes it as a "
                         "black diffuse surface")
-    alpha_texture = None
-    if spec.map_d is not None:
-        if spec.map_d.is_file():
-            alpha_texture = alpha_map(spec.map_d)
-        else:
-            warnings.append(f"material {spec.name!r}: map_d {spec.map_d.name} is missing: its "
-                            "d alone")
+    alpha_texture = _map(spec.map_d, alpha_map, f"material {spec.name!r}: map_d", "its d",
+                         warnings)
     transparent = spec.opacity < 1.0 or alpha_texture is not None
-    texture = None
-    if spec.map_kd is not None:
-        if spec.map_kd.is_file():
-            texture = srgb_texture(spec.map_kd)
-        else:
-            warnings.append(f"material {spec.name!r}: texture {spec.map_kd.name} is missing: "
-                            "its Kd alone")
+    texture = _map(spec.map_kd, srgb_texture, f"material {spec.name!r}: texture", "its Kd",
+                   warnings)
     return Material(spec.name, spec.kd, spec.ke, texture,
                     alpha_mode="BLEND" if transparent else "OPAQUE", alpha=spec.opacity,
                     alpha_texture=alpha_texture)
+
+
+def _map(path: Path | None, read, what: str, instead: str,
+         warnings: list[str]) -> np.ndarray | None:
+    """A material's map read by `read` (None where it names none, or a missing file: said)."""
+    if path is None:
+        return None
+    if not path.is_file():
+        warnings.append(f"{what} {path.name} is missing: {instead} alone")
+        return None
+    return read(path)
 
 
 def alpha_map(path: Path) -> np.ndarray:
