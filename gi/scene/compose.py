@@ -11,9 +11,9 @@ import numpy as np
 
 from gi.core.errors import GiError
 from gi.core.fileio import referenced_path
-from gi.scene.gltf import srgb_to_linear
 from gi.scene.io import load_scene_file
 from gi.scene.model import Scene, normalize_rows
+from gi.scene.texture import srgb_to_linear
 
 
 def suggest(word: str, known) -> str:

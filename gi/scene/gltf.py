@@ -24,7 +24,6 @@ from pathlib import Path
 
 import numpy as np
 
-from gi.core.color import srgb_decode
 from gi.core.errors import GiError
 from gi.core.limits import MAX_INSTANCES
 from gi.scene.glb import split_glb
@@ -40,6 +39,7 @@ from gi.scene.gltf_file import (
     scene_nodes,
 )
 from gi.scene.model import GltfSource, Light, Material, Mesh, Scene, clean_mesh, normalize_rows
+from gi.scene.texture import image_alpha, srgb_to_linear
 
 
 def read_gltf(path: Path, allow_outside: bool = False) -> Scene:
@@ -74,11 +74,6 @@ def _check_uris(tree: dict, folder: Path, allow_outside: bool) -> None:
             uri = item.get("uri") if isinstance(item, dict) else None
             if isinstance(uri, str) and not uri.startswith("data:"):
                 gltf_uri_path(folder, uri, allow_outside, f"{key[:-1]} uri")
-
-
-def srgb_to_linear(image) -> np.ndarray:
-    """(H, W, 3) linear float32 from an 8-bit sRGB PIL image (glTF colour textures are sRGB)."""
-    return srgb_decode(np.asarray(image.convert("RGB"), np.float32) / 255.0)
 
 
 def texture_transform(info: dict) -> np.ndarray | None:
@@ -257,12 +252,9 @@ class _Reader:
         mode = spec.get("alphaMode", "OPAQUE")
         if mode not in ("OPAQUE", "MASK", "BLEND"):
             raise GiError(f"alphaMode {mode!r} is not OPAQUE, MASK or BLEND")
-        alpha_texture = None
         image = self.texture_image(pbr["baseColorTexture"]) \
             if mode != "OPAQUE" and "baseColorTexture" in pbr else None
-        if image is not None and (image.mode in ("RGBA", "LA", "PA")
-                                  or "transparency" in image.info):
-            alpha_texture = np.asarray(image.convert("RGBA"), np.float32)[..., 3] / 255.0
+        alpha_texture = image_alpha(image) if image is not None else None
         factor = pbr.get("baseColorFactor", [1, 1, 1, 1])
         return Material(name, albedo, emission, textures["baseColorTexture"],
                         textures["emissiveTexture"], bool(spec.get("doubleSided", False)),

@@ -34,6 +34,7 @@ from gi.core.color import srgb_decode
 from gi.core.errors import GiError
 from gi.core.fileio import referenced_path
 from gi.scene.model import Material, Mesh, Scene, clean_mesh, normalize_rows
+from gi.scene.texture import image_alpha, srgb_to_linear
 
 DEFAULT_KD = 0.8  # a material without Kd, and faces without usemtl (Blender's default grey)
 # map_* options and how many arguments each takes (-o, -s and -t take one to three numbers)
@@ -334,9 +335,8 @@ def alpha_map(path: Path) -> np.ndarray:
     from PIL import Image
 
     with Image.open(path) as image:
-        if image.mode in ("RGBA", "LA", "PA") or "transparency" in image.info:
-            return np.asarray(image.convert("RGBA"), np.float32)[..., 3] / 255.0
-        return np.asarray(image.convert("L"), np.float32) / 255.0
+        alpha = image_alpha(image)
+        return alpha if alpha is not None else np.asarray(image.convert("L"), np.float32) / 255.0
 
 
 def srgb_texture(path: Path) -> np.ndarray:
@@ -344,4 +344,4 @@ def srgb_texture(path: Path) -> np.ndarray:
     from PIL import Image
 
     with Image.open(path) as image:
-        return srgb_decode(np.asarray(image.convert("RGB"), np.float32) / 255.0)
+        return srgb_to_linear(image)
