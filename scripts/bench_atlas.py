@@ -1,11 +1,13 @@
 #!/usr/bin/env python
 """Benchmark: lightmap UVs and atlas rasterisation, from the Cornell box to 1M triangles.
 
-For each scene: the unwrap time (xatlas, or past gi.atlas.uv.XATLAS_MAX_TRIANGLES each mesh
-on its own and planar charts for the biggest), the rasteriser time, atlas size, charts and
-utilisation, up to a scene of a million triangles in 252 meshes (`city_scene`), which is also
-baked whole at 1024². Times are per stage in this run; the ratio column compares each stage's
-throughput (triangles per second) with the Cornell box's in the same run.
+For each scene: the unwrap time (xatlas, or past gi.atlas.uv.XATLAS_MAX_TRIANGLES charts made
+mesh by mesh in pieces and packed together), the rasteriser time, atlas size and pages, charts
+and where the texels go, up to a scene of a million triangles in 252 meshes (`city_scene`),
+which is also baked whole at 1024², and the temple compound of scripts/temple_scene.py (107k
+triangles, 58 materials, cut-outs) at 2048². Times are per stage in this run; the ratio
+column compares the rasteriser's throughput (triangles per second) with the Cornell box's in
+the same run.
 
     .venv/bin/python scripts/bench_atlas.py --write docs/bench-atlas.md
 """
@@ -24,9 +26,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchlib import command_line, publish  # noqa: E402
 
-from gi.atlas.raster import rasterize  # noqa: E402
-from gi.atlas.uv import (XATLAS_MAX_TRIANGLES, XATLAS_MESH_MAX_TRIANGLES, UVSettings,  # noqa: E402
-                         lightmap_layouts)
+from gi.atlas.raster import overlapping_texels, rasterize  # noqa: E402
+from gi.atlas.charts import PIECE_TRIANGLES  # noqa: E402
+from gi.atlas.uv import XATLAS_MAX_TRIANGLES, UVSettings, lightmap_layouts  # noqa: E402
 from gi.core.runtime import get_runtime  # noqa: E402
 from gi.scene.builtin import load_builtin  # noqa: E402
 from gi.scene.model import Material, Mesh, Scene  # noqa: E402
@@ -90,6 +92,17 @@ def city_scene(rooms_per_side: int = 6, seed: int = 0) -> Scene:
                                                        color=np.array([0.4, 0.5, 0.7])))
 
 
+def texel_shares(atlas) -> tuple[float, float, float]:
+    """Where an atlas's texels go: (covered by a triangle, gutter within `padding` of a chart
+    (kept empty so bilinear taps and dilation stay in their chart), free: the rest)."""
+    from scipy.ndimage import binary_dilation
+
+    mask = atlas.mask
+    gutter = binary_dilation(mask, np.ones((3, 3), bool), iterations=UVSettings().padding)
+    n = mask.size
+    return mask.sum() / n, (gutter & ~mask).sum() / n, (~gutter).sum() / n
+
+
 def run(scenes, resolution: int):
     rt = get_runtime()
     rows = []
@@ -103,13 +116,14 @@ def run(scenes, resolution: int):
         t2 = time.perf_counter()
         atlas = rasterize(rt, scene, layout)
         t3 = time.perf_counter()
-        rows.append(dict(name=scene.name, tris=tris, method=layout.method,
-                         size=f"{layout.width}x{layout.height}", charts=layout.chart_count,
-                         util=atlas.texel_count / (layout.width * layout.height),
-                         unwrap=t1 - t0, raster=t3 - t2))
+        used, gutter, free = texel_shares(atlas)
+        rows.append(dict(name=scene.name, tris=tris, meshes=len(scene.static_meshes),
+                         method=layout.method, pages=layout.pages,
+                         size=f"{layout.width}x{layout.page_height}", charts=layout.chart_count,
+                         used=used, gutter=gutter, free=free,
+                         overlap=overlapping_texels(atlas), unwrap=t1 - t0, raster=t3 - t2))
         print(f"{scene.name}: {tris} triangles, unwrap {t1 - t0:.2f} s ({layout.method}), "
-              f"rasterise {t3 - t2:.2f} s", file=sys.stderr)
-        del t2
+              f"rasterise {t3 - t2:.2f} s, {100 * used:.0f}% used", file=sys.stderr)
     return rt, rows
 
 
@@ -119,23 +133,39 @@ def report(rt, rows, command: str) -> str:
         "# Benchmark: lightmap UVs and atlas rasterisation",
         "",
         f"Made by `{command}` on {rt.label} ({platform.machine()}). xatlas unwraps up to "
-        f"{XATLAS_MAX_TRIANGLES} triangles an atlas in one chart search; past that each mesh of "
-        f"up to {XATLAS_MESH_MAX_TRIANGLES} by xatlas on its own (in parallel processes, once "
-        "per distinct shape: moved copies share it), bigger ones in near-planar charts by "
-        "normal, all shelf-packed (gi/atlas/uv.py's large_layout). 'texels used' counts "
-        "texels a triangle covers. Rasterise = both kernel passes, the orphan repair and the "
-        "read-back.",
+        f"{XATLAS_MAX_TRIANGLES} triangles an atlas in one chart search; past that every mesh "
+        f"is charted by xatlas in pieces of up to {PIECE_TRIANGLES} triangles (in parallel "
+        "processes, once per distinct shape: moved copies share it) and all the charts of all "
+        "the meshes are packed together by xatlas's packer (gi/atlas/uv.py's large_layout). "
+        "Where the texels go: 'used' are covered by a triangle, 'gutter' lie within the "
+        "padding (2 texels) of a chart and are kept empty so that bilinear taps and the "
+        "dilation stay in their chart, 'free' is the rest (between charts that do not nest, "
+        "and above the last shelf of charts). Rasterise = both kernel passes, the orphan "
+        "repair, the read-back and the textures.",
         "",
-        "| scene | triangles | unwrap | atlas | charts | texels used | unwrap s | rasterise s "
-        "| rasterise tris/s vs cornell |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| scene | triangles | meshes | unwrap | atlas | pages | charts | used | gutter | free "
+        "| texels covered twice | unwrap s | rasterise s | rasterise tris/s vs cornell |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         ratio = (r["tris"] / r["raster"]) / (base["tris"] / base["raster"])
-        lines.append(f"| {r['name']} | {r['tris']} | {r['method']} | {r['size']} | "
-                     f"{r['charts']} | {100 * r['util']:.0f}% | {r['unwrap']:.2f} | "
-                     f"{r['raster']:.2f} | {ratio:.1f}x |")
+        lines.append(f"| {r['name']} | {r['tris']} | {r['meshes']} | {r['method']} | "
+                     f"{r['size']} | {r['pages']} | {r['charts']} | {100 * r['used']:.0f}% | "
+                     f"{100 * r['gutter']:.0f}% | {100 * r['free']:.0f}% | {r['overlap']} | "
+                     f"{r['unwrap']:.2f} | {r['raster']:.2f} | {ratio:.1f}x |")
     return "\n".join(lines) + "\n"
+
+
+def temple() -> Scene:
+    """The temple compound (scripts/temple_scene.py), written as a .glb by trimesh's exporter
+    and read back through gi's glTF reader, as a user's file would be."""
+    import tempfile
+
+    from gi.scene.file import load_scene
+    from temple_scene import write
+
+    folder = Path(tempfile.mkdtemp(prefix="gi-temple-"))
+    return load_scene(write(folder))
 
 
 def city_bake(rt, scene: Scene, directions: int) -> str:
@@ -167,7 +197,8 @@ def main() -> None:
     args = p.parse_args()
     city = city_scene()
     scenes = [(load_builtin("builtin:cornell"), None), (load_builtin("builtin:room"), None),
-              (sphere_scene(6), None), (sphere_scene(args.big), None), (city, 1024)]
+              (sphere_scene(6), None), (sphere_scene(args.big), None), (city, 1024),
+              (temple(), 2048)]
     rt, rows = run(scenes, args.resolution)
     command = command_line("bench_atlas.py", sys.argv[1:])
     text = report(rt, rows, command)

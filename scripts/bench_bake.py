@@ -4,7 +4,8 @@
 (embreex) tracing the same rays in the same run (a sample of the gather's rays, made by the
 bake's own kernel); the Cornell box's fast bake against its converged one, and Blender Cycles
 (where `blender` is installed) on the same atlas at the same error; the same rays at a million
-triangles (bench_atlas.py's city).
+triangles (bench_atlas.py's city); the whole command on the temple compound of
+scripts/temple_scene.py (107k triangles, 58 materials, cut-outs) at 2048².
 
     .venv/bin/python scripts/bench_bake.py --write docs/bench-bake.md
 """
@@ -170,6 +171,32 @@ def big_scene(rt, sample_rays: int, directions: int) -> dict:
                 em_all=em_all)
 
 
+def temple_bake(directions: int) -> dict:
+    """The whole command on the temple compound (scripts/temple_scene.py: 107k triangles, 58
+    materials, cut-outs), a sun and a sky, at 2048²: from process start to exit, beside its
+    passes (report.json), and the atlas's texels used."""
+    import json
+    import subprocess
+    import tempfile
+
+    from temple_scene import write
+
+    folder = Path(tempfile.mkdtemp(prefix="gi-temple-"))
+    scene = write(folder / "scene")
+    out = folder / "bake"
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "gi", "bake", str(scene), "-o", str(out),
+                    "--resolution", "2048", "--directions", str(directions)], check=True,
+                   capture_output=True)
+    seconds = time.perf_counter() - t
+    rep = json.loads((out / "report.json").read_text())
+    texels = rep["passes"]["atlas"]["texels"]
+    return dict(seconds=seconds, passes={k: v["seconds"] for k, v in rep["passes"].items()
+                                         if v.get("ran")},
+                texels=texels, used=texels / 2048 ** 2, charts=rep["passes"]["atlas"]["charts"],
+                directions=directions)
+
+
 def target_bake(rt, reference_directions: int) -> dict:
     """builtin:cornell at 512^2 for the issue's target (<= 4.5% mean texel error against a
     converged bake): 64 directions, 16 light samples, the sparse gather, bounces to auto; its
@@ -270,7 +297,7 @@ def bvh_build_time(rt, subdivisions: int = 8) -> tuple[int, float]:
 
 def report(rt, rows, command: str, directions: int, bounces: int,
            build: tuple[int, float], big: dict | None, target: dict | None,
-           cycles: dict | None) -> str:
+           cycles: dict | None, temple: dict | None = None) -> str:
     lines = [
         "# Benchmark: the GI bake",
         "",
@@ -331,6 +358,14 @@ def report(rt, rows, command: str, directions: int, bounces: int,
                   f"Cycles would take {cycles['cycles_at_gi_error']:.1f} s for that error (its "
                   "nearest point, error ~ 1/sqrt(samples)): **gi / Cycles = "
                   f"{cycles['gi_seconds'] / cycles['cycles_at_gi_error']:.3f}** (target <= 0.1)."]
+    if temple:
+        lines += ["", f"The temple compound (`scripts/temple_scene.py`: 106,648 triangles in 292 "
+                  f"meshes, 58 materials, cut-out leaves and grilles; a sun and a sky) at 2048², "
+                  f"{temple['directions']} directions: the whole `gi-bake bake` command from start "
+                  f"to exit **{temple['seconds']:.1f} s**; its atlas {temple['charts']:,} charts, "
+                  f"{temple['texels']:,} texels used ({100 * temple['used']:.0f}%). The passes: "
+                  + ", ".join(f"{k.replace('_', ' ')} {v:.1f} s"
+                              for k, v in temple["passes"].items()) + "."]
     lines += ["", f"BVH build of a {build[0]:,}-triangle icosphere: {build[1]:.2f} s (binned SAH "
               "on the device, a level of the tree a launch; 8-wide collapse on the host)."]
     return "\n".join(lines) + "\n"
@@ -348,6 +383,8 @@ def main() -> None:
                    help="leave out the million-triangle same-rays row (bench_atlas.py's city)")
     p.add_argument("--no-cycles", action="store_true",
                    help="leave out Blender Cycles' baseline (run where `blender` is installed)")
+    p.add_argument("--temple-directions", type=int, default=128,
+                   help="the whole bake of scripts/temple_scene.py at 2048² (0: leave it out)")
     p.add_argument("--write")
     args = p.parse_args()
     res = [int(r) for r in args.resolutions.split(",")]
@@ -357,8 +394,9 @@ def main() -> None:
     cycles = None
     if target and not args.no_cycles:
         cycles = cycles_baseline(rt, *target["results"], target["seconds"])
+    temple = temple_bake(args.temple_directions) if args.temple_directions else None
     text = report(rt, rows, command_line("bench_bake.py", sys.argv[1:]), args.directions,
-                  args.bounces, bvh_build_time(rt), big, target, cycles)
+                  args.bounces, bvh_build_time(rt), big, target, cycles, temple)
     publish(text, args.write)
 
 

@@ -196,7 +196,10 @@ def apply_textures(scene: Scene, atlas: Atlas) -> None:
         return
     tri = atlas.triangle[filled]
     mesh_of = layout.mesh_ids[tri]
-    for mesh_id in np.unique(mesh_of):
+    # the texels grouped by mesh once (one sort), not a scan of all of them per mesh
+    order = np.argsort(mesh_of, kind="stable")
+    meshes, starts = np.unique(mesh_of[order], return_index=True)
+    for mesh_id, sel in zip(meshes, np.split(order, starts[1:])):
         mesh = scene.meshes[mesh_id]
         mat = scene.materials[mesh.material]
         textured = mesh.uv0 is not None and (mat.albedo_texture is not None
@@ -204,10 +207,9 @@ def apply_textures(scene: Scene, atlas: Atlas) -> None:
                                              or mat.metallic_texture is not None)
         if not textured and mesh.color0 is None:
             continue
-        sel = mesh_of == mesh_id
         faces = mesh.faces[layout.face_ids[tri[sel]]]  # (n, 3) the samples' triangles
-        bary = atlas.bary[filled][sel].astype(float)
         rows, cols = filled[0][sel], filled[1][sel]
+        bary = atlas.bary[rows, cols].astype(float)
         if mesh.color0 is not None:
             atlas.albedo[rows, cols] *= np.einsum("nk,nkc->nc", bary, mesh.color0[faces])
         if not textured:

@@ -7,31 +7,33 @@ with a warning.
 
 Large scenes: xatlas's chart search grows superlinearly (4.6 s for 20k triangles here, no end in
 sight at 82k), so above `XATLAS_MAX_TRIANGLES` an atlas is made piece by piece
-(`large_layout`): each mesh of up to `XATLAS_MESH_MAX_TRIANGLES` by xatlas on its own (the
-meshes in parallel processes), bigger ones cut into near-planar charts by normal
-(gi.atlas.charts), and all the pieces shelf-packed into one atlas (gi.atlas.pack).
+(`large_layout`): every mesh charted in pieces xatlas can afford (gi.atlas.charts, in parallel
+processes), then all the charts packed together by xatlas's packer (gi.atlas.pack).
+
+An atlas may have several pages (a texel density that one page cannot hold, or charts too many
+for one R x R page): they are stacked in one layout, page k in rows k*page_height.., so every
+stage after this one sees one image; the outputs split it (gi.scene.gltf_export). Each page is
+then packed `padding` texels in from its edges (xatlas packs up to them), so that charts on
+neighbouring pages stay apart in the stacked image as charts on one page do.
 """
 
 from __future__ import annotations
 
-import hashlib
-import os
 import time
-from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from gi.atlas.charts import planar_charts
-from gi.atlas.pack import pack_square
+from gi.atlas.charts import PIECE_TRIANGLES, chart_of_faces, scene_charts
+from gi.atlas.pack import pack_at, pack_to_fit
 from gi.core.errors import GiError, SettingError
 from gi.core.isolate import run_isolated
 from gi.scene.model import Mesh, Scene, triangle_areas
 
 XATLAS_MAX_TRIANGLES = 30_000  # one chart search over the whole atlas up to here
-XATLAS_MESH_MAX_TRIANGLES = 20_000  # past it, a mesh of a large atlas gets planar charts
 DEFAULT_RESOLUTION = 512
 MAX_ATLAS_SIDE = 16384
+DEFAULT_MAX_PAGE = 4096  # a texel density's pages at most this side (Unity's default: 1024)
 
 
 @dataclass
@@ -44,9 +46,19 @@ class AtlasLayout:
     face_ids: np.ndarray  # (F,) the triangle's index within that mesh
     uv: np.ndarray  # (F, 3, 2) float64 texel coordinates of each corner
     chart: np.ndarray  # (F,) chart index within this atlas
-    method: str  # "texcoord1" | "xatlas" | "xatlas-per-mesh" | "planar-charts" | "xatlas+planar"
+    method: str  # "texcoord1" | "xatlas" | "xatlas-charts" (large_layout)
     seconds: float = 0.0
     warnings: list[str] = field(default_factory=list)
+    pages: int = 1  # pages stacked bottom to top, each height / pages texels tall
+
+    @property
+    def page_height(self) -> int:
+        return self.height // self.pages
+
+    def face_pages(self) -> np.ndarray:
+        """(F,) the page each triangle lies on."""
+        return np.minimum((self.uv[:, :, 1].min(axis=1) // self.page_height).astype(np.int64),
+                          self.pages - 1)
 
     @property
     def chart_count(self) -> int:
@@ -69,6 +81,7 @@ class UVSettings:
     resolution: int = DEFAULT_RESOLUTION  # the atlas side when no density is given
     padding: int = 2  # texels between charts (>= 2, so bilinear taps stay in a chart)
     per_object: bool = False  # one atlas per static mesh instead of one for all
+    max_page: int = DEFAULT_MAX_PAGE  # with a texel density: pages at most this side
 
     def check(self) -> "UVSettings":
         if self.texel_density is not None and not (0 < self.texel_density < 1e7):
@@ -83,6 +96,9 @@ class UVSettings:
         if self.padding > MAX_PADDING:
             raise SettingError("UVSettings.padding", self.padding,
                                f"absurd: use at most {MAX_PADDING} texels between charts")
+        if not 64 <= self.max_page <= MAX_ATLAS_SIDE:
+            raise SettingError("UVSettings.max_page", self.max_page,
+                               f"out of range: use 64..{MAX_ATLAS_SIDE}")
         return self
 
 
@@ -126,9 +142,9 @@ def _layout_group(group: list[tuple[int, Mesh]], settings: UVSettings, progress)
                 warnings.append(f"mesh {name!r} has {why}: re-unwrapping it")
     triangles = sum(m.triangle_count for _, m in group)
     if triangles > XATLAS_MAX_TRIANGLES:
-        warnings.append(f"{triangles} triangles: past xatlas's practical size "
-                        f"({XATLAS_MAX_TRIANGLES}), unwrapping each mesh on its own instead "
-                        f"(planar charts by normal past {XATLAS_MESH_MAX_TRIANGLES})")
+        warnings.append(f"{triangles} triangles: past xatlas's practical size for one chart "
+                        f"search ({XATLAS_MAX_TRIANGLES}), charting each mesh in pieces of up "
+                        f"to {PIECE_TRIANGLES} and packing the charts together")
         layout = large_layout(group, settings, progress)
     else:
         layout = xatlas_layout(group, settings)
@@ -143,7 +159,7 @@ def texcoord1_layout(mesh_id: int, mesh: Mesh, settings: UVSettings) -> AtlasLay
         side = side_from_density([mesh], settings.texel_density)
     uv = mesh.uv1[mesh.faces] * side
     return AtlasLayout(side, side, np.full(len(mesh.faces), mesh_id),
-                       np.arange(len(mesh.faces)), uv, _uv_charts(mesh.faces, mesh.uv1),
+                       np.arange(len(mesh.faces)), uv, chart_of_faces(mesh.faces, mesh.uv1),
                        "texcoord1")
 
 
@@ -159,60 +175,49 @@ def _surface_area(mesh: Mesh) -> float:
     return float(triangle_areas(mesh.positions[mesh.faces]).sum())
 
 
-def _uv_charts(faces: np.ndarray, uv: np.ndarray) -> np.ndarray:
-    """Chart index per face: faces joined by shared UV corners (same vertex, same UV)."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    # vertices that share a UV position are one node (xatlas splits seams into new vertices)
-    key = np.round(uv * 2**20).astype(np.int64)
-    _, node = np.unique(key[:, 0] * (2**22) + key[:, 1], return_inverse=True)
-    node = node.ravel()[faces]
-    f = np.arange(len(faces))
-    rows = np.concatenate([f, f, f])
-    cols = len(faces) + np.concatenate([node[:, 0], node[:, 1], node[:, 2]])
-    n = len(faces) + int(node.max()) + 1
-    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
-    _, labels = connected_components(graph, directed=False)
-    _, chart = np.unique(labels[: len(faces)], return_inverse=True)
-    return chart.ravel()
-
-
 def xatlas_layout(group: list[tuple[int, Mesh]], settings: UVSettings) -> AtlasLayout:
-    """xatlas charts and packing. With a texel density, the atlas is as big as it needs to be;
-    with a resolution R, exactly R x R: the density starts from the surface area and shrinks
-    until the charts fit one atlas."""
+    """xatlas charts and packing. With a texel density, the atlas is as big as it needs to be,
+    or pages of UVSettings.max_page past that; with a resolution R, exactly R x R: the density
+    starts from the surface area and shrinks until the charts fit one page, and charts too many
+    for one page even then take several R x R pages."""
     meshes = [m for _, m in group]
     if settings.texel_density is not None:
         side_from_density(meshes, settings.texel_density)  # refuses absurd densities
-        atlas = _xatlas_pack(meshes, settings, settings.texel_density, 0)
-        if atlas.atlas_count > 1:
-            raise GiError("the charts do not fit one atlas: lower UVSettings.texel_density")
+        density, side = settings.texel_density, settings.max_page
+        atlas = _xatlas_pack(meshes, settings, density, 0)
+        if max(atlas.width, atlas.height) > side:
+            atlas = _xatlas_pack(meshes, settings, density, side)
     else:
-        res = settings.resolution
+        side = settings.resolution
         area = sum(_surface_area(m) for m in meshes)
-        density = 0.8 * res / np.sqrt(max(area, 1e-30))
-        for _ in range(12):
-            atlas = _xatlas_pack(meshes, settings, density, res)
+        density = 0.8 * side / np.sqrt(max(area, 1e-30))
+        for _ in range(SHRINK_STEPS):
+            atlas = _xatlas_pack(meshes, settings, density, side)
             if atlas.atlas_count == 1:
                 break
             density *= 0.85
-        else:
-            raise GiError(f"the charts do not fit one {res}x{res} atlas: raise UVSettings.resolution")
-    w, h = atlas.width, atlas.height
+    border = 0
+    if atlas.atlas_count > 1:  # pages, each packed a border in from its edges (the module's docstring)
+        border = settings.padding
+        atlas = _xatlas_pack(meshes, settings, density, side - 2 * border)
+    w, h = (side, side) if atlas.atlas_count > 1 else (atlas.width, atlas.height)
     mesh_ids, face_ids, uvs, charts = [], [], [], []
     chart_base = 0
     for k, (mesh_id, mesh) in enumerate(group):
-        indices, uv = atlas.meshes[k]
-        uv_t = np.asarray(uv, float) * [w, h]
-        uvs.append(uv_t[np.asarray(indices, np.int64)])
+        indices, uv, page = atlas.meshes[k]
+        uv_t = uv * [atlas.width, atlas.height] + border + (page * h)[:, None] * [0.0, 1.0]
+        uvs.append(uv_t[indices])
         mesh_ids.append(np.full(len(indices), mesh_id))
         face_ids.append(np.arange(len(indices)))
-        c = _uv_charts(np.asarray(indices, np.int64), np.asarray(uv, float)) + chart_base
+        c = chart_of_faces(indices, np.column_stack([uv, page])) + chart_base
         chart_base = int(c.max()) + 1
         charts.append(c)
-    return AtlasLayout(w, h, np.concatenate(mesh_ids), np.concatenate(face_ids),
-                       np.concatenate(uvs), np.concatenate(charts), "xatlas")
+    return AtlasLayout(w, h * atlas.atlas_count, np.concatenate(mesh_ids),
+                       np.concatenate(face_ids), np.concatenate(uvs), np.concatenate(charts),
+                       "xatlas", pages=atlas.atlas_count)
+
+
+SHRINK_STEPS = 12  # then pages: 0.85^12 = 0.14 of the first density
 
 
 @dataclass
@@ -222,7 +227,7 @@ class _Packed:
     atlas_count: int
     width: int
     height: int
-    meshes: list  # (indices (F, 3), uv (V, 2) in [0, 1]) per input mesh
+    meshes: list  # (indices (F, 3), uv (V, 2) in [0, 1], page (V,)) per input mesh
 
 
 def _xatlas_pack(meshes: list[Mesh], settings: UVSettings, density: float,
@@ -235,10 +240,7 @@ def _xatlas_pack(meshes: list[Mesh], settings: UVSettings, density: float,
 
 
 def _xatlas_generate(meshes: list[Mesh], settings: UVSettings, density: float,
-                     resolution: int, fast: bool = False) -> _Packed:
-    """`fast`: no chart-growing iterations and block-aligned packing (measured on trimesh
-    primitives: 2-3x faster, per-mesh utilisation alike), for the per-mesh unwraps of large
-    atlases."""
+                     resolution: int) -> _Packed:
     import xatlas
 
     # xatlas has absolute epsilons: hand it the meshes scaled to a unit box (UVs do not
@@ -255,129 +257,37 @@ def _xatlas_generate(meshes: list[Mesh], settings: UVSettings, density: float,
     pack.bilinear = True
     pack.texels_per_unit = float(density * scale)
     pack.resolution = int(resolution)
-    charts = xatlas.ChartOptions()
-    if fast:
-        charts.max_iterations = 0
-        pack.blockAlign = True
-    atlas.generate(charts, pack)
+    atlas.generate(xatlas.ChartOptions(), pack)
     out = []
     for k in range(len(meshes)):
         _, indices, uv = atlas.get_mesh(k)
-        out.append((np.asarray(indices, np.int64), np.asarray(uv, float)))
+        page = np.asarray(atlas.get_mesh_vertex_assignment(k)[0], np.int64)
+        out.append((np.asarray(indices, np.int64), np.asarray(uv, float), page))
     return _Packed(int(atlas.atlas_count), int(atlas.width), int(atlas.height), out)
-
-
-def _xatlas_meshes(meshes: list[Mesh], settings: UVSettings, density: float) -> list[_Packed]:
-    """Each mesh's own xatlas atlas at `density` (texels per unit, no size limit), with twice
-    the padding, so that packing them at down to half the density keeps `padding` texels."""
-    inner = replace(settings, padding=2 * settings.padding)
-    return [_xatlas_generate([m], inner, density, 0, fast=True) for m in meshes]
-
-
-def _content_key(mesh: Mesh, settings: UVSettings, density: float) -> str:
-    """What a mesh's own unwrap depends on: its shape up to translation (xatlas sees it
-    centred and scaled to a unit box), its faces and normals, the density and padding."""
-    p = mesh.positions
-    scale = float(np.ptp(p, axis=0).max()) or 1.0
-    h = hashlib.sha256()
-    for a in (np.round((p - (p.min(axis=0) + p.max(axis=0)) / 2) / scale, 7) + 0.0,
-              mesh.faces, np.round(mesh.normals, 7) + 0.0):  # + 0.0: -0.0 is 0.0
-        h.update(np.ascontiguousarray(a).tobytes())
-    h.update(repr((round(density * scale, 6), settings.padding)).encode())
-    return h.hexdigest()
-
-
-def _unwrap_in_parallel(meshes: list[Mesh], settings: UVSettings,
-                        density: float) -> list[_Packed]:
-    """_xatlas_meshes over the meshes, once per distinct content (copies of a mesh moved
-    elsewhere share one unwrap), a child process a core (xatlas in its own processes, as
-    _xatlas_pack runs it), the meshes dealt out by size."""
-    if not meshes:
-        return []
-    keys = [_content_key(m, settings, density) for m in meshes]
-    first, seen = [], set()  # each content's first mesh
-    for k, key in enumerate(keys):
-        if key not in seen:
-            seen.add(key)
-            first.append(k)
-    workers = max(1, min(os.cpu_count() or 1, len(first)))
-    order = sorted(first, key=lambda k: -meshes[k].triangle_count)
-    shares = [order[w::workers] for w in range(workers)]
-    with ThreadPoolExecutor(workers) as pool:
-        parts = list(pool.map(lambda share: run_isolated(
-            _xatlas_meshes, [meshes[i] for i in share], settings, density,
-            what="xatlas (the UV unwrapper)"), shares))
-    unwraps = {keys[i]: packed for share, part in zip(shares, parts)
-               for i, packed in zip(share, part)}
-    return [unwraps[key] for key in keys]
-
-
-def _large_pieces(meshes: list[Mesh], small: list[int], settings: UVSettings, d0: float,
-                  progress) -> tuple[list, np.ndarray]:
-    """large_layout's pieces: per mesh (its index, each face's rectangle, its corners in world
-    units, xatlas's indices or None, each face's chart), and every rectangle's extent."""
-    unwrapped = dict(zip(small, _unwrap_in_parallel([meshes[k] for k in small], settings, d0)))
-    pieces, extent = [], []
-    for k, mesh in enumerate(meshes):
-        if k in unwrapped:
-            p = unwrapped[k]
-            indices, uv01 = p.meshes[0]
-            corners = uv01[indices] * [p.width, p.height] / d0
-            pieces.append((k, np.zeros(len(indices), np.int64), corners, indices,
-                           _uv_charts(indices, uv01)))
-            extent.append([[p.width / d0, p.height / d0]])
-        else:
-            chart, corners = planar_charts(mesh.positions, mesh.faces)
-            pieces.append((k, chart, corners, None, chart))
-            box = np.zeros((int(chart.max()) + 1, 2))
-            np.maximum.at(box, chart, corners.max(axis=1))
-            extent.append(box)
-        if progress:
-            progress(k + 1, len(meshes))
-    return pieces, np.concatenate(extent)
 
 
 def large_layout(group: list[tuple[int, Mesh]], settings: UVSettings,
                  progress=None) -> AtlasLayout:
-    """An atlas past xatlas's size for one chart search: each mesh of up to
-    XATLAS_MESH_MAX_TRIANGLES unwrapped by xatlas alone (in parallel processes), bigger ones
-    cut into near-planar charts by normal (gi.atlas.charts), and all of them - a whole mesh's
-    atlas, or a planar chart - shelf-packed into one atlas at one texel density (the given
-    one, or the largest that fits the resolution; gi.atlas.pack)."""
+    """An atlas past xatlas's size for one chart search: every mesh charted piece by piece
+    (gi.atlas.charts), and all the charts of all the meshes packed together at one texel
+    density (gi.atlas.pack): the given one, on as many pages as it takes, or the largest at
+    which they fit one R x R page. Pages are stacked in one atlas, page k in rows k*R..."""
     meshes = [m for _, m in group]
-    small = [k for k, m in enumerate(meshes) if m.triangle_count <= XATLAS_MESH_MAX_TRIANGLES]
+    charts = scene_charts(meshes, progress)
     if settings.texel_density is not None:
-        side_from_density(meshes, settings.texel_density)  # refuses absurd densities
-        d0 = settings.texel_density
+        side = settings.max_page
+        packed = pack_at(charts, settings.padding, settings.texel_density, side)
+        w, h = packed.width, packed.height
     else:
-        d0 = 0.9 * settings.resolution / np.sqrt(max(sum(_surface_area(m) for m in meshes),
-                                                     1e-30))
-    for _ in range(3):  # a density that packs below half of d0: unwrap again at it
-        pieces, sizes = _large_pieces(meshes, small, settings, d0, progress)
-        offsets, density, w, h = pack_square(
-            sizes, settings.padding, None if settings.texel_density else settings.resolution,
-            settings.texel_density)
-        if offsets is None or not small or density >= 0.5 * d0:
-            break
-        d0 = density
-    if offsets is None or max(w, h) > MAX_ATLAS_SIDE or (small and density < 0.5 * d0):
-        raise GiError(f"{len(sizes)} charts do not fit one atlas: raise UVSettings.resolution "
-                      "or lower UVSettings.texel_density")
-    mesh_ids, face_ids, uvs, charts = [], [], [], []
-    base_rect, base_chart = 0, 0
-    for k, rect, corners, indices, chart in pieces:
-        # a piece's corners from its rectangle's offset; a planar chart's half a texel in, so
-        # its texels' centres cover it (a mesh's atlas has its own padding inside)
-        inset = 0.5 if indices is None else -settings.padding
-        uvs.append(corners * density + offsets[base_rect + rect][:, None, :] + inset)
-        mesh_ids.append(np.full(len(corners), group[k][0]))
-        face_ids.append(np.arange(len(corners)))
-        charts.append(chart + base_chart)
-        base_rect += int(rect.max()) + 1
-        base_chart += int(chart.max()) + 1
-    method = ("xatlas+planar" if 0 < len(small) < len(meshes) else
-              "xatlas-per-mesh" if small else "planar-charts")
-    return AtlasLayout(int(w), int(h), np.concatenate(mesh_ids), np.concatenate(face_ids),
-                       np.concatenate(uvs), np.concatenate(charts), method)
-
-
+        side = w = h = settings.resolution
+        packed = pack_to_fit(charts, settings.padding, side)
+    border = 0
+    if packed.pages > 1:  # pages, each packed a border in from its edges (the module's docstring)
+        border = settings.padding
+        packed = pack_at(charts, settings.padding, packed.density, side - 2 * border)
+        w = h = side
+    uv = packed.uv + border + (packed.page * h)[:, None, None] * [0.0, 1.0]
+    mesh_ids = np.concatenate([np.full(m.triangle_count, i) for i, m in group])
+    face_ids = np.concatenate([np.arange(m.triangle_count) for _, m in group])
+    return AtlasLayout(int(w), int(h * packed.pages), mesh_ids, face_ids, uv, charts.chart,
+                       "xatlas-charts", pages=packed.pages)

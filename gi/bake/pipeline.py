@@ -83,7 +83,8 @@ def atlas_stage(rt: Runtime, scene: Scene, settings: BakeSettings,
     hit = cache.get("atlas", key) if cache else None
     if hit is not None:
         layout = AtlasLayout(int(hit["width"]), int(hit["height"]), hit["mesh_ids"],
-                             hit["face_ids"], hit["uv"], hit["chart"], str(hit["method"]))
+                             hit["face_ids"], hit["uv"], hit["chart"], str(hit["method"]),
+                             pages=int(hit["pages"]) if "pages" in hit else 1)
         atlas = Atlas(layout, hit["triangle"], hit["bary"], hit["position"], hit["normal"],
                       np.zeros_like(hit["position"]), np.zeros_like(hit["position"]),
                       hit["coverage"])
@@ -94,7 +95,8 @@ def atlas_stage(rt: Runtime, scene: Scene, settings: BakeSettings,
         lay = atlas.layout
         cache.put("atlas", key, dict(
             width=lay.width, height=lay.height, mesh_ids=lay.mesh_ids, face_ids=lay.face_ids,
-            uv=lay.uv, chart=lay.chart, method=lay.method, triangle=atlas.triangle,
+            uv=lay.uv, chart=lay.chart, method=lay.method, pages=lay.pages,
+            triangle=atlas.triangle,
             bary=atlas.bary, position=atlas.position, normal=atlas.normal,
             coverage=atlas.coverage))
     return atlas, key, False

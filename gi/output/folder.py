@@ -84,6 +84,7 @@ class Texels:
     tri_uv: np.ndarray  # (F, 3, 2) lightmap UVs in texels
     tri_pos: np.ndarray  # (F, 3, 3) layout triangles
     rejected: np.ndarray  # (T,) bool: texels the leak guard rejected
+    pages: int = 1  # atlas pages, stacked: page k is rows k*height/pages.. (gi.atlas.uv)
 
 
 @dataclass
@@ -142,13 +143,15 @@ class BakeFolder:
                 t = Texels(texel, z["position"], int(z["width"]), int(z["height"]),
                            z["triangle"], z["tri_uv"], z["tri_pos"],
                            z["rejected"] if "rejected" in z.files
-                           else np.zeros(len(texel), bool))
+                           else np.zeros(len(texel), bool),
+                           int(z["pages"]) if "pages" in z.files else 1)
             n, f = len(t.texel), len(t.tri_pos)
             if not (t.position.shape == (n, 3) and t.triangle.shape == (n,)
                     and t.rejected.shape == (n,) and t.tri_uv.shape == (f, 3, 2)
                     and t.tri_pos.shape == (f, 3, 3) and n > 0
                     and 0 <= t.texel.min() and t.texel.max() < t.width * t.height
                     and 0 <= t.triangle.min() and t.triangle.max() < f
+                    and 1 <= t.pages and t.height % t.pages == 0
                     and np.isfinite(t.position).all() and np.isfinite(t.tri_pos).all()):
                 raise ValueError("texels.npz does not hold a consistent bake")
             return t
@@ -260,9 +263,10 @@ class BakeFolder:
 
     def write_texels(self, t: Texels) -> Path:
         buf = io.BytesIO()
+        pages = {"pages": t.pages} if t.pages > 1 else {}  # a one-page folder as before pages
         np.savez_compressed(buf, texel=t.texel, position=t.position, width=t.width,
                             height=t.height, triangle=t.triangle, tri_uv=t.tri_uv,
-                            tri_pos=t.tri_pos, rejected=t.rejected)
+                            tri_pos=t.tri_pos, rejected=t.rejected, **pages)
         write_bytes_atomic(self.file(TEXELS), buf.getvalue())
         return self.file(TEXELS)
 

@@ -3,9 +3,10 @@
 SITE holds everything the page loads, nothing from a CDN:
 
     index.html, gi-web.js     the page (gi/output/site/)
-    gi-site.json              the camera, exposure and direct-light texture gi-view uses
+    gi-site.json              the camera, exposure and direct-light textures gi-view uses
     baked.glb, probes.json    the bake's own files, as gi-bake bake wrote them
-    direct.png                the direct-only lightmap, RGBM like baked.glb's (the "direct" mode)
+    direct.png                the direct-only lightmap, RGBM like baked.glb's (the "direct" mode);
+                              direct_1.png, ... for an atlas of several pages
     three/                    the three.js modules the page imports, from web/node_modules/three
                               (npm, pinned in web/package.json; scripts/setup.sh installs it)
 
@@ -23,6 +24,8 @@ import shutil
 import socketserver
 from pathlib import Path
 
+import numpy as np
+
 from gi.core.errors import GiError
 from gi.core.fileio import write_bytes_atomic, write_json_atomic
 from gi.output.folder import BAKED_GLB, PROBES, BakeFolder, writing_folder
@@ -30,7 +33,11 @@ from gi.scene.gltf_export import YFOV_DEG, lightmap_texture
 
 PAGE = Path(__file__).with_name("site")
 PAGE_FILES = ("index.html", "gi-web.js")
-SITE_FILES = {*PAGE_FILES, "gi-site.json", BAKED_GLB, PROBES, "direct.png", "three"}
+SITE_FILES = {*PAGE_FILES, "gi-site.json", BAKED_GLB, PROBES, "three"}
+
+
+def direct_png(page: int) -> str:
+    return "direct.png" if page == 0 else f"direct_{page}.png"
 # the modules gi-web.js imports; what they import in turn is followed from their source
 THREE_ENTRY = ("build/three.module.js", "examples/jsm/loaders/GLTFLoader.js",
                "examples/jsm/controls/OrbitControls.js")
@@ -70,8 +77,11 @@ def export_site(bake: str | Path, site: str | Path) -> Path:
     three = three_dir()
     eye, target, exposure = folder.camera()
     report = folder.report()
-    direct = lightmap_texture(folder.image("direct"), exposure)
-    with writing_folder(site, {"gi-site.json"}, SITE_FILES, "site") as out:
+    direct = [lightmap_texture(p, exposure)
+              for p in np.split(folder.image("direct"), folder.texels().pages)]
+    pages = {direct_png(k) for k in range(len(direct))}  # and an older site's, if more
+    pages |= {p.name for p in Path(site).glob("direct_*.png")}
+    with writing_folder(site, {"gi-site.json"}, SITE_FILES | pages, "site") as out:
         for name in PAGE_FILES:
             shutil.copyfile(PAGE / name, out / name)
         for rel in three_files(three):
@@ -80,11 +90,13 @@ def export_site(bake: str | Path, site: str | Path) -> Path:
         shutil.copyfile(glb, out / BAKED_GLB)  # the page reads the bake's files by their names
         if folder.has_probes():
             shutil.copyfile(folder.probes_file(), out / PROBES)
-        write_bytes_atomic(out / "direct.png", direct.png)
+        for k, page in enumerate(direct):
+            write_bytes_atomic(out / direct_png(k), page.png)
         write_json_atomic(out / "gi-site.json", {
             "scene": report.get("scene", folder.path.name), "glb": BAKED_GLB,
             "camera": {"eye": eye.tolist(), "target": target.tolist(), "fov": YFOV_DEG},
-            "exposure": exposure, "direct": {"png": "direct.png", "range": direct.range},
+            "exposure": exposure,
+            "direct": [{"png": direct_png(k), "range": p.range} for k, p in enumerate(direct)],
             "three": json.loads((three / "package.json").read_text())["version"]})
     return Path(site)
 

@@ -60,7 +60,8 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict) -> dict:
         "command": shlex.join([Path(sys.argv[0]).name, *sys.argv[1:]]),
         "seconds": round(float(sum(seconds)), 3),  # every pass below, and writing the outputs
         "device": rt.label,
-        "settings": {"resolution": [layout.width, layout.height],
+        "settings": {"resolution": [layout.width, layout.height // layout.pages],
+                     **({"pages": layout.pages} if layout.pages > 1 else {}),
                      "texel_density": s.texel_density, "directions": s.directions,
                      "bounces": s.bounces, "estimator": s.estimator,
                      "light_samples": result.job.light_samples, "seed": s.seed,
@@ -116,20 +117,23 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict) -> dict:
 
 
 def glb_primitives(result: BakeResult, pos: np.ndarray, nrm: np.ndarray) -> list[Primitive]:
-    """The static meshes as the atlas cut them, with their lightmap UVs (normalised), and the
-    dynamic meshes as they are; pos and nrm are the layout's triangle corners and normals
-    (gi.atlas.raster.triangle_arrays)."""
+    """The static meshes as the atlas cut them, a primitive for each page a mesh lies on, with
+    their lightmap UVs normalised to that page, and the dynamic meshes as they are; pos and
+    nrm are the layout's triangle corners and normals (gi.atlas.raster.triangle_arrays)."""
     scene, layout = result.scene, result.atlas.layout
-    uv = layout.uv / [layout.width, layout.height]
+    page = layout.face_pages()
+    uv = (layout.uv - (page * layout.page_height)[:, None, None] * [0.0, 1.0]) / [
+        layout.width, layout.page_height]
     out = []
     for mesh_id in np.unique(layout.mesh_ids):
-        sel = layout.mesh_ids == mesh_id
-        mesh = scene.meshes[mesh_id]
-        corners = mesh.faces[layout.face_ids[sel]].ravel()
-        out.append(Primitive(mesh.name, mesh.node, mesh.material, pos[sel].reshape(-1, 3),
-                             nrm[sel].reshape(-1, 3),
-                             None if mesh.uv0 is None else mesh.uv0[corners],
-                             uv[sel].reshape(-1, 2)))
+        for k in np.unique(page[layout.mesh_ids == mesh_id]):
+            sel = (layout.mesh_ids == mesh_id) & (page == k)
+            mesh = scene.meshes[mesh_id]
+            corners = mesh.faces[layout.face_ids[sel]].ravel()
+            out.append(Primitive(mesh.name, mesh.node, mesh.material, pos[sel].reshape(-1, 3),
+                                 nrm[sel].reshape(-1, 3),
+                                 None if mesh.uv0 is None else mesh.uv0[corners],
+                                 uv[sel].reshape(-1, 2), page=int(k)))
     for mesh in scene.dynamic_meshes:
         corners = mesh.faces.ravel()
         out.append(Primitive(mesh.name, mesh.node, mesh.material, mesh.positions[corners],
@@ -198,10 +202,12 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFo
     layout = result.atlas.layout
     pos, nrm = result.tri_pos, result.tri_normal
     prims = glb_primitives(result, pos, nrm)
-    glb, glb_warnings = baked_glb(result.scene, prims, lightmap_texture(lightmap, exposure),
+    glb, glb_warnings = baked_glb(result.scene, prims,
+                                  [lightmap_texture(p, exposure)
+                                   for p in np.split(lightmap, layout.pages)],
                                   PROBES if folder.has_probes() else None)
     written.append(folder.write_baked_glb(glb))
-    written.append(folder.write_unlit_glb(unlit_glb(prims, radiance8)))
+    written.append(folder.write_unlit_glb(unlit_glb(prims, np.split(radiance8, layout.pages))))
     for text in glb_warnings:
         result.scene.warnings.append(text)
         if warn:
@@ -211,7 +217,7 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFo
         samples.texel, samples.position, layout.width, layout.height,
         result.atlas.triangle.ravel()[samples.texel], layout.uv.astype(np.float32),
         pos.astype(np.float32), result.rejected if result.rejected is not None
-        else np.zeros(len(samples.texel), bool))))
+        else np.zeros(len(samples.texel), bool), layout.pages)))
     written.append(folder.write_dynamic_meshes(dynamic_meshes(result.scene)))
     t1 = time.perf_counter()
     extra = dict(timings or {})

@@ -47,8 +47,9 @@ class Primitive:
     positions: np.ndarray  # (3F, 3)
     normals: np.ndarray  # (3F, 3) unit
     uv0: np.ndarray | None  # (3F, 2) the material's texture coordinates, glTF convention
-    uv1: np.ndarray | None  # (3F, 2) lightmap UVs in [0, 1]; None for a dynamic mesh
+    uv1: np.ndarray | None  # (3F, 2) lightmap UVs in [0, 1] of its page; None: dynamic
     dynamic: bool = False
+    page: int = 0  # the lightmap page its UVs are on (gi.atlas.uv: atlas pages)
 
 
 @dataclass
@@ -84,9 +85,10 @@ def lightmap_texture(lightmap: np.ndarray, exposure: float) -> Lightmap:
 # --- baked.glb ----------------------------------------------------------------------------
 
 
-def baked_glb(scene: Scene, prims: list[Primitive], lightmap: Lightmap,
+def baked_glb(scene: Scene, prims: list[Primitive], lightmaps: list[Lightmap],
               probes: str | None = None) -> tuple[bytes, list[str]]:
-    """The lightmapped .glb and what it had to leave out of the source."""
+    """The lightmapped .glb and what it had to leave out of the source; `lightmaps` one a page
+    (a material on several pages is written once a page, each naming its page's texture)."""
     warnings: list[str] = []
     src = scene.source
     g = GlbWriter(_base_tree(src, warnings) if src is not None else _new_tree())
@@ -96,13 +98,19 @@ def baked_glb(scene: Scene, prims: list[Primitive], lightmap: Lightmap,
     else:
         _materials(g, scene.materials)
     lm_sampler = g.linear_clamp_sampler()
-    lm_image = g.image(lightmap.png, "image/png", "gi lightmap (RGBM)")
-    lm_texture = g.texture(lm_image, lm_sampler, "gi lightmap")
-    lit = _MaterialMap(g, scene.materials, {
-        "lightmapTexture": {"index": lm_texture, "texCoord": 1},
-        "extras": {"encoding": "RGBM", "range": lightmap.range, "decode": "rgb * a * range",
-                   "quantity": "irradiance E, linear RGB", "units": "W/m^2",
-                   "exposure": lightmap.exposure}}, {p.material for p in prims if not p.dynamic})
+    extensions = []
+    for page, lightmap in enumerate(lightmaps):
+        suffix = f" page {page}" if len(lightmaps) > 1 else ""
+        lm_image = g.image(lightmap.png, "image/png", f"gi lightmap{suffix} (RGBM)")
+        lm_texture = g.texture(lm_image, lm_sampler, f"gi lightmap{suffix}")
+        extensions.append({
+            "lightmapTexture": {"index": lm_texture, "texCoord": 1},
+            "extras": {"encoding": "RGBM", "range": lightmap.range, "decode": "rgb * a * range",
+                       "quantity": "irradiance E, linear RGB", "units": "W/m^2",
+                       "exposure": lightmap.exposure,
+                       **({"page": page} if len(lightmaps) > 1 else {})}})
+    lit = _MaterialMap(g, scene.materials, extensions,
+                       {p.material for p in prims if not p.dynamic})
     by_node: dict[int, list[dict]] = {}
     worlds = world_matrices(g.tree["nodes"])  # once: a node's chain walked per mesh was
     for prim in prims:                          # quadratic in a big scene's nodes
@@ -120,7 +128,7 @@ def baked_glb(scene: Scene, prims: list[Primitive], lightmap: Lightmap,
     if not g.tree.get("cameras") and scene.camera is not None:
         _camera(g, *scene.camera)
     _extensions_used(g, ["MSFT_lightmap"])
-    _gi_extras(g.tree)["exposure"] = lightmap.exposure
+    _gi_extras(g.tree)["exposure"] = lightmaps[0].exposure
     if probes:
         _gi_extras(g.tree)["probes"] = probes
     return g.bytes(), warnings
@@ -223,24 +231,31 @@ def _materials(g: GlbWriter, materials: list[Material]) -> None:
 
 
 class _MaterialMap:
-    """Output material indices: a static primitive's material with the lightmap extension; a
-    dynamic one's without (a copy where a static primitive shares it); gi's stand-in for the
-    glTF default material made real where a primitive used it."""
+    """Output material indices: a static primitive's material with its page's lightmap
+    extension (a copy for each further page it is used on); a dynamic one's without (a copy
+    where a static primitive shares it); gi's stand-in for the glTF default material made real
+    where a primitive used it."""
 
-    def __init__(self, g: GlbWriter, materials: list[Material], lightmap: dict,
+    def __init__(self, g: GlbWriter, materials: list[Material], lightmaps: list[dict],
                  static_materials: set[int]):
-        self.g, self.materials, self.lightmap = g, materials, lightmap
+        self.g, self.materials, self.lightmaps = g, materials, lightmaps
         self.static_materials = static_materials
-        self.made: dict[tuple[int, bool], int] = {}
+        self.made: dict[tuple[int, bool, int], int] = {}
+        self.lit: dict[int, int] = {}  # the page each source material's lightmap names
 
-    def index(self, material: int, dynamic: bool) -> int:
-        key = (material, dynamic)
+    def index(self, material: int, dynamic: bool, page: int = 0) -> int:
+        key = (material, dynamic, page)
         if key not in self.made:
             out = self.g.tree.setdefault("materials", [])
             if material >= len(out):  # the glTF default material gi baked as white diffuse
                 out.append({"name": self.materials[material].name, "pbrMetallicRoughness": {
                     "metallicFactor": 0.0, "roughnessFactor": 1.0}})
                 material = len(out) - 1
+            if not dynamic and self.lit.setdefault(material, page) != page:
+                out.append(copy.deepcopy(out[material]))  # the same material on another page
+                out[-1]["name"] = f"{out[material].get('name', 'material')} (page {page})"
+                material = len(out) - 1
+                self.lit[material] = page
             if dynamic and material in self.static_materials:
                 out.append(copy.deepcopy(out[material]))
                 out[-1]["name"] = f"{out[material].get('name', 'material')} (dynamic)"
@@ -249,7 +264,8 @@ class _MaterialMap:
                     del out[-1]["extensions"]
                 material = len(out) - 1
             elif not dynamic:
-                out[material].setdefault("extensions", {})["MSFT_lightmap"] = self.lightmap
+                out[material].setdefault("extensions", {})["MSFT_lightmap"] = \
+                    self.lightmaps[page]
             self.made[key] = material
         return self.made[key]
 
@@ -280,7 +296,7 @@ def _primitive(g: GlbWriter, prim: Primitive, world: np.ndarray, materials: _Mat
     if prim.uv1 is not None:
         attrs["TEXCOORD_1"] = g.accessor(unique[:, 8:10], "VEC2")
     return {"attributes": attrs, "indices": g.indices(index.ravel(), len(unique)),
-            "material": materials.index(prim.material, prim.dynamic)}
+            "material": materials.index(prim.material, prim.dynamic, prim.page)}
 
 
 def _new_node(g: GlbWriter, name: str, **fields) -> int:
@@ -349,16 +365,22 @@ def _extensions_used(g: GlbWriter, names: list[str]) -> None:
 # --- baked_unlit.glb ----------------------------------------------------------------------
 
 
-def unlit_glb(prims: list[Primitive], radiance_srgb8: np.ndarray) -> bytes:
-    """The static primitives with the tone-mapped radiance as an unlit base colour."""
+def unlit_glb(prims: list[Primitive], radiance_srgb8: list[np.ndarray]) -> bytes:
+    """The static primitives with the tone-mapped radiance (one image a page) as an unlit
+    base colour, a material a page."""
     g = GlbWriter(_new_tree())
     g.tree["asset"]["generator"] = GENERATOR
-    rgba = np.concatenate([radiance_srgb8, np.full(radiance_srgb8.shape[:2] + (1,), 255,
-                                                   np.uint8)], axis=-1)
-    tex = g.texture(g.image(png_bytes(rgba), "image/png"), g.linear_clamp_sampler())
-    g.tree["materials"] = [{"name": "baked", "extensions": {"KHR_materials_unlit": {}},
-                            "pbrMetallicRoughness": {"baseColorTexture": {"index": tex},
-                                                     "metallicFactor": 0.0}}]
+    materials, sampler = [], None
+    for page, image in enumerate(radiance_srgb8):
+        rgba = np.concatenate([image, np.full(image.shape[:2] + (1,), 255, np.uint8)], axis=-1)
+        img = g.image(png_bytes(rgba), "image/png")
+        sampler = g.linear_clamp_sampler() if sampler is None else sampler
+        materials.append({
+            "name": "baked" if page == 0 else f"baked page {page}",
+            "extensions": {"KHR_materials_unlit": {}},
+            "pbrMetallicRoughness": {"baseColorTexture": {"index": g.texture(img, sampler)},
+                                     "metallicFactor": 0.0}})
+    g.tree["materials"] = materials
     _extensions_used(g, ["KHR_materials_unlit"])
     for prim in prims:
         if prim.dynamic:
@@ -367,6 +389,6 @@ def unlit_glb(prims: list[Primitive], radiance_srgb8: np.ndarray) -> bytes:
                  "NORMAL": g.accessor(prim.normals, "VEC3"),
                  "TEXCOORD_0": g.accessor(prim.uv1, "VEC2")}
         g.tree.setdefault("meshes", []).append(
-            {"name": prim.name, "primitives": [{"attributes": attrs, "material": 0}]})
+            {"name": prim.name, "primitives": [{"attributes": attrs, "material": prim.page}]})
         _new_node(g, prim.name, mesh=len(g.tree["meshes"]) - 1)
     return g.bytes()

@@ -1,12 +1,10 @@
 """The atlas: lightmap UVs, the rasteriser kernel, gutters and seams."""
 
-import dataclasses
-
 import numpy as np
 import pytest
 
 from gi.atlas.dilate import dilate
-from gi.atlas.raster import build_atlases, overlapping_texels, rasterize, triangle_arrays
+from gi.atlas.raster import build_atlases, overlapping_texels, rasterize
 from gi.atlas.seams import find_seams
 from gi.atlas.uv import AtlasLayout, UVSettings, lightmap_layouts
 from gi.core.errors import GiError
@@ -137,78 +135,6 @@ def test_texcoord1_from_gltf_is_used(rt, tmp_path):
     atlas = build_atlases(rt, scene, UVSettings(resolution=32))[0]
     assert atlas.layout.method == "texcoord1"
     assert atlas.mask[:16, :16].all() and not atlas.mask[16:, :].any()
-
-
-def test_planar_chart_fallback_keeps_flat_faces_whole(rt, monkeypatch):
-    import gi.atlas.uv as atlas_uv
-
-    monkeypatch.setattr(atlas_uv, "XATLAS_MAX_TRIANGLES", 10)
-    monkeypatch.setattr(atlas_uv, "XATLAS_MESH_MAX_TRIANGLES", 0)  # every mesh "too big"
-    scene = load_builtin("builtin:cornell")
-    atlas = build_atlases(rt, scene, UVSettings(resolution=512))[0]
-    lay = atlas.layout
-    assert lay.method == "planar-charts"
-    owned = np.zeros(len(lay.uv), bool)
-    owned[atlas.triangle[atlas.mask]] = True
-    assert owned.all() and overlapping_texels(atlas) == 0
-    # a chart's normals share one cube-map cell, so no two are further apart than the centre
-    # cell's diagonal, 2 atan(sqrt(2) / 3) (NORMAL_CELLS = 3); a box's face is one chart: the
-    # Cornell box's 5 walls, the light and 5 faces of each block (16 quads in all)
-    pos, _, _ = triangle_arrays(scene, lay)
-    n = np.cross(pos[:, 1] - pos[:, 0], pos[:, 2] - pos[:, 0])
-    n /= np.linalg.norm(n, axis=1, keepdims=True)
-    for c in np.unique(lay.chart):
-        assert np.all(n[lay.chart == c] @ n[lay.chart == c].T >= np.cos(2 * np.arctan(
-            np.sqrt(2) / 3)) - 1e-9)
-    assert lay.chart_count == 16
-    # projected on its plane: a triangle's UV area is its world area x density^2 x the cosine
-    # between its normal and its chart's mean normal (1 for flat charts)
-    uv = lay.uv
-    uv_area = 0.5 * np.abs(np.cross(uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]))
-    ratio = uv_area / (0.5 * np.linalg.norm(np.cross(pos[:, 1] - pos[:, 0],
-                                                     pos[:, 2] - pos[:, 0]), axis=1))
-    assert np.allclose(ratio, np.median(ratio), rtol=1e-3)
-    assert lay.utilization() > 0.5
-
-
-def test_a_large_atlas_unwraps_each_mesh_once_and_packs_them(rt, monkeypatch):
-    import gi.atlas.uv as atlas_uv
-
-    # past the one-search limit: each mesh by xatlas on its own, copies sharing one unwrap
-    monkeypatch.setattr(atlas_uv, "XATLAS_MAX_TRIANGLES", 10)
-    unwrapped = []  # the meshes handed to xatlas
-    isolated = atlas_uv.run_isolated
-
-    def counting(fn, meshes, *args, **kw):
-        unwrapped.extend(meshes)
-        return isolated(fn, meshes, *args, **kw)
-
-    monkeypatch.setattr(atlas_uv, "run_isolated", counting)
-    base = load_builtin("builtin:cornell")
-    moved = [dataclasses.replace(m, name=m.name + "-copy", positions=m.positions + [3, 0, 0])
-             for m in base.meshes]
-    scene = dataclasses.replace(base, meshes=base.meshes + moved)
-    atlas = build_atlases(rt, scene, UVSettings(resolution=512))[0]
-    lay = atlas.layout
-    assert lay.method == "xatlas-per-mesh"
-    assert len(unwrapped) == len(base.meshes)  # a moved copy is the same unwrap
-    owned = np.zeros(len(lay.uv), bool)
-    owned[atlas.triangle[atlas.mask]] = True
-    assert owned.all() and overlapping_texels(atlas) == 0
-    # a copy's charts are its original's, moved: the same UV shapes at the same density
-    n = sum(m.triangle_count for m in base.meshes)
-    first, second = lay.uv[:n], lay.uv[n:]
-    assert np.allclose(first - first.min(axis=1, keepdims=True),
-                       second - second.min(axis=1, keepdims=True), atol=1e-6)
-    # charts of different meshes lie at least 2 x padding texels apart (bilinear taps and
-    # dilation stay in a chart): no texel within `padding` of two meshes' texels
-    from scipy.ndimage import binary_dilation
-
-    mesh_of = np.where(atlas.mask, lay.mesh_ids[np.maximum(atlas.triangle, 0)], -1)
-    padding = UVSettings().padding  # the test's atlas's
-    grown = [binary_dilation(mesh_of == k, np.ones((3, 3)), iterations=padding)
-             for k in range(len(scene.meshes))]
-    assert np.max(np.sum(grown, axis=0)) <= 1
 
 
 def test_dilation_fills_the_gutter_and_keeps_texels(rt, atlases):

@@ -60,6 +60,7 @@ class MSFTLightmap {
     const ext = def.extensions && def.extensions[this.name];
     if (!ext) return Promise.resolve();
     params.lightMapIntensity = ext.extras.range;
+    params.userData = { ...params.userData, giPage: ext.extras.page ?? 0 }; // the atlas page
     return this.parser.assignTexture(params, "lightMap", ext.lightmapTexture);
   }
 }
@@ -118,7 +119,8 @@ function giMaterial(source) {
   m.userData.giSH = { value: Array.from({ length: 9 }, () => new THREE.Vector3()) };
   m.userData.giSHWeight = { value: 0 };
   m.userData.given = { color: m.color.clone(), map: m.map, emissive: m.emissive.clone(),
-                       lightMap: m.lightMap, lightMapIntensity: m.lightMapIntensity };
+                       lightMap: m.lightMap, lightMapIntensity: m.lightMapIntensity,
+                       page: source.userData?.giPage ?? 0 };
   m.onBeforeCompile = (shader) => {
     shader.uniforms.giSH = m.userData.giSH;
     shader.uniforms.giSHWeight = m.userData.giSHWeight;
@@ -163,7 +165,7 @@ async function main() {
   const gltf = await loader.loadAsync(`./${site.glb}`);
   const probesUrl = gltf.parser.json.extras?.gi?.probes;
   const probes = probesUrl ? await (await fetch(`./${probesUrl}`)).json() : null;
-  const direct = await loadTexture(`./${site.direct.png}`, site.direct.range);
+  const direct = await Promise.all(site.direct.map((p) => loadTexture(`./${p.png}`, p.range)));
 
   const scene = gltf.scene;
   const lights = [];
@@ -212,8 +214,10 @@ async function main() {
       const mat = mesh.material, given = mat.userData.given;
       const useSH = dynamic || mode === "sh";
       const white = !dynamic && mode === "lightmap";
-      mat.lightMap = useSH ? null : mode === "direct" ? direct : given.lightMap;
-      mat.lightMapIntensity = mode === "direct" ? direct.userData.range : given.lightMapIntensity;
+      const directPage = direct[given.page];
+      mat.lightMap = useSH ? null : mode === "direct" ? directPage : given.lightMap;
+      mat.lightMapIntensity = mode === "direct" ? directPage.userData.range
+        : given.lightMapIntensity;
       mat.color.copy(white ? new THREE.Color(1, 1, 1) : given.color);
       mat.map = white ? null : given.map;
       mat.emissive.copy(white ? new THREE.Color(0, 0, 0) : given.emissive);
