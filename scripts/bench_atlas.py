@@ -168,6 +168,43 @@ def temple() -> Scene:
     return load_scene(write(folder))
 
 
+def temple_bake(directions: int) -> dict:
+    """The whole command on the temple compound (scripts/temple_scene.py: 107k triangles, 58
+    materials, cut-outs), a sun and a sky, at 2048²: from process start to exit, beside its
+    passes (report.json), and the atlas's texels used."""
+    import subprocess
+    import tempfile
+
+    from temple_scene import write
+
+    from gi.output.folder import BakeFolder
+
+    folder = Path(tempfile.mkdtemp(prefix="gi-temple-"))
+    scene = write(folder / "scene")
+    out = folder / "bake"
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "gi", "bake", str(scene), "-o", str(out),
+                    "--resolution", "2048", "--directions", str(directions)], check=True,
+                   capture_output=True)
+    seconds = time.perf_counter() - t
+    rep = BakeFolder(out).report()
+    texels = rep["passes"]["atlas"]["texels"]
+    return dict(seconds=seconds, passes={k: v["seconds"] for k, v in rep["passes"].items()
+                                         if v.get("ran")},
+                texels=texels, used=texels / 2048 ** 2, charts=rep["passes"]["atlas"]["charts"],
+                directions=directions)
+
+
+def temple_line(t: dict) -> str:
+    return (f"The temple compound (`scripts/temple_scene.py`: 106,648 triangles in 292 meshes, "
+            f"58 materials, cut-out leaves and grilles; a sun and a sky) at 2048², "
+            f"{t['directions']} directions: the whole `gi-bake bake` command from start to exit "
+            f"**{t['seconds']:.1f} s**; its atlas {t['charts']:,} charts, {t['texels']:,} "
+            f"texels used ({100 * t['used']:.0f}%). The passes: "
+            + ", ".join(f"{k.replace('_', ' ')} {v:.1f} s" for k, v in t["passes"].items())
+            + ".")
+
+
 def city_bake(rt, scene: Scene, directions: int) -> str:
     """The whole bake of the many-object scene at 1024^2: its time by pass."""
     from gi.bake import BakeSettings, bake
@@ -193,6 +230,8 @@ def main() -> None:
     p.add_argument("--bake-directions", type=int, default=256,
                    help="bake the million-triangle scene at 1024^2 with this many directions "
                    "(0: no bake)")
+    p.add_argument("--temple-directions", type=int, default=128,
+                   help="the whole bake of scripts/temple_scene.py at 2048² (0: none)")
     p.add_argument("--write")
     args = p.parse_args()
     city = city_scene()
@@ -204,6 +243,8 @@ def main() -> None:
     text = report(rt, rows, command)
     if args.bake_directions:
         text += city_bake(rt, city, args.bake_directions)
+    if args.temple_directions:
+        text += "\n" + temple_line(temple_bake(args.temple_directions)) + "\n"
     publish(text, args.write)
 
 

@@ -24,6 +24,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchlib import command_line, publish  # noqa: E402
 
+from bench_atlas import temple_bake, temple_line  # noqa: E402
+
 from gi.bake import BakeResult, BakeSettings, bake  # noqa: E402
 from gi.bake.samples import ray_offset
 from gi.core.runtime import device_buffer, get_program, get_runtime, spread  # noqa: E402
@@ -169,32 +171,6 @@ def big_scene(rt, sample_rays: int, directions: int) -> dict:
     gi_mr, em_mr, em_all = ratio_to_embree(rt, result, sample_rays, directions)
     return dict(triangles=sum(len(m.faces) for m in scene.meshes), gi_mr=gi_mr, em_mr=em_mr,
                 em_all=em_all)
-
-
-def temple_bake(directions: int) -> dict:
-    """The whole command on the temple compound (scripts/temple_scene.py: 107k triangles, 58
-    materials, cut-outs), a sun and a sky, at 2048²: from process start to exit, beside its
-    passes (report.json), and the atlas's texels used."""
-    import json
-    import subprocess
-    import tempfile
-
-    from temple_scene import write
-
-    folder = Path(tempfile.mkdtemp(prefix="gi-temple-"))
-    scene = write(folder / "scene")
-    out = folder / "bake"
-    t = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "gi", "bake", str(scene), "-o", str(out),
-                    "--resolution", "2048", "--directions", str(directions)], check=True,
-                   capture_output=True)
-    seconds = time.perf_counter() - t
-    rep = json.loads((out / "report.json").read_text())
-    texels = rep["passes"]["atlas"]["texels"]
-    return dict(seconds=seconds, passes={k: v["seconds"] for k, v in rep["passes"].items()
-                                         if v.get("ran")},
-                texels=texels, used=texels / 2048 ** 2, charts=rep["passes"]["atlas"]["charts"],
-                directions=directions)
 
 
 def target_bake(rt, reference_directions: int) -> dict:
@@ -359,13 +335,7 @@ def report(rt, rows, command: str, directions: int, bounces: int,
                   "nearest point, error ~ 1/sqrt(samples)): **gi / Cycles = "
                   f"{cycles['gi_seconds'] / cycles['cycles_at_gi_error']:.3f}** (target <= 0.1)."]
     if temple:
-        lines += ["", f"The temple compound (`scripts/temple_scene.py`: 106,648 triangles in 292 "
-                  f"meshes, 58 materials, cut-out leaves and grilles; a sun and a sky) at 2048², "
-                  f"{temple['directions']} directions: the whole `gi-bake bake` command from start "
-                  f"to exit **{temple['seconds']:.1f} s**; its atlas {temple['charts']:,} charts, "
-                  f"{temple['texels']:,} texels used ({100 * temple['used']:.0f}%). The passes: "
-                  + ", ".join(f"{k.replace('_', ' ')} {v:.1f} s"
-                              for k, v in temple["passes"].items()) + "."]
+        lines += ["", temple_line(temple)]
     lines += ["", f"BVH build of a {build[0]:,}-triangle icosphere: {build[1]:.2f} s (binned SAH "
               "on the device, a level of the tree a launch; 8-wide collapse on the host)."]
     return "\n".join(lines) + "\n"

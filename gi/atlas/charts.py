@@ -22,7 +22,7 @@ import numpy as np
 from gi.core.isolate import run_isolated
 from gi.scene.model import Mesh
 
-PIECE_TRIANGLES = 8_000  # one xatlas chart search at most this big (about 0.3 s here)
+PIECE_TRIANGLES = 20_000  # one xatlas chart search at most this big (a few seconds here)
 
 
 @dataclass

@@ -91,28 +91,94 @@ def _xatlas_pack_uv(vertices: np.ndarray, faces: np.ndarray, padding: int, densi
         int(atlas.height)
 
 
-def pack_at(charts: Charts, padding: int, density: float, side: int) -> Packing:
+PROXY_TRIANGLES = 32  # a chart of more triangles may be packed as its convex hull ...
+HULL_SLACK = 1.05  # ... when the hull adds at most 5% to its area
+
+
+def packing_proxy(charts: Charts) -> Charts:
+    """The charts as the packer needs to see them: a chart of many triangles whose convex
+    hull is nearly its shape (a terrain tile, a wall, a cylinder's side) as the hull's fan of
+    triangles, which covers it (so nothing packed beside it can overlap it) in a handful of
+    triangles instead of thousands; the other charts as they are. The packer's cost grows with
+    the triangles it rasterises (bench_atlas.py's city: 1.1 M triangles in 1,507 charts go to
+    it as 378k; the temple's 107k as 50k)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    count = charts.count
+    order = np.argsort(charts.chart, kind="stable")
+    bounds = np.searchsorted(charts.chart[order], np.arange(count + 1))
+    area = np.bincount(charts.chart, chart_area(charts), minlength=count)
+    corners, vertex, chart = [], [], []
+    base = 0
+    for c in range(count):
+        faces = order[bounds[c]:bounds[c + 1]]
+        tri, ids = charts.corners[faces], charts.vertex[faces]
+        if len(faces) > PROXY_TRIANGLES:
+            points = tri.reshape(-1, 2)
+            try:
+                hull = ConvexHull(points)
+            except QhullError:  # all on a line: packed as it is
+                hull = None
+            if hull is not None and hull.volume <= HULL_SLACK * area[c]:
+                ring = hull.vertices  # counter-clockwise
+                k = np.arange(1, len(ring) - 1)
+                fan = np.stack([np.zeros_like(k), k, k + 1], axis=1)
+                tri, ids = points[ring][fan], fan
+        _, local = np.unique(ids, return_inverse=True)
+        local = local.reshape(-1, 3)
+        corners.append(tri)
+        vertex.append(local + base)
+        chart.append(np.full(len(tri), c))
+        base += int(local.max()) + 1
+    return Charts(np.concatenate(corners), np.concatenate(vertex), np.concatenate(chart))
+
+
+def chart_transforms(src: np.ndarray, dst: np.ndarray, chart: np.ndarray,
+                     count: int) -> np.ndarray:
+    """(count, 3, 2) the affine map [x, y, 1] @ M of each chart that takes its corners `src`
+    (F, 3, 2) to `dst`: what the packer did to it (a turn, a stretch to whole texels, a move),
+    by least squares over its corners (exact up to float32's rounding of the packer's UVs)."""
+    x = np.concatenate([src.reshape(-1, 2), np.ones((src.size // 2, 1))], axis=1)
+    y = dst.reshape(-1, 2)
+    c = np.repeat(chart, 3)
+    xtx = np.zeros((count, 3, 3))
+    xty = np.zeros((count, 3, 2))
+    np.add.at(xtx, c, x[:, :, None] * x[:, None, :])
+    np.add.at(xty, c, x[:, :, None] * y[:, None, :])
+    return np.linalg.pinv(xtx) @ xty  # pinv: a sliver's corners in a line fix no unique map
+
+
+def pack_at(charts: Charts, padding: int, density: float, side: int,
+            proxy: Charts | None = None) -> Packing:
     """The charts packed at `density` texels per metre onto pages `side` texels square
-    (0: one page as big as it needs)."""
-    vertices, faces = uv_mesh(charts)
+    (0: one page as big as it needs), each chart as `proxy` (packing_proxy's, made here when
+    not given) shows it to the packer and then moved as its proxy was."""
+    proxy = packing_proxy(charts) if proxy is None else proxy
+    vertices, faces = uv_mesh(proxy)
     # xatlas's packer sees the charts in world units: density is its texels per unit
     corners, page, pages, w, h = run_isolated(_xatlas_pack_uv, vertices, faces, padding,
                                               density, side, what="xatlas (the UV packer)")
-    return Packing(corners, page, pages, w, h, density)
+    move = chart_transforms(proxy.corners, corners, proxy.chart, charts.count)
+    m = move[charts.chart]  # (F, 3, 2)
+    uv = np.einsum("fkj,fjd->fkd", charts.corners, m[:, :2]) + m[:, None, 2]
+    chart_page = np.zeros(charts.count, np.int64)
+    chart_page[proxy.chart] = page
+    return Packing(uv, chart_page[charts.chart], pages, w, h, density)
 
 
 def pack_to_fit(charts: Charts, padding: int, side: int, tries: int = 8) -> Packing:
     """The charts on one `side` x `side` page at nearly the largest density that fits: one
     packing unbounded at a first guess measures how big they come out, the density is scaled
     to that (packed size grows about linearly with density), then trimmed 4% a try until they
-    fit. Charts too many for one page even at a sixth of the first density take several."""
+    fit. Charts too many for one page even after `tries` trims take several pages."""
     area = float(chart_area(charts).sum())
     guess = 0.7 * side / np.sqrt(max(area, 1e-30))  # shapes and padding fill about 70%
-    free = pack_at(charts, padding, guess, 0)
+    proxy = packing_proxy(charts)
+    free = pack_at(charts, padding, guess, 0, proxy)
     density = guess * 0.99 * side / max(free.width, free.height)
     packed = None
     for _ in range(tries):
-        packed = pack_at(charts, padding, density, side)
+        packed = pack_at(charts, padding, density, side, proxy)
         if packed.pages == 1:
             return packed
         density *= 0.96 if packed.pages == 2 else 0.8

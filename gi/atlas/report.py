@@ -49,7 +49,8 @@ def scene_summary(scene: Scene, settings: UVSettings) -> list[str]:
 def atlas_record(atlas: Atlas, seams: Seams) -> dict:
     layout = atlas.layout
     return {
-        "width": layout.width, "height": layout.height, "method": layout.method,
+        "width": layout.width, "height": layout.height, "pages": layout.pages,
+        "page_height": layout.page_height, "method": layout.method,
         "charts": layout.chart_count, "triangles": int(len(layout.face_ids)),
         "uv_utilization": round(layout.utilization(), 4),
         "texels_filled": atlas.texel_count,

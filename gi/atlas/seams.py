@@ -121,6 +121,23 @@ def seam_jump(image: np.ndarray, seams: Seams) -> np.ndarray:
     return np.bincount(index, per_point, len(seams)) / np.bincount(index, None, len(seams))
 
 
+DIRECT_SOLVE_TEXELS = 50_000  # stitch's system solved directly up to here, by CG past it
+
+
+def conjugate_gradient(a, b: np.ndarray) -> np.ndarray:
+    """a^-1 b for stitch's a = I + w M^T M: symmetric positive definite, its eigenvalues in
+    [1, 1 + w |M|^2]; by Jacobi-preconditioned CG to 1e-10 of |b|, far below the float32 the
+    image is kept in."""
+    from scipy.sparse import diags
+    from scipy.sparse.linalg import cg
+
+    x, info = cg(a, b, x0=b, rtol=1e-10, atol=0.0, maxiter=10_000,
+                 M=diags(1.0 / a.diagonal()))
+    if info != 0:
+        raise RuntimeError(f"seam stitching did not converge ({info})")
+    return x
+
+
 def stitch(image: np.ndarray, seams: Seams, weight: float = STITCH_WEIGHT) -> np.ndarray:
     """`image` (H, W, C) with the smooth seams' two sides made to agree: the least-squares
     x minimising |x - x0|^2 + weight sum_points |bilinear_a(x) - bilinear_b(x)|^2 over the
@@ -144,7 +161,10 @@ def stitch(image: np.ndarray, seams: Seams, weight: float = STITCH_WEIGHT) -> np
     flat = image.reshape(h * w, -1).astype(np.float64)
     x0 = flat[touched]
     a = (identity(len(touched)) + weight * (m.T @ m)).tocsc()
-    x = spsolve(a, x0).reshape(x0.shape)
+    if len(touched) <= DIRECT_SOLVE_TEXELS:
+        x = spsolve(a, x0).reshape(x0.shape)
+    else:  # SuperLU's fill-in grows past this (128k texels of 86k seams: 320 s, CG 20 s)
+        x = np.stack([conjugate_gradient(a, b) for b in x0.T], axis=1)
     out = flat.copy()
     out[touched] = x
     return out.reshape(image.shape).astype(image.dtype)

@@ -148,6 +148,11 @@ def _layout_group(group: list[tuple[int, Mesh]], settings: UVSettings, progress)
         layout = large_layout(group, settings, progress)
     else:
         layout = xatlas_layout(group, settings)
+    if layout.pages > 1:
+        warnings.append(
+            f"the charts take {layout.pages} pages of {layout.width}x{layout.page_height}"
+            + (": raise the resolution for one" if settings.texel_density is None
+               else f" at {settings.texel_density:g} texels/m"))
     layout.warnings = warnings + layout.warnings
     layout.seconds = time.perf_counter() - t0
     return layout

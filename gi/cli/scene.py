@@ -42,7 +42,9 @@ def cmd_atlas(args: argparse.Namespace) -> int:
         suffix = f"_{i}" if len(atlases) > 1 else ""
         write_atlas_outputs(atlas, out, suffix)
         records.append(record)
-        info(f"atlas{suffix or ''}: {layout.width}x{layout.height}, {record['charts']} charts, "
+        pages = f" on {layout.pages} pages" if layout.pages > 1 else ""
+        info(f"atlas{suffix or ''}: {layout.width}x{layout.page_height}{pages}, "
+             f"{record['charts']} charts, "
              f"{100 * record['texel_utilization']:.0f}% of texels used, {len(seams)} seam "
              f"edges; unwrap {layout.seconds:.2f} s ({layout.method}), rasterise "
              f"{atlas.seconds:.2f} s")

@@ -35,7 +35,9 @@ def load_scene_file(path: str | Path, allow_outside: bool = False) -> Scene:
     except GiError as err:
         raise GiError(f"{path}: {err}") from None
     except Exception as err:  # noqa: BLE001 - trimesh's PLY reader raises many kinds
-        text = str(err).strip().splitlines()
+        # a KeyError's text is the bare key ('y'): say what it means, a property not there
+        text = [f"it has no {err.args[0]!r} property"] if isinstance(err, KeyError) and \
+            err.args else str(err).strip().splitlines()
         raise GiError(f"{path}: cannot read {suffix[1:]}: "
                       f"{text[0] if text else 'the file is malformed'}") from None
     if not scene.meshes:

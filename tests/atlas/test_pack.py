@@ -114,7 +114,7 @@ def test_a_big_smooth_mesh_gets_real_charts_not_confetti(rt, monkeypatch):
     import gi.atlas.uv as atlas_uv
 
     monkeypatch.setattr(atlas_uv, "XATLAS_MAX_TRIANGLES", 10)
-    scene = _height_field(72)  # 10,368 triangles: two pieces of PIECE_TRIANGLES
+    scene = _height_field(72)  # 10,368 triangles
     atlas = build_atlases(rt, scene, UVSettings(resolution=512))[0]
     lay = atlas.layout
     # planar charts by normal cut this into hundreds; a chart search keeps it in a few

@@ -82,3 +82,20 @@ def test_the_bake_outputs_are_stitched_and_report_it(rt):
     off = bake(rt, sunlit_sphere(), BakeSettings(resolution=64, directions=4, bounces=0,
                                                  stitch=False))
     assert "seams" not in off.lightmaps.info and np.array_equal(off.lightmaps.lightmap, raw)
+
+
+def test_a_large_seam_system_solved_by_cg_is_the_direct_solution(rt, monkeypatch):
+    # past DIRECT_SOLVE_TEXELS stitch solves its system by CG (SuperLU's fill-in took 320 s on
+    # bench_atlas.py's city); the same system both ways: CG stops at 1e-10 of |b| (relative
+    # residual), and a's eigenvalues are >= 1, so x is within 1e-10 |x0| of a^-1 x0 per channel
+    import gi.atlas.seams as seams_module
+
+    r, seams, raw, _, _ = jumps(rt, sunlit_sphere(),
+                                BakeSettings(resolution=64, directions=4, bounces=0))
+    direct = stitch(raw, seams).astype(np.float64)
+    monkeypatch.setattr(seams_module, "DIRECT_SOLVE_TEXELS", 0)
+    iterative = stitch(raw, seams).astype(np.float64)
+    # both end in float32: the two may round to neighbouring floats
+    scale = np.abs(raw).max()
+    assert np.max(np.abs(iterative - direct)) <= 1e-10 * scale * np.sqrt(raw.size) + \
+        np.finfo(np.float32).eps * scale

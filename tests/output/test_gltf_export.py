@@ -4,9 +4,6 @@ places, and the RGBM lightmap decoding to lightmap.exr within its quantisation b
 
 import base64
 import io
-import json
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -18,20 +15,9 @@ from gi.scene.glb import split_glb
 
 from gi_cli import run_gi
 from gltf_builder import GltfBuilder
+from validator import validate
 
 ROOT = Path(__file__).resolve().parents[2]
-VALIDATOR = ROOT / "web" / "validate.mjs"
-
-
-def validate(path: Path) -> dict:
-    """The Khronos glTF Validator's issues for a file (web/node_modules, from scripts/setup.sh)."""
-    node = shutil.which("node")
-    if node is None or not (ROOT / "web" / "node_modules" / "gltf-validator").is_dir():
-        pytest.fail("the glTF validator is not installed: run scripts/setup.sh (needs node, npm)")
-    r = subprocess.run([node, str(VALIDATOR), str(path)], capture_output=True, text=True,
-                       timeout=120)
-    assert r.returncode == 0, r.stderr
-    return json.loads(r.stdout)["issues"]
 
 
 def _png(rgb8) -> bytes:

@@ -14,7 +14,7 @@ from gi.output.folder import BakeFolder
 from gi.scene.glb import split_glb
 
 from gi_cli import run_gi
-from test_gltf_export import validate
+from validator import validate
 
 
 def _accessor(tree, blob, index):

@@ -1,0 +1,88 @@
+"""The real-file corpus of tests/data/corpus (tests/data/corpus/make_corpus.py; CC0): each
+file bakes, its geometry held to assimp's reading of the same file where assimp reads it, and
+its baked.glb valid; or it is refused in one line that names the fault."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gi.core.errors import GiError
+from gi.core.fileio import read_image
+from gi.scene.file import load_scene
+
+from gi_cli import run_gi_all
+from validator import validate_all
+
+CORPUS = Path(__file__).resolve().parents[1] / "data" / "corpus"
+MANIFEST = json.loads((CORPUS / "manifest.json").read_text())
+BAKES = sorted(n for n, e in MANIFEST.items() if e.get("bakes"))
+REFUSED = sorted(n for n, e in MANIFEST.items() if "refused" in e)
+
+
+@pytest.fixture(scope="module")
+def baked(tmp_path_factory):
+    """Every bakeable file baked at once (the children mostly wait on start-up)."""
+    root = tmp_path_factory.mktemp("corpus")
+    runs = run_gi_all([["bake", CORPUS / n, "-o", root / n, "--resolution", "32",
+                        "--directions", "8", "--bounces", "1"] for n in BAKES], timeout=600)
+    return root, dict(zip(BAKES, runs))
+
+
+@pytest.fixture(scope="module")
+def validated(baked):
+    """The Khronos validator's report of every baked.glb."""
+    root, _ = baked
+    return {Path(path).parent.name: issues for path, issues in
+            validate_all([root / n / "baked.glb" for n in BAKES]).items()}
+
+
+@pytest.mark.parametrize("name", REFUSED)
+def test_a_broken_file_is_refused_in_one_line(name):
+    # the reader's one-line GiError is what the CLI prints after "gi-bake: error: " (exit 1;
+    # tests/cli holds the CLI to that for every GiError)
+    with pytest.raises(GiError) as err:
+        load_scene(CORPUS / name)
+    text = str(err.value)
+    assert "\n" not in text and name in text and MANIFEST[name]["refused"] in text, text
+    assert "Error" not in text  # no Python exception's name in the message
+
+
+@pytest.mark.parametrize("name", BAKES)
+def test_a_real_file_bakes_into_a_valid_glb(baked, validated, name):
+    root, runs = baked
+    assert runs[name].returncode == 0, runs[name].stderr
+    lightmap = read_image(root / name / "lightmap.exr")
+    assert np.isfinite(lightmap).all() and lightmap.max() > 0  # each file has its sun
+    issues = validated[name]
+    assert issues["numErrors"] == 0, issues["messages"][:5]
+
+
+def _triangles(scene) -> np.ndarray:
+    return np.concatenate([m.positions[m.faces] for m in scene.meshes])
+
+
+@pytest.mark.parametrize("name", BAKES)
+def test_the_geometry_is_what_the_file_holds(name):
+    scene = load_scene(CORPUS / name)
+    expect = MANIFEST[name]
+    assert scene.triangle_count == expect["triangles"]
+    if "reference" not in expect:
+        return  # assimp reads no Draco, no quantized positions (NaN), no mixed primitive modes
+    assimp = pytest.importorskip("assimp_py")
+    ref = assimp.import_file(str(CORPUS / expect["reference"]), assimp.Process_Triangulate
+                             | assimp.Process_PreTransformVertices)
+    tris = np.concatenate([np.asarray(m.vertices, float).reshape(-1, 3)[
+        np.asarray(m.indices).reshape(-1, 3)] for m in ref.meshes])
+    ours = _triangles(scene)
+    assert len(tris) == len(ours)
+
+    def area(t):
+        return 0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1)
+
+    # the same surface in the same place: total area, and the sorted corner points (float32
+    # files: 1e-6 relative)
+    assert area(ours).sum() == pytest.approx(area(tris).sum(), rel=1e-6)
+    np.testing.assert_allclose(np.sort(ours.reshape(-1, 3), axis=0),
+                               np.sort(tris.reshape(-1, 3), axis=0), atol=1e-5)
