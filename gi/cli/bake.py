@@ -132,31 +132,31 @@ def bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> N
     t0 = time.perf_counter()
     progress = Console(args.quiet, args.log)
     scene = load(spec, args, progress)
-    for key in ("target_error", "time_budget"):  # a flag, else the scene file's [bake]
-        if getattr(args, key, None) is None and key in scene.settings:
-            setattr(args, key, scene.settings[key])
-    adaptive = args.target_error is not None or args.time_budget is not None
+    target_error, time_budget = adaptive_goals(args, scene)
+    adaptive = target_error is not None or time_budget is not None
+    if adaptive and client is not None:  # the flags were refused before; the scene file's too
+        raise GiError(f"{spec}: its [bake] target_error/time_budget run on one device for now: "
+                      "drop --cluster/--workers")
     directions = args.directions
     if adaptive and directions is None and "directions" not in scene.settings:
         args.directions = 16  # a cheap start: the rounds add directions where they are needed
     settings = bake_settings(args, scene)
     args.directions = directions
-    recipe = recipe_toml(scene.recipe, settings, {"target_error": args.target_error,
-                                                  "time_budget": args.time_budget})
+    goals = {"target_error": target_error, "time_budget": time_budget}
+    recipe = recipe_toml(scene.recipe, settings, goals)
     if adaptive:
-        settings = first_settings(settings, args.target_error)
+        settings = first_settings(settings, target_error)
     rt = get_runtime(args.device)
     load_s = time.perf_counter() - t0
     plan = make_plan(scene, settings, args.all_effects)
-    key = bake_key(scene, settings, plan, {"target_error": args.target_error,
-                                           "time_budget": args.time_budget})
+    key = bake_key(scene, settings, plan, goals)
     earlier = BakeFolder(out)
     if earlier.is_current(key):
         progress.info(f"{out.resolve()} is up to date: the scene and settings are unchanged, "
                       "nothing to do")
         return
     with writing_bake(out) as folder:  # whole or not at all, one bake at a time
-        result = _bake_by_mode(args, rt, scene, settings, plan, client,
+        result = _bake_by_mode(goals, rt, scene, settings, plan, client,
                                StageCache(earlier.cache_dir()), progress)
         result.key = key
         progress.close()
@@ -189,14 +189,23 @@ def bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> N
     progress.info(f"wrote {out.resolve()} ({', '.join(SUMMARY)})")
 
 
-def _bake_by_mode(args: argparse.Namespace, rt, scene: Scene, settings, plan, client,
+def adaptive_goals(args: argparse.Namespace, scene: Scene) -> tuple[float | None, float | None]:
+    """(target error, time budget) of one scene's bake: each flag, else the scene file's
+    [bake] value. Read, never written back into `args`: in a batch one scene's file must not
+    set the next scene's goal."""
+    flags = (getattr(args, "target_error", None), getattr(args, "time_budget", None))
+    return tuple(flag if flag is not None else scene.settings.get(key)
+                 for flag, key in zip(flags, ("target_error", "time_budget")))
+
+
+def _bake_by_mode(goals: dict, rt, scene: Scene, settings, plan, client,
                   cache: StageCache, progress: Console) -> BakeResult:
-    """A bake by the mode the flags ask for: to a target error, in a time budget, or plain
-    (on a Dask cluster when `client` is given)."""
-    if args.target_error is not None:
-        return bake_to_target(rt, scene, settings, args.target_error, plan, cache, progress)
-    if args.time_budget is not None:
-        return bake_in_budget(rt, scene, settings, args.time_budget, plan, cache, progress)
+    """A bake by the mode asked for: to a target error, in a time budget, or plain (on a Dask
+    cluster when `client` is given)."""
+    if goals["target_error"] is not None:
+        return bake_to_target(rt, scene, settings, goals["target_error"], plan, cache, progress)
+    if goals["time_budget"] is not None:
+        return bake_in_budget(rt, scene, settings, goals["time_budget"], plan, cache, progress)
     passes = None if client is None else dask_passes(client, progress,
                                                      visibility=settings.visibility)
     return bake(rt, scene, settings, plan=plan, cache=cache, progress=progress, passes=passes)

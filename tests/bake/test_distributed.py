@@ -93,17 +93,34 @@ def test_a_worker_killed_mid_bake_loses_nothing(rt, client, single):
 def test_batch_bakes_each_scene_and_a_broken_one_fails_alone(tmp_path):
     broken = tmp_path / "broken.obj"
     broken.write_text("v 0 0 0\nf 1 2 3\n")
+    # a scene file's [bake] target_error cannot run on the cluster: refused, not run locally
+    adaptive = tmp_path / "adaptive.toml"
+    adaptive.write_text('scene = "builtin:cornell"\n[bake]\ntarget_error = 0.3\n')
     out = tmp_path / "batch"
-    r = run_gi("batch", "builtin:cornell", str(broken), "builtin:plane-sky?light=point",
-               "--workers", "1", "--resolution", "32", "--directions", "8", "-o", str(out),
-               "--quiet", timeout=600)
+    r = run_gi("batch", "builtin:cornell", str(broken), str(adaptive),
+               "builtin:plane-sky?light=point", "--workers", "1", "--resolution", "32",
+               "--directions", "8", "-o", str(out), "--quiet", timeout=600)
     assert r.returncode == 1
-    assert "baked 2 of 3 scenes" in r.stderr and "failed: " + str(broken) in r.stderr
+    assert "baked 2 of 4 scenes" in r.stderr and "failed: " + str(broken) in r.stderr
+    assert "target_error/time_budget run on one device for now" in r.stderr
+    assert not (out / "adaptive").exists()
     for name in ("cornell", "plane-sky_light_point"):
         report = json.loads((out / name / "report.json").read_text())
         assert (out / name / "lightmap.exr").is_file() and report["bake_key"]
     assert json.loads((out / "cornell" / "report.json").read_text())["rays"] > 0
     assert not (out / "broken").exists()
+
+
+def test_a_scene_files_target_does_not_leak_into_the_next_scene_of_a_batch(tmp_path):
+    adaptive = tmp_path / "adaptive.toml"
+    adaptive.write_text('scene = "builtin:plane-sky?light=sun"\n[bake]\ntarget_error = 0.5\n')
+    out = tmp_path / "batch"
+    r = run_gi("batch", str(adaptive), "builtin:plane-sky?light=point", "--resolution", "16",
+               "--directions", "8", "-o", str(out), "--quiet", timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert json.loads((out / "adaptive" / "report.json").read_text())["adaptive"]
+    assert json.loads((out / "plane-sky_light_point" / "report.json").read_text())[
+        "adaptive"] is None
 
 
 def test_an_unreachable_scheduler_is_one_line(tmp_path):

@@ -16,6 +16,8 @@ from gi.scene.glb import split_glb
 from gi_cli import run_gi
 from validator import validate
 
+pytestmark = pytest.mark.xdist_group("pages")  # one worker: the module's bakes are made once
+
 
 def _accessor(tree, blob, index):
     acc = tree["accessors"][index]

@@ -15,6 +15,8 @@ from gi.scene.file import load_scene
 from gi_cli import run_gi_all
 from validator import validate_all
 
+pytestmark = pytest.mark.xdist_group("corpus")  # one worker: the module's bakes are made once
+
 CORPUS = Path(__file__).resolve().parents[1] / "data" / "corpus"
 MANIFEST = json.loads((CORPUS / "manifest.json").read_text())
 BAKES = sorted(n for n, e in MANIFEST.items() if e.get("bakes"))
