@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gi.core.isolate import run_isolated
+from gi.core.isolate import outlive, run_isolated
 from gi.scene.model import Mesh
 
 PIECE_TRIANGLES = 20_000  # one xatlas chart search at most this big (a few seconds here)
@@ -74,6 +74,7 @@ def piece_charts(mesh: Mesh) -> Charts:
     centre = (p.min(axis=0) + p.max(axis=0)) / 2
     scale = float(np.ptp(p, axis=0).max()) or 1.0
     atlas = xatlas.Atlas()
+    outlive(atlas)  # its destructor can hang (gi.core.isolate.outlive)
     atlas.add_mesh(((p - centre) / scale).astype(np.float32), mesh.faces.astype(np.uint32),
                    mesh.normals.astype(np.float32))
     charts = xatlas.ChartOptions()

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gi.atlas.charts import Charts
-from gi.core.isolate import run_isolated
+from gi.core.isolate import outlive, run_isolated
 
 
 @dataclass
@@ -76,6 +76,7 @@ def _xatlas_pack_uv(vertices: np.ndarray, faces: np.ndarray, padding: int, densi
     import xatlas
 
     atlas = xatlas.Atlas()
+    outlive(atlas)  # its destructor can hang (gi.core.isolate.outlive)
     atlas.add_uv_mesh(vertices, faces)
     pack = xatlas.PackOptions()
     pack.padding = padding

@@ -27,7 +27,7 @@ import numpy as np
 from gi.atlas.charts import PIECE_TRIANGLES, chart_of_faces, scene_charts
 from gi.atlas.pack import pack_at, pack_to_fit
 from gi.core.errors import GiError, SettingError
-from gi.core.isolate import run_isolated
+from gi.core.isolate import outlive, run_isolated
 from gi.scene.model import Mesh, Scene, triangle_areas
 
 XATLAS_MAX_TRIANGLES = 30_000  # one chart search over the whole atlas up to here
@@ -254,6 +254,7 @@ def _xatlas_generate(meshes: list[Mesh], settings: UVSettings, density: float,
     centre = (pts.min(axis=0) + pts.max(axis=0)) / 2
     scale = float(np.ptp(pts, axis=0).max()) or 1.0
     atlas = xatlas.Atlas()
+    outlive(atlas)  # its destructor can hang (gi.core.isolate.outlive)
     for mesh in meshes:
         atlas.add_mesh(((mesh.positions - centre) / scale).astype(np.float32),
                        mesh.faces.astype(np.uint32), mesh.normals.astype(np.float32))

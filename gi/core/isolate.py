@@ -15,6 +15,16 @@ import signal
 from gi.core.errors import GiError
 
 ATTEMPTS = 4
+_OUTLIVING: list = []  # native objects whose destructors a child must never run
+_in_child = False
+
+
+def outlive(obj) -> None:
+    """In run_isolated's child, keep `obj` alive until the child leaves by os._exit, which
+    runs no destructors: xatlas's Atlas destructor joins its task threads and was seen to hang
+    there for good (a child that had its result and never sent it). Elsewhere a no-op."""
+    if _in_child:
+        _OUTLIVING.append(obj)
 
 
 def run_isolated(fn, *args, what: str = "a native library", attempts: int = ATTEMPTS):
@@ -26,6 +36,8 @@ def run_isolated(fn, *args, what: str = "a native library", attempts: int = ATTE
         read, write = os.pipe()
         pid = os.fork()
         if pid == 0:  # the child: compute, send, leave without running the parent's cleanup
+            global _in_child
+            _in_child = True
             os.close(read)
             faulthandler.disable()  # a crash here is retried, not a report for the user
             try:
