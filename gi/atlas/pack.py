@@ -167,14 +167,15 @@ def pack_at(charts: Charts, padding: int, density: float, side: int,
     return Packing(uv, chart_page[charts.chart], pages, w, h, density)
 
 
-def pack_to_fit(charts: Charts, padding: int, side: int, tries: int = 8) -> Packing:
+def pack_to_fit(charts: Charts, padding: int, side: int, proxy: Charts | None = None,
+                tries: int = 8) -> Packing:
     """The charts on one `side` x `side` page at nearly the largest density that fits: one
     packing unbounded at a first guess measures how big they come out, the density is scaled
     to that (packed size grows about linearly with density), then trimmed 4% a try until they
     fit. Charts too many for one page even after `tries` trims take several pages."""
     area = float(chart_area(charts).sum())
     guess = 0.7 * side / np.sqrt(max(area, 1e-30))  # shapes and padding fill about 70%
-    proxy = packing_proxy(charts)
+    proxy = packing_proxy(charts) if proxy is None else proxy
     free = pack_at(charts, padding, guess, 0, proxy)
     density = guess * 0.99 * side / max(free.width, free.height)
     packed = None

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gi.atlas.charts import PIECE_TRIANGLES, chart_of_faces, scene_charts
-from gi.atlas.pack import pack_at, pack_to_fit
+from gi.atlas.pack import pack_at, pack_to_fit, packing_proxy
 from gi.core.errors import GiError, SettingError
 from gi.core.isolate import outlive, run_isolated
 from gi.scene.model import Mesh, Scene, triangle_areas
@@ -280,17 +280,18 @@ def large_layout(group: list[tuple[int, Mesh]], settings: UVSettings,
     which they fit one R x R page. Pages are stacked in one atlas, page k in rows k*R..."""
     meshes = [m for _, m in group]
     charts = scene_charts(meshes, progress)
+    proxy = packing_proxy(charts)  # what the packer sees of them, made once
     if settings.texel_density is not None:
         side = settings.max_page
-        packed = pack_at(charts, settings.padding, settings.texel_density, side)
+        packed = pack_at(charts, settings.padding, settings.texel_density, side, proxy)
         w, h = packed.width, packed.height
     else:
         side = w = h = settings.resolution
-        packed = pack_to_fit(charts, settings.padding, side)
+        packed = pack_to_fit(charts, settings.padding, side, proxy)
     border = 0
     if packed.pages > 1:  # pages, each packed a border in from its edges (the module's docstring)
         border = settings.padding
-        packed = pack_at(charts, settings.padding, packed.density, side - 2 * border)
+        packed = pack_at(charts, settings.padding, packed.density, side - 2 * border, proxy)
         w = h = side
     uv = packed.uv + border + (packed.page * h)[:, None, None] * [0.0, 1.0]
     mesh_ids = np.concatenate([np.full(m.triangle_count, i) for i, m in group])

@@ -234,60 +234,6 @@ def test_an_image_outside_the_scene_folder_is_refused(tmp_path):
     assert validate(out / "baked.glb")["numErrors"] == 0
 
 
-def _lit(g: GltfBuilder) -> None:
-    """A sun straight down (KHR_lights_punctual), as the readers' files bring no light."""
-    g.tree.setdefault("extensionsUsed", []).append("KHR_lights_punctual")
-    g.tree.setdefault("extensions", {})["KHR_lights_punctual"] = {
-        "lights": [{"type": "directional", "intensity": 100.0}]}
-    c = np.cos(np.pi / 4)
-    g.node(name="sun", rotation=[-c, 0, 0, c], extensions={"KHR_lights_punctual": {"light": 0}})
-
-
-@pytest.mark.parametrize("kind", ["strip-and-fan", "draco", "cutout"])
-def test_what_the_reader_takes_bakes_into_a_valid_glb(tmp_path, kind):
-    """Inputs that use what gi reads beyond plain triangles: the baked.glb, whose meshes gi
-    writes anew, has no error whatever the input held (Draco's extension dropped with it)."""
-    g = GltfBuilder()
-    m = g.material(name="m", pbrMetallicRoughness={"baseColorFactor": [0.7, 0.7, 0.7, 0.5]})
-    pos = np.array([[-1, 0, 1], [1, 0, 1], [-1, 0, -1], [1, 0, -1]], np.float32)
-    if kind == "strip-and-fan":
-        strip = g.primitive(pos, None, material=m, mode=5)
-        fan = g.primitive(pos + [0, 0.5, 0], None, material=m, mode=6)
-        fan["indices"] = g.accessor(np.array([0, 1, 3, 2], np.uint32), "SCALAR")
-        prims = [strip, fan]
-    elif kind == "draco":
-        import DracoPy
-
-        data = DracoPy.encode(pos.astype(float), np.array([[0, 1, 3], [0, 3, 2]]))
-        offset = len(g.blob)
-        g.blob += data + b"\0" * (-len(data) % 4)
-        g.tree["bufferViews"].append({"buffer": 0, "byteOffset": offset,
-                                      "byteLength": len(data)})
-        g.tree["accessors"] += [{"componentType": 5126, "count": 4, "type": "VEC3",
-                                 "min": [-1, 0, -1], "max": [1, 0, 1]},
-                                {"componentType": 5125, "count": 6, "type": "SCALAR"}]
-        n = len(g.tree["accessors"])
-        g.tree["extensionsUsed"] = ["KHR_draco_mesh_compression"]
-        g.tree["extensionsRequired"] = ["KHR_draco_mesh_compression"]
-        prims = [{"attributes": {"POSITION": n - 2}, "indices": n - 1, "material": m,
-                  "extensions": {"KHR_draco_mesh_compression": {
-                      "bufferView": len(g.tree["bufferViews"]) - 1,
-                      "attributes": {"POSITION": 0}}}}]
-    else:
-        g.tree["materials"][m]["alphaMode"] = "MASK"
-        prims = [g.primitive(pos, [[0, 1, 3], [0, 3, 2]], material=m)]
-    g.node(name="thing", mesh=g.mesh(prims))
-    _lit(g)
-    src = tmp_path / f"{kind}.gltf"
-    src.write_text(g.gltf())
-    out = tmp_path / "bake"
-    r = run_gi("bake", str(src), "-o", str(out), "--resolution", "32", "--directions", "8",
-               "--bounces", "0", timeout=300)
-    assert r.returncode == 0, r.stderr
-    issues = validate(out / "baked.glb")
-    assert issues["numErrors"] == 0, issues["messages"][:5]
-
-
 @pytest.mark.parametrize("name", ["cornell-relative.obj", "features.obj"])
 def test_the_obj_corpus_bakes_into_valid_glbs(tmp_path, name):
     """The project-made OBJ files of tests/data/obj (relative indices, objects, smoothing,

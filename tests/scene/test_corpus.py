@@ -20,6 +20,7 @@ pytestmark = pytest.mark.xdist_group("corpus")  # one worker: the module's bakes
 CORPUS = Path(__file__).resolve().parents[1] / "data" / "corpus"
 MANIFEST = json.loads((CORPUS / "manifest.json").read_text())
 BAKES = sorted(n for n, e in MANIFEST.items() if e.get("bakes"))
+READS = sorted(n for n, e in MANIFEST.items() if e.get("reads"))
 REFUSED = sorted(n for n, e in MANIFEST.items() if "refused" in e)
 
 
@@ -65,7 +66,7 @@ def _triangles(scene) -> np.ndarray:
     return np.concatenate([m.positions[m.faces] for m in scene.meshes])
 
 
-@pytest.mark.parametrize("name", BAKES)
+@pytest.mark.parametrize("name", READS)
 def test_the_geometry_is_what_the_file_holds(name):
     scene = load_scene(CORPUS / name)
     expect = MANIFEST[name]

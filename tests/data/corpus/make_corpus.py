@@ -5,12 +5,12 @@ Each file is small and says one thing a user's file may say, written the way an 
 writes it: by hand to the glTF 2.0 spec (tests/gltf_builder.py, as Khronos's asset generator
 does: every triangle primitive mode, sparse and quantized accessors, Draco, texture
 transforms, metals, cut-outs, vertex colours), by trimesh's exporters (GLB, OBJ, PLY: another
-tool's writer), and broken on purpose. `manifest.json` says what gi must do with each: bake it
+tool's writer), and broken on purpose. `manifest.json` says what gi must do with each: read it
 (how many triangles it holds, and which file assimp, the independent reader, reads for it:
 assimp takes no Draco, reads KHR_mesh_quantization's positions as NaN and refuses a mesh of
-mixed points, lines and triangles), or refuse it in
-one line naming the fault. The test is
-tests/scene/test_corpus.py. Run from the repository root to write them again:
+mixed points, lines and triangles) and bake it into a valid glb, or refuse it in one line
+naming the fault. The test is tests/scene/test_corpus.py. Run from the repository root to
+write them again:
 
     .venv/bin/python tests/data/corpus/make_corpus.py
 """
@@ -369,19 +369,22 @@ def main() -> None:
         if expect:
             manifest[name] = expect
 
-    put("modes.gltf", modes().gltf(), {"bakes": True, "triangles": 16})
-    put("sparse.gltf", sparse().gltf(), {"bakes": True, "triangles": 14, "reference": "sparse.gltf"})
-    put("quantized.glb", quantized().glb(), {"bakes": True, "triangles": 14})
-    put("draco.glb", draco().glb(), {"bakes": True, "triangles": 14})
-    put("materials.glb", materials().glb(), {"bakes": True, "triangles": 42,
+    put("modes.gltf", modes().gltf(), {"bakes": True, "reads": True, "triangles": 16})
+    put("sparse.gltf", sparse().gltf(), {"bakes": True, "reads": True, "triangles": 14,
+                                           "reference": "sparse.gltf"})
+    put("quantized.glb", quantized().glb(), {"bakes": True, "reads": True, "triangles": 14})
+    put("draco.glb", draco().glb(), {"bakes": True, "reads": True, "triangles": 14})
+    put("materials.glb", materials().glb(), {"bakes": True, "reads": True, "triangles": 42,
                                              "reference": "materials.glb"})
     files, counts = trimesh_files()
     for name, data in files.items():
         put(name, data, {})
     for name in ("trimesh.glb", "trimesh.obj", "trimesh.ply"):
         toml = name.replace(".", "-") + ".toml"
-        put(toml, f'scene = "{name}"\n{SUN}', {"bakes": True, "triangles": counts[name],
-                                                "reference": name})
+        # the OBJ and PLY are read and held to assimp; their bake is any scene's bake (the OBJ
+        # corpus of tests/data/obj is baked in tests/output/test_gltf_export.py)
+        put(toml, f'scene = "{name}"\n{SUN}', {"bakes": name.endswith(".glb"), "reads": True,
+                                                "triangles": counts[name], "reference": name})
     refusals = {"gltf-1.0.gltf": "glTF 1.0: not supported",
                 "meshopt-required.gltf": "uses EXT_meshopt_compression: not supported",
                 "accessor-past-buffer.gltf": "accessor 0: 1000000 elements need",
