@@ -49,7 +49,7 @@ class AtlasLayout:
     method: str  # "texcoord1" | "xatlas" | "xatlas-charts" (large_layout)
     seconds: float = 0.0
     warnings: list[str] = field(default_factory=list)
-    pages: int = 1  # pages stacked bottom to top, each height / pages texels tall
+    pages: int = 1  # stacked: page k in rows k * page_height .. (k + 1) * page_height
 
     @property
     def page_height(self) -> int:
