@@ -176,8 +176,10 @@ def bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> N
                           f"{f', {inside} inside geometry' if inside else ''})")
         write_bake_outputs(rt, result, folder, extra, progress.warn)
     t = result.timings
-    progress.info(f"baked {scene.name}: {result.atlas.layout.width}x{result.atlas.layout.height} "
-         f"atlas, {len(result.samples.texel)} texels"
+    lay = result.atlas.layout
+    pages = f" on {lay.pages} pages" if lay.pages > 1 else ""
+    progress.info(f"baked {scene.name}: {lay.width}x{lay.page_height} atlas{pages}, "
+         f"{len(result.samples.texel)} texels"
          + (f" (the gather at {len(result.interpolation.points)}, blended between)"
             if result.interpolation is not None else "")
          + f", {directions_text(result)} directions, "
