@@ -202,7 +202,7 @@ def xatlas_layout(group: list[tuple[int, Mesh]], settings: UVSettings) -> AtlasL
                 break
             density *= 0.85
     border = 0
-    if atlas.atlas_count > 1:  # pages, each packed a border in from its edges (the module's docstring)
+    if atlas.atlas_count > 1:  # pages: each packed a border in from its edges (see the top)
         border = settings.padding
         atlas = _xatlas_pack(meshes, settings, density, side - 2 * border)
     w, h = (side, side) if atlas.atlas_count > 1 else (atlas.width, atlas.height)
@@ -289,7 +289,7 @@ def large_layout(group: list[tuple[int, Mesh]], settings: UVSettings,
         side = w = h = settings.resolution
         packed = pack_to_fit(charts, settings.padding, side, proxy)
     border = 0
-    if packed.pages > 1:  # pages, each packed a border in from its edges (the module's docstring)
+    if packed.pages > 1:  # pages: each packed a border in from its edges (see the top)
         border = settings.padding
         packed = pack_at(charts, settings.padding, packed.density, side - 2 * border, proxy)
         w = h = side

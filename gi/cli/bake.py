@@ -174,7 +174,8 @@ def bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> N
             progress.info(f"probes: {len(probes.keys)} ({len(probes.recomputed)} captured, "
                           f"{len(probes.keys) - len(probes.recomputed)} unchanged and reused"
                           f"{f', {inside} inside geometry' if inside else ''})")
-        write_bake_outputs(rt, result, folder, extra, progress.warn)
+        write_bake_outputs(rt, result, folder, extra, progress.warn,
+                           preview=getattr(args, "preview", True))
     t = result.timings
     lay = result.atlas.layout
     pages = f" on {lay.pages} pages" if lay.pages > 1 else ""

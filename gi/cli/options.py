@@ -143,6 +143,9 @@ def add_bake_options(p: argparse.ArgumentParser, scene: bool = True) -> None:
                         "(pass, done, total, elapsed_s, eta_s) for scripts")
     p.add_argument("--all-effects", action="store_true",
                    help="simulate every effect, even those the plan proves absent")
+    p.add_argument("--no-preview", dest="preview", action="store_false",
+                   help="preview.png shows the radiance atlas instead of a view rendered by "
+                        "gi-view (saves its start-up: a few seconds a bake)")
 
 
 def add_cluster_options(p: argparse.ArgumentParser) -> None:

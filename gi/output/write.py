@@ -177,12 +177,14 @@ def final_images(result: BakeResult) -> Lightmaps:
 
 
 def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFolder,
-                       timings: dict | None = None, warn=None) -> list[Path]:
+                       timings: dict | None = None, warn=None,
+                       preview: bool = True) -> list[Path]:
     """Every output of a bake. A path is written whole (gi.output.folder.writing_bake); a
-    BakeFolder is written into as it is (the caller's writing_bake gave it)."""
+    BakeFolder is written into as it is (the caller's writing_bake gave it). `preview`:
+    preview.png rendered by gi-view (else the tone-mapped radiance atlas)."""
     if not isinstance(out, BakeFolder):
         with writing_bake(out) as folder:
-            written = write_bake_outputs(rt, result, folder, timings, warn)
+            written = write_bake_outputs(rt, result, folder, timings, warn, preview)
         return [Path(out) / p.name for p in written]
     folder = out
     t0 = time.perf_counter()
@@ -223,12 +225,15 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFo
     extra = dict(timings or {})
     extra["outputs"] = result.timings.get("post_s", 0.0) + t1 - t0
     folder.write_report(report(result, rt, extra))  # the viewer reads it
-    try:
-        render_preview(folder.path, folder.preview_file())
-    except Exception as err:  # no EGL: show the radiance atlas instead of a rendered view
-        if warn:
-            warn(f"no OpenGL for the preview ({err}): preview.png shows the lightmap atlas")
+    if not preview:
         folder.write_preview(radiance8)
+    else:
+        try:
+            render_preview(folder.path, folder.preview_file())
+        except Exception as err:  # no EGL: show the radiance atlas instead of a rendered view
+            if warn:
+                warn(f"no OpenGL for the preview ({err}): preview.png shows the lightmap atlas")
+            folder.write_preview(radiance8)
     extra["preview"] = time.perf_counter() - t1
     return written + [folder.preview_file(), folder.write_report(
         report(result, rt, extra))]

@@ -97,7 +97,7 @@ def test_batch_bakes_each_scene_and_a_broken_one_fails_alone(tmp_path):
     adaptive = tmp_path / "adaptive.toml"
     adaptive.write_text('scene = "builtin:cornell"\n[bake]\ntarget_error = 0.3\n')
     out = tmp_path / "batch"
-    r = run_gi("batch", "builtin:cornell", str(broken), str(adaptive),
+    r = run_gi("batch", "--no-preview", "builtin:cornell", str(broken), str(adaptive),
                "builtin:plane-sky?light=point", "--workers", "1", "--resolution", "32",
                "--directions", "8", "-o", str(out), "--quiet", timeout=600)
     assert r.returncode == 1
@@ -115,8 +115,9 @@ def test_a_scene_files_target_does_not_leak_into_the_next_scene_of_a_batch(tmp_p
     adaptive = tmp_path / "adaptive.toml"
     adaptive.write_text('scene = "builtin:plane-sky?light=sun"\n[bake]\ntarget_error = 0.5\n')
     out = tmp_path / "batch"
-    r = run_gi("batch", str(adaptive), "builtin:plane-sky?light=point", "--resolution", "16",
-               "--directions", "8", "-o", str(out), "--quiet", timeout=600)
+    r = run_gi("batch", "--no-preview", str(adaptive), "builtin:plane-sky?light=point",
+               "--resolution", "16", "--directions", "8", "-o", str(out), "--quiet",
+               timeout=600)
     assert r.returncode == 0, r.stderr
     assert json.loads((out / "adaptive" / "report.json").read_text())["adaptive"]
     assert json.loads((out / "plane-sky_light_point" / "report.json").read_text())[

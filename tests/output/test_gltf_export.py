@@ -104,8 +104,8 @@ def test_baked_glb_is_valid_and_keeps_the_scene(tmp_path):
     src = tmp_path / "house.glb"
     made = house_glb(src)
     out = tmp_path / "bake"
-    r = run_gi("bake", str(src), "-o", str(out), "--resolution", "96", "--directions", "16",
-               "--bounces", "1", timeout=300)
+    r = run_gi("bake", "--no-preview", str(src), "-o", str(out), "--resolution", "96",
+               "--directions", "16", "--bounces", "1", timeout=300)
     assert r.returncode == 0, r.stderr
     glb = out / "baked.glb"
     issues = validate(glb)
@@ -192,7 +192,7 @@ def test_lights_of_a_scene_file_become_gltf_lights(tmp_path):
         '[[lights]]\ntype = "spot"\nposition = [3.2, 1.4, -1.1]\ndirection = [0, -1, 0.2]\n'
         'intensity = 5\nouter_cone = 40\n')
     out = tmp_path / "bake"
-    r = run_gi("bake", tmp_path / "scene.toml", "-o", out, "--resolution", "64",
+    r = run_gi("bake", "--no-preview", tmp_path / "scene.toml", "-o", out, "--resolution", "64",
                "--directions", "16", "--bounces", "0", timeout=300)
     assert r.returncode == 0, r.stderr
     assert validate(out / "baked.glb")["numErrors"] == 0
@@ -239,7 +239,7 @@ def test_the_obj_corpus_bakes_into_valid_glbs(tmp_path, name):
     """The project-made OBJ files of tests/data/obj (relative indices, objects, smoothing,
     vertex colours, textures, a transparent material): each bakes, and its baked.glb is valid."""
     out = tmp_path / "bake"
-    r = run_gi("bake", str(ROOT / "tests" / "data" / "obj" / name), "-o", str(out),
+    r = run_gi("bake", "--no-preview", str(ROOT / "tests" / "data" / "obj" / name), "-o", str(out),
                "--resolution", "64", "--directions", "8", "--bounces", "1", timeout=300)
     assert r.returncode == 0, r.stderr
     issues = validate(out / "baked.glb")

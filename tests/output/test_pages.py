@@ -34,7 +34,7 @@ def paged(tmp_path_factory):
     out = tmp_path_factory.mktemp("paged") / "bake"
     # the box's 16 charts cannot share one 16 x 16 page: 4 pages
     r = run_gi("bake", "builtin:cornell", "-o", out, "--resolution", "16", "--directions",
-               "16", "--bounces", "1", timeout=300)
+               "16", "--bounces", "1", "--no-preview", timeout=300)
     assert r.returncode == 0, r.stderr
     return out
 
@@ -93,6 +93,11 @@ def test_each_page_texture_is_its_rows_of_the_exr(paged):
         # per channel |decoded - E| <= 0.5/255 * a * range (rgb rounded; a as stored)
         bound = 0.5 / 255 * rgbm[..., 3:] * lm["extras"]["range"] * (1 + 1e-6)
         assert np.all(np.abs(decoded - exr[lm["extras"]["page"]]) <= bound)
+
+
+def test_no_preview_shows_the_stacked_atlas(paged):
+    # --no-preview: preview.png is the tone-mapped radiance atlas, not a gi-view render
+    assert Image.open(paged / "preview.png").size == (16, 16 * BakeFolder(paged).texels().pages)
 
 
 def test_the_paged_glbs_are_valid(paged):

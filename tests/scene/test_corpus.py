@@ -29,7 +29,8 @@ def baked(tmp_path_factory):
     """Every bakeable file baked at once (the children mostly wait on start-up)."""
     root = tmp_path_factory.mktemp("corpus")
     runs = run_gi_all([["bake", CORPUS / n, "-o", root / n, "--resolution", "32",
-                        "--directions", "8", "--bounces", "1"] for n in BAKES], timeout=600)
+                        "--directions", "8", "--bounces", "1", "--no-preview"] for n in BAKES],
+                      timeout=600)
     return root, dict(zip(BAKES, runs))
 
 
