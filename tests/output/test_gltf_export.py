@@ -14,6 +14,7 @@ from gi.scene.file import load_scene
 from gi.scene.glb import split_glb
 
 from gi_cli import run_gi
+from glb_lightmap import rgbm_lightmap
 from gltf_builder import GltfBuilder
 from validator import validate
 
@@ -167,18 +168,9 @@ def test_baked_glb_is_valid_and_keeps_the_scene(tmp_path):
         [light.position.round(6).tolist() for light in before.lights]
     np.testing.assert_allclose(after.camera[0], before.camera[0], atol=1e-9)
 
-    # the RGBM lightmap is lightmap.exr within its 8-bit quantisation: per channel
-    # |decoded - E| <= 0.5/255 * a * range (rgb rounded; a is what the file holds)
-    from PIL import Image
-
-    tex = tree["textures"][lm["lightmapTexture"]["index"]]
-    view = tree["bufferViews"][tree["images"][tex["source"]]["bufferView"]]
-    start = view.get("byteOffset", 0)
-    rgbm = np.asarray(Image.open(io.BytesIO(blob[start:start + view["byteLength"]])),
-                      np.float64) / 255
-    decoded = rgbm[..., :3] * rgbm[..., 3:] * lm["extras"]["range"]
+    # the RGBM lightmap is lightmap.exr within its 8-bit quantisation
+    decoded, bound = rgbm_lightmap(tree, blob, lm)
     exr = read_image(out / "lightmap.exr").astype(np.float64)
-    bound = 0.5 / 255 * rgbm[..., 3:] * lm["extras"]["range"] * (1 + 1e-6)
     assert np.all(np.abs(decoded - exr) <= bound)
     assert lm["extras"]["range"] == pytest.approx(exr.max(), rel=1e-6)  # nothing clips
 

@@ -2,7 +2,6 @@
 every triangle on its page at the layout's texels, each page the EXR's rows within RGBM's
 quantisation, the glTF valid, and the web page's direct-light textures a page."""
 
-import io
 import json
 
 import numpy as np
@@ -14,6 +13,7 @@ from gi.output.folder import BakeFolder
 from gi.scene.glb import split_glb
 
 from gi_cli import run_gi
+from glb_lightmap import rgbm_lightmap
 from validator import validate
 
 pytestmark = pytest.mark.xdist_group("pages")  # one worker: the module's bakes are made once
@@ -84,14 +84,7 @@ def test_each_page_texture_is_its_rows_of_the_exr(paged):
         lm = m.get("extensions", {}).get("MSFT_lightmap")
         if lm is None:
             continue
-        tex = tree["textures"][lm["lightmapTexture"]["index"]]
-        view = tree["bufferViews"][tree["images"][tex["source"]]["bufferView"]]
-        start = view.get("byteOffset", 0)
-        rgbm = np.asarray(Image.open(io.BytesIO(blob[start:start + view["byteLength"]])),
-                          np.float64) / 255
-        decoded = rgbm[..., :3] * rgbm[..., 3:] * lm["extras"]["range"]
-        # per channel |decoded - E| <= 0.5/255 * a * range (rgb rounded; a as stored)
-        bound = 0.5 / 255 * rgbm[..., 3:] * lm["extras"]["range"] * (1 + 1e-6)
+        decoded, bound = rgbm_lightmap(tree, blob, lm)  # RGBM's 8-bit quantisation bound
         assert np.all(np.abs(decoded - exr[lm["extras"]["page"]]) <= bound)
 
 
