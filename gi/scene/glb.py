@@ -78,7 +78,7 @@ class GlbWriter:
         return len(self.tree["bufferViews"]) - 1
 
     def accessor(self, array: np.ndarray, kind: str) -> int:
-        """A float32 vertex attribute (kind VEC2/VEC3); POSITION's min/max as §3.6.2.4 asks."""
+        """A float32 vertex attribute (kind VEC2/3/4); POSITION's min/max as §3.6.2.4 asks."""
         array = np.ascontiguousarray(array, np.float32)
         acc = {"bufferView": self.view(array.tobytes(), ARRAY_BUFFER), "componentType": FLOAT,
                "count": int(array.shape[0]), "type": kind,

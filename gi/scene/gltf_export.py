@@ -3,7 +3,8 @@
 - `baked.glb`: the scene as it came in, with the lightmap. A glTF input keeps its node
   hierarchy and names, materials, textures, samplers, cameras and KHR_lights_punctual lights;
   its meshes are written again (the unwrap split vertices at chart borders) in each node's own
-  space, with TEXCOORD_0 as given and the lightmap UVs as TEXCOORD_1. Static materials name the
+  space, with TEXCOORD_0 as given, the lightmap UVs as TEXCOORD_1, and TANGENT where a
+  material reads a normal map in tangent space (gi.scene.tangents). Static materials name the
   lightmap through `MSFT_lightmap` (the extension Babylon.js's loader reads): an RGBM PNG,
   E = rgb * a * range in W/m^2, linear, with the range, the exposure and the quantity in the
   extension's `extras`. Dynamic meshes have no TEXCOORD_1, materials without the lightmap and
@@ -29,6 +30,7 @@ from gi.core.fileio import png_bytes
 from gi.scene.glb import GlbWriter
 from gi.scene.gltf_file import gltf_uri_path, world_matrices
 from gi.scene.model import GltfSource, Light, Material, Scene, normalize_rows
+from gi.scene.tangents import corner_tangents, needs_tangents
 
 GENERATOR = "gi (https://github.com/gi-toolkit/gi)"
 YFOV_DEG = 50.0  # gi-view's and the web page's vertical field of view
@@ -286,7 +288,11 @@ def _primitive(g: GlbWriter, prim: Primitive, world: np.ndarray, materials: _Mat
     corners = np.arange(len(pos)).reshape(-1, 3)
     if np.linalg.det(linear) < 0:  # a mirroring node flips the winding back (spec 3.7.4)
         corners = corners[:, ::-1]
+    material = materials.index(prim.material, prim.dynamic, prim.page)
     columns = [pos, nrm] + [a for a in (uv0, prim.uv1) if a is not None]
+    tangent = needs_tangents(g.tree["materials"][material])
+    if tangent:  # in the node's space, as written; without UVs, any frame the validator takes
+        columns.append(corner_tangents(pos, nrm, uv0 if uv0 is not None else 0 * pos[:, :2]))
     rows = np.concatenate(columns, axis=1).astype(np.float32)[corners.ravel()]
     unique, index = np.unique(rows, axis=0, return_inverse=True)
     attrs = {"POSITION": g.accessor(unique[:, 0:3], "VEC3"),
@@ -295,8 +301,12 @@ def _primitive(g: GlbWriter, prim: Primitive, world: np.ndarray, materials: _Mat
         attrs["TEXCOORD_0"] = g.accessor(unique[:, 6:8], "VEC2")
     if prim.uv1 is not None:
         attrs["TEXCOORD_1"] = g.accessor(unique[:, 8:10], "VEC2")
+    if tangent:
+        tangents = unique[:, -4:].astype(float)
+        tangents[:, :3] = normalize_rows(tangents[:, :3])
+        attrs["TANGENT"] = g.accessor(tangents, "VEC4")
     return {"attributes": attrs, "indices": g.indices(index.ravel(), len(unique)),
-            "material": materials.index(prim.material, prim.dynamic, prim.page)}
+            "material": material}
 
 
 def _new_node(g: GlbWriter, name: str, **fields) -> int:

@@ -61,6 +61,9 @@ def test_a_real_file_bakes_into_a_valid_glb(baked, validated, name):
     assert np.isfinite(lightmap).all() and lightmap.max() > 0  # each file has its sun
     issues = validated[name]
     assert issues["numErrors"] == 0, issues["messages"][:5]
+    # gi writes every mesh again, so it writes the tangents a normal map needs (MikkTSpace's
+    # construction) rather than leave them to each viewer
+    assert "MESH_PRIMITIVE_GENERATED_TANGENT_SPACE" not in {m["code"] for m in issues["messages"]}
 
 
 def _triangles(scene) -> np.ndarray:

@@ -4,7 +4,7 @@
 Each file is small and says one thing a user's file may say, written the way an exporter
 writes it: by hand to the glTF 2.0 spec (tests/gltf_builder.py, as Khronos's asset generator
 does: every triangle primitive mode, sparse and quantized accessors, Draco, texture
-transforms, metals, cut-outs, vertex colours), by trimesh's exporters (GLB, OBJ, PLY: another
+transforms, metals, cut-outs, vertex colours, normal maps without tangents), by trimesh's exporters (GLB, OBJ, PLY: another
 tool's writer), and broken on purpose. `manifest.json` says what gi must do with each: read it
 (how many triangles it holds, and which file assimp, the independent reader, reads for it:
 assimp takes no Draco, reads KHR_mesh_quantization's positions as NaN and refuses a mesh of
@@ -293,6 +293,31 @@ def materials() -> GltfBuilder:
     return g
 
 
+def tangent_space() -> GltfBuilder:
+    """Materials read in tangent space on primitives without TANGENT: a normal-mapped floor
+    (the validator warns that the viewer must make the tangents) and a box whose clearcoat
+    has a normal map but the material none (Khronos's ClearCoatTest: an error)."""
+    g = GltfBuilder()
+    bumps = np.zeros((8, 8, 4), np.uint8)
+    bumps[..., 0] = 128 + np.round(60 * np.sin(np.arange(8) / 8 * 2 * np.pi))[None, :]
+    bumps[..., 1], bumps[..., 2], bumps[..., 3] = 128, 240, 255
+    normal_map = embed_image(g, png(bumps))
+    g.tree["extensionsUsed"] = ["KHR_materials_clearcoat"]
+    bumpy = g.material(name="bumpy", normalTexture={"index": normal_map, "scale": 0.8})
+    coated = g.material(name="coated", extensions={"KHR_materials_clearcoat": {
+        "clearcoatFactor": 1.0, "clearcoatNormalTexture": {"index": normal_map}}})
+    s = 2.0
+    uv = [[0, 0], [1, 0], [1, 1], [0, 1]]
+    g.node(name="floor", mesh=g.mesh([g.primitive(
+        [[-s, 0, -s], [s, 0, -s], [s, 0, s], [-s, 0, s]], [[0, 2, 1], [0, 3, 2]],
+        [[0, 1, 0]] * 4, uv, material=bumpy)], "floor"))
+    pos, faces, normals = box(1.0)
+    g.node(name="box", translation=[0, 0.5, 0], mesh=g.mesh([g.primitive(
+        pos, faces, normals, np.tile(uv, (6, 1)), material=coated)], "box"))
+    lit(g)
+    return g
+
+
 def trimesh_files() -> tuple[dict[str, bytes], dict[str, int]]:
     """The same little scene written by trimesh's exporters (another tool's writers): a
     textured ground, a cylinder and a capsule, as GLB and PLY, and the ground as OBJ (+ MTL +
@@ -376,6 +401,8 @@ def main() -> None:
     put("draco.glb", draco().glb(), {"bakes": True, "reads": True, "triangles": 14})
     put("materials.glb", materials().glb(), {"bakes": True, "reads": True, "triangles": 42,
                                              "reference": "materials.glb"})
+    put("tangent-space.gltf", tangent_space().gltf(), {"bakes": True, "reads": True,
+                                                       "triangles": 14})
     files, counts = trimesh_files()
     for name, data in files.items():
         put(name, data, {})
