@@ -4,6 +4,8 @@ buffer views and accessors, and its node graph; gi.scene.gltf makes the scene of
 - Accessors (§3.6.2): every component type, `normalized` integers mapped to [0, 1] / [-1, 1]
   (so `KHR_mesh_quantization`'s integer positions and normals read as the spec's floats),
   byte strides, sparse substitution, and accessors with no buffer view (zeros, then sparse).
+- Buffer views compressed by `EXT_meshopt_compression` are decoded (gi.scene.meshopt); the
+  fallback buffer they stand over is never read.
 - The node graph is walked from the scene's roots with a stack (no recursion: a chain of
   100,000 nodes is one pass); a node reached twice (a cycle, which the spec forbids) is cut.
 - glTF 1.0, and any required extension gi does not read, are refused by name.
@@ -21,13 +23,15 @@ import numpy as np
 
 from gi.core.errors import GiError
 from gi.core.fileio import referenced_path
+from gi.scene.meshopt import decode_view
 
 COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32,
               5126: np.float32}
 WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 TRIANGLES, STRIP, FAN = 4, 5, 6  # the primitive modes that are triangles (§3.7.2.1)
 READ = {"KHR_lights_punctual", "KHR_materials_emissive_strength", "KHR_mesh_quantization",
-        "KHR_texture_transform", "KHR_draco_mesh_compression", "KHR_materials_unlit"}
+        "KHR_texture_transform", "KHR_draco_mesh_compression", "KHR_materials_unlit",
+        "EXT_meshopt_compression"}
 
 
 def gltf_uri_path(folder: Path, uri: str, allow_outside: bool, what: str = "uri") -> Path:
@@ -53,6 +57,7 @@ class GltfFile:
         self.tree, self.binary, self.folder = tree, binary, folder
         self.allow_outside = allow_outside
         self._buffers: dict[int, bytes] = {}
+        self._decoded: dict[int, bytes] = {}  # meshopt views, decoded
 
     def item(self, kind: str, index) -> dict:
         items = items_of(self.tree, kind)
@@ -97,14 +102,30 @@ class GltfFile:
             raise GiError(f"{what}: cannot read {path.name} ({err.strerror})") from None
 
     def view(self, index: int) -> tuple[bytes, int | None]:
-        """(the view's bytes, its byteStride or None)."""
+        """(the view's bytes, its byteStride or None); an EXT_meshopt_compression view's
+        decoded from its compressed bytes (once)."""
         spec = self.item("bufferViews", index)
+        meshopt = spec.get("extensions", {}).get("EXT_meshopt_compression") \
+            if isinstance(spec.get("extensions"), dict) else None
+        if isinstance(meshopt, dict):
+            if index not in self._decoded:
+                where = f"bufferView {index}"
+                data = decode_view(meshopt, self._range(meshopt, where), where)
+                if len(data) != spec.get("byteLength"):
+                    raise GiError(f"{where}: decodes to {len(data)} bytes, its byteLength "
+                                  f"says {spec.get('byteLength')}")
+                self._decoded[index] = data
+            return self._decoded[index], spec.get("byteStride")
+        return self._range(spec, f"bufferView {index}"), spec.get("byteStride")
+
+    def _range(self, spec: dict, where: str) -> bytes:
+        """The bytes a view (or a meshopt object) names in its buffer."""
         data = self.buffer(spec.get("buffer"))
         start, length = int(spec.get("byteOffset", 0)), int(spec.get("byteLength", -1))
         if start < 0 or length < 0 or start + length > len(data):
-            raise GiError(f"bufferView {index} (bytes {start}..{start + length}) lies outside "
+            raise GiError(f"{where} (bytes {start}..{start + length}) lies outside "
                           f"buffer {spec.get('buffer')} ({len(data)} bytes)")
-        return data[start:start + length], spec.get("byteStride")
+        return data[start:start + length]
 
     def accessor(self, index: int) -> np.ndarray:
         """(count, width) float64 values of an accessor (normalized integers as the spec maps

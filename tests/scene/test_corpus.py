@@ -11,6 +11,8 @@ import pytest
 from gi.core.errors import GiError
 from gi.core.fileio import read_image
 from gi.scene.file import load_scene
+from gi.scene.glb import split_glb
+from gi.scene.gltf_file import GltfFile
 
 from gi_cli import run_gi_all
 from validator import validate_all
@@ -22,6 +24,7 @@ MANIFEST = json.loads((CORPUS / "manifest.json").read_text())
 BAKES = sorted(n for n, e in MANIFEST.items() if e.get("bakes"))
 READS = sorted(n for n, e in MANIFEST.items() if e.get("reads"))
 REFUSED = sorted(n for n, e in MANIFEST.items() if "refused" in e)
+TWINS = sorted(n for n, e in MANIFEST.items() if "twin" in e)
 
 
 @pytest.fixture(scope="module")
@@ -93,3 +96,34 @@ def test_the_geometry_is_what_the_file_holds(name):
     assert area(ours).sum() == pytest.approx(area(tris).sum(), rel=1e-6)
     np.testing.assert_allclose(np.sort(ours.reshape(-1, 3), axis=0),
                                np.sort(tris.reshape(-1, 3), axis=0), atol=1e-5)
+
+
+def _primitive_triangles(path: Path) -> list[np.ndarray]:
+    """Each primitive's triangles as rows of its corners' attribute values (as the file's
+    accessors hold them, sorted by name), the corner that sorts first leading and the winding
+    kept: the triangles whatever their vertex numbering and rotation."""
+    gltf = GltfFile(*split_glb(path.read_bytes()), path.parent, False)
+    out = []
+    for mesh in gltf.tree["meshes"]:
+        for prim in mesh["primitives"]:
+            values = np.concatenate([gltf.accessor(a) for _, a in
+                                     sorted(prim["attributes"].items())], axis=1)
+            faces = gltf.accessor(prim["indices"])[:, 0].astype(int).reshape(-1, 3)
+            turns = np.stack([np.roll(values[faces], -r, axis=1) for r in range(3)], axis=1)
+            first = [min(range(3), key=lambda r: tuple(t[r].ravel())) for t in turns]
+            rows = turns[np.arange(len(turns)), first].reshape(len(turns), -1)
+            out.append(rows[np.lexsort(rows.T[::-1])])
+    return out
+
+
+@pytest.mark.parametrize("name", TWINS)
+def test_a_meshopt_file_decodes_to_its_uncompressed_twin(name):
+    # meshoptimizer's packer wrote both from one source with one quantization, one of them
+    # EXT_meshopt_compression'ed. The codec keeps every value but the packer orders vertices
+    # for it and its triangle codes may rotate a triangle's corners: so the same triangles
+    # (winding kept) with the same values, exactly
+    compressed = _primitive_triangles(CORPUS / name)
+    twin = _primitive_triangles(CORPUS / MANIFEST[name]["twin"])
+    assert len(compressed) == len(twin)
+    for a, b in zip(compressed, twin):
+        np.testing.assert_array_equal(a, b)

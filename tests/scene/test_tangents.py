@@ -25,7 +25,8 @@ def test_an_affine_mapping_gives_its_dp_du_and_a_mirror_flips_w():
     m = np.array([[2.0, 0.5], [-1.0, 3.0]])
     dp = np.linalg.inv(m)  # columns: dP/du, dP/dv in the plane
     for sign in (1.0, -1.0):  # sign -1: u mirrored
-        pos, nrm, uv = _grid_plane(lambda x, y: sign * (2 * x + 0.5 * y), lambda x, y: -x + 3 * y)
+        pos, nrm, uv = _grid_plane(lambda x, y, s=sign: s * (2 * x + 0.5 * y),
+                                   lambda x, y: -x + 3 * y)
         t = corner_tangents(pos, nrm, uv)
         dp_du = np.append(sign * dp[:, 0], 0.0)
         dp_dv = np.append(dp[:, 1], 0.0)

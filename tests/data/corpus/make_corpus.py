@@ -355,6 +355,45 @@ def trimesh_files() -> tuple[dict[str, bytes], dict[str, int]]:
     return out, counts
 
 
+def meshopt_files() -> dict[str, bytes]:
+    """EXT_meshopt_compression as meshoptimizer's own packer writes it (gltfpack, from
+    web/node_modules; npm ci --prefix web): materials.glb compressed hard (the octahedral
+    filter on normals, COLOR_0) and trimesh.glb (a cylinder's and a capsule's triangle codes),
+    each beside the same quantization uncompressed (`*-twin.glb`), which the decoded file must
+    equal. (Float attributes go through the exponential filter, which drops mantissa bits: no
+    twin to equal; tests/scene/test_meshopt.py holds that filter to its formula.)"""
+    import subprocess
+    import tempfile
+
+    gltfpack = HERE.parents[2] / "web" / "node_modules" / ".bin" / "gltfpack"
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, source, flags in (("meshopt.glb", "materials.glb", ["-cc"]),
+                                    ("meshopt-trimesh.glb", "trimesh.glb", ["-c"])):
+            for target, extra in ((name, flags), (name.replace(".glb", "-twin.glb"),
+                                                  [f for f in flags if not f.startswith("-c")])):
+                path = Path(tmp) / target
+                subprocess.run([str(gltfpack), "-i", str(HERE / source), "-o", str(path),
+                                "-kn", "-km", *extra], check=True, capture_output=True)
+                out[target] = path.read_bytes()
+    return out
+
+
+def meshopt_v1(glb: bytes) -> bytes:
+    """meshopt.glb with its first attribute stream marked as the codec's version 1 (0xa1),
+    which EXT_meshopt_compression does not allow: refused by name, not decoded wrong."""
+    import struct
+
+    n = struct.unpack("<I", glb[12:16])[0]
+    tree = json.loads(glb[20:20 + n])
+    ext = next(v["extensions"]["EXT_meshopt_compression"] for v in tree["bufferViews"]
+               if v.get("extensions", {}).get("EXT_meshopt_compression", {}).get("mode")
+               == "ATTRIBUTES")
+    at = 20 + n + 8 + ext.get("byteOffset", 0)
+    assert glb[at] == 0xA0
+    return glb[:at] + b"\xa1" + glb[at + 1:]
+
+
 def broken() -> dict[str, bytes]:
     """Files that must be refused in one line naming the fault."""
     out = {}
@@ -366,9 +405,9 @@ def broken() -> dict[str, bytes]:
              "scene": "s", "scenes": {"s": {"nodes": []}}}
     out["gltf-1.0.gltf"] = json.dumps(gltf1).encode()
     t = json.loads(json.dumps(tree))
-    t["extensionsUsed"] = ["EXT_meshopt_compression"]
-    t["extensionsRequired"] = ["EXT_meshopt_compression"]
-    out["meshopt-required.gltf"] = json.dumps(t).encode()
+    t["extensionsUsed"] = ["KHR_texture_basisu"]
+    t["extensionsRequired"] = ["KHR_texture_basisu"]
+    out["basisu-required.gltf"] = json.dumps(t).encode()
     t = json.loads(json.dumps(tree))
     t["accessors"][0]["count"] = 10 ** 6  # past its buffer view
     out["accessor-past-buffer.gltf"] = json.dumps(t).encode()
@@ -413,7 +452,8 @@ def main() -> None:
         put(toml, f'scene = "{name}"\n{SUN}', {"bakes": name.endswith(".glb"), "reads": True,
                                                 "triangles": counts[name], "reference": name})
     refusals = {"gltf-1.0.gltf": "glTF 1.0: not supported",
-                "meshopt-required.gltf": "uses EXT_meshopt_compression: not supported",
+                "basisu-required.gltf": "uses KHR_texture_basisu: not supported",
+                "meshopt-v1.glb": "a later codec version",
                 "accessor-past-buffer.gltf": "accessor 0: 1000000 elements need",
                 "unknown-accessor-type.gltf": "type 'VEC7' is not one of",
                 "missing-accessor.gltf": "accessor 99 does not exist",
@@ -421,7 +461,16 @@ def main() -> None:
                 "not-a-glb.glb": "not a glTF 2.0 binary",
                 "bad-face.obj": "a face names vertex 9 of 3",
                 "header-only.ply": "it has no 'y' property"}
-    for name, data in broken().items():
+    meshopt = meshopt_files()
+    for name, data in meshopt.items():
+        if name.endswith("-twin.glb"):
+            put(name, data, {})
+        else:  # materials.glb brings its sun; trimesh.glb is lit by its scene file
+            put(name, data, {"bakes": name == "meshopt.glb", "reads": True,
+                             "triangles": {"meshopt.glb": 42, "meshopt-trimesh.glb":
+                                           counts["trimesh.glb"]}[name],
+                             "twin": name.replace(".glb", "-twin.glb")})
+    for name, data in {**broken(), "meshopt-v1.glb": meshopt_v1(meshopt["meshopt.glb"])}.items():
         put(name, data, {"refused": refusals[name]})
     (HERE / "manifest.json").write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
     print(f"{len(manifest)} files in {HERE}")
