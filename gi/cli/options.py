@@ -139,8 +139,9 @@ def add_bake_options(p: argparse.ArgumentParser, scene: bool = True) -> None:
                            help=_defaults_help(f, getattr(defaults, f.field)))
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--log", choices=("text", "json"), default="text",
-                   help="progress as bars (a line a pass off a terminal), or as JSON lines "
-                        "(pass, done, total, elapsed_s, eta_s) for scripts")
+                   help="progress as bars on a terminal, lines in a log (each quarter of a "
+                        "pass and every 10 s), or as JSON lines (pass, done, total, "
+                        "elapsed_s, rate_per_s, eta_s) for scripts")
     p.add_argument("--all-effects", action="store_true",
                    help="simulate every effect, even those the plan proves absent")
     p.add_argument("--no-preview", dest="preview", action="store_false",

@@ -29,7 +29,8 @@ import numpy as np
 from gi.core.errors import GiError
 from gi.core.fileio import write_bytes_atomic, write_json_atomic
 from gi.output.folder import BAKED_GLB, PROBES, BakeFolder, writing_folder
-from gi.scene.gltf_export import YFOV_DEG, lightmap_texture
+from gi.scene.gltf_export import YFOV_DEG
+from gi.scene.rgbm import lightmap_texture
 
 PAGE = Path(__file__).with_name("site")
 PAGE_FILES = ("index.html", "gi-web.js")

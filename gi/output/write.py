@@ -25,7 +25,8 @@ from gi.core.runtime import Runtime
 from gi.envmap.preview import tonemap
 from gi.output.folder import PROBES, BakeFolder, DynamicMesh, Texels, writing_bake
 from gi.probes.grid import PROBE_LMAX
-from gi.scene.gltf_export import Primitive, baked_glb, lightmap_texture, unlit_glb
+from gi.scene.gltf_export import Primitive, baked_glb, unlit_glb
+from gi.scene.rgbm import lightmap_texture
 from gi.scene.model import Scene
 from gi.sh.irradiance import alm_table_analytic, pack_rgba
 

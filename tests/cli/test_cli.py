@@ -226,7 +226,7 @@ def test_progress_off_a_terminal_and_as_json_lines(tmp_path):
     events = [e for e in lines if "pass" in e]
     assert {e["pass"] for e in events} >= {"trace", "bounce"}
     last = [e for e in events if e["pass"] == "trace"][-1]
-    fields = {"pass", "done", "total", "elapsed_s", "eta_s"}  # what scripts can read
+    fields = {"pass", "done", "total", "elapsed_s", "rate_per_s", "eta_s"}  # what scripts read
     assert set(last) == fields and last["done"] == last["total"] > 0
 
 

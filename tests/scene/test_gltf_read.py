@@ -156,8 +156,8 @@ def _tree_with(**changes) -> dict:
 
 @pytest.mark.parametrize("changes,fault", [
     ({"asset__version": "1.0"}, "glTF 1.0: not supported"),
-    ({"extensionsRequired": ["EXT_meshopt_compression"]},
-     "uses EXT_meshopt_compression: not supported"),
+    ({"extensionsRequired": ["KHR_texture_basisu"]},
+     "uses KHR_texture_basisu: not supported"),
     ({"accessors__0__type": "VEC7"}, "accessor 0: type 'VEC7' is not one of"),
     ({"accessors__0__componentType": 1}, "accessor 0: componentType 1 is not"),
     ({"accessors__0__count": 400}, "accessor 0: 400 elements need 4800 bytes"),
