@@ -61,7 +61,8 @@ def check_bakeable(scene: Scene) -> None:
     static_emission = any(scene.materials[m.material].emits for m in scene.static_meshes)
     if not (scene.lights or static_emission or not scene.environment.is_black):
         raise GiError("the scene has no light: no lamps, no emissive surfaces and a black "
-                      "environment would bake a black lightmap; add a light or a sky")
+                      "environment would bake a black lightmap; add a light or a sky (the "
+                      "flags --sun and --sky, or a scene file's [sun] and [environment])")
 
 
 def atlas_materials(scene: Scene, atlas: Atlas) -> None:

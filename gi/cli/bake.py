@@ -19,7 +19,7 @@ from gi.bake.result import BakeResult
 from gi.bake.plan import make_plan
 from gi.cli.console import Console, info, warn
 from gi.cli.options import (add_bake_options, add_cluster_options, allow_outside, bake_settings,
-                            in_flags)
+                            in_flags, lighting)
 from gi.cli.sh import run_sh
 from gi.core.errors import GiError, SettingError
 from gi.core.runtime import get_runtime
@@ -38,7 +38,7 @@ DEMO_SCENE = "builtin:cornell"
 
 def load(spec: str, args: argparse.Namespace, say: Console | None = None) -> Scene:
     """A scene, its load warnings said (through `say`'s log format when given)."""
-    scene = load_scene(spec, allow_outside(args))
+    scene = load_scene(spec, allow_outside(args), lighting(args))
     for w in scene.warnings:
         (say.warn if say else warn)(w)
     return scene
@@ -273,8 +273,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                            "folder of an earlier gi-bake bake")
     progress = Console(args.quiet, args.log)
     rows, reference = sweep(get_runtime(args.device), args.scene,
-                            lambda: load_scene(args.scene, allow_outside(args)), base, vary,
-                            args.reference, progress, StageCache(cache_dir(out)))
+                            lambda: load_scene(args.scene, allow_outside(args), lighting(args)),
+                            base, vary, args.reference, progress, StageCache(cache_dir(out)))
     progress.close()
     print(table(rows))
     files = write_sweep(out, args.scene, rows, reference)

@@ -13,12 +13,15 @@ from __future__ import annotations
 import argparse
 import re
 from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
 
 from gi.atlas.uv import UVSettings
 from gi.bake.distributed import CONNECT_TIMEOUT_S
 from gi.bake.settings import BakeSettings
 from gi.core.errors import GiError, SettingError
-from gi.scene.model import Scene
+from gi.scene.model import DAYLIGHT_SKY, Scene
 
 
 @dataclass(frozen=True)
@@ -137,6 +140,15 @@ def add_bake_options(p: argparse.ArgumentParser, scene: bool = True) -> None:
         else:
             p.add_argument(f.flag, dest=f.field, type=f.type, choices=f.choices, default=None,
                            help=_defaults_help(f, getattr(defaults, f.field)))
+    if scene:  # a batch's scenes bring their own light
+        p.add_argument("--sky", default=None, metavar="FILE.hdr|R,G,B|gradient",
+                       help="light the scene with this sky, as a scene file's [environment]: "
+                            "an .hdr/.exr map, a constant radiance R,G,B, or a clear day's "
+                            "gradient (replaces the scene file's)")
+        p.add_argument("--sun", default=None, metavar="ELEVATION,AZIMUTH,LUX",
+                       help="add a sun, as a scene file's [sun]: degrees above the horizon, "
+                            "degrees from +Z towards +X, irradiance in lux (replaces the "
+                            "scene file's [sun])")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--log", choices=("text", "json"), default="text",
                    help="progress as bars on a terminal, lines in a log (each quarter of a "
@@ -202,3 +214,43 @@ def bake_settings(args: argparse.Namespace, scene: Scene) -> BakeSettings:
     return BakeSettings(texel_density=uv.texel_density, resolution=uv.resolution,
                         padding=uv.padding, **{k: v for k, v in values.items() if k in known}
                         ).check()
+
+
+def lighting(args: argparse.Namespace) -> dict:
+    """--sky and --sun as the scene file's [environment] and [sun] tables (load_scene's
+    `lighting`)."""
+    out = {}
+    sky, sun = getattr(args, "sky", None), getattr(args, "sun", None)
+    if sky is not None:
+        out["environment"] = _sky_table(sky)
+    if sun is not None:
+        values = _numbers(sun, 3)
+        if values is None or not -90 <= values[0] <= 90 or values[2] < 0:
+            raise SettingError("--sun", sun, "ELEVATION,AZIMUTH,LUX: an elevation in -90..90 "
+                               "degrees, an azimuth in degrees, lux >= 0")
+        out["sun"] = {"elevation": values[0], "azimuth": values[1], "irradiance": values[2]}
+    return out
+
+
+def _sky_table(sky: str) -> dict:
+    if sky == "gradient":
+        return {k: list(v) for k, v in DAYLIGHT_SKY.items()}
+    rgb = _numbers(sky, 3)
+    if rgb is not None:
+        if min(rgb) < 0:
+            raise SettingError("--sky", sky, "a radiance R,G,B of numbers >= 0")
+        return {"constant": rgb}
+    path = Path(sky)
+    if path.suffix.lower() not in (".hdr", ".exr") or not path.is_file():
+        raise SettingError("--sky", sky, "an .hdr/.exr file that exists, R,G,B or gradient")
+    return {"map": str(path.resolve())}
+
+
+def _numbers(text: str, n: int) -> list[float] | None:
+    """n finite numbers written a,b,c; None if the text is not that."""
+    parts = text.split(",")
+    try:
+        values = [float(v) for v in parts]
+    except ValueError:
+        return None
+    return values if len(values) == n and all(np.isfinite(values)) else None

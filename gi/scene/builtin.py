@@ -19,7 +19,8 @@ from urllib.parse import parse_qsl
 import numpy as np
 
 from gi.core.errors import GiError
-from gi.scene.model import Environment, Light, Material, Mesh, Scene, vertex_normals
+from gi.scene.model import (DAYLIGHT_SKY, Environment, Light, Material, Mesh, Scene,
+                            vertex_normals)
 
 PREFIX = "builtin:"
 
@@ -245,9 +246,7 @@ def room(sun_elevation: float = 35.0, sun_azimuth: float = 20.0, sun: float = 60
     travel = -np.array([np.cos(el) * np.sin(az), np.sin(el), -np.cos(el) * np.cos(az)])
     lights = [Light("directional", np.array([1.0, 0.95, 0.85]), float(sun), np.zeros(3),
                     travel / np.linalg.norm(travel), "sun")]
-    env = Environment("gradient", zenith=np.array([2500.0, 3500.0, 6000.0]),
-                      horizon=np.array([6000.0, 6000.0, 6000.0]),
-                      ground=np.array([1500.0, 1400.0, 1200.0]))
+    env = Environment("gradient", **{k: np.array(v) for k, v in DAYLIGHT_SKY.items()})
     probes = np.array([[3.0, 0.95, 2.5]])
     return Scene("room", meshes, materials, lights, env, probes,
                  camera=((5.6, 1.9, 0.4), (2.0, 0.6, 3.6)))

@@ -85,29 +85,44 @@ ARRAYS = {"lights": LIGHT_KEYS, "materials": MATERIAL_KEYS, "meshes": MESH_KEYS}
 MAX_PROBES = 10_000
 
 
-def load_scene(spec: str | Path, allow_outside: bool = False) -> Scene:
+def load_scene(spec: str | Path, allow_outside: bool = False,
+               lighting: dict | None = None) -> Scene:
     """A scene from `builtin:NAME[?k=v...]`, a .toml scene file or a mesh file. Files a scene
-    file refers to must lie in its folder unless `allow_outside`."""
+    file refers to must lie in its folder unless `allow_outside`. `lighting`: an
+    `environment` and/or a `sun` table, as a scene file writes them (the CLI's --sky and
+    --sun; an environment map's path absolute): they replace the scene file's own, or light
+    a mesh file or builtin that has none, and go into the recipe like the file's."""
     text = str(spec)
+    lighting = lighting or {}
+    if Path(text).suffix.lower() == ".toml" and not is_builtin(text):
+        return check_scene(load_toml(Path(text), allow_outside, overrides=lighting))
     if is_builtin(text):
         scene = load_builtin(text)
         scene.recipe = {"scene": text}
-        return check_scene(scene)
-    path = Path(text)
-    if path.suffix.lower() == ".toml":
-        return check_scene(load_toml(path, allow_outside))
-    scene = load_scene_file(path, allow_outside)
-    scene.recipe = {"scene": str(path.resolve())}
+    else:
+        scene = load_scene_file(Path(text), allow_outside)
+        scene.recipe = {"scene": str(Path(text).resolve())}
+    flags = Path.cwd() / "the command line"  # what a fault in the flags' tables names
+    if "environment" in lighting:
+        scene.environment = _environment(lighting["environment"], flags, True)
+    if "sun" in lighting:
+        scene.lights.append(_sun(lighting["sun"], flags))
+    scene.recipe.update(lighting)
     return check_scene(scene)
 
 
-def load_toml(path: Path, allow_outside: bool = False, _including: tuple = ()) -> Scene:
+def load_toml(path: Path, allow_outside: bool = False, _including: tuple = (),
+              overrides: dict | None = None) -> Scene:
+    """A scene file's scene; `overrides` replace its top-level tables (load_scene's
+    `lighting`), their files named as given (absolute)."""
     if not path.is_file():
         raise GiError(f"{path}: no such file")
     try:
         doc = tomllib.loads(path.read_bytes().decode("utf-8-sig"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise GiError(f"{path}: not valid TOML ({err})") from None
+    overrides = overrides or {}
+    doc.update(overrides)
     _check_keys(doc, path)
     if "scene" not in doc and not doc.get("meshes"):
         raise GiError(f"{path}: say which scene to load: scene = \"file.glb\" or "
@@ -140,7 +155,8 @@ def load_toml(path: Path, allow_outside: bool = False, _including: tuple = ()) -
             recipe["materials"][n - 1] = {**spec, "albedo_texture": texture}
 
     if "environment" in doc:
-        scene.environment = _environment(doc["environment"], path, allow_outside)
+        scene.environment = _environment(doc["environment"], path,
+                                         allow_outside or "environment" in overrides)
         if scene.environment.map_path:
             recipe["environment"] = {**doc["environment"], "map": scene.environment.map_path}
     if "sun" in doc:

@@ -85,6 +85,12 @@ class Light:
     node: int | None = None  # the glTF node that holds it (Scene.source); None: from a TOML file
 
 
+# A clear day's sky as gi's gradient, W/(m^2 sr) on the scale of a sun given in lux (1e5 at
+# noon): the builtin room's, and `--sky gradient`'s
+DAYLIGHT_SKY = {"zenith": [2500.0, 3500.0, 6000.0], "horizon": [6000.0, 6000.0, 6000.0],
+                "ground": [1500.0, 1400.0, 1200.0]}
+
+
 @dataclass
 class Environment:
     """What a ray that leaves the scene sees: nothing, a constant, a gradient sky or a map."""
