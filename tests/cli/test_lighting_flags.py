@@ -73,15 +73,18 @@ def test_the_flags_go_into_the_recipe_which_bakes_the_same(floor, tmp_path):
                                   read_image(tmp_path / "b" / "lightmap.exr"))
 
 
-@pytest.mark.parametrize("flags, says", [
+BAD_FLAGS = [
     (["--sun", "95,0,100"], "an elevation in -90..90"),
     (["--sun", "30,0"], "ELEVATION,AZIMUTH,LUX"),
     (["--sun", "30,0,-5"], "lux >= 0"),
     (["--sky", "1,nan,1"], "an .hdr/.exr file that exists, R,G,B or gradient"),
     (["--sky", "1,-1,1"], "numbers >= 0"),
     (["--sky", "missing.hdr"], "an .hdr/.exr file that exists"),
-])
-def test_a_bad_flag_is_one_line(floor, tmp_path, flags, says):
-    run = run_gi("plan", floor / "floor.gltf", *flags)
-    assert run.returncode == 1 and says in run.stderr, run.stderr
-    assert len(run.stderr.strip().splitlines()) == 1 and "Traceback" not in run.stderr
+]
+
+
+def test_a_bad_flag_is_one_line(floor):
+    runs = run_gi_all([["plan", floor / "floor.gltf", *flags] for flags, _ in BAD_FLAGS])
+    for (flags, says), run in zip(BAD_FLAGS, runs):
+        assert run.returncode == 1 and says in run.stderr, (flags, run.stderr)
+        assert len(run.stderr.strip().splitlines()) == 1 and "Traceback" not in run.stderr

@@ -1,17 +1,27 @@
-"""The same seed and settings give the same bake, bit for bit: every output file of `gi-bake
-bake` on builtin:cornell, builtin:room and a glTF scene matches the digests recorded in
+"""The same seed and settings give the same bake, bit for bit, on whatever device runs the
+test: the same bake twice in one process, and every output file of `gi-bake bake` on
+builtin:cornell, builtin:room and a glTF scene from two processes (the Dask path is held to
+the single-process bake in tests/bake/test_distributed.py).
+
+As a second check where the device matches, the files must also equal the digests recorded in
 tests/data/bake_digests.json, one set per device (the AMD EPYC's made before gi's code moved
 into subpackages, the Xeon's before the Passes interface and the post stage were drawn; the
 glTF case's on the Xeon since gi reads glTF itself: the meshes come in the file's node order,
 where trimesh's graph gave them in another, and the EPYC's glTF case is left to be re-recorded
 there; add a device with `python tests/bake_digests.py --record`, and re-record only for a
-change that is meant to alter results)."""
+change that is meant to alter results). float32 kernels compiled for another device may round
+differently, so elsewhere only the first checks hold."""
 
 import json
 
+import numpy as np
 import pytest
 
+from gi.bake import BakeSettings, bake
+from gi.scene.builtin import load_builtin
+
 import bake_digests
+from gi_cli import run_gi_all
 
 
 @pytest.fixture(scope="module")
@@ -19,17 +29,31 @@ def recorded():
     return json.loads(bake_digests.DATA.read_text())
 
 
+def test_the_same_bake_twice_in_one_process_is_the_same(rt):
+    # the room: a sun with shadows, a sky, bounces, the sparse gather and the leak guard;
+    # the second bake finds every kernel and table already built
+    settings = BakeSettings(resolution=64, directions=32, bounces=2)
+    first, second = (bake(rt, load_builtin("builtin:room"), settings) for _ in range(2))
+    for field in ("irradiance", "std_error", "no_bounce"):
+        assert np.array_equal(getattr(first, field), getattr(second, field)), field
+    assert first.bounces_run == second.bounces_run
+
+
 @pytest.mark.parametrize("case", sorted(bake_digests.CASES))
-def test_bake_outputs_match_the_recorded_digests(case, recorded, tmp_path):
+def test_two_processes_bake_the_same_files_as_recorded(case, recorded, tmp_path):
+    spec, flags = bake_digests.CASES[case]
+    if spec == "gltf":
+        spec = str(bake_digests.gltf_scene(tmp_path / "scene.gltf"))
+    outs = [tmp_path / f"out-{k}" for k in (1, 2)]
+    runs = run_gi_all([["bake", spec, "-o", out, "--quiet", *flags] for out in outs])
+    assert all(r.returncode == 0 for r in runs), [r.stderr for r in runs]
+    got, again = (bake_digests.folder_digests(out) for out in outs)
+    assert got == again, [name for name in got if got[name] != again.get(name)]
+
     device = bake_digests.device_label()
-    if device not in recorded["devices"]:
-        # float32 kernels compiled for another device may round differently
-        pytest.skip(f"no digests recorded on {device!r}: python tests/bake_digests.py --record")
-    want = recorded["devices"][device].get(case)
+    want = recorded["devices"].get(device, {}).get(case)
     if want is None:
-        pytest.skip(f"{case} is not recorded on {device!r}: python tests/bake_digests.py "
-                    "--record")
-    got = bake_digests.folder_digests(bake_digests.bake_case(case, tmp_path))
+        return  # nothing recorded on this device: the two processes' agreement is the check
     assert sorted(got) == sorted(want), "the set of output files changed"
     changed = [name for name in want if got[name] != want[name]]
     assert not changed, f"{case}: outputs differ from the recorded bake: {changed}"
