@@ -19,7 +19,8 @@ def _stopped_while_starting(signum, _frame):
     os._exit(128 + signum)
 
 
-def _load_cli():
+def _check_gi() -> None:
+    """Ctrl-C answered in one line while starting; the `gi` package checked to be gi's."""
     for sig in (signal.SIGINT, signal.SIGTERM):  # the command's own handlers replace these
         signal.signal(sig, _stopped_while_starting)
     try:
@@ -31,10 +32,18 @@ def _load_cli():
             f"gi: the module 'gi' at {getattr(gi, '__file__', '?')} is not gi-toolkit "
             "(PyGObject also installs 'gi'): install gi-toolkit in its own virtual environment"
         )
-    from gi.cli import main as cli
 
+
+def _started() -> None:
     signal.signal(signal.SIGINT, signal.default_int_handler)  # KeyboardInterrupt again
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # gi-bake's main installs its own
+
+
+def _load_cli():
+    _check_gi()
+    from gi.cli import main as cli
+
+    _started()
     return cli
 
 
@@ -43,7 +52,8 @@ def bake() -> None:
 
 
 def view() -> None:
-    _load_cli()  # the same check: the viewer imports gi too
+    _check_gi()  # the viewer imports gi too, but not the bake's command line
     from gi.viewer.main import main
 
+    _started()
     sys.exit(main())

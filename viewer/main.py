@@ -228,8 +228,16 @@ def main(argv: list[str] | None = None) -> int:
                    help="full GI, direct light only, the lightmap alone, or SH probes only")
     p.add_argument("--grid", action="store_true", help="draw the lightmap's texel grid")
     p.add_argument("--charts", action="store_true", help="draw the chart borders")
+    # gi-bake's preview: started before the bake ends, it waits for a line on stdin (the
+    # folder is written), or exits at once on an empty input (no preview after all)
+    p.add_argument("--when-told", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     try:
+        if args.when_told:
+            import moderngl  # noqa: F401 - loaded while the bake runs
+
+            if not sys.stdin.readline().strip():
+                return 0
         if args.screenshot:
 
             write_png(args.screenshot, render_offscreen(args.source, args.size, args.camera,

@@ -28,7 +28,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.ndimage import uniform_filter
-from scipy.stats import chi2
+from scipy.special import gammaincinv
 
 from gi.bake.lights import lights_stage
 from gi.bake.passes import BakeJob, PassesFactory
@@ -101,7 +101,7 @@ def _ratio(empirical: np.ndarray, estimated: np.ndarray, replicates: int) -> flo
     if not ok.any():
         return 1.0
     k = replicates - 1
-    return float(np.median(empirical[ok] / estimated[ok]) / (chi2.median(k) / k))
+    return float(np.median(empirical[ok] / estimated[ok]) / (chi2_median(k) / k))
 
 
 def calibrate(lights: np.ndarray, gather: np.ndarray, var_lights: np.ndarray,
@@ -166,3 +166,10 @@ def calibration_stage(rt: Runtime, make: PassesFactory, job: BakeJob, bvh: BVH, 
     if radiosity is not None and job.global_directions is not None:
         cal = replace(cal, gather=1.0)
     return cal
+
+
+def chi2_median(k: int) -> float:
+    """The median of the chi-squared distribution with k degrees of freedom: 2 P^-1(k/2, 1/2),
+    P the regularised lower incomplete gamma function (scipy.stats.chi2's own ppf, without
+    importing scipy.stats: 2 s of a bake's start-up)."""
+    return float(2.0 * gammaincinv(k / 2.0, 0.5))

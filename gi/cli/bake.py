@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 import re
 import time
-from contextlib import nullcontext
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
 from gi.bake.adaptive import bake_in_budget, bake_to_target, first_settings
@@ -27,6 +27,7 @@ from gi.envmap.layout import Layout
 from gi.envmap.load import sky
 from gi.output.folder import SUMMARY, BakeFolder, cache_dir, writing_bake
 from gi.output.sweep import parse_vary, sweep, table, write_sweep
+from gi.output.preview import PreviewRender
 from gi.output.write import write_bake_outputs
 from gi.probes.grid import bake_probes
 from gi.scene.file import load_scene
@@ -155,7 +156,8 @@ def bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> N
         progress.info(f"{out.resolve()} is up to date: the scene and settings are unchanged, "
                       "nothing to do")
         return
-    with writing_bake(out) as folder:  # whole or not at all, one bake at a time
+    with writing_bake(out) as folder, _preview(args, folder) as preview:
+        # whole or not at all, one bake at a time; gi-view starts up beside the bake
         result = _bake_by_mode(goals, rt, scene, settings, plan, client,
                                StageCache(earlier.cache_dir()), progress)
         result.key = key
@@ -174,8 +176,7 @@ def bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> N
             progress.info(f"probes: {len(probes.keys)} ({len(probes.recomputed)} captured, "
                           f"{len(probes.keys) - len(probes.recomputed)} unchanged and reused"
                           f"{f', {inside} inside geometry' if inside else ''})")
-        write_bake_outputs(rt, result, folder, extra, progress.warn,
-                           preview=getattr(args, "preview", True))
+        write_bake_outputs(rt, result, folder, extra, progress.warn, preview=preview)
     t = result.timings
     lay = result.atlas.layout
     pages = f" on {lay.pages} pages" if lay.pages > 1 else ""
@@ -190,6 +191,20 @@ def bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> N
             f"trace {result.rays['gather'] / max(t['trace_s'], 1e-9) / 1e6:.1f} Mrays/s")
          + ")")
     progress.info(f"wrote {out.resolve()} ({', '.join(SUMMARY)})")
+
+
+@contextmanager
+def _preview(args: argparse.Namespace, folder: BakeFolder):
+    """The preview's renderer, started now (False with --no-preview); cancelled if the bake
+    fails before it renders."""
+    if not getattr(args, "preview", True):
+        yield False
+        return
+    render = PreviewRender(folder.path, folder.preview_file())
+    try:
+        yield render
+    finally:
+        render.cancel()
 
 
 def adaptive_goals(args: argparse.Namespace, scene: Scene) -> tuple[float | None, float | None]:

@@ -10,7 +10,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import shlex
-import subprocess
 import sys
 import time
 from datetime import datetime, timezone
@@ -24,6 +23,7 @@ from gi.bake.result import BakeResult
 from gi.core.runtime import Runtime
 from gi.envmap.preview import tonemap
 from gi.output.folder import PROBES, BakeFolder, DynamicMesh, Texels, writing_bake
+from gi.output.preview import PreviewRender, render_preview
 from gi.probes.grid import PROBE_LMAX
 from gi.scene.gltf_export import Primitive, baked_glb, unlit_glb
 from gi.scene.rgbm import lightmap_texture
@@ -155,20 +155,6 @@ def dynamic_meshes(scene: Scene) -> list[DynamicMesh]:
     return out
 
 
-def render_preview(folder: Path, png: Path, size=(640, 480)) -> None:
-    """Render a written bake folder with gi-view, headless, in a child process.
-
-    A child process because OpenGL's software renderer (Mesa llvmpipe) and PoCL each bring
-    their own LLVM, and the two in one process can crash.
-    """
-    cmd = [sys.executable, "-c", "import gi_entry; gi_entry.view()", str(folder),
-           "--screenshot", str(png), "--size", f"{size[0]},{size[1]}"]
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-    if r.returncode != 0:
-        lines = (r.stderr or "").strip().splitlines()
-        raise RuntimeError(lines[-1] if lines else f"exit status {r.returncode}")
-
-
 def final_images(result: BakeResult) -> Lightmaps:
     """The bake's final images; a bake made with post=False has none to write."""
     if result.lightmaps is None:
@@ -179,10 +165,11 @@ def final_images(result: BakeResult) -> Lightmaps:
 
 def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFolder,
                        timings: dict | None = None, warn=None,
-                       preview: bool = True) -> list[Path]:
+                       preview: bool | PreviewRender = True) -> list[Path]:
     """Every output of a bake. A path is written whole (gi.output.folder.writing_bake); a
     BakeFolder is written into as it is (the caller's writing_bake gave it). `preview`:
-    preview.png rendered by gi-view (else the tone-mapped radiance atlas)."""
+    preview.png rendered by gi-view (a PreviewRender started earlier into this folder, or
+    True: started now), else (False) the tone-mapped radiance atlas."""
     if not isinstance(out, BakeFolder):
         with writing_bake(out) as folder:
             written = write_bake_outputs(rt, result, folder, timings, warn, preview)
@@ -230,7 +217,10 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFo
         folder.write_preview(radiance8)
     else:
         try:
-            render_preview(folder.path, folder.preview_file())
+            if isinstance(preview, PreviewRender):
+                preview.render()
+            else:
+                render_preview(folder.path, folder.preview_file())
         except Exception as err:  # no EGL: show the radiance atlas instead of a rendered view
             if warn:
                 warn(f"no OpenGL for the preview ({err}): preview.png shows the lightmap atlas")

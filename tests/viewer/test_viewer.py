@@ -140,3 +140,18 @@ def test_constant_lightmap_gives_the_expected_pixels(tmp_path, mode, factor):
     expected = tonemap(np.full((1, 3), radiance), 1.5)[0].astype(int)
     centre = image[16:32, 24:40].reshape(-1, 3)  # the plane fills the middle of the view
     assert np.abs(centre - expected).max() <= 1
+
+
+def test_the_early_started_preview_renders_when_told_and_leaves_when_not(sh_folder, tmp_path):
+    # gi-bake starts gi-view before the bake ends (gi.output.preview): told, it renders the
+    # same image as a plain screenshot; cancelled (the bake failed), it exits writing nothing
+    from gi.output.preview import PreviewRender
+
+    plain, early, never = tmp_path / "plain.png", tmp_path / "early.png", tmp_path / "no.png"
+    assert run_view(sh_folder, "--screenshot", plain).returncode == 0
+    render = PreviewRender(sh_folder, early)
+    render.render()
+    assert early.read_bytes() == plain.read_bytes()
+    cancelled = PreviewRender(sh_folder, never)
+    cancelled.cancel()
+    assert cancelled.proc.returncode == 0 and not never.exists()
