@@ -20,7 +20,8 @@ if [ ! -f "$stamp" ]; then
   touch "$stamp"
 fi
 # the web page's three.js and the glTF validator the tests run: npm, pinned in web/package-lock.json,
-# into web/node_modules (gi-bake web copies three.js from there)
+# into web/node_modules (scripts/vendor_three.py copies the page's three.js modules from there into
+# gi's package data)
 if command -v npm >/dev/null; then
   web_stamp="web/node_modules/.gi-installed-$(sha256sum web/package-lock.json | cut -c1-16)"
   if [ ! -f "$web_stamp" ]; then

@@ -7,7 +7,7 @@ SITE holds everything the page loads, nothing from a CDN:
     baked.glb, probes.json    the bake's own files, as gi-bake bake wrote them
     direct.png                the direct-only lightmap, RGBM like baked.glb's (the "direct" mode);
                               direct_1.png, ... for an atlas of several pages
-    three/                    the three.js modules the page imports, from web/node_modules/three
+    three/                    the three.js modules the page imports (carried by gi's package)
                               (npm, pinned in web/package.json; scripts/setup.sh installs it)
 
 The page is a second face on the same files, not a second bake: it computes no lighting.
@@ -42,18 +42,20 @@ def direct_png(page: int) -> str:
 # the modules gi-web.js imports; what they import in turn is followed from their source
 THREE_ENTRY = ("build/three.module.js", "examples/jsm/loaders/GLTFLoader.js",
                "examples/jsm/controls/OrbitControls.js")
+# three.js as gi ships it: the page's modules, its licence and package.json (its version)
+VENDORED_THREE = PAGE / "three"
 _RELATIVE_IMPORT = re.compile(r"""(?:import|export)[^'"]*?from\s*['"](\.{1,2}/[^'"]+)['"]""")
 
 
 def three_dir() -> Path:
-    """Where three.js is: $GI_THREE, else web/node_modules/three in gi's source tree."""
+    """Where three.js is: $GI_THREE (a `three` package folder), else the modules gi carries
+    as package data (VENDORED_THREE, from scripts/vendor_three.py)."""
     given = os.environ.get("GI_THREE")
-    path = Path(given) if given else Path(__file__).resolve().parents[2] / "web" / \
-        "node_modules" / "three"
+    path = Path(given) if given else VENDORED_THREE
     if not (path / "build" / "three.module.js").is_file():
-        raise GiError(f"three.js is not installed at {path}: run `npm ci --prefix web` in gi's "
-                      "source tree (scripts/setup.sh does), or set GI_THREE to a `three` "
-                      "package folder")
+        raise GiError(f"three.js is not at {path}: " + (
+            "GI_THREE must name a `three` package folder" if given else
+            "this gi install lacks its package data (reinstall gi-toolkit)"))
     return path
 
 
