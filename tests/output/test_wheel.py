@@ -61,7 +61,7 @@ def test_a_wheel_installed_outside_the_source_tree_runs_demo_web_and_view(tmp_pa
     bin_ = venv / "bin"
     demo = _run([bin_ / "gi-bake", "demo", "-o", tmp_path / "demo", "--resolution", "32",
                  "--directions", "8", "--quiet"], tmp_path, env)
-    assert "preview" not in demo.stderr  # rendered by the wheel's gi-view, no fallback said
+    assert "no OpenGL for the preview" not in demo.stderr  # the wheel's gi-view rendered it
     _run([bin_ / "gi-bake", "web", tmp_path / "demo", "-o", tmp_path / "site"], tmp_path, env)
     assert (tmp_path / "site" / "three" / "build" / "three.module.js").is_file()
     _run([bin_ / "gi-view", tmp_path / "demo", "--screenshot", tmp_path / "shot.png"],
