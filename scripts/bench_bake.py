@@ -271,9 +271,77 @@ def bvh_build_time(rt, subdivisions: int = 8) -> tuple[int, float]:
     return len(tris), build_bvh(rt, tris).seconds
 
 
+COMMAND_SCENE = ("builtin:room", 512)
+
+
+def whole_command(rt, directions: int, bounces: int, sample_rays: int, repeats: int = 3) -> dict:
+    """What the user waits for: `gi-bake bake builtin:room --resolution 512` from process start
+    to exit (best of `repeats`), with its preview and with --no-preview, beside the bake's own
+    time (report.json `seconds`) and its passes; the start-up of `gi-bake` alone (importing
+    its command line); and embree on all cores tracing `directions` gather rays from every
+    texel, measured in this run on the bake's own rays."""
+    import json
+    import tempfile
+
+    spec, res = COMMAND_SCENE
+    result = bake(rt, load_builtin(spec), BakeSettings(resolution=res, directions=directions,
+                                                       bounces=bounces))
+    _, _, em_all = ratio_to_embree(rt, result, sample_rays)
+    texels = len(result.samples.texel)
+    out = dict(scene=spec, res=res, texels=texels, em_all=em_all,
+               em_whole=texels * directions / (em_all * 1e6))
+    start = [sys.executable, "-c", "import gi_entry; gi_entry._load_cli()"]
+    out["startup"] = min(_wall(start) for _ in range(repeats))
+    for mode, extra in (("preview", []), ("no_preview", ["--no-preview"])):
+        best = None
+        for _ in range(repeats):
+            with tempfile.TemporaryDirectory() as tmp:
+                cmd = [sys.executable, "-c", "import gi_entry; gi_entry.bake()", "bake", spec,
+                       "--resolution", str(res), "--directions", str(directions),
+                       "--bounces", str(bounces), "-o", f"{tmp}/bake", "--quiet", *extra]
+                wall = _wall(cmd)
+                rep = json.loads(Path(f"{tmp}/bake/report.json").read_text())
+            run = dict(wall=wall, bake=rep["seconds"],
+                       passes={k: v["seconds"] for k, v in rep["passes"].items()})
+            best = run if best is None or wall < best["wall"] else best
+        out[mode] = best
+    return out
+
+
+def _wall(cmd: list[str]) -> float:
+    import subprocess
+
+    t = time.perf_counter()
+    subprocess.run(cmd, check=True, capture_output=True)
+    return time.perf_counter() - t
+
+
+def command_lines(c: dict, directions: int, bounces: int) -> list[str]:
+    p, n = c["preview"], c["no_preview"]
+    passes = ", ".join(f"{k} {v:.2f}" for k, v in p["passes"].items() if v > 0)
+    return [
+        "## The whole command", "",
+        f"`gi-bake bake {c['scene']} --resolution {c['res']} --directions {directions} "
+        f"--bounces {bounces}` ({c['texels']:,} texels), timed from process start to exit "
+        "(the best of 3), beside the bake's own time (report.json `seconds`, from the scene "
+        "loaded to the outputs written) and embree on all cores merely tracing "
+        f"{directions} rays from every texel at its rate on the bake's own rays, measured in "
+        "this run.", "",
+        "| | start to exit, s | the bake's own, s | / embree all cores, whole |",
+        "|---|---|---|---|",
+        f"| with preview.png rendered | {p['wall']:.2f} | {p['bake']:.2f} | "
+        f"{p['wall'] / c['em_whole']:.2f} |",
+        f"| `--no-preview` | {n['wall']:.2f} | {n['bake']:.2f} | "
+        f"{n['wall'] / c['em_whole']:.2f} |",
+        f"| embree, all cores, whole | {c['em_whole']:.2f} | | 1 |", "",
+        f"Start-up (importing gi-bake's command line): {c['startup']:.2f} s. The passes of the "
+        f"run with the preview, s: {passes}."]
+
+
 def report(rt, rows, command: str, directions: int, bounces: int,
            build: tuple[int, float], big: dict | None, target: dict | None,
-           cycles: dict | None, temple: dict | None = None) -> str:
+           cycles: dict | None, temple: dict | None = None,
+           command_run: dict | None = None) -> str:
     lines = [
         "# Benchmark: the GI bake",
         "",
@@ -336,6 +404,8 @@ def report(rt, rows, command: str, directions: int, bounces: int,
                   f"{cycles['gi_seconds'] / cycles['cycles_at_gi_error']:.3f}** (target <= 0.1)."]
     if temple:
         lines += ["", temple_line(temple)]
+    if command_run:
+        lines += ["", *command_lines(command_run, directions, bounces)]
     lines += ["", f"BVH build of a {build[0]:,}-triangle icosphere: {build[1]:.2f} s (binned SAH "
               "on the device, a level of the tree a launch; 8-wide collapse on the host)."]
     return "\n".join(lines) + "\n"
@@ -355,8 +425,19 @@ def main() -> None:
                    help="leave out Blender Cycles' baseline (run where `blender` is installed)")
     p.add_argument("--temple-directions", type=int, default=128,
                    help="the whole bake of scripts/temple_scene.py at 2048² (0: leave it out)")
+    p.add_argument("--only-command", action="store_true",
+                   help="only the whole command's table (for docs/bench-command.md)")
     p.add_argument("--write")
     args = p.parse_args()
+    if args.only_command:
+        rt = get_runtime()
+        c = whole_command(rt, args.directions, args.bounces, args.sample_rays)
+        made = command_line("bench_bake.py", sys.argv[1:])
+        head = ["# Benchmark: the whole command", "",
+                f"Made by `{made}` on {rt.label} ({platform.machine()}).", ""]
+        publish("\n".join(head + command_lines(c, args.directions, args.bounces)[2:]) + "\n",
+                args.write)
+        return
     res = [int(r) for r in args.resolutions.split(",")]
     rt, rows = run(res, args.directions, args.bounces, args.sample_rays)
     big = None if args.no_city else big_scene(rt, args.sample_rays, args.directions)
@@ -365,8 +446,9 @@ def main() -> None:
     if target and not args.no_cycles:
         cycles = cycles_baseline(rt, *target["results"], target["seconds"])
     temple = temple_bake(args.temple_directions) if args.temple_directions else None
+    command_run = whole_command(rt, args.directions, args.bounces, args.sample_rays)
     text = report(rt, rows, command_line("bench_bake.py", sys.argv[1:]), args.directions,
-                  args.bounces, bvh_build_time(rt), big, target, cycles, temple)
+                  args.bounces, bvh_build_time(rt), big, target, cycles, temple, command_run)
     publish(text, args.write)
 
 
