@@ -60,8 +60,12 @@ __kernel void alm_analytic(const uint m, __constant float *ahat_k, __global floa
 
 // Paper eq. 8 with the analytic A_lm: E(n) = sum_k e_k Y_k(n), where e_k = w_l Ahat_l L_k
 // (the window w_l and Ahat_l are folded into e_k by the host). e: [k][rgb], out: [i][rgb].
-__kernel void irradiance_eval(__global const float *normals, const uint n,
-                              __constant float *e, __global float *out)
+// vec_type_hint: Intel's CPU runtime vectorised this kernel 16 work-items wide and got every
+// lane but the first wrong at SH_LMAX = 8 (NaN or off by units; right at SH_LMAX <= 7 and in
+// its scalar remainder); the hint (OpenCL C 1.2 §6.7.2) keeps it to one work-item's float3.
+__kernel __attribute__((vec_type_hint(float3)))
+void irradiance_eval(__global const float *normals, const uint n, __constant float *e,
+                     __global float *out)
 {
     const uint i = get_global_id(0);
     if (i >= n)

@@ -1,0 +1,86 @@
+#!/usr/bin/env python
+"""Benchmark: the same bake on every OpenCL implementation this machine has (PoCL, and Intel's
+CPU runtime where scripts/intel_opencl.sh installed it): `gi-bake bake builtin:room
+--resolution 256 --directions 256 --bounces 3 --indirect-spacing 1` twice on each (the first
+run builds the kernels, the second finds them in gi's binary cache), its passes, the trace's
+Mrays/s, and how far each lightmap is from the first implementation's.
+
+    bash scripts/intel_opencl.sh && . .venv/intel-opencl.env
+    .venv/bin/python scripts/bench_opencl.py --write docs/bench-opencl.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchlib import command_line, publish  # noqa: E402
+
+from gi.core.color import LUMINANCE  # noqa: E402
+from gi.core.fileio import read_image  # noqa: E402
+from gi.core.runtime import list_devices  # noqa: E402
+
+BAKE = ["builtin:room", "--resolution", "256", "--directions", "256", "--bounces", "3",
+        "--indirect-spacing", "1", "--no-preview", "--quiet"]
+PASSES = ("atlas", "leak_guard", "direct", "trace", "bounces", "probes", "outputs")
+
+
+def bake_on(device: str, folder: Path) -> dict:
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "import gi_entry; gi_entry.bake()", "bake", *BAKE,
+                    "--device", device, "-o", str(folder)], check=True, capture_output=True)
+    wall = time.perf_counter() - t
+    rep = json.loads((folder / "report.json").read_text())
+    return dict(wall=wall, bake=rep["seconds"], mrays=rep["passes"]["trace"]["mrays_per_s"],
+                passes={k: rep["passes"][k]["seconds"] for k in PASSES})
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--write")
+    args = p.parse_args()
+    rows, first = [], None
+    with tempfile.TemporaryDirectory() as tmp:
+        for d in list_devices():
+            label = f"{d.platform.name}: {d.name}"
+            spec = d.platform.name.lower()
+            runs = [bake_on(spec, Path(tmp) / f"{len(rows)}-{k}") for k in range(2)]
+            e = read_image(Path(tmp) / f"{len(rows)}-1" / "lightmap.exr") @ LUMINANCE
+            if first is None:
+                first, diff = e, None
+            else:
+                lit = first > 1e-3 * first.max()
+                rel = np.abs(e - first)[lit] / first[lit]
+                diff = (float(np.quantile(rel, 0.99)), float(rel.max()))
+            rows.append(dict(label=label, cold=runs[0], warm=runs[1], diff=diff))
+            print(f"{label}: {runs[1]['wall']:.1f} s warm, trace {runs[1]['mrays']:.2f} Mrays/s",
+                  file=sys.stderr)
+    base = rows[0]["warm"]
+    lines = ["# Benchmark: one bake on each OpenCL implementation", "",
+             f"Made by `{command_line('bench_opencl.py', sys.argv[1:])}`: `gi-bake bake "
+             f"{' '.join(BAKE)}`, start to exit, on each OpenCL device of this machine; the "
+             "second (warm) run reads the kernels from gi's binary cache, the first builds them. "
+             "Times in seconds; the ratios are to the first implementation in the same run.", "",
+             "| implementation | cold run | warm run | warm / first's | trace Mrays/s | " +
+             " | ".join(PASSES) + " | lightmap vs first's: p99, max relative |",
+             "|---|---|---|---|---|" + "---|" * len(PASSES) + "---|"]
+    for r in rows:
+        w = r["warm"]
+        diff = "—" if r["diff"] is None else f"{r['diff'][0]:.1e}, {r['diff'][1]:.1e}"
+        lines.append(f"| {r['label']} | {r['cold']['wall']:.1f} | {w['wall']:.1f} | "
+                     f"{w['wall'] / base['wall']:.2f} | {w['mrays']:.2f} | "
+                     + " | ".join(f"{w['passes'][k]:.2f}" for k in PASSES) + f" | {diff} |")
+    publish("\n".join(lines) + "\n", args.write)
+
+
+if __name__ == "__main__":
+    main()
