@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -34,10 +35,14 @@ BAKE = ["builtin:room", "--resolution", "256", "--directions", "256", "--bounces
 PASSES = ("atlas", "leak_guard", "direct", "trace", "bounces", "probes", "outputs")
 
 
-def bake_on(device: str, folder: Path) -> dict:
+def bake_on(device: str, folder: Path, cache: Path | None = None) -> dict:
+    """One bake on `device`; `cache`: gi's kernel binary cache there (a new folder: a cold
+    start that builds every kernel)."""
+    env = dict(os.environ, **({"GI_CACHE_DIR": str(cache)} if cache else {}))
     t = time.perf_counter()
     subprocess.run([sys.executable, "-c", "import gi_entry; gi_entry.bake()", "bake", *BAKE,
-                    "--device", device, "-o", str(folder)], check=True, capture_output=True)
+                    "--device", device, "-o", str(folder)], check=True, capture_output=True,
+                   env=env)
     wall = time.perf_counter() - t
     rep = json.loads((folder / "report.json").read_text())
     return dict(wall=wall, bake=rep["seconds"], mrays=rep["passes"]["trace"]["mrays_per_s"],
@@ -50,11 +55,14 @@ def main() -> None:
     args = p.parse_args()
     rows, first = [], None
     with tempfile.TemporaryDirectory() as tmp:
-        for d in list_devices():
+        # PoCL, gi's default, first: the others' ratios are to it
+        for d in sorted(list_devices(), key=lambda d: "portable" not in d.platform.name.lower()):
             label = f"{d.platform.name}: {d.name}"
             spec = d.platform.name.lower()
-            runs = [bake_on(spec, Path(tmp) / f"{len(rows)}-{k}") for k in range(2)]
-            e = read_image(Path(tmp) / f"{len(rows)}-1" / "lightmap.exr") @ LUMINANCE
+            base = Path(tmp) / str(len(rows))
+            runs = [bake_on(spec, base / "cold", cache=base / "cache"),
+                    bake_on(spec, base / "warm")]
+            e = read_image(base / "warm" / "lightmap.exr") @ LUMINANCE
             if first is None:
                 first, diff = e, None
             else:
@@ -67,11 +75,11 @@ def main() -> None:
     base = rows[0]["warm"]
     lines = ["# Benchmark: one bake on each OpenCL implementation", "",
              f"Made by `{command_line('bench_opencl.py', sys.argv[1:])}`: `gi-bake bake "
-             f"{' '.join(BAKE)}`, start to exit, on each OpenCL device of this machine; the "
-             "second (warm) run reads the kernels from gi's binary cache, the first builds them. "
-             "Times in seconds; the ratios are to the first implementation in the same run.", "",
-             "| implementation | cold run | warm run | warm / first's | trace Mrays/s | " +
-             " | ".join(PASSES) + " | lightmap vs first's: p99, max relative |",
+             f"{' '.join(BAKE)}`, start to exit, on each OpenCL device of this machine: cold "
+             "(a new kernel binary cache: every kernel built) and warm (read from gi's cache). "
+             "Times in seconds; the ratios are to PoCL (gi's default) in the same run.", "",
+             "| implementation | cold run | warm run | warm / PoCL's | trace Mrays/s | " +
+             " | ".join(PASSES) + " | lightmap vs PoCL's: p99, max relative |",
              "|---|---|---|---|---|" + "---|" * len(PASSES) + "---|"]
     for r in rows:
         w = r["warm"]
