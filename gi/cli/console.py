@@ -36,8 +36,8 @@ class Console:
     time of a pass that has one, `expect`). Anywhere else (a log, CI, nohup) a line when a
     pass that has run a few seconds passes 25, 50 and 75% of its units, at least every
     LINE_EVERY_S while it runs (a heartbeat thread says so for a pass whose units are slow,
-    or that is one unit), and one when it ends:
-    done/total, elapsed, rate and ETA. `log="json"`: the same lines as JSON objects (pass,
+    or that is one unit), and one when it ends: done/total, elapsed, rate and ETA.
+    `log="json"`: the same lines as JSON objects (pass,
     done, total, elapsed_s, rate_per_s, eta_s), warnings and notes as {"warning": ...} and
     {"info": ...}. The ETA starts from the plan's time and moves to the measured rate (`eta`).
     Passes run one after another: a new pass name ends the one before. `clock` and
