@@ -280,8 +280,9 @@ def whole_command(rt, directions: int, bounces: int, sample_rays: int, repeats: 
     time (report.json `seconds`) and its passes; the start-up of `gi-bake` alone (importing
     its command line); and embree on all cores tracing `directions` gather rays from every
     texel, measured in this run on the bake's own rays."""
-    import json
     import tempfile
+
+    from gi.output.folder import BakeFolder
 
     spec, res = COMMAND_SCENE
     result = bake(rt, load_builtin(spec), BakeSettings(resolution=res, directions=directions,
@@ -300,7 +301,7 @@ def whole_command(rt, directions: int, bounces: int, sample_rays: int, repeats: 
                        "--resolution", str(res), "--directions", str(directions),
                        "--bounces", str(bounces), "-o", f"{tmp}/bake", "--quiet", *extra]
                 wall = _wall(cmd)
-                rep = json.loads(Path(f"{tmp}/bake/report.json").read_text())
+                rep = BakeFolder(Path(tmp) / "bake").report()
             run = dict(wall=wall, bake=rep["seconds"],
                        passes={k: v["seconds"] for k, v in rep["passes"].items()})
             best = run if best is None or wall < best["wall"] else best

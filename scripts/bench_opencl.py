@@ -12,7 +12,6 @@ Mrays/s, and how far each lightmap is from the first implementation's.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import subprocess
 import sys
@@ -27,8 +26,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchlib import command_line, publish  # noqa: E402
 
 from gi.core.color import LUMINANCE  # noqa: E402
-from gi.core.fileio import read_image  # noqa: E402
 from gi.core.runtime import list_devices  # noqa: E402
+from gi.output.folder import BakeFolder  # noqa: E402
 
 BAKE = ["builtin:room", "--resolution", "256", "--directions", "256", "--bounces", "3",
         "--indirect-spacing", "1", "--no-preview", "--quiet"]
@@ -44,7 +43,7 @@ def bake_on(device: str, folder: Path, cache: Path | None = None) -> dict:
                     "--device", device, "-o", str(folder)], check=True, capture_output=True,
                    env=env)
     wall = time.perf_counter() - t
-    rep = json.loads((folder / "report.json").read_text())
+    rep = BakeFolder(folder).report()
     return dict(wall=wall, bake=rep["seconds"], mrays=rep["passes"]["trace"]["mrays_per_s"],
                 passes={k: rep["passes"][k]["seconds"] for k in PASSES})
 
@@ -62,7 +61,7 @@ def main() -> None:
             base = Path(tmp) / str(len(rows))
             runs = [bake_on(spec, base / "cold", cache=base / "cache"),
                     bake_on(spec, base / "warm")]
-            e = read_image(base / "warm" / "lightmap.exr") @ LUMINANCE
+            e = BakeFolder(base / "warm").image("lightmap") @ LUMINANCE
             if first is None:
                 first, diff = e, None
             else:
