@@ -8,6 +8,14 @@
 // with a shadow map (sm_index[l] >= 0; shadow_map.cl) looks it up instead of casting a ray, at
 // sm_pos: the texel's sample point drawn a little into its own triangle (gi.trace.shadow_map).
 //
+// A punctual light's shadow is the fraction of `shadow_samples` rays that reach it, each from
+// its own point of the texel's footprint (gi/bake/footprint.py: the texel's square of the atlas
+// mapped onto its triangle) and, for a directional light with a disc, toward its own point of
+// the disc: a box-filtered edge and the disc's penumbra. Four probes decide first whether the
+// texel needs them (visible_fraction; Bakery's and Unity's texel supersampling, made adaptive).
+// The light's cos and falloff are those at the texel's sample point: the footprint filters
+// visibility only, so that an unshadowed texel keeps its closed form.
+//
 // Units (docs/conventions.md): directional E = I cos(theta); point/spot E = I cos(theta) / d^2
 // (times the spot's angular attenuation); an area light of radiance Le gives
 // E = integral Le cos(theta_x) cos(theta_y) / d^2 dA.
@@ -20,8 +28,90 @@
 #define SHADOW_MAP_NO_KERNELS
 #include "shadow_map.cl"
 
+#define SHADOW_PROBES 4u // gi.bake.direct.SHADOW_PROBES
+#define FRAME_FLOATS 16   // gi.bake.footprint.FRAME_FLOATS
+#define FOOTPRINT_INSET 1e-3f // least barycentric of a footprint point, as the raster's inset
+
+#define MIN_PROBE_COSINE 0.05f // a grazing light's penumbra reach, over at most 20x
+
+// The point of triangle row F's plane (gi/bake/footprint.py) at footprint offset o (texels
+// about the texel's centre), in *p; whether it lies on the triangle itself.
+inline int footprint_point(__global const float *F, float2 centre, float2 o, float3 *p)
+{
+    const float2 d = centre + o - (float2)(F[0], F[1]);
+    const float l1 = F[2] * d.x + F[3] * d.y, l2 = F[4] * d.x + F[5] * d.y;
+    *p = (float3)(F[6], F[7], F[8]) + l1 * (float3)(F[9], F[10], F[11]) +
+         l2 * (float3)(F[12], F[13], F[14]);
+    return l1 >= FOOTPRINT_INSET && l2 >= FOOTPRINT_INSET && 1.0f - l1 - l2 >= FOOTPRINT_INSET;
+}
+
+// Whether a shadow ray from surface point ps reaches the light: along ws (a directional
+// light), else toward its position lp.
+inline int reaches(__global const WideNode *nodes, __global const float4 *tris, const int n_tris,
+                   CUTOUT_PARAMS, float3 ps, float3 ng, float eps, int kind, float3 ws, float3 lp)
+{
+    const float3 os = ray_origin(ps, ng, eps);
+    float reach = TRACE_INF;
+    if (kind != 0) {
+        const float3 to = lp - os;
+        reach = length(to);
+        if (!(reach > 0.0f))
+            return 0;
+        ws = to / reach;
+        reach *= 1.0f - 1e-5f;
+    }
+    return dot3(ws, ng) > 0.0f &&
+           trace_visible(nodes, tris, n_tris, CUTOUT_ARGS, os, ws, 0.0f, reach, 1).tri < 0;
+}
+
+// The fraction of a punctual light that reaches the texel (file comment above). Probes first:
+// rays toward the light's centre from the corners of the footprint, widened on the surface by
+// `margin` (the farthest a disc's penumbra reaches past the hard shadow's edge). A straight
+// edge of the hard shadow that misses the widened square leaves the texel wholly lit or wholly
+// dark, and the four probes then agree: the answer is exact, and *cast = 0. Else *cast of
+// n rays, over the footprint (a (0,2)-sequence, on the triangle only) and the disc (R2), give
+// the fraction; -1 if none of them fell on the triangle. F = 0: no footprint (UVs without
+// area), the sample point p alone.
+inline float visible_fraction(__global const WideNode *nodes, __global const float4 *tris,
+                              const int n_tris, CUTOUT_PARAMS, float3 p, float3 ng, float eps,
+                              int kind, float3 w, float3 lp, float sin_half, float margin,
+                              __global const float *F, float2 centre, uint n, uint sx, uint sy,
+                              float2 shift, uint *cast)
+{
+    *cast = 0u;
+    if (F) {
+        const float3 jx = F[2] * (float3)(F[9], F[10], F[11]) + F[4] * (float3)(F[12], F[13], F[14]);
+        const float3 jy = F[3] * (float3)(F[9], F[10], F[11]) + F[5] * (float3)(F[12], F[13], F[14]);
+        const float2 span = 0.5f + margin / fmax((float2)(length(jx), length(jy)), 1e-30f);
+        uint lit = 0u;
+        for (uint c = 0u; c < SHADOW_PROBES; ++c) {
+            float3 pc;
+            footprint_point(F, centre, (float2)(c & 1u ? span.x : -span.x,
+                                                c & 2u ? span.y : -span.y), &pc);
+            lit += reaches(nodes, tris, n_tris, CUTOUT_ARGS, pc, ng, eps, kind, w, lp);
+        }
+        if (lit == 0u || lit == SHADOW_PROBES)
+            return (float)lit / (float)SHADOW_PROBES;
+    }
+    uint reached = 0u;
+    for (uint j = 0u; j < n; ++j) {
+        float3 ps = p;
+        if (F && !footprint_point(F, centre, sobol02(j, (uint2)(sx, sy)) - 0.5f, &ps))
+            continue;
+        const float3 ws = kind == 0 && sin_half > 0.0f
+                          ? cone_direction(r2_point(j, shift), w, sin_half) : w;
+        ++*cast;
+        reached += reaches(nodes, tris, n_tris, CUTOUT_ARGS, ps, ng, eps, kind, ws, lp);
+    }
+    return *cast > 0u ? (float)reached / (float)*cast : -1.0f;
+}
+
 // lights: 16 floats each: kind (0 directional, 1 point, 2 spot), rgb = colour x intensity,
-// position, direction (the way light travels), cos inner, cos outer, range (<= 0: none).
+// position, direction (the way light travels), cos inner, cos outer, range (<= 0: none),
+// sin(a / 2) of a directional light's disc of angular radius a (0: a hard sun), and how far
+// its penumbra reaches past a hard shadow's edge at most (the scene's size x tan a).
+// frames: gi/bake/footprint.py's rows, a triangle each; texel_tri, texel_uv: each texel's
+// triangle and centre in the atlas (n_frames = 0: no footprints, every ray leaves from pos).
 // emitters: 16 floats each: v0, v1, v2, Le rgb, area, two-sided flag, area pdf of a light
 // sample (luminance x sides / total power); cdf: their power CDF.
 // Per texel out: E (rgb) and the variance of its area-light estimate (luminance), at k = i - first
@@ -38,7 +128,9 @@ __kernel void direct_light(__global const WideNode *nodes, __global const float4
                            __global const uint *sm_depth, __global const float *sm_pos,
                            const int sm_res, const float sm_bias,
                            const int sm_pcf, const int mis_lights, const int mis_dirs,
-                           const int mis_sampling,
+                           const int mis_sampling, const int shadow_samples,
+                           __global const float *frames, const int n_frames,
+                           __global const int *texel_tri, __global const float *texel_uv,
                            const uint seed, __global float *e_out, __global float *var_out)
 {
     const uint k = get_global_id(0), i = first + k; // texels first .. first + count - 1
@@ -46,7 +138,13 @@ __kernel void direct_light(__global const WideNode *nodes, __global const float4
         return;
     const float3 p = vload3(i, pos), ng = vload3(i, geo_n), n = vload3(i, shade_n);
     const float3 org = ray_origin(p, ng, eps);
+    const int tri = n_frames > 0 ? texel_tri[i] : -1;
+    __global const float *frame = frames + FRAME_FLOATS * max(tri, 0);
+    // (the widened probes of a texel reach off its triangle onto the triangle's plane)
+    const int footprint = tri >= 0 && frame[15] < 0.5f; // 0: UVs without area
+    const float2 centre = footprint ? vload2(i, texel_uv) : (float2)(0.0f);
     float3 e = (float3)(0.0f);
+    float var_shadow = 0.0f; // of the visible fractions' estimates (luminance)
     for (int l = 0; l < n_lights; ++l) {
         __global const float *L = lights + 16 * l;
         const int kind = (int)L[0];
@@ -75,14 +173,35 @@ __kernel void direct_light(__global const WideNode *nodes, __global const float4
         if (cos_x <= 0.0f || falloff <= 0.0f)
             continue;
         const int m = sm_index[l];
-        if (shadows && m >= 0)
-            e += rgb * (cos_x * falloff *
-                        shadow_lookup(sm_frames + 16 * m, sm_depth + (size_t)m * sm_res * sm_res,
-                                      vload3(i, sm_pos), ng, sm_bias, sm_pcf));
-        else if (!shadows || trace_visible(nodes, tris, n_tris, CUTOUT_ARGS, org, w, 0.0f,
-                                           kind == 0 ? TRACE_INF : dist * (1.0f - 1e-5f),
-                                           1).tri < 0)
-            e += rgb * (cos_x * falloff);
+        const float sin_half = kind == 0 ? L[13] : 0.0f;
+        float visible = 1.0f;
+        uint cast = 0u;
+        if (shadows && m >= 0) {
+            visible = shadow_lookup(sm_frames + 16 * m, sm_depth + (size_t)m * sm_res * sm_res,
+                                    vload3(i, sm_pos), ng, sm_bias, sm_pcf);
+        } else if (shadows && shadow_samples > 1 && (footprint || sin_half > 0.0f)) {
+            visible = visible_fraction(nodes, tris, n_tris, CUTOUT_ARGS, p, ng, eps, kind, w,
+                                       lp, sin_half, L[14] / fmax(cos_x, MIN_PROBE_COSINE),
+                                       footprint ? frame : 0, centre, (uint)shadow_samples,
+                                       hash3(seed, i, 0x2C1B3C6Du + (uint)l),
+                                       hash3(seed, i, 0x297A2D39u + (uint)l),
+                                       texel_shift(seed, i, 0x6A09E667u + (uint)l,
+                                                   0x3C6EF372u + (uint)l), &cast);
+            if (cast > 0u) { // a binomial fraction's variance: above the stratified one's
+                const float y = luminance(rgb) * cos_x * falloff;
+                var_shadow += y * y * visible * (1.0f - visible) / (float)cast;
+            } else if (visible < 0.0f) { // no point of the footprint on its triangle
+                visible = trace_visible(nodes, tris, n_tris, CUTOUT_ARGS, org, w, 0.0f,
+                                        kind == 0 ? TRACE_INF : dist * (1.0f - 1e-5f),
+                                        1).tri < 0 ? 1.0f : 0.0f;
+            }
+        } else if (shadows) {
+            visible = trace_visible(nodes, tris, n_tris, CUTOUT_ARGS, org, w, 0.0f,
+                                    kind == 0 ? TRACE_INF : dist * (1.0f - 1e-5f),
+                                    1).tri < 0 ? 1.0f : 0.0f;
+        }
+        if (visible > 0.0f)
+            e += rgb * (cos_x * falloff * visible);
     }
     // Area lights: `samples` points of a Hammersley set over (which emitter by power, where on
     // it), shifted per texel, so that they stratify over the emitters and over each one's area;
@@ -156,5 +275,6 @@ __kernel void direct_light(__global const WideNode *nodes, __global const float4
     if (samples > 0 && n_emitters > 0)
         e += acc / (float)samples;
     vstore3(e, k, e_out);
-    var_out[k] = n_emitters > 0 ? pair_variance(sums.d2, sums.pairs, (uint)samples) : 0.0f;
+    var_out[k] = var_shadow +
+                 (n_emitters > 0 ? pair_variance(sums.d2, sums.pairs, (uint)samples) : 0.0f);
 }

@@ -22,14 +22,40 @@ inline float to_unit(uint h)
     return (float)(h >> 8) * (1.0f / 16777216.0f);
 }
 
-inline float radical_inverse2(uint i)
+inline uint reverse_bits(uint i)
 {
     i = (i << 16) | (i >> 16);
     i = ((i & 0x55555555u) << 1) | ((i & 0xAAAAAAAAu) >> 1);
     i = ((i & 0x33333333u) << 2) | ((i & 0xCCCCCCCCu) >> 2);
     i = ((i & 0x0F0F0F0Fu) << 4) | ((i & 0xF0F0F0F0u) >> 4);
-    i = ((i & 0x00FF00FFu) << 8) | ((i & 0xFF00FF00u) >> 8);
-    return (float)(i >> 8) * (1.0f / 16777216.0f);
+    return ((i & 0x00FF00FFu) << 8) | ((i & 0xFF00FF00u) >> 8);
+}
+
+inline float radical_inverse2(uint i)
+{
+    return to_unit(reverse_bits(i));
+}
+
+// Point j of the (0,2)-sequence in base 2: van der Corput's radical inverse and Sobol's second
+// dimension. Every first 2^k points (every aligned block of them) fall one to each elementary
+// interval of area 2^-k, so that a prefix of 4 is already a 2 x 2 stratification, 16 a 4 x 4.
+// `scramble`: random digit scrambling (an XOR of the bits), which keeps that, per texel.
+inline float2 sobol02(uint j, uint2 scramble)
+{
+    uint s = 0u;
+    for (uint v = 0x80000000u, i = j; i; i >>= 1u, v ^= v >> 1u)
+        if (i & 1u)
+            s ^= v;
+    return (float2)(to_unit(reverse_bits(j) ^ scramble.x), to_unit(s ^ scramble.y));
+}
+
+// Point j of Roberts' R2 sequence (the plastic number's Kronecker lattice), shifted: low
+// discrepancy for every prefix, and built unlike sobol02, so that a sample's two pairs of
+// numbers drawn from the two are not aligned with each other.
+inline float2 r2_point(uint j, float2 shift)
+{
+    const float2 p = shift + (float)j * (float2)(0.75487766625f, 0.56984029100f);
+    return p - floor(p);
 }
 
 // The gather's sampling modes (gi/bake/gather.py's ESTIMATORS and GLOBAL_DIRECTIONS):
@@ -90,6 +116,21 @@ inline float3 cosine_direction(float2 u, float3 t, float3 b, float3 n)
     float c;
     const float sn = sincos_turn(u.y, &c);
     return (r * c) * t + (r * sn) * b + z * n;
+}
+
+// Direction toward a disc light, uniform in solid angle over the cone of half-angle a about
+// unit c (pbrt-v4's SampleUniformCone). 1 - cos(theta) = 2 sin^2(theta / 2) is uniform in
+// [0, 1 - cos a], so s = sin(theta / 2) = sin(a / 2) sqrt(u.x) (`sin_half` = sin(a / 2)): the
+// sun's 0.27 degree cone, where cos(theta) is 1 - 1e-5, keeps its float32 precision.
+inline float3 cone_direction(float2 u, float3 c, float sin_half)
+{
+    const float s = sin_half * sqrt(u.x), s2 = s * s;
+    const float cos_t = 1.0f - 2.0f * s2, sin_t = 2.0f * s * sqrt(VMAX(1.0f - s2, 0.0f));
+    float co;
+    const float sn = sincos_turn(u.y, &co);
+    float3 t, b;
+    onb(c, &t, &b);
+    return cos_t * c + sin_t * (co * t + sn * b);
 }
 
 // Uniform sphere direction (pdf 1/4pi): the paper's eq. 11 sampling.

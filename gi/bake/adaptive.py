@@ -124,7 +124,8 @@ class Refiner:
         if self.gathers:
             rays += est.directions[index]
         if self.light_samples:
-            rays += direct_rays(1, lights, 0, est.light_count[index], self.result.plan.shadows)
+            rays += direct_rays(1, lights, 0, est.light_count[index], self.result.plan.shadows,
+                                self.result.job.shadow_samples)
         return rays
 
     def run(self, index: np.ndarray) -> None:
@@ -155,7 +156,8 @@ class Refiner:
         if self.light_samples:
             e, v = lights_stage(passes, r.scene, r.plan, job.normal)
             merge(est.lights, est.var_lights, est.light_count, index, e, v, m)
-            est.rays += direct_rays(len(index), len(r.scene.lights), 0, m, r.plan.shadows)
+            est.rays += direct_rays(len(index), len(r.scene.lights), 0, m, r.plan.shadows,
+                                    job.shadow_samples)
         if self.gathers and n > 0:
             record = passes.record()
             g = passes.bounce(record, self.b, np.zeros((len(index), 3), np.float32))

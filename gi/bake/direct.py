@@ -19,6 +19,7 @@ from gi.scene.model import Scene, triangle_areas
 from gi.trace.shadow_map import shadow_map_args
 
 LIGHT_KIND = {"directional": 0, "point": 1, "spot": 2}
+SHADOW_PROBES = 4  # kernels/direct.cl: the rays that decide whether a texel casts more
 
 
 def pack_lights(scene: Scene) -> np.ndarray:
@@ -33,15 +34,23 @@ def pack_lights(scene: Scene) -> np.ndarray:
         row[10] = np.cos(light.inner_cone)
         row[11] = np.cos(light.outer_cone)
         row[12] = light.range if light.range else 0.0
+        if light.kind == "directional":  # the disc's angular radius a as sin(a / 2), and
+            # the farthest its penumbra reaches past the hard shadow's edge: an occluder at
+            # most the scene's size away
+            row[13] = np.sin(light.angular_diameter / 4)
+            row[14] = scene.size * np.tan(light.angular_diameter / 2)
         rows.append(row)
     return np.array(rows, np.float32).reshape(-1, 16)
 
 
 def direct_rays(texels: int, lights: int, mapped: int, light_samples: int,
-                shadows: bool) -> int:
-    """Shadow rays of the direct pass: one per punctual light not served by a shadow map
-    (`mapped`), plus the area-light samples; none where the plan proves nothing occludes."""
-    return texels * (lights - mapped + light_samples) if shadows else 0
+                shadows: bool, shadow_samples: int = 1) -> int:
+    """Shadow rays of the direct pass: for each punctual light not served by a shadow map
+    (`mapped`), the probes of its shadow (SHADOW_PROBES, or the one ray of shadow_samples = 1;
+    texels near a shadow's edge cast shadow_samples more, not counted here), plus the
+    area-light samples; none where the plan proves nothing occludes."""
+    per_light = min(SHADOW_PROBES, shadow_samples)
+    return texels * ((lights - mapped) * per_light + light_samples) if shadows else 0
 
 
 @dataclass
@@ -87,13 +96,16 @@ def direct_light(rt: Runtime, bvh, samples, eps: float, lights: np.ndarray, em: 
                  texels: tuple[int, int] | None = None,
                  maps: tuple | None = None,
                  mis_lights: int = 0, mis_directions: int = 0,
-                 mis_sampling: int = 0) -> tuple[np.ndarray, np.ndarray]:
+                 mis_sampling: int = 0, shadow_samples: int = 1,
+                 footprints: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(E (n, 3), variance (n,)) of the direct light at the texel samples [first, first + n)
     (`texels`; default all); `lights`: pack_lights of the scene; `maps`: shadow_map_args of the
     shadow maps that replace the directional lights' shadow rays (gi.trace.shadow_map; None:
     every light casts rays). `mis_directions` > 0: area-light samples
     are weighted as `mis_lights` of them against that many gather directions of estimator
-    `mis_sampling` (gi.bake.mis)."""
+    `mis_sampling` (gi.bake.mis). `shadow_samples` > 1: shadow rays over each texel's
+    footprint and a sun's disc; `footprints`: the device buffers (frames, frame count, texel
+    triangles, texel centres) of gi.bake.footprint, None: every ray leaves the sample point."""
     first, count = texels if texels is not None else (0, len(samples.position))
     if maps is None:
         maps = shadow_map_args(rt, None, len(lights))
@@ -105,15 +117,19 @@ def direct_light(rt: Runtime, bvh, samples, eps: float, lights: np.ndarray, em: 
     light_buf = to_device(rt, lights if len(lights) else dummy)
     rows, cdf = (to_device(rt, em.rows if len(em.rows) else dummy),
                  to_device(rt, em.cdf if len(em.cdf) else dummy[:1]))
-    rays = max(1, direct_rays(1, len(lights), 0, light_samples, True))  # at most, a texel
+    rays = max(1, len(lights) * shadow_samples + light_samples)  # at most, a texel
+    if footprints is None:
+        footprints = (dummy_buf := to_device(rt, dummy), 0, dummy_buf, dummy_buf)
+    frames, n_frames, texel_tri, texel_uv = footprints
     for offset, n in launch_ranges(count, rays):  # random numbers hash the texel: same result
         prg.direct_light(rt.queue, *spread(n), *bvh.kernel_args(), samples.position_buf,
                          samples.geo_normal_buf, samples.normal_buf, np.uint32(first + offset),
                          np.uint32(n), np.float32(eps), light_buf, np.int32(len(lights)),
                          rows, cdf, np.int32(len(em.rows)), np.int32(light_samples),
                          np.int32(shadows), *maps, np.int32(mis_lights),
-                         np.int32(mis_directions), np.int32(mis_sampling), np.uint32(seed),
-                         e_buf, v_buf)
+                         np.int32(mis_directions), np.int32(mis_sampling),
+                         np.int32(shadow_samples), frames, np.int32(n_frames), texel_tri,
+                         texel_uv, np.uint32(seed), e_buf, v_buf)
         cl.enqueue_copy(rt.queue, e[offset:offset + n], e_buf)  # blocking: Ctrl-C answered
         cl.enqueue_copy(rt.queue, var[offset:offset + n], v_buf)
     return e, var

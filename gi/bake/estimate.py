@@ -52,7 +52,8 @@ def estimate(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan) -> d
         if settings.shadows == "map" and plan.shadows else 0
     peel = settings.visibility == "peel"
     gathered = gathered_texels(rt, atlas, geo, settings, plan)
-    direct = direct_rays(texels, len(scene.lights), mapped, light_samples, plan.shadows) + \
+    direct = direct_rays(texels, len(scene.lights), mapped, light_samples, plan.shadows,
+                         settings.shadow_samples) + \
         survey_rays(texels, surveys(plan, gather_spacing(plan, atlas)))
     gather = gather_rays(gathered, settings.directions, plan.gather and not peel)
     mis = weighs_emitters(plan.gather, plan.area_lights, settings.visibility, emitter_count)

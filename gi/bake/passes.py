@@ -104,6 +104,13 @@ class BakeJob:
     emission: np.ndarray | None = None  # (H * W, 3) Le over the atlas, for MIS
     emit_pdf: np.ndarray | None = None  # (H * W,) a light sample's area pdf, for MIS
     shadow_points: np.ndarray | None = None  # (T, 3) where texels look the maps up
+    # shadow rays per punctual light over each texel's footprint and a sun's disc (direct.cl),
+    # and the footprints (gi.bake.footprint): a row per triangle, each texel's triangle and
+    # centre in the atlas
+    shadow_samples: int = 1
+    frames: np.ndarray | None = None  # (F, 16) float32
+    texel_tri: np.ndarray | None = None  # (T,) int32
+    texel_centre: np.ndarray | None = None  # (T, 2) float32
     bvh: BVHArrays | None = None  # set when the job leaves this process
     name: str = ""  # its key(), set when the job leaves this process
 
@@ -113,10 +120,10 @@ class BakeJob:
 
     def subset(self, index: np.ndarray, **changes) -> "BakeJob":
         """The job for texels `index` only (with other sample counts or seed: `changes`)."""
+        per_texel = {name: None if getattr(self, name) is None else getattr(self, name)[index]
+                     for name in ("shadow_points", "texel_tri", "texel_centre")}
         fields = dict(self.__dict__, position=self.position[index], normal=self.normal[index],
-                      geo_normal=self.geo_normal[index], name="",
-                      shadow_points=None if self.shadow_points is None
-                      else self.shadow_points[index])
+                      geo_normal=self.geo_normal[index], name="", **per_texel)
         fields.update(changes)
         return BakeJob(**fields)
 
@@ -126,8 +133,10 @@ class BakeJob:
         for a in (self.position, self.normal, self.tri_uv, self.lights, self.emitters.rows):
             h.update(np.ascontiguousarray(a).tobytes())
         h.update(repr((self.eps, self.light_samples, self.shadows, self.directions,
-                       self.estimator, self.seed, self.width, self.height, self.mis)).encode())
-        for a in (self.landing_valid, self.emission, self.emit_pdf):
+                       self.estimator, self.seed, self.width, self.height, self.mis,
+                       self.shadow_samples)).encode())
+        for a in (self.landing_valid, self.emission, self.emit_pdf, self.frames, self.texel_tri,
+                  self.texel_centre):
             if a is not None:
                 h.update(a.tobytes())
         if self.shadow_maps is not None:
@@ -188,6 +197,9 @@ class DevicePasses:
                                     job.shadow_points)
         self.mis = None if job.mis is None else (to_device(rt, job.emission),
                                                  to_device(rt, job.emit_pdf))
+        self.footprints = None if job.frames is None else (
+            to_device(rt, job.frames), len(job.frames), to_device(rt, job.texel_tri),
+            to_device(rt, job.texel_centre))
         # the two things trace_record reads from an atlas layout
         self.layout = SimpleNamespace(uv=job.tri_uv, width=job.width, height=job.height)
 
@@ -198,7 +210,7 @@ class DevicePasses:
         return direct_light(self.rt, self.bvh, self.samples, j.eps, j.lights, j.emitters,
                             j.light_samples, j.seed, j.shadows, (first, count), self.maps,
                             *((j.mis.light_samples, j.mis.directions, j.mis.sampling) if j.mis
-                              else (0, 0, 0)))
+                              else (0, 0, 0)), j.shadow_samples, self.footprints)
 
     def trace_range(self, first: int, count: int, j0: int, jn: int,
                     progress: Callable[[int, int], None] | None = None

@@ -26,6 +26,7 @@ from gi.bake.bounces import propagated_variance, run_bounces, variance_radiosity
 from gi.bake.calibrate import UNCALIBRATED, calibration_stage, pool_variance, standard_error
 from gi.bake.cache import StageCache, atlas_key, record_key
 from gi.bake.direct import direct_rays, emitters, pack_lights
+from gi.bake.footprint import texel_centres, triangle_frames
 from gi.bake.lights import lights_stage
 from gi.bake.leak_guard import BACKFACE_LIMIT, fill_rejected, hemisphere_survey, landing_mask
 from gi.bake.mis import MIS, emitter_atlases, weighs_emitters
@@ -182,7 +183,19 @@ def make_job(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan, atla
                    global_directions(settings.directions, settings.seed)
                    if settings.visibility == "peel" else None,
                    landing_mask(shape, geo.samples.texel, rejected), mis, emission, emit_pdf,
-                   shadow_points=points)
+                   shadow_points=points, shadow_samples=settings.shadow_samples,
+                   **footprints(atlas, geo, settings.shadow_samples > 1 and plan.shadows and
+                                len(lights) > mapped_lights(maps)))
+
+
+def footprints(atlas: Atlas, geo: Geometry, wanted: bool) -> dict:
+    """BakeJob's texel footprints (gi.bake.footprint) where shadow rays of punctual lights
+    spread over the texels; none elsewhere."""
+    if not wanted:
+        return {}
+    return {"frames": triangle_frames(atlas.layout.uv, geo.tri_pos),
+            "texel_tri": atlas.triangle.ravel()[geo.samples.texel].astype(np.int32),
+            "texel_centre": texel_centres(geo.samples.texel, atlas.layout.width)}
 
 
 def work_rays(job: BakeJob, settings: BakeSettings, plan: Plan, gathered: int | None = None,
@@ -191,7 +204,7 @@ def work_rays(job: BakeJob, settings: BakeSettings, plan: Plan, gathered: int | 
     gather's at `gathered` texels (default all), and `survey`, the hemisphere survey's."""
     texels = len(job.position)
     return direct_rays(texels, len(job.lights), mapped_lights(job.shadow_maps),
-                       job.light_samples, job.shadows) + survey + \
+                       job.light_samples, job.shadows, job.shadow_samples) + survey + \
         gather_rays(texels if gathered is None else gathered, job.directions,
                     plan.gather and settings.visibility == "rays")
 
@@ -301,7 +314,7 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
         var_direct = pool_variance(var_direct, geo.samples.texel, atlas.mask)
     count = len(geo.samples.texel)
     rays = {"direct": direct_rays(count, len(scene.lights), mapped_lights(maps),
-                                  job.light_samples, plan.shadows),
+                                  job.light_samples, plan.shadows, job.shadow_samples),
             "leak_guard": surveyed}
 
     def fill(e: np.ndarray) -> np.ndarray:  # what the lightmap shows at rejected texels

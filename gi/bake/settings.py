@@ -19,6 +19,7 @@ SHADOW_METHODS = ("rays", "map")
 VISIBILITY_METHODS = ("rays", "peel")
 MAX_DIRECTIONS = 65536
 DEFAULT_MAX_RAYS = 10**11  # about 8 h on a 2-core CPU at 3.5 Mrays/s, minutes on a big GPU
+MAX_SHADOW_SAMPLES = 4096
 MAX_SEED = 2**31 - 1  # seeds are mixed into 32-bit hashes in the kernels
 
 
@@ -39,6 +40,9 @@ class BakeSettings:
     max_bounces: int = 1000  # auto: albedo 0.99 needs ~230 to meet 1e-3
     env_lmax: int | None = None  # SH band limit of an unoccluded environment (None: the plan's)
     shadows: str = "rays"  # or "map": directional lights through a depth-buffer shadow map
+    # shadow rays per punctual light over each texel's footprint (and a sun's disc), where its
+    # first SHADOW_PROBES disagree; 1: one ray from the sample point (a stepped, hard edge)
+    shadow_samples: int = 32
     shadow_map_resolution: int = 2048
     shadow_bias: float = 0.5  # map pixels
     shadow_pcf: int = 1  # filter radius in map pixels
@@ -80,6 +84,9 @@ class BakeSettings:
         if isinstance(self.max_rays, bool) or not isinstance(self.max_rays, int) or \
                 self.max_rays < 1:
             raise bad("max_rays", "a whole number of rays >= 1")
+        if isinstance(self.shadow_samples, bool) or not isinstance(self.shadow_samples, int) \
+                or not 1 <= self.shadow_samples <= MAX_SHADOW_SAMPLES:
+            raise bad("shadow_samples", f"a whole number 1..{MAX_SHADOW_SAMPLES}")
         if self.shadows not in SHADOW_METHODS:
             raise bad("shadows", "use rays or map")
         self.shadow_map_settings().check()

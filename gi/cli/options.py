@@ -21,7 +21,7 @@ from gi.atlas.uv import UVSettings
 from gi.bake.distributed import CONNECT_TIMEOUT_S
 from gi.bake.settings import BakeSettings
 from gi.core.errors import GiError, SettingError
-from gi.scene.model import DAYLIGHT_SKY, Scene
+from gi.scene.model import DAYLIGHT_SKY, MAX_ANGULAR_DIAMETER_DEG, Scene
 
 
 @dataclass(frozen=True)
@@ -50,6 +50,8 @@ BAKE_FLAGS = (
          "planner's)", int),
     Flag("shadows", "--shadows", "directional lights' shadows: ray-traced, or a depth-buffer "
          "shadow map (paper §6.2)", choices=("rays", "map")),
+    Flag("shadow_samples", "--shadow-samples", "shadow rays per light over each texel and a "
+         "sun's disc where the first 4 disagree (1: one ray, a hard stepped edge)", int),
     Flag("shadow_map_resolution", "--shadow-map-resolution", "shadow map pixels per side", int),
     Flag("shadow_bias", "--shadow-bias", "shadow map depth bias in map pixels", float),
     Flag("shadow_pcf", "--shadow-pcf", "percentage-closer filter radius in map pixels "
@@ -145,10 +147,11 @@ def add_bake_options(p: argparse.ArgumentParser, scene: bool = True) -> None:
                        help="light the scene with this sky, as a scene file's [environment]: "
                             "an .hdr/.exr map, a constant radiance R,G,B, or a clear day's "
                             "gradient (replaces the scene file's)")
-        p.add_argument("--sun", default=None, metavar="ELEVATION,AZIMUTH,LUX",
+        p.add_argument("--sun", default=None, metavar="ELEVATION,AZIMUTH,LUX[,DIAMETER]",
                        help="add a sun, as a scene file's [sun]: degrees above the horizon, "
-                            "degrees from +Z towards +X, irradiance in lux (replaces the "
-                            "scene file's [sun])")
+                            "degrees from +Z towards +X, irradiance in lux, and its disc's "
+                            "angular diameter in degrees (default 0.53; 0: a hard sun) "
+                            "(replaces the scene file's [sun])")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--log", choices=("text", "json"), default="text",
                    help="progress as bars on a terminal, lines in a log (each quarter of a "
@@ -224,11 +227,14 @@ def lighting(args: argparse.Namespace) -> dict:
     if sky is not None:
         out["environment"] = _sky_table(sky)
     if sun is not None:
-        values = _numbers(sun, 3)
-        if values is None or not -90 <= values[0] <= 90 or values[2] < 0:
-            raise SettingError("--sun", sun, "ELEVATION,AZIMUTH,LUX: an elevation in -90..90 "
-                               "degrees, an azimuth in degrees, lux >= 0")
-        out["sun"] = {"elevation": values[0], "azimuth": values[1], "irradiance": values[2]}
+        values = _numbers(sun, 3) or _numbers(sun, 4)
+        if values is None or not -90 <= values[0] <= 90 or values[2] < 0 or (
+                len(values) == 4 and not 0 <= values[3] <= MAX_ANGULAR_DIAMETER_DEG):
+            raise SettingError("--sun", sun, "ELEVATION,AZIMUTH,LUX[,DIAMETER]: an elevation "
+                               "in -90..90 degrees, an azimuth in degrees, lux >= 0, a disc "
+                               f"of 0..{MAX_ANGULAR_DIAMETER_DEG:g} degrees")
+        out["sun"] = {"elevation": values[0], "azimuth": values[1], "irradiance": values[2],
+                      **({"angular_diameter": values[3]} if len(values) == 4 else {})}
     return out
 
 

@@ -57,28 +57,30 @@ from gi.core.fileio import referenced_path
 from gi.scene.builtin import is_builtin, load_builtin
 from gi.scene.compose import add_meshes, number, set_material, suggest, vec3
 from gi.scene.io import load_scene_file
-from gi.scene.model import Environment, Light, Scene
+from gi.scene.model import MAX_ANGULAR_DIAMETER_DEG, SUN_ANGULAR_DIAMETER, Environment, Light, Scene
 from gi.scene.validate import check_scene
 
 # [bake] keys: BakeSettings / UVSettings fields (tests/core/test_layout.py holds them to it)
 BAKE_KEYS = {
     "texel_density": float, "resolution": int, "padding": int, "atlas": str,
     "directions": int, "bounces": (int, str), "estimator": str, "light_samples": int,
-    "indirect_spacing": (int, str), "seed": int, "env_lmax": int, "shadows": str, "shadow_map_resolution": int,
-    "shadow_bias": float, "shadow_pcf": int, "visibility": str, "peel_resolution": int,
-    "peel_layers": int, "leak_guard": bool, "stitch": bool, "denoise": bool, "max_rays": int,
+    "indirect_spacing": (int, str), "seed": int, "env_lmax": int, "shadows": str,
+    "shadow_samples": int, "shadow_map_resolution": int, "shadow_bias": float, "shadow_pcf": int,
+    "visibility": str, "peel_resolution": int, "peel_layers": int, "leak_guard": bool,
+    "stitch": bool, "denoise": bool, "max_rays": int,
     "target_error": float, "time_budget": float,  # --target-error, --time-budget
 }
 SECTIONS = {  # every key a scene file may hold, by section
     "environment": {"map", "constant", "zenith", "horizon", "ground", "intensity"},
-    "sun": {"direction", "elevation", "azimuth", "irradiance", "color"},
+    "sun": {"direction", "elevation", "azimuth", "irradiance", "color", "angular_diameter"},
     "probes": {"positions"},
     "dynamic": {"meshes"},
     "camera": {"eye", "target"},
     "bake": set(BAKE_KEYS),
 }
 LIGHT_KEYS = {"type", "position", "direction", "color", "intensity", "inner_cone",
-              "outer_cone", "range", "name"}  # [[lights]]: KHR_lights_punctual's fields
+              "outer_cone", "range", "name",  # [[lights]]: KHR_lights_punctual's fields
+              "angular_diameter"}  # and a directional light's disc, degrees
 MATERIAL_KEYS = {"name", "albedo", "emission", "albedo_texture", "double_sided"}
 MESH_KEYS = {"file", "translation", "rotation", "scale", "dynamic"}
 ARRAYS = {"lights": LIGHT_KEYS, "materials": MATERIAL_KEYS, "meshes": MESH_KEYS}
@@ -237,13 +239,27 @@ def _light(spec: dict, n: int, path: Path) -> Light:
     if kind != "directional" and "position" not in spec:
         raise GiError(f"{path}: {what} ({kind}) needs position = [x, y, z]")
     light_range = spec.get("range")
+    if "angular_diameter" in spec and kind != "directional":
+        raise GiError(f"{path}: {what}.angular_diameter is for a directional light (a sun)")
     return Light(kind, vec3(spec.get("color", [1, 1, 1]), f"{what}.color", path),
                  number(spec.get("intensity", 1.0), f"{what}.intensity", path), position,
                  direction / max(np.linalg.norm(direction), 1e-300),
                  str(spec.get("name", f"light {n}")),
                  None if light_range is None else number(light_range, f"{what}.range", path),
                  np.radians(number(spec.get("inner_cone", 0.0), f"{what}.inner_cone", path)),
-                 np.radians(number(spec.get("outer_cone", 45.0), f"{what}.outer_cone", path)))
+                 np.radians(number(spec.get("outer_cone", 45.0), f"{what}.outer_cone", path)),
+                 angular_diameter=_angular_diameter(spec, what, path))
+
+
+def _angular_diameter(spec: dict, what: str, path: Path) -> float:
+    """A sun's `angular_diameter` in degrees (0: a hard sun), as radians."""
+    if "angular_diameter" not in spec:
+        return SUN_ANGULAR_DIAMETER
+    deg = number(spec["angular_diameter"], f"{what}.angular_diameter", path)
+    if deg > MAX_ANGULAR_DIAMETER_DEG:
+        raise GiError(f"{path}: {what}.angular_diameter is {deg:g} degrees: at most "
+                      f"{MAX_ANGULAR_DIAMETER_DEG:g} (the sun's is 0.53)")
+    return float(np.radians(deg))
 
 
 def _probes(value, path: Path) -> np.ndarray:
@@ -297,7 +313,8 @@ def _sun(sun: dict, path: Path) -> Light:
         raise GiError(f"{path}: sun.direction must not be zero")
     return Light("directional", vec3(sun.get("color", [1, 1, 1]), "sun.color", path),
                  number(sun.get("irradiance", 1.0), "sun.irradiance", path), np.zeros(3),
-                 d / np.linalg.norm(d), "sun")
+                 d / np.linalg.norm(d), "sun",
+                 angular_diameter=_angular_diameter(sun, "sun", path))
 
 
 def _bake_settings(bake: dict, path: Path) -> dict:

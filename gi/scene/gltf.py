@@ -13,7 +13,8 @@ the specification says and three.js's GLTFLoader reads it.
   `KHR_texture_transform` applied to its texture coordinates.
 - Cut-outs: alphaMode MASK (alphaCutoff) and BLEND, alpha = baseColorFactor's alpha x the
   base colour texture's (gi.trace.cutout makes holes of them in every visibility test).
-- Lights (`KHR_lights_punctual`) and the first camera, placed by their nodes.
+- Lights (`KHR_lights_punctual`) and the first camera, placed by their nodes; a directional
+  light's disc from its `extras.angular_diameter` (radians; default the sun's 0.53 degrees).
 """
 
 from __future__ import annotations
@@ -38,7 +39,8 @@ from gi.scene.gltf_file import (
     primitive_triangles,
     scene_nodes,
 )
-from gi.scene.model import GltfSource, Light, Material, Mesh, Scene, clean_mesh, normalize_rows
+from gi.scene.model import (SUN_ANGULAR_DIAMETER, GltfSource, Light, Material, Mesh, Scene,
+                            clean_mesh, normalize_rows)
 from gi.scene.texture import image_alpha, srgb_to_linear
 
 
@@ -312,8 +314,21 @@ class _Reader:
                 else np.zeros(3),  # zero scale: no direction (gi.scene.validate says so)
                 name=spec.get("name") or name, node=i, range=spec.get("range"),
                 inner_cone=float(spot.get("innerConeAngle", 0.0)),
-                outer_cone=float(spot.get("outerConeAngle", np.pi / 4))))
+                outer_cone=float(spot.get("outerConeAngle", np.pi / 4)),
+                angular_diameter=_angular_diameter(spec, ref)))
         return out
+
+
+def _angular_diameter(spec: dict, ref: int) -> float:
+    """A directional light's disc, radians as glTF gives angles: `extras.angular_diameter`
+    (gi's key: KHR_lights_punctual's lights have no size), else the sun's 0.53 degrees."""
+    extras = spec.get("extras")
+    value = extras.get("angular_diameter") if isinstance(extras, dict) else None
+    if value is None:
+        return SUN_ANGULAR_DIAMETER
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise GiError(f"light {ref}: extras.angular_diameter must be a number (radians)")
+    return float(value)  # its range: gi.scene.validate
 
 
 def _base_texture(specs: list, material) -> dict:

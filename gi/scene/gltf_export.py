@@ -317,6 +317,8 @@ def _lights(g: GlbWriter, lights: list[Light]) -> None:
         if light.kind == "spot":
             spec["spot"] = {"innerConeAngle": float(light.inner_cone),
                             "outerConeAngle": float(light.outer_cone)}
+        if light.kind == "directional":  # gi.scene.gltf reads it back
+            spec["extras"] = {"angular_diameter": float(light.angular_diameter)}
         specs.append(spec)
         fields = {"extensions": {"KHR_lights_punctual": {"light": len(specs) - 1}}}
         if light.kind != "point" and np.linalg.norm(light.direction) > 0:

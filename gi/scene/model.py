@@ -69,6 +69,10 @@ class Mesh:
         return len(self.faces)
 
 
+SUN_ANGULAR_DIAMETER = float(np.radians(0.53))  # the sun's, seen from the earth: the default
+MAX_ANGULAR_DIAMETER_DEG = 20.0  # past this a "sun" is an area light: model it as one
+
+
 @dataclass
 class Light:
     """A KHR_lights_punctual light in world space (or the scene file's sun)."""
@@ -83,6 +87,9 @@ class Light:
     inner_cone: float = 0.0  # radians (spot)
     outer_cone: float = np.pi / 4  # radians (spot)
     node: int | None = None  # the glTF node that holds it (Scene.source); None: from a TOML file
+    # directional: the full angle of the light's disc, radians (0: a point-like, hard sun); its
+    # shadows' penumbra is d tan(angular_diameter) wide at d behind an edge (kernels/direct.cl)
+    angular_diameter: float = SUN_ANGULAR_DIAMETER
 
 
 # A clear day's sky as gi's gradient, W/(m^2 sr) on the scale of a sun given in lux (1e5 at

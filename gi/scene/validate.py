@@ -5,7 +5,8 @@ range, so nothing non-finite or negative can reach an output.
 The rules follow the glTF 2.0 specification and its validator where they overlap: a base colour
 is in 0..1 (a diffuse surface cannot reflect more than it receives: with albedo above 1 the
 bounces diverge), emission and light intensities are finite and not negative, a spot's cone
-angles satisfy 0 <= inner < outer <= pi/2, a light has a direction (a node with zero scale has
+angles satisfy 0 <= inner < outer <= pi/2, a sun's disc is at most 20 degrees across, a light
+has a direction (a node with zero scale has
 none). Magnitudes are capped where float32 sums would overflow.
 """
 
@@ -15,7 +16,7 @@ import numpy as np
 
 from gi.core.errors import GiError
 from gi.core.limits import MAX_COORDINATE, MAX_INTENSITY, MAX_RADIANCE, MAX_TRIANGLES
-from gi.scene.model import Environment, Light, Material, Scene
+from gi.scene.model import MAX_ANGULAR_DIAMETER_DEG, Environment, Light, Material, Scene
 
 
 def check_scene(scene: Scene) -> Scene:
@@ -87,6 +88,9 @@ def _check_light(light: Light) -> None:
         raise GiError(f"{what} it has no direction (a node with zero or non-finite scale?)")
     if light.range is not None:
         _finite_range(light.range, f"{what} range", 1e-30, np.inf)
+    if light.kind == "directional":
+        _finite_range(light.angular_diameter, f"{what} angular diameter (radians)", 0.0,
+                      np.radians(MAX_ANGULAR_DIAMETER_DEG))
     if light.kind == "spot":
         _finite_range([light.inner_cone, light.outer_cone], f"{what} cone angles", 0.0,
                       np.pi / 2)

@@ -79,23 +79,33 @@ def test_light_inside_a_closed_box_does_not_escape(rt):
 
 
 def test_texels_on_a_shadow_edge(rt):
-    # a sun straight down and a blocker whose edge runs through texel centres: every texel is
-    # either fully lit (I) or fully shadowed (0) by its one shadow ray, never NaN or between
+    # a sun straight down and a blocker whose edge runs through texel centres: a texel the edge
+    # crosses takes a fraction of the light (tests/bake/test_soft_shadows.py says which),
+    # never NaN, below 0 or above I; one ray a texel (shadow_samples = 1, a hard sun) leaves
+    # each wholly lit or wholly shadowed, by the side its sample point is on
     grey = Material("grey", np.full(3, 0.5), np.zeros(3))
     plane = Mesh("plane", np.array([[-1, 0, -1], [1, 0, -1], [1, 0, 1], [-1, 0, 1.0]]),
                  np.array([[0, 2, 1], [0, 3, 2]]), np.tile([0, 1.0, 0], (4, 1)), 0)
     blocker = Mesh("blocker", np.array([[-2, 0.5, -2], [0, 0.5, -2], [0, 0.5, 2], [-2, 0.5, 2.0]]),
                    np.array([[0, 1, 2], [0, 2, 3]]), np.tile([0, -1.0, 0], (4, 1)), 0)
-    sun = Light("directional", np.ones(3), 2.0, np.zeros(3), np.array([0, -1.0, 0]))
-    r = bake(rt, Scene("edge", [plane, blocker], [grey], [sun]),
-             BakeSettings(resolution=64, directions=8, bounces=0))
-    tri = r.atlas.triangle.ravel()[r.samples.texel]
-    on_plane = r.atlas.layout.mesh_ids[tri] == 0
-    e = r.irradiance[on_plane, 0]
-    assert np.all(np.isfinite(e))
-    assert np.all((np.abs(e - 2.0) < 1e-5) | (e == 0))
-    x = r.samples.position[on_plane, 0]
-    assert np.all(e[x < -1e-3] == 0) and np.all(np.abs(e[x > 1e-3] - 2.0) < 1e-5)
+    for shadow_samples, diameter in ((32, np.radians(0.53)), (1, 0.0)):
+        sun = Light("directional", np.ones(3), 2.0, np.zeros(3), np.array([0, -1.0, 0]),
+                    angular_diameter=diameter)
+        r = bake(rt, Scene("edge", [plane, blocker], [grey], [sun]),
+                 BakeSettings(resolution=64, directions=8, bounces=0,
+                              shadow_samples=shadow_samples))
+        tri = r.atlas.triangle.ravel()[r.samples.texel]
+        on_plane = r.atlas.layout.mesh_ids[tri] == 0
+        e = r.irradiance[on_plane, 0]
+        assert np.all(np.isfinite(e)) and np.all((e >= 0) & (e <= 2.0 * (1 + 1e-6)))
+        x = r.samples.position[on_plane, 0]
+        # past a texel's diagonal (its side: the plane's 4 m^2 over its texels) and the
+        # penumbra (0.5 m x tan of the disc's radius), wholly lit or dark
+        far = 1e-3 + (np.sqrt(2 * 4.0 / on_plane.sum()) + 0.5 * np.tan(diameter / 2)
+                      if shadow_samples > 1 else 0.0)
+        assert np.all(e[x < -far] == 0) and np.all(np.abs(e[x > far] - 2.0) < 1e-5)
+        if shadow_samples == 1:
+            assert np.all((np.abs(e - 2.0) < 1e-5) | (e == 0))
 
 
 def test_coplanar_overlapping_faces_and_t_junctions(rt):

@@ -61,10 +61,11 @@ def test_sky_and_sun_light_an_unlit_model_as_their_closed_forms(floor, tmp_path)
 
 def test_the_flags_go_into_the_recipe_which_bakes_the_same(floor, tmp_path):
     first = run_gi("bake", floor / "floor.gltf", *BAKE, "-o", tmp_path / "a", "--sky",
-                   "gradient", "--sun", "40,120,5000")
+                   "gradient", "--sun", "40,120,5000,1.5")
     assert first.returncode == 0, first.stderr
     recipe = tomllib.loads((tmp_path / "a" / "scene.toml").read_text())
-    assert recipe["sun"] == {"elevation": 40.0, "azimuth": 120.0, "irradiance": 5000.0}
+    assert recipe["sun"] == {"elevation": 40.0, "azimuth": 120.0, "irradiance": 5000.0,
+                             "angular_diameter": 1.5}
     assert set(recipe["environment"]) == {"zenith", "horizon", "ground"}
     again = run_gi("bake", tmp_path / "a" / "scene.toml", "--allow-outside-files",
                    "--no-preview", "--quiet", "-o", tmp_path / "b")
@@ -77,6 +78,7 @@ BAD_FLAGS = [
     (["--sun", "95,0,100"], "an elevation in -90..90"),
     (["--sun", "30,0"], "ELEVATION,AZIMUTH,LUX"),
     (["--sun", "30,0,-5"], "lux >= 0"),
+    (["--sun", "30,0,5,21"], "a disc of 0..20 degrees"),
     (["--sky", "1,nan,1"], "an .hdr/.exr file that exists, R,G,B or gradient"),
     (["--sky", "1,-1,1"], "numbers >= 0"),
     (["--sky", "missing.hdr"], "an .hdr/.exr file that exists"),

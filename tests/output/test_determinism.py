@@ -4,12 +4,12 @@ builtin:cornell, builtin:room and a glTF scene from two processes (the Dask path
 the single-process bake in tests/bake/test_distributed.py).
 
 As a second check where the device matches, the files must also equal the digests recorded in
-tests/data/bake_digests.json, one set per device (the AMD EPYC's made before gi's code moved
-into subpackages, the Xeon's before the Passes interface and the post stage were drawn; the
-glTF case's on the Xeon since gi reads glTF itself: the meshes come in the file's node order,
-where trimesh's graph gave them in another, and the EPYC's glTF case is left to be re-recorded
-there; add a device with `python tests/bake_digests.py --record`, and re-record only for a
-change that is meant to alter results). float32 kernels compiled for another device may round
+tests/data/bake_digests.json, one set per device (the Xeon's re-recorded when shadow edges
+came to be filtered over the texel and the sun got its disc, issue 30: every report.json and
+scene.toml gained `shadow_samples`, and the room's and the glTF case's lights their soft
+edges; the AMD EPYC's set, which could not be re-recorded here, was dropped then: record it
+there again). Add a device with `python tests/bake_digests.py --record`, and re-record only for
+a change that is meant to alter results. float32 kernels compiled for another device may round
 differently, so elsewhere only the first checks hold."""
 
 import json

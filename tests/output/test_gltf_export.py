@@ -181,6 +181,7 @@ def test_lights_of_a_scene_file_become_gltf_lights(tmp_path):
     house_glb(tmp_path / "house.glb")
     (tmp_path / "scene.toml").write_text(
         'scene = "house.glb"\n[sun]\ndirection = [0.3, -0.8, 0.5]\nirradiance = 2.0\n'
+        'angular_diameter = 1.25\n'
         '[[lights]]\ntype = "spot"\nposition = [3.2, 1.4, -1.1]\ndirection = [0, -1, 0.2]\n'
         'intensity = 5\nouter_cone = 40\n')
     out = tmp_path / "bake"
@@ -194,7 +195,9 @@ def test_lights_of_a_scene_file_become_gltf_lights(tmp_path):
                     sorted(after.lights, key=lambda x: x.kind)):
         assert a.kind == b.kind and a.intensity == pytest.approx(b.intensity)
         np.testing.assert_allclose(b.direction, a.direction, atol=1e-9)
-        if a.kind != "directional":
+        if a.kind == "directional":  # its disc, through extras.angular_diameter
+            assert b.angular_diameter == pytest.approx(np.radians(1.25), rel=1e-12)
+        else:
             np.testing.assert_allclose(b.position, a.position, atol=1e-9)
             assert b.outer_cone == pytest.approx(a.outer_cone)
 

@@ -35,6 +35,7 @@ directions = 128
     assert scene.environment.kind == "constant" and scene.environment.intensity == 2.0
     sun = scene.lights[-1]
     assert sun.intensity == 1000 and np.allclose(sun.direction, [0, -1, 0], atol=1e-12)
+    assert sun.angular_diameter == np.radians(0.53)  # the real sun's, unless the file says
     assert scene.probes.shape == (2, 3)
     assert {m.name for m in scene.dynamic_meshes} == {"table", "vase"}
     assert scene.settings == {"texel_density": 25, "bounces": "auto", "directions": 128}
@@ -78,6 +79,12 @@ def test_environment_map_relative_to_the_file(tmp_path):
     ('scene = "builtin:cornell"\n[environment]\nmap = "none.hdr"\n', "does not exist"),
     ('scene = "builtin:cornell"\n[sun]\nirradiance = 5\n', "direction"),
     ('scene = "builtin:cornell"\n[sun]\ndirection = [0, 0, 0]\n', "must not be zero"),
+    ('scene = "builtin:cornell"\n[sun]\nelevation = 30\nangular_diameter = 25\n',
+     "at most 20 (the sun's is 0.53)"),
+    ('scene = "builtin:cornell"\n[sun]\nelevation = 30\nangular_diameter = -1\n',
+     "at least 0"),
+    ('scene = "builtin:cornell"\n[[lights]]\ntype = "point"\nposition = [0, 1, 0]\n'
+     'angular_diameter = 1\n', "is for a directional light"),
     ('scene = "builtin:cornell"\n[environment]\nconstant = [1, 2]\n', "three numbers"),
     ('scene = "missing.glb"\n', "no such file"),
 ])
@@ -105,3 +112,11 @@ def test_lights_in_the_scene_file(tmp_path):
                          'outer_cone = 40\n', "inner cone")):
         with pytest.raises(GiError, match=words):
             load_scene(_write(tmp_path, 'scene = "builtin:cornell"\n' + text))
+
+
+def test_a_suns_disc_in_degrees(tmp_path):
+    scene = load_scene(_write(tmp_path, 'scene = "builtin:cornell"\n[sun]\nelevation = 40\n'
+                              'angular_diameter = 2\n[[lights]]\ntype = "directional"\n'
+                              'angular_diameter = 0\n'))
+    sun, hard = scene.lights[-2:]
+    assert sun.angular_diameter == np.radians(2) and hard.angular_diameter == 0

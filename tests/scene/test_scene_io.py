@@ -102,6 +102,7 @@ def test_handwritten_gltf_with_lights(tmp_path, container):
     lights = {l.name: l for l in scene.lights}
     sun = lights["sun"]
     assert sun.kind == "directional" and sun.intensity == 1000.0
+    assert sun.angular_diameter == np.radians(0.53)  # no extras.angular_diameter: the sun's
     assert np.allclose(sun.direction, [0, -1, 0], atol=1e-9)
     assert np.allclose(sun.color, [1, 0.9, 0.8])
     bulb = lights["bulb"]
@@ -110,6 +111,21 @@ def test_handwritten_gltf_with_lights(tmp_path, container):
     spot = lights["spot"]
     assert spot.inner_cone == 0.2 and spot.outer_cone == 0.6
     assert np.allclose(spot.direction, [0, 0, -1])
+
+
+def test_a_gltf_suns_disc_from_its_extras(tmp_path):
+    g = _lit_gltf()
+    specs = g.tree["extensions"]["KHR_lights_punctual"]["lights"]
+    for value, words in ((0.02, None), (0.0, None), ("wide", "must be a number"),
+                         (0.5, "angular diameter")):
+        specs[0]["extras"] = {"angular_diameter": value}
+        (tmp_path / "sun.gltf").write_text(g.gltf())
+        if words is None:
+            sun = next(l for l in load_scene(tmp_path / "sun.gltf").lights if l.name == "sun")
+            assert sun.angular_diameter == value
+        else:
+            with pytest.raises(GiError, match=words):
+                load_scene(tmp_path / "sun.gltf")
 
 
 def test_points_and_lines_are_ignored_with_a_warning(tmp_path):

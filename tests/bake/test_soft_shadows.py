@@ -1,0 +1,217 @@
+"""Shadow edges filtered over the texel and a sun with a size (issue 30, kernels/direct.cl).
+
+Each oracle is computed here in float64, independently of the kernel's sampling: the part of
+a texel's square (mapped affinely onto its triangle) that a straight hard shadow leaves lit,
+by clipping the square with the shadow's half-plane; and the visible fraction of a disc sun
+behind a straight edge, from the closed-form area of a spherical cap cut by a great circle,
+averaged over the texel's footprint.
+
+Tolerance: the kernel's estimate of a fraction f from N rays, stratified over the footprint
+and the disc, has a variance at most the binomial f(1 - f)/N (stratifying only lowers it).
+Each texel must lie within 4.5 sigma of that (a chance of 7e-6 a texel, under 1e-2 over the
+~1,000 texels on an edge), plus 1/N for the fraction's own granularity; their mean error
+within 4.5 sigma / sqrt(count), which would catch a bias of a few parts in a thousand.
+"""
+
+from math import cos, pi, radians, sin, tan
+
+import numpy as np
+import pytest
+
+from gi.bake import BakeSettings, bake
+from gi.bake.footprint import texel_centres, triangle_frames
+from gi.scene.model import Light, Material, Mesh, Scene
+
+SUN = 2.0  # lux
+N = 1024  # shadow rays a texel on an edge
+
+
+def quad(corners, normal) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(positions, faces, normals) of a quad's two triangles."""
+    corners = np.asarray(corners, float)
+    return corners, np.array([[0, 1, 2], [0, 2, 3]]), np.tile(normal, (4, 1))
+
+
+def edge_scene(height: float, angle: float, diameter: float) -> Scene:
+    """A black 2 m floor under a sun straight down, and a blocker at `height` covering the
+    half-plane m . (x, z) < 0, m at `angle` from +x (the edge runs across the texel grid)."""
+    m = np.array([cos(angle), sin(angle)])
+    t = np.array([-m[1], m[0]])
+    # the edge, then 1.6 m into the shadow: past the floor's corners (1.41 m) and a penumbra
+    ends = [1.6 * t, -1.6 * t, -1.6 * t - 1.6 * m, 1.6 * t - 1.6 * m]
+    blocker = [[p[0], height, p[1]] for p in ends]
+    floor_p, floor_f, floor_n = quad([[-1, 0, -1], [-1, 0, 1], [1, 0, 1], [1, 0, -1.0]], [0, 1, 0])
+    block_p, block_f, block_n = quad(blocker, [0, -1, 0])
+    if np.cross(np.subtract(blocker[1], blocker[0]), np.subtract(blocker[2], blocker[0]))[1] > 0:
+        block_f = block_f[:, ::-1]  # wound to face the floor
+    black = Material("black", np.zeros(3), np.zeros(3))
+    sun = Light("directional", np.ones(3), SUN, np.zeros(3), np.array([0, -1.0, 0]),
+                angular_diameter=diameter)
+    return Scene("edge", [Mesh("floor", floor_p, floor_f, floor_n, 0),
+                          Mesh("blocker", block_p, block_f, block_n, 0)], [black], [sun])
+
+
+def floor_texels(r):
+    """The floor's texels whose whole square lies inside their triangle: (E, corners of the
+    square mapped to the floor (T, 4, 3), the map (origin, Jx, Jy) of each square)."""
+    layout = r.atlas.layout
+    tri = r.atlas.triangle.ravel()[r.samples.texel]
+    frames = triangle_frames(layout.uv, r.tri_pos).astype(np.float64)[tri]
+    centre = texel_centres(r.samples.texel, layout.width).astype(np.float64)
+
+    def bary(q):  # (T, 2) atlas points -> (T, 3) barycentrics on each texel's triangle
+        d = q - frames[:, 0:2]
+        l1 = frames[:, 2] * d[:, 0] + frames[:, 3] * d[:, 1]
+        l2 = frames[:, 4] * d[:, 0] + frames[:, 5] * d[:, 1]
+        return np.stack([1 - l1 - l2, l1, l2], axis=1)
+
+    def point(q):
+        b = bary(q)
+        return frames[:, 6:9] + b[:, 1:2] * frames[:, 9:12] + b[:, 2:3] * frames[:, 12:15]
+
+    offsets = [(-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5)]
+    inside = np.all([bary(centre + o).min(axis=1) >= 1e-3 for o in offsets], axis=0)
+    keep = (layout.mesh_ids[tri] == 0) & inside & (frames[:, 15] == 0)
+    origin = point(centre)
+    jx, jy = point(centre + [1.0, 0.0]) - origin, point(centre + [0.0, 1.0]) - origin
+    return r.irradiance[keep, 0].astype(np.float64), origin[keep], jx[keep], jy[keep]
+
+
+def lit_part_of_square(s0: np.ndarray, sx: np.ndarray, sy: np.ndarray) -> np.ndarray:
+    """The fraction of the unit square [-1/2, 1/2]^2 where s0 + sx u + sy v >= 0, by clipping
+    it with the half-plane (Sutherland-Hodgman) and the shoelace area."""
+    out = np.empty(len(s0))
+    square = np.array([(-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5)])
+    for k in range(len(s0)):
+        f = s0[k] + square @ np.array([sx[k], sy[k]])
+        poly = []
+        for i in range(4):
+            a, b, fa, fb = square[i], square[(i + 1) % 4], f[i], f[(i + 1) % 4]
+            if fa >= 0:
+                poly.append(a)
+            if (fa >= 0) != (fb >= 0):
+                poly.append(a + (b - a) * fa / (fa - fb))
+        if len(poly) < 3:
+            out[k] = 0.0
+            continue
+        p = np.array(poly)
+        out[k] = 0.5 * abs(np.dot(p[:, 0], np.roll(p[:, 1], -1)) -
+                           np.dot(p[:, 1], np.roll(p[:, 0], -1)))
+    return out
+
+
+def disc_visible(s: np.ndarray, d: float, alpha: float) -> np.ndarray:
+    """The visible fraction of a disc sun of angular radius alpha straight overhead, at
+    signed distance s (lit side > 0) from below a straight edge at height d: the cap beyond
+    the great circle through the edge, at beta = atan(s / d) from the cap's centre, has the
+    area 2 [acos(sin b / sin a) - cos a acos(tan b / tan a)] of the cap's 2 pi (1 - cos a)."""
+    beta = np.clip(np.arctan2(np.abs(s), d), 0.0, alpha)
+    cut = 2 * (np.arccos(np.clip(np.sin(beta) / sin(alpha), -1, 1))
+               - cos(alpha) * np.arccos(np.clip(np.tan(beta) / tan(alpha), -1, 1)))
+    far = cut / (2 * pi * (1 - cos(alpha)))  # the smaller part, on the far side of the edge
+    return np.where(s >= 0, 1 - far, far)
+
+
+def check_fractions(got: np.ndarray, want: np.ndarray, n: int) -> None:
+    sigma = np.sqrt(np.maximum(want * (1 - want), 1.0 / n) / n)
+    edge = (want > 0) & (want < 1)
+    assert edge.sum() > 100, "the edge crosses too few texels to test"
+    worst = np.max(np.abs(got - want)[edge] - 4.5 * sigma[edge] - 1.0 / n)
+    assert worst <= 0, f"a texel {worst:.3g} past its bound"
+    mean = np.mean((got - want)[edge])
+    assert abs(mean) <= 4.5 * np.sqrt(np.mean(sigma[edge] ** 2) / edge.sum()), mean
+
+
+@pytest.fixture(scope="module")
+def hard_edge(request):
+    rt = request.getfixturevalue("rt")
+    return bake(rt, edge_scene(0.5, radians(30), 0.0),
+                BakeSettings(resolution=256, directions=4, bounces=0, shadow_samples=N))
+
+
+def test_a_hard_shadow_edge_is_box_filtered_over_the_texel(hard_edge):
+    # a hard sun straight down: each texel takes the lit part of its square, as a box filter
+    e, origin, jx, jy = floor_texels(hard_edge)
+    m = np.array([cos(radians(30)), 0.0, sin(radians(30))])
+    want = lit_part_of_square(origin @ m, jx @ m, jy @ m)
+    check_fractions(e / SUN, want, N)
+    # texels wholly on one side: their four probes agree, so exactly lit or exactly dark
+    whole = (want == 0) | (want == 1)
+    assert np.allclose(e[whole], SUN * want[whole], rtol=1e-6, atol=0)
+
+
+def test_one_shadow_ray_gives_the_hard_step_of_before(rt):
+    # shadow_samples = 1: one ray from the sample point, lit or not (the stepped edge)
+    r = bake(rt, edge_scene(0.5, radians(30), 0.0),
+             BakeSettings(resolution=64, directions=4, bounces=0, shadow_samples=1))
+    e, *_ = floor_texels(r)
+    assert np.all((e == 0) | np.isclose(e, SUN, rtol=1e-6, atol=0))
+
+
+@pytest.mark.parametrize("diameter_deg", [8.0, 0.53])
+def test_a_disc_sun_casts_the_closed_form_penumbra(rt, diameter_deg):
+    # the penumbra behind a straight edge at d is 2 d tan(a) = d tan(diameter) wide (to
+    # O(a^2)), and follows the cap-cut profile; 0.53 degrees (the default sun) at d = 1 m is
+    # 9 mm wide, under a texel, where the test is the box filter of a ramp
+    d, alpha = 1.0, radians(diameter_deg) / 2
+    r = bake(rt, edge_scene(d, radians(30), radians(diameter_deg)),
+             BakeSettings(resolution=256, directions=4, bounces=0, shadow_samples=N))
+    e, origin, jx, jy = floor_texels(r)
+    m = np.array([cos(radians(30)), 0.0, sin(radians(30))])
+    k = 16  # the profile averaged over each texel's square, k x k points
+    u = (np.arange(k) + 0.5) / k - 0.5
+    s = (origin @ m)[:, None, None] + (jx @ m)[:, None, None] * u[None, :, None] + \
+        (jy @ m)[:, None, None] * u[None, None, :]
+    want = disc_visible(s, d, alpha).mean(axis=(1, 2))
+    check_fractions(e / SUN, want, N)
+    # outside the penumbra by more than a texel the probes agree: exactly lit or dark
+    reach = np.abs(origin @ m) - np.hypot(jx @ m, jy @ m)
+    far = reach > d * tan(alpha) * 1.001
+    assert far.sum() > 1000
+    assert np.allclose(e[far], SUN * (origin @ m > 0)[far], rtol=1e-6, atol=0)
+
+
+def test_an_unblocked_disc_sun_gives_i_cos_theta_exactly(rt):
+    # a 10 degree sun at 40 degrees elevation over an open plane: nothing to block it, so the
+    # probes agree and E = I cos(theta) at the sample point, as a hard sun's
+    floor_p, floor_f, floor_n = quad([[-1, 0, -1], [-1, 0, 1], [1, 0, 1], [1, 0, -1.0]],
+                                     [0, 1, 0])
+    el = radians(40)
+    travel = -np.array([cos(el), sin(el), 0.0])
+    scene = Scene("open", [Mesh("floor", floor_p, floor_f, floor_n, 0)],
+                  [Material("black", np.zeros(3), np.zeros(3))],
+                  [Light("directional", np.ones(3), SUN, np.zeros(3), travel,
+                         angular_diameter=radians(10))])
+    r = bake(rt, scene, BakeSettings(resolution=32, directions=4, bounces=0))
+    assert np.allclose(r.irradiance[:, 0], SUN * sin(el), rtol=2e-6, atol=0)
+
+
+def test_triangle_frames_map_the_atlas_onto_the_surface():
+    rng = np.random.default_rng(3)
+    uv = rng.uniform(0, 64, (50, 3, 2))
+    pos = rng.normal(size=(50, 3, 3))
+    rows = triangle_frames(uv, pos).astype(np.float64)
+    for k in range(3):  # each corner's UV maps to that corner, by the row's own arithmetic
+        d = uv[:, k] - rows[:, 0:2]
+        l1 = rows[:, 2] * d[:, 0] + rows[:, 3] * d[:, 1]
+        l2 = rows[:, 4] * d[:, 0] + rows[:, 5] * d[:, 1]
+        p = rows[:, 6:9] + l1[:, None] * rows[:, 9:12] + l2[:, None] * rows[:, 12:15]
+        assert np.allclose(p, pos[:, k], atol=1e-4)
+    flat = triangle_frames(np.array([[[0, 0], [1, 1], [2, 2.0]]]), pos[:1])
+    assert flat[0, 15] == 1 and np.all(flat[0, 2:6] == 0)
+    assert np.array_equal(texel_centres(np.array([0, 5, 7]), 4), [[0.5, 0.5], [1.5, 1.5],
+                                                                  [3.5, 1.5]])
+
+
+def test_the_visible_fraction_oracle_against_monte_carlo():
+    # the cap-cut closed form against directions drawn uniformly in the cap (float64)
+    rng = np.random.default_rng(5)
+    alpha, d = radians(6), 1.0
+    u, phi = rng.random(400_000), rng.random(400_000) * 2 * pi
+    ct = 1 - u * (1 - cos(alpha))
+    st = np.sqrt(1 - ct * ct)
+    w = np.stack([st * np.cos(phi), ct, st * np.sin(phi)], axis=1)  # about +y, the zenith
+    for s in (-0.08, -0.03, 0.0, 0.02, 0.05, 0.2):
+        # the blocker at height d covers x < 0: a ray from (s, 0, 0) hits it where s + d wx/wy < 0
+        mc = np.mean(s + d * w[:, 0] / w[:, 1] >= 0)
+        assert abs(mc - disc_visible(np.array([s]), d, alpha)[0]) < 4.5 * 0.5 / np.sqrt(len(u))
