@@ -80,8 +80,9 @@ inline float visible_fraction(__global const WideNode *nodes, __global const flo
 {
     *cast = 0u;
     if (F) {
-        const float3 jx = F[2] * (float3)(F[9], F[10], F[11]) + F[4] * (float3)(F[12], F[13], F[14]);
-        const float3 jy = F[3] * (float3)(F[9], F[10], F[11]) + F[5] * (float3)(F[12], F[13], F[14]);
+        // the surface's steps for one texel along x and y: (P1 - P0, P2 - P0) M^-1
+        const float3 e1 = (float3)(F[9], F[10], F[11]), e2 = (float3)(F[12], F[13], F[14]);
+        const float3 jx = F[2] * e1 + F[4] * e2, jy = F[3] * e1 + F[5] * e2;
         const float2 span = 0.5f + margin / fmax((float2)(length(jx), length(jy)), 1e-30f);
         uint lit = 0u;
         for (uint c = 0u; c < SHADOW_PROBES; ++c) {

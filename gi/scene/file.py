@@ -57,7 +57,8 @@ from gi.core.fileio import referenced_path
 from gi.scene.builtin import is_builtin, load_builtin
 from gi.scene.compose import add_meshes, number, set_material, suggest, vec3
 from gi.scene.io import load_scene_file
-from gi.scene.model import MAX_ANGULAR_DIAMETER_DEG, SUN_ANGULAR_DIAMETER, Environment, Light, Scene
+from gi.scene.model import (MAX_ANGULAR_DIAMETER_DEG, SUN_ANGULAR_DIAMETER, Environment,
+                            Light, Scene)
 from gi.scene.validate import check_scene
 
 # [bake] keys: BakeSettings / UVSettings fields (tests/core/test_layout.py holds them to it)
