@@ -46,6 +46,31 @@ def relative_error(irradiance: np.ndarray, std_error: np.ndarray) -> np.ndarray:
     return np.where(lum > 0, std_error / np.maximum(lum, 1e-30), 0.0)
 
 
+# A texel under this share of the bake's mean luminance shows black at any exposure that shows
+# the rest (under one step of an 8-bit image exposed for the mean): the error summary's
+# relative errors leave it out, since its E near 0 would blow them up (3e19 on a real scene)
+DARK_SHARE = 1e-3
+
+
+def error_summary(irradiance: np.ndarray, std_error: np.ndarray) -> dict[str, float | int]:
+    """report.json's error statement: the relative standard error over the texels that show
+    (mean, median, 95th percentile), its luminance-weighted mean over every texel (sum of the
+    standard errors over the sum of E: what a blotch costs where the light is), and how many
+    texels were too dark to count (DARK_SHARE)."""
+    lum = irradiance @ LUMINANCE
+    rel = relative_error(irradiance, std_error)
+    shown = lum >= DARK_SHARE * lum.mean() if len(lum) and lum.mean() > 0 else \
+        np.zeros(len(lum), bool)
+    r = rel[shown]
+    total = float(lum.sum())
+    return {"relative_standard_error_mean": float(r.mean()) if len(r) else 0.0,
+            "relative_standard_error_median": float(np.median(r)) if len(r) else 0.0,
+            "relative_standard_error_p95": float(np.percentile(r, 95)) if len(r) else 0.0,
+            "relative_standard_error_weighted": float(std_error.sum()) / total
+            if total > 0 else 0.0,
+            "dark_texels": int((~shown).sum())}
+
+
 def atlas_image(rt: Runtime | None, atlas: Atlas, samples: Samples, values: np.ndarray,
                 padding: int) -> np.ndarray:
     """(H, W, C) atlas image of per-texel values (T, C) or (T,), gutters dilated `padding`

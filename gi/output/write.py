@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from gi import __version__
-from gi.bake.post import Lightmaps, relative_error
+from gi.bake.post import Lightmaps, error_summary
 from gi.bake.result import BakeResult
 from gi.core.runtime import Runtime
 from gi.envmap.preview import tonemap
@@ -49,7 +49,6 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict) -> dict:
     of the time when the post-processes ran as the outputs were written)."""
     t = {k: v for k, v in result.timings.items() if k != "post_s"}  # counted in outputs
     lightmaps = final_images(result)
-    rel = relative_error(result.irradiance, result.std_error)
     rays_gather, rays_direct = result.rays["gather"], result.rays["direct"]
     layout = result.atlas.layout
     s = result.settings
@@ -99,9 +98,8 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict) -> dict:
         "camera": {"eye": [float(v) for v in result.scene.view()[0]],
                    "target": [float(v) for v in result.scene.view()[1]],
                    "exposure": lightmaps.exposure},
-        "error": {"relative_standard_error_mean": float(rel.mean()) if len(rel) else 0.0,
-                  "relative_standard_error_p95": float(np.percentile(rel, 95)) if len(rel)
-                  else 0.0, "calibration": result.calibration.to_json(),
+        "error": {**error_summary(result.irradiance, result.std_error),
+                  "calibration": result.calibration.to_json(),
                   "variance_share": variance_share(result)},
         "adaptive": result.adaptive,
         "methods": {"shadows": s.shadows, "visibility": s.visibility,
