@@ -289,7 +289,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     progress = Console(args.quiet, args.log)
     rows, reference = sweep(get_runtime(args.device), args.scene,
                             lambda: load_scene(args.scene, allow_outside(args), lighting(args)),
-                            base, vary, args.reference, progress, StageCache(cache_dir(out)))
+                            base, vary, args.reference, progress, StageCache(cache_dir(out)),
+                            None if args.no_flip else out / "flip")
     progress.close()
     print(table(rows))
     files = write_sweep(out, args.scene, rows, reference)
@@ -332,6 +333,9 @@ def add_commands(sub) -> None:
     p.add_argument("--reference", default="auto", metavar="auto|analytic|converged|DIR",
                    help="the closed form of a built-in (auto when it has one), else a "
                         "converged bake (cached in DIR/.gi-cache), or an earlier bake's folder")
+    p.add_argument("--no-flip", action="store_true",
+                   help="leave out FLIP, the perceptual error of rendered views against the "
+                        "reference bake (its folders and renders go in DIR/flip)")
     p.add_argument("-o", "--output", default=None,
                    help="output folder (default: SCENE-sweep, named after the scene)")
     p.set_defaults(func=cmd_sweep)

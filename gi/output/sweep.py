@@ -5,7 +5,9 @@ reference (the closed form where the built-in scene has one, else a converged ba
 
 For every setting: the bake's time and rays, and the error of E per texel against the
 reference: RMSE (luminance), mean and 95th-percentile relative error, the maximum, and how
-often the reference lies inside the bake's own 95% interval (E ± 1.96 standard errors).
+often the reference lies inside the bake's own 95% interval (E ± 1.96 standard errors); and,
+where the reference is a bake (converged, or a folder), `flip_mean`: FLIP between views of the
+two as gi-view renders them (gi.output.perceptual), the error as the eye sees it.
 Written as sweep.csv, sweep.json and pareto.png (error against time, log-log).
 """
 
@@ -30,6 +32,8 @@ from gi.core.color import LUMINANCE
 from gi.core.errors import GiError, SettingError
 from gi.core.fileio import write_bytes_atomic, write_json_atomic, write_text_atomic
 from gi.output.folder import BakeFolder
+from gi.output.perceptual import FlipJudge
+from gi.output.write import write_bake_outputs
 from gi.scene.model import Scene
 
 VARY_KEYS = {"directions": int, "bounces": str, "resolution": int, "light_samples": int,
@@ -144,30 +148,37 @@ def converged_settings(settings: BakeSettings, directions: int) -> BakeSettings:
                    indirect_spacing=1)
 
 
-def converged_reference(rt, load, settings: BakeSettings, directions: int, cache
-                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def converged_reference(rt, load, settings: BakeSettings, directions: int, cache,
+                        folder: Path | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(texel, E luminance, its standard error) of a converged bake, kept in `cache` under its
-    settings' key."""
+    settings' key; `folder`: also written there as a bake folder (kept while current), for
+    the views FLIP compares."""
     strong = converged_settings(settings, directions)
     scene = load()
     plan = make_plan(scene, strong, all_effects=True)  # the reference takes no shortcut
     key = bake_key(scene, strong, plan)
     stage = f"reference-r{settings.resolution}-d{settings.texel_density}"
     hit = cache.get(stage, key) if cache else None
-    if hit is not None and "std" in hit:
+    if hit is not None and "std" in hit and (folder is None or BakeFolder(folder).is_current(key)):
         return hit["texel"], hit["irradiance"], hit["std"]
     r = bake(rt, scene, strong, plan=plan)
+    r.key = key
     out = (r.samples.texel, r.irradiance @ LUMINANCE, r.std_error)
     if cache:
         cache.put(stage, key, {"texel": out[0], "irradiance": out[1], "std": out[2]})
+    if folder is not None:
+        write_bake_outputs(rt, r, folder, preview=False)
     return out
 
 
 def sweep(rt, spec: str, load, base: BakeSettings, vary: dict[str, list],
-          reference: str = "auto", progress=None, cache=None) -> tuple[list[dict], str]:
+          reference: str = "auto", progress=None, cache=None,
+          flip_dir: Path | None = None) -> tuple[list[dict], str]:
     """Rows of settings, time, rays and errors; and which reference was used. `reference`:
     auto (the closed form, else converged), analytic, converged, or an earlier bake's folder.
-    `cache` (a gi.bake.cache.StageCache) keeps converged references between sweeps."""
+    `cache` (a gi.bake.cache.StageCache) keeps converged references between sweeps.
+    `flip_dir`: each bake's mean FLIP against a reference bake folder too (gi.output.perceptual:
+    the folders and renders go there; a closed-form reference has no folder, so no FLIP)."""
 
     closed = analytic_reference(spec) if reference in ("auto", "analytic") else None
     if reference == "analytic" and closed is None:
@@ -191,6 +202,8 @@ def sweep(rt, spec: str, load, base: BakeSettings, vary: dict[str, list],
     bake(rt, load(), replace(settings_of(combos[0]), directions=1, light_samples=1))
     ref_directions = min(max(REFERENCE_DIRECTIONS,
                              4 * max(settings_of(c).directions for c in combos)), MAX_DIRECTIONS)
+    flip_dir = None if closed is not None else flip_dir
+    judges: dict[Path, FlipJudge] = {}
     rows = []
     for n, combo in enumerate(combos):
         settings = settings_of(combo)
@@ -199,12 +212,16 @@ def sweep(rt, spec: str, load, base: BakeSettings, vary: dict[str, list],
         t = time.perf_counter()
         result = bake(rt, scene, settings)
         seconds = time.perf_counter() - t
+        ref_folder = folder
         if closed is not None:
             ref = closed(result.samples.position.astype(float))
         elif folder is not None:
             ref = reference_from_folder(folder, result.samples.texel)
         else:
-            texel, ref, ref_std = converged_reference(rt, load, settings, ref_directions, cache)
+            ref_folder = None if flip_dir is None else \
+                flip_dir / f"reference-r{settings.resolution}-d{settings.texel_density}"
+            texel, ref, ref_std = converged_reference(rt, load, settings, ref_directions, cache,
+                                                      ref_folder)
             if not np.array_equal(texel, result.samples.texel):
                 raise GiError("the converged reference has another atlas: keep the resolution")
         row = dict(zip(keys, combo))
@@ -213,6 +230,13 @@ def sweep(rt, spec: str, load, base: BakeSettings, vary: dict[str, list],
                     "bounces_run": result.bounces_run})
         row.update(errors(result.irradiance, ref, result.std_error, ref_std,
                           result.calibration.z95))
+        if flip_dir is not None:
+            if ref_folder not in judges:
+                judges[ref_folder] = FlipJudge(ref_folder, flip_dir / "renders" /
+                                               f"reference-{len(judges)}")
+            write_bake_outputs(rt, result, flip_dir / f"bake-{n}", preview=False)
+            judged = judges[ref_folder].judge(flip_dir / f"bake-{n}", f"bake-{n}")
+            row["flip_mean"] = round(judged["flip_mean"], 5)
         rows.append(row)
         if progress:
             progress("sweep", n + 1, len(combos))
@@ -251,20 +275,25 @@ def pareto_png(rows: list[dict], spec: str, reference: str) -> bytes:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
+    measures = [("rel_mean", "mean relative error of E")] + (
+        [("flip_mean", "mean FLIP of the rendered views")] if "flip_mean" in rows[0] else [])
+    fig, axes = plt.subplots(1, len(measures), figsize=(6 * len(measures), 4), dpi=100,
+                             squeeze=False)
     t = np.array([r["seconds"] for r in rows])
-    e = np.array([max(r["rel_mean"], 1e-9) for r in rows])
-    ax.loglog(t, e, "o", color="0.6", label="settings")
-    front = pareto(rows)
-    ax.loglog(t[front], e[front], "-o", color="C3", label="Pareto front")
-    for i in front:
-        label = ", ".join(f"{k}={rows[i][k]}" for k in rows[i] if k in VARY_KEYS)
-        ax.annotate(label, (t[i], e[i]), fontsize=7, xytext=(4, 4), textcoords="offset points")
-    ax.set_xlabel("bake time (s)")
-    ax.set_ylabel("mean relative error of E")
-    ax.set_title(f"{spec} (reference: {reference})", fontsize=9)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    for ax, (key, what) in zip(axes[0], measures):
+        e = np.array([max(r[key], 1e-9) for r in rows])
+        ax.loglog(t, e, "o", color="0.6", label="settings")
+        front = pareto(rows, key)
+        ax.loglog(t[front], e[front], "-o", color="C3", label="Pareto front")
+        for i in front:
+            label = ", ".join(f"{k}={rows[i][k]}" for k in rows[i] if k in VARY_KEYS)
+            ax.annotate(label, (t[i], e[i]), fontsize=7, xytext=(4, 4),
+                        textcoords="offset points")
+        ax.set_xlabel("bake time (s)")
+        ax.set_ylabel(what)
+        ax.set_title(f"{spec} (reference: {reference})", fontsize=9)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
     fig.tight_layout()
     out = io.BytesIO()
     fig.savefig(out, format="png")

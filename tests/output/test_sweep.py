@@ -92,6 +92,7 @@ def test_sweep_command(tmp_path):
     assert data["reference"] == "analytic" and len(data["rows"]) == 4
     for row in data["rows"]:
         assert row["rel_max"] < 1e-3  # a point light over a plane is exact but for the offset
+        assert "flip_mean" not in row  # a closed form is no bake to render
     assert (out / "sweep.csv").is_file() and (out / "pareto.png").stat().st_size > 1000
     assert "rel_mean" in r.stdout
 
@@ -139,6 +140,7 @@ def test_sweep_against_an_earlier_bake(tmp_path):
     assert r.returncode == 0, r.stderr
     row = json.loads((out / "sweep.json").read_text())["rows"][0]
     assert row["rel_max"] < 1e-4  # the same deterministic bake, read back from lightmap.exr
+    assert row["flip_mean"] == 0.0  # and its views, rendered the same, are the same
     r = subprocess.run(args + ["sweep", spec, "--resolution", "32", "--vary", "directions=2",
                                "--reference", str(ref), "-o", str(out), "--quiet"],
                        capture_output=True, text=True, timeout=300)
