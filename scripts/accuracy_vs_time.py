@@ -13,6 +13,7 @@ against a converged bake; --target-error and --time-budget bakes. Every time is 
 from __future__ import annotations
 
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -217,7 +218,11 @@ def main() -> None:
         "`est_rel_mean`: the mean error the bake's own calibrated standard errors predict "
         "(gi.bake.calibrate); `inside_95`: how often the truth lies inside the bake's own 95% "
         "interval (E ± z95 standard errors, the reference's noise included) — 0 where the "
-        "error is bias (too few bounces) rather than noise.",
+        "error is bias (too few bounces) rather than noise. `flip_mean`, where the reference "
+        "is a bake: NVIDIA's FLIP between two views of the bake and of the reference as "
+        "gi-view renders them (the reference's camera panned ±30°, its exposure for both; "
+        "gi.output.perceptual): the error as the eye sees it, which counts a blotch above "
+        "white noise of the same mean error (0: the same image).",
         "",
         "## SH irradiance of an HDR sky (a sun 10⁵ × the zenith)",
         "",
@@ -245,9 +250,11 @@ def main() -> None:
         window_side(), "",
     ]
     images = ROOT / "docs" / "images"
+    work = Path(tempfile.mkdtemp(prefix="gi-accuracy-"))  # FLIP's bake folders and renders
     for n, (spec, base, vary) in enumerate(BAKES):
         t = time.perf_counter()
-        rows, reference = sweep(rt, spec, lambda s=spec: load_scene(s), base, vary)
+        rows, reference = sweep(rt, spec, lambda s=spec: load_scene(s), base, vary,
+                                flip_dir=work / f"sweep-{n}")
         print(f"{spec}: {time.perf_counter() - t:.1f} s", file=sys.stderr)
         png = images / f"pareto-{n}.png"
         write_bytes_atomic(png, pareto_png(rows, spec, reference))

@@ -2,8 +2,8 @@
 
 Each oracle is computed here in float64, independently of the kernel's sampling: the part of
 a texel's square (mapped affinely onto its triangle) that a straight hard shadow leaves lit,
-by clipping the square with the shadow's half-plane; and the visible fraction of a disc sun
-behind a straight edge, from the closed-form area of a spherical cap cut by a great circle,
+by clipping the square with the shadow's half-plane (shapely); and the visible fraction of a
+disc sun behind a straight edge, from the closed-form area of a spherical cap cut by a great circle,
 averaged over the texel's footprint.
 
 Tolerance: the kernel's estimate of a fraction f from N rays, stratified over the footprint
@@ -17,6 +17,7 @@ from math import cos, pi, radians, sin, tan
 
 import numpy as np
 import pytest
+from shapely.geometry import Polygon, box
 
 from gi.bake import BakeSettings, bake
 from gi.bake.footprint import texel_centres, triangle_frames
@@ -78,25 +79,17 @@ def floor_texels(r):
 
 
 def lit_part_of_square(s0: np.ndarray, sx: np.ndarray, sy: np.ndarray) -> np.ndarray:
-    """The fraction of the unit square [-1/2, 1/2]^2 where s0 + sx u + sy v >= 0, by clipping
-    it with the half-plane (Sutherland-Hodgman) and the shoelace area."""
+    """The area of the unit square [-1/2, 1/2]^2 where s0 + sx u + sy v >= 0, by shapely's
+    polygon intersection with that half-plane (a rectangle of it that holds the square's
+    part: from the line's point nearest the square, 2 + twice that distance each way)."""
+    square = box(-0.5, -0.5, 0.5, 0.5)
     out = np.empty(len(s0))
-    square = np.array([(-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5)])
-    for k in range(len(s0)):
-        f = s0[k] + square @ np.array([sx[k], sy[k]])
-        poly = []
-        for i in range(4):
-            a, b, fa, fb = square[i], square[(i + 1) % 4], f[i], f[(i + 1) % 4]
-            if fa >= 0:
-                poly.append(a)
-            if (fa >= 0) != (fb >= 0):
-                poly.append(a + (b - a) * fa / (fa - fb))
-        if len(poly) < 3:
-            out[k] = 0.0
-            continue
-        p = np.array(poly)
-        out[k] = 0.5 * abs(np.dot(p[:, 0], np.roll(p[:, 1], -1)) -
-                           np.dot(p[:, 1], np.roll(p[:, 0], -1)))
+    for k, (a, b, c) in enumerate(zip(s0, sx, sy)):
+        n = np.array([b, c]) / np.hypot(b, c)
+        q0, t = -a * n / np.hypot(b, c), np.array([-n[1], n[0]])
+        r = 2 + 2 * np.linalg.norm(q0)
+        out[k] = square.intersection(Polygon([q0 + r * t, q0 - r * t, q0 - r * t + r * n,
+                                              q0 + r * t + r * n])).area
     return out
 
 
