@@ -117,7 +117,7 @@ def sah_binary(rt: Runtime, corners: np.ndarray) -> tuple[np.ndarray, np.ndarray
     elems[:, 4:7] = corners.max(axis=1)
     prg = get_program(rt, "bvh.cl")
     q = rt.queue
-    elem_buf = to_device(rt, elems)
+    elem_buf = to_device(rt, elems, writable=True)  # sah_split partitions it in place
     binary = np.zeros(n - 1, _NODE)
     segs = np.array([[0, n]], np.uint32)  # (begin, end) of this level's nodes
     ids = np.array([0], np.int64)
