@@ -141,7 +141,6 @@ __kernel void direct_light(__global const WideNode *nodes, __global const float4
     const float3 org = ray_origin(p, ng, eps);
     const int tri = n_frames > 0 ? texel_tri[i] : -1;
     __global const float *frame = frames + FRAME_FLOATS * max(tri, 0);
-    // (the widened probes of a texel reach off its triangle onto the triangle's plane)
     const int footprint = tri >= 0 && frame[15] < 0.5f; // 0: UVs without area
     const float2 centre = footprint ? vload2(i, texel_uv) : (float2)(0.0f);
     float3 e = (float3)(0.0f);
