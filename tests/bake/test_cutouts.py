@@ -53,7 +53,10 @@ def _grille_scene(path, alpha_material: dict, texture: bool) -> None:
 
 
 def _floor(rt, path):
-    r = bake(rt, load_scene_file(path), BakeSettings(resolution=64, directions=16, bounces=1))
+    # one shadow ray from each texel's sample point (shadow_samples=1): the oracles are the
+    # texture and the alpha there (tests/bake/test_soft_shadows.py holds the texel's filter)
+    r = bake(rt, load_scene_file(path), BakeSettings(resolution=64, directions=16, bounces=1,
+                                                     shadow_samples=1))
     on_floor = r.samples.position[:, 1] < 0.5
     return r.irradiance[on_floor][:, 0], r.samples.position[on_floor]
 

@@ -141,7 +141,7 @@ def test_gi_modules_are_imported_at_the_top():
 # third-party modules slow to import that one path needs: imported inside its function
 # (docs/architecture.md); importlib: gi/__init__.py's top-level names, loaded when first used
 LAZY = {"scipy", "PIL", "matplotlib", "distributed", "pyoidn", "moderngl", "glfw", "pyvista",
-        "DracoPy",
+        "DracoPy", "flip_evaluator",
         "trimesh", "xatlas", "OpenImageIO", "importlib"}
 
 

@@ -20,7 +20,10 @@ from gi.scene.model import Light, Material, Scene
 from gi.trace.ortho import bounding_sphere, tangent_frame
 
 SUN = np.array([0.3, -1.0, 0.2]) / np.linalg.norm([0.3, -1.0, 0.2])
-BASE = dict(resolution=256, directions=4, bounces=0)
+# the map point-samples a hard shadow at each texel's sample point: the rays it is held to
+# are one shadow ray from that point too (by default rays filter the texel and the sun's
+# disc, which the map does not yet: tests/bake/test_soft_shadows.py)
+BASE = dict(resolution=256, directions=4, bounces=0, shadow_samples=1)
 
 
 def scene(*casters):
@@ -137,7 +140,7 @@ def test_the_room_map_converges_to_its_rays(rt):
     # sample point lies on a corner line used to read the other wall's own depth and stay lit
     # at any resolution (the map's error stalled at 0.4 of the mean). Looked up inside their
     # triangle, the map's error falls as its pixels shrink, towards the rays' (0).
-    base = dict(resolution=96, directions=16, bounces=0)
+    base = dict(resolution=96, directions=16, bounces=0, shadow_samples=1)
     rays = bake(rt, load_builtin("builtin:room"), BakeSettings(**base)).no_bounce[:, 0]
     errors = []
     for res in (256, 1024, 4096):
