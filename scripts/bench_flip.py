@@ -69,7 +69,7 @@ def main(argv: list[str]) -> None:
                                                      "--indirect-spacing", "1"])
         dense = max(4, int(args.directions * default_s / trial))
         for name, flags in (
-                (f"dense gather, {dense} directions (equal time)",
+                (f"dense gather, {dense} directions (aimed at the default's time)",
                  ["--directions", str(dense), "--indirect-spacing", "1"]),
                 ("default, denoised (--denoise)", ["--directions", str(args.directions),
                                                    "--denoise"]),
