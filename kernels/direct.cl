@@ -111,7 +111,7 @@ inline float visible_fraction(__global const WideNode *nodes, __global const flo
 // position, direction (the way light travels), cos inner, cos outer, range (<= 0: none),
 // sin(a / 2) of a directional light's disc of angular radius a (0: a hard sun), and how far
 // its penumbra reaches past a hard shadow's edge at most (the scene's size x tan a).
-// frames: gi/bake/footprint.py's rows, a triangle each; texel_tri, texel_uv: each texel's
+// frames: gi/bake/footprint.py's rows, a triangle each; texel_tri, texel_centre: each texel's
 // triangle and centre in the atlas (n_frames = 0: no footprints, every ray leaves from pos).
 // emitters: 16 floats each: v0, v1, v2, Le rgb, area, two-sided flag, area pdf of a light
 // sample (luminance x sides / total power); cdf: their power CDF.
@@ -131,7 +131,7 @@ __kernel void direct_light(__global const WideNode *nodes, __global const float4
                            const int sm_pcf, const int mis_lights, const int mis_dirs,
                            const int mis_sampling, const int shadow_samples,
                            __global const float *frames, const int n_frames,
-                           __global const int *texel_tri, __global const float *texel_uv,
+                           __global const int *texel_tri, __global const float *texel_centre,
                            const uint seed, __global float *e_out, __global float *var_out)
 {
     const uint k = get_global_id(0), i = first + k; // texels first .. first + count - 1
@@ -142,7 +142,7 @@ __kernel void direct_light(__global const WideNode *nodes, __global const float4
     const int tri = n_frames > 0 ? texel_tri[i] : -1;
     __global const float *frame = frames + FRAME_FLOATS * max(tri, 0);
     const int footprint = tri >= 0 && frame[15] < 0.5f; // 0: UVs without area
-    const float2 centre = footprint ? vload2(i, texel_uv) : (float2)(0.0f);
+    const float2 centre = footprint ? vload2(i, texel_centre) : (float2)(0.0f);
     float3 e = (float3)(0.0f);
     float var_shadow = 0.0f; // of the visible fractions' estimates (luminance)
     for (int l = 0; l < n_lights; ++l) {

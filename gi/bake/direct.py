@@ -120,7 +120,7 @@ def direct_light(rt: Runtime, bvh, samples, eps: float, lights: np.ndarray, em: 
     rays = max(1, len(lights) * shadow_samples + light_samples)  # at most, a texel
     if footprints is None:
         footprints = (dummy_buf := to_device(rt, dummy), 0, dummy_buf, dummy_buf)
-    frames, n_frames, texel_tri, texel_uv = footprints
+    frames, n_frames, texel_tri, texel_centre = footprints
     for offset, n in launch_ranges(count, rays):  # random numbers hash the texel: same result
         prg.direct_light(rt.queue, *spread(n), *bvh.kernel_args(), samples.position_buf,
                          samples.geo_normal_buf, samples.normal_buf, np.uint32(first + offset),
@@ -129,7 +129,7 @@ def direct_light(rt: Runtime, bvh, samples, eps: float, lights: np.ndarray, em: 
                          np.int32(shadows), *maps, np.int32(mis_lights),
                          np.int32(mis_directions), np.int32(mis_sampling),
                          np.int32(shadow_samples), frames, np.int32(n_frames), texel_tri,
-                         texel_uv, np.uint32(seed), e_buf, v_buf)
+                         texel_centre, np.uint32(seed), e_buf, v_buf)
         cl.enqueue_copy(rt.queue, e[offset:offset + n], e_buf)  # blocking: Ctrl-C answered
         cl.enqueue_copy(rt.queue, var[offset:offset + n], v_buf)
     return e, var

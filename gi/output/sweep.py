@@ -159,7 +159,8 @@ def converged_reference(rt, load, settings: BakeSettings, directions: int, cache
     key = bake_key(scene, strong, plan)
     stage = f"reference-r{settings.resolution}-d{settings.texel_density}"
     hit = cache.get(stage, key) if cache else None
-    if hit is not None and "std" in hit and (folder is None or BakeFolder(folder).is_current(key)):
+    kept = folder is None or BakeFolder(folder).is_current(key)
+    if hit is not None and "std" in hit and kept:
         return hit["texel"], hit["irradiance"], hit["std"]
     r = bake(rt, scene, strong, plan=plan)
     r.key = key

@@ -3,8 +3,8 @@
 Each oracle is computed here in float64, independently of the kernel's sampling: the part of
 a texel's square (mapped affinely onto its triangle) that a straight hard shadow leaves lit,
 by clipping the square with the shadow's half-plane (shapely); and the visible fraction of a
-disc sun behind a straight edge, from the closed-form area of a spherical cap cut by a great circle,
-averaged over the texel's footprint.
+disc sun behind a straight edge, from the closed-form area of a spherical cap cut by a great
+circle, averaged over the texel's footprint.
 
 Tolerance: the kernel's estimate of a fraction f from N rays, stratified over the footprint
 and the disc, has a variance at most the binomial f(1 - f)/N (stratifying only lowers it).
