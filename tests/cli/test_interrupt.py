@@ -40,13 +40,19 @@ def test_interrupted_bake_keeps_the_previous_outputs(tmp_path, sig):
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_interrupt_while_starting_is_one_line(tmp_path, sig):
-    """Ctrl-C in the first second, while numpy and OpenCL still load: one line, 130/143."""
-    slow = subprocess.Popen([sys.executable, "-m", "gi", "bake", "builtin:cornell", "-o",
-                             str(tmp_path / "bake"), "--quiet"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    time.sleep(0.3)
-    slow.send_signal(sig)
-    _, err = slow.communicate(timeout=300)
+    """Ctrl-C in the first second, while numpy and OpenCL still load: one line, 130/143.
+    A signal that lands before Python has run gi's entry point at all (a loaded machine can
+    take 0.3 s to get there) kills the interpreter by its default action, -sig, before any of
+    gi runs: then it is sent again, later."""
+    for delay in (0.3, 0.6, 1.2):
+        slow = subprocess.Popen([sys.executable, "-m", "gi", "bake", "builtin:cornell", "-o",
+                                 str(tmp_path / "bake"), "--quiet"], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        time.sleep(delay)
+        slow.send_signal(sig)
+        _, err = slow.communicate(timeout=300)
+        if slow.returncode != -sig:
+            break
     assert slow.returncode == 128 + sig, err
     assert "interrupted" in err and err.count("\n") == 1 and "Traceback" not in err
     assert not (tmp_path / "bake").exists()
