@@ -12,7 +12,6 @@ reference's, for both renders.
 from __future__ import annotations
 
 import subprocess
-import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -20,6 +19,7 @@ import numpy as np
 
 from gi.core.errors import GiError
 from gi.output.folder import BakeFolder
+from gi.output.preview import view_command
 
 VIEW_PANS = (-30.0, 30.0)  # degrees about the vertical through the preview camera's eye
 VIEW_SIZE = (480, 360)
@@ -45,9 +45,7 @@ def render(folder: Path, png: Path, eye, target, exposure: float,
     """gi-view of `folder` from (eye, target) at `exposure`, into `png`, in a child process
     (its OpenGL's LLVM and PoCL's would clash in this one: gi.output.preview)."""
     camera = ",".join(f"{v:.9g}" for v in (*eye, *target, 0.0, 1.0, 0.0))
-    cmd = [sys.executable, "-c", "import gi_entry; gi_entry.view()", str(folder),
-           "--screenshot", str(png), "--size", f"{size[0]},{size[1]}", "--camera", camera,
-           "--exposure", f"{exposure:.9g}"]
+    cmd = view_command(folder, png, size, "--camera", camera, "--exposure", f"{exposure:.9g}")
     try:
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=RENDER_TIMEOUT_S)
     except subprocess.TimeoutExpired:

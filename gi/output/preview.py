@@ -16,12 +16,17 @@ SIZE = (640, 480)
 TIMEOUT_S = 300
 
 
+def view_command(folder: Path, png: Path, size: tuple[int, int], *flags: str) -> list[str]:
+    """The command of a gi-view child that renders `folder` headless into `png`."""
+    return [sys.executable, "-c", "import gi_entry; gi_entry.view()", str(folder),
+            "--screenshot", str(png), "--size", f"{size[0]},{size[1]}", *flags]
+
+
 class PreviewRender:
     """gi-view in a child process, waiting to render `folder` into `png`."""
 
     def __init__(self, folder: Path, png: Path, size: tuple[int, int] = SIZE):
-        cmd = [sys.executable, "-c", "import gi_entry; gi_entry.view()", str(folder),
-               "--screenshot", str(png), "--size", f"{size[0]},{size[1]}", "--when-told"]
+        cmd = view_command(folder, png, size, "--when-told")
         self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
                                      stderr=subprocess.PIPE, text=True)
 
