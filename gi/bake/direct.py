@@ -118,8 +118,9 @@ def direct_light(rt: Runtime, bvh, samples, eps: float, lights: np.ndarray, em: 
     rows, cdf = (to_device(rt, em.rows if len(em.rows) else dummy),
                  to_device(rt, em.cdf if len(em.cdf) else dummy[:1]))
     rays = max(1, len(lights) * shadow_samples + light_samples)  # at most, a texel
-    if footprints is None:
-        footprints = (dummy_buf := to_device(rt, dummy), 0, dummy_buf, dummy_buf)
+    if footprints is None:  # no footprints: the kernel reads none of these buffers
+        none = to_device(rt, dummy)
+        footprints = (none, 0, none, none)
     frames, n_frames, texel_tri, texel_centre = footprints
     for offset, n in launch_ranges(count, rays):  # random numbers hash the texel: same result
         prg.direct_light(rt.queue, *spread(n), *bvh.kernel_args(), samples.position_buf,
