@@ -116,7 +116,10 @@ inline float visible_fraction(__global const WideNode *nodes, __global const flo
 // emitters: 16 floats each: v0, v1, v2, Le rgb, area, two-sided flag, area pdf of a light
 // sample (luminance x sides / total power); cdf: their power CDF.
 // Per texel out: E (rgb) and the variance of its area-light estimate (luminance), at k = i - first
-// (a work unit computes texels first .. first + count - 1; random numbers hash the texel's i).
+// (a work unit computes texels first .. first + count - 1; random numbers hash the texel's i);
+// want_vec: also the irradiance vector V = integral L w dw (gather.cl), each light's or light
+// sample's E on its direction (shading_vector / shading_cosine: w, and its mirror image where
+// interpolated normals fold it), 9 floats a texel (x, y, z, each rgb) in vec_out.
 __kernel void direct_light(__global const WideNode *nodes, __global const float4 *tris,
                            const int n_tris, CUTOUT_PARAMS, __global const float *pos,
                            __global const float *geo_n,
@@ -132,7 +135,8 @@ __kernel void direct_light(__global const WideNode *nodes, __global const float4
                            const int mis_sampling, const int shadow_samples,
                            __global const float *frames, const int n_frames,
                            __global const int *texel_tri, __global const float *texel_centre,
-                           const uint seed, __global float *e_out, __global float *var_out)
+                           const uint seed, __global float *e_out, __global float *var_out,
+                           const int want_vec, __global float *vec_out)
 {
     const uint k = get_global_id(0), i = first + k; // texels first .. first + count - 1
     if (k >= count)
@@ -144,6 +148,7 @@ __kernel void direct_light(__global const WideNode *nodes, __global const float4
     const int footprint = tri >= 0 && frame[15] < 0.5f; // 0: UVs without area
     const float2 centre = footprint ? vload2(i, texel_centre) : (float2)(0.0f);
     float3 e = (float3)(0.0f);
+    float3 vx = (float3)(0.0f), vy = (float3)(0.0f), vz = (float3)(0.0f); // V, per colour
     float var_shadow = 0.0f; // of the visible fractions' estimates (luminance)
     for (int l = 0; l < n_lights; ++l) {
         __global const float *L = lights + 16 * l;
@@ -200,8 +205,16 @@ __kernel void direct_light(__global const WideNode *nodes, __global const float4
                                     kind == 0 ? TRACE_INF : dist * (1.0f - 1e-5f),
                                     1).tri < 0 ? 1.0f : 0.0f;
         }
-        if (visible > 0.0f)
-            e += rgb * (cos_x * falloff * visible);
+        if (visible > 0.0f) {
+            const float3 y = rgb * (cos_x * falloff * visible);
+            e += y;
+            if (want_vec) {
+                const float3 d = shading_vector(n, ng, w) / cos_x;
+                vx += y * d.x;
+                vy += y * d.y;
+                vz += y * d.z;
+            }
+        }
     }
     // Area lights: `samples` points of a Hammersley set over (which emitter by power, where on
     // it), shifted per texel, so that they stratify over the emitters and over each one's area;
@@ -211,7 +224,7 @@ __kernel void direct_light(__global const WideNode *nodes, __global const float4
     // mis_dirs = 0: no MIS, the gather leaves emitters to these samples).
     const float2 shift = texel_shift(seed, i, 0x11C4751Du, 0x5A3B1E77u);
     const uint bit = pair_bit((uint)samples);
-    float3 acc = (float3)(0.0f);
+    float3 acc = (float3)(0.0f), ax = (float3)(0.0f), ay = (float3)(0.0f), az = (float3)(0.0f);
     PairSums sums = {0.0f, 0u};
     for (uint q = 0u; n_emitters > 0 && samples > 0; ++q) {
         uint s0;
@@ -268,13 +281,28 @@ __kernel void direct_light(__global const WideNode *nodes, __global const float4
             const float3 sample = (float3)(E[9], E[10], E[11]) *
                                   (weight * cos_x * cos_y / d2 * E[12] / p_pick);
             acc += sample;
+            if (want_vec) {
+                const float3 d = shading_vector(n, ng, w) / cos_x;
+                ax += sample * d.x;
+                ay += sample * d.y;
+                az += sample * d.z;
+            }
             lum[h] = luminance(sample);
         }
         pair_add(&sums, present, lum[0], lum[1]);
     }
-    if (samples > 0 && n_emitters > 0)
+    if (samples > 0 && n_emitters > 0) {
         e += acc / (float)samples;
+        vx += ax / (float)samples;
+        vy += ay / (float)samples;
+        vz += az / (float)samples;
+    }
     vstore3(e, k, e_out);
+    if (want_vec) {
+        vstore3(vx, 3 * k, vec_out);
+        vstore3(vy, 3 * k + 1, vec_out);
+        vstore3(vz, 3 * k + 2, vec_out);
+    }
     var_out[k] = var_shadow +
                  (n_emitters > 0 ? pair_variance(sums.d2, sums.pairs, (uint)samples) : 0.0f);
 }

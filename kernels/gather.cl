@@ -15,6 +15,13 @@
 // hit's own emission Le weighted by multiple importance sampling against direct.cl's light
 // samples of the emitters (the power heuristic; the record keeps d^2 / cos at each hit so that
 // the weight needs no new ray), or none where the direct pass alone counts emitters.
+// Directional lightmaps (want_vec) also get the irradiance vector V = integral L w dw (Arvo's,
+// world axes, per colour), which gi.sh.lightmap turns into the L1 SH of the incident radiance:
+//   cosine:  V = pi/N sum L_j (n + tbar_j t_j)   (t_j: w_j's unit part across n; tbar_j: the
+//            mean tan(theta) of w_j's stratum, sampling.cl's cosine_stratum_tan: the plain
+//            tan(theta_j) weight has infinite variance at the horizon)
+//   uniform: V = 4 pi/N sum L_j w_j,  global: V = 2 pi/N sum L_j w_j  (n . w_j > 0)
+// Its component along n is E's gather itself, sample by sample.
 // Directions are regenerated from (seed, texel, j), so the record holds 4 bytes a ray.
 // A direction in the shading normal's hemisphere that dips below the triangle's own plane
 // (interpolated normals on a faceted mesh) would run into the surface it starts on; it is
@@ -41,6 +48,27 @@ inline TexelFrame texel_frame(uint seed, uint i, float3 n)
     f.n = n;
     onb(n, &f.t, &f.b);
     return f;
+}
+
+// Per colour, the x, y and z components of an irradiance vector V.
+typedef struct {
+    float3 x, y, z;
+} IrradianceVector;
+
+inline void vector_add(IrradianceVector *v, float3 rgb, float3 d)
+{
+    v->x += rgb * d.x;
+    v->y += rgb * d.y;
+    v->z += rgb * d.z;
+}
+
+// Cosine direction j's weight for V, per unit of its weight for E: n + tbar t (file comment).
+inline float3 cosine_vector_weight(const TexelFrame *f, uint j, uint n_dirs)
+{
+    const float2 u = hammersley(j, n_dirs, f->shift);
+    float c;
+    const float s = sincos_turn(u.y, &c);
+    return f->n + cosine_stratum_tan(u.x, n_dirs) * (c * f->t + s * f->b);
 }
 
 // Direction j of n_dirs (SAMPLING_COSINE or SAMPLING_UNIFORM).
@@ -112,28 +140,37 @@ __kernel void gather_trace(__global const WideNode *nodes, __global const float4
 // divided by its pdf. Emitted light at the landing texel counts with its MIS weight against
 // the direct pass's light samples (mis_lights of them against mis_dirs directions: the counts
 // of the bake that set the weights; mis_lights < 0: emitters are left to the light samples).
+// vw (0: not wanted): the sample's weight for the irradiance vector per unit of its E.
 inline float3 gather_sample(uint r, uint j, const TexelFrame *frame, float3 n, float3 ng,
                             uint n_dirs, int sampling, __global const float *dirs,
                             const EnvParams *env, __global const float *env_map,
                             __global const float *radiosity, int mis_lights, int mis_dirs,
                             __global const float *g,
-                            __global const float *emission, __global const float *emit_pdf)
+                            __global const float *emission, __global const float *emit_pdf,
+                            float3 *vw)
 {
     if (sampling == SAMPLING_GLOBAL) {
         const float3 d = load3(dirs, j), w = dot3(ng, d) >= 0.0f ? d : -d;
         const float3 radiance = (r == GATHER_MISS) ? environment_radiance(env, env_map, w)
                                                    : load3(radiosity, r);
-        return radiance * (2.0f * M_PI_F * VMAX(dot3(n, w), 0.0f));
+        const float cos_x = VMAX(dot3(n, w), 0.0f);
+        if (vw)
+            *vw = cos_x > 0.0f ? w / cos_x : (float3)(0.0f);
+        return radiance * (2.0f * M_PI_F * cos_x);
     }
     if (r == GATHER_MISS && env->kind == 0) // no environment: a miss brings nothing
         return (float3)(0.0f);
     const int emits = mis_lights >= 0 && r != GATHER_MISS && emit_pdf[r] > 0.0f;
     const int uniform = sampling == SAMPLING_UNIFORM;
+    if (vw && !uniform)
+        *vw = cosine_vector_weight(frame, j, n_dirs);
     if (!uniform && r != GATHER_MISS && !emits) // a hit needs no direction back
         return load3(radiosity, r) * M_PI_F;
     const float3 w = gather_direction(frame, j, n_dirs, sampling);
     const float cos_x = VMAX(dot3(n, w), 0.0f);
     const float scale = uniform ? 4.0f * M_PI_F * cos_x : M_PI_F; // 1 / pdf, times cos
+    if (vw && uniform)
+        *vw = cos_x > 0.0f ? w / cos_x : (float3)(0.0f);
     if (r == GATHER_MISS)
         return environment_radiance(env, env_map, ray_direction(w, ng)) * scale;
     float3 radiance = load3(radiosity, r);
@@ -150,7 +187,8 @@ inline float3 gather_sample(uint r, uint j, const TexelFrame *frame, float3 n, f
 // each; unused otherwise).
 // mis_lights >= 0: geom (d^2 / cos at each hit, from gather_trace), emission (Le, W x H x 3)
 // and emit_pdf (a light sample's area pdf there, W x H) give the emitted light its MIS weight.
-// Variance: of the stratified mean, by pairs of samples (sampling.cl).
+// Variance: of the stratified mean, by pairs of samples (sampling.cl). want_vec: also the
+// gather's irradiance vector (file comment), 9 floats a texel (x, y, z, each rgb) in vec_out.
 __kernel void gather_bounce(__global const uint *record, __global const float *shade_n,
                             __global const float *geo_n, const uint first,
                             const uint count, const uint n_dirs, const int sampling,
@@ -161,7 +199,8 @@ __kernel void gather_bounce(__global const uint *record, __global const float *s
                             const int mis_dirs,
                             __global const float *geom, __global const float *emission,
                             __global const float *emit_pdf, __global float *e_out,
-                            __global float *var_out)
+                            __global float *var_out, const int want_vec,
+                            __global float *vec_out)
 {
     const uint k = get_global_id(0), i = first + k; // record, e_direct and outputs at row k
     if (k >= count)
@@ -171,6 +210,8 @@ __kernel void gather_bounce(__global const uint *record, __global const float *s
     const TexelFrame frame = texel_frame(seed, i, n);
     const uint bit = pair_bit(n_dirs);
     float3 acc = (float3)(0.0f);
+    IrradianceVector v = {(float3)(0.0f), (float3)(0.0f), (float3)(0.0f)};
+    float3 vw = (float3)(0.0f);
     PairSums sums = {0.0f, 0u};
     for (uint q = 0u;; ++q) {
         uint j0;
@@ -186,14 +227,22 @@ __kernel void gather_bounce(__global const uint *record, __global const float *s
                 continue;
             const float3 y = gather_sample(r, j, &frame, n, ng, n_dirs, sampling, dirs, &env,
                                            env_map, radiosity, mis_lights, mis_dirs, geom + slot,
-                                           emission, emit_pdf);
+                                           emission, emit_pdf, want_vec ? &vw : 0);
             acc += y;
+            if (want_vec)
+                vector_add(&v, y, vw);
             l[h] = luminance(y);
         }
         pair_add(&sums, present, l[0], l[1]);
     }
     vstore3(vload3(k, e_direct) + acc / (float)n_dirs, k, e_out);
     var_out[k] = pair_variance(sums.d2, sums.pairs, n_dirs);
+    if (want_vec) {
+        const float inv = 1.0f / (float)n_dirs;
+        vstore3(v.x * inv, 3 * k, vec_out);
+        vstore3(v.y * inv, 3 * k + 1, vec_out);
+        vstore3(v.z * inv, 3 * k + 2, vec_out);
+    }
 }
 
 // The rays gather_trace casts for every `stride`-th texel (origins and directions, n_dirs

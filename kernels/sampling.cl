@@ -118,6 +118,24 @@ inline float3 cosine_direction(float2 u, float3 t, float3 b, float3 n)
     return (r * c) * t + (r * sn) * b + z * n;
 }
 
+// The mean of tan(theta) over the stratum of cosine_direction's u.x that holds u (n strata of
+// width 1/n, one sample each): sin^2 theta = u, so tan theta = sqrt(u / (1 - u)), whose integral
+// is F(u) = asin(sqrt u) - sqrt(u (1 - u)); the stratum [a, b] averages n (F(b) - F(a)), both
+// differences written without cancellation. A cosine-weighted sample's weight for a tangential
+// quantity is tan(theta), unbounded at the horizon (infinite variance): the stratum's mean is
+// bounded (2 sqrt n at most) and exact wherever the radiance is constant over the stratum.
+inline float cosine_stratum_tan(float u, uint n)
+{
+    const float fn = (float)n;
+    const float k = VMIN(floor(u * fn), fn - 1.0f);
+    const float a = k / fn, b = (k + 1.0f) / fn, ra = sqrt(a * (1.0f - a));
+    const float rb = sqrt(VMAX(b * (1.0f - b), 0.0f));
+    const float arc = asin(VMIN(sqrt(b) * sqrt(1.0f - a) - sqrt(a) * sqrt(VMAX(1.0f - b, 0.0f)),
+                                1.0f));
+    const float chord = ra + rb > 0.0f ? (b - a) * (1.0f - a - b) / (ra + rb) : 0.0f;
+    return fn * (arc - chord);
+}
+
 // Direction toward a disc light, uniform in solid angle over the cone of half-angle a about
 // unit c (pbrt-v4's SampleUniformCone). 1 - cos(theta) = 2 sin^2(theta / 2) is uniform in
 // [0, 1 - cos a], so s = sin(theta / 2) = sin(a / 2) sqrt(u.x) (`sin_half` = sin(a / 2)): the
@@ -206,6 +224,18 @@ inline float shading_cosine(float3 n, float3 ng, float3 w)
     if (!(d > 0.0f))
         return 0.0f;
     return VMAX(dot3(n, w), 0.0f) + VMAX(dot3(n, w - 2.0f * d * ng), 0.0f);
+}
+
+// The irradiance vector's twin of shading_cosine: light arriving along w counts as coming
+// from w and from its mirror image w', each where it lies in n's hemisphere, so that its
+// component along n is shading_cosine (directional lightmaps: gather.cl, direct.cl).
+inline float3 shading_vector(float3 n, float3 ng, float3 w)
+{
+    const float d = dot3(w, ng);
+    if (!(d > 0.0f))
+        return (float3)(0.0f);
+    const float3 m = w - 2.0f * d * ng;
+    return (dot3(n, w) > 0.0f ? w : (float3)(0.0f)) + (dot3(n, m) > 0.0f ? m : (float3)(0.0f));
 }
 
 // The gather's pdf of sending a ray along w (after the fold): cosine-weighted, shading_cosine

@@ -51,14 +51,32 @@ def sphere_job(rt, **changes):
     return make_job(rt, scene, settings, plan, atlas, geo, None, None), geo, atlas, settings, plan
 
 
+def check_vector(job, vector, e, identity: bool = True) -> None:
+    """A directional job's irradiance vector V (T, 3 axes, 3 colours) for the E it came with:
+    each sample's weight for V has component 1 along n (kernels/gather.cl, direct.cl), so
+    n . V = E, to float32 rounding of the N sums: each sample's terms are at most |vw| times
+    its part of E, |vw| <= sqrt(1 + 4N) (the cosine estimator's stratum mean of tan(theta) is
+    at most 2 sqrt(N): sampling.cl), over N + 8 roundings of 2^-24. A flat job: no vector."""
+    if not job.directional:
+        assert vector is None
+        return
+    assert vector.shape == (job.texels, 3, 3) and np.isfinite(vector).all()
+    if identity:
+        n_dot_v = np.einsum("ta,tac->tc", job.normal.astype(np.float64), vector)
+        n = max(job.directions, job.light_samples, 1)
+        tol = (n + 8) * 2.0 ** -24 * (1 + 3 * np.sqrt(1 + 4 * n)) * np.abs(e) + 1e-7
+        assert np.all(np.abs(n_dot_v - e) <= tol), np.abs(n_dot_v - e).max()
+
+
 def check_passes(passes: Passes, atlas_texels: int, exact: bool) -> None:
     """Call every member of `passes` and check what it returns; `exact`: its gather is the
     cosine estimator over every texel, which the closed form holds to rounding."""
     job = passes.job
     t = job.texels
-    e, var = passes.direct()
+    e, var, vec = passes.direct()
     assert e.shape == (t, 3) and var.shape == (t,)
     assert np.isfinite(e).all() and (var >= 0).all()
+    check_vector(job, vec, e)
     seen = []
     record = passes.record(lambda what, done, total: seen.append((what, done, total)))
     assert isinstance(record, Record)
@@ -66,6 +84,7 @@ def check_passes(passes: Passes, atlas_texels: int, exact: bool) -> None:
     zero = np.zeros((t, 3), np.float32)
     g = passes.bounce(record, b, zero, sources=False)
     assert isinstance(g, Gathered) and g.irradiance.shape == (t, 3) and g.variance.shape == (t,)
+    assert g.vector is None  # of B alone: a pass of the error estimate, never a lightmap's
     if exact:
         # N float32 additions of pi c and a division (N + 2 roundings of 2^-24), and where
         # the gather is blended (gi.bake.sparse) its four products and sums and the cast
@@ -77,6 +96,9 @@ def check_passes(passes: Passes, atlas_texels: int, exact: bool) -> None:
     lit = passes.bounce(record, b, e)  # the sources too: the emitters by MIS, no environment
     assert np.isfinite(lit.irradiance).all()
     assert np.all(lit.irradiance >= e + g.irradiance * (1 - 1e-5) - 1e-6)
+    # a blended gather's vector is interpolated across texels whose normals differ, so n . V
+    # is E only where every texel gathered
+    check_vector(job, lit.vector, lit.irradiance - e, identity=lit.at_points is None)
     host = passes.record_to_host(record)
     if host is not None:
         back = passes.record_from_host(host)

@@ -12,11 +12,13 @@ def dilate(rt: Runtime, image: np.ndarray, mask: np.ndarray, steps: int) -> tupl
                                                                                  np.ndarray]:
     """(image, mask) with empty texels within `steps` of a filled one filled by neighbours.
 
-    `image` is (H, W, C) with C <= 4; filled texels keep their values exactly.
+    `image` is (H, W, C); filled texels keep their values exactly. The kernel fills 4
+    channels at a time (every group the same way, so the channels stay one texel's).
     """
     h, w, c = image.shape
     if c > 4:
-        raise ValueError("dilate takes at most 4 channels")
+        groups = [dilate(rt, image[..., k:k + 4], mask, steps) for k in range(0, c, 4)]
+        return np.concatenate([g[0] for g in groups], axis=-1), groups[0][1]
     rgba = np.zeros((h, w, 4), np.float32)
     rgba[..., :c] = image
     m = np.ascontiguousarray(mask, np.int32)

@@ -151,10 +151,11 @@ class Refiner:
     def _refine(self, index: np.ndarray, n: int, m: int, seed: int) -> None:
         """n new directions and m new area-light samples for each texel of `index`."""
         r, est = self.result, self.estimate
-        job = r.job.subset(index, light_samples=m, directions=max(n, 1), seed=seed)
+        job = r.job.subset(index, light_samples=m, directions=max(n, 1), seed=seed,
+                           directional=False)  # E's refinement: the first bake's V stands
         passes = self.make(self.rt, job, r.bvh, None)
         if self.light_samples:
-            e, v = lights_stage(passes, r.scene, r.plan, job.normal)
+            e, v, _ = lights_stage(passes, r.scene, r.plan, job.normal)
             merge(est.lights, est.var_lights, est.light_count, index, e, v, m)
             est.rays += direct_rays(len(index), len(r.scene.lights), 0, m, r.plan.shadows,
                                     job.shadow_samples)
@@ -194,11 +195,11 @@ class Refiner:
                 for t, (n, m) in enumerate(self.history(int(key[0]), int(key[1]))):
                     seed = r.settings.seed + SEED_STRIDE * (rep + 1) + 7919 * t
                     job = r.job.subset(index[sel], light_samples=m if self.light_samples
-                                       else 0, directions=n, seed=seed)
+                                       else 0, directions=n, seed=seed, directional=False)
                     passes = self.make(self.rt, job, r.bvh, None)
                     rows = np.arange(len(sel))
                     if self.light_samples or t == 0:
-                        e, v = lights_stage(passes, r.scene, r.plan, job.normal)
+                        e, v, _ = lights_stage(passes, r.scene, r.plan, job.normal)
                         merge(rl.lights, rl.var_lights, rl.light_count, rows, e, v, m)
                     if self.gathers:
                         record = passes.record()

@@ -152,7 +152,8 @@ def calibration_stage(rt: Runtime, make: PassesFactory, job: BakeJob, bvh: BVH, 
     index = pilot_texels(job.texels, job.seed, exclude)
     lights, gather = [], []
     for r in range(1, REPLICATES + 1):
-        sub = job.subset(index, seed=job.seed + SEED_STRIDE * r)
+        # the pilot estimates E's error: no irradiance vector
+        sub = job.subset(index, seed=job.seed + SEED_STRIDE * r, directional=False)
         run = make(rt, sub, bvh, None)
         lights.append(lights_stage(run, scene, plan, sub.normal)[0])
         zero = np.zeros((len(index), 3), np.float32)

@@ -97,15 +97,19 @@ def direct_light(rt: Runtime, bvh, samples, eps: float, lights: np.ndarray, em: 
                  maps: tuple | None = None,
                  mis_lights: int = 0, mis_directions: int = 0,
                  mis_sampling: int = 0, shadow_samples: int = 1,
-                 footprints: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(E (n, 3), variance (n,)) of the direct light at the texel samples [first, first + n)
+                 footprints: tuple | None = None, want_vector: bool = False
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(E (n, 3), variance (n,), irradiance vector (n, 3, 3) or None) of the direct light at
+    the texel samples [first, first + n)
     (`texels`; default all); `lights`: pack_lights of the scene; `maps`: shadow_map_args of the
     shadow maps that replace the directional lights' shadow rays (gi.trace.shadow_map; None:
     every light casts rays). `mis_directions` > 0: area-light samples
     are weighted as `mis_lights` of them against that many gather directions of estimator
     `mis_sampling` (gi.bake.mis). `shadow_samples` > 1: shadow rays over each texel's
     footprint and a sun's disc; `footprints`: the device buffers (frames, frame count, texel
-    triangles, texel centres) of gi.bake.footprint, None: every ray leaves the sample point."""
+    triangles, texel centres) of gi.bake.footprint, None: every ray leaves the sample point.
+    `want_vector`: also the irradiance vector V = integral L w dw (axis, colour), for
+    directional lightmaps (gi.sh.lightmap)."""
     first, count = texels if texels is not None else (0, len(samples.position))
     if maps is None:
         maps = shadow_map_args(rt, None, len(lights))
@@ -113,6 +117,8 @@ def direct_light(rt: Runtime, bvh, samples, eps: float, lights: np.ndarray, em: 
     e = np.empty((count, 3), np.float32)
     var = np.empty(count, np.float32)
     e_buf, v_buf = device_buffer(rt, e.nbytes), device_buffer(rt, var.nbytes)
+    vec = np.empty((count, 3, 3), np.float32) if want_vector else None
+    vec_buf = device_buffer(rt, vec.nbytes if want_vector else 16)
     dummy = np.zeros(16, np.float32)
     light_buf = to_device(rt, lights if len(lights) else dummy)
     rows, cdf = (to_device(rt, em.rows if len(em.rows) else dummy),
@@ -130,7 +136,10 @@ def direct_light(rt: Runtime, bvh, samples, eps: float, lights: np.ndarray, em: 
                          np.int32(shadows), *maps, np.int32(mis_lights),
                          np.int32(mis_directions), np.int32(mis_sampling),
                          np.int32(shadow_samples), frames, np.int32(n_frames), texel_tri,
-                         texel_centre, np.uint32(seed), e_buf, v_buf)
+                         texel_centre, np.uint32(seed), e_buf, v_buf, np.int32(want_vector),
+                         vec_buf)
         cl.enqueue_copy(rt.queue, e[offset:offset + n], e_buf)  # blocking: Ctrl-C answered
         cl.enqueue_copy(rt.queue, var[offset:offset + n], v_buf)
-    return e, var
+        if want_vector:
+            cl.enqueue_copy(rt.queue, vec[offset:offset + n], vec_buf)
+    return e, var, vec

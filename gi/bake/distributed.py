@@ -33,7 +33,8 @@ from contextlib import contextmanager
 import numpy as np
 import pyopencl as cl
 
-from gi.bake.passes import BakeJob, DevicePasses, Gathered, PassesFactory, Progress, gather_rays
+from gi.bake.passes import (BakeJob, DevicePasses, Direct, Gathered, PassesFactory, Progress,
+                            gather_rays)
 from gi.bake.record import Record
 from gi.core.errors import GiError, SettingError
 from gi.core.runtime import get_runtime, list_devices
@@ -93,6 +94,11 @@ def unit_bounce(job: BakeJob, first: int, radiosity: np.ndarray, e_direct: np.nd
 # --- on the client --------------------------------------------------------------------------
 
 
+def joined(parts: list[np.ndarray | None]) -> np.ndarray | None:
+    """The units' per-texel arrays in texel order; None where the units made none."""
+    return None if parts[0] is None else np.concatenate(parts)
+
+
 def units(count: int, size: int) -> list[tuple[int, int]]:
     """[(first, n)] covering range(count) in pieces of at most `size`."""
     return [(first, min(size, count - first)) for first in range(0, count, size)]
@@ -127,11 +133,12 @@ class DaskPasses:
         self.units_run += len(futures)
         return self.client.gather(futures)
 
-    def direct(self) -> tuple[np.ndarray, np.ndarray]:
+    def direct(self) -> Direct:
         futures = [self.client.submit(unit_direct, self.job_future, first, n, retries=3,
                                       key=self._key("direct", first)) for first, n in self.tiles]
         parts = self._gather(futures, "direct")
-        return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]))
+        return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
+                joined([p[2] for p in parts]))
 
     def record(self, progress: Progress | None = None) -> Record:
         """Futures of every tile's record batches (they stay on the workers); progress is
@@ -159,7 +166,8 @@ class DaskPasses:
                    for (first, n), batches in zip(self.tiles, record.data)]
         parts = self._gather(futures, "bounce")
         return Gathered(np.concatenate([p[0] for p in parts]),
-                        np.concatenate([p[1] for p in parts]))
+                        np.concatenate([p[1] for p in parts]),
+                        vector=joined([p[2] for p in parts]))
 
     def record_to_host(self, record: Record) -> None:
         return None  # the records live on the workers; nothing is cached on this machine

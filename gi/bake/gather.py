@@ -70,8 +70,10 @@ def bounce(rt: Runtime, record: cl.Buffer, samples, directions: int, estimator: 
            global_directions: np.ndarray | None = None, mis_lights: int = -1,
            mis_directions: int = 0,
            geom: cl.Buffer | None = None, emission: cl.Buffer | None = None,
-           emit_pdf: cl.Buffer | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(E, variance of its gather estimate) from the record and B = rho E_prev / pi, for the
+           emit_pdf: cl.Buffer | None = None, want_vector: bool = False
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(E, variance of its gather estimate, the gather's irradiance vector (T, 3, 3) or None:
+    `want_vector`) from the record and B = rho E_prev / pi, for the
     len(e_direct) texels from `first` on (the record holds their rows, all directions).
     `global_directions` (N, 3): the record is gi.bake.peel's, made along those directions.
     `mis_lights` >= 0: emitted light at the landing texels counts, weighted as `mis_directions`
@@ -87,6 +89,8 @@ def bounce(rt: Runtime, record: cl.Buffer, samples, directions: int, estimator: 
     e = np.empty((count, 3), np.float32)
     var = np.empty(count, np.float32)
     e_buf, v_buf = device_buffer(rt, e.nbytes), device_buffer(rt, var.nbytes)
+    vec = np.empty((count, 3, 3), np.float32) if want_vector else None
+    vec_buf = device_buffer(rt, vec.nbytes if want_vector else 16)
     if mis_lights >= 0 and (geom is None or emission is None or emit_pdf is None):
         raise ValueError("MIS needs the record's geometry, the emission and the pdf atlases")
     dummy = device_buffer(rt, 16)
@@ -96,9 +100,11 @@ def bounce(rt: Runtime, record: cl.Buffer, samples, directions: int, estimator: 
                       to_device(rt, dirs), to_device(rt, env[0]), to_device(rt, env[1]),
                       to_device(rt, np.ascontiguousarray(radiosity, np.float32)),
                       to_device(rt, np.ascontiguousarray(e_direct, np.float32)),
-                      np.int32(mis_lights), np.int32(mis_directions), *(buf if buf is not None else dummy
-                                              for buf in (geom, emission, emit_pdf)),
-                      e_buf, v_buf)
+                      np.int32(mis_lights), np.int32(mis_directions),
+                      *(buf if buf is not None else dummy for buf in (geom, emission, emit_pdf)),
+                      e_buf, v_buf, np.int32(want_vector), vec_buf)
     cl.enqueue_copy(rt.queue, e, e_buf)
     cl.enqueue_copy(rt.queue, var, v_buf)
-    return e, var
+    if want_vector:
+        cl.enqueue_copy(rt.queue, vec, vec_buf)
+    return e, var, vec

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gi.bake.passes import Passes
+from gi.bake.passes import Direct, Passes
 from gi.bake.plan import Plan
 from gi.scene.model import Scene
 from gi.sh.unoccluded import environment_irradiance
@@ -23,8 +23,8 @@ def unoccluded_environment(scene: Scene, plan: Plan, normals: np.ndarray) -> np.
     return 0.0
 
 
-def lights_stage(passes: Passes, scene: Scene, plan: Plan,
-                 normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(E of the lights and of an unoccluded environment, its variance)."""
-    e, var = passes.direct()
-    return e + unoccluded_environment(scene, plan, normals), var
+def lights_stage(passes: Passes, scene: Scene, plan: Plan, normals: np.ndarray) -> Direct:
+    """(E of the lights and of an unoccluded environment, its variance, and the lights'
+    irradiance vector for a directional bake, whose plan samples the environment instead)."""
+    e, var, vector = passes.direct()
+    return e + unoccluded_environment(scene, plan, normals), var, vector

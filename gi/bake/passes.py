@@ -4,11 +4,13 @@ A `BakeJob` is everything the direct, trace and bounce kernels read, as plain ar
 included): a pure function of scene and settings. Every way of running a bake implements
 `Passes` over a job:
 
-    direct()                   E and variance of the direct light at every texel
+    direct()                   E and variance of the direct light at every texel, and its
+                               irradiance vector where the job is directional (else None)
     record(progress)           where each gather sample lands (traced once, or depth-separated)
     bounce(record, B, E_d)     one gather over the record, a `Gathered`: E = E_d + gather(B),
                                with the environment and (MIS-weighted) the emitters the record
-                               lands on; sources=False: of B alone
+                               lands on (and the gather's irradiance vector where the job is
+                               directional); sources=False: of B alone, no vector
     record_to_host(record)     the record as arrays for the stage cache (None: not kept)
     record_from_host(arrays)   a cached record back (None: this way cannot use it)
     release(record)            the record's memory freed (it is not read again)
@@ -111,6 +113,8 @@ class BakeJob:
     frames: np.ndarray | None = None  # (F, 16) float32
     texel_tri: np.ndarray | None = None  # (T,) int32
     texel_centre: np.ndarray | None = None  # (T, 2) float32
+    # directional lightmaps: the passes also return the irradiance vector (gi.sh.lightmap)
+    directional: bool = False
     bvh: BVHArrays | None = None  # set when the job leaves this process
     name: str = ""  # its key(), set when the job leaves this process
 
@@ -134,7 +138,7 @@ class BakeJob:
             h.update(np.ascontiguousarray(a).tobytes())
         h.update(repr((self.eps, self.light_samples, self.shadows, self.directions,
                        self.estimator, self.seed, self.width, self.height, self.mis,
-                       self.shadow_samples)).encode())
+                       self.shadow_samples, self.directional)).encode())
         for a in (self.landing_valid, self.emission, self.emit_pdf, self.frames, self.texel_tri,
                   self.texel_centre):
             if a is not None:
@@ -159,12 +163,18 @@ class Gathered:
     # where the gather ran at a subset of the texels only (gi.bake.sparse): its part of E at
     # those points (G, 3) and its variance there (G,); None where it ran at every texel
     at_points: tuple[np.ndarray, np.ndarray] | None = None
+    # (T, 3, 3) the gather's part of the irradiance vector (axis, colour): directional jobs
+    vector: np.ndarray | None = None
+
+
+# direct(): (E (T, 3), its variance (T,), its irradiance vector (T, 3, 3) or None)
+Direct = tuple[np.ndarray, np.ndarray, "np.ndarray | None"]
 
 
 class Passes(Protocol):
     job: BakeJob
 
-    def direct(self) -> tuple[np.ndarray, np.ndarray]: ...
+    def direct(self) -> Direct: ...
 
     def record(self, progress: Progress | None = None) -> Record: ...
 
@@ -205,12 +215,13 @@ class DevicePasses:
 
     # units: ranges of texels (and of directions), as a worker runs them
 
-    def direct_range(self, first: int, count: int) -> tuple[np.ndarray, np.ndarray]:
+    def direct_range(self, first: int, count: int) -> Direct:
         j = self.job
         return direct_light(self.rt, self.bvh, self.samples, j.eps, j.lights, j.emitters,
                             j.light_samples, j.seed, j.shadows, (first, count), self.maps,
                             *((j.mis.light_samples, j.mis.directions, j.mis.sampling) if j.mis
-                              else (0, 0, 0)), j.shadow_samples, self.footprints)
+                              else (0, 0, 0)), j.shadow_samples, self.footprints,
+                            j.directional)
 
     def trace_range(self, first: int, count: int, j0: int, jn: int,
                     progress: Callable[[int, int], None] | None = None
@@ -238,9 +249,11 @@ class DevicePasses:
 
     def bounce_range(self, record: cl.Buffer | np.ndarray, first: int, radiosity: np.ndarray,
                      e_direct: np.ndarray, geom: cl.Buffer | np.ndarray | None = None,
-                     sources: bool = True) -> tuple[np.ndarray, np.ndarray]:
-        """`record` (and `geom`): the rows of texels [first, first + len(e_direct)), all
-        directions: device buffers or host arrays (count, directions)."""
+                     sources: bool = True
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """(E, variance, the gather's irradiance vector or None) at texels [first, first +
+        len(e_direct)), whose rows `record` (and `geom`) hold, all directions: device buffers or
+        host arrays (count, directions)."""
         j = self.job
         if isinstance(record, np.ndarray):
             record = to_device(self.rt, np.ascontiguousarray(record, np.uint32))
@@ -252,11 +265,11 @@ class DevicePasses:
         return bounce(self.rt, record, self.samples, j.directions, j.estimator, j.seed, env,
                       radiosity, e_direct, first, j.global_directions,
                       mis.light_samples if mis else -1, mis.directions if mis else 0,
-                      geom if mis else None, emission, emit_pdf)
+                      geom if mis else None, emission, emit_pdf, j.directional and sources)
 
     # Passes
 
-    def direct(self) -> tuple[np.ndarray, np.ndarray]:
+    def direct(self) -> Direct:
         return self.direct_range(0, self.job.texels)
 
     def record(self, progress: Progress | None = None) -> Record:
@@ -267,8 +280,9 @@ class DevicePasses:
 
     def bounce(self, record: Record, radiosity: np.ndarray, e_direct: np.ndarray,
                sources: bool = True) -> Gathered:
-        return Gathered(*self.bounce_range(record.data, 0, radiosity, e_direct, record.geom,
-                                           sources))
+        e, var, vec = self.bounce_range(record.data, 0, radiosity, e_direct, record.geom,
+                                        sources)
+        return Gathered(e, var, vector=vec)
 
     def record_to_host(self, record: Record) -> dict[str, np.ndarray] | None:
         n = self.job.texels * self.job.directions

@@ -184,6 +184,7 @@ def make_job(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan, atla
                    if settings.visibility == "peel" else None,
                    landing_mask(shape, geo.samples.texel, rejected), mis, emission, emit_pdf,
                    shadow_points=points, shadow_samples=settings.shadow_samples,
+                   directional=plan.directional != "none",
                    **footprints(atlas, geo, settings.shadow_samples > 1 and plan.shadows and
                                 len(lights) > mapped_lights(maps)))
 
@@ -310,7 +311,7 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
     check_work(job, settings, plan, None if interp is None else len(interp.points), surveyed)
 
     with timed(timings, "direct_s", progress, "direct"):
-        e_direct, var_direct = lights_stage(run, scene, plan, geo.samples.normal)
+        e_direct, var_direct, vec_direct = lights_stage(run, scene, plan, geo.samples.normal)
         var_direct = pool_variance(var_direct, geo.samples.texel, atlas.mask)
     count = len(geo.samples.texel)
     rays = {"direct": direct_rays(count, len(scene.lights), mapped_lights(maps),
@@ -320,8 +321,9 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
     def fill(e: np.ndarray) -> np.ndarray:  # what the lightmap shows at rejected texels
         if rejected is None:
             return e
-        return fill_rejected(rt, (atlas.layout.height, atlas.layout.width), atlas.mask,
-                             geo.samples.texel, e, rejected)
+        flat = fill_rejected(rt, (atlas.layout.height, atlas.layout.width), atlas.mask,
+                             geo.samples.texel, e.reshape(len(e), -1), rejected)
+        return flat.reshape(e.shape)
 
     common = dict(scene=scene, atlas=atlas, samples=geo.samples, settings=settings, plan=plan,
                   job=job, bvh=geo.bvh, two_sided=geo.two_sided, tri_pos=geo.tri_pos,
@@ -336,6 +338,7 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
             cal = calibration_stage(rt, make, job, geo.bvh, scene, plan, None, var_direct,
                                     no_gather, rejected) if calibrated else UNCALIBRATED
         result = BakeResult(**common, irradiance=e, no_bounce=e.copy(), lights=e,
+                            irradiance_vector=None if vec_direct is None else fill(vec_direct),
                             std_error=standard_error(cal, var_direct, no_gather),
                             var_gather=no_gather, bounces_run=0, converged=None,
                             calibration=cal)
@@ -357,6 +360,7 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
                         settings.max_bounces, settings.tolerance, settings.padding, rejected,
                         progress)
         e, no_bounce = fill(b.irradiance), fill(b.no_bounce)
+        vector = None if vec_direct is None else fill(vec_direct + b.last.vector)
     b.var_gather = pool_variance(b.var_gather, geo.samples.texel, atlas.mask)
     with timed(timings, "calibrate_s"):
         # the pilot replicates gathers where the bake gathered, not where it interpolated
@@ -373,6 +377,7 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
                                                      *b.last.at_points)
     run.release(record)
     result = BakeResult(**common, irradiance=e, no_bounce=no_bounce, lights=e_direct,
+                        irradiance_vector=vector,
                         std_error=standard_error(cal, var_direct, b.var_gather, var_b),
                         var_bounces=var_b, calibration=cal,
                         var_gather=b.var_gather, bounces_run=b.count, converged=b.converged,
@@ -386,5 +391,5 @@ def with_lightmaps(rt: Runtime, result: BakeResult, timings: dict[str, float]) -
         result.lightmaps = post_stage(rt, result.atlas, result.samples, result.settings,
                                       result.irradiance, result.no_bounce, result.std_error,
                                       result.radiance, result.tri_pos, result.tri_normal,
-                                      result.scene.size)
+                                      result.scene.size, result.irradiance_vector)
     return result

@@ -47,6 +47,7 @@ class Plan:
     probes: bool = False
     # the gather's lattice spacing in texels, or auto: by the atlas's size (gi.bake.sparse)
     indirect_spacing: int | str = 1
+    directional: str = "none"  # gi.sh.lightmap's modes: the passes keep irradiance vectors
 
     def add(self, name: str, runs: bool, why: str) -> None:
         self.passes.append(PlannedPass(name, runs, why))
@@ -111,6 +112,7 @@ def make_plan(scene: Scene, settings, all_effects: bool = False) -> Plan:
         plan.add("gather trace", True, "--all-effects")
         plan.add("bounces", True, f"--all-effects: {settings.bounces}")
         _plan_spacing(plan, settings)
+        _plan_directional(plan, settings)
         plan.probes = bool(scene.dynamic_meshes) or len(scene.probes) > 0
         plan.add("probes", plan.probes, "--all-effects: wherever the scene has any")
         return plan
@@ -158,6 +160,11 @@ def make_plan(scene: Scene, settings, all_effects: bool = False) -> Plan:
                                         if chosen is None else "(--env-lmax)") + ", no rays")
     else:
         plan.add("environment", True, "sampled by the gather rays (geometry can hide it)")
+    if settings.directional != "none" and plan.environment in ("analytic", "sh"):
+        # an environment integrated without rays has no direction per texel to keep
+        plan.environment, plan.env_lmax = "sampled", None
+        plan.passes[-1] = PlannedPass("environment", True, "sampled by the gather rays: a "
+                                      "directional lightmap keeps the direction of its light")
 
     reflective = any(scene.materials[m.material].diffuse.max() > 0 and
                      (scene.materials[m.material].albedo_texture is None or
@@ -178,6 +185,7 @@ def make_plan(scene: Scene, settings, all_effects: bool = False) -> Plan:
              "every albedo is 0: nothing reflects" if not reflective else
              "no surface sees another (a single convex object or a plane)")
     _plan_spacing(plan, settings)
+    _plan_directional(plan, settings)
     plan.probes = bool(scene.dynamic_meshes) or len(scene.probes) > 0
     plan.add("probes", plan.probes,
              f"{_count(len(scene.dynamic_meshes), 'dynamic mesh')}, "
@@ -201,3 +209,18 @@ def _plan_spacing(plan: Plan, settings) -> None:
               "one texel in (atlas side / 64)^2, at most 8 x 8,") +
              " where indirect light is smooth, denser near contacts and creases (Ward's "
              "radius), interpolated within charts")
+
+
+# what a directional lightmap costs, measured (docs/bench-bake.md): the bake's time on
+# builtin:room and builtin:cornell at defaults, against --directional none
+DIRECTIONAL_COST = {"sh": "12 numbers a texel beside E's 3", "monosh": "6 numbers a texel"}
+
+
+def _plan_directional(plan: Plan, settings) -> None:
+    """A line only where it is asked for: a flat bake's plan (and report) stay as they were."""
+    mode = settings.directional
+    plan.directional = mode
+    if mode != "none":
+        plan.add("directional", True,
+                 f"L1 SH of the incident light per texel ({mode}: {DIRECTIONAL_COST[mode]}, "
+                 "from the same rays; lightmap_sh.exr)")

@@ -4,7 +4,10 @@ Post-processes of the lightmap, in this order: every image's gutters dilated (gi
 so that bilinear lookups near a chart's edge find the chart's values), then as the settings ask
 denoised chart by chart (gi.bake.denoise, OIDN) and stitched across smooth UV seams
 (gi.atlas.seams); E clamped at 0 (the stitch's least-squares fit and the denoiser can undershoot
-at an edge); the radiance Le + rho E / pi made from the final E. Also the exposure the previews
+at an edge); the radiance Le + rho E / pi made from the final E; for a directional bake the
+L1 SH image (gi.sh.lightmap) from the irradiance vector, stitched like E but not denoised (the
+denoiser takes light, not signed vectors), and from the final E, so that the SH gives that E
+back at each texel's own normal. Also the exposure the previews
 and the baked glTF's 8-bit lightmap show the radiance at. gi.output only encodes and writes
 these images.
 """
@@ -24,6 +27,7 @@ from gi.bake.settings import BakeSettings
 from gi.core.color import LUMINANCE
 from gi.core.runtime import Runtime
 from gi.envmap.preview import exposure_for
+from gi.sh.lightmap import sh_from_vector
 
 
 @dataclass
@@ -38,6 +42,8 @@ class Lightmaps:
     error: np.ndarray  # (H, W) each texel's relative standard error (`relative_error`)
     exposure: float  # of the per-texel radiance, for 8-bit encodings (gi.envmap.preview)
     info: dict = field(default_factory=dict)  # what denoising and stitching did, for the report
+    # (H, W, 4, 3) L1 SH per colour of the incident light (gi.sh.lightmap); None: a flat bake
+    sh: np.ndarray | None = None
 
 
 def relative_error(irradiance: np.ndarray, std_error: np.ndarray) -> np.ndarray:
@@ -89,15 +95,18 @@ def atlas_image(rt: Runtime | None, atlas: Atlas, samples: Samples, values: np.n
 def post_stage(rt: Runtime, atlas: Atlas, samples: Samples, settings: BakeSettings,
                irradiance: np.ndarray, no_bounce: np.ndarray, std_error: np.ndarray,
                radiance: np.ndarray, tri_pos: np.ndarray, tri_normal: np.ndarray,
-               scene_size: float) -> Lightmaps:
+               scene_size: float, vector: np.ndarray | None = None) -> Lightmaps:
     """The final images of a bake's per-texel E, its no-bounce part, its standard error and
-    radiance; `tri_pos`, `tri_normal` (F, 3, 3): the layout's triangles, where seams are found."""
+    radiance (and, given its irradiance vector (T, 3, 3), its L1 SH); `tri_pos`, `tri_normal`
+    (F, 3, 3): the layout's triangles, where seams are found."""
     pad = settings.padding
     mask = atlas.mask
     albedo = dilate(rt, atlas.albedo, mask, pad + 1)[0]
     emission = dilate(rt, atlas.emission, mask, pad + 1)[0]
     images = {"lightmap": atlas_image(rt, atlas, samples, irradiance, pad),
               "no_bounce": atlas_image(rt, atlas, samples, no_bounce, pad)}
+    vec = None if vector is None else \
+        atlas_image(rt, atlas, samples, vector.reshape(len(vector), 9), pad)
     info: dict = {}
     if settings.denoise:
         chart = atlas.layout.chart[np.maximum(atlas.triangle, 0)]
@@ -109,6 +118,8 @@ def post_stage(rt: Runtime, atlas: Atlas, samples: Samples, settings: BakeSettin
         before = seam_jump(images["lightmap"], seams)
         for name in images:
             images[name] = stitch(images[name], seams)
+        if vec is not None:
+            vec = stitch(vec, seams)
         after = seam_jump(images["lightmap"], seams)
         scale = float(np.abs(irradiance).mean()) or 1.0
         smooth = seams.smooth
@@ -118,6 +129,11 @@ def post_stage(rt: Runtime, atlas: Atlas, samples: Samples, settings: BakeSettin
                          "jump_after": float(after[smooth].mean()) / scale if smooth.any()
                          else 0.0}
     lightmap, bounce0 = (np.maximum(images[k], 0.0) for k in ("lightmap", "no_bounce"))
+    sh = None
+    if vec is not None:
+        normal = atlas_image(rt, atlas, samples, samples.normal, pad)
+        normal /= np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-30)
+        sh = sh_from_vector(lightmap, normal, vec.reshape(vec.shape[:2] + (3, 3)))
     return Lightmaps(lightmap, bounce0, emission + albedo * lightmap / np.pi, albedo, emission,
                      atlas_image(rt, atlas, samples, relative_error(irradiance, std_error), pad),
-                     exposure_for(radiance), info)
+                     exposure_for(radiance), info, sh)

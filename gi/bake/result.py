@@ -62,6 +62,9 @@ class BakeResult:
     key: str | None = None  # the stage cache's key of the whole bake (gi.bake.cache.bake_key)
     interpolation: Interpolation | None = None  # where the gather ran (gi.bake.sparse)
     lightmaps: Lightmaps | None = None  # the final images (None: bake(post=False))
+    # directional bakes: (T, 3, 3) the irradiance vector integral L w dw (axis, colour) of
+    # `irradiance` (gi.sh.lightmap)
+    irradiance_vector: np.ndarray | None = None
 
     def image(self, values: np.ndarray, dilate_rt: Runtime | None = None) -> np.ndarray:
         """(H, W, C) atlas image of per-texel values, gutters dilated when a runtime is given."""

@@ -13,6 +13,7 @@ from gi.bake.gather import ESTIMATORS
 from gi.bake.peel import PeelSettings
 from gi.bake.sparse import MAX_SPACING
 from gi.core.errors import SettingError
+from gi.sh.lightmap import MODES as DIRECTIONAL_MODES
 from gi.trace.shadow_map import ShadowMapSettings
 
 SHADOW_METHODS = ("rays", "map")
@@ -52,6 +53,9 @@ class BakeSettings:
     leak_guard: bool = True  # reject texels whose sample point is inside geometry
     stitch: bool = True  # make the lightmap agree across smooth UV seams (gi.atlas.seams)
     denoise: bool = False  # OIDN's lightmap filter, chart by chart (gi.bake.denoise)
+    # directional lightmaps (gi.sh.lightmap): none, sh (L1 SH per colour) or monosh (L0 per
+    # colour and the L1 of luminance)
+    directional: str = "none"
     max_rays: int = DEFAULT_MAX_RAYS  # a bake that would cast more is refused before it starts
 
     def check(self) -> "BakeSettings":
@@ -90,6 +94,8 @@ class BakeSettings:
         if self.shadows not in SHADOW_METHODS:
             raise bad("shadows", "use rays or map")
         self.shadow_map_settings().check()
+        if self.directional not in DIRECTIONAL_MODES:
+            raise bad("directional", "use none, sh or monosh")
         if self.visibility not in VISIBILITY_METHODS:
             raise bad("visibility", "use rays or peel")
         self.peel_settings().check()

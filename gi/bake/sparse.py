@@ -37,7 +37,7 @@ from scipy.ndimage import uniform_filter
 from scipy.sparse import csr_matrix
 
 from gi.atlas.raster import Atlas
-from gi.bake.passes import BakeJob, Gathered, Passes, Progress
+from gi.bake.passes import BakeJob, Direct, Gathered, Passes, Progress
 from gi.bake.record import Record
 from gi.bake.samples import Samples
 from gi.core.color import LUMINANCE
@@ -256,7 +256,7 @@ class InterpolatedPasses:
         self.full, self.points, self.interp = full, points, interp
         self.job: BakeJob = full.job
 
-    def direct(self) -> tuple[np.ndarray, np.ndarray]:
+    def direct(self) -> Direct:
         return self.full.direct()
 
     def record(self, progress: Progress | None = None) -> Record:
@@ -270,7 +270,8 @@ class InterpolatedPasses:
         g = self.points.bounce(record, radiosity, at, sources)
         part = g.irradiance - at
         return Gathered(e_direct + self.interp.expand(part),
-                        self.interp.expand_variance(g.variance), (part, g.variance))
+                        self.interp.expand_variance(g.variance), (part, g.variance),
+                        None if g.vector is None else self.interp.expand(g.vector))
 
     def record_to_host(self, record: Record) -> dict[str, np.ndarray] | None:
         return self.points.record_to_host(record)

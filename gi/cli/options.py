@@ -67,6 +67,9 @@ BAKE_FLAGS = (
          negate=True),
     Flag("denoise", "--denoise", "Open Image Denoise's lightmap filter, chart by chart",
          switch=True),
+    Flag("directional", "--directional", "keep the light's direction per texel as L1 SH "
+         "(lightmap_sh.exr), so normal maps are lit: 4 coefficients a colour, or monosh: RGB "
+         "L0 and one luminance L1", choices=("none", "sh", "monosh")),
     Flag("max_rays", "--max-rays", "refuse a bake that would cast more rays than this (the "
          "message gives the count)", int),
 )

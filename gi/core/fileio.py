@@ -90,6 +90,11 @@ def _oiio():
 
 def _read_pixels(path: Path) -> np.ndarray:
     """H×W×C float32 pixels of an image file, or a one-line GiError."""
+    return _read_buffer(path)[0]
+
+
+def _read_buffer(path: Path) -> tuple[np.ndarray, tuple[str, ...]]:
+    """(H×W×C float32 pixels, their channel names) of an image file, or a one-line GiError."""
     if not path.is_file():
         raise GiError(f"{path}: no such file")
     oiio = _oiio()
@@ -97,12 +102,13 @@ def _read_pixels(path: Path) -> np.ndarray:
         buf = oiio.ImageBuf(str(path))
         pixels = None if buf.has_error else buf.get_pixels(oiio.FLOAT)
         problem = _error_text(buf) if buf.has_error or pixels is None else ""
+        names = () if problem else tuple(buf.spec().channelnames)
     except Exception as err:  # the reader's own failure on a mangled file
         problem = f"{type(err).__name__}"
         pixels = None
     if problem or pixels is None or getattr(pixels, "ndim", 0) != 3:
         raise GiError(f"{path}: cannot read image ({problem or 'no pixels'})")
-    return pixels
+    return pixels, names
 
 
 def _error_text(buf) -> str:
@@ -144,12 +150,41 @@ def read_image_channels(path: str | os.PathLike, channels: int) -> np.ndarray:
     return np.ascontiguousarray(pixels, dtype=np.float32)
 
 
+def read_named_channels(path: str | os.PathLike, names: tuple[str, ...]) -> np.ndarray:
+    """A float32 H×W×len(names) array of the named channels of an EXR, in `names`' order
+    (EXR keeps channels sorted by name, and readers may give them in another order)."""
+    path = Path(path)
+    pixels, have = _read_buffer(path)
+    missing = [n for n in names if n not in have]
+    if missing:
+        raise GiError(f"{path}: no channel {missing[0]} (it has {', '.join(have) or 'none'})")
+    return np.ascontiguousarray(pixels[..., [have.index(n) for n in names]], dtype=np.float32)
+
+
+def channel_names(path: str | os.PathLike) -> tuple[str, ...]:
+    """The channel names in an image file's header (the pixels are not read)."""
+    oiio = _oiio()
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise GiError(f"{path}: cannot read image ({_first_line(oiio.geterror())})")
+    try:
+        return tuple(inp.spec().channelnames)
+    finally:
+        inp.close()
+
+
+# the largest finite half float: where a value passes it, an EXR asked for in half is written
+# in float instead (a sun in lux gives E ~ 1e5)
+HALF_MAX = 65504.0
+
+
 def write_exr(path: str | os.PathLike, pixels: np.ndarray,
               channel_names: list[str] | None = None, finite: bool = True,
-              metadata: dict[str, str] | None = None) -> None:
+              metadata: dict[str, str] | None = None, half: bool = False) -> bool:
     """Write an H×W×C float32 array as a float EXR, atomically. `finite`: refuse NaN and Inf
     (every output of gi; only a test that makes bad input on purpose says False). `metadata`:
-    string attributes of the header (what the pixels are, in which units)."""
+    string attributes of the header (what the pixels are, in which units). `half`: 16-bit
+    floats where every value fits them (HALF_MAX). Returns whether it wrote half floats."""
     oiio = _oiio()
     pixels = np.ascontiguousarray(pixels, dtype=np.float32)
     if finite and not np.isfinite(pixels).all():
@@ -159,7 +194,8 @@ def write_exr(path: str | os.PathLike, pixels: np.ndarray,
     if pixels.ndim == 2:
         pixels = pixels[:, :, None]
     h, w, c = pixels.shape
-    spec = oiio.ImageSpec(w, h, c, oiio.FLOAT)
+    half = half and float(np.abs(pixels).max(initial=0.0)) <= HALF_MAX
+    spec = oiio.ImageSpec(w, h, c, oiio.HALF if half else oiio.FLOAT)
     if channel_names is not None:
         spec.channelnames = tuple(channel_names)
     for key, value in (metadata or {}).items():
@@ -172,6 +208,7 @@ def write_exr(path: str | os.PathLike, pixels: np.ndarray,
         out.close()
         if not ok:
             raise GiError(f"{path}: cannot write EXR ({_first_line(oiio.geterror())})")
+    return half
 
 
 def png_bytes(pixels: np.ndarray) -> bytes:

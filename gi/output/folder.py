@@ -4,6 +4,7 @@ Every file name and format of a bake folder is known here and nowhere else; `gi-
 `inspect`, `sweep`, the viewer and the CLI read through it (docs/bake.md lists the files):
 
     lightmap.exr   E, irradiance (linear RGB, W/m^2 for glTF's photometric units as radiometry)
+    lightmap_sh.exr  its L1 SH per texel, where the bake is directional (gi.sh.lightmap)
     direct.exr     E with no bounce        radiance.exr  Le + rho E / pi
     error.exr      relative standard error of E's luminance
     albedo.exr, emission.exr, chart.exr    the atlas, for the viewer's modes
@@ -37,15 +38,18 @@ from pathlib import Path
 import numpy as np
 
 from gi.core.errors import GiError
-from gi.core.fileio import (read_image, read_image_channels, umask, write_bytes_atomic,
-                            write_exr, write_json_atomic, write_png)
+from gi.core.fileio import (channel_names, read_image, read_image_channels,
+                            read_named_channels, umask, write_bytes_atomic, write_exr,
+                            write_json_atomic, write_png)
 from gi.probes.grid import ProbeSet, probes_from_json, probes_to_json, probes_to_threejs
+from gi.sh.lightmap import MONOSH_CHANNELS, SH_CHANNELS, from_mono, to_mono
 
 IMAGES = ("lightmap", "direct", "radiance", "error", "albedo", "emission", "chart", "alm_rgba")
 BAKED_GLB, UNLIT_GLB = "baked.glb", "baked_unlit.glb"
 GLBS = (BAKED_GLB, UNLIT_GLB)
 TEXELS, REPORT, PREVIEW = "texels.npz", "report.json", "preview.png"
 DYNAMIC, RECIPE = "dynamic.npz", "scene.toml"
+SH_IMAGE = "lightmap_sh.exr"  # a directional bake's L1 SH (gi.sh.lightmap's channels)
 PROBES, PROBES_THREEJS = "probes.json", "probes_threejs.json"
 CACHE = ".gi-cache"  # the stage cache (gi.bake.cache) of a bake or sweep folder
 SUMMARY = (f"{IMAGES[0]}.exr", BAKED_GLB, REPORT, PREVIEW)  # what to open first
@@ -64,7 +68,15 @@ QUANTITIES = {
     "alm_rgba": "A_lm table over normals (paper eq. 9), RGBA-packed",
 }
 # what a bake writes, beside OUTPUTS: the rest of a bake folder's own files
-OWNED = set(OUTPUTS) | {f"{n}.exr" for n in IMAGES} | {DYNAMIC, PROBES, PROBES_THREEJS, RECIPE}
+OWNED = set(OUTPUTS) | {f"{n}.exr" for n in IMAGES} | {DYNAMIC, PROBES, PROBES_THREEJS, RECIPE,
+                                                       SH_IMAGE}
+
+
+def sh_pixels(sh: np.ndarray, mode: str) -> tuple[np.ndarray, tuple[str, ...]]:
+    """lightmap_sh.exr's pixels (H, W, 12 or 6) and channel names for L1 SH (H, W, 4, 3)."""
+    if mode == "monosh":
+        return to_mono(sh), MONOSH_CHANNELS
+    return sh.reshape(sh.shape[:2] + (12,)), SH_CHANNELS
 
 
 def cache_dir(folder: str | Path) -> Path:
@@ -172,6 +184,19 @@ class BakeFolder:
             return read_image_channels(path, 4)
         return read_image(path)
 
+    def has_sh(self) -> bool:
+        return self.file(SH_IMAGE).is_file()
+
+    def sh(self) -> tuple[np.ndarray, str]:
+        """(the directional lightmap's L1 SH (H, W, 4, 3), its mode: sh or monosh)."""
+        path = self.file(SH_IMAGE)
+        if not path.is_file():
+            raise GiError(f"{self.path}: no {SH_IMAGE}: bake with --directional sh or monosh")
+        if MONOSH_CHANNELS[-1] in channel_names(path):
+            return from_mono(read_named_channels(path, MONOSH_CHANNELS)), "monosh"
+        pixels = read_named_channels(path, SH_CHANNELS)
+        return pixels.reshape(pixels.shape[:2] + (4, 3)), "sh"
+
     def report(self) -> dict:
         try:
             return json.loads(self.file(REPORT).read_text())
@@ -244,6 +269,17 @@ class BakeFolder:
         write_exr(self.file(f"{name}.exr"), pixels,
                   metadata={"gi:quantity": QUANTITIES[name], **(metadata or {})})
         return self.file(f"{name}.exr")
+
+    def write_sh(self, sh: np.ndarray, mode: str, metadata: dict[str, str] | None = None
+                 ) -> Path:
+        """lightmap_sh.exr: L1 SH (H, W, 4, 3) as `mode` (sh: 12 channels, monosh: 6), in half
+        floats where every value fits them."""
+        pixels, names = sh_pixels(sh, mode)
+        path = self.file(SH_IMAGE)
+        write_exr(path, pixels, list(names), half=True,
+                  metadata={"gi:quantity": f"L1 SH of the incident radiance ({mode}; "
+                            "docs/conventions.md)", "gi:directional": mode, **(metadata or {})})
+        return path
 
     def write_recipe(self, text: str) -> Path:
         """scene.toml: the scene file that makes this bake again (gi.output.recipe)."""

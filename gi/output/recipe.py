@@ -22,8 +22,11 @@ SETTING_KEYS = tuple(f.name for f in fields(BakeSettings) if f.name in BAKE_KEYS
 
 def recipe_toml(recipe: dict, settings: BakeSettings, adaptive: dict | None = None) -> str:
     """The TOML text: the recipe, then [bake] (None values, which TOML cannot hold, left out:
-    they are the defaults); `adaptive` adds target_error / time_budget when given."""
+    they are the defaults, as is directional's none); `adaptive` adds target_error /
+    time_budget when given."""
     bake = {k: getattr(settings, k) for k in SETTING_KEYS if getattr(settings, k) is not None}
+    if bake.get("directional") == "none":  # left out: a flat bake's recipe as it was
+        del bake["directional"]
     bake.update({k: v for k, v in (adaptive or {}).items() if v is not None})
     head = "# the scene file of this bake: `gi-bake bake scene.toml` makes it again\n"
     return head + tomli_w.dumps({**recipe, "bake": bake})

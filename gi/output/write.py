@@ -22,7 +22,9 @@ from gi.bake.post import Lightmaps, error_summary
 from gi.bake.result import BakeResult
 from gi.core.runtime import Runtime
 from gi.envmap.preview import tonemap
-from gi.output.folder import PROBES, BakeFolder, DynamicMesh, Texels, writing_bake
+from gi.core.fileio import HALF_MAX
+from gi.output.folder import (PROBES, SH_IMAGE, BakeFolder, DynamicMesh, Texels, sh_pixels,
+                              writing_bake)
 from gi.output.preview import PreviewRender, render_preview
 from gi.probes.grid import PROBE_LMAX
 from gi.scene.gltf_export import Primitive, baked_glb, unlit_glb
@@ -112,7 +114,19 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict) -> dict:
                     if result.rejected is not None else None,
                     **lightmaps.info},
         "warnings": list(dict.fromkeys(result.scene.warnings + layout.warnings)),  # each once
+        # only where asked for: a flat bake's report stays as it was
+        **({"directional": directional_report(lightmaps.sh, s.directional)}
+           if lightmaps.sh is not None else {}),
     }
+
+
+def directional_report(sh: np.ndarray, mode: str) -> dict:
+    """report.json's directional block: the file, its channels in the file's order, and
+    whether they fit half floats (else they are written as float)."""
+    pixels, names = sh_pixels(sh, mode)
+    return {"mode": mode, "file": SH_IMAGE, "channels": list(names),
+            "pixel_type": "half" if float(np.abs(pixels).max(initial=0.0)) <= HALF_MAX
+            else "float"}
 
 
 def glb_primitives(result: BakeResult, pos: np.ndarray, nrm: np.ndarray) -> list[Primitive]:
@@ -185,6 +199,8 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFo
     about = {"gi:version": __version__, "gi:scene": result.scene.name,
              "gi:settings": json.dumps(dataclasses.asdict(result.settings), default=str)}
     written = [folder.write_image(name, img, about) for name, img in files.items()]
+    if images.sh is not None:
+        written.append(folder.write_sh(images.sh, result.settings.directional, about))
     exposure = images.exposure
     radiance8 = tonemap(radiance, exposure)
     layout = result.atlas.layout

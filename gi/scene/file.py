@@ -68,7 +68,7 @@ BAKE_KEYS = {
     "indirect_spacing": (int, str), "seed": int, "env_lmax": int, "shadows": str,
     "shadow_samples": int, "shadow_map_resolution": int, "shadow_bias": float, "shadow_pcf": int,
     "visibility": str, "peel_resolution": int, "peel_layers": int, "leak_guard": bool,
-    "stitch": bool, "denoise": bool, "max_rays": int,
+    "stitch": bool, "denoise": bool, "directional": str, "max_rays": int,
     "target_error": float, "time_budget": float,  # --target-error, --time-budget
 }
 SECTIONS = {  # every key a scene file may hold, by section

@@ -131,7 +131,8 @@ def test_an_unreachable_scheduler_is_one_line(tmp_path):
     assert "cannot reach the Dask scheduler" in r.stderr
 
 
-def test_dask_passes_keep_the_contract(rt, client):
-    job, geo, atlas, settings, _ = sphere_job(rt)
+@pytest.mark.parametrize("directional", ["none", "sh"])
+def test_dask_passes_keep_the_contract(rt, client, directional):
+    job, geo, atlas, settings, _ = sphere_job(rt, directional=directional)
     make = dask_passes(client, visibility=settings.visibility)
     check_passes(make(rt, job, geo.bvh, geo.samples), atlas.mask.size, exact=True)

@@ -205,8 +205,9 @@ def test_every_way_of_running_a_bake_implements_all_of_passes():
         assert not signature_mismatches(impl), (impl.__name__, signature_mismatches(impl))
 
 
-def test_device_passes_keep_the_contract(rt):
-    job, geo, atlas, _, _ = sphere_job(rt)
+@pytest.mark.parametrize("directional", ["none", "sh"])
+def test_device_passes_keep_the_contract(rt, directional):
+    job, geo, atlas, _, _ = sphere_job(rt, directional=directional)
     check_passes(DevicePasses(rt, job, geo.bvh, geo.samples), atlas.mask.size, exact=True)
     check_passes(DevicePasses(rt, job.subset(np.arange(0, job.texels, 3)), geo.bvh, None),
                  atlas.mask.size, exact=True)
@@ -219,8 +220,9 @@ def test_peel_passes_keep_the_contract(rt):
     check_passes(make(rt, job, geo.bvh, geo.samples), atlas.mask.size, exact=False)
 
 
-def test_interpolated_passes_keep_the_contract(rt):
-    job, geo, atlas, settings, plan = sphere_job(rt)
+@pytest.mark.parametrize("directional", ["none", "sh"])
+def test_interpolated_passes_keep_the_contract(rt, directional):
+    job, geo, atlas, settings, plan = sphere_job(rt, directional=directional)
     _, harmonic, _ = survey_stage(rt, geo, settings.seed, plan.leak_guard)
     passes, interp = sparse_stage(rt, DevicePasses, DevicePasses(rt, job, geo.bvh, geo.samples),
                                   job, atlas, geo, harmonic, 4)
