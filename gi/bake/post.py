@@ -133,7 +133,8 @@ def post_stage(rt: Runtime, atlas: Atlas, samples: Samples, settings: BakeSettin
     if vec is not None:
         normal = atlas_image(rt, atlas, samples, samples.normal, pad)
         normal /= np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-30)
-        sh = sh_from_vector(lightmap, normal, vec.reshape(vec.shape[:2] + (3, 3)))
+        sh = sh_from_vector(lightmap, normal, vec.reshape(vec.shape[:2] + (3, 3)),
+                            mono=settings.directional == "monosh")
     return Lightmaps(lightmap, bounce0, emission + albedo * lightmap / np.pi, albedo, emission,
                      atlas_image(rt, atlas, samples, relative_error(irradiance, std_error), pad),
                      exposure_for(radiance), info, sh)

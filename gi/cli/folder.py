@@ -11,7 +11,7 @@ from gi.cli.console import info, warn
 from gi.core.errors import SettingError
 from gi.output.folder import BakeFolder
 from gi.output.inspect import SHOW, inspect_bake
-from gi.output.sample import OFF_SURFACE_TEXELS, sample_points
+from gi.output.sample import HEADER, OFF_SURFACE_TEXELS, sample_points
 from gi.output.web import export_site, serve
 
 
@@ -33,10 +33,16 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def cmd_sample(args: argparse.Namespace) -> int:
-    rows, gap = sample_points(BakeFolder(args.folder), Path(args.points))
-    print("x,y,z,E_r,E_g,E_b")
+    folder = BakeFolder(args.folder)
+    rows, got = sample_points(folder, Path(args.points))
+    normals = rows.shape[1] == 9
+    if normals and not got.for_normals:
+        warn(f"{folder.path} has no directional lightmap (bake it with --directional sh): E is "
+             "for the surface's own normal, not the normals given")
+    print(",".join((HEADER if normals else HEADER[:3]) + ("E_r", "E_g", "E_b")))
     for row in rows:
         print(",".join(f"{v:.6g}" for v in row))
+    gap = got.off_surface
     far = np.flatnonzero(gap > OFF_SURFACE_TEXELS)
     if len(far):
         warn(f"{len(far)} of {len(rows)} points lie off every baked surface (the first, "
@@ -70,9 +76,11 @@ def add_commands(sub) -> None:
     p.add_argument("--size", default="960,720", help="window or image size WIDTH,HEIGHT")
     p.set_defaults(func=cmd_inspect)
 
-    p = sub.add_parser("sample", help="baked irradiance at points (CSV x,y,z in, CSV out)")
+    p = sub.add_parser("sample", help="baked irradiance at points (CSV x,y,z in, CSV out), for "
+                       "given normals too (x,y,z,nx,ny,nz) from a directional bake")
     p.add_argument("folder", help="a folder written by gi-bake bake")
-    p.add_argument("--points", required=True, help="CSV with columns x,y,z")
+    p.add_argument("--points", required=True, help="CSV with columns x,y,z, or x,y,z,nx,ny,nz "
+                   "for E at those normals (--directional sh or monosh bakes)")
     p.set_defaults(func=cmd_sample)
 
     p = sub.add_parser("web", help="the bake as a static web page (three.js, offline): static "

@@ -32,8 +32,15 @@ class HelpFormatter(argparse.HelpFormatter):
         return f"{text} (default: %(default)s)"
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """A wrong flag or value is one line, as every other error (--help shows the usage)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (--help lists the options)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="gi-bake", formatter_class=HelpFormatter,
         description="gi: precomputed diffuse global illumination on OpenCL — "
         "SH irradiance environment maps and lightmap bakes (docs/ in the repository)")

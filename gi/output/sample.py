@@ -4,12 +4,15 @@ samples nearest to it (CANDIDATES of them), the one whose triangle passes closes
 (not merely the nearest sample, which beside a thin wall can be on the wall's other side); the
 point is projected onto that triangle and the lightmap read bilinearly at its UV, which with
 gutters of at least 2 texels never reaches another chart, and leaves out texels the leak guard
-rejected (their sample lay inside a wall: their value is their neighbours', from either side)."""
+rejected (their sample lay inside a wall: their value is their neighbours', from either side).
+Given normals with the points, a directional bake answers E for those normals from its L1 SH
+(`irradiance_at`, the Python API of the same query)."""
 
 from __future__ import annotations
 
 import csv
 import io
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -19,12 +22,16 @@ from gi.core.errors import GiError
 from gi.core.limits import MAX_COORDINATE
 from gi.output.folder import BakeFolder, Texels
 from gi.scene.model import triangle_areas
+from gi.sh.lightmap import irradiance
 
 
 CANDIDATES = 8  # nearest texel samples whose triangles a point is tried against
+HEADER = ("x", "y", "z", "nx", "ny", "nz")  # the points file's columns (the normals optional)
 
 
-def read_points(path: Path) -> np.ndarray:
+def read_points(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
+    """(points (n, 3), unit normals (n, 3) or None) from CSV rows x,y,z or x,y,z,nx,ny,nz (every
+    row the same; an optional header of those names)."""
     if not path.is_file():
         raise GiError(f"{path}: no such file")
     rows = []
@@ -36,23 +43,36 @@ def read_points(path: Path) -> np.ndarray:
         raise GiError(f"{path}: not a text file: expected CSV rows x,y,z")
     with io.StringIO(text, newline="") as f:
         for n, row in enumerate(csv.reader(f), 1):
-            if not row or not "".join(row).strip():
+            cells = [c.strip() for c in row]
+            while cells and not cells[-1]:
+                cells.pop()
+            if not cells:
                 continue
+            if n == 1 and [c.lower() for c in cells] in (list(HEADER[:3]), list(HEADER)):
+                continue  # the header
+            width = len(rows[0]) if rows else len(cells)
             try:
-                rows.append([float(v) for v in row[:3]])
-                if len(row) < 3:
+                if len(cells) not in (3, 6) or len(cells) != width:
                     raise ValueError
+                rows.append([float(v) for v in cells])
             except ValueError:
-                if n == 1 and [c.strip().lower() for c in row[:3]] == ["x", "y", "z"]:
-                    continue  # the header
-                raise GiError(f"{path}:{n}: expected x,y,z numbers, got {','.join(row)!r}")
-    pts = np.array(rows, float).reshape(-1, 3)
-    if not np.all(np.isfinite(pts)):
-        raise GiError(f"{path}: points must be finite")
+                want = {3: "x,y,z", 6: "x,y,z,nx,ny,nz"}.get(width, "x,y,z or x,y,z,nx,ny,nz")
+                raise GiError(f"{path}:{n}: expected {want} numbers, got {','.join(row)!r}") \
+                    from None
+    data = np.array(rows, float).reshape(len(rows), -1 if rows else 3)
+    if not np.all(np.isfinite(data)):
+        raise GiError(f"{path}: points and normals must be finite")
+    pts = data[:, :3]
     if len(pts) and np.abs(pts).max() > MAX_COORDINATE:
         raise GiError(f"{path}: a point lies {np.abs(pts).max():.3g} m out; gi works within "
                       f"{MAX_COORDINATE:.0e} m")
-    return pts
+    if data.shape[1] == 3:
+        return pts, None
+    length = np.linalg.norm(data[:, 3:], axis=1)
+    if np.any(length < 1e-6):
+        row = int(np.argmax(length < 1e-6)) + 1
+        raise GiError(f"{path}: point {row}'s normal is zero: give a direction nx,ny,nz")
+    return pts, data[:, 3:] / length[:, None]
 
 
 def bilinear(image: np.ndarray, xy: np.ndarray, skip: np.ndarray | None = None) -> np.ndarray:
@@ -98,13 +118,44 @@ def texel_size(texels) -> float:
     return float(np.sqrt(area / max(len(texels.texel), 1)))
 
 
-def sample_points(folder: BakeFolder, points_csv: Path) -> tuple[np.ndarray, np.ndarray]:
-    """(n, 6) rows x, y, z, E_r, E_g, E_b; and (n,) each point's distance to the surface it
-    was read on, in mean texels (above OFF_SURFACE_TEXELS: off every baked surface)."""
-    pts = read_points(points_csv)
+@dataclass
+class Irradiance:
+    """What `irradiance_at` answers: E (n, 3) at each point, each point's distance to the
+    surface it was read on in mean texels (above OFF_SURFACE_TEXELS: off every baked surface),
+    and whether E is for the normals asked (False: the bake has no directional lightmap, or
+    none were given, and E is for the surface's own normal)."""
+
+    e: np.ndarray
+    off_surface: np.ndarray
+    for_normals: bool
+
+
+def irradiance_at(folder: BakeFolder | str | Path, points: np.ndarray,
+                  normals: np.ndarray | None = None) -> Irradiance:
+    """The baked irradiance at points (n, 3) on the bake's surfaces. With unit `normals`
+    (n, 3) and a directional bake, E for those normals by the paper's eq. 8 in l <= 1 from the
+    texel's L1 SH (gi.sh.lightmap.irradiance): a normal-mapped pixel's, or a small object's
+    resting there; else the lightmap's E, for the surface's own normal."""
+    folder = folder if isinstance(folder, BakeFolder) else BakeFolder(folder).require()
+    pts = np.asarray(points, float).reshape(-1, 3)
     texels = folder.texels()
-    e, gap = sample_image(folder, pts, "lightmap", texels)
-    return np.concatenate([pts, e], axis=1), gap / max(texel_size(texels), 1e-300)
+    directional = normals is not None and folder.has_sh()
+    if directional:
+        sh, _ = folder.sh()
+        coeffs, gap = lookup(sh.reshape(sh.shape[:2] + (12,)), pts, texels)
+        e = irradiance(coeffs.reshape(-1, 4, 3), np.asarray(normals, float).reshape(-1, 3))
+    else:
+        e, gap = sample_image(folder, pts, "lightmap", texels)
+    return Irradiance(e, gap / max(texel_size(texels), 1e-300), directional)
+
+
+def sample_points(folder: BakeFolder, points_csv: Path) -> tuple[np.ndarray, Irradiance]:
+    """(n, 6 or 9) rows x, y, z[, nx, ny, nz], E_r, E_g, E_b of the points (and normals) in a
+    CSV file, and what `irradiance_at` said of them."""
+    pts, normals = read_points(points_csv)
+    got = irradiance_at(folder, pts, normals)
+    given = [pts] if normals is None else [pts, normals]
+    return np.concatenate(given + [got.e], axis=1), got
 
 
 def sample_image(folder: BakeFolder, pts: np.ndarray, name: str,
@@ -115,8 +166,12 @@ def sample_image(folder: BakeFolder, pts: np.ndarray, name: str,
     the caller has read them already."""
     texels = texels if texels is not None else folder.texels()
     image = folder.image(name)
-    if image.ndim == 2:
-        image = image[..., None]
+    return lookup(image if image.ndim == 3 else image[..., None], pts, texels)
+
+
+def lookup(image: np.ndarray, pts: np.ndarray, texels: Texels) -> tuple[np.ndarray, np.ndarray]:
+    """(n, C) an atlas image (H, W, C) read at points (n, 3), and (n,) each point's distance
+    to the triangle it was read on, in metres (the module's comment says how)."""
     tri_pos, tri_uv = texels.tri_pos.astype(float), texels.tri_uv.astype(float)
     k = min(CANDIDATES, len(texels.position))
     _, near = cKDTree(texels.position).query(pts, k=k)

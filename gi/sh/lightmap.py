@@ -16,7 +16,8 @@ for light spread evenly over the hemisphere). For a uniform sky over the texel's
 reconstruction is exact for every n'; a single sun is off by at most |n . l - n' . l| I / 2.
 
 MonoSH keeps L00 per colour and the L1 of luminance alone, which each colour takes in
-proportion to its L00 (half the numbers: 6 a texel instead of 12).
+proportion to its L00 (half the numbers: 6 a texel instead of 12). The bake splits luminance's
+SH between the colours by their share of E, so that it too gives E back at the own normal.
 """
 
 from __future__ import annotations
@@ -35,14 +36,24 @@ SH_CHANNELS = tuple(f"{c}.{rgb}" for c in COEFFICIENTS for rgb in "RGB")
 MONOSH_CHANNELS = ("L00.R", "L00.G", "L00.B", "L1m1.Y", "L10.Y", "L11.Y")
 
 
-def sh_from_vector(irradiance: np.ndarray, normal: np.ndarray,
-                   vector: np.ndarray) -> np.ndarray:
+def sh_from_vector(irradiance: np.ndarray, normal: np.ndarray, vector: np.ndarray,
+                   mono: bool = False) -> np.ndarray:
     """(..., 4, 3) L1 SH per colour from the flat E (..., 3) at unit normals (..., 3) and the
-    irradiance vector (..., 3 axes, 3 colours)."""
+    irradiance vector (..., 3 axes, 3 colours). `mono`: MonoSH's, each colour a share
+    s_c = E_c / E_lum of luminance's SH (so that it is exact at n as well, and to_mono loses
+    nothing)."""
     v = np.asarray(vector, np.float64)
-    n_dot_v = np.einsum("...a,...ac->...c", np.asarray(normal, np.float64), v)
+    e = np.asarray(irradiance, np.float64)
+    n = np.asarray(normal, np.float64)
+    if mono:
+        e_lum, v_lum = e @ LUMINANCE, v @ LUMINANCE
+        share = np.where(e_lum[..., None] > 0, e / np.where(e_lum > 0, e_lum, 1.0)[..., None],
+                         0.0)
+        lum = sh_from_vector(e_lum[..., None], n, v_lum[..., None]).astype(np.float64)
+        return (lum * share[..., None, :]).astype(np.float32)
+    n_dot_v = np.einsum("...a,...ac->...c", n, v)
     sh = np.empty(v.shape[:-2] + (4, 3))
-    sh[..., 0, :] = (np.asarray(irradiance, np.float64) - 0.5 * n_dot_v) / (np.pi * Y00)
+    sh[..., 0, :] = (e - 0.5 * n_dot_v) / (np.pi * Y00)
     sh[..., 1:, :] = C1 * v[..., L1_AXES, :]
     return sh.astype(np.float32)
 
