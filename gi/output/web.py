@@ -28,7 +28,8 @@ import numpy as np
 
 from gi.core.errors import GiError
 from gi.core.fileio import write_bytes_atomic, write_json_atomic
-from gi.output.folder import BAKED_GLB, PROBES, BakeFolder, writing_folder
+from gi.output.folder import BAKED_GLB, PROBES, BakeFolder
+from gi.output.staging import writing_folder
 from gi.scene.gltf_export import YFOV_DEG
 from gi.scene.rgbm import lightmap_texture
 

@@ -59,7 +59,7 @@ def test_one_bake_at_a_time(tmp_path):
 def test_a_lock_its_holder_removed_is_not_taken(tmp_path, monkeypatch):
     # a writer that opened the lock file just before its holder removed it must not think it
     # holds the new one: the path's file is checked after the lock is taken
-    import gi.output.folder as folder
+    import gi.output.staging as folder
 
     out = tmp_path / "bake"
     real_open = folder.os.open
