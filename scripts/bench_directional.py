@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -61,9 +62,11 @@ def main() -> None:
         for scene in SCENES:
             run(scene, "none", Path(tmp) / "warm")  # kernel builds into the cache
             got = {m: [] for m in MODES}
-            for _ in range(args.repeat):
-                for mode in MODES:
-                    got[mode].append(run(scene, mode, Path(tmp) / mode))
+            for i in range(args.repeat):
+                for mode in MODES:  # a new folder each time: an up-to-date one is not baked
+                    out = Path(tmp) / f"{scene.split(':')[1]}-{mode}-{i}"
+                    got[mode].append(run(scene, mode, out))
+                    shutil.rmtree(out)
             med = {m: np.median(np.array(v, float), axis=0) for m, v in got.items()}
             for mode in MODES:
                 wall, bake_s, rss, size = med[mode]

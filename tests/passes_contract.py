@@ -94,6 +94,8 @@ def check_passes(passes: Passes, atlas_texels: int, exact: bool) -> None:
     else:
         assert np.isfinite(g.irradiance).all() and (g.irradiance >= 0).all()
     lit = passes.bounce(record, b, e)  # the sources too: the emitters by MIS, no environment
+    assert lit.vector is None  # asked for on a directional job's last bounce only
+    lit = passes.bounce(record, b, e, vector=True)
     assert np.isfinite(lit.irradiance).all()
     assert np.all(lit.irradiance >= e + g.irradiance * (1 - 1e-5) - 1e-6)
     # a blended gather's vector is interpolated across texels whose normals differ, so n . V

@@ -78,24 +78,27 @@ def run_bounces(rt: Runtime, passes: Passes, record: Record, atlas: Atlas, sampl
                 e_direct: np.ndarray, bounces: int | str, max_bounces: int, tolerance: float,
                 padding: int, rejected: np.ndarray | None = None,
                 progress: Progress | None = None) -> Bounced:
-    """E after `bounces` gathers over `record` (or `auto`: until the tolerance is met)."""
+    """E after `bounces` gathers over `record` (or `auto`: until the tolerance is met). A
+    directional job's last gather also measures the irradiance vector: it sees every bounce
+    before it through B, so it is the whole indirect light's."""
     zero = np.zeros((atlas.layout.height * atlas.layout.width, 3), np.float32)
     b_last = zero
+    auto = bounces == "auto"
+    limit = max_bounces if auto else bounces
+    directional = passes.job.directional
 
-    def gather(e_prev: np.ndarray | None) -> Gathered:
+    def gather(e_prev: np.ndarray | None, last: bool) -> Gathered:
         nonlocal b_last
         b_last = zero if e_prev is None else radiosity(rt, atlas, samples, e_prev, padding,
                                                        rejected)
-        return passes.bounce(record, b_last, e_direct)
+        return passes.bounce(record, b_last, e_direct, vector=directional and last)
 
-    last = gather(None)  # bounces = 0: direct light and the environment
+    last = gather(None, not auto and limit == 0)  # bounces = 0: direct light, the environment
     e, var_gather = last.irradiance, last.variance
     direct_total = e.copy()
-    auto = bounces == "auto"
-    limit = max_bounces if auto else bounces
     run, converged, prev_step = 0, None, None
     while run < limit:
-        last = gather(e)
+        last = gather(e, not auto and run + 1 == limit)
         e_next, var_gather = last.irradiance, last.variance
         increment = e_next - e
         step = float(np.abs(increment).sum(axis=0) @ LUMINANCE)
@@ -113,4 +116,6 @@ def run_bounces(rt: Runtime, passes: Passes, record: Record, atlas: Atlas, sampl
             prev_step = step
     if auto and converged is None:
         converged = False
+    if directional and last.vector is None:  # auto: the last gather is known only now
+        last = passes.bounce(record, b_last, e_direct, vector=True)  # the same E, and V
     return Bounced(e, direct_total, var_gather, run, converged, b_last, last)

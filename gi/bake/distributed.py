@@ -84,11 +84,12 @@ def unit_trace(job: BakeJob, first: int, count: int, j0: int, jn: int
 
 
 def unit_bounce(job: BakeJob, first: int, radiosity: np.ndarray, e_direct: np.ndarray,
-                sources: bool, *batches: tuple[np.ndarray, np.ndarray | None]):
+                sources: bool, vector: bool, *batches: tuple[np.ndarray, np.ndarray | None]):
     record = np.concatenate([b[0] for b in batches], axis=1)
     geom = None if batches[0][1] is None else np.concatenate([b[1] for b in batches], axis=1)
     with _lock:
-        return _passes(job).bounce_range(record, first, radiosity, e_direct, geom, sources)
+        return _passes(job).bounce_range(record, first, radiosity, e_direct, geom, sources,
+                                         vector)
 
 
 # --- on the client --------------------------------------------------------------------------
@@ -157,11 +158,12 @@ class DaskPasses:
         return Record(futures, gather_rays(self.job.texels, self.job.directions, True))
 
     def bounce(self, record: Record, radiosity: np.ndarray, e_direct: np.ndarray,
-               sources: bool = True) -> Gathered:
+               sources: bool = True, vector: bool = False) -> Gathered:
         self.bounces += 1
         b = self.client.scatter(radiosity, broadcast=True, hash=False)
         futures = [self.client.submit(unit_bounce, self.job_future, first, b,
-                                      e_direct[first:first + n], sources, *batches, retries=3,
+                                      e_direct[first:first + n], sources, vector, *batches,
+                                      retries=3,
                                       key=self._key("bounce", self.bounces, first))
                    for (first, n), batches in zip(self.tiles, record.data)]
         parts = self._gather(futures, "bounce")

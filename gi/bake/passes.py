@@ -9,8 +9,8 @@ included): a pure function of scene and settings. Every way of running a bake im
     record(progress)           where each gather sample lands (traced once, or depth-separated)
     bounce(record, B, E_d)     one gather over the record, a `Gathered`: E = E_d + gather(B),
                                with the environment and (MIS-weighted) the emitters the record
-                               lands on (and the gather's irradiance vector where the job is
-                               directional); sources=False: of B alone, no vector
+                               lands on; sources=False: of B alone; vector=True (a directional
+                               job's last bounce): the gather's irradiance vector too
     record_to_host(record)     the record as arrays for the stage cache (None: not kept)
     record_from_host(arrays)   a cached record back (None: this way cannot use it)
     release(record)            the record's memory freed (it is not read again)
@@ -179,7 +179,7 @@ class Passes(Protocol):
     def record(self, progress: Progress | None = None) -> Record: ...
 
     def bounce(self, record: Record, radiosity: np.ndarray, e_direct: np.ndarray,
-               sources: bool = True) -> Gathered: ...
+               sources: bool = True, vector: bool = False) -> Gathered: ...
 
     def record_to_host(self, record: Record) -> dict[str, np.ndarray] | None: ...
 
@@ -249,7 +249,7 @@ class DevicePasses:
 
     def bounce_range(self, record: cl.Buffer | np.ndarray, first: int, radiosity: np.ndarray,
                      e_direct: np.ndarray, geom: cl.Buffer | np.ndarray | None = None,
-                     sources: bool = True
+                     sources: bool = True, vector: bool = False
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """(E, variance, the gather's irradiance vector or None) at texels [first, first +
         len(e_direct)), whose rows `record` (and `geom`) hold, all directions: device buffers or
@@ -265,7 +265,8 @@ class DevicePasses:
         return bounce(self.rt, record, self.samples, j.directions, j.estimator, j.seed, env,
                       radiosity, e_direct, first, j.global_directions,
                       mis.light_samples if mis else -1, mis.directions if mis else 0,
-                      geom if mis else None, emission, emit_pdf, j.directional and sources)
+                      geom if mis else None, emission, emit_pdf,
+                      j.directional and sources and vector)
 
     # Passes
 
@@ -279,9 +280,9 @@ class DevicePasses:
         return Record(buf, gather_rays(j.texels, j.directions, True), geom=geom)
 
     def bounce(self, record: Record, radiosity: np.ndarray, e_direct: np.ndarray,
-               sources: bool = True) -> Gathered:
+               sources: bool = True, vector: bool = False) -> Gathered:
         e, var, vec = self.bounce_range(record.data, 0, radiosity, e_direct, record.geom,
-                                        sources)
+                                        sources, vector)
         return Gathered(e, var, vector=vec)
 
     def record_to_host(self, record: Record) -> dict[str, np.ndarray] | None:

@@ -211,9 +211,11 @@ def _plan_spacing(plan: Plan, settings) -> None:
              "radius), interpolated within charts")
 
 
-# what a directional lightmap costs, measured (docs/bench-bake.md): the bake's time on
-# builtin:room and builtin:cornell at defaults, against --directional none
-DIRECTIONAL_COST = {"sh": "12 numbers a texel beside E's 3", "monosh": "6 numbers a texel"}
+# what a directional lightmap costs, measured by scripts/bench_directional.py
+# (docs/bench-directional.md) on builtin:room and builtin:cornell at their defaults
+DIRECTIONAL_COST = {
+    "sh": "12 numbers a texel beside E's 3; measured 1.1-1.2x the time and 1.3x the memory",
+    "monosh": "6 numbers a texel; measured 1.1-1.2x the time and 1.3x the memory"}
 
 
 def _plan_directional(plan: Plan, settings) -> None:

@@ -263,11 +263,11 @@ class InterpolatedPasses:
         return self.points.record(progress)
 
     def bounce(self, record: Record, radiosity: np.ndarray, e_direct: np.ndarray,
-               sources: bool = True) -> Gathered:
+               sources: bool = True, vector: bool = False) -> Gathered:
         """Every texel's E, and (`at_points`) the gather's part at the points and its
         variance there, which the blend's bias estimate reads."""
         at = e_direct[self.interp.points]
-        g = self.points.bounce(record, radiosity, at, sources)
+        g = self.points.bounce(record, radiosity, at, sources, vector)
         part = g.irradiance - at
         return Gathered(e_direct + self.interp.expand(part),
                         self.interp.expand_variance(g.variance), (part, g.variance),
