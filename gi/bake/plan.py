@@ -189,7 +189,8 @@ def make_plan(scene: Scene, settings, all_effects: bool = False) -> Plan:
     plan.probes = bool(scene.dynamic_meshes) or len(scene.probes) > 0
     plan.add("probes", plan.probes,
              f"{_count(len(scene.dynamic_meshes), 'dynamic mesh')}, "
-             f"{_count(len(scene.probes), 'requested position')}" if plan.probes else "no dynamic mesh and no requested probe")
+             f"{_count(len(scene.probes), 'requested position')}" if plan.probes
+             else "no dynamic mesh and no requested probe")
     return plan
 
 
