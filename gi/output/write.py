@@ -28,7 +28,7 @@ from gi.output.folder import (PROBES, SH_IMAGE, BakeFolder, DynamicMesh, Texels,
 from gi.output.preview import PreviewRender, render_preview
 from gi.probes.grid import PROBE_LMAX
 from gi.scene.gltf_export import Primitive, baked_glb, unlit_glb
-from gi.scene.rgbm import lightmap_texture
+from gi.scene.rgbm import coefficient_textures, lightmap_texture
 from gi.scene.model import Scene
 from gi.sh.irradiance import alm_table_analytic, pack_rgba
 
@@ -206,10 +206,13 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFo
     layout = result.atlas.layout
     pos, nrm = result.tri_pos, result.tri_normal
     prims = glb_primitives(result, pos, nrm)
+    directional = None if images.sh is None else (result.settings.directional, [
+        coefficient_textures(p, result.settings.directional)
+        for p in np.split(images.sh, layout.pages)])
     glb, glb_warnings = baked_glb(result.scene, prims,
                                   [lightmap_texture(p, exposure)
                                    for p in np.split(lightmap, layout.pages)],
-                                  PROBES if folder.has_probes() else None)
+                                  PROBES if folder.has_probes() else None, directional)
     written.append(folder.write_baked_glb(glb))
     written.append(folder.write_unlit_glb(unlit_glb(prims, np.split(radiance8, layout.pages))))
     for text in glb_warnings:

@@ -9,7 +9,8 @@
   E = rgb * a * range in W/m^2, linear, with the range, the exposure and the quantity in the
   extension's `extras`. Dynamic meshes have no TEXCOORD_1, materials without the lightmap and
   `extras.gi.dynamic = true` on their node: an engine lights them, gi's web page from the probes
-  (`extras.gi.probes` names the sidecar). What a re-written mesh cannot keep (skins, morph
+  (`extras.gi.probes` names the sidecar). A directional bake's static materials also name its
+  L1 SH textures (signed RGBM, gi.scene.rgbm) in `extras.gi.directional`. What a re-written mesh cannot keep (skins, morph
   targets, animations, GPU instancing, compressed geometry) is dropped with a warning.
 - `baked_unlit.glb`: `KHR_materials_unlit` with the outgoing radiance Le + rho E / pi,
   tone-mapped to sRGB, as the base colour on TEXCOORD_0 = the lightmap UVs, which any glTF
@@ -30,7 +31,7 @@ from gi.core.fileio import png_bytes
 from gi.scene.glb import GlbWriter
 from gi.scene.gltf_file import gltf_uri_path, world_matrices
 from gi.scene.model import GltfSource, Light, Material, Scene, normalize_rows
-from gi.scene.rgbm import Lightmap
+from gi.scene.rgbm import CoefficientTexture, Lightmap
 from gi.scene.tangents import corner_tangents, needs_tangents
 
 GENERATOR = "gi (https://github.com/gi-toolkit/gi)"
@@ -59,9 +60,13 @@ class Primitive:
 
 
 def baked_glb(scene: Scene, prims: list[Primitive], lightmaps: list[Lightmap],
-              probes: str | None = None) -> tuple[bytes, list[str]]:
+              probes: str | None = None,
+              directional: tuple[str, list[list[CoefficientTexture]]] | None = None
+              ) -> tuple[bytes, list[str]]:
     """The lightmapped .glb and what it had to leave out of the source; `lightmaps` one a page
-    (a material on several pages is written once a page, each naming its page's texture)."""
+    (a material on several pages is written once a page, each naming its page's texture);
+    `directional`: (mode, each page's SH coefficient textures), which every static material
+    names in its `extras.gi.directional` (docs/consume.md)."""
     warnings: list[str] = []
     src = scene.source
     g = GlbWriter(_base_tree(src, warnings) if src is not None else _new_tree())
@@ -83,7 +88,8 @@ def baked_glb(scene: Scene, prims: list[Primitive], lightmaps: list[Lightmap],
                        "exposure": lightmap.exposure,
                        **({"page": page} if len(lightmaps) > 1 else {})}})
     lit = _MaterialMap(g, scene.materials, extensions,
-                       {p.material for p in prims if not p.dynamic})
+                       {p.material for p in prims if not p.dynamic},
+                       _directional_blocks(g, lm_sampler, *directional) if directional else None)
     by_node: dict[int, list[dict]] = {}
     worlds = world_matrices(g.tree["nodes"])  # once: a node's chain walked per mesh was
     for prim in prims:                          # quadratic in a big scene's nodes
@@ -105,6 +111,32 @@ def baked_glb(scene: Scene, prims: list[Primitive], lightmaps: list[Lightmap],
     if probes:
         _gi_extras(g.tree)["probes"] = probes
     return g.bytes(), warnings
+
+
+# how an engine turns extras.gi.directional's textures into E for a normal n (world space)
+DIRECTIONAL_EVALUATE = {
+    "sh": "E(n) = max(0, 0.886227 L00 + 1.023327 (L1m1 n.y + L10 n.z + L11 n.x)), per colour",
+    "monosh": "E(n) = max(0, 0.886227 L00 + 1.023327 (L1.r n.y + L1.g n.z + L1.b n.x) L00 / "
+              "lum(L00)), per colour, lum = 0.2126 r + 0.7152 g + 0.0722 b"}
+
+
+def _directional_blocks(g: GlbWriter, sampler: int, mode: str,
+                        pages: list[list[CoefficientTexture]]) -> list[dict]:
+    """extras.gi.directional for each page: its coefficient textures and how to decode them."""
+    blocks = []
+    for page, textures in enumerate(pages):
+        suffix = f" page {page}" if len(pages) > 1 else ""
+        coefficients = {}
+        for t in textures:
+            image = g.image(t.png, "image/png", f"gi {t.name}{suffix} (signed RGBM)")
+            coefficients[t.name] = {"index": g.texture(image, sampler, f"gi {t.name}{suffix}"),
+                                    "range": t.range}
+        blocks.append({"mode": mode, "texCoord": 1, "encoding": "signed RGBM",
+                       "decode": "(2 rgb - 1) * a * range", "coefficients": coefficients,
+                       "evaluate": DIRECTIONAL_EVALUATE[mode],
+                       "convention": "real SH, world axes, L1m1 along y, L10 z, L11 x: "
+                                     "gi docs/conventions.md"})
+    return blocks
 
 
 def _gi_extras(obj: dict) -> dict:
@@ -210,8 +242,9 @@ class _MaterialMap:
     where a primitive used it."""
 
     def __init__(self, g: GlbWriter, materials: list[Material], lightmaps: list[dict],
-                 static_materials: set[int]):
+                 static_materials: set[int], directional: list[dict] | None = None):
         self.g, self.materials, self.lightmaps = g, materials, lightmaps
+        self.directional = directional  # extras.gi.directional a page
         self.static_materials = static_materials
         self.made: dict[tuple[int, bool, int], int] = {}
         self.lit: dict[int, int] = {}  # the page each source material's lightmap names
@@ -235,10 +268,13 @@ class _MaterialMap:
                 out[-1].get("extensions", {}).pop("MSFT_lightmap", None)
                 if out[-1].get("extensions") == {}:
                     del out[-1]["extensions"]
+                out[-1].get("extras", {}).get("gi", {}).pop("directional", None)
                 material = len(out) - 1
             elif not dynamic:
                 out[material].setdefault("extensions", {})["MSFT_lightmap"] = \
                     self.lightmaps[page]
+                if self.directional:
+                    _gi_extras(out[material])["directional"] = self.directional[page]
             self.made[key] = material
         return self.made[key]
 

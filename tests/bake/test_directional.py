@@ -19,10 +19,12 @@ sqrt(u (1 - u)) (integrated here in float64). With phi uniform each component ha
 1e-6 a pixel). lightmap_sh.exr holds half floats: each coefficient within 2^-11 of itself.
 """
 
+import io
 from math import asin, cos, pi, radians, sin, sqrt
 
 import numpy as np
 import pytest
+from PIL import Image
 
 from gi.bake import BakeSettings, bake
 from gi.bake.post import atlas_image
@@ -30,11 +32,13 @@ from gi.output.folder import BakeFolder
 from gi.output.sample import irradiance_at
 from gi.output.write import write_bake_outputs
 from gi.scene.builtin import load_builtin
+from gi.scene.glb import split_glb
 from gi.scene.model import Environment, Light, Material, Mesh, Scene
 from gi.core.errors import SettingError
 from gi.sh.lightmap import Y00, from_mono, irradiance, irradiance_nonlinear, to_mono, vector_of
 
 from gi_cli import run_gi
+from validator import validate
 
 SKY = 0.3  # radiance of the uniform sky
 SUN = 2.0  # irradiance of the sun, normal to it
@@ -252,3 +256,34 @@ def test_a_bad_mode_is_one_line(tmp_path):
     assert "rnm" in r.stderr
     with pytest.raises(SettingError, match="BakeSettings.directional"):
         BakeSettings(directional="rnm").check()
+
+
+@pytest.mark.parametrize("mode", ["sh", "monosh"])
+def test_baked_glb_carries_the_coefficients_and_stays_valid(tmp_path, mode):
+    out = tmp_path / mode
+    r = run_gi("bake", "builtin:cornell", "-o", out, "--resolution", 64, "--directions", 16,
+               "--directional", mode, "--no-preview", "--quiet")
+    assert r.returncode == 0, r.stderr
+    issues = validate(out / "baked.glb")
+    assert issues["numErrors"] == 0 and issues["numWarnings"] == 0, issues["messages"][:5]
+    tree, blob = split_glb((out / "baked.glb").read_bytes())
+    folder = BakeFolder(out)
+    sh, _ = folder.sh()
+    want = {"sh": {"L00": sh[..., 0, :], "L1m1": sh[..., 1, :], "L10": sh[..., 2, :],
+                   "L11": sh[..., 3, :]},
+            "monosh": {"L00": sh[..., 0, :], "L1": to_mono(sh)[..., 3:]}}[mode]
+    mask = folder.image("chart") >= 0
+    blocks = [m["extras"]["gi"]["directional"] for m in tree["materials"]
+              if "MSFT_lightmap" in m.get("extensions", {})]
+    assert blocks and all(b["mode"] == mode and b["texCoord"] == 1 for b in blocks)
+    for name, values in want.items():
+        ref = blocks[0]["coefficients"][name]
+        tex = tree["textures"][ref["index"]]
+        view = tree["bufferViews"][tree["images"][tex["source"]]["bufferView"]]
+        start = view.get("byteOffset", 0)
+        q = np.asarray(Image.open(io.BytesIO(blob[start:start + view["byteLength"]])),
+                       np.float64) / 255
+        decoded = (2 * q[..., :3] - 1) * q[..., 3:] * ref["range"]  # docs/consume.md
+        # rgb rounded to 1/255 of the span 2 a range; the EXR beside it in half floats
+        bound = q[..., 3:] * ref["range"] / 255 * (1 + 1e-6) + HALF * np.abs(values)
+        assert np.all(np.abs(decoded - values)[mask] <= bound[mask] + 1e-7), name
