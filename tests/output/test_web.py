@@ -163,3 +163,83 @@ def test_web_refuses_what_is_not_a_bake(tmp_path):
         assert r.returncode == 1 and "Traceback" not in r.stderr
         assert len(r.stderr.strip().splitlines()) == 1 and "not a gi-bake output" in r.stderr
     assert not (tmp_path / "site").exists()
+
+
+def normal_mapped_plane(path) -> tuple[np.ndarray, float]:
+    """A 2 m grey plane whose normal map tilts every normal 30 degrees toward +x (tangent-space
+    (sin 30, 0, cos 30) in an 8-bit PNG), under a sun at 45 degrees elevation toward +x; as a
+    .glb. Returns (the map's tangent-space normal as decoded, the albedo)."""
+    import io
+
+    from PIL import Image
+    from scipy.spatial.transform import Rotation
+
+    from gltf_builder import GltfBuilder, quad
+
+    texel = np.round(255 * (0.5 + 0.5 * np.array([0.5, 0.0, np.sqrt(3) / 2]))).astype(np.uint8)
+    png = io.BytesIO()
+    Image.fromarray(np.tile(texel, (4, 4, 1))).save(png, format="PNG")
+    g = GltfBuilder()
+    offset = len(g.blob)
+    g.blob += png.getvalue()
+    g.blob += b"\0" * (-len(g.blob) % 4)
+    g.tree["bufferViews"].append({"buffer": 0, "byteOffset": offset,
+                                  "byteLength": len(png.getvalue())})
+    g.tree["images"] = [{"bufferView": len(g.tree["bufferViews"]) - 1, "mimeType": "image/png"}]
+    g.tree["textures"] = [{"source": 0}]
+    albedo = 0.6
+    mat = g.material(pbrMetallicRoughness={"baseColorFactor": [albedo] * 3 + [1]},
+                     normalTexture={"index": 0})
+    pos, faces, normals, uv = quad(2.0)
+    g.node(mesh=g.mesh([g.primitive(pos, faces, normals, uv0=uv, material=mat)]), name="floor")
+    travel = -np.array([np.cos(np.radians(45)), np.sin(np.radians(45)), 0.0])
+    q = Rotation.align_vectors([travel], [[0, 0, -1.0]])[0].as_quat()  # the node's -Z
+    g.tree["extensionsUsed"] = ["KHR_lights_punctual"]
+    g.tree["extensions"] = {"KHR_lights_punctual": {"lights": [
+        {"type": "directional", "intensity": 2.0, "color": [1, 1, 1]}]}}
+    g.node(rotation=q.tolist(), extensions={"KHR_lights_punctual": {"light": 0}})
+    path.write_bytes(g.glb())
+    n = texel / 255 * 2 - 1
+    return n / np.linalg.norm(n), albedo
+
+
+def test_a_directional_bake_lights_the_normal_map_and_flat_does_not(tmp_path):
+    """Every pixel of the plane has the same normal-mapped normal n (world: T n_x + N n_z, T =
+    +x where u grows, as MikkTSpace makes it), so the page must show albedo E(n) / pi with E(n)
+    from eq. 8 on lightmap_sh.exr's coefficients (gi.sh.lightmap.irradiance), and in the flat
+    mode albedo E / pi from lightmap.exr; each through exposure, Reinhard and sRGB. Tolerance:
+    the signed-RGBM coefficients each within a range/255 (a <= 1), the lightmap's RGBM within
+    0.5/255 of E, then one 8-bit level for the page's own rounding."""
+    from gi.envmap.preview import tonemap
+    from gi.sh.lightmap import irradiance
+
+    n_t, albedo = normal_mapped_plane(tmp_path / "plane.glb")
+    bake, site = tmp_path / "bake", tmp_path / "site"
+    r = run_gi("bake", tmp_path / "plane.glb", "-o", bake, "--resolution", 32, "--directions",
+               16, "--directional", "sh", "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert run_gi("web", bake, "-o", site).returncode == 0
+    folder = BakeFolder(bake)
+    _, _, exposure = folder.camera()
+    sh, _ = folder.sh()
+    m = folder.image("chart") >= 0
+    coeffs = sh[m].astype(float).mean(axis=0)  # the plane is lit alike everywhere
+    n = np.array([n_t[0], n_t[2], 0.0])  # T = +x, N = +y; the map has no B part
+    e_dir = irradiance(coeffs, n)
+    e_flat = folder.image("lightmap")[m].astype(float).mean(axis=0)
+    r = np.abs(sh[m]).max(axis=(0, 2))  # each texture's range: L00, L1m1 (y), L10 (z), L11 (x)
+    # and the EXR's half floats, from which the coefficients here are read (2^-11 of each)
+    d_dir = (0.886227 * r[0] + 1.023327 * (abs(n[1]) * r[1] + abs(n[2]) * r[2] +
+                                           abs(n[0]) * r[3])) * (1 / 255 + 2.0 ** -11)
+    with served(site) as url, browser() as b:
+        page, log = open_page(b, url, SIZE)
+        assert page.evaluate("() => window.gi.directional") is True
+        shots = {mode: frame(page, mode) for mode in ("full", "flat")}
+    assert log["errors"] == [], log["errors"]
+    for mode, e, d in (("full", e_dir, d_dir), ("flat", e_flat, 0.5 / 255 * e_flat.max())):
+        lo, hi = (tonemap(albedo * (e + s * d)[None, None] / np.pi, exposure)[0, 0].astype(int)
+                  for s in (-1, 1))
+        plane = shots[mode][shots[mode].sum(axis=2) > 30]  # the black background left out
+        got = np.median(plane, axis=0)
+        assert np.all(got >= lo - 1) and np.all(got <= hi + 1), (mode, got, lo, hi)
+    assert e_dir[0] > 1.1 * e_flat[0]  # tilted toward the sun: brighter than flat (1.18x)

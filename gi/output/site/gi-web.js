@@ -5,15 +5,21 @@
 // bakes diffuse surfaces). Dynamic meshes: E(n) from the SH probes, interpolated at each object's
 // centre as gi.probes.grid.ProbeSet.irradiance_coeffs_at does (never the sum of all probes).
 // Display: exposure, Reinhard x / (1 + x), sRGB: what gi-view and preview.png do.
-// Modes as gi-view's keys 1-4: full GI, direct only, lightmap only (E / pi, white), SH only.
+// Modes as gi-view's keys 1-4: full GI, direct only, lightmap only (E / pi, white), SH only;
+// and key 5, flat: full GI from the flat lightmap where the bake is directional. A directional
+// bake (--directional sh|monosh) lights each pixel for its normal-mapped normal n: eq. 8 in
+// l <= 1 from the texel's L1 SH, E = 0.886227 L00 + 1.023327 (L1m1 n.y + L10 n.z + L11 n.x),
+// the coefficients from the signed-RGBM textures that extras.gi.directional names
+// (docs/consume.md), decoded texel by texel before filtering, as the RGBM lightmap.
 //
-// URL parameters: ?mode=full|direct|lightmap|sh, &w=W&h=H (a fixed canvas, for tests), &ui=0.
+// URL parameters: ?mode=full|direct|lightmap|sh|flat, &w=W&h=H (a fixed canvas, for tests),
+// &ui=0.
 
 import * as THREE from "three";
 import { GLTFLoader } from "three/addons/loaders/GLTFLoader.js";
 import { OrbitControls } from "three/addons/controls/OrbitControls.js";
 
-export const MODES = ["full", "direct", "lightmap", "sh"];
+export const MODES = ["full", "direct", "lightmap", "sh", "flat"];
 
 function patchChunk(name, from, to) {
   const text = THREE.ShaderChunk[name];
@@ -39,9 +45,50 @@ patchChunk("lightmap_pars_fragment", "uniform float lightMapIntensity;",
                 mix( giTexelE( i + ivec2( 0, 1 ), hi ), giTexelE( i + ivec2( 1, 1 ), hi ), f.x ),
                 f.y );
   }`);
+// a directional lightmap's L1 SH (GI_DIRECTIONAL: the material has them), signed RGBM:
+// c = (2 rgb - 1) * a * range, decoded texel by texel and then filtered
+patchChunk("lightmap_pars_fragment", "uniform float lightMapIntensity;",
+  `uniform float lightMapIntensity;
+  #ifdef GI_DIRECTIONAL
+  uniform sampler2D giL00, giL1m1, giL10, giL11; // monosh: giL1m1 holds luminance's L1 (y, z, x)
+  uniform vec4 giRange;
+  uniform bool giUseSH, giMono;
+  vec3 giSigned( sampler2D t, ivec2 at, ivec2 hi ) {
+    vec4 q = texelFetch( t, clamp( at, ivec2( 0 ), hi ), 0 );
+    return ( 2.0 * q.rgb - 1.0 ) * q.a;
+  }
+  vec3 giBilinear( sampler2D t, vec2 uv ) {
+    ivec2 hi = textureSize( t, 0 ) - 1;
+    vec2 p = uv * vec2( hi + 1 ) - 0.5;
+    ivec2 i = ivec2( floor( p ) );
+    vec2 f = p - floor( p );
+    return mix( mix( giSigned( t, i, hi ), giSigned( t, i + ivec2( 1, 0 ), hi ), f.x ),
+                mix( giSigned( t, i + ivec2( 0, 1 ), hi ), giSigned( t, i + ivec2( 1, 1 ), hi ),
+                     f.x ), f.y );
+  }
+  vec3 giDirectionalE( vec2 uv, vec3 n ) { // n: unit, world space
+    vec3 l00 = giBilinear( giL00, uv ) * giRange.x;
+    vec3 l1m1, l10, l11;
+    if ( giMono ) {
+      vec3 l1 = giBilinear( giL1m1, uv ) * giRange.y;
+      float lum = dot( l00, vec3( 0.2126, 0.7152, 0.0722 ) );
+      vec3 share = lum > 0.0 ? l00 / lum : vec3( 0.0 );
+      l1m1 = l1.x * share; l10 = l1.y * share; l11 = l1.z * share;
+    } else {
+      l1m1 = giBilinear( giL1m1, uv ) * giRange.y;
+      l10 = giBilinear( giL10, uv ) * giRange.z;
+      l11 = giBilinear( giL11, uv ) * giRange.w;
+    }
+    return max( 0.886227 * l00 + 1.023327 * ( l1m1 * n.y + l10 * n.z + l11 * n.x ), 0.0 );
+  }
+  #endif`);
 patchChunk("lights_fragment_maps",
   "vec3 lightMapIrradiance = lightMapTexel.rgb * lightMapIntensity;",
-  "vec3 lightMapIrradiance = giLightmapE( vLightMapUv ) * lightMapIntensity;");
+  `vec3 lightMapIrradiance = giLightmapE( vLightMapUv ) * lightMapIntensity;
+  #ifdef GI_DIRECTIONAL
+  if ( giUseSH ) lightMapIrradiance = giDirectionalE( vLightMapUv,
+                                                      inverseTransformDirection( normal, viewMatrix ) );
+  #endif`);
 // exposure, then Reinhard (renderer.toneMapping = CustomToneMapping)
 patchChunk("tonemapping_pars_fragment",
   "vec3 CustomToneMapping( vec3 color ) { return color; }",
@@ -61,7 +108,21 @@ class MSFTLightmap {
     if (!ext) return Promise.resolve();
     params.lightMapIntensity = ext.extras.range;
     params.userData = { ...params.userData, giPage: ext.extras.page ?? 0 }; // the atlas page
-    return this.parser.assignTexture(params, "lightMap", ext.lightmapTexture);
+    const lightmap = this.parser.assignTexture(params, "lightMap", ext.lightmapTexture);
+    const block = def.extras?.gi?.directional;
+    if (!block) return lightmap;
+    const names = block.mode === "monosh" ? ["L00", "L1"] : ["L00", "L1m1", "L10", "L11"];
+    const textures = names.map((name) =>
+      this.parser.getDependency("texture", block.coefficients[name].index).then((t) => {
+        t.colorSpace = THREE.NoColorSpace;
+        return t;
+      }));
+    return Promise.all([lightmap, ...textures]).then(([, ...loaded]) => {
+      params.userData.giDirectional = {
+        mono: block.mode === "monosh", textures: loaded,
+        range: names.map((name) => block.coefficients[name].range),
+      };
+    });
   }
 }
 
@@ -115,15 +176,32 @@ function giMaterial(source) {
     emissiveIntensity: source.emissiveIntensity, emissiveMap: source.emissiveMap,
     lightMap: source.lightMap, lightMapIntensity: source.lightMapIntensity,
     side: source.side, name: source.name, vertexColors: source.vertexColors,
+    normalMap: source.normalMap, normalScale: source.normalScale,
+    normalMapType: source.normalMapType,
   });
   m.userData.giSH = { value: Array.from({ length: 9 }, () => new THREE.Vector3()) };
   m.userData.giSHWeight = { value: 0 };
   m.userData.given = { color: m.color.clone(), map: m.map, emissive: m.emissive.clone(),
                        lightMap: m.lightMap, lightMapIntensity: m.lightMapIntensity,
                        page: source.userData?.giPage ?? 0 };
+  const d = source.userData?.giDirectional;
+  m.userData.giUseSH = { value: !!d };
+  if (d) {
+    m.defines = { ...m.defines, GI_DIRECTIONAL: "" };
+    m.userData.directional = true;
+  }
   m.onBeforeCompile = (shader) => {
     shader.uniforms.giSH = m.userData.giSH;
     shader.uniforms.giSHWeight = m.userData.giSHWeight;
+    if (d) {
+      const [l00, l1a, l1b, l1c] = d.textures;
+      Object.assign(shader.uniforms, {
+        giL00: { value: l00 }, giL1m1: { value: l1a }, giL10: { value: l1b ?? l1a },
+        giL11: { value: l1c ?? l1a }, giMono: { value: d.mono }, giUseSH: m.userData.giUseSH,
+        giRange: { value: new THREE.Vector4(d.range[0], d.range[1], d.range[2] ?? 0,
+                                            d.range[3] ?? 0) },
+      });
+    }
     shader.fragmentShader = shader.fragmentShader
       .replace("#include <lights_pars_begin>",
         "#include <lights_pars_begin>\nuniform vec3 giSH[ 9 ];\nuniform float giSHWeight;")
@@ -222,6 +300,8 @@ async function main() {
       mat.map = white ? null : given.map;
       mat.emissive.copy(white ? new THREE.Color(0, 0, 0) : given.emissive);
       mat.userData.giSHWeight.value = useSH && probes ? 1 : 0;
+      mat.userData.giUseSH.value = !!mat.userData.directional && mode !== "flat" &&
+        mode !== "direct";
       mat.needsUpdate = true;
     }
     document.querySelectorAll("#modes button").forEach((b) =>
@@ -245,7 +325,7 @@ async function main() {
   }
   document.getElementById("exposure").oninput = (e) => setExposure(Number(e.target.value));
   addEventListener("keydown", (e) => {
-    const n = "1234".indexOf(e.key);
+    const n = "12345".indexOf(e.key);
     if (n >= 0 && !(MODES[n] === "sh" && !probes)) setMode(MODES[n]);
   });
   controls.addEventListener("change", render);
@@ -259,7 +339,7 @@ async function main() {
   setMode(params.get("mode") || "full");
   document.getElementById("status").textContent =
     `${site.scene}: ${meshes.length} meshes (${meshes.filter((m) => m.dynamic).length} ` +
-    `dynamic), ${probes ? probes.probes.length : 0} probes — keys 1–4 for the modes`;
+    `dynamic), ${probes ? probes.probes.length : 0} probes — keys 1–5 for the modes`;
   const setVisible = (name, visible) => {
     meshes.filter((m) => m.mesh.name === name || m.mesh.parent?.name === name)
       .forEach((m) => { m.mesh.visible = visible; });
@@ -267,6 +347,7 @@ async function main() {
   };
   return { setMode, setExposure, setVisible, render, probeSH: (p) => probeSH(probes, p),
            probeSHOf: probeSH,
+           directional: meshes.some((m) => m.mesh.material.userData.directional),
            meshes: meshes.map((m) => ({ name: m.mesh.name, dynamic: m.dynamic,
                                         centre: m.centre.toArray(), sh: m.sh })),
            three: THREE.REVISION };
