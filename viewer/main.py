@@ -25,7 +25,7 @@ from gi.core.fileio import write_png
 from gi.output.folder import BakeFolder
 from gi.sh.folder import ShFolder
 
-from .bake_view import BakeRenderer, load_bake, load_glb
+from .bake_view import MODES, BakeRenderer, load_bake, load_glb
 from .camera import Camera, gl_matrix, parse_camera
 from .sh_sphere import SHSphereRenderer, load_sh_scene
 
@@ -158,8 +158,8 @@ def run_window(source, size, camera: Camera | None, exposure: float | None, mode
                 renderer.exposure /= 1.5
             elif key == glfw.KEY_TAB:
                 controls.toggle_fly()
-            elif has_modes and key in (glfw.KEY_1, glfw.KEY_2, glfw.KEY_3, glfw.KEY_4):
-                wanted = ("full", "direct", "lightmap", "sh")[key - glfw.KEY_1]
+            elif has_modes and glfw.KEY_1 <= key <= glfw.KEY_5:
+                wanted = MODES[key - glfw.KEY_1]
                 if wanted != "sh" or renderer.scene.alm_rgba is not None:
                     renderer.mode = wanted
             elif has_modes and key == glfw.KEY_G:
@@ -224,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--camera", type=_camera, default=None, help="eye,target,up: nine numbers")
     p.add_argument("--exposure", type=float, default=None,
                    help="display exposure (default: from the bake)")
-    p.add_argument("--mode", choices=["full", "direct", "lightmap", "sh"], default="full",
+    p.add_argument("--mode", choices=list(MODES), default="full",
                    help="full GI, direct light only, the lightmap alone, or SH probes only")
     p.add_argument("--grid", action="store_true", help="draw the lightmap's texel grid")
     p.add_argument("--charts", action="store_true", help="draw the chart borders")

@@ -10,8 +10,9 @@
   extension's `extras`. Dynamic meshes have no TEXCOORD_1, materials without the lightmap and
   `extras.gi.dynamic = true` on their node: an engine lights them, gi's web page from the probes
   (`extras.gi.probes` names the sidecar). A directional bake's static materials also name its
-  L1 SH textures (signed RGBM, gi.scene.rgbm) in `extras.gi.directional`. What a re-written mesh cannot keep (skins, morph
-  targets, animations, GPU instancing, compressed geometry) is dropped with a warning.
+  L1 SH textures (signed RGBM, gi.scene.rgbm) in `extras.gi.directional`. What a re-written
+  mesh cannot keep (skins, morph targets, animations, GPU instancing, compressed geometry) is
+  dropped with a warning.
 - `baked_unlit.glb`: `KHR_materials_unlit` with the outgoing radiance Le + rho E / pi,
   tone-mapped to sRGB, as the base colour on TEXCOORD_0 = the lightmap UVs, which any glTF
   viewer shows as baked.

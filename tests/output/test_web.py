@@ -204,12 +204,13 @@ def normal_mapped_plane(path) -> tuple[np.ndarray, float]:
 
 
 def test_a_directional_bake_lights_the_normal_map_and_flat_does_not(tmp_path):
-    """Every pixel of the plane has the same normal-mapped normal n (world: T n_x + N n_z, T =
-    +x where u grows, as MikkTSpace makes it), so the page must show albedo E(n) / pi with E(n)
-    from eq. 8 on lightmap_sh.exr's coefficients (gi.sh.lightmap.irradiance), and in the flat
-    mode albedo E / pi from lightmap.exr; each through exposure, Reinhard and sRGB. Tolerance:
-    the signed-RGBM coefficients each within a range/255 (a <= 1), the lightmap's RGBM within
-    0.5/255 of E, then one 8-bit level for the page's own rounding."""
+    """In the page and in gi-view (from baked.glb): every pixel of the plane has the same
+    normal-mapped normal n (world: T n_x + N n_z, T = +x where u grows, as MikkTSpace makes
+    it), so both must show albedo E(n) / pi with E(n) from eq. 8 on lightmap_sh.exr's
+    coefficients (gi.sh.lightmap.irradiance), and in the flat mode albedo E / pi from
+    lightmap.exr; each through exposure, Reinhard and sRGB. Tolerance: the signed-RGBM
+    coefficients each within range/255 (a <= 1), the lightmap's RGBM within 0.5/255 of E, then
+    one 8-bit level for the renderer's own rounding."""
     from gi.envmap.preview import tonemap
     from gi.sh.lightmap import irradiance
 
@@ -239,7 +240,9 @@ def test_a_directional_bake_lights_the_normal_map_and_flat_does_not(tmp_path):
     for mode, e, d in (("full", e_dir, d_dir), ("flat", e_flat, 0.5 / 255 * e_flat.max())):
         lo, hi = (tonemap(albedo * (e + s * d)[None, None] / np.pi, exposure)[0, 0].astype(int)
                   for s in (-1, 1))
-        plane = shots[mode][shots[mode].sum(axis=2) > 30]  # the black background left out
-        got = np.median(plane, axis=0)
-        assert np.all(got >= lo - 1) and np.all(got <= hi + 1), (mode, got, lo, hi)
+        for who, shot in (("web", shots[mode]), ("gi-view", view(bake / "baked.glb", mode,
+                                                                   tmp_path))):
+            plane = shot[shot.sum(axis=2) > 30]  # the black background left out
+            got = np.median(plane, axis=0)
+            assert np.all(got >= lo - 1) and np.all(got <= hi + 1), (who, mode, got, lo, hi)
     assert e_dir[0] > 1.1 * e_flat[0]  # tilted toward the sun: brighter than flat (1.18x)
