@@ -28,9 +28,10 @@ from gi.output.folder import (PROBES, SH_IMAGE, BakeFolder, DynamicMesh, Texels,
 from gi.output.preview import PreviewRender, render_preview
 from gi.probes.grid import PROBE_LMAX
 from gi.scene.gltf_export import Primitive, baked_glb, unlit_glb
-from gi.scene.rgbm import coefficient_textures, lightmap_texture
+from gi.scene.rgbm import coefficient_texture, lightmap_texture
 from gi.scene.model import Scene
 from gi.sh.irradiance import alm_table_analytic, pack_rgba
+from gi.sh.lightmap import coefficient_groups
 
 ALM_SIZE = 64  # the A_lm normal map's side for SH-lit objects in the viewer
 
@@ -207,7 +208,8 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFo
     pos, nrm = result.tri_pos, result.tri_normal
     prims = glb_primitives(result, pos, nrm)
     directional = None if images.sh is None else (result.settings.directional, [
-        coefficient_textures(p, result.settings.directional)
+        [coefficient_texture(name, values)
+         for name, values in coefficient_groups(p, result.settings.directional)]
         for p in np.split(images.sh, layout.pages)])
     glb, glb_warnings = baked_glb(result.scene, prims,
                                   [lightmap_texture(p, exposure)

@@ -32,7 +32,7 @@ from gi.core.fileio import png_bytes
 from gi.scene.glb import GlbWriter
 from gi.scene.gltf_file import gltf_uri_path, world_matrices
 from gi.scene.model import GltfSource, Light, Material, Scene, normalize_rows
-from gi.scene.rgbm import CoefficientTexture, Lightmap
+from gi.scene.rgbm import CoefficientTexture, Lightmap, directional_blocks
 from gi.scene.tangents import corner_tangents, needs_tangents
 
 GENERATOR = "gi (https://github.com/gi-toolkit/gi)"
@@ -90,7 +90,7 @@ def baked_glb(scene: Scene, prims: list[Primitive], lightmaps: list[Lightmap],
                        **({"page": page} if len(lightmaps) > 1 else {})}})
     lit = _MaterialMap(g, scene.materials, extensions,
                        {p.material for p in prims if not p.dynamic},
-                       _directional_blocks(g, lm_sampler, *directional) if directional else None)
+                       directional_blocks(g, lm_sampler, *directional) if directional else None)
     by_node: dict[int, list[dict]] = {}
     worlds = world_matrices(g.tree["nodes"])  # once: a node's chain walked per mesh was
     for prim in prims:                          # quadratic in a big scene's nodes
@@ -112,32 +112,6 @@ def baked_glb(scene: Scene, prims: list[Primitive], lightmaps: list[Lightmap],
     if probes:
         _gi_extras(g.tree)["probes"] = probes
     return g.bytes(), warnings
-
-
-# how an engine turns extras.gi.directional's textures into E for a normal n (world space)
-DIRECTIONAL_EVALUATE = {
-    "sh": "E(n) = max(0, 0.886227 L00 + 1.023327 (L1m1 n.y + L10 n.z + L11 n.x)), per colour",
-    "monosh": "E(n) = max(0, 0.886227 L00 + 1.023327 (L1.r n.y + L1.g n.z + L1.b n.x) L00 / "
-              "lum(L00)), per colour, lum = 0.2126 r + 0.7152 g + 0.0722 b"}
-
-
-def _directional_blocks(g: GlbWriter, sampler: int, mode: str,
-                        pages: list[list[CoefficientTexture]]) -> list[dict]:
-    """extras.gi.directional for each page: its coefficient textures and how to decode them."""
-    blocks = []
-    for page, textures in enumerate(pages):
-        suffix = f" page {page}" if len(pages) > 1 else ""
-        coefficients = {}
-        for t in textures:
-            image = g.image(t.png, "image/png", f"gi {t.name}{suffix} (signed RGBM)")
-            coefficients[t.name] = {"index": g.texture(image, sampler, f"gi {t.name}{suffix}"),
-                                    "range": t.range}
-        blocks.append({"mode": mode, "texCoord": 1, "encoding": "signed RGBM",
-                       "decode": "(2 rgb - 1) * a * range", "coefficients": coefficients,
-                       "evaluate": DIRECTIONAL_EVALUATE[mode],
-                       "convention": "real SH, world axes, L1m1 along y, L10 z, L11 x: "
-                                     "gi docs/conventions.md"})
-    return blocks
 
 
 def _gi_extras(obj: dict) -> dict:

@@ -1,6 +1,7 @@
 """The lightmap as glTF carries it: RGBM in an 8-bit PNG, E = rgb * a * range (docs/consume.md
 says how an engine decodes it, and to decode before filtering); and a directional lightmap's
-SH coefficients, which have a sign, as signed RGBM: c = (2 rgb - 1) * a * range."""
+SH coefficients, which have a sign, as signed RGBM: c = (2 rgb - 1) * a * range, with the
+`extras.gi.directional` block that names them (docs/consume.md)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gi.core.fileio import png_bytes
+from gi.scene.glb import GlbWriter
 
 
 @dataclass
@@ -68,18 +70,33 @@ class CoefficientTexture:
     range: float
 
 
-def coefficient_textures(sh: np.ndarray, mode: str) -> list[CoefficientTexture]:
-    """A page's L1 SH (H, W, 4, 3) as the textures baked.glb carries: L00, L1m1, L10, L11 (RGB
-    each) for sh; L00 (RGB) and L1 (luminance's L1m1, L10, L11) for monosh."""
-    from gi.sh.lightmap import COEFFICIENTS, to_mono
+def coefficient_texture(name: str, values: np.ndarray) -> CoefficientTexture:
+    """One coefficient group (H, W, 3) as signed RGBM, its range the group's largest |value|."""
+    r = float(max(np.abs(np.nan_to_num(values)).max(initial=0.0), 1e-6))
+    return CoefficientTexture(name, png_bytes(signed_rgbm_encode(values, r)), r)
 
-    if mode == "monosh":
-        mono = to_mono(sh)
-        groups = [("L00", mono[..., :3]), ("L1", mono[..., 3:])]
-    else:
-        groups = [(name, sh[..., k, :]) for k, name in enumerate(COEFFICIENTS)]
-    out = []
-    for name, values in groups:
-        r = float(max(np.abs(np.nan_to_num(values)).max(initial=0.0), 1e-6))
-        out.append(CoefficientTexture(name, png_bytes(signed_rgbm_encode(values, r)), r))
-    return out
+
+# how an engine turns extras.gi.directional's textures into E for a normal n (world space)
+DIRECTIONAL_EVALUATE = {
+    "sh": "E(n) = max(0, 0.886227 L00 + 1.023327 (L1m1 n.y + L10 n.z + L11 n.x)), per colour",
+    "monosh": "E(n) = max(0, 0.886227 L00 + 1.023327 (L1.r n.y + L1.g n.z + L1.b n.x) L00 / "
+              "lum(L00)), per colour, lum = 0.2126 r + 0.7152 g + 0.0722 b"}
+
+
+def directional_blocks(g: GlbWriter, sampler: int, mode: str,
+                        pages: list[list[CoefficientTexture]]) -> list[dict]:
+    """extras.gi.directional for each page: its coefficient textures and how to decode them."""
+    blocks = []
+    for page, textures in enumerate(pages):
+        suffix = f" page {page}" if len(pages) > 1 else ""
+        coefficients = {}
+        for t in textures:
+            image = g.image(t.png, "image/png", f"gi {t.name}{suffix} (signed RGBM)")
+            coefficients[t.name] = {"index": g.texture(image, sampler, f"gi {t.name}{suffix}"),
+                                    "range": t.range}
+        blocks.append({"mode": mode, "texCoord": 1, "encoding": "signed RGBM",
+                       "decode": "(2 rgb - 1) * a * range", "coefficients": coefficients,
+                       "evaluate": DIRECTIONAL_EVALUATE[mode],
+                       "convention": "real SH, world axes, L1m1 along y, L10 z, L11 x: "
+                                     "gi docs/conventions.md"})
+    return blocks

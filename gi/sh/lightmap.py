@@ -98,6 +98,16 @@ def irradiance_nonlinear(sh: np.ndarray, normal: np.ndarray,
     return np.where(at_own > 0, own * lobe(normal) / np.maximum(at_own, 1e-300), 0.0)
 
 
+def coefficient_groups(sh: np.ndarray, mode: str) -> list[tuple[str, np.ndarray]]:
+    """(name, (..., 3)) the groups of three numbers a texture each carries: L00, L1m1, L10, L11
+    (a colour each) for sh; L00 (a colour each) and L1 (luminance's L1m1, L10, L11) for
+    monosh."""
+    if mode == "monosh":
+        mono = to_mono(sh)
+        return [("L00", mono[..., :3]), ("L1", mono[..., 3:])]
+    return [(name, sh[..., k, :]) for k, name in enumerate(COEFFICIENTS)]
+
+
 def to_mono(sh: np.ndarray) -> np.ndarray:
     """(..., 6) MonoSH: L00 per colour, then the L1 (y, z, x order) of luminance."""
     sh = np.asarray(sh, np.float32)

@@ -287,3 +287,21 @@ def test_baked_glb_carries_the_coefficients_and_stays_valid(tmp_path, mode):
         # rgb rounded to 1/255 of the span 2 a range; the EXR beside it in half floats
         bound = q[..., 3:] * ref["range"] / 255 * (1 + 1e-6) + HALF * np.abs(values)
         assert np.all(np.abs(decoded - values)[mask] <= bound[mask] + 1e-7), name
+
+
+@pytest.mark.parametrize("elevation, sky", [(0.5, 0.0),  # a sun at the horizon's edge
+                                            (-10.0, 0.0),  # a sun below the plane: E = 0, V = 0
+                                            (89.9, 1e-30)])  # overhead, a sky near underflow
+def test_hard_lighting_keeps_the_coefficients_finite(rt, elevation, sky):
+    r = bake(rt, plane_scene(elevation, sky), BakeSettings(resolution=32, directions=16,
+                                                           directional="sh"))
+    sh = r.lightmaps.sh[r.atlas.mask]
+    assert np.isfinite(sh).all()
+    own = np.tile([0, 1.0, 0], (len(sh), 1))
+    flat = r.lightmaps.lightmap[r.atlas.mask]
+    scale = np.pi * Y00 * np.abs(sh[:, 0]) + np.linalg.norm(vector_of(sh), axis=-2)
+    assert np.all(np.abs(irradiance(sh, own) - flat) <= 4 * 2.0 ** -24 * scale + 1e-37)
+    for n in ([1.0, 0, 0], [0, -1.0, 0], [0.6, 0.8, 0]):
+        for e in (irradiance(sh, np.tile(n, (len(sh), 1))),
+                  irradiance_nonlinear(sh, np.tile(n, (len(sh), 1)), own)):
+            assert np.isfinite(e).all() and (e >= 0).all()
