@@ -93,8 +93,18 @@ def scene_key(scene: Scene, settings: BakeSettings) -> str:
     h.update(np.concatenate([env.color, env.zenith, env.horizon, env.ground]).tobytes())
     if env.map_path:
         h.update(hashlib.sha256(Path(env.map_path).read_bytes()).digest())
-    h.update(json.dumps(asdict(settings), sort_keys=True, default=str).encode())
+    h.update(settings_json(settings))
     return h.hexdigest()
+
+
+def settings_json(settings: BakeSettings) -> bytes:
+    """The settings as the keys hash them. A setting added later is left out at the value that
+    bakes as before (directional = none), so a flat bake keeps its key: a folder baked before
+    is still current, and its stage cache still serves."""
+    fields = asdict(settings)
+    if fields.get("directional") == "none":
+        del fields["directional"]
+    return json.dumps(fields, sort_keys=True, default=str).encode()
 
 
 def bake_key(scene: Scene, settings: BakeSettings, plan: Plan,
@@ -102,7 +112,7 @@ def bake_key(scene: Scene, settings: BakeSettings, plan: Plan,
     h = hashlib.sha256(scene_key(scene, settings).encode())
     if extra and any(v is not None for v in extra.values()):
         h.update(json.dumps(extra, sort_keys=True).encode())
-    h.update(json.dumps(asdict(settings), sort_keys=True, default=str).encode())
+    h.update(settings_json(settings))
     h.update(json.dumps(plan.to_json() if plan is not None else None).encode())
     return h.hexdigest()[:32]
 
