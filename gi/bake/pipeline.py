@@ -367,14 +367,19 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
         skip = rejected if interp is None else np.isin(
             np.arange(count), interp.points, invert=True) | (
             rejected if rejected is not None else False)
+        # ... and of the raw gather there, not of its smoothing over neighbouring points
+        pilot_var = b.var_gather if interp is None else pool_variance(
+            interp.expand_variance(b.last.at_points[1], smoothed=False), geo.samples.texel,
+            atlas.mask)
         cal = calibration_stage(rt, make, job, geo.bvh, scene, plan, b.radiosity,
-                                var_direct, b.var_gather, skip) if calibrated else UNCALIBRATED
+                                var_direct, pilot_var, skip) if calibrated else UNCALIBRATED
         var_b = propagated_variance(run, record, variance_radiosity(
             rt, atlas, geo.samples, standard_error(cal, var_direct, b.var_gather) ** 2,
             settings.padding, rejected), settings.directions) if b.count else 0.0
         if b.last.at_points is not None:
             var_b = var_b + atlas_interpolation_bias(interp, atlas, geo.samples, harmonic,
-                                                     *b.last.at_points)
+                                                     *b.last.at_points) \
+                + interp.smoothing_bias(*b.last.at_points)
     run.release(record)
     result = BakeResult(**common, irradiance=e, no_bounce=no_bounce, lights=e_direct,
                         irradiance_vector=vector,

@@ -20,11 +20,21 @@ MIN_COVER of its weight, is split: the texel tries the lattice of spacing s/2, t
 to 1 (the texel is a gather point itself). So near a contact (R small) every texel is gathered,
 on an open wall one in s^2.
 
+Before the blend each point's G is smoothed over its lattice neighbours, G'(g) = sum_j S_gj
+G(g_j), S a 3 x 3 binomial (1 2 1 by 1 2 1) over the neighbours on the point's own lattice that
+pass the same test as a blend's corners (so never across a chart, a crease or a contact, where
+Ward's radius is small): the blotches a point's noise makes over its cells are what the eye
+sees of the sparse gather, and S holds the noise of a point with all 8 neighbours to
+sum S^2 = 9/64 of its variance. On builtin:room 512² (256 directions, 3 bounces) it lowered
+the mean texel error from 4.5% to 3.7% and FLIP from 0.053 to 0.046 at the same time
+(docs/bench-flip.md).
+
 Direct light stays at full resolution: only the gather is interpolated, which here includes
 what the gather carries of the environment and (by MIS) of emitters.
 
-The noise of an interpolated texel is sum_k w_k^2 Var G(g_k) (independent gather points); its
-bias is estimated by leaving points out (`interpolation_bias`).
+The noise of an interpolated texel is sum_k w_k^2 Var G'(g_k), w the blend's and S's weights
+together (independent gather points); its bias is estimated by leaving points out
+(`interpolation_bias`) plus the smoothing's own (`Interpolation.smoothing_bias`).
 """
 
 from __future__ import annotations
@@ -34,7 +44,7 @@ from functools import cached_property
 
 import numpy as np
 from scipy.ndimage import uniform_filter
-from scipy.sparse import csr_matrix
+from scipy.sparse import csr_matrix, identity
 
 from gi.atlas.raster import Atlas
 from gi.bake.passes import BakeJob, Direct, Gathered, Passes, Progress
@@ -71,13 +81,21 @@ class Interpolation:
     weight: np.ndarray  # (T, 4) float64, each row sums to 1
     level: np.ndarray  # (T,) the lattice spacing each texel was interpolated at (1: gathered)
 
+    smooth: csr_matrix | None = None  # (G, G) each point's value from its neighbours'
+
     @cached_property
-    def _blend(self) -> csr_matrix:
-        """(T, G) the weights as a sparse matrix: a blend is one product (per bounce, it was
-        a tenth of a default bake's time as a gather of (T, 4) rows)."""
+    def _corners(self) -> csr_matrix:
+        """(T, G) the bilinear weights of each texel's corners as a sparse matrix."""
         t = np.nonzero(self.corner >= 0)
         return csr_matrix((self.weight[t], (t[0], self.corner[t])),
                           shape=(len(self.corner), len(self.points)))
+
+    @cached_property
+    def _blend(self) -> csr_matrix:
+        """(T, G) what each texel takes of each point's gather: its corners' weights times
+        the points' smoothing. A blend is one product (per bounce, it was a tenth of a default
+        bake's time as a gather of (T, 4) rows)."""
+        return self._corners if self.smooth is None else (self._corners @ self.smooth).tocsr()
 
     def expand(self, at_points: np.ndarray) -> np.ndarray:
         """(T, ...) the blend of per-point values (G, ...) at every texel."""
@@ -85,13 +103,25 @@ class Interpolation:
         out = self._blend @ flat
         return out.reshape((len(self.corner),) + at_points.shape[1:]).astype(at_points.dtype)
 
-    def expand_variance(self, var_points: np.ndarray) -> np.ndarray:
-        """(T,) sum_k w_k^2 Var(g_k): the noise of the blend of independent points."""
-        return self._blend_squared @ var_points
+    def expand_variance(self, var_points: np.ndarray, smoothed: bool = True) -> np.ndarray:
+        """(T,) sum_k w_k^2 Var(g_k): the noise of the blend of independent points
+        (smoothed=False: of the corners' raw gathers, what a replicate of a point measures)."""
+        return (self._blend_squared if smoothed else self._corners.power(2)) @ var_points
 
     @cached_property
     def _blend_squared(self) -> csr_matrix:
         return self._blend.power(2)
+
+    def smoothing_bias(self, gather: np.ndarray, var: np.ndarray) -> np.ndarray:
+        """(T,) an estimate of the squared bias (luminance) the points' smoothing adds: at a
+        point, (S g - g)^2 less its noise sum_k (S - I)_k^2 Var g_k, floored at 0; at a texel
+        the blend of its points'."""
+        if self.smooth is None:
+            return np.zeros(len(self.corner))
+        g = gather @ LUMINANCE
+        off = self.smooth - identity(len(self.points), format="csr")
+        bias2 = np.maximum((off @ g) ** 2 - off.power(2) @ var, 0.0)
+        return self._blend @ bias2
 
 
 def _corners(x: np.ndarray, y: np.ndarray, s: int) -> tuple[np.ndarray, np.ndarray,
@@ -166,8 +196,50 @@ def interpolation(shape: tuple[int, int], texel: np.ndarray, chart: np.ndarray,
 def atlas_interpolation(atlas: Atlas, samples: Samples, radius: np.ndarray,
                         spacing: int) -> Interpolation:
     """`interpolation` of an atlas's texel samples."""
-    return interpolation(atlas.mask.shape, samples.texel, texel_charts(atlas, samples),
-                         samples.position, samples.normal, radius, spacing)
+    chart = texel_charts(atlas, samples)
+    interp = interpolation(atlas.mask.shape, samples.texel, chart,
+                           samples.position, samples.normal, radius, spacing)
+    if spacing > 1:
+        interp.smooth = point_smoothing(interp, atlas.mask.shape, samples.texel, chart,
+                                        samples.position, samples.normal, radius, spacing)
+    return interp
+
+
+def point_smoothing(interp: Interpolation, shape: tuple[int, int], texel: np.ndarray,
+                    chart: np.ndarray, position: np.ndarray, normal: np.ndarray,
+                    radius: np.ndarray, spacing: int) -> csr_matrix:
+    """(G, G) a 3 x 3 binomial filter (1 2 1 by 1 2 1) over each gather point's neighbours
+    on its own lattice (the largest spacing whose lattice it is on) that may stand in for it
+    (the blend's test: same chart, normals, Ward's radius), renormalised over those present."""
+    h, w = shape
+    pts = interp.points
+    g = len(pts)
+    xg, yg = texel[pts] % w, texel[pts] // w
+    at = np.full(h * w, -1, np.int64)
+    at[texel[pts]] = np.arange(g)
+    r = np.ones(g, np.int64)
+    s = 2
+    while s <= spacing:
+        r = np.where((xg % s == 0) & (yg % s == 0), s, r)
+        s *= 2
+    rows, cols, vals = [np.arange(g)], [np.arange(g)], [np.full(g, 4.0)]
+    for dx, dy, wt in ((-1, 0, 2.0), (1, 0, 2.0), (0, -1, 2.0), (0, 1, 2.0), (-1, -1, 1.0),
+                       (1, -1, 1.0), (-1, 1, 1.0), (1, 1, 1.0)):
+        nx, ny = xg + dx * r, yg + dy * r
+        inside = (nx >= 0) & (nx < w) & (ny >= 0) & (ny < h)
+        n = np.where(inside, at[np.clip(ny, 0, h - 1) * w + np.clip(nx, 0, w - 1)], -1)
+        a, b = pts, pts[np.maximum(n, 0)]
+        ok = (n >= 0) & (chart[a] == chart[b]) & \
+            (np.einsum("nj,nj->n", normal[a], normal[b]) >= COS_NORMAL) & \
+            (np.linalg.norm(position[a] - position[b], axis=1)
+             <= WARD_A * np.minimum(radius[a], radius[b]))
+        rows.append(np.nonzero(ok)[0])
+        cols.append(n[ok])
+        vals.append(np.full(int(ok.sum()), wt))
+    m = csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                   shape=(g, g))
+    total = np.asarray(m.sum(axis=1)).ravel()
+    return csr_matrix(m.multiply(1.0 / total[:, None]))
 
 
 def atlas_interpolation_bias(interp: Interpolation, atlas: Atlas, samples: Samples,
