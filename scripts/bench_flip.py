@@ -7,7 +7,10 @@ same scene, each variant's whole command timed from start to exit, in one run:
 - the dense gather (every texel) at the directions that take about the same time;
 - the default bake denoised (`--denoise`: OIDN's lightmap filter, chart by chart);
 - the default bake with one shadow ray a texel and a hard sun (`--shadow-samples 1`), the
-  direct light of before issue 30.
+  direct light of before issue 30;
+- the default bake at twice the directions;
+- a second reference with another seed: how far two references are apart, the floor under
+  every FLIP of the table.
 
 The reference: 4x the directions, every texel gathered, another seed, the same bounces (so the
 table measures the sampling's error, not the bounces' truncation).
@@ -74,7 +77,13 @@ def main(argv: list[str]) -> None:
                 ("default, denoised (--denoise)", ["--directions", str(args.directions),
                                                    "--denoise"]),
                 ("default, one shadow ray a texel (--shadow-samples 1)",
-                 ["--directions", str(args.directions), "--shadow-samples", "1"])):
+                 ["--directions", str(args.directions), "--shadow-samples", "1"]),
+                (f"default at {2 * args.directions} directions",
+                 ["--directions", str(2 * args.directions)]),
+                # the reference's own noise: a second reference, another seed, sets the floor
+                ("a second reference (its seed another): the floor",
+                 ["--directions", str(4 * args.directions), "--indirect-spacing", "1",
+                  "--seed", "2002"])):
             rows.append((name, flags, run_bake(args.scene, tmp / f"v{len(rows)}",
                                                [*base, *flags])))
         lines = [
