@@ -7,7 +7,7 @@ from gi.bake import BakeSettings, bake
 from gi.bake.calibrate import Z_NORMAL
 from gi.bake.estimate import estimate
 from gi.bake.plan import make_plan
-from gi.bake.sparse import interpolation, lattice_spacing
+from gi.bake.sparse import interpolation, lattice_spacing, point_smoothing
 from gi.core.color import LUMINANCE
 from gi.core.errors import SettingError
 from gi.output.sweep import analytic_reference
@@ -59,6 +59,42 @@ def test_a_short_harmonic_distance_makes_texels_gather_themselves():
     assert np.all(it.level[near & (pos[:, 0] < 0.3)] == 1)
     assert np.all(np.isin(np.nonzero(near & (pos[:, 0] < 0.3))[0], it.points))
     assert np.mean(it.level[~near] == 8) > 0.5  # and far from it the lattice is sparse
+
+
+def _smoothing(w, h, spacing, chart_split=None, radius=1e9):
+    texel, chart, pos, normal, rad = _plane(w, h, chart_split, radius)
+    it = interpolation((h, w), texel, chart, pos, normal, rad, spacing)
+    return it, point_smoothing(it, (h, w), texel, chart, pos, normal, rad, spacing), pos, chart
+
+
+def test_the_points_smoothing_keeps_constants_planes_and_charts():
+    # rows sum to 1 (a constant stays); a plane stays at every point whose 8 neighbours are
+    # all there (the binomial is symmetric), and moves by less than one spacing's slope at
+    # the lattice's edge, where the filter is one-sided
+    it, smooth, pos, chart = _smoothing(33, 33, 8)
+    assert np.allclose(np.asarray(smooth.sum(axis=1)).ravel(), 1.0)
+    f = 2.0 + 3.0 * pos[:, 0] - 1.5 * pos[:, 1]
+    g = f[it.points]
+    inner = np.asarray((smooth > 0).sum(axis=1)).ravel() == 9
+    assert inner.sum() == 3 * 3  # the 5 x 5 lattice's inner points
+    assert np.allclose((smooth @ g)[inner], g[inner], atol=1e-12)
+    assert np.all(np.abs(smooth @ g - g) <= 8 * 0.1 * (3.0 + 1.5))
+    # a point smooths with points of its own chart only
+    it, smooth, pos, chart = _smoothing(32, 16, 8, chart_split=13)
+    rows, cols = smooth.nonzero()
+    assert np.all(chart[it.points[rows]] == chart[it.points[cols]])
+
+
+def test_the_points_smoothing_never_reaches_across_a_contact():
+    # a wall at x = 0 (what the texels near it see is close: a short harmonic distance):
+    # Ward's test keeps every pair there apart, so their gathers are used as they are
+    texel, chart, pos, normal, _ = _plane(32, 32)
+    radius = np.where(pos[:, 0] < 0.5, pos[:, 0] + 0.05, 1e9)
+    it = interpolation((32, 32), texel, chart, pos, normal, radius, 8)
+    smooth = point_smoothing(it, (32, 32), texel, chart, pos, normal, radius, 8)
+    near = pos[it.points, 0] < 0.3
+    rows, cols = smooth.nonzero()
+    assert np.all((rows == cols) | ~near[rows])  # a point by the wall: itself alone
 
 
 def test_auto_spacing_follows_the_atlas_side():
