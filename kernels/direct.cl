@@ -120,7 +120,12 @@ inline float visible_fraction(__global const WideNode *nodes, __global const flo
 // want_vec: also the irradiance vector V = integral L w dw (gather.cl), each light's or light
 // sample's E on its direction (shading_vector / shading_cosine: w, and its mirror image where
 // interpolated normals fold it), 9 floats a texel (x, y, z, each rgb) in vec_out.
-__kernel void direct_light(__global const WideNode *nodes, __global const float4 *tris,
+// vec_type_hint: Intel's CPU runtime vectorised this kernel across work-items and lost shadow
+// rays (26% of builtin:room's texels lit through their occluders on an AMD EPYC; right with
+// its vectoriser off, CL_CONFIG_USE_VECTORIZER=False); the hint (OpenCL C 1.2 §6.7.2) keeps
+// it to one work-item's float3, as sh_irradiance.cl's irradiance_eval.
+__kernel __attribute__((vec_type_hint(float3)))
+void direct_light(__global const WideNode *nodes, __global const float4 *tris,
                            const int n_tris, CUTOUT_PARAMS, __global const float *pos,
                            __global const float *geo_n,
                            __global const float *shade_n, const uint first, const uint count,

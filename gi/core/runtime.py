@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import warnings
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -189,16 +190,21 @@ def get_program(
     key = _binary_key(rt.device, source, options)
     path = _cache_dir() / f"{key}.bin"
     program = None
-    if path.is_file():
-        try:
-            program = cl.Program(rt.context, [rt.device], [path.read_bytes()]).build(options)
-        except cl.Error:
-            program = None  # stale or foreign binary: rebuild from source
-    if program is None:
-        try:
-            program = cl.Program(rt.context, source).build(options, devices=[rt.device])
-        except cl.RuntimeError as err:
-            raise GiError(f"OpenCL build of kernels/{name} failed on {rt.label}:\n{err}") from None
+    with warnings.catch_warnings():
+        # a compiler's notes on a build that succeeded (Intel's runtime writes some for every
+        # kernel) are not the user's business: pyopencl's warning would break a one-line error
+        warnings.simplefilter("ignore", cl.CompilerWarning)
+        if path.is_file():
+            try:
+                program = cl.Program(rt.context, [rt.device], [path.read_bytes()]).build(options)
+            except cl.Error:
+                program = None  # stale or foreign binary: rebuild from source
+        if program is None:
+            try:
+                program = cl.Program(rt.context, source).build(options, devices=[rt.device])
+            except cl.RuntimeError as err:
+                raise GiError(f"OpenCL build of kernels/{name} failed on {rt.label}:\n{err}") \
+                    from None
         try:
             write_bytes_atomic(path, program.get_info(cl.program_info.BINARIES)[0])
         except OSError:
