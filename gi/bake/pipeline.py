@@ -40,6 +40,7 @@ from gi.bake.record import Record
 from gi.bake.samples import Samples, ray_offset, texel_samples
 from gi.bake.settings import BakeSettings
 from gi.bake.sparse import (InterpolatedPasses, Interpolation, atlas_interpolation,
+                             shrink_last,
                             atlas_interpolation_bias, lattice_spacing)
 from gi.core.errors import GiError, SettingError
 from gi.core.runtime import Runtime
@@ -359,27 +360,25 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
         b = run_bounces(rt, run, record, atlas, geo.samples, e_direct, plan.bounces,
                         settings.max_bounces, settings.tolerance, settings.padding, rejected,
                         progress)
-        e, no_bounce = fill(b.irradiance), fill(b.no_bounce)
         vector = None if vec_direct is None else fill(vec_direct + b.last.vector)
-    b.var_gather = pool_variance(b.var_gather, geo.samples.texel, atlas.mask)
     with timed(timings, "calibrate_s"):
         # the pilot replicates gathers where the bake gathered, not where it interpolated
         skip = rejected if interp is None else np.isin(
             np.arange(count), interp.points, invert=True) | (
             rejected if rejected is not None else False)
-        # ... and of the raw gather there, not of its smoothing over neighbouring points
-        pilot_var = b.var_gather if interp is None else pool_variance(
-            interp.expand_variance(b.last.at_points[1], smoothed=False), geo.samples.texel,
-            atlas.mask)
-        cal = calibration_stage(rt, make, job, geo.bvh, scene, plan, b.radiosity,
-                                var_direct, pilot_var, skip) if calibrated else UNCALIBRATED
+        cal = calibration_stage(rt, make, job, geo.bvh, scene, plan, b.radiosity, var_direct,
+                                pool_variance(b.var_gather, geo.samples.texel, atlas.mask),
+                                skip) if calibrated else UNCALIBRATED
+        # then the points shrunk toward their neighbours by their calibrated noise
+        shrunk_bias = shrink_last(interp, b, cal.gather) if interp else 0.0
+        e, no_bounce = fill(b.irradiance), fill(b.no_bounce)
+        b.var_gather = pool_variance(b.var_gather, geo.samples.texel, atlas.mask)
         var_b = propagated_variance(run, record, variance_radiosity(
             rt, atlas, geo.samples, standard_error(cal, var_direct, b.var_gather) ** 2,
             settings.padding, rejected), settings.directions) if b.count else 0.0
         if b.last.at_points is not None:
             var_b = var_b + atlas_interpolation_bias(interp, atlas, geo.samples, harmonic,
-                                                     *b.last.at_points) \
-                + interp.smoothing_bias(*b.last.at_points)
+                                                     *b.last.at_points) + shrunk_bias
     run.release(record)
     result = BakeResult(**common, irradiance=e, no_bounce=no_bounce, lights=e_direct,
                         irradiance_vector=vector,

@@ -20,21 +20,23 @@ MIN_COVER of its weight, is split: the texel tries the lattice of spacing s/2, t
 to 1 (the texel is a gather point itself). So near a contact (R small) every texel is gathered,
 on an open wall one in s^2.
 
-Before the blend each point's G is smoothed over its lattice neighbours, G'(g) = sum_j S_gj
-G(g_j), S a 3 x 3 binomial (1 2 1 by 1 2 1) over the neighbours on the point's own lattice that
-pass the same test as a blend's corners (so never across a chart, a crease or a contact, where
-Ward's radius is small): the blotches a point's noise makes over its cells are what the eye
-sees of the sparse gather, and S holds the noise of a point with all 8 neighbours to
-sum S^2 = 9/64 of its variance. On builtin:room 512² (256 directions, 3 bounces) it lowered
-the mean texel error from 4.5% to 3.7% and FLIP from 0.053 to 0.046 at the same time
-(docs/bench-flip.md).
+After the bounces the last gather's points are shrunk toward their neighbours where that lowers
+their expected squared error (`Interpolation.shrink`): G' = G + a (S G - G), S a 3 x 3 binomial
+(1 2 1 by 1 2 1) over the neighbours on the point's own lattice that pass the same test as a
+blend's corners (so never across a chart, a crease or a contact), a = n / (n + b^2) from the
+noise n it takes away (the pilot's calibrated variance, gi.bake.calibrate) and the bias b^2 it
+may bring (the squared difference less its noise, pooled over the neighbours). The blotches
+a point's noise makes over its cells are what the eye sees of the sparse gather: on
+builtin:room 512² (256 directions, 3 bounces) this took the mean texel error from 4.5% to 3.8%
+and FLIP from 0.053 to 0.046 at the same time, and where the directions are many the points
+keep their own (docs/bench-flip.md).
 
 Direct light stays at full resolution: only the gather is interpolated, which here includes
 what the gather carries of the environment and (by MIS) of emitters.
 
-The noise of an interpolated texel is sum_k w_k^2 Var G'(g_k), w the blend's and S's weights
-together (independent gather points); its bias is estimated by leaving points out
-(`interpolation_bias`) plus the smoothing's own (`Interpolation.smoothing_bias`).
+The noise of an interpolated texel is sum_k w_k^2 Var G'(g_k) with w the blend's weights and
+the shrinkage's together (independent gather points); its bias is estimated by leaving points
+out (`interpolation_bias`), plus the shrinkage's own a^2 b^2.
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ from scipy.ndimage import uniform_filter
 from scipy.sparse import csr_matrix, identity
 
 from gi.atlas.raster import Atlas
+from gi.bake.bounces import Bounced
 from gi.bake.passes import BakeJob, Direct, Gathered, Passes, Progress
 from gi.bake.record import Record
 from gi.bake.samples import Samples
@@ -81,21 +84,17 @@ class Interpolation:
     weight: np.ndarray  # (T, 4) float64, each row sums to 1
     level: np.ndarray  # (T,) the lattice spacing each texel was interpolated at (1: gathered)
 
-    smooth: csr_matrix | None = None  # (G, G) each point's value from its neighbours'
-
-    @cached_property
-    def _corners(self) -> csr_matrix:
-        """(T, G) the bilinear weights of each texel's corners as a sparse matrix."""
-        t = np.nonzero(self.corner >= 0)
-        return csr_matrix((self.weight[t], (t[0], self.corner[t])),
-                          shape=(len(self.corner), len(self.points)))
+    # (G, G) the 3 x 3 binomial over each point's neighbours that may stand in for it
+    # (point_smoothing); None: the points' gathers are blended as they are
+    smooth: csr_matrix | None = None
 
     @cached_property
     def _blend(self) -> csr_matrix:
-        """(T, G) what each texel takes of each point's gather: its corners' weights times
-        the points' smoothing. A blend is one product (per bounce, it was a tenth of a default
-        bake's time as a gather of (T, 4) rows)."""
-        return self._corners if self.smooth is None else (self._corners @ self.smooth).tocsr()
+        """(T, G) the weights as a sparse matrix: a blend is one product (per bounce, it was
+        a tenth of a default bake's time as a gather of (T, 4) rows)."""
+        t = np.nonzero(self.corner >= 0)
+        return csr_matrix((self.weight[t], (t[0], self.corner[t])),
+                          shape=(len(self.corner), len(self.points)))
 
     def expand(self, at_points: np.ndarray) -> np.ndarray:
         """(T, ...) the blend of per-point values (G, ...) at every texel."""
@@ -103,25 +102,42 @@ class Interpolation:
         out = self._blend @ flat
         return out.reshape((len(self.corner),) + at_points.shape[1:]).astype(at_points.dtype)
 
-    def expand_variance(self, var_points: np.ndarray, smoothed: bool = True) -> np.ndarray:
-        """(T,) sum_k w_k^2 Var(g_k): the noise of the blend of independent points
-        (smoothed=False: of the corners' raw gathers, what a replicate of a point measures)."""
-        return (self._blend_squared if smoothed else self._corners.power(2)) @ var_points
+    def expand_variance(self, var_points: np.ndarray) -> np.ndarray:
+        """(T,) sum_k w_k^2 Var(g_k): the noise of the blend of independent points."""
+        return self._blend_squared @ var_points
 
     @cached_property
     def _blend_squared(self) -> csr_matrix:
         return self._blend.power(2)
 
-    def smoothing_bias(self, gather: np.ndarray, var: np.ndarray) -> np.ndarray:
-        """(T,) an estimate of the squared bias (luminance) the points' smoothing adds: at a
-        point, (S g - g)^2 less its noise sum_k (S - I)_k^2 Var g_k, floored at 0; at a texel
-        the blend of its points'."""
+    def shrink(self, gather: np.ndarray, var: np.ndarray, calibration: float = 1.0
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The points' gathers G (G, 3) each moved toward its neighbours' smoothing S G as far
+        as that lowers its expected squared error: G' = G + a (S G - G) with a = n / (n + b^2),
+        n = Var G - Var (S G) the noise it takes away and b^2 = (S G - G)^2 less that
+        difference's own noise, the bias it may bring, pooled over the neighbours (luminance,
+        from this very gather, the variance estimates `var` times their `calibration`,
+        gi.bake.calibrate: a point with plenty of directions, or on a gradient, keeps its
+        own). Returns (every
+        texel's change of E, of the blend of G' less that of G (T, 3); the blend's variance
+        (T,), the points' correlations through the shrinkage included; each texel's squared
+        bias estimate, the blend of the points' a^2 b^2)."""
         if self.smooth is None:
-            return np.zeros(len(self.corner))
+            zero = np.zeros(len(self.corner))
+            return np.zeros((len(self.corner), 3), np.float32), self.expand_variance(var), zero
+        s, eye = self.smooth, identity(len(self.points), format="csr")
         g = gather @ LUMINANCE
-        off = self.smooth - identity(len(self.points), format="csr")
-        bias2 = np.maximum((off @ g) ** 2 - off.power(2) @ var, 0.0)
-        return self._blend @ bias2
+        off = s - eye
+        true_var = calibration * var
+        noise = np.maximum(true_var - s.power(2) @ true_var, 0.0)
+        # pooled over the neighbourhood S spans: one point's estimate is as noisy as the
+        # noise it weighs against, and a bias is a smooth field
+        bias2 = s @ np.maximum((off @ g) ** 2 - off.power(2) @ true_var, 0.0)
+        a = np.where(noise > 0, noise / np.maximum(noise + bias2, 1e-300), 0.0)
+        m = (eye + csr_matrix(off.multiply(a[:, None]))).tocsr()
+        change = self.expand((m @ gather.astype(np.float64) - gather).astype(np.float32))
+        blend = (self._blend @ m).tocsr()
+        return change, blend.power(2) @ var, self._blend @ (a ** 2 * bias2)
 
 
 def _corners(x: np.ndarray, y: np.ndarray, s: int) -> tuple[np.ndarray, np.ndarray,
@@ -353,3 +369,13 @@ class InterpolatedPasses:
 
     def release(self, record: Record) -> None:
         self.points.release(record)
+
+
+def shrink_last(interp: Interpolation, b: Bounced, calibration: float) -> np.ndarray:
+    """b's last gather with its points shrunk toward their neighbours (Interpolation.shrink,
+    their variance estimates times the pilot's `calibration` of them), into b's E and
+    variance; the squared bias estimate that adds. b.last keeps the points' own gathers,
+    which the blend's bias estimate reads."""
+    change, b.var_gather, bias2 = interp.shrink(*b.last.at_points, calibration)
+    b.irradiance = b.irradiance + change
+    return bias2
