@@ -161,3 +161,30 @@ def test_the_bake_and_its_estimate_gather_at_a_hand_counted_lattice(rt):
     assert r.rays["gather"] == 13 * 13 * 8
     est = estimate(rt, scene, settings, plan)
     assert est["texels"] == 49 * 49 and est["gathered"] == 13 * 13
+
+
+def test_shrinkage_takes_noise_away_and_leaves_a_gradient_alone():
+    it, smooth, pos, chart = _smoothing(33, 33, 8)
+    it.smooth = smooth
+    g_pts = len(it.points)
+    rng = np.random.default_rng(3)
+    # noise about a constant, 400 draws: the shrunk blend's squared error, measured, against
+    # what shrink reports of it (its variance plus its bias estimate), as the bake sums them.
+    # The shrinkage depends on the draw, so the reported variance alone runs a little under
+    # (the measured one is ~1.2x it); with the bias term the report must cover the error: at
+    # each texel within 4 sigma of 400 draws' mean square (4 sqrt(2 / 399)), and on the mean
+    var = np.full(g_pts, 0.04)
+    err, told = [], []
+    for _ in range(400):
+        g = np.tile(1.0 + rng.normal(0, 0.2, (g_pts, 1)), (1, 3))
+        change, v, bias2 = it.shrink(g, var)
+        err.append((it.expand(g.astype(np.float32)) + change)[:, 0] - 1.0)
+        told.append(v + bias2)
+    mse, told = np.mean(np.square(err), axis=0), np.mean(told, axis=0)
+    assert np.all(mse <= (1 + 4 * np.sqrt(2 / 399)) * told) and mse.mean() <= told.mean()
+    assert mse.mean() < 0.6 * it.expand_variance(var).mean()  # the noise it took away
+    # a steep plane with next to no noise: nothing to gain, so no point moves
+    f = 100.0 * pos[:, 0]
+    g = np.tile(f[it.points][:, None], (1, 3))
+    change, v, bias2 = it.shrink(g, np.full(g_pts, 1e-12))
+    assert np.abs(change).max() <= 1e-6 * np.abs(f).max()
