@@ -153,7 +153,7 @@ void direct_light(__global const WideNode *nodes, __global const float4 *tris,
     const int footprint = tri >= 0 && frame[15] < 0.5f; // 0: UVs without area
     const float2 centre = footprint ? vload2(i, texel_centre) : (float2)(0.0f);
     float3 e = (float3)(0.0f);
-    float3 vx = (float3)(0.0f), vy = (float3)(0.0f), vz = (float3)(0.0f); // V, per colour
+    IrradianceVector v = {(float3)(0.0f), (float3)(0.0f), (float3)(0.0f)};
     float var_shadow = 0.0f; // of the visible fractions' estimates (luminance)
     for (int l = 0; l < n_lights; ++l) {
         __global const float *L = lights + 16 * l;
@@ -213,12 +213,8 @@ void direct_light(__global const WideNode *nodes, __global const float4 *tris,
         if (visible > 0.0f) {
             const float3 y = rgb * (cos_x * falloff * visible);
             e += y;
-            if (want_vec) {
-                const float3 d = shading_vector(n, ng, w) / cos_x;
-                vx += y * d.x;
-                vy += y * d.y;
-                vz += y * d.z;
-            }
+            if (want_vec)
+                vector_add(&v, y, shading_vector(n, ng, w) / cos_x);
         }
     }
     // Area lights: `samples` points of a Hammersley set over (which emitter by power, where on
@@ -229,7 +225,8 @@ void direct_light(__global const WideNode *nodes, __global const float4 *tris,
     // mis_dirs = 0: no MIS, the gather leaves emitters to these samples).
     const float2 shift = texel_shift(seed, i, 0x11C4751Du, 0x5A3B1E77u);
     const uint bit = pair_bit((uint)samples);
-    float3 acc = (float3)(0.0f), ax = (float3)(0.0f), ay = (float3)(0.0f), az = (float3)(0.0f);
+    float3 acc = (float3)(0.0f);
+    IrradianceVector v_area = {(float3)(0.0f), (float3)(0.0f), (float3)(0.0f)};
     PairSums sums = {0.0f, 0u};
     for (uint q = 0u; n_emitters > 0 && samples > 0; ++q) {
         uint s0;
@@ -286,28 +283,21 @@ void direct_light(__global const WideNode *nodes, __global const float4 *tris,
             const float3 sample = (float3)(E[9], E[10], E[11]) *
                                   (weight * cos_x * cos_y / d2 * E[12] / p_pick);
             acc += sample;
-            if (want_vec) {
-                const float3 d = shading_vector(n, ng, w) / cos_x;
-                ax += sample * d.x;
-                ay += sample * d.y;
-                az += sample * d.z;
-            }
+            if (want_vec)
+                vector_add(&v_area, sample, shading_vector(n, ng, w) / cos_x);
             lum[h] = luminance(sample);
         }
         pair_add(&sums, present, lum[0], lum[1]);
     }
     if (samples > 0 && n_emitters > 0) {
         e += acc / (float)samples;
-        vx += ax / (float)samples;
-        vy += ay / (float)samples;
-        vz += az / (float)samples;
+        v.x += v_area.x / (float)samples;
+        v.y += v_area.y / (float)samples;
+        v.z += v_area.z / (float)samples;
     }
     vstore3(e, k, e_out);
-    if (want_vec) {
-        vstore3(vx, 3 * k, vec_out);
-        vstore3(vy, 3 * k + 1, vec_out);
-        vstore3(vz, 3 * k + 2, vec_out);
-    }
+    if (want_vec)
+        vector_store(&v, 1.0f, k, vec_out);
     var_out[k] = var_shadow +
                  (n_emitters > 0 ? pair_variance(sums.d2, sums.pairs, (uint)samples) : 0.0f);
 }

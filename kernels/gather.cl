@@ -50,18 +50,6 @@ inline TexelFrame texel_frame(uint seed, uint i, float3 n)
     return f;
 }
 
-// Per colour, the x, y and z components of an irradiance vector V.
-typedef struct {
-    float3 x, y, z;
-} IrradianceVector;
-
-inline void vector_add(IrradianceVector *v, float3 rgb, float3 d)
-{
-    v->x += rgb * d.x;
-    v->y += rgb * d.y;
-    v->z += rgb * d.z;
-}
-
 // Cosine direction j's weight for V, per unit of its weight for E: n + tbar t (file comment).
 inline float3 cosine_vector_weight(const TexelFrame *f, uint j, uint n_dirs)
 {
@@ -237,12 +225,8 @@ __kernel void gather_bounce(__global const uint *record, __global const float *s
     }
     vstore3(vload3(k, e_direct) + acc / (float)n_dirs, k, e_out);
     var_out[k] = pair_variance(sums.d2, sums.pairs, n_dirs);
-    if (want_vec) {
-        const float inv = 1.0f / (float)n_dirs;
-        vstore3(v.x * inv, 3 * k, vec_out);
-        vstore3(v.y * inv, 3 * k + 1, vec_out);
-        vstore3(v.z * inv, 3 * k + 2, vec_out);
-    }
+    if (want_vec)
+        vector_store(&v, 1.0f / (float)n_dirs, k, vec_out);
 }
 
 // The rays gather_trace casts for every `stride`-th texel (origins and directions, n_dirs

@@ -238,6 +238,27 @@ inline float3 shading_vector(float3 n, float3 ng, float3 w)
     return (dot3(n, w) > 0.0f ? w : (float3)(0.0f)) + (dot3(n, m) > 0.0f ? m : (float3)(0.0f));
 }
 
+// Per colour, the x, y and z components of an irradiance vector V (directional lightmaps).
+typedef struct {
+    float3 x, y, z;
+} IrradianceVector;
+
+// V += rgb along d.
+inline void vector_add(IrradianceVector *v, float3 rgb, float3 d)
+{
+    v->x += rgb * d.x;
+    v->y += rgb * d.y;
+    v->z += rgb * d.z;
+}
+
+// scale V into row k of out (9 floats a row: x, y, z, each rgb).
+inline void vector_store(const IrradianceVector *v, float scale, uint k, __global float *out)
+{
+    vstore3(v->x * scale, 3 * k, out);
+    vstore3(v->y * scale, 3 * k + 1, out);
+    vstore3(v->z * scale, 3 * k + 2, out);
+}
+
 // The gather's pdf of sending a ray along w (after the fold): cosine-weighted, shading_cosine
 // / pi; uniform over the sphere (SAMPLING_UNIFORM), 1 / 4 pi for each of w and its mirror
 // image that lies in n's hemisphere.
