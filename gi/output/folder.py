@@ -69,6 +69,15 @@ OWNED = set(OUTPUTS) | {f"{n}.exr" for n in IMAGES} | {DYNAMIC, PROBES, PROBES_T
                                                        SH_IMAGE}
 
 
+def npz_fast(file, **arrays: np.ndarray) -> None:
+    """np.savez_compressed at zlib's fastest level: the same arrays for np.load, in a third
+    of the time (texels.npz of a 512^2 bake: 0.19 s at numpy's level 6), a little larger."""
+    with zipfile.ZipFile(file, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as z:
+        for name, a in arrays.items():
+            with z.open(f"{name}.npy", "w", force_zip64=True) as f:
+                np.lib.format.write_array(f, np.asanyarray(a), allow_pickle=False)
+
+
 def sh_pixels(sh: np.ndarray, mode: str) -> tuple[np.ndarray, tuple[str, ...]]:
     """lightmap_sh.exr's pixels (H, W, 12 or 6) and channel names for L1 SH (H, W, 4, 3)."""
     if mode == "monosh":
@@ -297,9 +306,9 @@ class BakeFolder:
     def write_texels(self, t: Texels) -> Path:
         buf = io.BytesIO()
         pages = {"pages": t.pages} if t.pages > 1 else {}  # a one-page folder as before pages
-        np.savez_compressed(buf, texel=t.texel, position=t.position, width=t.width,
-                            height=t.height, triangle=t.triangle, tri_uv=t.tri_uv,
-                            tri_pos=t.tri_pos, rejected=t.rejected, **pages)
+        npz_fast(buf, texel=t.texel, position=t.position, width=t.width, height=t.height,
+                 triangle=t.triangle, tri_uv=t.tri_uv, tri_pos=t.tri_pos, rejected=t.rejected,
+                 **pages)
         write_bytes_atomic(self.file(TEXELS), buf.getvalue())
         return self.file(TEXELS)
 
@@ -312,7 +321,7 @@ class BakeFolder:
             arrays[f"emission_{i}"] = np.asarray(m.emission, np.float32)
             arrays[f"name_{i}"] = np.array(m.name)
         buf = io.BytesIO()
-        np.savez_compressed(buf, **arrays)
+        npz_fast(buf, **arrays)
         write_bytes_atomic(self.file(DYNAMIC), buf.getvalue())
         return self.file(DYNAMIC)
 
