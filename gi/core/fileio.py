@@ -150,32 +150,28 @@ def read_image_channels(path: str | os.PathLike, channels: int) -> np.ndarray:
     return np.ascontiguousarray(pixels, dtype=np.float32)
 
 
-def read_named_channels(path: str | os.PathLike, names: tuple[str, ...]) -> np.ndarray:
-    """A float32 H×W×len(names) array of the named channels of an EXR, in `names`' order
-    (EXR keeps channels sorted by name, and readers may give them in another order)."""
+def read_named_channels(path: str | os.PathLike, *layouts: tuple[str, ...]
+                        ) -> tuple[np.ndarray, int]:
+    """(a float32 H×W×C array of an EXR's channels in the order of the first of `layouts` whose
+    names it has, which layout that was). EXR keeps channels sorted by name, and readers may
+    give them in another order: they are taken by name."""
     path = Path(path)
     pixels, have = _read_buffer(path)
-    missing = [n for n in names if n not in have]
-    if missing:
-        raise GiError(f"{path}: no channel {missing[0]} (it has {', '.join(have) or 'none'})")
-    return np.ascontiguousarray(pixels[..., [have.index(n) for n in names]], dtype=np.float32)
-
-
-def channel_names(path: str | os.PathLike) -> tuple[str, ...]:
-    """The channel names in an image file's header (the pixels are not read)."""
-    oiio = _oiio()
-    inp = oiio.ImageInput.open(str(path))
-    if inp is None:
-        raise GiError(f"{path}: cannot read image ({_first_line(oiio.geterror())})")
-    try:
-        return tuple(inp.spec().channelnames)
-    finally:
-        inp.close()
+    for k, names in enumerate(layouts):
+        if set(names) <= set(have):
+            picked = pixels[..., [have.index(n) for n in names]]
+            return np.ascontiguousarray(picked, dtype=np.float32), k
+    raise GiError(f"{path}: not the channels expected (it has {', '.join(have) or 'none'})")
 
 
 # the largest finite half float: where a value passes it, an EXR asked for in half is written
 # in float instead (a sun in lux gives E ~ 1e5)
 HALF_MAX = 65504.0
+
+
+def fits_half(pixels: np.ndarray) -> bool:
+    """Whether every value is a finite half float (write_exr's half=True writes them so)."""
+    return float(np.abs(pixels).max(initial=0.0)) <= HALF_MAX
 
 
 def write_exr(path: str | os.PathLike, pixels: np.ndarray,
@@ -194,7 +190,7 @@ def write_exr(path: str | os.PathLike, pixels: np.ndarray,
     if pixels.ndim == 2:
         pixels = pixels[:, :, None]
     h, w, c = pixels.shape
-    half = half and float(np.abs(pixels).max(initial=0.0)) <= HALF_MAX
+    half = half and fits_half(pixels)
     spec = oiio.ImageSpec(w, h, c, oiio.HALF if half else oiio.FLOAT)
     if channel_names is not None:
         spec.channelnames = tuple(channel_names)

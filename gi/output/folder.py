@@ -34,12 +34,11 @@ from pathlib import Path
 import numpy as np
 
 from gi.core.errors import GiError
-from gi.core.fileio import (channel_names, read_image, read_image_channels,
-                            read_named_channels, write_bytes_atomic, write_exr,
-                            write_json_atomic, write_png)
+from gi.core.fileio import (read_image, read_image_channels, read_named_channels,
+                            write_bytes_atomic, write_exr, write_json_atomic, write_png)
 from gi.output.staging import writing_folder
 from gi.probes.grid import ProbeSet, probes_from_json, probes_to_json, probes_to_threejs
-from gi.sh.lightmap import MONOSH_CHANNELS, SH_CHANNELS, from_mono, to_mono
+from gi.sh.lightmap import MONOSH_CHANNELS, SH_CHANNELS, coefficient_groups, from_mono
 
 IMAGES = ("lightmap", "direct", "radiance", "error", "albedo", "emission", "chart", "alm_rgba")
 BAKED_GLB, UNLIT_GLB = "baked.glb", "baked_unlit.glb"
@@ -79,10 +78,10 @@ def npz_fast(file, **arrays: np.ndarray) -> None:
 
 
 def sh_pixels(sh: np.ndarray, mode: str) -> tuple[np.ndarray, tuple[str, ...]]:
-    """lightmap_sh.exr's pixels (H, W, 12 or 6) and channel names for L1 SH (H, W, 4, 3)."""
-    if mode == "monosh":
-        return to_mono(sh), MONOSH_CHANNELS
-    return sh.reshape(sh.shape[:2] + (12,)), SH_CHANNELS
+    """lightmap_sh.exr's pixels (H, W, 12 or 6), its coefficient groups side by side, and
+    their channel names, for L1 SH (H, W, 4, 3)."""
+    pixels = np.concatenate([v for _, v in coefficient_groups(sh, mode)], axis=-1)
+    return pixels, MONOSH_CHANNELS if mode == "monosh" else SH_CHANNELS
 
 
 def cache_dir(folder: str | Path) -> Path:
@@ -198,9 +197,9 @@ class BakeFolder:
         path = self.file(SH_IMAGE)
         if not path.is_file():
             raise GiError(f"{self.path}: no {SH_IMAGE}: bake with --directional sh or monosh")
-        if MONOSH_CHANNELS[-1] in channel_names(path):
-            return from_mono(read_named_channels(path, MONOSH_CHANNELS)), "monosh"
-        pixels = read_named_channels(path, SH_CHANNELS)
+        pixels, mono = read_named_channels(path, SH_CHANNELS, MONOSH_CHANNELS)
+        if mono:
+            return from_mono(pixels), "monosh"
         return pixels.reshape(pixels.shape[:2] + (4, 3)), "sh"
 
     def report(self) -> dict:

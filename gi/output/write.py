@@ -22,7 +22,7 @@ from gi.bake.post import Lightmaps, error_summary
 from gi.bake.result import BakeResult
 from gi.core.runtime import Runtime
 from gi.envmap.preview import tonemap
-from gi.core.fileio import HALF_MAX
+from gi.core.fileio import fits_half
 from gi.output.folder import (PROBES, SH_IMAGE, BakeFolder, DynamicMesh, Texels, sh_pixels,
                               writing_bake)
 from gi.output.preview import PreviewRender, render_preview
@@ -126,8 +126,7 @@ def directional_report(sh: np.ndarray, mode: str) -> dict:
     whether they fit half floats (else they are written as float)."""
     pixels, names = sh_pixels(sh, mode)
     return {"mode": mode, "file": SH_IMAGE, "channels": list(names),
-            "pixel_type": "half" if float(np.abs(pixels).max(initial=0.0)) <= HALF_MAX
-            else "float"}
+            "pixel_type": "half" if fits_half(pixels) else "float"}
 
 
 def glb_primitives(result: BakeResult, pos: np.ndarray, nrm: np.ndarray) -> list[Primitive]:
