@@ -118,10 +118,9 @@ class Interpolation:
         difference's own noise, the bias it may bring, pooled over the neighbours (luminance,
         from this very gather, the variance estimates `var` times their `calibration`,
         gi.bake.calibrate: a point with plenty of directions, or on a gradient, keeps its
-        own). Returns (every
-        texel's change of E, of the blend of G' less that of G (T, 3); the blend's variance
-        (T,), the points' correlations through the shrinkage included; each texel's squared
-        bias estimate, the blend of the points' a^2 b^2)."""
+        own). Returns (every texel's change of E, of the blend of G' less that of G (T, 3);
+        the blend's variance (T,), the points' correlations through the shrinkage included;
+        each texel's squared bias estimate, the blend of the points' a^2 b^2)."""
         if self.smooth is None:
             zero = np.zeros(len(self.corner))
             return np.zeros((len(self.corner), 3), np.float32), self.expand_variance(var), zero
@@ -151,6 +150,16 @@ def _corners(x: np.ndarray, y: np.ndarray, s: int) -> tuple[np.ndarray, np.ndarr
     return cx, cy, w
 
 
+def stands_in(g: np.ndarray, t: np.ndarray, chart: np.ndarray, position: np.ndarray,
+              normal: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """Whether sample g may stand in for sample t (index arrays that broadcast): the same
+    chart, normals within COS_NORMAL, and within Ward's radius of both."""
+    return (chart[g] == chart[t]) & \
+        (np.einsum("...j,...j->...", normal[g], normal[t]) >= COS_NORMAL) & \
+        (np.linalg.norm(position[g] - position[t], axis=-1)
+         <= WARD_A * np.minimum(radius[g], radius[t]))
+
+
 def _standing_corners(x: np.ndarray, y: np.ndarray, s: int, index: np.ndarray,
                       shape: tuple[int, int], sub: np.ndarray, chart: np.ndarray,
                       position: np.ndarray, normal: np.ndarray, radius: np.ndarray):
@@ -165,9 +174,7 @@ def _standing_corners(x: np.ndarray, y: np.ndarray, s: int, index: np.ndarray,
     c = np.where(inside, index[np.minimum(cy, h - 1) * w + np.minimum(cx, w - 1)], -1)
     cc = np.maximum(c, 0)
     own = (c >= 0) & (chart[cc] == chart[sub][:, None]) & (bw > 0)
-    agree = np.einsum("nkj,nj->nk", normal[cc], normal[sub]) >= COS_NORMAL
-    dist = np.linalg.norm(position[cc] - position[sub][:, None], axis=2)
-    ok = own & agree & (dist <= WARD_A * np.minimum(radius[cc], radius[sub][:, None]))
+    ok = own & stands_in(cc, sub[:, None], chart, position, normal, radius)
     blends = ~(own & ~ok).any(axis=1) & (np.where(ok, bw, 0.0).sum(axis=1) >= MIN_COVER)
     return c, bw, ok, blends
 
@@ -245,10 +252,7 @@ def point_smoothing(interp: Interpolation, shape: tuple[int, int], texel: np.nda
         inside = (nx >= 0) & (nx < w) & (ny >= 0) & (ny < h)
         n = np.where(inside, at[np.clip(ny, 0, h - 1) * w + np.clip(nx, 0, w - 1)], -1)
         a, b = pts, pts[np.maximum(n, 0)]
-        ok = (n >= 0) & (chart[a] == chart[b]) & \
-            (np.einsum("nj,nj->n", normal[a], normal[b]) >= COS_NORMAL) & \
-            (np.linalg.norm(position[a] - position[b], axis=1)
-             <= WARD_A * np.minimum(radius[a], radius[b]))
+        ok = (n >= 0) & stands_in(b, a, chart, position, normal, radius)
         rows.append(np.nonzero(ok)[0])
         cols.append(n[ok])
         vals.append(np.full(int(ok.sum()), wt))
