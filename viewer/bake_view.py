@@ -239,7 +239,11 @@ def load_glb(path: Path) -> BakeScene:
         # the tangents baked.glb holds, made again the same way (gi.scene.tangents)
         tan.append(corner_tangents(pos[-1], nrm[-1], uv0[-1]) if mapped
                    else np.zeros((3 * len(m.faces), 4)))
-        groups.append((first, 3 * len(m.faces), order.index(m.material) if mapped else -1))
+        k = order.index(m.material) if mapped else -1
+        if groups and groups[-1][2] == k:  # one draw for neighbours with the same normal map
+            groups[-1] = (groups[-1][0], groups[-1][1] + 3 * len(m.faces), k)
+        else:
+            groups.append((first, 3 * len(m.faces), k))
         first += 3 * len(m.faces)
     eye, target = scene.view()  # the file's camera (the bake's preview camera), else framed
     exposure = spec["extras"].get("exposure") or 1.0 / max(float(lightmap.mean()) / np.pi, 1e-9)
@@ -264,23 +268,18 @@ class BakeRenderer:
         self.exposure = scene.exposure if exposure is None else exposure
         self.static = ctx.program(vertex_shader=STATIC_VERTEX, fragment_shader=STATIC_FRAGMENT)
         self.textures = {}
-        for unit, (name, img, comps) in enumerate((
-                ("lightmap", scene.lightmap, 3), ("direct", scene.direct, 3),
-                ("albedo_map", scene.albedo, 3), ("emission_map", scene.emission, 3),
-                ("chart_map", scene.chart, 1))):
-            h, w = img.shape[:2]
-            tex = ctx.texture((w, h), comps, np.ascontiguousarray(img, np.float32).tobytes(),
-                              dtype="f4")
-            tex.repeat_x = tex.repeat_y = False
+        for unit, (name, img) in enumerate((
+                ("lightmap", scene.lightmap), ("direct", scene.direct),
+                ("albedo_map", scene.albedo), ("emission_map", scene.emission),
+                ("chart_map", scene.chart))):
+            tex = self._float_texture(img)
             if name == "chart_map":
                 import moderngl
 
                 tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
             self.textures[name] = (unit, tex)
         alm = scene.alm_rgba if scene.alm_rgba is not None else np.zeros((2, 4, 4), np.float32)
-        h, w = alm.shape[:2]
-        self.alm = ctx.texture((w, h), 4, np.ascontiguousarray(alm).tobytes(), dtype="f4")
-        self.alm.repeat_x = self.alm.repeat_y = False
+        self.alm = self._float_texture(alm)
         n = len(scene.positions)
         alb = scene.vertex_albedo if scene.vertex_albedo is not None else np.zeros((n, 3))
         emi = scene.vertex_emission if scene.vertex_emission is not None else np.zeros((n, 3))
@@ -308,9 +307,11 @@ class BakeRenderer:
             self.dynamic_vaos.append((mesh, vao))
 
     def _float_texture(self, img: np.ndarray, repeat: bool = False):
+        """A float texture of an (H, W) or (H, W, C) image, clamped at its edges unless
+        `repeat` (a normal map's texture coordinates tile)."""
         h, w = img.shape[:2]
-        tex = self.ctx.texture((w, h), img.shape[2], np.ascontiguousarray(img, np.float32)
-                               .tobytes(), dtype="f4")
+        tex = self.ctx.texture((w, h), img.shape[2] if img.ndim == 3 else 1,
+                               np.ascontiguousarray(img, np.float32).tobytes(), dtype="f4")
         tex.repeat_x = tex.repeat_y = repeat
         return tex
 
