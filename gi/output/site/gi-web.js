@@ -32,52 +32,44 @@ function patchChunk(name, from, to) {
 // several per cent where neighbouring texels differ (gi-view filters the float EXR the same way)
 patchChunk("lightmap_pars_fragment", "uniform float lightMapIntensity;",
   `uniform float lightMapIntensity;
-  vec3 giTexelE( ivec2 at, ivec2 hi ) {
-    vec4 t = texelFetch( lightMap, clamp( at, ivec2( 0 ), hi ), 0 );
-    return t.rgb * t.a;
-  }
-  vec3 giLightmapE( vec2 uv ) {
-    ivec2 hi = textureSize( lightMap, 0 ) - 1;
-    vec2 p = uv * vec2( hi + 1 ) - 0.5;
-    ivec2 i = ivec2( floor( p ) );
-    vec2 f = p - floor( p );
-    return mix( mix( giTexelE( i, hi ), giTexelE( i + ivec2( 1, 0 ), hi ), f.x ),
-                mix( giTexelE( i + ivec2( 0, 1 ), hi ), giTexelE( i + ivec2( 1, 1 ), hi ), f.x ),
-                f.y );
-  }`);
-// a directional lightmap's L1 SH (GI_DIRECTIONAL: the material has them), signed RGBM:
-// c = (2 rgb - 1) * a * range, decoded texel by texel and then filtered
-patchChunk("lightmap_pars_fragment", "uniform float lightMapIntensity;",
-  `uniform float lightMapIntensity;
-  #ifdef GI_DIRECTIONAL
-  uniform sampler2D giL00, giL1m1, giL10, giL11; // monosh: giL1m1 holds luminance's L1 (y, z, x)
-  uniform vec4 giRange;
-  uniform bool giUseSH, giMono;
-  vec3 giSigned( sampler2D t, ivec2 at, ivec2 hi ) {
+  // texel at of an RGBM texture (rgb * a), or of a signed one ((2 rgb - 1) * a)
+  vec3 giTexel( sampler2D t, ivec2 at, ivec2 hi, bool isSigned ) {
     vec4 q = texelFetch( t, clamp( at, ivec2( 0 ), hi ), 0 );
-    return ( 2.0 * q.rgb - 1.0 ) * q.a;
+    return ( isSigned ? 2.0 * q.rgb - 1.0 : q.rgb ) * q.a;
   }
-  vec3 giBilinear( sampler2D t, vec2 uv ) {
+  // the bilinear lookup of the decoded texels
+  vec3 giBilinear( sampler2D t, vec2 uv, bool isSigned ) {
     ivec2 hi = textureSize( t, 0 ) - 1;
     vec2 p = uv * vec2( hi + 1 ) - 0.5;
     ivec2 i = ivec2( floor( p ) );
     vec2 f = p - floor( p );
-    return mix( mix( giSigned( t, i, hi ), giSigned( t, i + ivec2( 1, 0 ), hi ), f.x ),
-                mix( giSigned( t, i + ivec2( 0, 1 ), hi ), giSigned( t, i + ivec2( 1, 1 ), hi ),
-                     f.x ), f.y );
+    return mix( mix( giTexel( t, i, hi, isSigned ),
+                     giTexel( t, i + ivec2( 1, 0 ), hi, isSigned ), f.x ),
+                mix( giTexel( t, i + ivec2( 0, 1 ), hi, isSigned ),
+                     giTexel( t, i + ivec2( 1, 1 ), hi, isSigned ), f.x ), f.y );
   }
+  vec3 giLightmapE( vec2 uv ) { return giBilinear( lightMap, uv, false ); }`);
+// a directional lightmap's L1 SH (GI_DIRECTIONAL: the material has them), signed RGBM:
+// c = (2 rgb - 1) * a * range, decoded texel by texel and then filtered
+patchChunk("lightmap_pars_fragment",
+  "vec3 giLightmapE( vec2 uv ) { return giBilinear( lightMap, uv, false ); }",
+  `vec3 giLightmapE( vec2 uv ) { return giBilinear( lightMap, uv, false ); }
+  #ifdef GI_DIRECTIONAL
+  uniform sampler2D giL00, giL1m1, giL10, giL11; // monosh: giL1m1 holds luminance's L1 (y, z, x)
+  uniform vec4 giRange;
+  uniform bool giUseSH, giMono;
   vec3 giDirectionalE( vec2 uv, vec3 n ) { // n: unit, world space
-    vec3 l00 = giBilinear( giL00, uv ) * giRange.x;
+    vec3 l00 = giBilinear( giL00, uv, true ) * giRange.x;
     vec3 l1m1, l10, l11;
     if ( giMono ) {
-      vec3 l1 = giBilinear( giL1m1, uv ) * giRange.y;
+      vec3 l1 = giBilinear( giL1m1, uv, true ) * giRange.y;
       float lum = dot( l00, vec3( 0.2126, 0.7152, 0.0722 ) );
       vec3 share = lum > 0.0 ? l00 / lum : vec3( 0.0 );
       l1m1 = l1.x * share; l10 = l1.y * share; l11 = l1.z * share;
     } else {
-      l1m1 = giBilinear( giL1m1, uv ) * giRange.y;
-      l10 = giBilinear( giL10, uv ) * giRange.z;
-      l11 = giBilinear( giL11, uv ) * giRange.w;
+      l1m1 = giBilinear( giL1m1, uv, true ) * giRange.y;
+      l10 = giBilinear( giL10, uv, true ) * giRange.z;
+      l11 = giBilinear( giL11, uv, true ) * giRange.w;
     }
     return max( 0.886227 * l00 + 1.023327 * ( l1m1 * n.y + l10 * n.z + l11 * n.x ), 0.0 );
   }
@@ -86,8 +78,9 @@ patchChunk("lights_fragment_maps",
   "vec3 lightMapIrradiance = lightMapTexel.rgb * lightMapIntensity;",
   `vec3 lightMapIrradiance = giLightmapE( vLightMapUv ) * lightMapIntensity;
   #ifdef GI_DIRECTIONAL
-  if ( giUseSH ) lightMapIrradiance = giDirectionalE( vLightMapUv,
-                                                      inverseTransformDirection( normal, viewMatrix ) );
+  if ( giUseSH )
+    lightMapIrradiance = giDirectionalE( vLightMapUv,
+                                         inverseTransformDirection( normal, viewMatrix ) );
   #endif`);
 // exposure, then Reinhard (renderer.toneMapping = CustomToneMapping)
 patchChunk("tonemapping_pars_fragment",
