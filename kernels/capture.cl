@@ -11,13 +11,13 @@
 #include "envmap_layout.cl"
 
 // out: (2 n^2, 3) radiance per texel; backfaces[0] += texels that saw a back face.
-__kernel void capture_probe(__global const WideNode *nodes, __global const float4 *tris,
-                            const int n_tris, CUTOUT_PARAMS, __global const float *tri_uv,
-                            __global const uchar *two_sided,
-                            __global const float *radiance, const int width, const int height,
-                            __global const float *env_params, __global const float *env_map,
-                            const float px, const float py, const float pz, const uint n,
-                            __global float *out, volatile __global int *backfaces)
+RAY_KERNEL void capture_probe(__global const WideNode *nodes, __global const float4 *tris,
+                              const int n_tris, CUTOUT_PARAMS, __global const float *tri_uv,
+                              __global const uchar *two_sided,
+                              __global const float *radiance, const int width, const int height,
+                              __global const float *env_params, __global const float *env_map,
+                              const float px, const float py, const float pz, const uint n,
+                              __global float *out, volatile __global int *backfaces)
 {
     const uint t = get_global_id(0);
     if (t >= 2u * n * n)

@@ -120,28 +120,23 @@ inline float visible_fraction(__global const WideNode *nodes, __global const flo
 // want_vec: also the irradiance vector V = integral L w dw (gather.cl), each light's or light
 // sample's E on its direction (shading_vector / shading_cosine: w, and its mirror image where
 // interpolated normals fold it), 9 floats a texel (x, y, z, each rgb) in vec_out.
-// vec_type_hint: Intel's CPU runtime vectorised this kernel across work-items and lost shadow
-// rays (26% of builtin:room's texels lit through their occluders on an AMD EPYC; right with
-// its vectoriser off, CL_CONFIG_USE_VECTORIZER=False); the hint (OpenCL C 1.2 §6.7.2) keeps
-// it to one work-item's float3, as sh_irradiance.cl's irradiance_eval.
-__kernel __attribute__((vec_type_hint(float3)))
-void direct_light(__global const WideNode *nodes, __global const float4 *tris,
-                           const int n_tris, CUTOUT_PARAMS, __global const float *pos,
-                           __global const float *geo_n,
-                           __global const float *shade_n, const uint first, const uint count,
-                           const float eps,
-                           __global const float *lights, const int n_lights,
-                           __global const float *emitters, __global const float *cdf,
-                           const int n_emitters, const int samples, const int shadows,
-                           __global const int *sm_index, __global const float *sm_frames,
-                           __global const uint *sm_depth, __global const float *sm_pos,
-                           const int sm_res, const float sm_bias,
-                           const int sm_pcf, const int mis_lights, const int mis_dirs,
-                           const int mis_sampling, const int shadow_samples,
-                           __global const float *frames, const int n_frames,
-                           __global const int *texel_tri, __global const float *texel_centre,
-                           const uint seed, __global float *e_out, __global float *var_out,
-                           const int want_vec, __global float *vec_out)
+RAY_KERNEL void direct_light(__global const WideNode *nodes, __global const float4 *tris,
+                             const int n_tris, CUTOUT_PARAMS, __global const float *pos,
+                             __global const float *geo_n,
+                             __global const float *shade_n, const uint first, const uint count,
+                             const float eps,
+                             __global const float *lights, const int n_lights,
+                             __global const float *emitters, __global const float *cdf,
+                             const int n_emitters, const int samples, const int shadows,
+                             __global const int *sm_index, __global const float *sm_frames,
+                             __global const uint *sm_depth, __global const float *sm_pos,
+                             const int sm_res, const float sm_bias,
+                             const int sm_pcf, const int mis_lights, const int mis_dirs,
+                             const int mis_sampling, const int shadow_samples,
+                             __global const float *frames, const int n_frames,
+                             __global const int *texel_tri, __global const float *texel_centre,
+                             const uint seed, __global float *e_out, __global float *var_out,
+                             const int want_vec, __global float *vec_out)
 {
     const uint k = get_global_id(0), i = first + k; // texels first .. first + count - 1
     if (k >= count)

@@ -78,16 +78,16 @@ inline float3 ray_direction(float3 w, float3 ng)
 // triangles as the layout does); two_sided: 1 where the material is double-sided.
 // Texels first .. first + count - 1, directions j_first .. j_first + j_count - 1 of n_dirs (a
 // work unit: atlas tile x direction batch); record row i - rec_first holds j_count entries.
-__kernel void gather_trace(__global const WideNode *nodes, __global const float4 *tris,
-                           const int n_tris, CUTOUT_PARAMS, __global const float *tri_uv,
-                           __global const uchar *two_sided,
-                           __global const float *pos, __global const float *geo_n,
-                           __global const float *shade_n, const uint first, const uint count,
-                           const uint rec_first, const uint j_first, const uint j_count,
-                           const float eps, const uint n_dirs, const int sampling,
-                           const uint seed, __global const uchar *valid, const int width,
-                           const int height, __global uint *record, const int want_geom,
-                           __global const float *tri_emit, __global float *geom)
+RAY_KERNEL void gather_trace(__global const WideNode *nodes, __global const float4 *tris,
+                             const int n_tris, CUTOUT_PARAMS, __global const float *tri_uv,
+                             __global const uchar *two_sided,
+                             __global const float *pos, __global const float *geo_n,
+                             __global const float *shade_n, const uint first, const uint count,
+                             const uint rec_first, const uint j_first, const uint j_count,
+                             const float eps, const uint n_dirs, const int sampling,
+                             const uint seed, __global const uchar *valid, const int width,
+                             const int height, __global uint *record, const int want_geom,
+                             __global const float *tri_emit, __global float *geom)
 {
     const uint i = first + get_global_id(0);
     if (i >= first + count)
@@ -177,18 +177,21 @@ inline float3 gather_sample(uint r, uint j, const TexelFrame *frame, float3 n, f
 // and emit_pdf (a light sample's area pdf there, W x H) give the emitted light its MIS weight.
 // Variance: of the stratified mean, by pairs of samples (sampling.cl). want_vec: also the
 // gather's irradiance vector (file comment), 9 floats a texel (x, y, z, each rgb) in vec_out.
-__kernel void gather_bounce(__global const uint *record, __global const float *shade_n,
-                            __global const float *geo_n, const uint first,
-                            const uint count, const uint n_dirs, const int sampling,
-                            const uint seed, __global const float *dirs,
-                            __global const float *env_params,
-                            __global const float *env_map, __global const float *radiosity,
-                            __global const float *e_direct, const int mis_lights,
-                            const int mis_dirs,
-                            __global const float *geom, __global const float *emission,
-                            __global const float *emit_pdf, __global float *e_out,
-                            __global float *var_out, const int want_vec,
-                            __global float *vec_out)
+// vec_type_hint, as RAY_KERNEL (trace.cl): vectorised across work-items by Intel's CPU
+// runtime, its loads from the record made it 2-3x slower than one work-item's float3s.
+__kernel __attribute__((vec_type_hint(float3)))
+void gather_bounce(__global const uint *record, __global const float *shade_n,
+                   __global const float *geo_n, const uint first,
+                   const uint count, const uint n_dirs, const int sampling,
+                   const uint seed, __global const float *dirs,
+                   __global const float *env_params,
+                   __global const float *env_map, __global const float *radiosity,
+                   __global const float *e_direct, const int mis_lights,
+                   const int mis_dirs,
+                   __global const float *geom, __global const float *emission,
+                   __global const float *emit_pdf, __global float *e_out,
+                   __global float *var_out, const int want_vec,
+                   __global float *vec_out)
 {
     const uint k = get_global_id(0), i = first + k; // record, e_direct and outputs at row k
     if (k >= count)

@@ -13,12 +13,12 @@
 // Texels index[0 .. count) (or 0 .. count when use_index is 0): `rays` cosine-weighted rays
 // each, a Hammersley set shifted by a hash of (seed, texel); out: how many hit a back face,
 // and the sum of 1 / t over those that hit (a miss adds 0, t being infinite).
-__kernel void backface_fraction(__global const WideNode *nodes, __global const float4 *tris,
-                                const int n_tris, CUTOUT_PARAMS, __global const float *pos,
-                                __global const float *geo_n, const uint count, const float eps,
-                                const uint rays, const uint seed, const int use_index,
-                                __global const uint *index, __global float *back_out,
-                                __global float *inv_out)
+RAY_KERNEL void backface_fraction(__global const WideNode *nodes, __global const float4 *tris,
+                                  const int n_tris, CUTOUT_PARAMS, __global const float *pos,
+                                  __global const float *geo_n, const uint count, const float eps,
+                                  const uint rays, const uint seed, const int use_index,
+                                  __global const uint *index, __global float *back_out,
+                                  __global float *inv_out)
 {
     const uint k = get_global_id(0);
     if (k >= count)

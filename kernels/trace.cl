@@ -31,6 +31,14 @@ inline int any8(int8 m)
 }
 #define TRACE_INF 3.0e38f
 
+// A kernel that traces rays: vec_type_hint (OpenCL C 1.2 §6.7.2) says it is vector code
+// already (trace_ray tests a node's eight boxes as float8s), so a runtime that vectorises
+// across work-items leaves it alone. Intel's CPU runtime did otherwise, on an AMD EPYC:
+// 0.94 against 9.7 Mrays/s with the hint, and wrong shadow rays in direct_light (26% of
+// builtin:room's texels lit through their occluders; right with its vectoriser off).
+// PoCL ignores the hint.
+#define RAY_KERNEL __kernel __attribute__((vec_type_hint(float8)))
+
 // --- 8-wide nodes ---------------------------------------------------------------------------
 // The host collapses the binary tree (gi/trace/bvh.py): each node holds up to eight children
 // (the greedy collapse: the largest inner child opened while a slot is free), with their boxes
@@ -295,12 +303,12 @@ inline Hit trace_visible(__global const WideNode *nodes, __global const float4 *
 #ifndef TRACE_NO_KERNELS
 // One ray per work-item: origins and directions (3 floats each) in, hits out (for tests and
 // the benchmark). t_max < 0 means unbounded; any_hit != 0 asks only whether something is hit.
-__kernel void trace_rays(__global const WideNode *nodes, __global const float4 *tris,
-                         const int n, CUTOUT_PARAMS, __global const float *org,
-                         __global const float *dir,
-                         const uint count, const float t_min, const float t_max,
-                         const int any_hit, __global float *t_out, __global int *tri_out,
-                         __global float *uv_out)
+RAY_KERNEL void trace_rays(__global const WideNode *nodes, __global const float4 *tris,
+                           const int n, CUTOUT_PARAMS, __global const float *org,
+                           __global const float *dir,
+                           const uint count, const float t_min, const float t_max,
+                           const int any_hit, __global float *t_out, __global int *tri_out,
+                           __global float *uv_out)
 {
     const uint i = get_global_id(0);
     if (i >= count)
