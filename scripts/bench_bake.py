@@ -3,7 +3,8 @@
 512^2, every texel gathered and sparse: time per pass, the gather's Mrays/s, and embree
 (embreex) tracing the same rays in the same run (a sample of the gather's rays, made by the
 bake's own kernel); the Cornell box's fast bake against its converged one, and Blender Cycles
-(where `blender` is installed) on the same atlas at the same error; the same rays at a million
+(where `blender` is installed; scripts/bench_cycles.py) on the same atlas at the same error
+and by FLIP beside time; the same rays at a million
 triangles (bench_atlas.py's city); the whole command on the temple compound of
 scripts/temple_scene.py (107k triangles, 58 materials, cut-outs) at 2048².
 
@@ -13,6 +14,7 @@ scripts/temple_scene.py (107k triangles, 58 materials, cut-outs) at 2048².
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import sys
 import time
@@ -25,10 +27,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchlib import command_line, publish  # noqa: E402
 
 from bench_atlas import temple_bake, temple_line  # noqa: E402
+from bench_cycles import cycles_baseline, cycles_lines  # noqa: E402
 
-from gi.bake import BakeResult, BakeSettings, bake  # noqa: E402
+from gi.bake import BakeSettings, bake  # noqa: E402
 from gi.bake.samples import ray_offset
-from gi.core.runtime import device_buffer, get_program, get_runtime, spread  # noqa: E402
+from gi.core.runtime import (DEVICE_ENV, device_buffer, get_program,  # noqa: E402
+                             get_runtime, list_devices, spread)
 from gi.scene.builtin import load_builtin  # noqa: E402
 from gi.trace.bvh import build_bvh  # noqa: E402
 
@@ -130,34 +134,44 @@ def ratio_to_embree(rt, result, count: int,
     return n / t_gi / 1e6, n / t_em / 1e6, all_cores
 
 
+def implementations() -> list:
+    """A runtime on gi's default device, then one on each other OpenCL implementation this
+    machine has (Intel's CPU runtime where scripts/intel_opencl.sh installed it and its env
+    is loaded: . .venv/intel-opencl.env)."""
+    first = get_runtime()
+    return [first, *(get_runtime(str(i)) for i, d in enumerate(list_devices())
+                     if d.platform.name != first.device.platform.name)]
+
+
 def run(resolutions, directions: int, bounces: int, sample_rays: int):
     """Each scene and atlas baked with every texel gathered (`--indirect-spacing 1`) and with
-    the planner's sparse gather (auto), and the same rays traced by gi and by embree."""
-    rt = get_runtime()
+    the planner's sparse gather (auto), and the same rays traced by gi and by embree, on each
+    OpenCL implementation; returns gi's default runtime and the rows."""
+    runtimes = implementations()
     rows = []
-    for name in ("cornell", "room"):
-        for res in resolutions:
-            scene = load_builtin(f"builtin:{name}")
-            row = dict(name=name, res=res)
-            for mode, spacing in (("dense", 1), ("sparse", "auto")):
-                settings = BakeSettings(resolution=res, directions=directions, bounces=bounces,
-                                        indirect_spacing=spacing)
-                t = time.perf_counter()
-                result = bake(rt, scene, settings)
-                row[mode] = dict(total=time.perf_counter() - t, **result.timings,
-                                 gathered=len(result.interpolation.points)
-                                 if result.interpolation is not None else len(result.irradiance),
-                                 mrays=result.rays["gather"] / result.timings["trace_s"] / 1e6)
-            row["texels"] = len(result.samples.texel)
-            row["gi_mr"], row["em_mr"], row["em_all"] = ratio_to_embree(rt, result, sample_rays)
-            # what embree on all cores takes to trace `directions` rays from every texel
-            row["em_whole"] = row["texels"] * directions / (row["em_all"] * 1e6)
-            rows.append(row)
-            print(f"{name} {res}: dense {row['dense']['total']:.1f} s, sparse "
-                  f"{row['sparse']['total']:.1f} s; same rays: gi {row['gi_mr']:.2f}, embree "
-                  f"{row['em_mr']:.2f} (one core), {row['em_all']:.2f} (all cores)",
-                  file=sys.stderr)
-    return rt, rows
+    for rt, name, res in ((rt, n, r) for rt in runtimes for n in ("cornell", "room")
+                          for r in resolutions):
+        scene = load_builtin(f"builtin:{name}")
+        row = dict(name=name, res=res, opencl=rt.device.platform.name)
+        for mode, spacing in (("dense", 1), ("sparse", "auto")):
+            settings = BakeSettings(resolution=res, directions=directions, bounces=bounces,
+                                    indirect_spacing=spacing)
+            t = time.perf_counter()
+            result = bake(rt, scene, settings)
+            row[mode] = dict(total=time.perf_counter() - t, **result.timings,
+                             gathered=len(result.interpolation.points)
+                             if result.interpolation is not None else len(result.irradiance),
+                             mrays=result.rays["gather"] / result.timings["trace_s"] / 1e6)
+        row["texels"] = len(result.samples.texel)
+        row["gi_mr"], row["em_mr"], row["em_all"] = ratio_to_embree(rt, result, sample_rays)
+        # what embree on all cores takes to trace `directions` rays from every texel
+        row["em_whole"] = row["texels"] * directions / (row["em_all"] * 1e6)
+        rows.append(row)
+        print(f"{name} {res} ({row['opencl']}): dense {row['dense']['total']:.1f} s, sparse "
+              f"{row['sparse']['total']:.1f} s; same rays: gi {row['gi_mr']:.2f}, embree "
+              f"{row['em_mr']:.2f} (one core), {row['em_all']:.2f} (all cores)",
+              file=sys.stderr)
+    return runtimes[0], rows
 
 
 def big_scene(rt, sample_rays: int, directions: int) -> dict:
@@ -195,70 +209,6 @@ def target_bake(rt, reference_directions: int) -> dict:
     return dict(seconds=seconds, mean=float(rel.mean()), p95=float(np.quantile(rel, 0.95)),
                 ref_noise=float(ref_rel), reference_directions=reference_directions,
                 results=(ref, fast))
-
-
-def cycles_baseline(rt, reference: BakeResult, fast: BakeResult, fast_seconds: float,
-                    samples=(16, 64, 256), reference_samples: int = 512) -> dict | None:
-    """Blender Cycles' bake of the same scene on the same atlas (scripts/cycles_bake.py, CPU,
-    every thread, no denoiser), at `samples` per texel and a `reference_samples` bake that
-    stands for its converged answer; None where no `blender` is installed. Each renderer's
-    error is judged against its own converged bake, over the same texels (gi's, two texels in
-    from chart borders, emitters and rejected texels left out): the time Cycles would take
-    for gi's error follows from its nearest measured point by error ~ 1/sqrt(samples)."""
-    import json
-    import shutil
-    import subprocess
-    import tempfile
-
-    from scipy.ndimage import binary_erosion
-
-    from gi.core.color import LUMINANCE
-    from gi.output.folder import BakeFolder
-    from gi.output.write import write_bake_outputs
-
-    blender = shutil.which("blender")
-    if blender is None:
-        return None
-    script = Path(__file__).with_name("cycles_bake.py")
-    h, w = reference.atlas.layout.height, reference.atlas.layout.width
-    with tempfile.TemporaryDirectory() as tmp:
-        write_bake_outputs(rt, reference, Path(tmp) / "bake")
-        glb = str(BakeFolder(Path(tmp) / "bake").baked_glb())
-
-        def cycles(spp: int) -> tuple[np.ndarray, float, str]:
-            out = str(Path(tmp) / f"cycles{spp}.f32")
-            subprocess.run([blender, "-b", "--factory-startup", "--python", str(script), "--",
-                            glb, str(w), str(spp), out], check=True, capture_output=True)
-            px = np.fromfile(out, np.float32).reshape(h, w, 4)[::-1, :, :3]
-            about = json.loads(Path(out + ".json").read_text())
-            return np.pi * (px @ LUMINANCE), about["seconds"], about["blender"]
-
-        ref_c, ref_seconds, version = cycles(reference_samples)
-        runs = [(spp, *cycles(spp)[:2]) for spp in samples]
-    s = reference.samples
-    inner = binary_erosion(reference.atlas.mask, iterations=2).ravel()[s.texel]
-    keep = inner & (s.emission.max(axis=1) == 0) & (ref_c.ravel()[s.texel] > 0)
-    if reference.rejected is not None:
-        keep &= ~reference.rejected
-    e_ref = reference.irradiance @ LUMINANCE
-    keep &= e_ref > 1e-2 * e_ref.mean()
-    c_ref = ref_c.ravel()[s.texel][keep]
-
-    def error(e: np.ndarray, truth: np.ndarray) -> float:
-        return float(np.mean(np.abs(e - truth) / truth))
-
-    # the reference's own noise is in each error: with both ~ 1/sqrt(samples), Cycles' own
-    # is measured / sqrt(1 + spp / reference_samples) (in Cycles' favour: gi's is left whole)
-    rows = [dict(samples=spp, seconds=sec, error=error(img.ravel()[s.texel][keep], c_ref),
-                 own=error(img.ravel()[s.texel][keep], c_ref) / np.sqrt(
-                     1 + spp / reference_samples)) for spp, img, sec in runs]
-    gi_error = error((fast.irradiance @ LUMINANCE)[keep], e_ref[keep])
-    near = min(rows, key=lambda r: abs(np.log(r["own"] / gi_error)))
-    at_gi_error = near["seconds"] * (near["own"] / gi_error) ** 2
-    return dict(rows=rows, version=version, reference_samples=reference_samples,
-                reference_seconds=ref_seconds, gi_error=gi_error, gi_seconds=fast_seconds,
-                cycles_at_gi_error=at_gi_error, agreement=float(np.median(c_ref / e_ref[keep])),
-                texels=int(keep.sum()))
 
 
 def bvh_build_time(rt, subdivisions: int = 8) -> tuple[int, float]:
@@ -347,27 +297,29 @@ def report(rt, rows, command: str, directions: int, bounces: int,
         "# Benchmark: the GI bake",
         "",
         f"Made by `{command}` on {rt.label} ({platform.machine()}); {directions} directions, "
-        f"{bounces} bounces. Times in seconds; the first bake of a run includes kernel builds. "
+        f"{bounces} bounces, and the table's rows again on each other OpenCL implementation "
+        "this machine has. Times in seconds; the first bake of a run includes kernel builds. "
         "Each scene is baked twice: every texel gathered (`--indirect-spacing 1`), and with "
         "the planner's sparse gather (the default: a lattice of atlas side / 64, at most 8, "
         "refined by Ward's radius; docs/bake.md). 'same rays' traces a sample of the gather's "
-        "own rays with gi's kernel (PoCL, every core) and with embree (embreex) in this run: in "
-        "one process (embreex's `run` is one thread), and on all cores as gi runs (a process a "
-        "core, each with the scene, the rays split; timed from a common start to the last to "
+        "own rays with gi's kernel (on the row's OpenCL, every core) and with embree (embreex) "
+        "in this run: in one process (embreex's `run` is one thread), and on all cores as gi "
+        "runs (a process a core, each with the scene, the rays split; timed from a common start "
+        "to the last to "
         f"finish); each rate the best of {REPEATS} runs. 'embree, whole' is the time embree on "
         f"all cores takes to trace {directions} rays from every texel, at its rate on those "
         "rays: the issue's bar for the whole bake.",
         "",
-        "| scene | atlas | texels | bake, dense | trace, dense | bounces, dense | gathered, "
-        "sparse | bake, sparse | trace, sparse | bounces, sparse | same rays: gi Mrays/s | "
-        "embree, 1 core | embree, all cores | gi / embree all cores | embree, whole | "
+        "| OpenCL | scene | atlas | texels | bake, dense | trace, dense | bounces, dense | "
+        "gathered, sparse | bake, sparse | trace, sparse | bounces, sparse | same rays: gi "
+        "Mrays/s | embree, 1 core | embree, all cores | gi / embree all cores | embree, whole | "
         "sparse bake / embree whole |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         d, s = r["dense"], r["sparse"]
         lines.append(
-            f"| {r['name']} | {r['res']}² | {r['texels']} | {d['total']:.2f} | "
+            f"| {r['opencl']} | {r['name']} | {r['res']}² | {r['texels']} | {d['total']:.2f} | "
             f"{d['trace_s']:.2f} | {d['bounces_s']:.2f} | {s['gathered']} | {s['total']:.2f} | "
             f"{s['trace_s']:.2f} | {s['bounces_s']:.2f} | {r['gi_mr']:.2f} | {r['em_mr']:.2f} | "
             f"{r['em_all']:.2f} | {r['gi_mr'] / r['em_all']:.2f} | {r['em_whole']:.2f} | "
@@ -387,22 +339,7 @@ def report(rt, rows, command: str, directions: int, bounces: int,
                   f"texel gathered (bounces to auto), whose own noise accounts for about "
                   f"{100 * target['ref_noise']:.2f}% of that."]
     if cycles:
-        lines += ["", f"Blender {cycles['version']} Cycles on the same atlas (`scripts/cycles_bake.py`"
-                  ": DIFFUSE pass, direct + indirect, CPU, every thread, no denoiser, Lambert "
-                  "surfaces, one-sided emitters), each renderer's mean texel error against its "
-                  f"own converged bake (Cycles {cycles['reference_samples']} samples, "
-                  f"{cycles['reference_seconds']:.0f} s; gi as above) over the same "
-                  f"{cycles['texels']} texels. The two converged answers agree to a median "
-                  f"ratio of {cycles['agreement']:.3f} (Cycles / gi).", "",
-                  "| Cycles samples | seconds | mean texel error | less the reference's noise |",
-                  "|---|---|---|---|"]
-        lines += [f"| {r['samples']} | {r['seconds']:.1f} | {100 * r['error']:.2f}% | "
-                  f"{100 * r['own']:.2f}% |" for r in cycles["rows"]]
-        lines += ["", f"gi at {100 * cycles['gi_error']:.2f}% (its reference's noise left in) in "
-                  f"{cycles['gi_seconds']:.2f} s; "
-                  f"Cycles would take {cycles['cycles_at_gi_error']:.1f} s for that error (its "
-                  "nearest point, error ~ 1/sqrt(samples)): **gi / Cycles = "
-                  f"{cycles['gi_seconds'] / cycles['cycles_at_gi_error']:.3f}** (target <= 0.1)."]
+        lines += cycles_lines(cycles)
     if temple:
         lines += ["", temple_line(temple)]
     if command_run:
@@ -430,6 +367,10 @@ def main() -> None:
                    help="only the whole command's table (for docs/bench-command.md)")
     p.add_argument("--write")
     args = p.parse_args()
+    # PoCL is gi's default; Intel's env, once loaded, lists its runtime first: pin PoCL for
+    # this process and the commands it times, unless GI_DEVICE says otherwise
+    if any("portable" in d.platform.name.lower() for d in list_devices()):
+        os.environ.setdefault(DEVICE_ENV, "portable")
     if args.only_command:
         rt = get_runtime()
         c = whole_command(rt, args.directions, args.bounces, args.sample_rays)

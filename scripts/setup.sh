@@ -19,6 +19,10 @@ if [ ! -f "$stamp" ]; then
   rm -f .venv/.gi-installed-*
   touch "$stamp"
 fi
+# gi's own modules compiled to bytecode, as pip does for a wheel: where PYTHONDONTWRITEBYTECODE is
+# set (CI images, this workplace) every command would compile all of them again (0.14 s a start);
+# Python reads bytecode either way, and a module edited since is compiled afresh, as without it
+.venv/bin/python -m compileall -q -j 0 gi viewer gi_entry.py >/dev/null
 # the web page's three.js and the glTF validator the tests run: npm, pinned in web/package-lock.json,
 # into web/node_modules (scripts/vendor_three.py copies the page's three.js modules from there into
 # gi's package data)

@@ -60,19 +60,32 @@ def _projection(cam: Camera, aspect: float) -> np.ndarray:
     return cam.projection(aspect, near=0.01 * d, far=1000.0 * d)
 
 
-def render_offscreen(source, size=(640, 480), camera: Camera | None = None,
-                     exposure: float | None = None, mode: str = "full", grid: bool = False,
-                     charts: bool = False, frames: int = 1) -> np.ndarray:
-    """(H, W, 3) uint8 sRGB image, rendered headless (EGL). `frames` > 1 draws that many times
-    (for the frame-rate benchmark) and returns the last."""
+def headless_context():
+    """A standalone OpenGL context through EGL, or a one-line error."""
     import moderngl
 
-    make_renderer, default_camera = load_view(source, exposure, mode, grid, charts)
     try:
-        ctx = moderngl.create_standalone_context(backend="egl")
+        return moderngl.create_standalone_context(backend="egl")
     except Exception as err:  # no EGL / no GPU driver at all
         raise GiError(f"cannot create a headless OpenGL context through EGL ({err}): install "
                       "Mesa's EGL (libegl1) or a GPU driver") from None
+
+
+def render_offscreen(source, size=(640, 480), camera: Camera | None = None,
+                     exposure: float | None = None, mode: str = "full", grid: bool = False,
+                     charts: bool = False, frames: int = 1, ctx=None) -> np.ndarray:
+    """(H, W, 3) uint8 sRGB image, rendered headless (EGL; `ctx`: a headless_context made
+    earlier, released here). `frames` > 1 draws that many times (for the frame-rate
+    benchmark) and returns the last."""
+    import moderngl
+
+    try:
+        make_renderer, default_camera = load_view(source, exposure, mode, grid, charts)
+    except BaseException:
+        if ctx is not None:
+            ctx.release()
+        raise
+    ctx = ctx or headless_context()
     try:
         w, h = size
         fbo = ctx.framebuffer(ctx.renderbuffer((w, h)), ctx.depth_renderbuffer((w, h)))
@@ -233,16 +246,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--when-told", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     try:
-        if args.when_told:
-            import moderngl  # noqa: F401 - loaded while the bake runs
-
+        ctx = None
+        if args.when_told:  # OpenGL brought up while the bake runs
+            ctx = headless_context()
             if not sys.stdin.readline().strip():
+                ctx.release()
                 return 0
         if args.screenshot:
-
             write_png(args.screenshot, render_offscreen(args.source, args.size, args.camera,
                                                         args.exposure, args.mode, args.grid,
-                                                        args.charts))
+                                                        args.charts, ctx=ctx))
             print(f"wrote {args.screenshot}", file=sys.stderr)
         else:
             run_window(args.source, args.size, args.camera, args.exposure, args.mode,

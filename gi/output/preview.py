@@ -3,7 +3,8 @@
 A child process because OpenGL's software renderer (Mesa llvmpipe) and PoCL each bring their
 own LLVM, and the two in one process can crash. The child is started before the bake's work
 (`PreviewRender(folder, png)`): its imports and its GL start-up, most of what it costs, run
-beside the bake, and `render()` once the folder is written leaves only the drawing to wait for.
+beside the bake; `tell()` once the files it reads are written starts the drawing beside the
+writing of the rest (the glTF files), and `render()` waits for it.
 """
 
 from __future__ import annotations
@@ -29,29 +30,40 @@ class PreviewRender:
         cmd = view_command(folder, png, size, "--when-told")
         self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
                                      stderr=subprocess.PIPE, text=True)
+        self.told = False
+
+    def tell(self) -> None:
+        """What the viewer reads is written: start rendering (and return at once), while the
+        caller writes the rest."""
+        if self.told:
+            return
+        self.told = True
+        try:
+            self.proc.stdin.write("render\n")
+            self.proc.stdin.close()
+        except BrokenPipeError:  # it has exited: render() reports why
+            pass
+        self.proc.stdin = None  # closed: communicate() only reads from here on
 
     def render(self) -> None:
-        """The folder is written: render it; a failure raises RuntimeError with gi-view's
-        last line."""
+        """Render (told now, unless `tell` was) and wait for it; a failure raises
+        RuntimeError with gi-view's last line."""
+        self.tell()
         try:
-            _, err = self.proc.communicate("render\n", timeout=TIMEOUT_S)
-        except (BrokenPipeError, subprocess.TimeoutExpired) as exc:
+            _, err = self.proc.communicate(timeout=TIMEOUT_S)
+        except subprocess.TimeoutExpired:
             self.cancel()
-            raise RuntimeError(f"gi-view did not render ({type(exc).__name__})") from None
+            raise RuntimeError("gi-view did not render (TimeoutExpired)") from None
         if self.proc.returncode != 0:
             lines = (err or "").strip().splitlines()
             raise RuntimeError(lines[-1] if lines else f"exit status {self.proc.returncode}")
 
     def cancel(self) -> None:
-        """No preview after all (the bake failed): the child sees its input end and exits."""
+        """No preview after all (the bake failed): the child sees its input end and exits
+        (or, told already, is waited for; killed if it does not end)."""
         if self.proc.poll() is None:
             try:
-                self.proc.communicate("", timeout=10)
+                self.proc.communicate("" if self.proc.stdin else None, timeout=10)
             except (BrokenPipeError, subprocess.TimeoutExpired):
                 self.proc.kill()
                 self.proc.wait()
-
-
-def render_preview(folder: Path, png: Path, size: tuple[int, int] = SIZE) -> None:
-    """Render a written bake folder now (start the child and wait for it)."""
-    PreviewRender(folder, png, size).render()

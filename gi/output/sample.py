@@ -16,7 +16,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from gi.core.errors import GiError
 from gi.core.limits import MAX_COORDINATE
@@ -172,6 +171,8 @@ def sample_image(folder: BakeFolder, pts: np.ndarray, name: str,
 def lookup(image: np.ndarray, pts: np.ndarray, texels: Texels) -> tuple[np.ndarray, np.ndarray]:
     """(n, C) an atlas image (H, W, C) read at points (n, 3), and (n,) each point's distance
     to the triangle it was read on, in metres (the module's comment says how)."""
+    from scipy.spatial import cKDTree  # here: every gi-bake command imports this module
+
     tri_pos, tri_uv = texels.tri_pos.astype(float), texels.tri_uv.astype(float)
     k = min(CANDIDATES, len(texels.position))
     _, near = cKDTree(texels.position).query(pts, k=k)

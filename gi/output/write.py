@@ -25,7 +25,7 @@ from gi.envmap.preview import tonemap
 from gi.core.fileio import fits_half
 from gi.output.folder import (PROBES, SH_IMAGE, BakeFolder, DynamicMesh, Texels, sh_pixels,
                               writing_bake)
-from gi.output.preview import PreviewRender, render_preview
+from gi.output.preview import PreviewRender
 from gi.probes.grid import PROBE_LMAX
 from gi.scene.gltf_export import Primitive, baked_glb, unlit_glb
 from gi.scene.rgbm import coefficient_texture, lightmap_texture
@@ -181,12 +181,23 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFo
     """Every output of a bake. A path is written whole (gi.output.folder.writing_bake); a
     BakeFolder is written into as it is (the caller's writing_bake gave it). `preview`:
     preview.png rendered by gi-view (a PreviewRender started earlier into this folder, or
-    True: started now), else (False) the tone-mapped radiance atlas."""
+    True: started now), else (False) the tone-mapped radiance atlas. The files gi-view reads
+    come first: the preview draws while the glTF files are written."""
     if not isinstance(out, BakeFolder):
         with writing_bake(out) as folder:
             written = write_bake_outputs(rt, result, folder, timings, warn, preview)
         return [Path(out) / p.name for p in written]
     folder = out
+    render = PreviewRender(folder.path, folder.preview_file()) if preview is True else preview
+    try:
+        return _write_outputs(rt, result, folder, dict(timings or {}), warn, render)
+    finally:
+        if render:
+            render.cancel()  # the outputs failed before it rendered: it leaves, or is waited for
+
+
+def _write_outputs(rt: Runtime, result: BakeResult, folder: BakeFolder, extra: dict, warn,
+                   render: PreviewRender | bool) -> list[Path]:
     t0 = time.perf_counter()
     images = final_images(result)
     lightmap, radiance = images.lightmap, images.radiance
@@ -201,10 +212,20 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFo
     written = [folder.write_image(name, img, about) for name, img in files.items()]
     if images.sh is not None:
         written.append(folder.write_sh(images.sh, result.settings.directional, about))
-    exposure = images.exposure
-    radiance8 = tonemap(radiance, exposure)
     layout = result.atlas.layout
     pos, nrm = result.tri_pos, result.tri_normal
+    samples = result.samples
+    written.append(folder.write_texels(Texels(
+        samples.texel, samples.position, layout.width, layout.height,
+        result.atlas.triangle.ravel()[samples.texel], layout.uv.astype(np.float32),
+        pos.astype(np.float32), result.rejected if result.rejected is not None
+        else np.zeros(len(samples.texel), bool), layout.pages)))
+    written.append(folder.write_dynamic_meshes(dynamic_meshes(result.scene)))
+    if render:  # all gi-view reads, once the report (its camera) is there
+        folder.write_report(report(result, rt, extra))
+        render.tell()
+    exposure = images.exposure
+    radiance8 = tonemap(radiance, exposure)
     prims = glb_primitives(result, pos, nrm)
     directional = None if images.sh is None else (result.settings.directional, [
         [coefficient_texture(name, values)
@@ -220,29 +241,17 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFo
         result.scene.warnings.append(text)
         if warn:
             warn(text)
-    samples = result.samples
-    written.append(folder.write_texels(Texels(
-        samples.texel, samples.position, layout.width, layout.height,
-        result.atlas.triangle.ravel()[samples.texel], layout.uv.astype(np.float32),
-        pos.astype(np.float32), result.rejected if result.rejected is not None
-        else np.zeros(len(samples.texel), bool), layout.pages)))
-    written.append(folder.write_dynamic_meshes(dynamic_meshes(result.scene)))
     t1 = time.perf_counter()
-    extra = dict(timings or {})
     extra["outputs"] = result.timings.get("post_s", 0.0) + t1 - t0
-    folder.write_report(report(result, rt, extra))  # the viewer reads it
-    if not preview:
+    if not render:
         folder.write_preview(radiance8)
     else:
         try:
-            if isinstance(preview, PreviewRender):
-                preview.render()
-            else:
-                render_preview(folder.path, folder.preview_file())
+            render.render()
         except Exception as err:  # no EGL: show the radiance atlas instead of a rendered view
             if warn:
                 warn(f"no OpenGL for the preview ({err}): preview.png shows the lightmap atlas")
             folder.write_preview(radiance8)
-    extra["preview"] = time.perf_counter() - t1
+    extra["preview"] = time.perf_counter() - t1  # what it added after the outputs
     return written + [folder.preview_file(), folder.write_report(
         report(result, rt, extra))]

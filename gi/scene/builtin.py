@@ -62,34 +62,44 @@ def load_builtin(spec: str) -> Scene:
 def _flat_mesh(name: str, quads_or_tris: list[np.ndarray], material: int,
                facing=None, outward_from=None) -> Mesh:
     """A flat-shaded mesh of polygons (3 or 4 corners each), each turned to face `facing`
-    (a point the front side must see) or away from `outward_from`."""
-    positions, faces, normals = [], [], []
-    for poly in quads_or_tris:
-        poly = np.asarray(poly, float)
-        n = np.cross(poly[1] - poly[0], poly[2] - poly[0])
-        centre = poly.mean(axis=0)
-        if facing is not None and np.dot(n, np.asarray(facing) - centre) < 0:
-            poly, n = poly[::-1], -n
-        if outward_from is not None and np.dot(n, centre - np.asarray(outward_from)) < 0:
-            poly, n = poly[::-1], -n
-        base = len(positions)
-        positions.extend(poly)
-        normals.extend([n / np.linalg.norm(n)] * len(poly))
-        faces.append([base, base + 1, base + 2])
-        if len(poly) == 4:
-            faces.append([base, base + 2, base + 3])
-    return Mesh(name, np.array(positions), np.array(faces), np.array(normals), material)
+    (a point the front side must see) or away from `outward_from`. Polygons of a size are
+    done as one array (the room's 2,700 quads one by one took a tenth of a bake)."""
+    polys = [np.asarray(poly, float) for poly in quads_or_tris]
+    sizes = np.array([len(poly) for poly in polys])
+    corners = np.empty((len(polys), 4, 3))
+    for k in (3, 4):
+        sel = np.nonzero(sizes == k)[0]
+        if len(sel):
+            corners[sel, :k] = np.stack([polys[i] for i in sel])
+    n = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    centre = np.empty((len(polys), 3))
+    for k in (3, 4):
+        sel = sizes == k
+        centre[sel] = corners[sel, :k].mean(axis=1)
+    flip = np.zeros(len(polys), bool)
+    if facing is not None:
+        flip ^= np.einsum("ij,ij->i", n, np.asarray(facing, float) - centre) < 0
+    if outward_from is not None:  # after `facing` has turned it, as n is then -n
+        flip ^= np.einsum("ij,ij->i", np.where(flip[:, None], -n, n),
+                          centre - np.asarray(outward_from, float)) < 0
+    n = np.where(flip[:, None], -n, n)
+    positions = np.concatenate([poly[::-1] if f else poly for poly, f in zip(polys, flip)])
+    unit = n / np.linalg.norm(n, axis=1, keepdims=True)
+    base = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    first = np.stack([base, base + 1, base + 2], axis=1)
+    second = np.stack([base, base + 2, base + 3], axis=1)  # a quad's other half
+    faces = np.stack([first, second], axis=1).reshape(-1, 3)[
+        np.stack([np.ones(len(polys), bool), sizes == 4], axis=1).ravel()]
+    return Mesh(name, positions, faces, np.repeat(unit, sizes, axis=0), material)
 
 
 def _grid(origin, u, v, nu: int, nv: int) -> list[np.ndarray]:
     """nu x nv quads tiling the parallelogram origin + [0,1]u + [0,1]v."""
     o, u, v = (np.asarray(a, float) for a in (origin, u, v))
-    quads = []
-    for i in range(nu):
-        for j in range(nv):
-            a = o + u * i / nu + v * j / nv
-            quads.append(np.array([a, a + u / nu, a + u / nu + v / nv, a + v / nv]))
-    return quads
+    i, j = (a.ravel()[:, None] for a in np.meshgrid(np.arange(nu), np.arange(nv),
+                                                      indexing="ij"))
+    a = o + u * i / nu + v * j / nv
+    return list(np.stack([a, a + u / nu, a + u / nu + v / nv, a + v / nv], axis=1))
 
 
 def _box_quads(lo, hi) -> list[np.ndarray]:
