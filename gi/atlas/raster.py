@@ -164,7 +164,8 @@ def _give_orphans_a_texel(rt: Runtime, layout: AtlasLayout, key_buf) -> None:
             f"{len(orphans)} triangles are smaller than a texel and own none: a ray that hits "
             "one reads its neighbour's texel (raise the resolution to give each its own)")
         return
-    owner_of = dict(zip(filled.tolist(), owner.tolist()))
+    owner_of = np.full(w * h, -1, np.int64)  # each texel's triangle, -1: none
+    owner_of[filled] = owner
     for t in orphans:
         tri = layout.uv[t]
         lo = np.clip(np.floor(tri.min(axis=0)).astype(int), 0, [w - 1, h - 1])
@@ -173,13 +174,13 @@ def _give_orphans_a_texel(rt: Runtime, layout: AtlasLayout, key_buf) -> None:
                        for y in range(lo[1], hi[1] + 1) for x in range(lo[0], hi[0] + 1)),
                       reverse=True)
         for share, texel in bids:
-            current = owner_of.get(texel)
-            if share <= 0 or (current is not None and counts[current] < 2):
+            current = owner_of[texel]
+            if share <= 0 or (current >= 0 and counts[current] < 2):
                 continue
-            if current is not None:
+            if current >= 0:
                 counts[current] -= 1
             counts[t] += 1
-            owner_of[texel] = int(t)
+            owner_of[texel] = t
             y, x = divmod(texel, w)
             key[texel] = (np.uint32(255) << np.uint32(24)) | (
                 np.uint32(t) ^ _texel_hash(np.array([x]), np.array([y]))[0])

@@ -27,8 +27,6 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.ndimage import uniform_filter
-from scipy.special import gammaincinv
 
 from gi.bake.lights import lights_stage
 from gi.bake.passes import BakeJob, PassesFactory
@@ -73,6 +71,8 @@ def pool_variance(var: np.ndarray, texel: np.ndarray, mask: np.ndarray) -> np.nd
     from rare bright hits (a sunlit patch seen through a few rays): pooling over a surface's
     neighbourhood, where the true variance varies slowly, steadies it. Charts lie at least
     `padding` >= 2 texels apart, so a 3 x 3 window never reaches into another chart."""
+    from scipy.ndimage import uniform_filter  # when used: gi.cli.bake preloads scipy
+
     h, w = mask.shape
     img = np.zeros(h * w)
     img[texel] = var
@@ -173,4 +173,6 @@ def chi2_median(k: int) -> float:
     """The median of the chi-squared distribution with k degrees of freedom: 2 P^-1(k/2, 1/2),
     P the regularised lower incomplete gamma function (scipy.stats.chi2's own ppf, without
     importing scipy.stats: 2 s of a bake's start-up)."""
+    from scipy.special import gammaincinv
+
     return float(2.0 * gammaincinv(k / 2.0, 0.5))

@@ -43,10 +43,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.ndimage import uniform_filter
-from scipy.sparse import csr_matrix, identity
 
 from gi.atlas.raster import Atlas
 from gi.bake.bounces import Bounced
@@ -54,6 +53,9 @@ from gi.bake.passes import BakeJob, Direct, Gathered, Passes, Progress
 from gi.bake.record import Record
 from gi.bake.samples import Samples
 from gi.core.color import LUMINANCE
+
+if TYPE_CHECKING:  # scipy is imported where used (gi.cli.bake preloads it beside the bake)
+    from scipy.sparse import csr_matrix
 
 WARD_A = 0.25  # the first-order relative change of E a gather point may stand in for
 COS_NORMAL = 0.95  # normals within ~18 degrees
@@ -92,6 +94,8 @@ class Interpolation:
     def _blend(self) -> csr_matrix:
         """(T, G) the weights as a sparse matrix: a blend is one product (per bounce, it was
         a tenth of a default bake's time as a gather of (T, 4) rows)."""
+        from scipy.sparse import csr_matrix
+
         t = np.nonzero(self.corner >= 0)
         return csr_matrix((self.weight[t], (t[0], self.corner[t])),
                           shape=(len(self.corner), len(self.points)))
@@ -121,6 +125,8 @@ class Interpolation:
         own). Returns (every texel's change of E, of the blend of G' less that of G (T, 3);
         the blend's variance (T,), the points' correlations through the shrinkage included;
         each texel's squared bias estimate, the blend of the points' a^2 b^2)."""
+        from scipy.sparse import csr_matrix, identity
+
         if self.smooth is None:
             zero = np.zeros(len(self.corner))
             return np.zeros((len(self.corner), 3), np.float32), self.expand_variance(var), zero
@@ -234,6 +240,8 @@ def point_smoothing(interp: Interpolation, shape: tuple[int, int], texel: np.nda
     """(G, G) a 3 x 3 binomial filter (1 2 1 by 1 2 1) over each gather point's neighbours
     on its own lattice (the largest spacing whose lattice it is on) that may stand in for it
     (the blend's test: same chart, normals, Ward's radius), renormalised over those present."""
+    from scipy.sparse import csr_matrix
+
     h, w = shape
     pts = interp.points
     g = len(pts)
@@ -284,6 +292,8 @@ def interpolation_bias(interp: Interpolation, shape: tuple[int, int], texel: np.
     4 x the finer level's): the first-order
     model (bias proportional to the spacing), which overstates a smooth E's second-order bias
     and is right at a kink. Gathered texels have none."""
+    from scipy.ndimage import uniform_filter
+
     h, w = shape
     g_lum = gather @ LUMINANCE
     tex_pts = interp.points

@@ -5,7 +5,10 @@ gi.output.folder.BakeFolder."""
 from __future__ import annotations
 
 import argparse
+import importlib
 import re
+import sys
+import threading
 import time
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
@@ -35,6 +38,24 @@ from gi.scene.model import Scene
 from gi.output.recipe import recipe_toml
 
 DEMO_SCENE = "builtin:cornell"
+# what a bake imports of scipy, where used (gi.bake.sparse, calibrate, gi.atlas.charts)
+SCIPY_IN_A_BAKE = ("scipy.ndimage", "scipy.sparse.csgraph", "scipy.special")
+
+
+def preload_scipy() -> None:
+    """Import SCIPY_IN_A_BAKE on a thread of its own, now: that import (0.3-0.4 s on this
+    2-core machine, most of it scipy's own docstring work) then runs while the bake waits on
+    OpenCL and xatlas, not before the bake starts. A failure is left to the import where
+    the module is used, which reports it."""
+    def imports() -> None:
+        try:
+            for name in SCIPY_IN_A_BAKE:
+                importlib.import_module(name)
+        except Exception:
+            pass
+
+    if not all(name in sys.modules for name in SCIPY_IN_A_BAKE):
+        threading.Thread(target=imports, name="gi-preload-scipy", daemon=True).start()
 
 
 def load(spec: str, args: argparse.Namespace, say: Console | None = None) -> Scene:
@@ -131,6 +152,7 @@ def folder_names(specs: list[str]) -> list[str]:
 def bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> None:
     """One scene baked into `out` by `args` (on `client`'s cluster when given)."""
     t0 = time.perf_counter()
+    preload_scipy()
     progress = Console(args.quiet, args.log)
     scene = load(spec, args, progress)
     target_error, time_budget = adaptive_goals(args, scene)
