@@ -8,8 +8,15 @@ radiance Le on the front side, directional and point lights, and the environment
 sky), lights without area added in closed form (delta_lights). Each point gets an
 `irradiancemeter` on a small square facing the surface normal, a
 tenth of a millimetre above it, with a `null` BSDF so that it shadows nothing. The path tracer
-runs unbiased (no depth limit; Russian roulette only) in independent batches: their spread
-gives the reference's own standard error.
+runs unbiased (no depth limit, `max_depth` -1; Russian roulette only) in independent batches:
+their spread gives the reference's own standard error.
+
+Batches, not one long render: a meter sums all of a render's samples into one float32 pixel,
+which reads low once the sum is long. Measured on builtin:cornell's two front floor points
+(Mitsuba 3.9.1 scalar_rgb, irradiance, luminance), against 64 renders of 2^18 samples averaged
+in float64 (0.051703 +- 0.00003, 0.4979 +- 0.0010): two renders of 2^24 read 0.4% and 2.9% low
+(5 and 8 standard errors); 32 renders of 2^19, bench_accuracy.py's batch, read 0.0% and +0.1%
+(0 and 0.4 standard errors): clear of it.
 """
 
 from __future__ import annotations
