@@ -20,6 +20,10 @@ MIN_COVER of its weight, is split: the texel tries the lattice of spacing s/2, t
 to 1 (the texel is a gather point itself). So near a contact (R small) every texel is gathered,
 on an open wall one in s^2.
 
+Where the lattice refines, a texel also adds what the finer points inside its cell know
+beyond its own cell's corners (`gi.bake.surplus`, hierarchical-basis interpolation), so the
+blend does not step where two spacings meet.
+
 After the bounces the last gather's points are shrunk toward their neighbours where that lowers
 their expected squared error (`Interpolation.shrink`): G' = G + a (S G - G), S a 3 x 3 binomial
 (1 2 1 by 1 2 1) over the neighbours on the point's own lattice that pass the same test as a
@@ -49,17 +53,16 @@ import numpy as np
 
 from gi.atlas.raster import Atlas
 from gi.bake.bounces import Bounced
+from gi.bake.lattice import point_levels, standing_corners, stands_in
 from gi.bake.passes import BakeJob, Direct, Gathered, Passes, Progress
 from gi.bake.record import Record
 from gi.bake.samples import Samples
+from gi.bake.surplus import level_surplus
 from gi.core.color import LUMINANCE
 
 if TYPE_CHECKING:  # scipy is imported where used (gi.cli.bake preloads it beside the bake)
     from scipy.sparse import csr_matrix
 
-WARD_A = 0.25  # the first-order relative change of E a gather point may stand in for
-COS_NORMAL = 0.95  # normals within ~18 degrees
-MIN_COVER = 0.25  # of a cell's bilinear weight on corners that stand in: less is extrapolation
 MAX_SPACING = 16
 AUTO_CELLS = 64  # auto: a lattice of about 64 cells across the atlas's side...
 AUTO_MAX = 8  # ...and at most one gather in 8 x 8 texels
@@ -89,6 +92,9 @@ class Interpolation:
     # (G, G) the 3 x 3 binomial over each point's neighbours that may stand in for it
     # (point_smoothing); None: the points' gathers are blended as they are
     smooth: csr_matrix | None = None
+    # (T, G) what each texel adds from the points of finer lattices inside its cell
+    # (level_surplus); None: its cell's corners alone
+    surplus: csr_matrix | None = None
 
     @cached_property
     def _blend(self) -> csr_matrix:
@@ -97,8 +103,9 @@ class Interpolation:
         from scipy.sparse import csr_matrix
 
         t = np.nonzero(self.corner >= 0)
-        return csr_matrix((self.weight[t], (t[0], self.corner[t])),
+        base = csr_matrix((self.weight[t], (t[0], self.corner[t])),
                           shape=(len(self.corner), len(self.points)))
+        return base if self.surplus is None else (base + self.surplus).tocsr()
 
     def expand(self, at_points: np.ndarray) -> np.ndarray:
         """(T, ...) the blend of per-point values (G, ...) at every texel."""
@@ -145,46 +152,6 @@ class Interpolation:
         return change, blend.power(2) @ var, self._blend @ (a ** 2 * bias2)
 
 
-def _corners(x: np.ndarray, y: np.ndarray, s: int) -> tuple[np.ndarray, np.ndarray,
-                                                             np.ndarray]:
-    """(n, 4) corner x, y of each texel's lattice cell at spacing s, and bilinear weights."""
-    x0, y0 = (x // s) * s, (y // s) * s
-    fx, fy = (x - x0) / s, (y - y0) / s
-    cx = np.stack([x0, x0 + s, x0, x0 + s], axis=1)
-    cy = np.stack([y0, y0, y0 + s, y0 + s], axis=1)
-    w = np.stack([(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy], axis=1)
-    return cx, cy, w
-
-
-def stands_in(g: np.ndarray, t: np.ndarray, chart: np.ndarray, position: np.ndarray,
-              normal: np.ndarray, radius: np.ndarray) -> np.ndarray:
-    """Whether sample g may stand in for sample t (index arrays that broadcast): the same
-    chart, normals within COS_NORMAL, and within Ward's radius of both."""
-    return (chart[g] == chart[t]) & \
-        (np.einsum("...j,...j->...", normal[g], normal[t]) >= COS_NORMAL) & \
-        (np.linalg.norm(position[g] - position[t], axis=-1)
-         <= WARD_A * np.minimum(radius[g], radius[t]))
-
-
-def _standing_corners(x: np.ndarray, y: np.ndarray, s: int, index: np.ndarray,
-                      shape: tuple[int, int], sub: np.ndarray, chart: np.ndarray,
-                      position: np.ndarray, normal: np.ndarray, radius: np.ndarray):
-    """For texels `sub` at atlas (x, y): their cell's corners at spacing s as texel-sample
-    indices (n, 4; -1 where `index`, the atlas's map to samples, has none), the bilinear
-    weights, which corners may stand in (same chart, normals within COS_NORMAL, within Ward's
-    radius), and whether the cell may blend at all: no corner of the texel's own chart fails
-    the test and the standing ones hold at least MIN_COVER of the weight."""
-    h, w = shape
-    cx, cy, bw = _corners(x, y, s)
-    inside = (cx < w) & (cy < h)
-    c = np.where(inside, index[np.minimum(cy, h - 1) * w + np.minimum(cx, w - 1)], -1)
-    cc = np.maximum(c, 0)
-    own = (c >= 0) & (chart[cc] == chart[sub][:, None]) & (bw > 0)
-    ok = own & stands_in(cc, sub[:, None], chart, position, normal, radius)
-    blends = ~(own & ~ok).any(axis=1) & (np.where(ok, bw, 0.0).sum(axis=1) >= MIN_COVER)
-    return c, bw, ok, blends
-
-
 def interpolation(shape: tuple[int, int], texel: np.ndarray, chart: np.ndarray,
                   position: np.ndarray, normal: np.ndarray, radius: np.ndarray,
                   spacing: int) -> Interpolation:
@@ -202,7 +169,7 @@ def interpolation(shape: tuple[int, int], texel: np.ndarray, chart: np.ndarray,
     todo = np.arange(count)
     s = spacing
     while s > 1 and len(todo):
-        c, bw, ok, keep = _standing_corners(x[todo], y[todo], s, index, shape, todo, chart,
+        c, bw, ok, keep = standing_corners(x[todo], y[todo], s, index, shape, todo, chart,
                                             position, normal, radius)
         wk = np.where(ok, bw, 0.0)[keep]
         rows = todo[keep]
@@ -229,6 +196,9 @@ def atlas_interpolation(atlas: Atlas, samples: Samples, radius: np.ndarray,
     interp = interpolation(atlas.mask.shape, samples.texel, chart,
                            samples.position, samples.normal, radius, spacing)
     if spacing > 1:
+        interp.surplus = level_surplus(interp.points, interp.level, atlas.mask.shape,
+                                       samples.texel, chart, samples.position, samples.normal,
+                                       radius, spacing)
         interp.smooth = point_smoothing(interp, atlas.mask.shape, samples.texel, chart,
                                         samples.position, samples.normal, radius, spacing)
     return interp
@@ -248,11 +218,7 @@ def point_smoothing(interp: Interpolation, shape: tuple[int, int], texel: np.nda
     xg, yg = texel[pts] % w, texel[pts] // w
     at = np.full(h * w, -1, np.int64)
     at[texel[pts]] = np.arange(g)
-    r = np.ones(g, np.int64)
-    s = 2
-    while s <= spacing:
-        r = np.where((xg % s == 0) & (yg % s == 0), s, r)
-        s *= 2
+    r = point_levels(xg, yg, spacing)
     rows, cols, vals = [np.arange(g)], [np.arange(g)], [np.full(g, 4.0)]
     for dx, dy, wt in ((-1, 0, 2.0), (1, 0, 2.0), (0, -1, 2.0), (0, 1, 2.0), (-1, -1, 1.0),
                        (1, -1, 1.0), (-1, 1, 1.0), (1, 1, 1.0)):
@@ -314,7 +280,7 @@ def interpolation_bias(interp: Interpolation, shape: tuple[int, int], texel: np.
             out[mine] = finer * 4.0
             finer *= 4.0
             continue
-        c, bw, ok, usable = _standing_corners(xg[pts], yg[pts], 2 * s, index, shape,
+        c, bw, ok, usable = standing_corners(xg[pts], yg[pts], 2 * s, index, shape,
                                               tex_pts[pts], chart, position, normal, radius)
         if not usable.any():
             out[mine] = finer * 4.0

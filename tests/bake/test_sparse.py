@@ -1,5 +1,7 @@
 """The sparse gather (gi.bake.sparse): gather points chosen by the geometry, blended edge-aware."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -7,7 +9,9 @@ from gi.bake import BakeSettings, bake
 from gi.bake.calibrate import Z_NORMAL
 from gi.bake.estimate import estimate
 from gi.bake.plan import make_plan
+from gi.bake.lattice import cell_corners, point_levels
 from gi.bake.sparse import interpolation, lattice_spacing, point_smoothing
+from gi.bake.surplus import level_surplus
 from gi.core.color import LUMINANCE
 from gi.core.errors import SettingError
 from gi.output.sweep import analytic_reference
@@ -95,6 +99,51 @@ def test_the_points_smoothing_never_reaches_across_a_contact():
     near = pos[it.points, 0] < 0.3
     rows, cols = smooth.nonzero()
     assert np.all((rows == cols) | ~near[rows])  # a point by the wall: itself alone
+
+
+def test_the_blend_is_continuous_where_two_spacings_meet():
+    # a wall along x = 0 refines the lattice toward it (8, 4, 2, gathered). Hierarchical
+    # interpolation: a texel whose cell holds a complete cell of a finer spacing, and no
+    # finer point inside that, takes that cell's bilinear blend, which is what the texels
+    # interpolated at the finer spacing take (so nothing steps at the border); a texel
+    # whose cell holds no finer point blends its own corners as before
+    w = h = 64
+    texel, chart, pos, normal, _ = _plane(w, h)
+    radius = np.where(pos[:, 0] < 3.0, pos[:, 0] * 1.5 + 0.05, 1e9)
+    it = interpolation((h, w), texel, chart, pos, normal, radius, 8)
+    g = np.random.default_rng(3).normal(size=len(it.points))
+    corners_alone = it.expand(g)
+    e = replace(it, surplus=level_surplus(it.points, it.level, (h, w), texel, chart, pos,
+                                          normal, radius, 8)).expand(g)
+    value = np.full(h * w, np.nan)  # a gather point's G at its atlas texel
+    value[texel[it.points]] = g
+    lattice = np.zeros(h * w, np.int64)
+    lattice[texel[it.points]] = point_levels(texel[it.points] % w, texel[it.points] // w, 8)
+    x, y = texel % w, texel // w
+    checked = {"finer": 0, "none": 0}
+    for t in np.nonzero(it.level >= 4)[0]:
+        s = int(it.level[t])
+        new = [(L, *cell_corners(x[t:t + 1], y[t:t + 1], L)) for L in (s // 2, s // 4)
+               if L >= 2]
+        has_new = [((lattice[np.minimum(cy, h - 1) * w + np.minimum(cx, w - 1)] == L)
+                    & (cx < w) & (cy < h) & (bw > 0)).any() for L, cx, cy, bw in new]
+        if not any(has_new):
+            assert abs(e[t] - corners_alone[t]) < 1e-12
+            checked["none"] += 1
+            continue
+        L, cx, cy, bw = new[0]
+        at = (np.minimum(cy, h - 1) * w + np.minimum(cx, w - 1))[0]
+        if has_new[0] and not any(has_new[1:]) and ((cx < w) & (cy < h)).all() \
+                and np.isfinite(value[at]).all() \
+                and (radius[at] > 1e8).all() and radius[t] > 1e8:
+            assert abs(e[t] - (bw[0] * value[at]).sum()) < 1e-9
+            checked["finer"] += 1
+    assert checked["finer"] >= 10 and checked["none"] >= 100  # not vacuous (18 and 1,875)
+    # and it steps less where the spacings meet than the corners alone did
+    lev = it.level.reshape(h, w)
+    border = (lev[:, 1:] != lev[:, :-1]) & (lev[:, 1:] > 1) & (lev[:, :-1] > 1)
+    step = lambda v: np.abs(np.diff(v.reshape(h, w), axis=1))[border].mean()  # noqa: E731
+    assert step(e) < step(corners_alone)
 
 
 def test_auto_spacing_follows_the_atlas_side():
