@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import re
 import sys
 import threading
@@ -44,9 +45,11 @@ SCIPY_IN_A_BAKE = ("scipy.ndimage", "scipy.sparse.csgraph", "scipy.special")
 
 def preload_scipy() -> None:
     """Import SCIPY_IN_A_BAKE on a thread of its own, now: that import (0.3-0.4 s on this
-    2-core machine, most of it scipy's own docstring work) then runs while the bake waits on
-    OpenCL and xatlas, not before the bake starts. A failure is left to the import where
-    the module is used, which reports it."""
+    2-core machine, most of it scipy's own docstring work) then runs while the bake loads its
+    scene and starts OpenCL, not before. A fork (gi.core.isolate's xatlas children) waits for
+    it: a child forked mid-import would inherit that module's lock held by a thread it does
+    not have, and hang on its own import of it. A failure is left to the import where the
+    module is used, which reports it."""
     def imports() -> None:
         try:
             for name in SCIPY_IN_A_BAKE:
@@ -54,8 +57,12 @@ def preload_scipy() -> None:
         except Exception:
             pass
 
-    if not all(name in sys.modules for name in SCIPY_IN_A_BAKE):
-        threading.Thread(target=imports, name="gi-preload-scipy", daemon=True).start()
+    if all(name in sys.modules for name in SCIPY_IN_A_BAKE):
+        return
+    thread = threading.Thread(target=imports, name="gi-preload-scipy", daemon=True)
+    thread.start()
+    if hasattr(os, "register_at_fork"):
+        os.register_at_fork(before=thread.join)
 
 
 def load(spec: str, args: argparse.Namespace, say: Console | None = None) -> Scene:
