@@ -36,16 +36,15 @@ def level_surplus(points: np.ndarray, level: np.ndarray, shape: tuple[int, int],
     from scipy.sparse import csr_matrix
 
     h, w = shape
-    pts = points
-    g = len(pts)
-    xg, yg = texel[pts] % w, texel[pts] // w
+    g = len(points)
+    xg, yg = texel[points] % w, texel[points] // w
     lattice = point_levels(xg, yg, spacing)
     at = np.full(h * w, -1, np.int64)  # atlas texel -> point
-    at[texel[pts]] = np.arange(g)
+    at[texel[points]] = np.arange(g)
     index = np.full(h * w, -1, np.int64)  # atlas texel -> sample
     index[texel] = np.arange(len(texel))
     point_of = np.full(len(texel), -1, np.int64)
-    point_of[pts] = np.arange(g)
+    point_of[points] = np.arange(g)
     has = np.zeros(g, bool)  # points with a surplus
     surplus = csr_matrix((g, g))
 
@@ -63,7 +62,7 @@ def level_surplus(points: np.ndarray, level: np.ndarray, shape: tuple[int, int],
                 q = np.where(inside, at[np.minimum(cy, h - 1) * w + np.minimum(cx, w - 1)], -1)
                 qq = np.maximum(q, 0)
                 r, k = np.nonzero((q >= 0) & (bw > 0) & has[qq] & (lattice[qq] == L))
-                keep = stands_in(pts[q[r, k]], sub[live[r]], chart, position, normal, radius)
+                keep = stands_in(points[q[r, k]], sub[live[r]], chart, position, normal, radius)
                 r, k = r[keep], k[keep]
                 if len(r):
                     hat = csr_matrix((bw[r, k], (live[r], q[r, k])), shape=(len(sub), g))
@@ -75,10 +74,10 @@ def level_surplus(points: np.ndarray, level: np.ndarray, shape: tuple[int, int],
     while L >= 2:
         new = np.nonzero(lattice == L)[0]
         if len(new):
-            base, top = _point_base(new, pts, xg, yg, L, spacing, index, shape, chart,
-                                    position, normal, radius, point_of, g)
+            base, top = _point_base(new, points, xg, yg, L, spacing, index, shape, chart,
+                                    position, normal, radius, point_of)
             found = top > 0
-            p = base + hats(pts[new], top, 2 * L)
+            p = base + hats(points[new], top, 2 * L)
             rows = new[found]
             pf = p.tocsr()[np.nonzero(found)[0]].tocoo()  # P of the points that have one
             d = csr_matrix((np.concatenate([np.ones(len(rows)), -pf.data]),
@@ -91,32 +90,31 @@ def level_surplus(points: np.ndarray, level: np.ndarray, shape: tuple[int, int],
     return hats(t, level.astype(np.int64), 2).tocsr()
 
 
-def _point_base(new: np.ndarray, pts: np.ndarray, xg: np.ndarray, yg: np.ndarray, L: int,
+def _point_base(new: np.ndarray, points: np.ndarray, xg: np.ndarray, yg: np.ndarray, L: int,
                 spacing: int, index: np.ndarray, shape: tuple[int, int], chart: np.ndarray,
                 position: np.ndarray, normal: np.ndarray, radius: np.ndarray,
-                point_of: np.ndarray, g: int):
+                point_of: np.ndarray) -> tuple[csr_matrix, np.ndarray]:
     """For points `new` (whose coarsest lattice is L): (n, G) the bilinear weights of the
     coarsest cell, of spacing `spacing` .. 2L, that blends for each (the blend's own test,
     its corners gather points), and that spacing (0: none)."""
     from scipy.sparse import csr_matrix
 
-    n = len(new)
+    n, g = len(new), len(points)
     top = np.zeros(n, np.int64)
     rows, cols, vals = [], [], []
     todo = np.arange(n)
     s = spacing
     while s >= 2 * L and len(todo):
-        sub = pts[new[todo]]
+        sub = points[new[todo]]
         c, bw, ok, blends = standing_corners(xg[new[todo]], yg[new[todo]], s, index, shape,
                                               sub, chart, position, normal, radius)
         pc = point_of[np.maximum(c, 0)]
         keep = blends & ~(ok & (pc < 0)).any(axis=1)
         wk = np.where(ok, bw, 0.0)[keep]
-        wk /= wk.sum(axis=1, keepdims=True)
-        r, k = np.nonzero(np.where(ok, bw, 0.0)[keep] > 0)
+        r, k = np.nonzero(wk > 0)
         rows.append(todo[keep][r])
         cols.append(pc[keep][r, k])
-        vals.append(wk[r, k])
+        vals.append((wk / wk.sum(axis=1, keepdims=True))[r, k])
         top[todo[keep]] = s
         todo = todo[~keep]
         s //= 2
