@@ -45,7 +45,7 @@ out (`interpolation_bias`), plus the shrinkage's own a^2 b^2.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 from typing import TYPE_CHECKING
 
@@ -170,7 +170,7 @@ def interpolation(shape: tuple[int, int], texel: np.ndarray, chart: np.ndarray,
     s = spacing
     while s > 1 and len(todo):
         c, bw, ok, keep = standing_corners(x[todo], y[todo], s, index, shape, todo, chart,
-                                            position, normal, radius)
+                                           position, normal, radius)
         wk = np.where(ok, bw, 0.0)[keep]
         rows = todo[keep]
         corner[rows] = np.where(ok[keep], c[keep], -1)
@@ -193,15 +193,13 @@ def atlas_interpolation(atlas: Atlas, samples: Samples, radius: np.ndarray,
                         spacing: int) -> Interpolation:
     """`interpolation` of an atlas's texel samples."""
     chart = texel_charts(atlas, samples)
-    interp = interpolation(atlas.mask.shape, samples.texel, chart,
-                           samples.position, samples.normal, radius, spacing)
-    if spacing > 1:
-        interp.surplus = level_surplus(interp.points, interp.level, atlas.mask.shape,
-                                       samples.texel, chart, samples.position, samples.normal,
-                                       radius, spacing)
-        interp.smooth = point_smoothing(interp, atlas.mask.shape, samples.texel, chart,
-                                        samples.position, samples.normal, radius, spacing)
-    return interp
+    geometry = (atlas.mask.shape, samples.texel, chart, samples.position, samples.normal,
+                radius, spacing)
+    interp = interpolation(*geometry)
+    if spacing == 1:
+        return interp
+    return replace(interp, surplus=level_surplus(interp.points, interp.level, *geometry),
+                   smooth=point_smoothing(interp, *geometry))
 
 
 def point_smoothing(interp: Interpolation, shape: tuple[int, int], texel: np.ndarray,
@@ -281,7 +279,7 @@ def interpolation_bias(interp: Interpolation, shape: tuple[int, int], texel: np.
             finer *= 4.0
             continue
         c, bw, ok, usable = standing_corners(xg[pts], yg[pts], 2 * s, index, shape,
-                                              tex_pts[pts], chart, position, normal, radius)
+                                             tex_pts[pts], chart, position, normal, radius)
         if not usable.any():
             out[mine] = finer * 4.0
             finer *= 4.0
