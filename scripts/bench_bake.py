@@ -24,7 +24,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchlib import command_line, publish  # noqa: E402
+from benchlib import GI_BAKE, command_line, opencl_devices, publish  # noqa: E402
 
 from bench_atlas import temple_bake, temple_line  # noqa: E402
 from bench_cycles import cycles_baseline, cycles_lines  # noqa: E402
@@ -135,12 +135,10 @@ def ratio_to_embree(rt, result, count: int,
 
 
 def implementations() -> list:
-    """A runtime on gi's default device, then one on each other OpenCL implementation this
-    machine has (Intel's CPU runtime where scripts/intel_opencl.sh installed it and its env
-    is loaded: . .venv/intel-opencl.env)."""
-    first = get_runtime()
-    return [first, *(get_runtime(str(i)) for i, d in enumerate(list_devices())
-                     if d.platform.name != first.device.platform.name)]
+    """A runtime on each OpenCL implementation this machine has, PoCL (gi's default) first
+    (Intel's CPU runtime where scripts/intel_opencl.sh installed it and its env is loaded:
+    . .venv/intel-opencl.env)."""
+    return [get_runtime(str(i)) for i, _ in opencl_devices()]
 
 
 def run(resolutions, directions: int, bounces: int, sample_rays: int):
@@ -247,7 +245,7 @@ def whole_command(rt, directions: int, bounces: int, sample_rays: int, repeats: 
         best = None
         for _ in range(repeats):
             with tempfile.TemporaryDirectory() as tmp:
-                cmd = [sys.executable, "-c", "import gi_entry; gi_entry.bake()", "bake", spec,
+                cmd = [*GI_BAKE, "bake", spec,
                        "--resolution", str(res), "--directions", str(directions),
                        "--bounces", str(bounces), "-o", f"{tmp}/bake", "--quiet", *extra]
                 wall = _wall(cmd)

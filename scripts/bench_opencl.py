@@ -23,10 +23,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchlib import command_line, publish  # noqa: E402
+from benchlib import GI_BAKE, command_line, opencl_devices, publish  # noqa: E402
 
 from gi.core.color import LUMINANCE  # noqa: E402
-from gi.core.runtime import list_devices  # noqa: E402
 from gi.output.folder import BakeFolder  # noqa: E402
 
 BAKE = ["builtin:room", "--resolution", "256", "--directions", "256", "--bounces", "3",
@@ -39,7 +38,7 @@ def bake_on(device: str, folder: Path, cache: Path | None = None) -> dict:
     start that builds every kernel)."""
     env = dict(os.environ, **({"GI_CACHE_DIR": str(cache)} if cache else {}))
     t = time.perf_counter()
-    subprocess.run([sys.executable, "-c", "import gi_entry; gi_entry.bake()", "bake", *BAKE,
+    subprocess.run([*GI_BAKE, "bake", *BAKE,
                     "--device", device, "-o", str(folder)], check=True, capture_output=True,
                    env=env)
     wall = time.perf_counter() - t
@@ -55,7 +54,7 @@ def main() -> None:
     rows, first = [], None
     with tempfile.TemporaryDirectory() as tmp:
         # PoCL, gi's default, first: the others' ratios are to it
-        for d in sorted(list_devices(), key=lambda d: "portable" not in d.platform.name.lower()):
+        for _, d in opencl_devices():
             label = f"{d.platform.name}: {d.name}"
             spec = d.platform.name.lower()
             base = Path(tmp) / str(len(rows))

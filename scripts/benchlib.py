@@ -1,10 +1,24 @@
-"""What the benchmark scripts share: timing and the command line they print in their tables."""
+"""What the benchmark scripts share: timing, the command line they print in their tables, how
+they run gi-bake in a child process and the order they take OpenCL devices in."""
 
 from __future__ import annotations
 
+import sys
 import time
 
 import numpy as np
+
+
+# `gi-bake` as a child process of this Python (the checkout's gi, venv or not)
+GI_BAKE = [sys.executable, "-c", "import gi_entry; gi_entry.bake()"]
+
+
+def opencl_devices() -> list[tuple[int, object]]:
+    """(gi's device index, device) of every OpenCL device, PoCL (gi's default) first."""
+    from gi.core.runtime import list_devices
+
+    return sorted(enumerate(list_devices()),
+                  key=lambda d: "portable" not in d[1].platform.name.lower())
 
 
 def median_time(fn, repeat: int) -> float:

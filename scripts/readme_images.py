@@ -23,9 +23,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchlib import GI_BAKE  # noqa: E402
+
 from gi.core.fileio import write_png  # noqa: E402
 from gi.output.folder import BakeFolder  # noqa: E402
-from gi.output.perceptual import PPD, VIEW_SIZE, render  # noqa: E402
+from gi.output.perceptual import VIEW_SIZE, flip_map, render  # noqa: E402
 from gi.output.preview import view_command  # noqa: E402
 
 IMAGES = ROOT / "docs" / "images"
@@ -34,8 +36,7 @@ ROOM = ["bake", "builtin:room", "--resolution", "512", "--bounces", "3", "--no-p
 
 
 def gi_bake(*args: str) -> None:
-    subprocess.run([sys.executable, "-c", "import gi_entry; gi_entry.bake()", *args],
-                   check=True, capture_output=True)
+    subprocess.run([*GI_BAKE, *args], check=True, capture_output=True)
 
 
 def demo_images(tmp: Path) -> None:
@@ -46,7 +47,6 @@ def demo_images(tmp: Path) -> None:
 
 
 def room_flip(tmp: Path) -> None:
-    import flip_evaluator
     from PIL import Image
 
     gi_bake(*ROOM, "-o", str(tmp / "room"))
@@ -56,10 +56,8 @@ def room_flip(tmp: Path) -> None:
     shots = [np.asarray(Image.open(render(tmp / name, tmp / f"{name}.png", eye, target,
                                           exposure)).convert("RGB"))
              for name in ("room", "reference")]
-    error, mean, _ = flip_evaluator.evaluate(*(s.astype(np.float32) / 255.0
-                                               for s in shots[::-1]), "LDR",
-                                             applyMagma=True, parameters={"ppd": PPD})
-    flip8 = np.clip(np.asarray(error) * 255.0 + 0.5, 0, 255).astype(np.uint8)
+    error, mean = flip_map(*shots[::-1])
+    flip8 = np.clip(error * 255.0 + 0.5, 0, 255).astype(np.uint8)
     gap = np.full((shots[0].shape[0], 8, 3), 255, np.uint8)
     write_png(IMAGES / "room-flip.png", np.concatenate([shots[0], gap, shots[1], gap, flip8],
                                                        axis=1))

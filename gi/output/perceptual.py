@@ -59,12 +59,22 @@ def render(folder: Path, png: Path, eye, target, exposure: float,
 
 def flip(reference: np.ndarray, test: np.ndarray) -> float:
     """Mean LDR FLIP between two (H, W, 3) uint8 sRGB renders."""
+    return _evaluate(reference, test, magma=False)[1]
+
+
+def flip_map(reference: np.ndarray, test: np.ndarray) -> tuple[np.ndarray, float]:
+    """FLIP's error map of two renders, coloured by its magma scale ((H, W, 3) in 0..1; black:
+    the same), and the mean."""
+    return _evaluate(reference, test, magma=True)
+
+
+def _evaluate(reference: np.ndarray, test: np.ndarray, magma: bool) -> tuple[np.ndarray, float]:
     import flip_evaluator
 
-    _, mean, _ = flip_evaluator.evaluate(reference.astype(np.float32) / 255.0,
-                                         test.astype(np.float32) / 255.0, "LDR",
-                                         applyMagma=False, parameters={"ppd": PPD})
-    return float(mean)
+    error, mean, _ = flip_evaluator.evaluate(reference.astype(np.float32) / 255.0,
+                                             test.astype(np.float32) / 255.0, "LDR",
+                                             applyMagma=magma, parameters={"ppd": PPD})
+    return np.asarray(error), float(mean)
 
 
 class FlipJudge:
