@@ -158,7 +158,8 @@ def pack_at(charts: Charts, padding: int, density: float, side: int,
     vertices, faces = uv_mesh(proxy)
     # xatlas's packer sees the charts in world units: density is its texels per unit
     corners, page, pages, w, h = run_isolated(_xatlas_pack_uv, vertices, faces, padding,
-                                              density, side, what="xatlas (the UV packer)")
+                                              density, side, what="xatlas (the UV packer)",
+                                              imports=("xatlas",))
     move = chart_transforms(proxy.corners, corners, proxy.chart, charts.count)
     m = move[charts.chart]  # (F, 3, 2)
     uv = np.einsum("fkj,fjd->fkd", charts.corners, m[:, :2]) + m[:, None, 2]

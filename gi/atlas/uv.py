@@ -241,7 +241,7 @@ def _xatlas_pack(meshes: list[Mesh], settings: UVSettings, density: float,
     # Cornell box, with or without OpenCL in the process), so it runs in a child process
     # and a crashed attempt is run again
     return run_isolated(_xatlas_generate, meshes, settings, density, resolution,
-                        what="xatlas (the UV unwrapper)")
+                        what="xatlas (the UV unwrapper)", imports=("xatlas",))
 
 
 def _xatlas_generate(meshes: list[Mesh], settings: UVSettings, density: float,

@@ -76,10 +76,13 @@ def nothing_occludes(scene: Scene) -> bool | None:
     p0 = tris[keep, 0]
     eps = 1e-6 * max(scene.size, 1e-30)
     offset = np.einsum("fk,fk->f", p0, n)
-    for start in range(0, len(n), 512):  # vertices in front of a face's plane can be seen
-        d = verts @ n[start:start + 512].T - offset[start:start + 512]
+    start, block = 0, 8
+    while start < len(n):  # vertices in front of a face's plane can be seen
+        d = verts @ n[start:start + block].T - offset[start:start + block]
         if np.any(d > eps):
             return False
+        start += block
+        block = min(2 * block, 512)  # a scene that occludes mostly says so in its first faces
     return True
 
 

@@ -26,6 +26,7 @@ from gi.cli.options import (add_bake_options, add_cluster_options, allow_outside
                             in_flags, lighting)
 from gi.cli.sh import run_sh
 from gi.core.errors import GiError, SettingError
+from gi.core.isolate import fork_imports_nothing
 from gi.core.runtime import get_runtime
 from gi.envmap.layout import Layout
 from gi.envmap.load import sky
@@ -46,10 +47,10 @@ SCIPY_IN_A_BAKE = ("scipy.ndimage", "scipy.sparse.csgraph", "scipy.special")
 def preload_scipy() -> None:
     """Import SCIPY_IN_A_BAKE on a thread of its own, now: that import (0.3-0.4 s on this
     2-core machine, most of it scipy's own docstring work) then runs while the bake loads its
-    scene and starts OpenCL, not before. A fork (gi.core.isolate's xatlas children) waits for
-    it: a child forked mid-import would inherit that module's lock held by a thread it does
-    not have, and hang on its own import of it. A failure is left to the import where the
-    module is used, which reports it."""
+    scene and starts OpenCL, not before. A fork waits for it (`wait_before_fork`): a child
+    forked mid-import would inherit that module's lock held by a thread it does not have, and
+    hang on its own import of it. A failure is left to the import where the module is used,
+    which reports it."""
     def imports() -> None:
         try:
             for name in SCIPY_IN_A_BAKE:
@@ -62,7 +63,15 @@ def preload_scipy() -> None:
     thread = threading.Thread(target=imports, name="gi-preload-scipy", daemon=True)
     thread.start()
     if hasattr(os, "register_at_fork"):
-        os.register_at_fork(before=thread.join)
+        os.register_at_fork(before=lambda: wait_before_fork(thread))
+
+
+def wait_before_fork(thread: threading.Thread) -> None:
+    """Join the preload `thread` before a fork, unless the child imports nothing
+    (gi.core.isolate.fork_imports_nothing: the UV unwrapper's children, which then start
+    without waiting ~0.2 s for scipy)."""
+    if not fork_imports_nothing():
+        thread.join()
 
 
 def load(spec: str, args: argparse.Namespace, say: Console | None = None) -> Scene:

@@ -3,20 +3,28 @@
 A library that dies of a signal (SIGSEGV inside C++) would take the whole bake with it; in a
 child it costs one attempt. The child returns its result (or the exception it raised) pickled
 through a pipe. Where there is no fork (Windows) the call runs in this process.
+
+A fork while another thread imports a module hands the child that module's lock, held by a
+thread the child does not have: the child hangs if it imports that module. A call whose
+`imports` are named is safe from that (they are imported here first, and the child imports
+nothing), and says so to whoever waits for such threads before a fork (`fork_imports_nothing`).
 """
 
 from __future__ import annotations
 
 import faulthandler
+import importlib
 import os
 import pickle
 import signal
+import threading
 
 from gi.core.errors import GiError
 
 ATTEMPTS = 4
 _OUTLIVING: list = []  # native objects whose destructors a child must never run
 _in_child = False
+_forking = threading.local()  # .bare: this thread's fork is of a call that imports nothing
 
 
 def outlive(obj) -> None:
@@ -27,14 +35,30 @@ def outlive(obj) -> None:
         _OUTLIVING.append(obj)
 
 
-def run_isolated(fn, *args, what: str = "a native library", attempts: int = ATTEMPTS):
-    """fn(*args), computed in a child process; a child killed by a signal is run again."""
+def fork_imports_nothing() -> bool:
+    """Whether the fork this thread is making is run_isolated's of a call whose `imports` are
+    all done: its child cannot hang on a module lock another thread held (an os.register_at_fork
+    `before` hook asks, in the forking thread)."""
+    return getattr(_forking, "bare", False)
+
+
+def run_isolated(fn, *args, what: str = "a native library", attempts: int = ATTEMPTS,
+                 imports: tuple[str, ...] | None = None):
+    """fn(*args), computed in a child process; a child killed by a signal is run again.
+    `imports`: every module fn imports (that may not be loaded yet), imported here first, so
+    the child imports nothing (fork_imports_nothing); None: fn may import anything."""
     if not hasattr(os, "fork"):
         return fn(*args)
+    for name in imports or ():
+        importlib.import_module(name)
     deaths = []
     for _ in range(attempts):
         read, write = os.pipe()
-        pid = os.fork()
+        _forking.bare = imports is not None
+        try:
+            pid = os.fork()
+        finally:
+            _forking.bare = False
         if pid == 0:  # the child: compute, send, leave without running the parent's cleanup
             global _in_child
             _in_child = True

@@ -12,6 +12,7 @@ import json
 import shlex
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -200,43 +201,25 @@ def _write_outputs(rt: Runtime, result: BakeResult, folder: BakeFolder, extra: d
                    render: PreviewRender | bool) -> list[Path]:
     t0 = time.perf_counter()
     images = final_images(result)
-    lightmap, radiance = images.lightmap, images.radiance
-    mask = result.atlas.mask
-    chart = np.where(mask, result.atlas.layout.chart[np.maximum(result.atlas.triangle, 0)], -1)
-    files = {"lightmap": lightmap, "direct": images.no_bounce, "radiance": radiance,
-             "error": images.error, "albedo": images.albedo, "emission": images.emission,
-             "chart": chart.astype(np.float32),
-             "alm_rgba": pack_rgba(alm_table_analytic(rt, ALM_SIZE, PROBE_LMAX), ALM_SIZE)}
-    about = {"gi:version": __version__, "gi:scene": result.scene.name,
-             "gi:settings": json.dumps(dataclasses.asdict(result.settings), default=str)}
-    written = [folder.write_image(name, img, about) for name, img in files.items()]
-    if images.sh is not None:
-        written.append(folder.write_sh(images.sh, result.settings.directional, about))
     layout = result.atlas.layout
-    pos, nrm = result.tri_pos, result.tri_normal
-    samples = result.samples
-    written.append(folder.write_texels(Texels(
-        samples.texel, samples.position, layout.width, layout.height,
-        result.atlas.triangle.ravel()[samples.texel], layout.uv.astype(np.float32),
-        pos.astype(np.float32), result.rejected if result.rejected is not None
-        else np.zeros(len(samples.texel), bool), layout.pages)))
-    written.append(folder.write_dynamic_meshes(dynamic_meshes(result.scene)))
-    if render:  # all gi-view reads, once the report (its camera) is there
-        folder.write_report(report(result, rt, extra))
-        render.tell()
-    exposure = images.exposure
-    radiance8 = tonemap(radiance, exposure)
-    prims = glb_primitives(result, pos, nrm)
-    directional = None if images.sh is None else (result.settings.directional, [
-        [coefficient_texture(name, values)
-         for name, values in coefficient_groups(p, result.settings.directional)]
-        for p in np.split(images.sh, layout.pages)])
-    glb, glb_warnings = baked_glb(result.scene, prims,
-                                  [lightmap_texture(p, exposure)
-                                   for p in np.split(lightmap, layout.pages)],
-                                  PROBES if folder.has_probes() else None, directional)
-    written.append(folder.write_baked_glb(glb))
-    written.append(folder.write_unlit_glb(unlit_glb(prims, np.split(radiance8, layout.pages))))
+    pages = layout.pages
+    radiance8 = tonemap(images.radiance, images.exposure)
+    prims = glb_primitives(result, result.tri_pos, result.tri_normal)
+    # the glTF files' PNGs (zlib: 0.2 s at 512^2) are encoded on a second thread while the
+    # EXRs are written (both release the GIL); the same bytes on whichever thread
+    with ThreadPoolExecutor(1, thread_name_prefix="gi-png") as pool:
+        textures = pool.submit(lambda: [lightmap_texture(p, images.exposure)
+                                        for p in np.split(images.lightmap, pages)])
+        unlit = pool.submit(unlit_glb, prims, np.split(radiance8, pages))
+        written = _write_folder(rt, result, folder, extra, images, render)
+        directional = None if images.sh is None else (result.settings.directional, [
+            [coefficient_texture(name, values)
+             for name, values in coefficient_groups(p, result.settings.directional)]
+            for p in np.split(images.sh, pages)])
+        glb, glb_warnings = baked_glb(result.scene, prims, textures.result(),
+                                      PROBES if folder.has_probes() else None, directional)
+        written.append(folder.write_baked_glb(glb))
+        written.append(folder.write_unlit_glb(unlit.result()))
     for text in glb_warnings:
         result.scene.warnings.append(text)
         if warn:
@@ -255,3 +238,32 @@ def _write_outputs(rt: Runtime, result: BakeResult, folder: BakeFolder, extra: d
     extra["preview"] = time.perf_counter() - t1  # what it added after the outputs
     return written + [folder.preview_file(), folder.write_report(
         report(result, rt, extra))]
+
+
+def _write_folder(rt: Runtime, result: BakeResult, folder: BakeFolder, extra: dict,
+                  images: Lightmaps, render: PreviewRender | bool) -> list[Path]:
+    """The images, the texels and the dynamic meshes; then, for a preview, the report and
+    word to gi-view that all it reads is there."""
+    layout = result.atlas.layout
+    mask = result.atlas.mask
+    chart = np.where(mask, layout.chart[np.maximum(result.atlas.triangle, 0)], -1)
+    files = {"lightmap": images.lightmap, "direct": images.no_bounce,
+             "radiance": images.radiance, "error": images.error, "albedo": images.albedo,
+             "emission": images.emission, "chart": chart.astype(np.float32),
+             "alm_rgba": pack_rgba(alm_table_analytic(rt, ALM_SIZE, PROBE_LMAX), ALM_SIZE)}
+    about = {"gi:version": __version__, "gi:scene": result.scene.name,
+             "gi:settings": json.dumps(dataclasses.asdict(result.settings), default=str)}
+    written = [folder.write_image(name, img, about) for name, img in files.items()]
+    if images.sh is not None:
+        written.append(folder.write_sh(images.sh, result.settings.directional, about))
+    samples = result.samples
+    written.append(folder.write_texels(Texels(
+        samples.texel, samples.position, layout.width, layout.height,
+        result.atlas.triangle.ravel()[samples.texel], layout.uv.astype(np.float32),
+        result.tri_pos.astype(np.float32), result.rejected if result.rejected is not None
+        else np.zeros(len(samples.texel), bool), layout.pages)))
+    written.append(folder.write_dynamic_meshes(dynamic_meshes(result.scene)))
+    if render:
+        folder.write_report(report(result, rt, extra))
+        render.tell()
+    return written
