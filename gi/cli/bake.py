@@ -34,7 +34,7 @@ from gi.output.folder import SUMMARY, BakeFolder, cache_dir, writing_bake
 from gi.output.sweep import parse_vary, sweep, table, write_sweep
 from gi.output.preview import PreviewRender
 from gi.output.write import write_bake_outputs
-from gi.probes.grid import bake_probes
+from gi.probes.bake import bake_probes
 from gi.scene.file import load_scene
 from gi.scene.model import Scene
 from gi.output.recipe import recipe_toml

@@ -22,13 +22,13 @@ from __future__ import annotations
 
 import base64
 import copy
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from gi.core.color import srgb_encode
 from gi.core.errors import GiError
+from gi.core.rotation import look_rotation
 from gi.core.fileio import png_bytes
 from gi.scene.glb import GlbWriter
 from gi.scene.gltf_file import gltf_uri_path, world_matrices
@@ -299,44 +299,6 @@ def _new_node(g: GlbWriter, name: str, **fields) -> int:
     return index
 
 
-def _look_rotation(forward: np.ndarray, up=(0.0, 1.0, 0.0)) -> list[float]:
-    """The unit quaternion (x, y, z, w) that turns a node's -Z onto `forward`."""
-    return matrix_quaternion(look_frame(forward, up).tolist())
-
-
-def look_frame(forward: np.ndarray, up=(0.0, 1.0, 0.0)) -> np.ndarray:
-    """(3, 3) the rotation whose columns are a node's x, y and z looking along `forward`."""
-    f = forward / np.linalg.norm(forward)
-    up = np.asarray(up, float)
-    if abs(f @ up) > 0.999:
-        up = np.array([1.0, 0.0, 0.0])
-    x = np.cross(up, -f)
-    x /= np.linalg.norm(x)
-    y = np.cross(-f, x)
-    return np.column_stack([x, y, -f])
-
-
-def matrix_quaternion(m: list[list[float]]) -> list[float]:
-    """The unit quaternion (x, y, z, w) of a rotation matrix: Markley's method (2008), from
-    the largest of the trace and the diagonal, so no component is found as a small difference
-    of large ones. The same operations in the same order as scipy's Rotation.from_matrix, so
-    the same bits (tests/scene/test_gltf_export.py), without importing scipy.spatial (0.07 s
-    of every bake's outputs)."""
-    d = [m[0][0], m[1][1], m[2][2], m[0][0] + m[1][1] + m[2][2]]
-    c = max(range(4), key=lambda i: (d[i], -i))  # the first of equals, as argmax
-    if c == 3:
-        q = [m[2][1] - m[1][2], m[0][2] - m[2][0], m[1][0] - m[0][1], 1 + d[3]]
-    else:
-        i, j, k = c, (c + 1) % 3, (c + 2) % 3
-        q = [0.0] * 4
-        q[i] = 1 - d[3] + 2 * m[i][i]
-        q[j] = m[j][i] + m[i][j]
-        q[k] = m[k][i] + m[i][k]
-        q[3] = m[k][j] - m[j][k]
-    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    return [v / n for v in q]
-
-
 def _lights(g: GlbWriter, lights: list[Light]) -> None:
     """KHR_lights_punctual lights and nodes for the lights the source did not hold."""
     if not lights:
@@ -358,7 +320,7 @@ def _lights(g: GlbWriter, lights: list[Light]) -> None:
         specs.append(spec)
         fields = {"extensions": {"KHR_lights_punctual": {"light": len(specs) - 1}}}
         if light.kind != "point" and np.linalg.norm(light.direction) > 0:
-            fields["rotation"] = _look_rotation(np.asarray(light.direction, float))
+            fields["rotation"] = look_rotation(np.asarray(light.direction, float))
         if light.kind != "directional":
             fields["translation"] = np.asarray(light.position, float).tolist()
         _new_node(g, light.name or f"{light.kind} light", **fields)
@@ -373,7 +335,7 @@ def _camera(g: GlbWriter, eye, target) -> None:
                                                              "znear": 0.01 * distance,
                                                              "zfar": 1000.0 * distance}})
     _new_node(g, "gi preview camera", camera=len(g.tree["cameras"]) - 1,
-              translation=eye.tolist(), rotation=_look_rotation(target - eye))
+              translation=eye.tolist(), rotation=look_rotation(target - eye))
 
 
 def _extensions_used(g: GlbWriter, names: list[str]) -> None:

@@ -17,19 +17,12 @@ from gi.envmap.layout import Layout, texels_to_image
 from gi.envmap.load import EnvMap
 from gi.envmap.preview import exposure_for, panorama, panorama_directions, tonemap
 from gi.sh.basis import band_of, coeff_count
-from gi.sh.folder import ShFolder
+from gi.sh.folder import CONVENTION, ShFolder
 from gi.sh.irradiance import (alm_table_analytic, alm_table_numeric, filament_prescaled,
                               irradiance, pack_rgba)
 from gi.sh.project import Projector
 from gi.sh.tables import ylm_dw_table
 from gi.sh.window import window_weights
-
-CONVENTION = (
-    "real orthonormal SH, index k = l(l+1)+m, z polar axis (cos theta = z, phi = atan2(y, x)), "
-    "no Condon-Shortley phase, evaluated on glTF world directions (+Y up); coefficients are "
-    "radiance L_lm = integral of L(w) Y_lm(w) dw; irradiance E(n) = sum_lm Ahat_l L_lm Y_lm(n); "
-    "lmax 2 equals three.js SphericalHarmonics3 / LightProbe order and scale"
-)
 
 
 @dataclass

@@ -23,6 +23,14 @@ from gi.core.fileio import read_image_channels, write_exr, write_json_atomic, wr
 SH_JSON, YLM_DW, ALM, ALM_RGBA, PREVIEW = ("sh.json", "ylm_dw.exr", "alm.exr", "alm_rgba.exr",
                                            "preview.png")
 
+# how every SH file gi writes (sh.json, probes.json) states its coefficients
+CONVENTION = (
+    "real orthonormal SH, index k = l(l+1)+m, z polar axis (cos theta = z, phi = atan2(y, x)), "
+    "no Condon-Shortley phase, evaluated on glTF world directions (+Y up); coefficients are "
+    "radiance L_lm = integral of L(w) Y_lm(w) dw; irradiance E(n) = sum_lm Ahat_l L_lm Y_lm(n); "
+    "lmax 2 equals three.js SphericalHarmonics3 / LightProbe order and scale"
+)
+
 
 class ShFolder:
     """An SH output folder: `path` and its files, read and written by name."""

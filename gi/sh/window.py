@@ -68,7 +68,8 @@ def auto_window(coeffs: np.ndarray, lmax: int, normals: int = 4096) -> tuple[np.
     return hann(lmax, 1.0 / hi), 1.0 / hi
 
 
-def window_weights(name: str, lmax: int, coeffs: np.ndarray | None = None) -> tuple[np.ndarray, str]:
+def window_weights(name: str, lmax: int, coeffs: np.ndarray | None = None
+                   ) -> tuple[np.ndarray, str]:
     """(w_l, description) of a named window; `auto` needs the coefficients it must keep >= 0."""
     if name == "none":
         return np.ones(lmax + 1), "none"

@@ -11,7 +11,8 @@ from gi.bake.cache import scene_key
 from gi.envmap.layout import Layout, directions, solid_angles
 from gi.output.folder import BakeFolder
 from gi.probes.capture import Capturer
-from gi.probes.grid import ProbeGrid, ProbeSet, bake_probes, probe_keys, update_probes
+from gi.probes.bake import bake_probes, probe_keys, update_probes
+from gi.probes.grid import ProbeGrid, ProbeSet
 from gi.scene.builtin import load_builtin
 from gi.sh.basis import basis_f64
 from gi.sh.irradiance import irradiance_f64

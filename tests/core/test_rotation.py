@@ -1,9 +1,9 @@
-"""The glTF writer's rotations: a light's or camera's node quaternion (gi.scene.gltf_export)."""
+"""Rotations as glTF nodes state them (gi.core.rotation): a light's or camera's quaternion."""
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from gi.scene.gltf_export import _look_rotation, look_frame, matrix_quaternion
+from gi.core.rotation import look_frame, look_rotation, matrix_quaternion
 
 
 def _random_rotations(count: int, seed: int) -> np.ndarray:
@@ -28,7 +28,7 @@ def test_the_quaternion_of_a_matrix_has_scipys_bits():
 def test_a_look_rotation_turns_minus_z_onto_the_direction():
     rng = np.random.default_rng(11)
     for f in [rng.normal(size=3) for _ in range(200)] + [np.array([0.0, -1.0, 0.0])]:
-        x, y, z, w = _look_rotation(f)
+        x, y, z, w = look_rotation(f)
         v = np.array([0.0, 0.0, -1.0])  # rotated by the quaternion, in closed form
         u = np.array([x, y, z])
         turned = v + 2 * w * np.cross(u, v) + 2 * np.cross(u, np.cross(u, v))
