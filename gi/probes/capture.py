@@ -64,17 +64,23 @@ class Capturer:
         self.projector.enqueue(self.texels)
 
     def capture(self, positions: np.ndarray) -> Capture:
+        """Every probe at `positions` enqueued, each one's results copied aside on the device,
+        and read back once: the device never waits for the host between probes."""
         positions = np.asarray(positions, float).reshape(-1, 3)
-        k = coeff_count(self.lmax)
-        coeffs = np.empty((len(positions), k, 3))
-        back = np.empty(len(positions))
-        count = np.empty(1, np.int32)
+        n, k, q = len(positions), coeff_count(self.lmax), self.rt.queue
+        coeffs = np.empty((n, k, 3), np.float32)
+        count = np.empty(n, np.int32)
+        coeff_buf, count_buf = device_buffer(self.rt, max(coeffs.nbytes, 4)), \
+            device_buffer(self.rt, max(count.nbytes, 4))
         for i, p in enumerate(positions):
             self.enqueue(p)
-            coeffs[i] = self.projector.result()
-            cl.enqueue_copy(self.rt.queue, count, self.backfaces)
-            back[i] = count[0] / self.inside_texels
-        return Capture(coeffs, back)
+            cl.enqueue_copy(q, coeff_buf, self.projector.out, dst_offset=i * 12 * k,
+                            byte_count=12 * k)
+            cl.enqueue_copy(q, count_buf, self.backfaces, dst_offset=4 * i, byte_count=4)
+        if n:
+            cl.enqueue_copy(q, coeffs, coeff_buf)
+            cl.enqueue_copy(q, count, count_buf)
+        return Capture(coeffs.astype(np.float64), count / self.inside_texels)
 
     def texel_radiance(self) -> np.ndarray:
         """(2 n^2, 3) radiance of the last capture (for tests and previews)."""
