@@ -5,9 +5,11 @@ PyGObject also installs a top-level module named `gi`. If it shadows this projec
 says what happened in one line.
 """
 
+import atexit
 import os
 import signal
 import sys
+import threading
 
 
 def _stopped_while_starting(signum, _frame):
@@ -47,8 +49,26 @@ def _load_cli():
     return cli
 
 
+def _leave(code: int) -> None:
+    """Exit with `code` as soon as the command is done: the atexit handlers run and stdout and
+    stderr are flushed, then the process ends without the interpreter's teardown of its ~800
+    modules and the OpenCL and OpenGL libraries' destructors (0.1 s of every bake, after every
+    file was written and closed). Where a thread that is not a daemon still runs (none of gi's
+    own), the ordinary exit waits for it."""
+    if any(t.is_alive() and not t.daemon for t in threading.enumerate()
+           if t is not threading.main_thread()):
+        sys.exit(code)
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe: what was left cannot be said
+            pass
+    os._exit(0 if code is None else int(code))
+
+
 def bake() -> None:
-    sys.exit(_load_cli().main())
+    _leave(_load_cli().main())
 
 
 def view() -> None:
@@ -56,4 +76,4 @@ def view() -> None:
     from gi.viewer.main import main
 
     _started()
-    sys.exit(main())
+    _leave(main())
