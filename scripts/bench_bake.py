@@ -220,14 +220,17 @@ def bvh_build_time(rt, subdivisions: int = 8) -> tuple[int, float]:
 
 
 COMMAND_SCENE = ("builtin:room", 512)
+COMMAND_REPEATS = 5
 
 
-def whole_command(rt, directions: int, bounces: int, sample_rays: int, repeats: int = 3) -> dict:
+def whole_command(rt, directions: int, bounces: int, sample_rays: int,
+                  repeats: int = COMMAND_REPEATS) -> dict:
     """What the user waits for: `gi-bake bake builtin:room --resolution 512` from process start
-    to exit (best of `repeats`), with its preview and with --no-preview, beside the bake's own
-    time (report.json `seconds`) and its passes; the start-up of `gi-bake` alone (importing
-    its command line); and embree on all cores tracing `directions` gather rays from every
-    texel, measured in this run on the bake's own rays."""
+    to exit, with its preview and with --no-preview, beside the bake's own time (report.json
+    `seconds`) and its passes; the start-up of `gi-bake` alone (importing its command line);
+    and embree on all cores tracing `directions` gather rays from every texel, on the bake's
+    own rays. The three are measured in turn, `repeats` rounds, each the best of its rounds:
+    this machine's load drifts over a minute, and a ratio of two moments would carry it."""
     import tempfile
 
     from gi.output.folder import BakeFolder
@@ -235,15 +238,13 @@ def whole_command(rt, directions: int, bounces: int, sample_rays: int, repeats: 
     spec, res = COMMAND_SCENE
     result = bake(rt, load_builtin(spec), BakeSettings(resolution=res, directions=directions,
                                                        bounces=bounces))
-    _, _, em_all = ratio_to_embree(rt, result, sample_rays)
     texels = len(result.samples.texel)
-    out = dict(scene=spec, res=res, texels=texels, em_all=em_all,
-               em_whole=texels * directions / (em_all * 1e6))
     start = [sys.executable, "-c", "import gi_entry; gi_entry._load_cli()"]
-    out["startup"] = min(_wall(start) for _ in range(repeats))
-    for mode, extra in (("preview", []), ("no_preview", ["--no-preview"])):
-        best = None
-        for _ in range(repeats):
+    out = dict(scene=spec, res=res, texels=texels, repeats=repeats, em_all=0.0,
+               startup=min(_wall(start) for _ in range(repeats)))
+    for _ in range(repeats):
+        out["em_all"] = max(out["em_all"], ratio_to_embree(rt, result, sample_rays)[2])
+        for mode, extra in (("preview", []), ("no_preview", ["--no-preview"])):
             with tempfile.TemporaryDirectory() as tmp:
                 cmd = [*GI_BAKE, "bake", spec,
                        "--resolution", str(res), "--directions", str(directions),
@@ -252,8 +253,9 @@ def whole_command(rt, directions: int, bounces: int, sample_rays: int, repeats: 
                 rep = BakeFolder(Path(tmp) / "bake").report()
             run = dict(wall=wall, bake=rep["seconds"],
                        passes={k: v["seconds"] for k, v in rep["passes"].items()})
-            best = run if best is None or wall < best["wall"] else best
-        out[mode] = best
+            if mode not in out or wall < out[mode]["wall"]:
+                out[mode] = run
+    out["em_whole"] = texels * directions / (out["em_all"] * 1e6)
     return out
 
 
@@ -272,10 +274,11 @@ def command_lines(c: dict, directions: int, bounces: int) -> list[str]:
         "## The whole command", "",
         f"`gi-bake bake {c['scene']} --resolution {c['res']} --directions {directions} "
         f"--bounces {bounces}` ({c['texels']:,} texels), timed from process start to exit "
-        "(the best of 3), beside the bake's own time (report.json `seconds`, from the scene "
-        "loaded to the outputs written) and embree on all cores merely tracing "
-        f"{directions} rays from every texel at its rate on the bake's own rays, measured in "
-        "this run.", "",
+        f"(the best of {c['repeats']}), beside the bake's own time (report.json `seconds`, from "
+        "the scene loaded to the outputs written) and embree on all cores merely tracing "
+        f"{directions} rays from every texel at its rate on the bake's own rays (the best of "
+        f"{c['repeats']} x {REPEATS}), the three measured in turn in each of "
+        f"{c['repeats']} rounds.", "",
         "| | start to exit, s | the bake's own, s | / embree all cores, whole |",
         "|---|---|---|---|",
         f"| with preview.png rendered | {p['wall']:.2f} | {p['bake']:.2f} | "
