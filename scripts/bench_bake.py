@@ -301,7 +301,7 @@ def report(rt, rows, command: str, directions: int, bounces: int,
         f"{bounces} bounces, and the table's rows again on each other OpenCL implementation "
         "this machine has. Times in seconds; the first bake of a run includes kernel builds. "
         "Each scene is baked twice: every texel gathered (`--indirect-spacing 1`), and with "
-        "the planner's sparse gather (the default: a lattice of atlas side / 64, at most 8, "
+        "the planner's sparse gather (the default: a lattice of atlas side / 128, at most 8, "
         "refined by Ward's radius; docs/bake.md). 'same rays' traces a sample of the gather's "
         "own rays with gi's kernel (on the row's OpenCL, every core) and with embree (embreex) "
         "in this run: in one process (embreex's `run` is one thread), and on all cores as gi "

@@ -210,7 +210,7 @@ def _plan_spacing(plan: Plan, settings) -> None:
     plan.add("sparse gather", chosen != 1,
              "every texel (--indirect-spacing 1)" if chosen == 1 else
              (f"every {chosen}th texel" if chosen != "auto" else
-              "one texel in (atlas side / 64)^2, at most 8 x 8,") +
+              "one texel in (atlas side / 128)^2, at most 8 x 8,") +
              " where indirect light is smooth, denser near contacts and creases (Ward's "
              "radius), interpolated within charts")
 

@@ -64,8 +64,16 @@ if TYPE_CHECKING:  # scipy is imported where used (gi.cli.bake preloads it besid
     from scipy.sparse import csr_matrix
 
 MAX_SPACING = 16
-AUTO_CELLS = 64  # auto: a lattice of about 64 cells across the atlas's side...
-AUTO_MAX = 8  # ...and at most one gather in 8 x 8 texels
+# auto: a lattice of about 128 cells across the atlas's side, at most one gather in 8 x 8
+# texels. Measured on builtin:room and builtin:cornell at equal rays (3 seeds each, FLIP and
+# mean error against 1024 directions at every texel, docs/bench-flip.md): room 512² at spacing
+# 4 and 256 directions against spacing 8 and 288 (the same 8.2 M rays): FLIP 0.0405 against
+# 0.0424, error 1.61% against 1.70%; Cornell 512² at 4 and 256 against 8 and 328: FLIP 0.0041
+# against 0.0047; room 256² at 2 and 256 against 4 and 320: 0.0428 against 0.0438. (64 cells
+# before: where geometry refines the lattice anyway, a finer base costs few points, +13% on
+# room 512², and halves the blotches of the open walls.)
+AUTO_CELLS = 128
+AUTO_MAX = 8
 
 
 def lattice_spacing(chosen: int | str, width: int, height: int) -> int:

@@ -225,7 +225,7 @@ def test_bake_command_writes_every_output(tmp_path):
     assert report["passes"]["trace"]["rays"] > 0 and report["passes"]["trace"]["mrays_per_s"] > 0
     assert 0 <= report["error"]["relative_standard_error_mean"] < 1
     assert report["settings"]["directions"] == 16 and report["passes"]["bounces"]["count"] == 1
-    # a 64² atlas gathers at every texel (auto: side / 64 = 1)
+    # a 64² atlas gathers at every texel (auto: side / 128 < 2)
     trace = report["passes"]["trace"]
     assert trace["gathered_texels"] == report["passes"]["atlas"]["texels"]
     assert trace["lattice_spacing"] == 1 and report["settings"]["indirect_spacing"] == "auto"

@@ -16,8 +16,9 @@ from gi.scene.builtin import load_builtin
 from gi_cli import run_gi
 from passes_contract import check_passes, sphere_job
 
-# 128²: the sparse gather (auto: a 2-lattice) runs its points on the cluster too
-SETTINGS = BakeSettings(resolution=128, directions=64, bounces=3, light_samples=8)
+# the sparse gather asked for (auto gathers a 128² atlas whole): its points go to the cluster too
+SETTINGS = BakeSettings(resolution=128, directions=64, bounces=3, light_samples=8,
+                        indirect_spacing=2)
 
 
 @pytest.fixture(scope="module")

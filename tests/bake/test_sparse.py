@@ -147,7 +147,7 @@ def test_the_blend_is_continuous_where_two_spacings_meet():
 
 
 def test_auto_spacing_follows_the_atlas_side():
-    assert [lattice_spacing("auto", n, n) for n in (48, 128, 256, 512, 2048)] == [1, 2, 4, 8, 8]
+    assert [lattice_spacing("auto", n, n) for n in (96, 256, 512, 1024, 2048)] == [1, 2, 4, 8, 8]
     assert lattice_spacing(2, 512, 512) == 2
     with pytest.raises(SettingError, match="indirect_spacing"):
         BakeSettings(indirect_spacing=3).check()
@@ -172,7 +172,8 @@ def test_a_sparse_gather_matches_the_closed_form_within_its_error(rt):
 def test_a_sparse_cornell_box_agrees_with_every_texel_gathered(rt):
     scene = load_builtin("builtin:cornell")
     dense = bake(rt, scene, BakeSettings(resolution=256, directions=128, indirect_spacing=1))
-    sparse = bake(rt, scene, BakeSettings(resolution=256, directions=128, seed=2))  # auto: 4
+    sparse = bake(rt, scene, BakeSettings(resolution=256, directions=128, seed=2,
+                                          indirect_spacing=4))
     assert sparse.rays["gather"] < 0.5 * dense.rays["gather"]
     assert sparse.interpolation is not None and sparse.interpolation.level.max() == 4
     a, b = dense.irradiance @ LUMINANCE, sparse.irradiance @ LUMINANCE
