@@ -162,10 +162,11 @@ class Interpolation:
 
 def interpolation(shape: tuple[int, int], texel: np.ndarray, chart: np.ndarray,
                   position: np.ndarray, normal: np.ndarray, radius: np.ndarray,
-                  spacing: int) -> Interpolation:
+                  spacing: int, cap: np.ndarray | None = None) -> Interpolation:
     """The gather points and blend weights of T texels (flat atlas indices `texel`, their
     `chart`, position, shading normal and harmonic distance `radius`) at lattice `spacing` (a
-    power of two; 1: every texel is gathered)."""
+    power of two; 1: every texel is gathered); `cap` (T,): the coarsest spacing each texel
+    may blend at."""
     h, w = shape
     count = len(texel)
     index = np.full(h * w, -1, np.int64)
@@ -179,6 +180,8 @@ def interpolation(shape: tuple[int, int], texel: np.ndarray, chart: np.ndarray,
     while s > 1 and len(todo):
         c, bw, ok, keep = standing_corners(x[todo], y[todo], s, index, shape, todo, chart,
                                            position, normal, radius)
+        if cap is not None:
+            keep &= cap[todo] >= s
         wk = np.where(ok, bw, 0.0)[keep]
         rows = todo[keep]
         corner[rows] = np.where(ok[keep], c[keep], -1)

@@ -238,3 +238,21 @@ def test_shrinkage_takes_noise_away_and_leaves_a_gradient_alone():
     g = np.tile(f[it.points][:, None], (1, 3))
     change, v, bias2 = it.shrink(g, np.full(g_pts, 1e-12))
     assert np.abs(change).max() <= 1e-6 * np.abs(f).max()
+
+
+def test_a_cap_keeps_texels_on_finer_lattices_only_where_it_says():
+    # a 17 x 17 atlas on one flat chart, every corner standing in (Ward's radius infinite):
+    # at spacing 4 the 5 x 5 lattice; capped at 2 where x < 8, those texels blend on the
+    # 2-lattice, whose points there are x in {0, 2, 4, 6, 8} by 9 rows, the rest the 4-lattice's
+    # x in {12, 16} by 5 rows: 45 + 10 points, counted by hand
+    side = 17
+    y, x = np.divmod(np.arange(side * side), side)
+    count = side * side
+    args = ((side, side), np.arange(count), np.zeros(count, np.int64),
+            np.stack([x, np.zeros(count), y], axis=1).astype(np.float32),
+            np.tile(np.float32([0, 1, 0]), (count, 1)), np.full(count, np.inf, np.float32), 4)
+    free = interpolation(*args)
+    assert len(free.points) == 25 and free.level.max() == 4
+    capped = interpolation(*args, cap=np.where(x < 8, 2, 4))
+    assert len(capped.points) == 45 + 10
+    assert capped.level[x < 8].max() == 2 and capped.level[(x > 8) & (x % 4 != 0)].min() == 4
