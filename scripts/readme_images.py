@@ -6,13 +6,18 @@
 - docs/images/room-flip.png (docs/bench-flip.md): `gi-bake bake builtin:room --resolution 512
   --bounces 3` at its defaults beside a converged bake (1024 directions at every texel, another
   seed) from the same camera and exposure, and NVIDIA FLIP's error map between the two (black:
-  the same; gi.output.perceptual).
+  the same; gi.output.perceptual);
+- with `--before FOLDER`, docs/images/room-before-after.png (docs/bench-flip.md): the same
+  command's bake by an earlier gi (FOLDER, e.g. made in a `git worktree` of that commit), today's
+  and the reference, from the reference's camera and exposure, with FLIP's map of each of the
+  two against the reference below it.
 
-    .venv/bin/python scripts/readme_images.py
+    .venv/bin/python scripts/readme_images.py [--before FOLDER]
 """
 
 from __future__ import annotations
 
+import argparse
 import subprocess
 import sys
 import tempfile
@@ -46,29 +51,49 @@ def demo_images(tmp: Path) -> None:
                        check=True, capture_output=True)
 
 
-def room_flip(tmp: Path) -> None:
-    from PIL import Image
-
+def room_flip(tmp: Path, before: Path | None) -> None:
     gi_bake(*ROOM, "-o", str(tmp / "room"))
     gi_bake(*ROOM, "--directions", "1024", "--indirect-spacing", "1", "--seed", "99",
             "-o", str(tmp / "reference"))
     eye, target, exposure = BakeFolder(tmp / "reference").camera()
-    shots = [np.asarray(Image.open(render(tmp / name, tmp / f"{name}.png", eye, target,
-                                          exposure)).convert("RGB"))
-             for name in ("room", "reference")]
-    error, mean = flip_map(*shots[::-1])
-    flip8 = np.clip(error * 255.0 + 0.5, 0, 255).astype(np.uint8)
-    gap = np.full((shots[0].shape[0], 8, 3), 255, np.uint8)
-    write_png(IMAGES / "room-flip.png", np.concatenate([shots[0], gap, shots[1], gap, flip8],
-                                                       axis=1))
-    print(f"room-flip.png: mean FLIP {mean:.4f} (this one view)", file=sys.stderr)
+
+    def shot(folder: Path) -> np.ndarray:
+        from PIL import Image
+
+        png = render(folder, tmp / f"{folder.name}.png", eye, target, exposure)
+        return np.asarray(Image.open(png).convert("RGB"))
+
+    def error_map(test: np.ndarray, name: str) -> np.ndarray:
+        error, mean = flip_map(reference, test)
+        print(f"{name}: mean FLIP {mean:.4f} (this one view)", file=sys.stderr)
+        return np.clip(error * 255.0 + 0.5, 0, 255).astype(np.uint8)
+
+    reference, room = shot(tmp / "reference"), shot(tmp / "room")
+    write_png(IMAGES / "room-flip.png", side_by_side(
+        [room, reference, error_map(room, "room-flip.png")]))
+    if before is not None:
+        old = shot(before)
+        blank = np.full_like(room, 255)
+        write_png(IMAGES / "room-before-after.png", np.concatenate([
+            side_by_side([old, room, reference]), np.full((8, 3 * room.shape[1] + 16, 3), 255,
+                                                          np.uint8),
+            side_by_side([error_map(old, "before"), error_map(room, "after"), blank])]))
 
 
-def main() -> None:
+def side_by_side(images: list[np.ndarray]) -> np.ndarray:
+    gap = np.full((images[0].shape[0], 8, 3), 255, np.uint8)
+    return np.concatenate([part for image in images for part in (image, gap)][:-1], axis=1)
+
+
+def main(argv: list[str]) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--before", type=Path, default=None,
+                   help="a builtin:room bake folder made by an earlier gi")
+    args = p.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         demo_images(Path(tmp))
-        room_flip(Path(tmp))
+        room_flip(Path(tmp), args.before)
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])

@@ -156,7 +156,9 @@ def record() -> None:
             work = Path(tmp) / name
             work.mkdir()
             cases[name] = folder_digests(bake_case(name, work))
-    recorded["devices"][device_label()] = cases
+    label = device_label()
+    recorded["devices"][label] = cases
+    recorded.get("dropped", {}).pop(label, None)  # every file of this device has its digest
     DATA.parent.mkdir(exist_ok=True)
     DATA.write_text(json.dumps(recorded, indent=1, sort_keys=True) + "\n")
     print(f"wrote {DATA}")

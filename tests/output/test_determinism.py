@@ -7,9 +7,13 @@ As a second check where the device matches, the files must also equal the digest
 tests/data/bake_digests.json, one set per device (the Xeon's re-recorded when shadow edges
 came to be filtered over the texel and the sun got its disc, issue 30: every report.json and
 scene.toml gained `shadow_samples`, and the room's and the glTF case's lights their soft
-edges; the AMD EPYC's set, which could not be re-recorded here, was dropped then: record it
-there again). Add a device with `python tests/bake_digests.py --record`, and re-record only for
-a change that is meant to alter results. float32 kernels compiled for another device may round
+edges; the AMD EPYC's set, which could not be re-recorded here, was dropped then, and later
+recorded there again). When the auto lattice went from 64 to 128 cells (issue 30), only
+report.json changed (the plan's words say the new rule), and only the EPYC could re-record:
+the Xeon's report.json digests are dropped (bake_digests.json's `dropped`: files a device
+writes but has no digest of) and its other files still checked. Add a device with `python
+tests/bake_digests.py --record`, and re-record only for a change that is meant to alter
+results. float32 kernels compiled for another device may round
 differently, so elsewhere only the first checks hold."""
 
 import json
@@ -54,6 +58,9 @@ def test_two_processes_bake_the_same_files_as_recorded(case, recorded, tmp_path)
     want = recorded["devices"].get(device, {}).get(case)
     if want is None:
         return  # nothing recorded on this device: the two processes' agreement is the check
-    assert sorted(got) == sorted(want), "the set of output files changed"
+    gone = sorted(set(want) - set(got))
+    assert not gone, f"{case}: output files no longer written: {gone}"
+    new = sorted(set(got) - set(want) - set(recorded.get("dropped", {}).get(device, [])))
+    assert not new, f"{case}: output files not recorded: {new}"
     changed = [name for name in want if got[name] != want[name]]
     assert not changed, f"{case}: outputs differ from the recorded bake: {changed}"
