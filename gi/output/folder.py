@@ -41,6 +41,9 @@ from gi.probes.grid import ProbeSet, probes_from_json, probes_to_json, probes_to
 from gi.sh.lightmap import MONOSH_CHANNELS, SH_CHANNELS, coefficient_groups, from_mono
 
 IMAGES = ("lightmap", "direct", "radiance", "error", "albedo", "emission", "chart", "alm_rgba")
+# the images gi-view reads of a bake folder (viewer/bake_view.load_bake), beside TEXELS,
+# REPORT's camera, PROBES and DYNAMIC: written first, so the preview draws while the rest is
+VIEWED = ("lightmap", "direct", "albedo", "emission", "chart", "alm_rgba")
 BAKED_GLB, UNLIT_GLB = "baked.glb", "baked_unlit.glb"
 GLBS = (BAKED_GLB, UNLIT_GLB)
 TEXELS, REPORT, PREVIEW = "texels.npz", "report.json", "preview.png"

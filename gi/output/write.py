@@ -24,7 +24,7 @@ from gi.bake.result import BakeResult
 from gi.core.runtime import Runtime
 from gi.envmap.preview import tonemap
 from gi.core.fileio import fits_half
-from gi.output.folder import (PROBES, SH_IMAGE, BakeFolder, DynamicMesh, Texels, sh_pixels,
+from gi.output.folder import (PROBES, SH_IMAGE, VIEWED, BakeFolder, DynamicMesh, Texels, sh_pixels,
                               writing_bake)
 from gi.output.preview import PreviewRender
 from gi.probes.grid import PROBE_LMAX
@@ -242,8 +242,8 @@ def _write_outputs(rt: Runtime, result: BakeResult, folder: BakeFolder, extra: d
 
 def _write_folder(rt: Runtime, result: BakeResult, folder: BakeFolder, extra: dict,
                   images: Lightmaps, render: PreviewRender | bool) -> list[Path]:
-    """The images, the texels and the dynamic meshes; then, for a preview, the report and
-    word to gi-view that all it reads is there."""
+    """The images, the texels and the dynamic meshes: first what gi-view reads, then, for a
+    preview, the report and word to gi-view that all it reads is there, then the rest."""
     layout = result.atlas.layout
     mask = result.atlas.mask
     chart = np.where(mask, layout.chart[np.maximum(result.atlas.triangle, 0)], -1)
@@ -253,9 +253,7 @@ def _write_folder(rt: Runtime, result: BakeResult, folder: BakeFolder, extra: di
              "alm_rgba": pack_rgba(alm_table_analytic(rt, ALM_SIZE, PROBE_LMAX), ALM_SIZE)}
     about = {"gi:version": __version__, "gi:scene": result.scene.name,
              "gi:settings": json.dumps(dataclasses.asdict(result.settings), default=str)}
-    written = [folder.write_image(name, img, about) for name, img in files.items()]
-    if images.sh is not None:
-        written.append(folder.write_sh(images.sh, result.settings.directional, about))
+    written = [folder.write_image(name, files[name], about) for name in VIEWED]
     samples = result.samples
     written.append(folder.write_texels(Texels(
         samples.texel, samples.position, layout.width, layout.height,
@@ -266,4 +264,8 @@ def _write_folder(rt: Runtime, result: BakeResult, folder: BakeFolder, extra: di
     if render:
         folder.write_report(report(result, rt, extra))
         render.tell()
+    written += [folder.write_image(name, img, about) for name, img in files.items()
+                if name not in VIEWED]
+    if images.sh is not None:
+        written.append(folder.write_sh(images.sh, result.settings.directional, about))
     return written

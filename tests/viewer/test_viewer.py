@@ -155,3 +155,28 @@ def test_the_early_started_preview_renders_when_told_and_leaves_when_not(sh_fold
     cancelled = PreviewRender(sh_folder, never)
     cancelled.cancel()
     assert cancelled.proc.returncode == 0 and not never.exists()
+
+
+def test_what_the_preview_is_told_to_draw_is_all_gi_view_reads(tmp_path):
+    # gi-bake tells its preview to draw once gi.output.folder.VIEWED and the texels, report,
+    # probes and dynamic meshes are written, before the rest: a folder of those alone must
+    # draw the same picture as the whole bake
+    import shutil
+
+    from gi.output.folder import DYNAMIC, PROBES, REPORT, TEXELS, VIEWED
+    from gi_cli import run_gi
+
+    whole, part = tmp_path / "whole", tmp_path / "part"
+    r = run_gi("bake", "builtin:room", "--resolution", "48", "--directions", "8", "--bounces",
+               "1", "-o", whole, "--no-preview", "--quiet")
+    assert r.returncode == 0, r.stderr
+    part.mkdir()
+    for name in [f"{v}.exr" for v in VIEWED] + [TEXELS, REPORT, PROBES, DYNAMIC]:
+        if (whole / name).exists():
+            shutil.copy(whole / name, part / name)
+    assert (part / PROBES).exists() and len(list(part.iterdir())) < len(list(whole.iterdir()))
+    shots = [tmp_path / f"{f.name}.png" for f in (whole, part)]
+    for folder, png in zip((whole, part), shots):
+        r = run_view(folder, "--screenshot", png, "--size", "96,72")
+        assert r.returncode == 0, r.stderr
+    assert shots[0].read_bytes() == shots[1].read_bytes()
