@@ -49,7 +49,7 @@ def _load_cli():
     return cli
 
 
-def _leave(code: int) -> None:
+def _leave(code: int | None) -> None:
     """Exit with `code` as soon as the command is done: the atexit handlers run and stdout and
     stderr are flushed, then the process ends without the interpreter's teardown of its ~800
     modules and the OpenCL and OpenGL libraries' destructors (0.1 s of every bake, after every
