@@ -127,21 +127,36 @@ def chart_of_faces(faces: np.ndarray, uv: np.ndarray) -> np.ndarray:
     """Chart index per face: faces joined by shared UV corners (same vertex, same UV; `uv`
     (V, k) may carry a page index as a third column). Charts are numbered in the order of
     their first face."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     # vertices that share a UV position are one node (xatlas splits seams into new vertices)
     key = np.round(uv * 2**20).astype(np.int64)
     _, node = np.unique(key, axis=0, return_inverse=True)
-    node = node.ravel()[faces]
-    f = np.arange(len(faces))
-    rows = np.concatenate([f, f, f])
-    cols = len(faces) + np.concatenate([node[:, 0], node[:, 1], node[:, 2]])
-    n = len(faces) + int(node.max()) + 1
-    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
-    _, labels = connected_components(graph, directed=False)
-    _, chart = np.unique(labels[: len(faces)], return_inverse=True)
+    _, chart = np.unique(first_face_of_component(node.ravel()[faces]), return_inverse=True)
     return chart.ravel()
+
+
+def first_face_of_component(node: np.ndarray) -> np.ndarray:
+    """(F,) for faces whose corners are the graph nodes `node` (F, 3), faces sharing a node
+    being joined: the smallest face index of each face's connected component. Labels start as
+    the face's own index and only fall: each round a face takes the least label at its
+    nodes, then follows its label's label to the end (pointer jumping, so a long strip
+    settles in log rounds, not one face a round). At the fixed point adjacent faces agree, so
+    a component has one label, a face of it, no larger than its least face's own: that face.
+    (What scipy.sparse.csgraph.connected_components gives, tested against it, without its
+    import: 0.3 s on the atlas's critical path.)"""
+    label = np.arange(len(node))
+    at_node = np.empty(int(node.max(initial=-1)) + 1, np.int64)
+    while True:
+        at_node.fill(len(node))
+        np.minimum.at(at_node, node.ravel(), np.repeat(label, 3))
+        new = np.minimum(label, at_node[node].min(axis=1))
+        while True:
+            jumped = new[new]
+            if np.array_equal(jumped, new):
+                break
+            new = jumped
+        if np.array_equal(new, label):
+            return label
+        label = new
 
 
 def content_key(mesh: Mesh) -> str:
@@ -177,7 +192,7 @@ def scene_charts(meshes: list[Mesh], progress=None) -> Charts:
 
     def chart_share(share: list[int]) -> list[Charts]:
         out = run_isolated(_charts_of, [pieces[i][2] for i in share],
-                           what="xatlas (the UV unwrapper)")
+                           what="xatlas (the UV unwrapper)", imports=("xatlas",))
         done[0] += len(share)
         if progress:
             progress(done[0], len(first))

@@ -148,3 +148,32 @@ def test_a_resolution_always_fits_charts_too_many_take_pages(rt):
     assert lay.width == lay.page_height == 8 and lay.pages > 1
     small = lightmap_layouts(load_builtin("builtin:cornell"), UVSettings(resolution=64))[0]
     assert small.width == small.height == 64 and small.pages == 1
+
+
+def _scipy_first_faces(node):
+    """The smallest face of each face's component by scipy's connected_components over the
+    face-node graph: the independent reference for first_face_of_component."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    count = len(node)
+    f = np.arange(count)
+    graph = coo_matrix((np.ones(3 * count), (np.tile(f, 3), count + node.T.ravel())),
+                       shape=(count + int(node.max()) + 1,) * 2)
+    label = connected_components(graph, directed=False)[1][:count]
+    first = np.full(label.max() + 1, count)
+    np.minimum.at(first, label, f)
+    return first[label]
+
+
+def test_faces_join_into_the_components_scipy_finds():
+    from gi.atlas.charts import first_face_of_component
+
+    rng = np.random.default_rng(5)
+    for _ in range(200):  # random graphs, sparse to dense, many components to one
+        count = int(rng.integers(1, 2000))
+        node = rng.integers(0, int(rng.integers(1, 4 * count + 1)), (count, 3))
+        assert np.array_equal(first_face_of_component(node), _scipy_first_faces(node))
+    strip = np.arange(5000)  # one long strip: face i shares a node with face i + 1
+    node = np.stack([strip, strip + 1, strip + 10000], axis=1)
+    assert np.array_equal(first_face_of_component(node), np.zeros(5000, np.int64))
