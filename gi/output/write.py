@@ -183,7 +183,7 @@ def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFo
     BakeFolder is written into as it is (the caller's writing_bake gave it). `preview`:
     preview.png rendered by gi-view (a PreviewRender started earlier into this folder, or
     True: started now), else (False) the tone-mapped radiance atlas. The files gi-view reads
-    come first: the preview draws while the glTF files are written."""
+    come first: the preview draws while the rest and the glTF files are written."""
     if not isinstance(out, BakeFolder):
         with writing_bake(out) as folder:
             written = write_bake_outputs(rt, result, folder, timings, warn, preview)
@@ -201,8 +201,7 @@ def _write_outputs(rt: Runtime, result: BakeResult, folder: BakeFolder, extra: d
                    render: PreviewRender | bool) -> list[Path]:
     t0 = time.perf_counter()
     images = final_images(result)
-    layout = result.atlas.layout
-    pages = layout.pages
+    pages = result.atlas.layout.pages
     radiance8 = tonemap(images.radiance, images.exposure)
     prims = glb_primitives(result, result.tri_pos, result.tri_normal)
     # the glTF files' PNGs (zlib: 0.2 s at 512^2) are encoded on a second thread while the

@@ -1,10 +1,10 @@
 """The probes of a finished bake (paper §5.2.2): placed by gi.probes.grid, captured and
 projected by gi.probes.capture, the unchanged ones of an earlier bake reused.
 
-Each probe's result is keyed by a hash of everything it sees (static geometry,
-materials, lights, environment, bake settings) and of its position and capture settings.
-Dynamic meshes are not in the key: moving one recomputes nothing. Changing a light or the sky
-changes every key.
+Each probe's result is keyed by a hash of everything it sees (static geometry, materials,
+lights, environment, bake settings) and of its position and capture settings. Dynamic meshes
+are not in the key: moving one recomputes nothing. Changing a light or the sky changes every
+key.
 """
 
 from __future__ import annotations
