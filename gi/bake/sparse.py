@@ -25,15 +25,16 @@ beyond its own cell's corners (`gi.bake.surplus`, hierarchical-basis interpolati
 blend does not step where two spacings meet.
 
 After the bounces the last gather's points are shrunk toward their neighbours where that lowers
-their expected squared error (`Interpolation.shrink`): G' = G + a (S G - G), S a 3 x 3 binomial
-(1 2 1 by 1 2 1) over the neighbours on the point's own lattice that pass the same test as a
-blend's corners (so never across a chart, a crease or a contact), a = n / (n + b^2) from the
-noise n it takes away (the pilot's calibrated variance, gi.bake.calibrate) and the bias b^2 it
-may bring (the squared difference less its noise, pooled over the neighbours). The blotches
+their expected squared error (`Interpolation.shrink`): G' = G + a (S G - G), S a 5 x 5
+binomial (SMOOTH_TAPS, 1 4 6 4 1 each way) over the neighbours on the point's own lattice that
+pass the same test as a blend's corners (so never across a chart, a crease or a contact),
+a = n / (n + b^2) from the noise n it takes away (the pilot's calibrated variance,
+gi.bake.calibrate) and the bias b^2 it may bring (the squared difference less its noise,
+pooled over the neighbours). The blotches
 a point's noise makes over its cells are what the eye sees of the sparse gather: on
 builtin:room 512² (256 directions, 3 bounces) this took the mean texel error from 4.5% to 3.8%
-and FLIP from 0.053 to 0.046 at the same time, and where the directions are many the points
-keep their own (docs/bench-flip.md).
+and FLIP from 0.053 to 0.046 at the same time (3 x 3 then), and where the directions are many
+the points keep their own (docs/bench-flip.md).
 
 Direct light stays at full resolution: only the gather is interpolated, which here includes
 what the gather carries of the environment and (by MIS) of emitters.
@@ -74,6 +75,11 @@ MAX_SPACING = 16
 # room 512², and halves the blotches of the open walls.)
 AUTO_CELLS = 128
 AUTO_MAX = 8
+# the shrinkage's binomial over a point's lattice neighbours, 5 x 5: measured on builtin:room
+# 512² (256 directions, 3 bounces, 3 seeds, against bench_flip's reference) FLIP 0.0405 (3 x 3)
+# -> 0.0387, mean error 1.61% -> 1.56%, +0.1 s of the host's sparse algebra; 7 x 7 0.0382 for
+# +0.2 s; the Cornell box 512² at 256 and 1024 directions the same (0.0041, 0.0027)
+SMOOTH_TAPS = (1, 4, 6, 4, 1)
 
 
 def lattice_spacing(chosen: int | str, width: int, height: int) -> int:
@@ -97,7 +103,7 @@ class Interpolation:
     weight: np.ndarray  # (T, 4) float64, each row sums to 1
     level: np.ndarray  # (T,) the lattice spacing each texel was interpolated at (1: gathered)
 
-    # (G, G) the 3 x 3 binomial over each point's neighbours that may stand in for it
+    # (G, G) the binomial over each point's neighbours that may stand in for it
     # (point_smoothing); None: the points' gathers are blended as they are
     smooth: csr_matrix | None = None
     # (T, G) what each texel adds from the points of finer lattices inside its cell
@@ -216,9 +222,10 @@ def atlas_interpolation(atlas: Atlas, samples: Samples, radius: np.ndarray,
 def point_smoothing(interp: Interpolation, shape: tuple[int, int], texel: np.ndarray,
                     chart: np.ndarray, position: np.ndarray, normal: np.ndarray,
                     radius: np.ndarray, spacing: int) -> csr_matrix:
-    """(G, G) a 3 x 3 binomial filter (1 2 1 by 1 2 1) over each gather point's neighbours
-    on its own lattice (the largest spacing whose lattice it is on) that may stand in for it
-    (the blend's test: same chart, normals, Ward's radius), renormalised over those present."""
+    """(G, G) a binomial filter (SMOOTH_TAPS by SMOOTH_TAPS) over each gather point's
+    neighbours on its own lattice (the largest spacing whose lattice it is on) that may stand
+    in for it (the blend's test: same chart, normals, Ward's radius), renormalised over those
+    present."""
     from scipy.sparse import csr_matrix
 
     h, w = shape
@@ -228,17 +235,22 @@ def point_smoothing(interp: Interpolation, shape: tuple[int, int], texel: np.nda
     at = np.full(h * w, -1, np.int64)
     at[texel[pts]] = np.arange(g)
     r = point_levels(xg, yg, spacing)
-    rows, cols, vals = [np.arange(g)], [np.arange(g)], [np.full(g, 4.0)]
-    for dx, dy, wt in ((-1, 0, 2.0), (1, 0, 2.0), (0, -1, 2.0), (0, 1, 2.0), (-1, -1, 1.0),
-                       (1, -1, 1.0), (-1, 1, 1.0), (1, 1, 1.0)):
-        nx, ny = xg + dx * r, yg + dy * r
-        inside = (nx >= 0) & (nx < w) & (ny >= 0) & (ny < h)
-        n = np.where(inside, at[np.clip(ny, 0, h - 1) * w + np.clip(nx, 0, w - 1)], -1)
-        a, b = pts, pts[np.maximum(n, 0)]
-        ok = (n >= 0) & stands_in(b, a, chart, position, normal, radius)
-        rows.append(np.nonzero(ok)[0])
-        cols.append(n[ok])
-        vals.append(np.full(int(ok.sum()), wt))
+    reach = len(SMOOTH_TAPS) // 2
+    rows, cols, vals = [], [], []
+    for dy in range(-reach, reach + 1):
+        for dx in range(-reach, reach + 1):
+            wt = float(SMOOTH_TAPS[dx + reach] * SMOOTH_TAPS[dy + reach])
+            if dx == dy == 0:  # the point itself
+                rows.append(np.arange(g)), cols.append(np.arange(g)), vals.append(np.full(g, wt))
+                continue
+            nx, ny = xg + dx * r, yg + dy * r
+            inside = (nx >= 0) & (nx < w) & (ny >= 0) & (ny < h)
+            n = np.where(inside, at[np.clip(ny, 0, h - 1) * w + np.clip(nx, 0, w - 1)], -1)
+            ok = (n >= 0) & stands_in(pts[np.maximum(n, 0)], pts, chart, position, normal,
+                                      radius)
+            rows.append(np.nonzero(ok)[0])
+            cols.append(n[ok])
+            vals.append(np.full(int(ok.sum()), wt))
     m = csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                    shape=(g, g))
     total = np.asarray(m.sum(axis=1)).ravel()

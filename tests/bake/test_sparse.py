@@ -10,7 +10,7 @@ from gi.bake.calibrate import Z_NORMAL
 from gi.bake.estimate import estimate
 from gi.bake.plan import make_plan
 from gi.bake.lattice import cell_corners, point_levels
-from gi.bake.sparse import interpolation, lattice_spacing, point_smoothing
+from gi.bake.sparse import SMOOTH_TAPS, interpolation, lattice_spacing, point_smoothing
 from gi.bake.surplus import level_surplus
 from gi.core.color import LUMINANCE
 from gi.core.errors import SettingError
@@ -72,17 +72,18 @@ def _smoothing(w, h, spacing, chart_split=None, radius=1e9):
 
 
 def test_the_points_smoothing_keeps_constants_planes_and_charts():
-    # rows sum to 1 (a constant stays); a plane stays at every point whose 8 neighbours are
-    # all there (the binomial is symmetric), and moves by less than one spacing's slope at
-    # the lattice's edge, where the filter is one-sided
-    it, smooth, pos, chart = _smoothing(33, 33, 8)
+    # rows sum to 1 (a constant stays); a plane stays at every point whose neighbours are
+    # all there (the binomial is symmetric), and moves by less than its reach's slope at the
+    # lattice's edge, where the filter is one-sided
+    it, smooth, pos, chart = _smoothing(65, 65, 8)
     assert np.allclose(np.asarray(smooth.sum(axis=1)).ravel(), 1.0)
     f = 2.0 + 3.0 * pos[:, 0] - 1.5 * pos[:, 1]
     g = f[it.points]
-    inner = np.asarray((smooth > 0).sum(axis=1)).ravel() == 9
-    assert inner.sum() == 3 * 3  # the 5 x 5 lattice's inner points
+    taps, reach = len(SMOOTH_TAPS), len(SMOOTH_TAPS) // 2
+    inner = np.asarray((smooth > 0).sum(axis=1)).ravel() == taps * taps
+    assert inner.sum() == (9 - 2 * reach) ** 2  # the 9 x 9 lattice's points `reach` inside
     assert np.allclose((smooth @ g)[inner], g[inner], atol=1e-12)
-    assert np.all(np.abs(smooth @ g - g) <= 8 * 0.1 * (3.0 + 1.5))
+    assert np.all(np.abs(smooth @ g - g) <= reach * 8 * 0.1 * (3.0 + 1.5))
     # a point smooths with points of its own chart only
     it, smooth, pos, chart = _smoothing(32, 16, 8, chart_split=13)
     rows, cols = smooth.nonzero()
