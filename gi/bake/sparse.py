@@ -239,18 +239,15 @@ def point_smoothing(interp: Interpolation, shape: tuple[int, int], texel: np.nda
     rows, cols, vals = [], [], []
     for dy in range(-reach, reach + 1):
         for dx in range(-reach, reach + 1):
-            wt = float(SMOOTH_TAPS[dx + reach] * SMOOTH_TAPS[dy + reach])
-            if dx == dy == 0:  # the point itself
-                rows.append(np.arange(g)), cols.append(np.arange(g)), vals.append(np.full(g, wt))
-                continue
             nx, ny = xg + dx * r, yg + dy * r
             inside = (nx >= 0) & (nx < w) & (ny >= 0) & (ny < h)
             n = np.where(inside, at[np.clip(ny, 0, h - 1) * w + np.clip(nx, 0, w - 1)], -1)
-            ok = (n >= 0) & stands_in(pts[np.maximum(n, 0)], pts, chart, position, normal,
-                                      radius)
+            ok = (n >= 0) if dx == dy == 0 else (n >= 0) & stands_in(  # itself: always
+                pts[np.maximum(n, 0)], pts, chart, position, normal, radius)
             rows.append(np.nonzero(ok)[0])
             cols.append(n[ok])
-            vals.append(np.full(int(ok.sum()), wt))
+            vals.append(np.full(int(ok.sum()), float(SMOOTH_TAPS[dx + reach]
+                                                     * SMOOTH_TAPS[dy + reach])))
     m = csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                    shape=(g, g))
     total = np.asarray(m.sum(axis=1)).ravel()
