@@ -69,15 +69,14 @@ def room_flip(tmp: Path, before: Path | None) -> None:
         return np.clip(error * 255.0 + 0.5, 0, 255).astype(np.uint8)
 
     reference, room = shot(tmp / "reference"), shot(tmp / "room")
-    write_png(IMAGES / "room-flip.png", side_by_side(
-        [room, reference, error_map(room, "room-flip.png")]))
+    room_error = error_map(room, "today's (room-flip.png, room-before-after.png)")
+    write_png(IMAGES / "room-flip.png", side_by_side([room, reference, room_error]))
     if before is not None:
         old = shot(before)
-        blank = np.full_like(room, 255)
-        write_png(IMAGES / "room-before-after.png", np.concatenate([
-            side_by_side([old, room, reference]), np.full((8, 3 * room.shape[1] + 16, 3), 255,
-                                                          np.uint8),
-            side_by_side([error_map(old, "before"), error_map(room, "after"), blank])]))
+        top = side_by_side([old, room, reference])
+        bottom = side_by_side([error_map(old, "before"), room_error, np.full_like(room, 255)])
+        gap = np.full((8, top.shape[1], 3), 255, np.uint8)
+        write_png(IMAGES / "room-before-after.png", np.concatenate([top, gap, bottom]))
 
 
 def side_by_side(images: list[np.ndarray]) -> np.ndarray:
