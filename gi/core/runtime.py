@@ -7,6 +7,11 @@ into `list_devices()` or a case-insensitive substring of "platform: device".
 Programs are built once per process and device (the only global state in gi), and their
 binaries are cached on disk keyed by a hash of the full source (after `#include` expansion),
 the build options and the device/driver identity. `GI_CACHE_DIR` moves the cache.
+
+Builds of one program are serialised across processes by a lock file beside its binary: PoCL
+3.0 (the wheel on PyPI) rewrites its own cache's files non-atomically, so two processes that
+build or load the same program at once can fail with an empty log (pocl/pocl#1480, fixed only
+in PoCL 6). Two cold bakes started together (CI, a batch farm, Dask workers) met it.
 """
 
 from __future__ import annotations
@@ -15,9 +20,16 @@ import hashlib
 import os
 import re
 import warnings
+from contextlib import contextmanager
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import Iterator
+
+try:
+    import fcntl
+except ImportError:  # Windows: no flock; its runtimes do not share PoCL's cache
+    fcntl = None
 
 os.environ.setdefault("PYOPENCL_NO_CACHE", "1")  # gi keeps its own binary cache, below
 
@@ -173,6 +185,24 @@ def _binary_key(device: cl.Device, source: str, options: str) -> str:
     return hashlib.sha256(identity.encode()).hexdigest()
 
 
+@contextmanager
+def build_lock(path: Path) -> Iterator[None]:
+    """Hold an exclusive lock on `path` (created if need be) across processes; without a
+    writable cache folder, or flock, go unlocked (a rebuild, as before, at worst a race)."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    except OSError:
+        fd = None
+    try:
+        if fd is not None and fcntl is not None:
+            fcntl.flock(fd, fcntl.LOCK_EX)  # released by close, or by the process's death
+        yield
+    finally:
+        if fd is not None:
+            os.close(fd)
+
+
 def build_options(defines: dict[str, int | float | str]) -> str:
     # Fixed order so that equal settings give equal cache keys.
     return " ".join(f"-D{k}={v}" for k, v in sorted(defines.items()))
@@ -190,7 +220,7 @@ def get_program(
     key = _binary_key(rt.device, source, options)
     path = _cache_dir() / f"{key}.bin"
     program = None
-    with warnings.catch_warnings():
+    with build_lock(path.with_suffix(".lock")), warnings.catch_warnings():
         # a compiler's notes on a build that succeeded (Intel's runtime writes some for every
         # kernel) are not the user's business: pyopencl's warning would break a one-line error
         warnings.simplefilter("ignore", cl.CompilerWarning)

@@ -1,5 +1,7 @@
 """OpenCL runtime: device choice, build errors, the binary cache, no platform."""
 
+import os
+
 import pyopencl as cl
 import pytest
 
@@ -77,6 +79,46 @@ def test_binaries_are_cached_on_disk(rt, tmp_path, monkeypatch):
     # Other defines are another program with another key.
     runtime.get_program(rt, "sh_basis.cl", {"SH_LMAX": 4})
     assert len(list((tmp_path / "kernels").glob("*.bin"))) == 2
+
+
+def _locked_elsewhere(path) -> bool:
+    """Whether another open file of `path` cannot take its lock now: flock(2) treats each open
+    file description on its own, as it treats another process's."""
+    fcntl = pytest.importorskip("fcntl")
+    fd = os.open(path, os.O_RDWR)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        return False
+    except BlockingIOError:
+        return True
+    finally:
+        os.close(fd)
+
+
+def test_builds_and_loads_hold_the_programs_lock(rt, tmp_path, monkeypatch):
+    """PoCL 3.0 fails a build, empty log, when two processes build or load one program at once
+    (pocl#1480; CI met it): while cl.Program is made and built, its key's lock is held."""
+    monkeypatch.setenv(runtime.CACHE_ENV, str(tmp_path))
+    monkeypatch.setattr(runtime, "_programs", {})
+    runtime.get_program(rt, "sh_basis.cl", {"SH_LMAX": 3})
+    (lock,) = (tmp_path / "kernels").glob("*.lock")
+    assert lock.with_suffix(".bin").is_file()
+    assert not _locked_elsewhere(lock)  # released once built
+    held = []
+    real_program = cl.Program
+
+    def spy(*args):
+        held.append(_locked_elsewhere(lock))
+        return real_program(*args)
+
+    monkeypatch.setattr(cl, "Program", spy)
+    monkeypatch.setattr(runtime, "_programs", {})
+    runtime.get_program(rt, "sh_basis.cl", {"SH_LMAX": 3})  # from the binary
+    lock.with_suffix(".bin").write_bytes(b"not a binary")
+    monkeypatch.setattr(runtime, "_programs", {})
+    runtime.get_program(rt, "sh_basis.cl", {"SH_LMAX": 3})  # a bad binary, then the source
+    assert held == [True, True, True]
+    assert not _locked_elsewhere(lock)
 
 
 def test_programs_are_built_once_per_process(rt):
