@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from gi.core.errors import GiError
-from gi.core.fileio import write_png
+from gi.core.fileio import load_codecs, write_png
 from gi.output.folder import BakeFolder
 from gi.sh.folder import ShFolder
 
@@ -247,8 +247,9 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     try:
         ctx = None
-        if args.when_told:  # OpenGL brought up while the bake runs
+        if args.when_told:  # OpenGL and the codecs brought up while the bake runs
             ctx = headless_context()
+            load_codecs()
             if not sys.stdin.readline().strip():
                 ctx.release()
                 return 0

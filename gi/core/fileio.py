@@ -88,6 +88,15 @@ def _oiio():
     return oiio
 
 
+def load_codecs() -> None:
+    """Import the image codecs now (OpenImageIO; Pillow and the plugins its first save loads),
+    not at the first image: the preview's child does this while it waits to be told."""
+    from PIL import Image
+
+    _oiio()
+    Image.preinit()
+
+
 def _read_pixels(path: Path) -> np.ndarray:
     """H×W×C float32 pixels of an image file, or a one-line GiError."""
     return _read_buffer(path)[0]
