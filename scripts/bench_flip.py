@@ -8,15 +8,17 @@ same scene, each variant's whole command timed from start to exit, in one run:
 - the default bake denoised (`--denoise`: OIDN's lightmap filter, chart by chart);
 - the default bake with one shadow ray a texel and a hard sun (`--shadow-samples 1`), the
   direct light of before issue 30;
-- the default bake at twice the directions;
-- a second reference with another seed: how far two references are apart, the floor under
-  every FLIP of the table.
+- the default bake at twice and four times the directions;
+- with `--before FOLDER`, the same command baked by an earlier gi (a bake folder made there);
+- one half of the reference against the other: how far two such bakes are apart.
 
-The reference: 4x the directions, every texel gathered, another seed, the same bounces (so the
-table measures the sampling's error, not the bounces' truncation).
+The reference: the mean of two bakes of 16x the directions (--reference-directions), every
+texel gathered, seeds of their own, the same bounces (so the table measures the sampling's
+error, not the bounces' truncation). A reference of 4x the directions alone is not converged:
+two of them are FLIP 0.025 apart on builtin:room 512^2, above the 0.020 that issue 30 asks for.
 
     python scripts/bench_flip.py [--scene builtin:room] [--resolution 512] [--directions 256]
-        [--bounces 3] [--write docs/bench-flip.md]
+        [--bounces 3] [--reference-directions 4096] [--before FOLDER] [--write docs/bench-flip.md]
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ sys.path.insert(0, str(ROOT))
 
 from benchlib import command_line, publish  # noqa: E402
 
-from gi.output.perceptual import FlipJudge  # noqa: E402
+from gi.output.perceptual import FlipJudge, mean_bake  # noqa: E402
 
 
 def run_bake(spec: str, out: Path, flags: list[str]) -> float:
@@ -54,15 +56,22 @@ def main(argv: list[str]) -> None:
     p.add_argument("--resolution", type=int, default=512)
     p.add_argument("--directions", type=int, default=256)
     p.add_argument("--bounces", default="3")
+    p.add_argument("--reference-directions", type=int, default=None,
+                   help="each half of the reference's directions (default: 16x --directions)")
+    p.add_argument("--before", type=Path, default=None,
+                   help="a bake folder of the same command made by an earlier gi")
     p.add_argument("--write", default=None)
     args = p.parse_args(argv)
+    ref_dirs = args.reference_directions or 16 * args.directions
     base = ["--resolution", str(args.resolution), "--bounces", args.bounces]
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        ref_seconds = run_bake(args.scene, tmp / "reference",
-                               [*base, "--directions", str(4 * args.directions),
-                                "--indirect-spacing", "1", "--seed", "1001"])
-        judge = FlipJudge(tmp / "reference", tmp / "renders")
+        ref_seconds = sum(run_bake(args.scene, tmp / f"half{k}",
+                                   [*base, "--directions", str(ref_dirs),
+                                    "--indirect-spacing", "1", "--seed", str(1001 * (k + 1))])
+                          for k in range(2))
+        judge = FlipJudge(mean_bake([tmp / "half0", tmp / "half1"], tmp / "reference"),
+                          tmp / "renders")
         variants = [("default (sparse gather)", ["--directions", str(args.directions)])]
         default_s = run_bake(args.scene, tmp / "v0", [*base, *variants[0][1]])
         rows = [(variants[0][0], variants[0][1], default_s)]
@@ -80,31 +89,40 @@ def main(argv: list[str]) -> None:
                  ["--directions", str(args.directions), "--shadow-samples", "1"]),
                 (f"default at {2 * args.directions} directions",
                  ["--directions", str(2 * args.directions)]),
-                # the reference's own noise: a second reference, another seed, sets the floor
-                ("a second reference (its seed another): the floor",
-                 ["--directions", str(4 * args.directions), "--indirect-spacing", "1",
-                  "--seed", "2002"])):
+                (f"default at {4 * args.directions} directions",
+                 ["--directions", str(4 * args.directions)])):
             rows.append((name, flags, run_bake(args.scene, tmp / f"v{len(rows)}",
                                                [*base, *flags])))
+        scores = [judge.judge(tmp / f"v{k}", f"v{k}") for k in range(len(rows))]
+        if args.before is not None:
+            rows.append(("before: the same command by an earlier gi (--before)", [], None))
+            scores.append(judge.judge(args.before, "before"))
+        halves = FlipJudge(tmp / "half0", tmp / "renders-half0").judge(tmp / "half1", "half1")
         lines = [
             "# Benchmark: what a lightmap looks like for its time (FLIP)", "",
             f"Made by `{command_line('bench_flip.py', argv)}`: `gi-bake bake {args.scene} "
             f"--resolution {args.resolution} --bounces {args.bounces}` variants, each command "
             "timed from start to exit (without its preview), and NVIDIA's FLIP between two "
             "views of it and of the reference as gi-view renders them (the reference's camera "
-            "panned ±30°, its exposure; 0: the same image). The reference: "
-            f"{4 * args.directions} directions at every texel, another seed ({ref_seconds:.0f} "
-            "s). One run on this machine; compare within the table.", "",
+            "panned ±30°, its exposure; 0: the same image). The reference: the mean of two "
+            f"bakes of {ref_dirs} directions at every texel, seeds of their own "
+            f"({ref_seconds:.0f} s in all). One run on this machine; compare within the "
+            "table.", "",
             "| bake | s | / default's time | mean FLIP | FLIP per view | / default's FLIP |",
             "|---|---|---|---|---|---|"]
-        first = None
-        for k, (name, flags, seconds) in enumerate(rows):
-            score = judge.judge(tmp / f"v{k}", f"v{k}")
-            first = first or (seconds, score["flip_mean"])
-            lines.append(f"| {name} | {seconds:.1f} | {seconds / first[0]:.2f} | "
-                         f"{score['flip_mean']:.4f} | "
+        first = (rows[0][2], scores[0]["flip_mean"])
+        for (name, flags, seconds), score in zip(rows, scores):
+            timed = ("", "") if seconds is None else (f"{seconds:.1f}",
+                                                      f"{seconds / first[0]:.2f}")
+            lines.append(f"| {name} | {timed[0]} | {timed[1]} | {score['flip_mean']:.4f} | "
                          f"{', '.join(f'{v:.4f}' for v in score['flip_views'])} | "
                          f"{score['flip_mean'] / first[1]:.2f} |")
+        per_view = ", ".join(f"{v:.4f}" for v in halves["flip_views"])
+        lines += ["", f"The reference's two halves against each other: FLIP "
+                  f"{halves['flip_mean']:.4f} ({per_view}). Two independent noises of one size "
+                  "add to √2 of one, and the mean's is 1/√2 of one, so with FLIP roughly in "
+                  f"proportion the reference is about {halves['flip_mean'] / 2:.4f} from the "
+                  "truth: the floor under every FLIP above."]
     publish("\n".join(lines) + "\n", args.write)
 
 

@@ -11,6 +11,8 @@ reference's, for both renders.
 
 from __future__ import annotations
 
+import dataclasses
+import shutil
 import subprocess
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -55,6 +57,22 @@ def render(folder: Path, png: Path, eye, target, exposure: float,
         raise GiError(f"gi-view could not render {folder}: "
                       f"{lines[-1] if lines else r.returncode}")
     return png
+
+
+def mean_bake(folders: list[Path], out: Path) -> Path:
+    """A reference bake in `out` whose lighting is the mean of `folders`' (bakes of one scene
+    and settings, seeds apart): what gi-view reads of it (the lightmaps, the probes) is the
+    mean, an estimate with all their samples; the rest is the first folder's."""
+    first, *rest = [BakeFolder(f).require() for f in folders]
+    shutil.copytree(first.path, out)
+    mean = BakeFolder(out)
+    for name in ("lightmap", "direct"):
+        mean.write_image(name, np.mean([f.image(name) for f in (first, *rest)], axis=0))
+    if first.has_probes():
+        probes = first.probes()
+        coeffs = np.mean([f.probes().coeffs for f in (first, *rest)], axis=0)
+        mean.write_probes(dataclasses.replace(probes, coeffs=coeffs))
+    return out
 
 
 def flip(reference: np.ndarray, test: np.ndarray) -> float:

@@ -1,6 +1,7 @@
 """FLIP between rendered views of a bake and of its reference (gi.output.perceptual): the
-views' cameras by their closed form, the wrapper's zero and order, and one exposure for both
-renders (the reference's), so that only the lightmaps can differ."""
+views' cameras by their closed form, the wrapper's zero and order, one exposure for both
+renders (the reference's), so that only the lightmaps can differ, and a reference made as the
+mean of bakes."""
 
 import json
 import shutil
@@ -8,7 +9,9 @@ import shutil
 import numpy as np
 import pytest
 
-from gi.output.perceptual import FlipJudge, flip, views
+from gi.output.folder import BakeFolder
+from gi.output.perceptual import FlipJudge, flip, mean_bake, views
+from gi.probes.grid import ProbeSet
 
 from gi_cli import run_gi
 
@@ -57,3 +60,22 @@ def test_the_reference_exposure_renders_both(bakes, tmp_path):
     assert judge.judge(twin, "twin")["flip_mean"] == 0.0
     noisy = judge.judge(bakes / "d4", "d4")
     assert noisy["flip_mean"] > 0 and len(noisy["flip_views"]) == 2
+
+
+def test_a_mean_reference_holds_the_mean_of_what_gi_view_reads(bakes, tmp_path):
+    # two bakes of one scene, each given probes of its own (builtin:cornell has none)
+    folders, coeffs = [], []
+    rng = np.random.default_rng(7)
+    for d in (4, 64):
+        shutil.copytree(bakes / f"d{d}", tmp_path / f"d{d}")
+        coeffs.append(rng.normal(size=(3, 9, 3)))
+        BakeFolder(tmp_path / f"d{d}").write_probes(ProbeSet(
+            np.eye(3), coeffs[-1], np.zeros(3, bool), ["a", "b", "c"], 2))
+        folders.append(BakeFolder(tmp_path / f"d{d}"))
+    mean = BakeFolder(mean_bake([f.path for f in folders], tmp_path / "mean"))
+    for name in ("lightmap", "direct"):
+        want = (folders[0].image(name).astype(np.float64) + folders[1].image(name)) / 2
+        # float32 EXRs: the float32 sum rounds once (2^-24 relative), halving is exact
+        assert np.allclose(mean.image(name), want, rtol=2.0 ** -23, atol=0)
+    assert np.array_equal(mean.image("albedo"), folders[0].image("albedo"))
+    assert np.allclose(mean.probes().coeffs, (coeffs[0] + coeffs[1]) / 2, rtol=1e-15, atol=0)
