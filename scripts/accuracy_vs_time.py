@@ -273,8 +273,20 @@ def main() -> None:
               f"`{cmd}`: refine the worse half of the texels while the next round's "
               "predicted time fits. True errors against a converged bake (relative, floored at "
               "1% of the mean as the estimate is).", "", rows, ""]
+    parts += flip_section()
     parts += visibility_section()
     write_text_atomic(ROOT / "docs" / "accuracy-vs-time.md", "\n".join(parts))
+
+
+def flip_section() -> list[str]:
+    """FLIP against time at the room's defaults, as scripts/bench_flip.py last wrote it
+    (docs/bench-flip.md: its converged reference takes ~4 minutes): its table and floor."""
+    lines = (ROOT / "docs" / "bench-flip.md").read_text().splitlines()
+    end = next(k for k, line in enumerate(lines) if line.startswith("The reference's two"))
+    return ["## What a lightmap looks like for its time (FLIP)", "",
+            "Before issue 30 and after, at more directions, denoised, dense: what the eye sees "
+            "for the time. The renders side by side and what the numbers say: "
+            "[bench-flip.md](bench-flip.md). From it:", "", *lines[2:end + 1], ""]
 
 
 def visibility_section() -> list[str]:
