@@ -58,6 +58,17 @@ def test_includes_are_inlined_once(tmp_path, monkeypatch):
     assert runtime.expand_source("a.cl").split() == ["B", "A"]
 
 
+def _spy_on_program(monkeypatch, note) -> None:
+    """cl.Program as it is, `note(args)` called before each one is made."""
+    real_program = cl.Program
+
+    def spy(*args):
+        note(args)
+        return real_program(*args)
+
+    monkeypatch.setattr(cl, "Program", spy)
+
+
 def test_binaries_are_cached_on_disk(rt, tmp_path, monkeypatch):
     monkeypatch.setenv(runtime.CACHE_ENV, str(tmp_path))
     monkeypatch.setattr(runtime, "_programs", {})
@@ -67,13 +78,7 @@ def test_binaries_are_cached_on_disk(rt, tmp_path, monkeypatch):
     # A new process (simulated by an empty in-memory cache) loads the binary, not the source.
     monkeypatch.setattr(runtime, "_programs", {})
     built = []
-    real_program = cl.Program
-
-    def spy(*args):
-        built.append(len(args))
-        return real_program(*args)
-
-    monkeypatch.setattr(cl, "Program", spy)
+    _spy_on_program(monkeypatch, lambda args: built.append(len(args)))
     runtime.get_program(rt, "sh_basis.cl", {"SH_LMAX": 3})
     assert built == [3]  # Program(context, devices, binaries): from the binary
     # Other defines are another program with another key.
@@ -105,13 +110,7 @@ def test_builds_and_loads_hold_the_programs_lock(rt, tmp_path, monkeypatch):
     assert lock.with_suffix(".bin").is_file()
     assert not _locked_elsewhere(lock)  # released once built
     held = []
-    real_program = cl.Program
-
-    def spy(*args):
-        held.append(_locked_elsewhere(lock))
-        return real_program(*args)
-
-    monkeypatch.setattr(cl, "Program", spy)
+    _spy_on_program(monkeypatch, lambda args: held.append(_locked_elsewhere(lock)))
     monkeypatch.setattr(runtime, "_programs", {})
     runtime.get_program(rt, "sh_basis.cl", {"SH_LMAX": 3})  # from the binary
     lock.with_suffix(".bin").write_bytes(b"not a binary")
