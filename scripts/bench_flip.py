@@ -33,9 +33,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from benchlib import command_line, publish  # noqa: E402
+from benchlib import command_line, converged_reference, publish  # noqa: E402
 
-from gi.output.perceptual import FlipJudge, mean_bake  # noqa: E402
+from gi.output.perceptual import FlipJudge  # noqa: E402
 
 
 def run_bake(spec: str, out: Path, flags: list[str]) -> float:
@@ -66,12 +66,11 @@ def main(argv: list[str]) -> None:
     base = ["--resolution", str(args.resolution), "--bounces", args.bounces]
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        ref_seconds = sum(run_bake(args.scene, tmp / f"half{k}",
-                                   [*base, "--directions", str(ref_dirs),
-                                    "--indirect-spacing", "1", "--seed", str(1001 * (k + 1))])
-                          for k in range(2))
-        judge = FlipJudge(mean_bake([tmp / "half0", tmp / "half1"], tmp / "reference"),
-                          tmp / "renders")
+        t = time.perf_counter()
+        reference = converged_reference(
+            lambda out, flags: run_bake(args.scene, out, [*base, *flags]), tmp, ref_dirs)
+        ref_seconds = time.perf_counter() - t
+        judge = FlipJudge(reference, tmp / "renders")
         variants = [("default (sparse gather)", ["--directions", str(args.directions)])]
         default_s = run_bake(args.scene, tmp / "v0", [*base, *variants[0][1]])
         rows = [(variants[0][0], variants[0][1], default_s)]

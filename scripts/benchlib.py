@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import sys
 import time
+from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -52,3 +54,21 @@ def publish(text: str, path: str | None) -> None:
         from gi.core.fileio import write_text_atomic
 
         write_text_atomic(path, text)
+
+
+REFERENCE_SEEDS = (1001, 2002)
+
+
+def converged_reference(bake: Callable[[Path, list[str]], object], folder: Path,
+                        directions: int) -> Path:
+    """`folder`/reference: the mean (gi.output.perceptual.mean_bake) of two bakes by
+    `bake(out, flags)` at `directions` at every texel, seeds REFERENCE_SEEDS, in
+    `folder`/half0 and half1. One bake of 4x a default's directions is not converged: two of
+    them are FLIP 0.025 apart on builtin:room 512² (docs/bench-flip.md)."""
+    from gi.output.perceptual import mean_bake
+
+    halves = [folder / f"half{k}" for k in range(len(REFERENCE_SEEDS))]
+    for half, seed in zip(halves, REFERENCE_SEEDS):
+        bake(half, ["--directions", str(directions), "--indirect-spacing", "1",
+                    "--seed", str(seed)])
+    return mean_bake(halves, folder / "reference")

@@ -4,9 +4,9 @@
 - docs/images/demo-direct.png, demo-full.png (the README): `gi-bake demo`'s bake as gi-view
   renders it, direct light only and full GI (the paper's fig. 3);
 - docs/images/room-flip.png (docs/bench-flip.md): `gi-bake bake builtin:room --resolution 512
-  --bounces 3` at its defaults beside a converged bake (1024 directions at every texel, another
-  seed) from the same camera and exposure, and NVIDIA FLIP's error map between the two (black:
-  the same; gi.output.perceptual);
+  --bounces 3` at its defaults beside a converged bake (two of 4096 directions at every texel
+  averaged, as scripts/bench_flip.py makes it) from the same camera and exposure, and NVIDIA
+  FLIP's error map between the two (black: the same; gi.output.perceptual);
 - with `--before FOLDER`, docs/images/room-before-after.png (docs/bench-flip.md): the same
   command's bake by an earlier gi (FOLDER, e.g. made in a `git worktree` of that commit), today's
   and the reference, from the reference's camera and exposure, with FLIP's map of each of the
@@ -28,7 +28,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from benchlib import GI_BAKE  # noqa: E402
+from benchlib import GI_BAKE, converged_reference  # noqa: E402
 
 from gi.core.fileio import write_png  # noqa: E402
 from gi.output.folder import BakeFolder  # noqa: E402
@@ -38,6 +38,7 @@ from gi.output.preview import view_command  # noqa: E402
 IMAGES = ROOT / "docs" / "images"
 ROOM = ["bake", "builtin:room", "--resolution", "512", "--bounces", "3", "--no-preview",
         "--quiet"]
+REFERENCE_DIRECTIONS = 4096  # each of the reference's two halves: bench_flip.py's default
 
 
 def gi_bake(*args: str) -> None:
@@ -53,9 +54,9 @@ def demo_images(tmp: Path) -> None:
 
 def room_flip(tmp: Path, before: Path | None) -> None:
     gi_bake(*ROOM, "-o", str(tmp / "room"))
-    gi_bake(*ROOM, "--directions", "1024", "--indirect-spacing", "1", "--seed", "99",
-            "-o", str(tmp / "reference"))
-    eye, target, exposure = BakeFolder(tmp / "reference").camera()
+    reference_folder = converged_reference(
+        lambda out, flags: gi_bake(*ROOM, *flags, "-o", str(out)), tmp, REFERENCE_DIRECTIONS)
+    eye, target, exposure = BakeFolder(reference_folder).camera()
 
     def shot(folder: Path) -> np.ndarray:
         from PIL import Image
@@ -68,7 +69,7 @@ def room_flip(tmp: Path, before: Path | None) -> None:
         print(f"{name}: mean FLIP {mean:.4f} (this one view)", file=sys.stderr)
         return np.clip(error * 255.0 + 0.5, 0, 255).astype(np.uint8)
 
-    reference, room = shot(tmp / "reference"), shot(tmp / "room")
+    reference, room = shot(reference_folder), shot(tmp / "room")
     room_error = error_map(room, "today's (room-flip.png, room-before-after.png)")
     write_png(IMAGES / "room-flip.png", side_by_side([room, reference, room_error]))
     if before is not None:
