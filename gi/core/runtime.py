@@ -163,11 +163,10 @@ def expand_source(name: str, seen: set[str] | None = None) -> str:
     return _INCLUDE.sub(lambda m: expand_source(m.group(1), seen), text)
 
 
-def _cache_dir() -> Path:
-    root = os.environ.get(CACHE_ENV) or os.path.join(
-        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "gi"
-    )
-    return Path(root) / "kernels"
+def cache_root() -> Path:
+    """gi's on-disk cache (kernel binaries, SH tables): `GI_CACHE_DIR`, else the XDG cache."""
+    return Path(os.environ.get(CACHE_ENV) or os.path.join(
+        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "gi"))
 
 
 def _binary_key(device: cl.Device, source: str, options: str) -> str:
@@ -218,7 +217,7 @@ def get_program(
         return _programs[memo]
     source = expand_source(name)
     key = _binary_key(rt.device, source, options)
-    path = _cache_dir() / f"{key}.bin"
+    path = cache_root() / "kernels" / f"{key}.bin"
     program = None
     with build_lock(path.with_suffix(".lock")), warnings.catch_warnings():
         # a compiler's notes on a build that succeeded (Intel's runtime writes some for every

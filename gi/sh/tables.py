@@ -8,7 +8,6 @@ layout, its size, lmax and the kernel source, so each is computed once per machi
 from __future__ import annotations
 
 import hashlib
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,7 +15,7 @@ import numpy as np
 import pyopencl as cl
 
 from gi.core.fileio import atomic_path
-from gi.core.runtime import (CACHE_ENV, Runtime, check_allocation, device_buffer, expand_source,
+from gi.core.runtime import (Runtime, cache_root, check_allocation, device_buffer, expand_source,
                              get_program)
 from gi.envmap.layout import Layout
 from gi.sh.basis import check_lmax, coeff_count
@@ -40,10 +39,7 @@ def layout_defines(layout: Layout, lmax: int) -> dict[str, int]:
 def _table_cache_path(layout: Layout, lmax: int) -> Path:
     src = expand_source("sh_tables.cl")
     key = hashlib.sha256(f"{layout.kind}:{layout.n}:{lmax}\n{src}".encode()).hexdigest()[:24]
-    root = os.environ.get(CACHE_ENV) or os.path.join(
-        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "gi"
-    )
-    return Path(root) / "tables" / f"ylm_dw_{layout.kind}_{layout.n}_l{lmax}_{key}.npz"
+    return cache_root() / "tables" / f"ylm_dw_{layout.kind}_{layout.n}_l{lmax}_{key}.npz"
 
 
 def ylm_dw_table(rt: Runtime, layout: Layout, lmax: int, cache: bool = True) -> LayoutTables:
