@@ -70,7 +70,7 @@ def mean_bake(folders: list[Path], out: Path) -> Path:
         mean.write_image(name, np.mean([f.image(name) for f in (first, *rest)], axis=0))
     if first.has_probes():
         probes = first.probes()
-        coeffs = np.mean([f.probes().coeffs for f in (first, *rest)], axis=0)
+        coeffs = np.mean([probes.coeffs, *(f.probes().coeffs for f in rest)], axis=0)
         mean.write_probes(dataclasses.replace(probes, coeffs=coeffs))
     return out
 
