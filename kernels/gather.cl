@@ -22,6 +22,21 @@
 //            tan(theta_j) weight has infinite variance at the horizon)
 //   uniform: V = 4 pi/N sum L_j w_j,  global: V = 2 pi/N sum L_j w_j  (n . w_j > 0)
 // Its component along n is E's gather itself, sample by sample.
+// Lit-surface samples (gi/bake/lit.py): besides its directions, a texel may draw m points of
+// the directly lit surfaces, by power (lit_trace), and see each along a shadow ray. Both
+// strategies estimate the same integral of B cos over the surfaces, so each sample counts with
+// its power-heuristic weight against the other (Veach 1997): w_l for a lit sample, w_b for a
+// direction that lands where lit samples go. A target t is a texel: a point uniform over its
+// footprint on its triangle (footprint.cl; none where the point falls off the triangle), so
+//   E = pi/N sum w_b,j B_j + 1/m sum_k w_l,k cos_k / p_l,k B_k,
+//   p_l = P_t / A_t x d^2 / cos_y  (P_t: t's share of the lit power, A_t: the world area of its
+//   whole square on that triangle's plane).
+// The record keeps d^2 / cos of each direction's hit where a lit sample could have drawn the
+// point (on the triangle its texel's footprint lies on, off the edges' inset), so that w_b is
+// found in the bounce and the record does not depend on the lights: a bake with a moved light
+// reuses it and draws only the lit samples anew (lit_trace keeps w_l cos / p_l).
+// The record's geom: d^2 / cos at such hits, and at emitters' hits (negated where the point is
+// an emitter's only, not one a lit sample could draw); 0 elsewhere.
 // Directions are regenerated from (seed, texel, j), so the record holds 4 bytes a ray.
 // A direction in the shading normal's hemisphere that dips below the triangle's own plane
 // (interpolated normals on a faceted mesh) would run into the surface it starts on; it is
@@ -34,6 +49,7 @@
 #include "color.cl"
 #include "environment.cl"
 #include "gather_record.cl"
+#include "footprint.cl"
 
 // What a texel's directions share: its Hammersley shift and its tangent frame.
 typedef struct {
@@ -87,7 +103,8 @@ RAY_KERNEL void gather_trace(__global const WideNode *nodes, __global const floa
                              const float eps, const uint n_dirs, const int sampling,
                              const uint seed, __global const uchar *valid, const int width,
                              const int height, __global uint *record, const int want_geom,
-                             __global const float *tri_emit, __global float *geom)
+                             __global const float *tri_emit, __global float *geom,
+                             __global const int *winner, const int want_lit)
 {
     const uint i = first + get_global_id(0);
     if (i >= first + count)
@@ -110,17 +127,114 @@ RAY_KERNEL void gather_trace(__global const WideNode *nodes, __global const floa
                 const float3 face = face_normal(a.xyz, b.xyz, c.xyz);
                 out = landing_texel(face, (uint)h.tri, (float2)(h.u, h.v), w, tri_uv,
                                     two_sided, valid, width, height);
-                // d^2 / cos at an emitter's hit: turns its area pdf into a solid-angle one
-                if (want_geom && tri_emit[h.tri] > 0.0f) {
+                // d^2 / cos at the hit: turns an area pdf into a solid-angle one
+                const int emitter = want_geom && tri_emit[h.tri] > 0.0f;
+                // where a lit sample could have put this point: its own texel, on the
+                // triangle that texel's footprint lies on (winner), off its edges' inset
+                const int lit = want_lit && out < GATHER_BLACK && winner[out] == h.tri &&
+                                h.u >= FOOTPRINT_INSET && h.v >= FOOTPRINT_INSET &&
+                                1.0f - h.u - h.v >= FOOTPRINT_INSET &&
+                                out == hit_texel((uint)h.tri, (float2)(h.u, h.v), tri_uv,
+                                                 width, height);
+                if (emitter || lit) {
                     const float cos_y = fabs(dot(normalize(face), w));
-                    g = cos_y > 0.0f ? h.t * h.t / cos_y : 0.0f;
+                    const float d2c = cos_y > 0.0f ? h.t * h.t / cos_y : 0.0f;
+                    g = lit ? d2c : -d2c;
                 }
             }
         }
         const size_t slot = (size_t)(i - rec_first) * j_count + (j - j_first);
         record[slot] = out;
-        if (g > 0.0f) // the host zeroed the rest: only emitters' entries matter
+        if (g != 0.0f) // the host zeroed the rest
             geom[slot] = g;
+    }
+}
+
+// First index of cdf[0 .. n-1] (non-decreasing, cdf[n-1] = 1) above u: a target drawn with
+// probability cdf[t] - cdf[t-1].
+inline uint cdf_search(__global const float *cdf, uint n, float u)
+{
+    uint lo = 0u, hi = n - 1u;
+    while (lo < hi) {
+        const uint mid = (lo + hi) >> 1;
+        if (cdf[mid] <= u)
+            lo = mid + 1u;
+        else
+            hi = mid;
+    }
+    return lo;
+}
+
+// Lit-surface sample s of texel i: its target t, drawn from cdf (stratified: u in [s, s+1) /
+// lit_m, shifted per texel), and a point uniform over t's footprint (frames: footprint.cl's
+// rows, target_tri: t's triangle, target_texel: its atlas texel), eps off its surface along
+// target_n, in *y; whether that point lies on the triangle.
+inline int lit_point(uint seed, uint i, uint s, uint lit_m, __global const float *cdf,
+                     uint n_targets, __global const float *frames,
+                     __global const int *target_tri, __global const uint *target_texel,
+                     __global const float *target_n, int width, float eps, uint *t,
+                     float3 *y)
+{
+    const float shift = to_unit(hash3(seed, i, 0x7F4A7C15u));
+    *t = cdf_search(cdf, n_targets, ((float)s + shift) / (float)lit_m);
+    const uint texel = target_texel[*t];
+    const float2 centre = (float2)((float)(texel % (uint)width) + 0.5f,
+                                   (float)(texel / (uint)width) + 0.5f);
+    const float2 o = (float2)(to_unit(hash3(seed, i, 0x3C6EF372u + 2u * s)),
+                              to_unit(hash3(seed, i, 0x3C6EF373u + 2u * s))) - 0.5f;
+    const int on = footprint_point(frames + FRAME_FLOATS * target_tri[*t], centre, o, y);
+    *y += load3(target_n, *t) * eps;
+    return on;
+}
+
+// Lit-surface samples (file comment) of texels first .. first + count - 1, lit_m each
+// (lit_point), each target's point seen along a shadow ray: row i - rec_first of lit_index
+// holds the targets seen (GATHER_BLACK: occluded, facing away or off the triangle) and
+// lit_weight their w_l cos / p_l; target_pdf[t] = P_t / A_t, target_sided[t]: seen from both
+// sides.
+RAY_KERNEL void lit_trace(__global const WideNode *nodes, __global const float4 *tris,
+                          const int n_tris, CUTOUT_PARAMS, __global const float *pos,
+                          __global const float *geo_n, __global const float *shade_n,
+                          const uint first, const uint count, const uint rec_first,
+                          const float eps, const uint n_dirs, const int sampling,
+                          const uint seed, __global const float *cdf, const uint n_targets,
+                          __global const float *frames, __global const int *target_tri,
+                          __global const uint *target_texel, __global const float *target_n,
+                          __global const uchar *target_sided, __global const float *target_pdf,
+                          const int width, const uint lit_m, __global uint *lit_index,
+                          __global float *lit_weight)
+{
+    const uint i = first + get_global_id(0);
+    if (i >= first + count)
+        return;
+    const size_t row = (size_t)(i - rec_first) * lit_m;
+    const float3 p = load3(pos, i), ng = load3(geo_n, i), n = load3(shade_n, i);
+    const float3 org = ray_origin(p, ng, eps);
+    for (uint s = 0u; s < lit_m; ++s) {
+        uint t;
+        float3 y;
+        const int on = lit_point(seed, i, s, lit_m, cdf, n_targets, frames, target_tri,
+                                 target_texel, target_n, width, eps, &t, &y);
+        const float3 d = y - org;
+        const float dist2 = dot3(d, d), dist = sqrt(dist2);
+        const float3 w = d / dist;
+        const float cos_x = shading_cosine(n, ng, w);
+        float cos_y = -dot3(w, load3(target_n, t));
+        cos_y = target_sided[t] ? fabs(cos_y) : cos_y;
+        uint out = GATHER_BLACK;
+        float wt = 0.0f;
+        if (on && cos_x > 0.0f && cos_y > 0.0f && dist > 0.0f &&
+            // up to half the offset before the point: its own surface lies at least eps / cos_y
+            // beyond it, and a wall between it and the texel within a hair of it
+            trace_visible(nodes, tris, n_tris, CUTOUT_ARGS, org, w, 0.0f, dist - 0.5f * eps, 1)
+                    .tri < 0) {
+            const float p_l = target_pdf[t] * dist2 / cos_y;
+            wt = power_heuristic((float)lit_m, p_l, (float)n_dirs,
+                                 gather_pdf(n, ng, w, sampling)) * cos_x / p_l;
+            out = t;
+        }
+        lit_index[row + s] = out;
+        lit_weight[row + s] = wt;
     }
 }
 
@@ -128,14 +242,16 @@ RAY_KERNEL void gather_trace(__global const WideNode *nodes, __global const floa
 // divided by its pdf. Emitted light at the landing texel counts with its MIS weight against
 // the direct pass's light samples (mis_lights of them against mis_dirs directions: the counts
 // of the bake that set the weights; mis_lights < 0: emitters are left to the light samples).
-// vw (0: not wanted): the sample's weight for the irradiance vector per unit of its E.
+// vw (0: not wanted): the sample's weight for the irradiance vector per unit of its E. lit_m
+// lit-surface samples a texel, of area pdf lit_pdf over the atlas: B at the landing texel takes
+// its MIS weight against them where *g > 0 (the file comment).
 inline float3 gather_sample(uint r, uint j, const TexelFrame *frame, float3 n, float3 ng,
                             uint n_dirs, int sampling, __global const float *dirs,
                             const EnvParams *env, __global const float *env_map,
                             __global const float *radiosity, int mis_lights, int mis_dirs,
                             __global const float *g,
                             __global const float *emission, __global const float *emit_pdf,
-                            float3 *vw)
+                            uint lit_m, __global const float *lit_pdf, float3 *vw)
 {
     if (sampling == SAMPLING_GLOBAL) {
         const float3 d = load3(dirs, j), w = dot3(ng, d) >= 0.0f ? d : -d;
@@ -149,10 +265,11 @@ inline float3 gather_sample(uint r, uint j, const TexelFrame *frame, float3 n, f
     if (r == GATHER_MISS && env->kind == 0) // no environment: a miss brings nothing
         return (float3)(0.0f);
     const int emits = mis_lights >= 0 && r != GATHER_MISS && emit_pdf[r] > 0.0f;
+    const int lit = lit_m > 0u && r != GATHER_MISS && *g > 0.0f && lit_pdf[r] > 0.0f;
     const int uniform = sampling == SAMPLING_UNIFORM;
     if (vw && !uniform)
         *vw = cosine_vector_weight(frame, j, n_dirs);
-    if (!uniform && r != GATHER_MISS && !emits) // a hit needs no direction back
+    if (!uniform && r != GATHER_MISS && !emits && !lit) // a hit needs no direction back
         return load3(radiosity, r) * M_PI_F;
     const float3 w = gather_direction(frame, j, n_dirs, sampling);
     const float cos_x = VMAX(dot3(n, w), 0.0f);
@@ -161,12 +278,15 @@ inline float3 gather_sample(uint r, uint j, const TexelFrame *frame, float3 n, f
         *vw = cos_x > 0.0f ? w / cos_x : (float3)(0.0f);
     if (r == GATHER_MISS)
         return environment_radiance(env, env_map, ray_direction(w, ng)) * scale;
+    // the pdf of the direction the ray took, as direct.cl and lit_trace weigh it
+    const float pdf_b = gather_pdf(n, ng, ray_direction(w, ng), sampling);
     float3 radiance = load3(radiosity, r);
-    if (emits) { // the pdf of the direction the ray took, as direct.cl weighs it
-        const float pdf_b = gather_pdf(n, ng, ray_direction(w, ng), sampling);
-        radiance += load3(emission, r) *
-                    power_heuristic((float)mis_dirs, pdf_b, (float)mis_lights, emit_pdf[r] * *g);
-    }
+    if (lit)
+        radiance *= power_heuristic((float)n_dirs, pdf_b, (float)lit_m, lit_pdf[r] * *g);
+    if (emits)
+        radiance += load3(emission, r) * power_heuristic((float)mis_dirs, pdf_b,
+                                                         (float)mis_lights,
+                                                         emit_pdf[r] * fabs(*g));
     return radiance * scale;
 }
 
@@ -175,8 +295,12 @@ inline float3 gather_sample(uint r, uint j, const TexelFrame *frame, float3 n, f
 // each; unused otherwise).
 // mis_lights >= 0: geom (d^2 / cos at each hit, from gather_trace), emission (Le, W x H x 3)
 // and emit_pdf (a light sample's area pdf there, W x H) give the emitted light its MIS weight.
-// Variance: of the stratified mean, by pairs of samples (sampling.cl). want_vec: also the
-// gather's irradiance vector (file comment), 9 floats a texel (x, y, z, each rgb) in vec_out.
+// lit_m > 0: lit_m lit-surface samples a texel (lit_index, lit_weight: lit_trace's), their
+// targets at target_texel (atlas), of area pdf lit_pdf over the atlas; for the vector their
+// points again (lit_point: cdf, frames, target_tri, target_n, eps).
+// Variance: of the stratified mean, by pairs of samples (sampling.cl), the two strategies'
+// added (independent). want_vec: also the gather's irradiance vector (file comment), 9 floats
+// a texel (x, y, z, each rgb) in vec_out; pos: the texels' points (for lit samples' w).
 // vec_type_hint, as RAY_KERNEL (trace.cl): vectorised across work-items by Intel's CPU
 // runtime, its loads from the record made it 2-3x slower than one work-item's float3s.
 __kernel __attribute__((vec_type_hint(float3)))
@@ -191,7 +315,13 @@ void gather_bounce(__global const uint *record, __global const float *shade_n,
                    __global const float *geom, __global const float *emission,
                    __global const float *emit_pdf, __global float *e_out,
                    __global float *var_out, const int want_vec,
-                   __global float *vec_out)
+                   __global float *vec_out, __global const float *pos,
+                   __global const float *lit_pdf, const uint lit_m,
+                   __global const uint *lit_index, __global const float *lit_weight,
+                   __global const uint *target_texel, __global const float *cdf,
+                   const uint n_targets, __global const float *frames,
+                   __global const int *target_tri, __global const float *target_n,
+                   const int width, const float eps)
 {
     const uint k = get_global_id(0), i = first + k; // record, e_direct and outputs at row k
     if (k >= count)
@@ -218,7 +348,8 @@ void gather_bounce(__global const uint *record, __global const float *shade_n,
                 continue;
             const float3 y = gather_sample(r, j, &frame, n, ng, n_dirs, sampling, dirs, &env,
                                            env_map, radiosity, mis_lights, mis_dirs, geom + slot,
-                                           emission, emit_pdf, want_vec ? &vw : 0);
+                                           emission, emit_pdf, lit_m, lit_pdf,
+                                           want_vec ? &vw : 0);
             acc += y;
             if (want_vec)
                 vector_add(&v, y, vw);
@@ -226,10 +357,45 @@ void gather_bounce(__global const uint *record, __global const float *shade_n,
         }
         pair_add(&sums, present, l[0], l[1]);
     }
-    vstore3(vload3(k, e_direct) + acc / (float)n_dirs, k, e_out);
-    var_out[k] = pair_variance(sums.d2, sums.pairs, n_dirs);
-    if (want_vec)
-        vector_store(&v, 1.0f / (float)n_dirs, k, vec_out);
+    // the lit-surface samples: strata k and k + 1 (adjacent in the power cdf) as pairs
+    float3 acc_l = (float3)(0.0f);
+    IrradianceVector v_l = {(float3)(0.0f), (float3)(0.0f), (float3)(0.0f)};
+    PairSums sums_l = {0.0f, 0u};
+    const float3 p = want_vec ? load3(pos, i) : (float3)(0.0f);
+    for (uint s0 = 0u; s0 < lit_m; s0 += 2u) {
+        const uint present = lit_m - s0 >= 2u ? 2u : 1u;
+        float l[2] = {0.0f, 0.0f};
+        for (uint h = 0u; h < present; ++h) {
+            const size_t slot = (size_t)k * lit_m + s0 + h;
+            const uint t = lit_index[slot];
+            if (t == GATHER_BLACK)
+                continue;
+            const float3 y = load3(radiosity, target_texel[t]) * lit_weight[slot];
+            acc_l += y;
+            l[h] = luminance(y);
+            if (want_vec) { // E's weight is shading_cosine: V's, shading_vector (sampling.cl)
+                uint t2;
+                float3 y_t;
+                lit_point(seed, i, s0 + h, lit_m, cdf, n_targets, frames, target_tri,
+                          target_texel, target_n, width, eps, &t2, &y_t);
+                const float3 w = normalize(y_t - ray_origin(p, ng, eps));
+                const float c = shading_cosine(n, ng, w);
+                if (c > 0.0f)
+                    vector_add(&v_l, y, shading_vector(n, ng, w) / c);
+            }
+        }
+        pair_add(&sums_l, present, l[0], l[1]);
+    }
+    const float m = lit_m > 0u ? (float)lit_m : 1.0f;
+    vstore3(vload3(k, e_direct) + acc / (float)n_dirs + acc_l / m, k, e_out);
+    var_out[k] = pair_variance(sums.d2, sums.pairs, n_dirs) +
+                 pair_variance(sums_l.d2, sums_l.pairs, lit_m);
+    if (want_vec) {
+        const float a = 1.0f / (float)n_dirs, b = 1.0f / m;
+        const IrradianceVector both = {v.x * a + v_l.x * b, v.y * a + v_l.y * b,
+                                       v.z * a + v_l.z * b};
+        vector_store(&both, 1.0f, k, vec_out);
+    }
 }
 
 // The rays gather_trace casts for every `stride`-th texel (origins and directions, n_dirs

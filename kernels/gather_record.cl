@@ -13,15 +13,28 @@
 // their value says nothing of this side of it): a sample landing there takes the valid
 // 8-neighbour whose centre is nearest the landing point, the texel on the landing point's
 // side of the wall that straddles it.
+// The atlas point (in texels) of layout triangle t at barycentrics uv of corners 1 and 2.
+inline float2 atlas_point(uint t, float2 uv, __global const float *tri_uv)
+{
+    const float2 u0 = load2(tri_uv, 3 * t), u1 = load2(tri_uv, 3 * t + 1);
+    const float2 u2 = load2(tri_uv, 3 * t + 2);
+    return u0 * (1.0f - uv.x - uv.y) + u1 * uv.x + u2 * uv.y;
+}
+
+// The texel whose square holds that point.
+inline uint hit_texel(uint t, float2 uv, __global const float *tri_uv, int width, int height)
+{
+    const float2 st = atlas_point(t, uv, tri_uv);
+    return (uint)(texel_index(st.y, height) * width + texel_index(st.x, width));
+}
+
 inline uint landing_texel(float3 face, uint t, float2 uv, float3 w, __global const float *tri_uv,
                           __global const uchar *two_sided, __global const uchar *valid,
                           int width, int height)
 {
     if (!(dot3(face, w) < 0.0f || two_sided[t]))
         return GATHER_BLACK;
-    const float2 u0 = load2(tri_uv, 3 * t), u1 = load2(tri_uv, 3 * t + 1);
-    const float2 u2 = load2(tri_uv, 3 * t + 2);
-    const float2 st = u0 * (1.0f - uv.x - uv.y) + u1 * uv.x + u2 * uv.y;
+    const float2 st = atlas_point(t, uv, tri_uv);
     const int x = texel_index(st.x, width), y = texel_index(st.y, height);
     uint out = (uint)(y * width + x);
     if (!valid[out]) {

@@ -8,6 +8,7 @@ same scene, each variant's whole command timed from start to exit, in one run:
 - the default bake denoised (`--denoise`: OIDN's lightmap filter, chart by chart);
 - the default bake with one shadow ray a texel and a hard sun (`--shadow-samples 1`), the
   direct light of before issue 30;
+- the default bake without lit-surface samples (`--lit-samples 0`, gi.bake.lit);
 - the default bake at twice and four times the directions;
 - with `--before FOLDER`, the same command baked by an earlier gi (a bake folder made there);
 - one half of the reference against the other: how far two such bakes are apart.
@@ -86,6 +87,8 @@ def main(argv: list[str]) -> None:
                                                    "--denoise"]),
                 ("default, one shadow ray a texel (--shadow-samples 1)",
                  ["--directions", str(args.directions), "--shadow-samples", "1"]),
+                ("default without lit-surface samples (--lit-samples 0)",
+                 ["--directions", str(args.directions), "--lit-samples", "0"]),
                 (f"default at {2 * args.directions} directions",
                  ["--directions", str(2 * args.directions)]),
                 (f"default at {4 * args.directions} directions",

@@ -152,6 +152,7 @@ class Refiner:
         """n new directions and m new area-light samples for each texel of `index`."""
         r, est = self.result, self.estimate
         job = r.job.subset(index, light_samples=m, directions=max(n, 1), seed=seed,
+                           lit_samples=self.lit_samples(n),
                            directional=False)  # E's refinement: the first bake's V stands
         passes = self.make(self.rt, job, r.bvh, None)
         if self.light_samples:
@@ -160,12 +161,17 @@ class Refiner:
             est.rays += direct_rays(len(index), len(r.scene.lights), 0, m, r.plan.shadows,
                                     job.shadow_samples)
         if self.gathers and n > 0:
-            record = passes.record()
+            record = passes.record(lit=r.lit)
             g = passes.bounce(record, self.b, np.zeros((len(index), 3), np.float32))
             passes.release(record)
             merge(est.gather, est.var_gather, est.directions, index, g.irradiance, g.variance,
                   n)
             est.rays += record.rays
+
+    def lit_samples(self, directions: int) -> int:
+        """A round's lit-surface samples for `directions`: the first bake's share of them."""
+        first = self.result.job
+        return first.lit_samples * directions // max(first.directions, 1)
 
     def history(self, directions: int, light_count: int) -> list[tuple[int, int]]:
         """(directions, light samples) of each estimate merged into a texel's: the first
@@ -195,14 +201,15 @@ class Refiner:
                 for t, (n, m) in enumerate(self.history(int(key[0]), int(key[1]))):
                     seed = r.settings.seed + SEED_STRIDE * (rep + 1) + 7919 * t
                     job = r.job.subset(index[sel], light_samples=m if self.light_samples
-                                       else 0, directions=n, seed=seed, directional=False)
+                                       else 0, directions=n, seed=seed, directional=False,
+                                       lit_samples=self.lit_samples(n))
                     passes = self.make(self.rt, job, r.bvh, None)
                     rows = np.arange(len(sel))
                     if self.light_samples or t == 0:
                         e, v, _ = lights_stage(passes, r.scene, r.plan, job.normal)
                         merge(rl.lights, rl.var_lights, rl.light_count, rows, e, v, m)
                     if self.gathers:
-                        record = passes.record()
+                        record = passes.record(lit=r.lit)
                         g = passes.bounce(record, self.b, np.zeros((len(sel), 3), np.float32))
                         passes.release(record)
                         merge(rl.gather, rl.var_gather, rl.directions, rows, g.irradiance,

@@ -29,6 +29,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from gi.bake.lights import lights_stage
+from gi.bake.lit import LitSurfaces
 from gi.bake.passes import BakeJob, PassesFactory
 from gi.bake.plan import Plan
 from gi.core.color import LUMINANCE
@@ -143,12 +144,13 @@ def estimated_error(e: np.ndarray, std: np.ndarray, z: float = Z_NORMAL) -> np.n
 
 def calibration_stage(rt: Runtime, make: PassesFactory, job: BakeJob, bvh: BVH, scene: Scene,
                       plan: Plan, radiosity: np.ndarray | None, var_lights: np.ndarray,
-                      var_gather: np.ndarray, exclude: np.ndarray | None) -> Calibration:
+                      var_gather: np.ndarray, exclude: np.ndarray | None,
+                      lit: LitSurfaces | None = None) -> Calibration:
     """The pilot (gi.bake.calibrate): REPLICATES bakes of a few texels (none of `exclude`:
     the rejected ones, and those the sparse gather blends) with other seeds, the same counts
     and the radiosity the last gather read (None: no gather), by the bake's own passes
-    (`make`, its PassesFactory). Depth separation's directions are shared by every texel, so
-    its gather is not replicated (c_gather = 1)."""
+    (`make`, its PassesFactory) and lit-surface samples of `lit`. Depth separation's
+    directions are shared by every texel, so its gather is not replicated (c_gather = 1)."""
     index = pilot_texels(job.texels, job.seed, exclude)
     lights, gather = [], []
     for r in range(1, REPLICATES + 1):
@@ -160,7 +162,7 @@ def calibration_stage(rt: Runtime, make: PassesFactory, job: BakeJob, bvh: BVH, 
         if radiosity is None or sub.global_directions is not None:
             gather.append(zero)
             continue
-        record = run.record()
+        record = run.record(lit=lit)
         gather.append(run.bounce(record, radiosity, zero).irradiance)
         run.release(record)
     cal = calibrate(np.stack(lights), np.stack(gather), var_lights[index], var_gather[index])

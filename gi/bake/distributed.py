@@ -33,8 +33,9 @@ from contextlib import contextmanager
 import numpy as np
 import pyopencl as cl
 
+from gi.bake.lit import LitSurfaces
 from gi.bake.passes import (BakeJob, DevicePasses, Direct, Gathered, PassesFactory, Progress,
-                            gather_rays)
+                            gather_rays, lit_rays)
 from gi.bake.record import Record
 from gi.core.errors import GiError, SettingError
 from gi.core.runtime import get_runtime, list_devices
@@ -77,18 +78,22 @@ def unit_direct(job: BakeJob, first: int, count: int):
         return _passes(job).direct_range(first, count)
 
 
-def unit_trace(job: BakeJob, first: int, count: int, j0: int, jn: int
-               ) -> tuple[np.ndarray, np.ndarray | None]:
+def unit_trace(job: BakeJob, lit: LitSurfaces | None, first: int, count: int, j0: int,
+               jn: int) -> dict[str, np.ndarray]:
     with _lock:
-        return _passes(job).trace_host(first, count, j0, jn)
+        return _passes(job).trace_host(first, count, j0, jn, lit)
 
 
-def unit_bounce(job: BakeJob, first: int, radiosity: np.ndarray, e_direct: np.ndarray,
-                sources: bool, vector: bool, *batches: tuple[np.ndarray, np.ndarray | None]):
-    record = np.concatenate([b[0] for b in batches], axis=1)
-    geom = None if batches[0][1] is None else np.concatenate([b[1] for b in batches], axis=1)
+def unit_bounce(job: BakeJob, lit: LitSurfaces | None, first: int, radiosity: np.ndarray,
+                e_direct: np.ndarray, sources: bool, vector: bool,
+                *batches: dict[str, np.ndarray]):
+    # the direction batches side by side; the lit-surface samples come with the first batch
+    parts = {name: np.concatenate([b[name] for b in batches], axis=1)
+             for name in batches[0] if name not in ("lit_index", "lit_weight")}
+    parts.update({name: batches[0][name] for name in ("lit_index", "lit_weight")
+                  if name in batches[0]})
     with _lock:
-        return _passes(job).bounce_range(record, first, radiosity, e_direct, geom, sources,
+        return _passes(job).bounce_range(parts, first, radiosity, e_direct, lit, sources,
                                          vector)
 
 
@@ -118,6 +123,7 @@ class DaskPasses:
         self.job_future = client.scatter(job, broadcast=True, hash=False)
         self.bounces = 0
         self.units_run = 0
+        self.lit_future = None  # the last record's lit-surface targets, on every worker
 
     def _key(self, kind: str, *parts) -> str:
         return "-".join(["gi", kind, self.job.name, *map(str, parts)])
@@ -141,11 +147,14 @@ class DaskPasses:
         return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
                 joined([p[2] for p in parts]))
 
-    def record(self, progress: Progress | None = None) -> Record:
+    def record(self, progress: Progress | None = None,
+               lit: LitSurfaces | None = None) -> Record:
         """Futures of every tile's record batches (they stay on the workers); progress is
-        this object's, over units."""
-        futures = [[self.client.submit(unit_trace, self.job_future, first, n, j0, jn, retries=3,
-                                       key=self._key("trace", first, j0))
+        this object's, over units. `lit` is sent to every worker once, for the bounces too."""
+        self.lit_future = None if lit is None else self.client.scatter(lit, broadcast=True,
+                                                                        hash=False)
+        futures = [[self.client.submit(unit_trace, self.job_future, self.lit_future, first, n,
+                                       j0, jn, retries=3, key=self._key("trace", first, j0))
                     for j0, jn in self.batches] for first, n in self.tiles]
         from distributed import wait
 
@@ -155,13 +164,15 @@ class DaskPasses:
         else:
             wait(flat)
             self.units_run += len(flat)
-        return Record(futures, gather_rays(self.job.texels, self.job.directions, True))
+        m = self.job.lit_samples if lit is not None else 0
+        return Record(futures, gather_rays(self.job.texels, self.job.directions, True) +
+                      lit_rays(self.job.texels, m), lit=lit)
 
     def bounce(self, record: Record, radiosity: np.ndarray, e_direct: np.ndarray,
                sources: bool = True, vector: bool = False) -> Gathered:
         self.bounces += 1
         b = self.client.scatter(radiosity, broadcast=True, hash=False)
-        futures = [self.client.submit(unit_bounce, self.job_future, first, b,
+        futures = [self.client.submit(unit_bounce, self.job_future, self.lit_future, first, b,
                                       e_direct[first:first + n], sources, vector, *batches,
                                       retries=3,
                                       key=self._key("bounce", self.bounces, first))
@@ -174,7 +185,8 @@ class DaskPasses:
     def record_to_host(self, record: Record) -> None:
         return None  # the records live on the workers; nothing is cached on this machine
 
-    def record_from_host(self, host: dict[str, np.ndarray]) -> None:
+    def record_from_host(self, host: dict[str, np.ndarray],
+                         lit: LitSurfaces | None = None) -> None:
         return None  # and a cached record is not shipped to them: they trace their own
 
     def release(self, record: Record) -> None:

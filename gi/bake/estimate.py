@@ -12,7 +12,8 @@ from gi.atlas.raster import Atlas, atlas_memory, build_atlases
 from gi.bake.direct import direct_rays, emitters, pack_lights
 from gi.bake.leak_guard import survey_rays
 from gi.bake.mis import weighs_emitters
-from gi.bake.passes import gather_rays, light_samples_per_texel
+from gi.bake.lit import lit_samples_per_texel
+from gi.bake.passes import gather_rays, light_samples_per_texel, lit_rays
 from gi.bake.pipeline import Geometry, gather_spacing, geometry_stage, survey_stage, surveys
 from gi.bake.plan import Plan
 from gi.bake.record import record_bytes
@@ -55,10 +56,13 @@ def estimate(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan) -> d
     direct = direct_rays(texels, len(scene.lights), mapped, light_samples, plan.shadows,
                          settings.shadow_samples) + \
         survey_rays(texels, surveys(plan, gather_spacing(plan, atlas)))
-    gather = gather_rays(gathered, settings.directions, plan.gather and not peel)
+    lit = lit_samples_per_texel(settings, plan, len(scene.lights))
+    gather = gather_rays(gathered, settings.directions, plan.gather and not peel) + \
+        lit_rays(gathered, lit)
     mis = weighs_emitters(plan.gather, plan.area_lights, settings.visibility, emitter_count)
     memory = atlas_memory(atlas.layout.width, atlas.layout.height) + (
-        record_bytes(gathered, settings.directions, mis) if plan.gather else 0) + (
+        record_bytes(gathered, settings.directions, mis or lit > 0) + 8 * gathered * lit
+        if plan.gather else 0) + (
         4 * settings.peel_resolution ** 2 * (settings.peel_layers + 1) if peel else 0)
     rng = np.random.default_rng(0)
     pick = rng.integers(0, max(texels, 1), CALIBRATION_RAYS)

@@ -43,3 +43,14 @@ def texel_centres(texel: np.ndarray, width: int) -> np.ndarray:
     """(T, 2) float32: the centres, in atlas texels, of the flat atlas indices `texel`."""
     texel = np.asarray(texel, np.int64)
     return np.stack([texel % width + 0.5, texel // width + 0.5], axis=1).astype(np.float32)
+
+
+def job_footprints(atlas, texel: np.ndarray, tri_pos: np.ndarray, wanted: bool) -> dict:
+    """BakeJob's texel footprints where shadow rays of punctual lights spread over the texels
+    (`wanted`): a row per triangle, each texel's triangle and centre in the atlas; none
+    elsewhere."""
+    if not wanted:
+        return {}
+    return {"frames": triangle_frames(atlas.layout.uv, tri_pos),
+            "texel_tri": atlas.triangle.ravel()[texel].astype(np.int32),
+            "texel_centre": texel_centres(texel, atlas.layout.width)}

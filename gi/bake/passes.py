@@ -6,7 +6,8 @@ included): a pure function of scene and settings. Every way of running a bake im
 
     direct()                   E and variance of the direct light at every texel, and its
                                irradiance vector where the job is directional (else None)
-    record(progress)           where each gather sample lands (traced once, or depth-separated)
+    record(progress, lit)      where each gather sample lands (traced once, or depth-separated),
+                               with the job's lit-surface samples of `lit` (gi.bake.lit)
     bounce(record, B, E_d)     one gather over the record, a `Gathered`: E = E_d + gather(B),
                                with the environment and (MIS-weighted) the emitters the record
                                lands on; sources=False: of B alone; vector=True (a directional
@@ -30,7 +31,8 @@ The counting rules of a bake live with the passes, once, for the bake, `check_wo
 planner's estimate alike: here how many area-light samples a texel gets and how many rays the
 gather casts; the direct pass's rays in gi.bake.direct (`direct_rays`), the survey's in
 gi.bake.leak_guard (`survey_rays`), the lights a shadow map serves in gi.trace.shadow_map
-(`mapped_lights`), a record's bytes in gi.bake.record (`record_bytes`).
+(`mapped_lights`), a record's bytes in gi.bake.record (`record_bytes`), the lit-surface
+samples a texel draws in gi.bake.lit (`lit_samples_per_texel`).
 """
 
 from __future__ import annotations
@@ -44,7 +46,8 @@ import numpy as np
 import pyopencl as cl
 
 from gi.bake.direct import Emitters, direct_light
-from gi.bake.gather import bounce, trace_record
+from gi.bake.gather import LitRecord, Traced, bounce, trace_lit, trace_record
+from gi.bake.lit import LitSurfaces
 from gi.bake.mis import MIS
 from gi.bake.peel import PeelSettings, peel_record
 from gi.bake.record import Record
@@ -76,6 +79,11 @@ def gather_rays(texels: int, directions: int, traced: bool) -> int:
     """Rays of the gather record: one per texel and direction where they are traced (not
     for depth separation, nor a record from the stage cache)."""
     return texels * directions if traced else 0
+
+
+def lit_rays(texels: int, lit_samples: int) -> int:
+    """Shadow rays of the lit-surface samples (gi.bake.lit): one per texel and sample."""
+    return texels * lit_samples
 
 
 # --- the job ------------------------------------------------------------------------------
@@ -115,6 +123,8 @@ class BakeJob:
     texel_centre: np.ndarray | None = None  # (T, 2) float32
     # directional lightmaps: the passes also return the irradiance vector (gi.sh.lightmap)
     directional: bool = False
+    lit_samples: int = 0  # lit-surface samples a texel draws (gi.bake.lit)
+    winner: np.ndarray | None = None  # (H * W) int32 the triangle of each texel's footprint
     bvh: BVHArrays | None = None  # set when the job leaves this process
     name: str = ""  # its key(), set when the job leaves this process
 
@@ -138,7 +148,7 @@ class BakeJob:
             h.update(np.ascontiguousarray(a).tobytes())
         h.update(repr((self.eps, self.light_samples, self.shadows, self.directions,
                        self.estimator, self.seed, self.width, self.height, self.mis,
-                       self.shadow_samples, self.directional)).encode())
+                       self.shadow_samples, self.directional, self.lit_samples)).encode())
         for a in (self.landing_valid, self.emission, self.emit_pdf, self.frames, self.texel_tri,
                   self.texel_centre):
             if a is not None:
@@ -176,14 +186,16 @@ class Passes(Protocol):
 
     def direct(self) -> Direct: ...
 
-    def record(self, progress: Progress | None = None) -> Record: ...
+    def record(self, progress: Progress | None = None,
+               lit: LitSurfaces | None = None) -> Record: ...
 
     def bounce(self, record: Record, radiosity: np.ndarray, e_direct: np.ndarray,
                sources: bool = True, vector: bool = False) -> Gathered: ...
 
     def record_to_host(self, record: Record) -> dict[str, np.ndarray] | None: ...
 
-    def record_from_host(self, host: dict[str, np.ndarray]) -> Record | None: ...
+    def record_from_host(self, host: dict[str, np.ndarray],
+                         lit: LitSurfaces | None = None) -> Record | None: ...
 
     def release(self, record: Record) -> None: ...
 
@@ -224,86 +236,139 @@ class DevicePasses:
                             j.directional)
 
     def trace_range(self, first: int, count: int, j0: int, jn: int,
-                    progress: Callable[[int, int], None] | None = None
-                    ) -> tuple[cl.Buffer, cl.Buffer | None]:
-        """(record, d^2 / cos at each hit where the job weighs emitters by MIS)."""
+                    progress: Callable[[int, int], None] | None = None,
+                    lit: LitSurfaces | None = None) -> Traced:
+        """The record of texels [first, first + count), directions [j0, j0 + jn): with d^2 /
+        cos at each hit where the job weighs emitters by MIS or `lit` is given, and with
+        `lit`'s samples in the batch that starts at direction 0."""
         j = self.job
-        return trace_record(self.rt, self.bvh, self.samples, self.layout, j.two_sided, j.eps,
-                            j.directions, j.estimator, j.seed, progress, (first, count),
-                            (j0, jn), j.landing_valid,
-                            geom=j.emitters.tri_pdf if j.mis is not None else None)
+        t = trace_record(self.rt, self.bvh, self.samples, self.layout, j.two_sided, j.eps,
+                         j.directions, j.estimator, j.seed, progress, (first, count),
+                         (j0, jn), j.landing_valid,
+                         geom=j.emitters.tri_pdf if j.mis is not None else None,
+                         winner=j.winner if lit is not None else None)
+        if lit is not None and j0 == 0:
+            t.lit_index, t.lit_weight = self.trace_lit(lit, first, count)
+        return t
 
-    def trace_host(self, first: int, count: int, j0: int, jn: int
-                   ) -> tuple[np.ndarray, np.ndarray | None]:
-        """(count, jn) uint32 and float32: a trace unit's record and geometry, for shipping."""
-        out = []
-        for buf, dtype in zip(self.trace_range(first, count, j0, jn), (np.uint32, np.float32)):
-            if buf is None:
-                out.append(None)
-                continue
-            host = np.empty((count, jn), dtype)
-            cl.enqueue_copy(self.rt.queue, host, buf)
+    def trace_lit(self, lit: LitSurfaces, first: int, count: int
+                  ) -> tuple[cl.Buffer, cl.Buffer]:
+        """The job's lit-surface samples of `lit` at texels [first, first + count)."""
+        j = self.job
+        return trace_lit(self.rt, self.bvh, self.samples, j.width, j.eps, j.directions,
+                         j.estimator, j.seed, lit, j.lit_samples, (first, count))
+
+    def trace_host(self, first: int, count: int, j0: int, jn: int,
+                   lit: LitSurfaces | None = None) -> dict[str, np.ndarray]:
+        """A trace unit's parts (Traced's, as (count, jn) or (count, m) arrays), for
+        shipping."""
+        return {name: self._to_host(buf, name, release=True).reshape(count, -1)
+                for name, buf in self.trace_range(first, count, j0, jn, lit=lit)
+                .buffers().items()}
+
+    def _to_host(self, buf: cl.Buffer, name: str, release: bool = False) -> np.ndarray:
+        host = np.empty(buf.size // 4, PART_TYPES[name])
+        cl.enqueue_copy(self.rt.queue, host, buf)
+        if release:
             buf.release()
-            out.append(host)
-        return out[0], out[1]
+        return host
 
-    def bounce_range(self, record: cl.Buffer | np.ndarray, first: int, radiosity: np.ndarray,
-                     e_direct: np.ndarray, geom: cl.Buffer | np.ndarray | None = None,
+    def bounce_range(self, parts: dict, first: int, radiosity: np.ndarray,
+                     e_direct: np.ndarray, lit: LitSurfaces | None = None,
                      sources: bool = True, vector: bool = False
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """(E, variance, the gather's irradiance vector or None) at texels [first, first +
-        len(e_direct)), whose rows `record` (and `geom`) hold, all directions: device buffers or
-        host arrays (count, directions)."""
+        len(e_direct)), whose rows the record's `parts` (Traced's names) hold, all
+        directions: device buffers or host arrays; `lit`: the targets of its lit samples."""
         j = self.job
-        if isinstance(record, np.ndarray):
-            record = to_device(self.rt, np.ascontiguousarray(record, np.uint32))
-        if isinstance(geom, np.ndarray):
-            geom = to_device(self.rt, np.ascontiguousarray(geom, np.float32))
+        parts = {name: to_device(self.rt, np.ascontiguousarray(a, PART_TYPES[name]))
+                 if isinstance(a, np.ndarray) else a for name, a in parts.items()}
         mis = j.mis if sources and self.mis is not None else None
         emission, emit_pdf = self.mis if mis is not None else (None, None)
         env = j.env if sources else NO_ENVIRONMENT
-        return bounce(self.rt, record, self.samples, j.directions, j.estimator, j.seed, env,
-                      radiosity, e_direct, first, j.global_directions,
+        drew = lit is not None and "lit_index" in parts
+        return bounce(self.rt, parts["record"], self.samples, j.directions, j.estimator,
+                      j.seed, env, radiosity, e_direct, first, j.global_directions,
                       mis.light_samples if mis else -1, mis.directions if mis else 0,
-                      geom if mis else None, emission, emit_pdf,
-                      j.directional and sources and vector)
+                      parts.get("geom") if mis or drew else None, emission, emit_pdf,
+                      j.directional and sources and vector,
+                      LitRecord(lit, j.lit_samples, j.width, j.eps, parts["lit_index"],
+                                parts["lit_weight"]) if drew else None)
 
     # Passes
 
     def direct(self) -> Direct:
         return self.direct_range(0, self.job.texels)
 
-    def record(self, progress: Progress | None = None) -> Record:
+    def record(self, progress: Progress | None = None,
+               lit: LitSurfaces | None = None) -> Record:
         j = self.job
-        buf, geom = self.trace_range(0, j.texels, 0, j.directions,
-                                     progress and (lambda a, b: progress("trace", a, b)))
-        return Record(buf, gather_rays(j.texels, j.directions, True), geom=geom)
+        lit = lit if j.lit_samples > 0 else None
+        t = self.trace_range(0, j.texels, 0, j.directions,
+                             progress and (lambda a, b: progress("trace", a, b)), lit)
+        return Record(t.record, gather_rays(j.texels, j.directions, True) +
+                      lit_rays(j.texels, j.lit_samples if lit is not None else 0), geom=t.geom,
+                      lit=lit, lit_index=t.lit_index, lit_weight=t.lit_weight)
 
     def bounce(self, record: Record, radiosity: np.ndarray, e_direct: np.ndarray,
                sources: bool = True, vector: bool = False) -> Gathered:
-        e, var, vec = self.bounce_range(record.data, 0, radiosity, e_direct, record.geom,
-                                        sources, vector)
+        e, var, vec = self.bounce_range(record_parts(record), 0, radiosity, e_direct,
+                                        record.lit, sources, vector)
         return Gathered(e, var, vector=vec)
 
     def record_to_host(self, record: Record) -> dict[str, np.ndarray] | None:
-        n = self.job.texels * self.job.directions
-        out = {"record": np.empty(n, np.uint32)}
-        cl.enqueue_copy(self.rt.queue, out["record"], record.data)
-        if record.geom is not None:
-            out["geom"] = np.empty(n, np.float32)
-            cl.enqueue_copy(self.rt.queue, out["geom"], record.geom)
+        out = {name: self._to_host(buf, name) for name, buf in record_parts(record).items()}
+        if record.lit is not None:  # what its geometry holds, and which lights drew the rest
+            out["lit_eligible"] = np.ones(1, np.uint8)
+            out["lit_key"] = lit_key(record.lit)
         return out
 
-    def record_from_host(self, host: dict[str, np.ndarray]) -> Record | None:
-        if self.job.mis is not None and "geom" not in host:
+    def record_from_host(self, host: dict[str, np.ndarray],
+                         lit: LitSurfaces | None = None) -> Record | None:
+        """A cached record, its lit-surface samples drawn anew where `lit` is not what drew
+        them (a moved light: the directions' landings stay, the lights' samples do not)."""
+        j = self.job
+        lit = lit if j.lit_samples > 0 else None
+        if (j.mis is not None or lit is not None) and "geom" not in host:
             return None  # kept by a bake without MIS: trace again
-        geom = to_device(self.rt, host["geom"]) if self.job.mis is not None else None
-        return Record(to_device(self.rt, host["record"]), 0, geom=geom)
+        if lit is not None and "lit_eligible" not in host:
+            return None  # its geometry lacks the hits lit samples could draw
+        record = Record(to_device(self.rt, host["record"]), 0, lit=lit)
+        if j.mis is not None or lit is not None:
+            record.geom = to_device(self.rt, host["geom"])
+        if lit is None:
+            return record
+        if "lit_key" in host and np.array_equal(host["lit_key"], lit_key(lit)):
+            record.lit_index = to_device(self.rt, host["lit_index"])
+            record.lit_weight = to_device(self.rt, host["lit_weight"])
+        else:
+            record.lit_index, record.lit_weight = self.trace_lit(lit, 0, j.texels)
+            record.rays = lit_rays(j.texels, j.lit_samples)
+        return record
 
     def release(self, record: Record) -> None:
-        for buf in (record.data, record.geom):
-            if buf is not None:
-                buf.release()
+        for buf in record_parts(record).values():
+            buf.release()
+
+
+# a record's parts by name (gi.bake.gather.Traced) and their element types
+PART_TYPES = {"record": np.uint32, "geom": np.float32, "lit_index": np.uint32,
+              "lit_weight": np.float32}
+
+
+def record_parts(record: Record) -> dict:
+    """The parts a record holds (Traced's names), wherever they live."""
+    parts = {"record": record.data, "geom": record.geom, "lit_index": record.lit_index,
+             "lit_weight": record.lit_weight}
+    return {k: v for k, v in parts.items() if v is not None}
+
+
+def lit_key(lit: LitSurfaces) -> np.ndarray:
+    """A digest of the lit-surface samples' distribution, as bytes."""
+    h = hashlib.sha256()
+    for a in (lit.cdf, lit.texel, lit.pdf):
+        h.update(np.ascontiguousarray(a).tobytes())
+    return np.frombuffer(h.digest(), np.uint8).copy()
 
 
 class PeelPasses(DevicePasses):
@@ -315,8 +380,9 @@ class PeelPasses(DevicePasses):
         super().__init__(rt, job, bvh, samples)
         self.tri_pos, self.settings = tri_pos, settings
 
-    def record(self, progress: Progress | None = None) -> Record:
-        j = self.job
+    def record(self, progress: Progress | None = None,
+               lit: LitSurfaces | None = None) -> Record:
+        j = self.job  # depth separation draws no lit-surface samples
         peeled = peel_record(self.rt, self.tri_pos, self.samples, self.layout, j.two_sided,
                              j.eps, j.global_directions, self.settings, j.landing_valid,
                              progress and (lambda a, b: progress("peel", a, b)))

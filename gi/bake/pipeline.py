@@ -26,12 +26,13 @@ from gi.bake.bounces import propagated_variance, run_bounces, variance_radiosity
 from gi.bake.calibrate import UNCALIBRATED, calibration_stage, pool_variance, standard_error
 from gi.bake.cache import StageCache, atlas_key, record_key
 from gi.bake.direct import direct_rays, emitters, pack_lights
-from gi.bake.footprint import texel_centres, triangle_frames
+from gi.bake.footprint import job_footprints
 from gi.bake.lights import lights_stage
 from gi.bake.leak_guard import BACKFACE_LIMIT, fill_rejected, hemisphere_survey, landing_mask
+from gi.bake.lit import LitSurfaces, lit_samples_per_texel, lit_surfaces
 from gi.bake.mis import MIS, emitter_atlases, weighs_emitters
 from gi.bake.passes import (BakeJob, DevicePasses, Passes, PassesFactory, PeelPasses, Progress,
-                            gather_rays, light_samples_per_texel)
+                            gather_rays, light_samples_per_texel, lit_rays)
 from gi.bake.peel import global_directions
 from gi.bake.plan import Plan, make_plan
 from gi.bake.post import post_stage
@@ -171,6 +172,7 @@ def make_job(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan, atla
         if weighs_emitters(plan.gather, plan.area_lights, settings.visibility, len(em.rows)) \
         else None
     emission, emit_pdf = emitter_atlases(rt, atlas, em, settings.padding) if mis else (None, None)
+    lit = lit_samples_per_texel(settings, plan, len(lights))
     points = None
     if maps is not None:
         tri = atlas.triangle.ravel()[geo.samples.texel]
@@ -186,18 +188,11 @@ def make_job(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan, atla
                    landing_mask(shape, geo.samples.texel, rejected), mis, emission, emit_pdf,
                    shadow_points=points, shadow_samples=settings.shadow_samples,
                    directional=plan.directional != "none",
-                   **footprints(atlas, geo, settings.shadow_samples > 1 and plan.shadows and
-                                len(lights) > mapped_lights(maps)))
-
-
-def footprints(atlas: Atlas, geo: Geometry, wanted: bool) -> dict:
-    """BakeJob's texel footprints (gi.bake.footprint) where shadow rays of punctual lights
-    spread over the texels; none elsewhere."""
-    if not wanted:
-        return {}
-    return {"frames": triangle_frames(atlas.layout.uv, geo.tri_pos),
-            "texel_tri": atlas.triangle.ravel()[geo.samples.texel].astype(np.int32),
-            "texel_centre": texel_centres(geo.samples.texel, atlas.layout.width)}
+                   lit_samples=lit, winner=atlas.triangle.ravel().astype(np.int32) if lit
+                   else None,
+                   **job_footprints(atlas, geo.samples.texel, geo.tri_pos,
+                                    settings.shadow_samples > 1 and plan.shadows and
+                                    len(lights) > mapped_lights(maps)))
 
 
 def work_rays(job: BakeJob, settings: BakeSettings, plan: Plan, gathered: int | None = None,
@@ -208,7 +203,8 @@ def work_rays(job: BakeJob, settings: BakeSettings, plan: Plan, gathered: int | 
     return direct_rays(texels, len(job.lights), mapped_lights(job.shadow_maps),
                        job.light_samples, job.shadows, job.shadow_samples) + survey + \
         gather_rays(texels if gathered is None else gathered, job.directions,
-                    plan.gather and settings.visibility == "rays")
+                    plan.gather and settings.visibility == "rays") + \
+        lit_rays(texels if gathered is None else gathered, job.lit_samples)
 
 
 def check_work(job: BakeJob, settings: BakeSettings, plan: Plan, gathered: int | None = None,
@@ -227,15 +223,16 @@ def check_work(job: BakeJob, settings: BakeSettings, plan: Plan, gathered: int |
 
 
 def record_stage(passes: Passes, cache: StageCache | None, key: str,
-                 progress: Progress | None) -> tuple[Record, bool]:
-    """The gather record: from the stage cache when its key matches (and these passes can
-    use it), else made and kept. (record, whether it came from the cache)"""
+                 progress: Progress | None, lit: LitSurfaces | None) -> tuple[Record, bool]:
+    """The gather record (with lit-surface samples of `lit`): from the stage cache when its
+    key matches (and these passes can use it), else made and kept. (record, whether it came
+    from the cache)"""
     hit = cache.get("record", key) if cache else None
     if hit is not None:
-        record = passes.record_from_host(hit)
+        record = passes.record_from_host(hit, lit)
         if record is not None:
             return record, True
-    record = passes.record(progress)
+    record = passes.record(progress, lit)
     host = passes.record_to_host(record) if cache else None
     if host is not None:
         cache.put("record", key, host)
@@ -353,7 +350,9 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
         expect("trace", gather_rays(gathered, settings.directions, True) / rate)
     with timed(timings, "trace_s"):
         rkey = record_key(scene, settings, akey, None if interp is None else interp.points)
-        record, hit = record_stage(run, cache, rkey, progress)
+        lit = lit_surfaces(atlas, geo.samples, e_direct, geo.tri_pos, geo.two_sided,
+                           rejected) if job.lit_samples else None
+        record, hit = record_stage(run, cache, rkey, progress, lit)
     reused += ["record"] if hit else []
     rays["gather"] = record.rays
     with timed(timings, "bounces_s"):
@@ -368,7 +367,7 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
             rejected if rejected is not None else False)
         cal = calibration_stage(rt, make, job, geo.bvh, scene, plan, b.radiosity, var_direct,
                                 pool_variance(b.var_gather, geo.samples.texel, atlas.mask),
-                                skip) if calibrated else UNCALIBRATED
+                                skip, lit) if calibrated else UNCALIBRATED
         # then the points shrunk toward their neighbours by their calibrated noise
         shrunk_bias = shrink_last(interp, b, cal.gather) if interp else 0.0
         e, no_bounce = fill(b.irradiance), fill(b.no_bounce)
@@ -385,7 +384,7 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
                         std_error=standard_error(cal, var_direct, b.var_gather, var_b),
                         var_bounces=var_b, calibration=cal,
                         var_gather=b.var_gather, bounces_run=b.count, converged=b.converged,
-                        peel_overflow=record.overflow)
+                        peel_overflow=record.overflow, lit=lit)
     return with_lightmaps(rt, result, timings) if post else result
 
 

@@ -18,12 +18,18 @@ class Record:
     rays: int  # rays cast to make it: 0 for depth separation or a record from the stage cache
     overflow: int = 0  # depth separation: layer fragments dropped (raise peel_layers)
     geom: object = None  # d^2 / cos at each hit, where emitters are weighted by MIS
+    # lit-surface samples (gi.bake.lit): their targets (None: none drawn), and the samples'
+    # targets seen and their weights, where the record's owner keeps them
+    lit: object = None
+    lit_index: object = None
+    lit_weight: object = None
 
 
-def record_bytes(texels: int, directions: int, mis: bool = False) -> int:
-    """Device bytes of a gather record: 4 a sample, and 4 more for d^2 / cos at each hit
-    where emitters are weighted by MIS (gi.bake.mis)."""
-    return 4 * texels * directions * (2 if mis else 1)
+def record_bytes(texels: int, directions: int, geometry: bool = False) -> int:
+    """Device bytes of a gather record: 4 a sample, and 4 more for d^2 / cos at each hit where
+    emitters are weighted by MIS (gi.bake.mis) or lit-surface samples drawn (gi.bake.lit;
+    those samples' own 8 bytes each not counted)."""
+    return 4 * texels * directions * (2 if geometry else 1)
 
 
 def landing_valid(layout, valid: np.ndarray | None) -> np.ndarray:

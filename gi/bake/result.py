@@ -19,6 +19,7 @@ from gi.bake.sparse import Interpolation
 from gi.core.runtime import Runtime
 from gi.scene.model import Scene
 from gi.trace.bvh import BVH
+from gi.bake.lit import LitSurfaces
 from gi.trace.shadow_map import ShadowMaps
 
 
@@ -65,6 +66,7 @@ class BakeResult:
     # directional bakes: (T, 3, 3) the irradiance vector integral L w dw (axis, colour) of
     # `irradiance` (gi.sh.lightmap)
     irradiance_vector: np.ndarray | None = None
+    lit: LitSurfaces | None = None  # the lit-surface samples' targets (gi.bake.lit)
 
     def image(self, values: np.ndarray, dilate_rt: Runtime | None = None) -> np.ndarray:
         """(H, W, C) atlas image of per-texel values, gutters dilated when a runtime is given."""

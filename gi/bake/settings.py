@@ -33,6 +33,9 @@ class BakeSettings:
     bounces: int | str = "auto"  # auto: until the next bounce adds less than `tolerance`
     estimator: str = "cosine"  # or "uniform", the paper's eq. 11
     light_samples: int | None = None  # area-light samples per texel; None: as many as directions
+    # points of the directly lit surfaces a texel's gather draws by power (gi.bake.lit); None:
+    # one per LIT_SHARE directions
+    lit_samples: int | None = None
     # the gather at every s-th texel where E is smooth (gi.bake.sparse): a power of two, 1 for
     # every texel, auto for the planner's choice
     indirect_spacing: int | str = "auto"
@@ -76,6 +79,10 @@ class BakeSettings:
             raise bad("estimator", "use cosine or uniform")
         if self.light_samples is not None and not 0 <= self.light_samples <= MAX_DIRECTIONS:
             raise bad("light_samples", f"a whole number 0..{MAX_DIRECTIONS}")
+        if self.lit_samples is not None and (
+                isinstance(self.lit_samples, bool) or not isinstance(self.lit_samples, int)
+                or not 0 <= self.lit_samples <= MAX_DIRECTIONS):
+            raise bad("lit_samples", f"a whole number 0..{MAX_DIRECTIONS}")
         sp = self.indirect_spacing
         if sp != "auto" and (isinstance(sp, bool) or not isinstance(sp, int) or sp < 1
                              or sp > MAX_SPACING or sp & (sp - 1)):

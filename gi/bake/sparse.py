@@ -55,6 +55,7 @@ import numpy as np
 from gi.atlas.raster import Atlas
 from gi.bake.bounces import Bounced
 from gi.bake.lattice import point_levels, standing_corners, stands_in
+from gi.bake.lit import LitSurfaces
 from gi.bake.passes import BakeJob, Direct, Gathered, Passes, Progress
 from gi.bake.record import Record
 from gi.bake.samples import Samples
@@ -345,8 +346,9 @@ class InterpolatedPasses:
     def direct(self) -> Direct:
         return self.full.direct()
 
-    def record(self, progress: Progress | None = None) -> Record:
-        return self.points.record(progress)
+    def record(self, progress: Progress | None = None,
+               lit: LitSurfaces | None = None) -> Record:
+        return self.points.record(progress, lit)
 
     def bounce(self, record: Record, radiosity: np.ndarray, e_direct: np.ndarray,
                sources: bool = True, vector: bool = False) -> Gathered:
@@ -362,8 +364,9 @@ class InterpolatedPasses:
     def record_to_host(self, record: Record) -> dict[str, np.ndarray] | None:
         return self.points.record_to_host(record)
 
-    def record_from_host(self, host: dict[str, np.ndarray]) -> Record | None:
-        return self.points.record_from_host(host)
+    def record_from_host(self, host: dict[str, np.ndarray],
+                         lit: LitSurfaces | None = None) -> Record | None:
+        return self.points.record_from_host(host, lit)
 
     def release(self, record: Record) -> None:
         self.points.release(record)

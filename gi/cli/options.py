@@ -42,6 +42,8 @@ BAKE_FLAGS = (
          "paper's eq. 11", choices=("cosine", "uniform")),
     Flag("light_samples", "--light-samples", "area-light samples per texel (default: as many "
          "as --directions)", int),
+    Flag("lit_samples", "--lit-samples", "points of the directly lit surfaces each texel "
+         "draws by power for its gather (0: none; default: one per 4 --directions)", int),
     Flag("indirect_spacing", "--indirect-spacing", "gather every N-th texel where indirect "
          "light is smooth and interpolate between (a power of two; 1: every texel; default: "
          "auto, the planner's)"),

@@ -88,7 +88,11 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict) -> dict:
                       "gathered_texels": int(len(result.interpolation.points))
                       if result.interpolation is not None else int(len(result.samples.texel)),
                       "lattice_spacing": int(result.interpolation.level.max())
-                      if result.interpolation is not None else 1},
+                      if result.interpolation is not None else 1,
+                      # gi.bake.lit: samples of the lit surfaces a texel drew, and why
+                      "lit_samples": result.job.lit_samples if result.lit is not None else 0,
+                      "lit_concentration": None if result.lit is None
+                      else round(result.lit.concentration, 2)},
             "bounces": {"ran": result.bounces_run > 0, "seconds": round(t["bounces_s"], 4),
                         "count": result.bounces_run, "converged": result.converged},
             "refine": {"ran": "refine_s" in t, "seconds": round(t.get("refine_s", 0.0), 4),

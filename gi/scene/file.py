@@ -65,6 +65,7 @@ from gi.scene.validate import check_scene
 BAKE_KEYS = {
     "texel_density": float, "resolution": int, "padding": int, "atlas": str,
     "directions": int, "bounces": (int, str), "estimator": str, "light_samples": int,
+    "lit_samples": int,
     "indirect_spacing": (int, str), "seed": int, "env_lmax": int, "shadows": str,
     "shadow_samples": int, "shadow_map_resolution": int, "shadow_bias": float, "shadow_pcf": int,
     "visibility": str, "peel_resolution": int, "peel_layers": int, "leak_guard": bool,

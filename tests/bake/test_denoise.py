@@ -17,7 +17,10 @@ def test_denoising_lowers_the_error_against_a_converged_bake(rt):
     base = dict(resolution=96, bounces=3)
     ref = bake(rt, scene, BakeSettings(**base, directions=2048, light_samples=256))
     truth = ref.image(ref.irradiance)
-    noisy = bake(rt, scene, BakeSettings(**base, directions=16, light_samples=4))
+    # the gather's directions alone (no lit-surface samples, which take a third of its error
+    # here): the input this test was made for, as noisy as 16 directions leave it
+    noisy = bake(rt, scene, BakeSettings(**base, directions=16, light_samples=4,
+                                         lit_samples=0))
     m = noisy.atlas.mask
     chart = noisy.atlas.layout.chart[np.maximum(noisy.atlas.triangle, 0)]
     raw = noisy.image(noisy.irradiance, rt)

@@ -1,5 +1,6 @@
 """Incremental bakes: unchanged scenes are not baked again; a changed light reuses the atlas
-and the gather record; changed geometry recomputes from the atlas on."""
+and the gather record (its directions; the lit-surface samples follow the lights); changed
+geometry recomputes from the atlas on."""
 
 import json
 
@@ -55,7 +56,10 @@ def test_changed_light_reuses_atlas_and_record(tmp_path):
     lightmap = read_image(out / "lightmap.exr")
     err, second = _bake(_scene(tmp_path, sun=3000.0), out)
     assert second["reused"] == ["atlas", "record"] and "reused from the last bake" in err
-    assert second["passes"]["trace"]["rays"] == 0  # not a gather ray traced again
+    # not a gather direction traced again; the lit-surface samples (gi.bake.lit) follow the
+    # lights, so they alone are drawn anew
+    trace = second["passes"]["trace"]
+    assert trace["rays"] == trace["gathered_texels"] * trace["lit_samples"]
     brighter = read_image(out / "lightmap.exr")
     assert brighter.sum() > 1.5 * lightmap.sum()  # the lighting was recomputed with the sun
 

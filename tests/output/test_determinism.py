@@ -11,7 +11,10 @@ edges; the AMD EPYC's set, which could not be re-recorded here, was dropped then
 recorded there again). When the auto lattice went from 64 to 128 cells (issue 30), only
 report.json changed (the plan's words say the new rule), and only the EPYC could re-record:
 the Xeon's report.json digests are dropped (bake_digests.json's `dropped`: files a device
-writes but has no digest of) and its other files still checked. Add a device with `python
+writes but has no digest of) and its other files still checked. When the gather came to draw
+lit-surface samples (issue 30, gi.bake.lit), the room's outputs changed and every report.json
+gained two keys: the EPYC re-recorded, the Xeon's room set was dropped (its cornell and glTF
+files other than report.json are unchanged, and still checked). Add a device with `python
 tests/bake_digests.py --record`, and re-record only for a change that is meant to alter
 results. float32 kernels compiled for another device may round
 differently, so elsewhere only the first checks hold."""

@@ -1,0 +1,139 @@
+"""Lit-surface samples (gi.bake.lit, kernels/gather.cl's lit_trace): the gather also aims at the
+directly lit surfaces, by power, weighted against its directions by MIS.
+
+Oracles, independent of the kernels:
+- a closed box with the same radiosity B everywhere: every texel sees E = pi B exactly, whatever
+  the lit samples' distribution, so the two strategies' weights must sum to one. The mean over
+  texels and seeds must lie within 4 of its standard errors (from the bake's own variances)
+  of pi B: a bias of 0.1% (targets at a texel's sample point instead of over its footprint, as
+  first built) is 14 of them;
+- a small lit tile beside a black wall: the wall's E is one bounce off the tile,
+  E(p) = B integral cos_x cos_y / r^2 dA over the tile, by 64 x 64 Gauss-Legendre in float64.
+"""
+
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pyopencl as cl
+
+from gi.bake import BakeSettings, bake
+from gi.bake.lit import concentration, lit_surfaces
+from gi.bake.passes import DevicePasses
+from gi.core.color import LUMINANCE
+from gi.scene.model import Light, Material, Mesh, Scene
+
+sys.path.insert(0, str(Path(__file__).parent))
+from test_accuracy import glowing_box  # noqa: E402
+
+SUN = 1000.0  # lux, straight down
+TILE = (-0.1, 0.1, 0.3, 0.5)  # x0, x1, z0, z1 of the lit tile at y = 0
+RHO = 0.8  # the tile's albedo
+
+
+def quad(corners, normal) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    corners = np.asarray(corners, float)
+    return corners, np.array([[0, 1, 2], [0, 2, 3]]), np.tile(normal, (4, 1))
+
+
+def tile_scene() -> Scene:
+    """A white tile in the sun beside a black wall (z = 0, facing +z): the sun grazes the
+    wall, so all its light is the tile's one bounce."""
+    x0, x1, z0, z1 = TILE
+    tile = quad([[x0, 0, z0], [x0, 0, z1], [x1, 0, z1], [x1, 0, z0]], [0, 1, 0])
+    wall = quad([[-1, 0, 0], [1, 0, 0], [1, 1, 0], [-1, 1, 0]], [0, 0, 1])
+    mats = [Material("white", np.full(3, RHO), np.zeros(3)),
+            Material("black", np.zeros(3), np.zeros(3))]
+    sun = Light("directional", np.ones(3), SUN, np.zeros(3), np.array([0, -1.0, 0]),
+                angular_diameter=0.0)
+    return Scene("tile", [Mesh("tile", *tile, 0), Mesh("wall", *wall, 1)], mats, [sun])
+
+
+def wall_irradiance(p: np.ndarray) -> np.ndarray:
+    """E at wall points p (n, 3) from the tile, B = rho SUN / pi: cos_x = z / r (the wall's
+    normal +z), cos_y = p_y / r (the tile's +y)."""
+    x0, x1, z0, z1 = TILE
+    g, w = np.polynomial.legendre.leggauss(64)
+    x = (x0 + x1) / 2 + (x1 - x0) / 2 * g
+    z = (z0 + z1) / 2 + (z1 - z0) / 2 * g
+    weight = np.outer(w, w) * (x1 - x0) * (z1 - z0) / 4
+    dx = x[None, :, None] - p[:, 0, None, None]
+    dy = -p[:, 1, None, None]
+    dz = z[None, None, :] - p[:, 2, None, None]
+    r2 = dx * dx + dy * dy + dz * dz
+    f = dz * (-dy) / (r2 * r2)  # cos_x cos_y / r^2
+    return RHO * SUN / np.pi * (f * weight[None]).sum(axis=(1, 2))
+
+
+def test_weights_sum_to_one_in_a_closed_box(rt):
+    # the box lit on one wall only, so that the lit samples aim there, and B the same
+    # everywhere, so that E = pi B at every texel for any distribution the samples follow
+    r = bake(rt, glowing_box(), BakeSettings(resolution=64, indirect_spacing=1, bounces=0,
+                                             lit_samples=0), calibrated=False)
+    s = r.samples
+    one_wall = np.where((np.abs(s.position[:, 0] - 1.0) < 1e-6)[:, None], 1.0, 0.0)
+    lit = lit_surfaces(r.atlas, s, np.repeat(one_wall, 3, axis=1).astype(np.float32),
+                       r.tri_pos, r.two_sided, r.rejected)
+    assert lit is not None and lit.concentration > 4
+    b = np.ones((r.atlas.layout.height * r.atlas.layout.width, 3), np.float32)
+    zero = np.zeros((len(s.texel), 3), np.float32)
+    means, variances = [], []
+    for seed in range(1, 9):
+        job = replace(r.job, lit_samples=32, mis=None, seed=seed,
+                      winner=r.atlas.triangle.ravel().astype(np.int32))
+        passes = DevicePasses(rt, job, r.bvh, s)
+        record = passes.record(lit=lit)
+        g = passes.bounce(record, b, zero, sources=False)
+        if seed == 1:  # both strategies really weighed: lit samples seen, and directions
+            # landing where they could have drawn the point (d^2 / cos kept for the weight)
+            seen = np.empty(len(s.texel) * 32, np.uint32)
+            cl.enqueue_copy(rt.queue, seen, record.lit_index)
+            geom = np.empty(len(s.texel) * job.directions, np.float32)
+            cl.enqueue_copy(rt.queue, geom, record.geom)
+            assert (seen != 0xFFFFFFFE).mean() > 0.3 and (geom > 0).mean() > 0.9
+        passes.release(record)
+        means.append(g.irradiance[:, 0].mean() / np.pi - 1)
+        variances.append(g.variance.sum() / len(s.texel) ** 2 / np.pi ** 2)
+    sigma = np.sqrt(np.sum(variances)) / len(means)
+    assert abs(np.mean(means)) <= 4 * sigma + 1e-5, (np.mean(means), sigma)
+
+
+def test_the_wall_sees_the_tile_as_the_integral_says(rt):
+    scene = tile_scene()
+    base = BakeSettings(resolution=96, directions=64, bounces=1, indirect_spacing=1)
+    errors = {}
+    for lit_samples in (0, None):
+        r = bake(rt, scene, replace(base, lit_samples=lit_samples))
+        wall = r.atlas.layout.mesh_ids[r.atlas.triangle.ravel()[r.samples.texel]] == 1
+        exact = wall_irradiance(r.samples.position[wall].astype(np.float64))
+        e = r.irradiance[wall] @ LUMINANCE
+        seen = exact > 0.05 * exact.max()  # not the grazing bottom rows
+        rel = np.abs(e - exact)[seen] / exact[seen]
+        errors[lit_samples] = rel.mean()
+        if lit_samples is None:
+            assert r.lit is not None and r.lit.concentration > 10
+            assert r.job.lit_samples == 16
+            # the calibrated 95% interval holds the truth (gi.bake.calibrate's promise)
+            inside = np.abs(e - exact)[seen] <= r.calibration.z95 * r.std_error[wall][seen]
+            assert inside.mean() >= 0.9, inside.mean()
+        else:
+            assert r.lit is None
+    # a 0.2 m tile seen from a wall 0.3-1 m away fills a few % of the hemisphere: 64
+    # directions find it a few times, 16 lit samples every time
+    assert errors[None] < 0.5 * errors[0], errors
+
+
+def test_even_light_draws_no_lit_samples(rt):
+    # a closed glowing box sends the same power per area everywhere: concentration ~1
+    r = bake(rt, glowing_box(), BakeSettings(resolution=32, directions=16))
+    assert r.lit is None and r.rays["gather"] == len(r.interpolation.points
+                                                      if r.interpolation is not None
+                                                      else r.samples.texel) * 16
+
+
+def test_concentration_is_the_inverse_lit_fraction():
+    area = np.ones(10)
+    assert concentration(np.ones(10), area) == 1.0
+    assert concentration(np.r_[np.ones(2), np.zeros(8)], area) == 5.0
+    assert concentration(np.zeros(10), area) == 0.0
