@@ -19,7 +19,8 @@ error, not the bounces' truncation). A reference of 4x the directions alone is n
 two of them are FLIP 0.025 apart on builtin:room 512^2, above the 0.020 that issue 30 asks for.
 
     python scripts/bench_flip.py [--scene builtin:room] [--resolution 512] [--directions 256]
-        [--bounces 3] [--reference-directions 4096] [--before FOLDER] [--write docs/bench-flip.md]
+        [--bounces 3] [--reference-directions 4096] [--reference FOLDER] [--before FOLDER]
+        [--write docs/bench-flip.md]
 """
 
 from __future__ import annotations
@@ -61,6 +62,9 @@ def main(argv: list[str]) -> None:
                    help="each half of the reference's directions (default: 16x --directions)")
     p.add_argument("--before", type=Path, default=None,
                    help="a bake folder of the same command made by an earlier gi")
+    p.add_argument("--reference", type=Path, default=None,
+                   help="a folder to keep the reference in, or take it from where an earlier "
+                        "run of the same command kept it")
     p.add_argument("--write", default=None)
     args = p.parse_args(argv)
     ref_dirs = args.reference_directions or 16 * args.directions
@@ -68,8 +72,10 @@ def main(argv: list[str]) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         t = time.perf_counter()
+        home = args.reference or tmp
+        kept = (home / "reference").is_dir()
         reference = converged_reference(
-            lambda out, flags: run_bake(args.scene, out, [*base, *flags]), tmp, ref_dirs)
+            lambda out, flags: run_bake(args.scene, out, [*base, *flags]), home, ref_dirs)
         ref_seconds = time.perf_counter() - t
         judge = FlipJudge(reference, tmp / "renders")
         variants = [("default (sparse gather)", ["--directions", str(args.directions)])]
@@ -99,7 +105,7 @@ def main(argv: list[str]) -> None:
         if args.before is not None:
             rows.append(("before: the same command by an earlier gi (--before)", [], None))
             scores.append(judge.judge(args.before, "before"))
-        halves = FlipJudge(tmp / "half0", tmp / "renders-half0").judge(tmp / "half1", "half1")
+        halves = FlipJudge(home / "half0", tmp / "renders-half0").judge(home / "half1", "half1")
         lines = [
             "# Benchmark: what a lightmap looks like for its time (FLIP)", "",
             f"Made by `{command_line('bench_flip.py', argv)}`: `gi-bake bake {args.scene} "
@@ -107,9 +113,10 @@ def main(argv: list[str]) -> None:
             "timed from start to exit (without its preview), and NVIDIA's FLIP between two "
             "views of it and of the reference as gi-view renders them (the reference's camera "
             "panned ±30°, its exposure; 0: the same image). The reference: the mean of two "
-            f"bakes of {ref_dirs} directions at every texel, seeds of their own "
-            f"({ref_seconds:.0f} s in all). One run on this machine; compare within the "
-            "table.", "",
+            f"bakes of {ref_dirs} directions at every texel without lit-surface samples, "
+            "seeds of their own (" + ("kept from an earlier run" if kept else
+                                      f"{ref_seconds:.0f} s in all") +
+            "). One run on this machine; compare within the table.", "",
             "| bake | s | / default's time | mean FLIP | FLIP per view | / default's FLIP |",
             "|---|---|---|---|---|---|"]
         first = (rows[0][2], scores[0]["flip_mean"])

@@ -62,13 +62,17 @@ REFERENCE_SEEDS = (1001, 2002)
 def converged_reference(bake: Callable[[Path, list[str]], object], folder: Path,
                         directions: int) -> Path:
     """`folder`/reference: the mean (gi.output.perceptual.mean_bake) of two bakes by
-    `bake(out, flags)` at `directions` at every texel, seeds REFERENCE_SEEDS, in
+    `bake(out, flags)` at `directions` at every texel, seeds REFERENCE_SEEDS, by the
+    directions alone (no lit-surface samples: a reference independent of them), in
     `folder`/half0 and half1. One bake of 4x a default's directions is not converged: two of
-    them are FLIP 0.025 apart on builtin:room 512² (docs/bench-flip.md)."""
+    them are FLIP 0.025 apart on builtin:room 512² (docs/bench-flip.md). Where `folder`
+    already holds one (kept by an earlier run of the same command), it is taken as it is."""
     from gi.output.perceptual import mean_bake
 
+    if (folder / "reference").is_dir():
+        return folder / "reference"
     halves = [folder / f"half{k}" for k in range(len(REFERENCE_SEEDS))]
     for half, seed in zip(halves, REFERENCE_SEEDS):
         bake(half, ["--directions", str(directions), "--indirect-spacing", "1",
-                    "--seed", str(seed)])
+                    "--lit-samples", "0", "--seed", str(seed)])
     return mean_bake(halves, folder / "reference")

@@ -52,10 +52,11 @@ def demo_images(tmp: Path) -> None:
                        check=True, capture_output=True)
 
 
-def room_flip(tmp: Path, before: Path | None) -> None:
+def room_flip(tmp: Path, before: Path | None, home: Path | None) -> None:
     gi_bake(*ROOM, "-o", str(tmp / "room"))
     reference_folder = converged_reference(
-        lambda out, flags: gi_bake(*ROOM, *flags, "-o", str(out)), tmp, REFERENCE_DIRECTIONS)
+        lambda out, flags: gi_bake(*ROOM, *flags, "-o", str(out)), home or tmp,
+        REFERENCE_DIRECTIONS)
     eye, target, exposure = BakeFolder(reference_folder).camera()
 
     def shot(folder: Path) -> np.ndarray:
@@ -89,10 +90,13 @@ def main(argv: list[str]) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--before", type=Path, default=None,
                    help="a builtin:room bake folder made by an earlier gi")
+    p.add_argument("--reference", type=Path, default=None,
+                   help="a folder to keep the converged reference in (bench_flip.py's of "
+                        "builtin:room 512², 3 bounces, its default: the same), or take it from")
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         demo_images(Path(tmp))
-        room_flip(Path(tmp), args.before)
+        room_flip(Path(tmp), args.before, args.reference)
 
 
 if __name__ == "__main__":
