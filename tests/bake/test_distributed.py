@@ -51,13 +51,16 @@ def test_distributed_bake_equals_the_single_process_bake(rt, client, single):
 
 
 def test_shadow_maps_and_the_leak_guard_travel_with_the_job(rt, client):
-    # the room has a sun (a shadow map here) and texels the guard rejects
+    # the room has a sun (a shadow map here), texels the guard rejects, and its sun patch
+    # draws lit-surface samples (sent to the workers with the record; two direction batches,
+    # the samples with the first)
     spec, settings = "builtin:room", BakeSettings(resolution=128, directions=16, bounces=1,
                                                    shadows="map", shadow_map_resolution=512)
     one = bake(rt, load_builtin(spec), settings)
     r = bake(rt, load_builtin(spec), settings,
              passes=dask_passes(client, tile_texels=4000, batch_directions=8))
     assert one.shadow_maps is not None and one.rejected is not None and one.rejected.any()
+    assert one.lit is not None and r.lit is not None and one.job.lit_samples == 4
     assert np.array_equal(r.irradiance, one.irradiance)
 
 
