@@ -3,4 +3,6 @@
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 bash "$here/scripts/setup.sh"
+# where PoCL cannot compile for this CPU, Intel's CPU runtime (scripts/setup.sh)
+if [ -f "$here/.venv/.gi-pocl-unusable" ]; then . "$here/.venv/intel-opencl.env"; fi
 exec "$here/.venv/bin/gi-bake" demo "$@"

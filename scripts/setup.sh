@@ -16,7 +16,14 @@ if [ ! -f "$stamp" ]; then
   [ -x .venv/bin/python ] || "$PY" -m venv .venv
   .venv/bin/python -m pip install --quiet --upgrade pip
   .venv/bin/python -m pip install --quiet -e ".[test]"
-  rm -f .venv/.gi-installed-*
+  rm -f .venv/.gi-installed-* .venv/.gi-pocl-unusable
+  # PoCL 3.0's LLVM 14 cannot compile for an x86 CPU newer than it (AMD's Zen 5): there Intel's
+  # CPU runtime, from the package registry, stands in (scripts/demo.sh and test.sh read the mark)
+  if .venv/bin/python -c 'import sys; from gi.core.runtime import cannot_compile, list_devices
+sys.exit(not all(cannot_compile(d) for d in list_devices()))' 2>/dev/null; then
+    echo "gi setup: PoCL cannot compile for this CPU: installing Intel's CPU OpenCL runtime" >&2
+    bash scripts/intel_opencl.sh && touch .venv/.gi-pocl-unusable
+  fi
   touch "$stamp"
 fi
 # gi's own modules compiled to bytecode, as pip does for a wheel: where PYTHONDONTWRITEBYTECODE is

@@ -3,6 +3,13 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
+# where PoCL cannot compile for this CPU (scripts/setup.sh), the tests run on Intel's CPU runtime,
+# and the second implementation's pass below would repeat them
+if [ -f .venv/.gi-pocl-unusable ]; then
+  echo "gi test: PoCL cannot compile for this CPU: the tests run on Intel's CPU OpenCL runtime" >&2
+  . .venv/intel-opencl.env
+  export GI_SECOND_OPENCL=0
+fi
 # the browser tests' Chromium: Debian's package (Playwright's own browser download is not reachable)
 if ! command -v chromium >/dev/null && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
   echo "gi test: installing Debian's chromium for the browser tests" >&2

@@ -2,7 +2,10 @@
 
 Device choice, in order: the `device` argument (`--device`), the `GI_DEVICE` environment
 variable, else the first GPU found, else the first CPU device (PoCL here). A choice is an index
-into `list_devices()` or a case-insensitive substring of "platform: device".
+into `list_devices()` or a case-insensitive substring of "platform: device". PoCL on an x86 CPU
+newer than its LLVM (PoCL 3.0's LLVM 14 and AMD's Zen 5) names the CPU "generic" and fails
+every build: the default passes it over for any other device (scripts/setup.sh installs Intel's
+CPU runtime there).
 
 Programs are built once per process and device (the only global state in gi), and their
 binaries are cached on disk keyed by a hash of the full source (after `#include` expansion),
@@ -85,6 +88,19 @@ def list_devices() -> list[cl.Device]:
     return devices
 
 
+def cannot_compile(device: cl.Device) -> bool:
+    """Whether `device` is PoCL on an x86 CPU its LLVM does not know: it reports the target
+    "generic", which that LLVM refuses ("unknown target CPU 'generic'") in every build."""
+    version = device.version.strip()
+    return "PoCL" in version and "x86_64" in version and version.endswith("-generic")
+
+
+_UNKNOWN_CPU = ("PoCL's LLVM does not know this CPU and cannot compile for it: install another "
+                "CPU OpenCL runtime (`bash scripts/intel_opencl.sh`, then `. "
+                ".venv/intel-opencl.env`; scripts/setup.sh does it) or choose a device with "
+                "--device / GI_DEVICE (`gi-bake devices`)")
+
+
 def select_device(spec: str | None = None) -> cl.Device:
     """The device named by `spec` (or `$GI_DEVICE`), else a GPU, else a CPU."""
     devices = list_devices()
@@ -104,9 +120,9 @@ def select_device(spec: str | None = None) -> cl.Device:
         return matches[0]
     for kind in (cl.device_type.GPU, cl.device_type.CPU):
         for device in devices:
-            if device.type & kind:
+            if device.type & kind and not cannot_compile(device):
                 return device
-    return devices[0]
+    return devices[0]  # get_program says why where it cannot compile
 
 
 class Kernels:
@@ -232,6 +248,8 @@ def get_program(
             try:
                 program = cl.Program(rt.context, source).build(options, devices=[rt.device])
             except cl.RuntimeError as err:
+                if "unknown target CPU" in str(err):
+                    raise GiError(f"{rt.label}: {_UNKNOWN_CPU}") from None
                 raise GiError(f"OpenCL build of kernels/{name} failed on {rt.label}:\n{err}") \
                     from None
         try:
@@ -255,6 +273,8 @@ def check_allocation(rt: Runtime, nbytes: int, setting: str) -> None:
 def to_device(rt: Runtime, array, writable: bool = False) -> cl.Buffer:
     mf = cl.mem_flags
     flags = (mf.READ_WRITE if writable else mf.READ_ONLY) | mf.COPY_HOST_PTR
+    if getattr(array, "nbytes", 1) == 0:  # OpenCL has no empty buffer; the kernel reads none
+        return cl.Buffer(rt.context, flags & ~mf.COPY_HOST_PTR, 16)
     return cl.Buffer(rt.context, flags, hostbuf=array)
 
 

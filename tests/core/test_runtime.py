@@ -42,6 +42,34 @@ def test_no_platform_says_how_to_install_pocl(monkeypatch):
     assert "\n" not in str(err.value)
 
 
+class FakeDevice:
+    """What select_device reads of a device: its type, platform and version strings."""
+
+    def __init__(self, kind: int, version: str):
+        self.type, self.version, self.int_ptr, self.name = kind, version, id(self), "fake"
+
+
+# PoCL's version string names the LLVM target it builds for after "HSTR:"; "generic" is what
+# PoCL 3.0 (LLVM 14) reports on an AMD Zen 5 (family 26), where every build then fails
+POCL_ZEN5 = "OpenCL 3.0 PoCL HSTR: pthread-x86_64-unknown-linux-gnu-generic"
+POCL_ZEN3 = "OpenCL 3.0 PoCL HSTR: pthread-x86_64-unknown-linux-gnu-znver3"
+POCL_ARM = "OpenCL 3.0 PoCL HSTR: pthread-aarch64-unknown-linux-gnu-generic"
+
+
+def test_pocl_that_cannot_name_the_cpu_is_passed_over(monkeypatch):
+    cpu = cl.device_type.CPU
+    unusable, other = FakeDevice(cpu, POCL_ZEN5), FakeDevice(cpu, "OpenCL 3.1 (Build 0)")
+    assert runtime.cannot_compile(unusable)
+    assert not runtime.cannot_compile(FakeDevice(cpu, POCL_ZEN3))
+    assert not runtime.cannot_compile(FakeDevice(cpu, POCL_ARM))  # aarch64 knows "generic"
+    monkeypatch.delenv(runtime.DEVICE_ENV, raising=False)
+    monkeypatch.setattr(runtime, "list_devices", lambda: [unusable, other])
+    assert runtime.select_device(None) is other
+    assert runtime.select_device("0") is unusable  # a device named is the user's choice
+    monkeypatch.setattr(runtime, "list_devices", lambda: [unusable])
+    assert runtime.select_device(None) is unusable  # then get_program says why, in one line
+
+
 def test_build_failure_shows_compiler_log(rt, tmp_path, monkeypatch):
     (tmp_path / "broken.cl").write_text("__kernel void k(__global float *x) { x[0] = y; }\n")
     monkeypatch.setattr(runtime, "kernel_dir", lambda: tmp_path)
