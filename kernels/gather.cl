@@ -37,6 +37,9 @@
 // reuses it and draws only the lit samples anew (lit_trace keeps w_l cos / p_l).
 // The record's geom: d^2 / cos at such hits, and at emitters' hits (negated where the point is
 // an emitter's only, not one a lit sample could draw); 0 elsewhere.
+// A target may also be a cell of the sky's openings (gi/bake/openings.py, the Openings struct):
+// a point uniform over that cell of the scene box's face, B the sky's radiance that way, cos_y
+// the face's; a miss weighs itself against them by the cell it leaves through (opening_pdf).
 // Directions are regenerated from (seed, texel, j), so the record holds 4 bytes a ray.
 // A direction in the shading normal's hemisphere that dips below the triangle's own plane
 // (interpolated normals on a faceted mesh) would run into the surface it starts on; it is
@@ -165,23 +168,110 @@ inline uint cdf_search(__global const float *cdf, uint n, float u)
     return lo;
 }
 
+// The sky's openings (gi/bake/openings.py): cells of the scene box's faces, g x g a face, through
+// which the survey's rays left for the sky. Face f = 2 axis + (1 at the upper bound); its cell
+// (a, b) runs along the face's two other axes, in increasing order. Targets n_tex and up of a
+// lit-surface sample are cells: target t is cell cell_of[t - n_tex], of area pdf cell_pdf.
+typedef struct {
+    float3 lo, hi;
+    uint g, n_tex;
+    __global const uint *cell_of;
+    __global const float *cell_pdf; // P / A of each cell (g x g a face), 0: never drawn
+} Openings;
+
+inline Openings openings_unpack(__global const float *box, uint n_tex,
+                                __global const uint *cell_of, __global const float *cell_pdf)
+{
+    Openings op = {load3(box, 0), load3(box, 1), (uint)box[6], n_tex, cell_of, cell_pdf};
+    return op;
+}
+
+// The two axes a face of normal axis k runs along.
+inline uint face_axis_a(uint k) { return k == 0u ? 1u : 0u; }
+inline uint face_axis_b(uint k) { return k == 2u ? 1u : 2u; }
+
+// The point of cell c at u in [0, 1)^2 of it.
+inline float3 cell_point(const Openings *op, uint c, float2 u)
+{
+    const uint gg = op->g * op->g, f = c / gg, k = f >> 1, ia = (c % gg) / op->g;
+    const uint ib = c % op->g, ka = face_axis_a(k), kb = face_axis_b(k);
+    const float fa = ((float)ia + u.x) / (float)op->g, fb = ((float)ib + u.y) / (float)op->g;
+    float q[3];
+    q[k] = (f & 1u) ? axis3(op->hi, k) : axis3(op->lo, k);
+    q[ka] = axis3(op->lo, ka) + fa * (axis3(op->hi, ka) - axis3(op->lo, ka));
+    q[kb] = axis3(op->lo, kb) + fb * (axis3(op->hi, kb) - axis3(op->lo, kb));
+    return (float3)(q[0], q[1], q[2]);
+}
+
+// Where a ray from o inside the box along w leaves it: the distance, the cell in *c and the
+// cosine with that face's normal in *cos_f (0: it does not leave, o outside the box).
+inline float box_exit(const Openings *op, float3 o, float3 w, uint *c, float *cos_f)
+{
+    float t = MAXFLOAT;
+    uint k = 0u, upper = 0u;
+    for (uint j = 0u; j < 3u; ++j) {
+        const float wj = axis3(w, j);
+        if (wj == 0.0f)
+            continue;
+        const float tj = ((wj > 0.0f ? axis3(op->hi, j) : axis3(op->lo, j)) - axis3(o, j)) / wj;
+        if (tj < t) {
+            t = tj;
+            k = j;
+            upper = wj > 0.0f ? 1u : 0u;
+        }
+    }
+    *cos_f = 0.0f;
+    if (!(t > 0.0f) || t == MAXFLOAT)
+        return 0.0f;
+    const float3 q = o + t * w;
+    const uint ka = face_axis_a(k), kb = face_axis_b(k);
+    const float fa = (axis3(q, ka) - axis3(op->lo, ka)) / (axis3(op->hi, ka) - axis3(op->lo, ka));
+    const float fb = (axis3(q, kb) - axis3(op->lo, kb)) / (axis3(op->hi, kb) - axis3(op->lo, kb));
+    const uint ia = (uint)clamp((int)(fa * (float)op->g), 0, (int)op->g - 1);
+    const uint ib = (uint)clamp((int)(fb * (float)op->g), 0, (int)op->g - 1);
+    *c = ((2u * k + upper) * op->g + ia) * op->g + ib;
+    const float wk = axis3(w, k);
+    *cos_f = wk < 0.0f ? -wk : wk;
+    return t;
+}
+
+// The solid-angle pdf with which lit-surface samples draw direction w from o through the
+// openings (0 where they do not).
+inline float opening_pdf(const Openings *op, float3 o, float3 w)
+{
+    if (op->g == 0u)
+        return 0.0f;
+    uint c;
+    float cos_f;
+    const float t = box_exit(op, o, w, &c, &cos_f);
+    return cos_f > 0.0f ? op->cell_pdf[c] * t * t / cos_f : 0.0f;
+}
+
 // Lit-surface sample s of texel i: its target t, drawn from cdf (stratified: u in [s, s+1) /
-// lit_m, shifted per texel), and a point uniform over t's footprint (frames: footprint.cl's
+// lit_m, jittered), and a point uniform over t's footprint (frames: footprint.cl's
 // rows, target_tri: t's triangle, target_texel: its atlas texel), eps off its surface along
-// target_n, in *y; whether that point lies on the triangle.
+// target_n, in *y; whether that point lies on the triangle. A cell's (t >= op->n_tex): a point
+// uniform over it.
 inline int lit_point(uint seed, uint i, uint s, uint lit_m, __global const float *cdf,
                      uint n_targets, __global const float *frames,
                      __global const int *target_tri, __global const uint *target_texel,
-                     __global const float *target_n, int width, float eps, uint *t,
-                     float3 *y)
+                     __global const float *target_n, int width, float eps,
+                     const Openings *op, uint *t, float3 *y)
 {
-    const float shift = to_unit(hash3(seed, i, 0x7F4A7C15u));
-    *t = cdf_search(cdf, n_targets, ((float)s + shift) / (float)lit_m);
+    // jittered within the stratum, each its own: one shift for all would draw the same place
+    // of every stratum, and where the cdf's order repeats in space (an opening's rows of
+    // cells) all of a texel's samples could fall where none is seen
+    const float jitter = to_unit(hash3(seed, i, 0x7F4A7C15u + s));
+    *t = cdf_search(cdf, n_targets, ((float)s + jitter) / (float)lit_m);
+    const float2 o = (float2)(to_unit(hash3(seed, i, 0x3C6EF372u + 2u * s)),
+                              to_unit(hash3(seed, i, 0x3C6EF373u + 2u * s))) - 0.5f;
+    if (*t >= op->n_tex) {
+        *y = cell_point(op, op->cell_of[*t - op->n_tex], o + 0.5f);
+        return 1;
+    }
     const uint texel = target_texel[*t];
     const float2 centre = (float2)((float)(texel % (uint)width) + 0.5f,
                                    (float)(texel / (uint)width) + 0.5f);
-    const float2 o = (float2)(to_unit(hash3(seed, i, 0x3C6EF372u + 2u * s)),
-                              to_unit(hash3(seed, i, 0x3C6EF373u + 2u * s))) - 0.5f;
     const int on = footprint_point(frames + FRAME_FLOATS * target_tri[*t], centre, o, y);
     *y += load3(target_n, *t) * eps;
     return on;
@@ -201,12 +291,14 @@ RAY_KERNEL void lit_trace(__global const WideNode *nodes, __global const float4 
                           __global const float *frames, __global const int *target_tri,
                           __global const uint *target_texel, __global const float *target_n,
                           __global const uchar *target_sided, __global const float *target_pdf,
-                          const int width, const uint lit_m, __global uint *lit_index,
-                          __global float *lit_weight)
+                          const int width, __global const float *box, const uint n_tex,
+                          __global const uint *cell_of, __global const float *cell_pdf,
+                          const uint lit_m, __global uint *lit_index, __global float *lit_weight)
 {
     const uint i = first + get_global_id(0);
     if (i >= first + count)
         return;
+    const Openings op = openings_unpack(box, n_tex, cell_of, cell_pdf);
     const size_t row = (size_t)(i - rec_first) * lit_m;
     const float3 p = load3(pos, i), ng = load3(geo_n, i), n = load3(shade_n, i);
     const float3 org = ray_origin(p, ng, eps);
@@ -214,20 +306,28 @@ RAY_KERNEL void lit_trace(__global const WideNode *nodes, __global const float4 
         uint t;
         float3 y;
         const int on = lit_point(seed, i, s, lit_m, cdf, n_targets, frames, target_tri,
-                                 target_texel, target_n, width, eps, &t, &y);
+                                 target_texel, target_n, width, eps, &op, &t, &y);
         const float3 d = y - org;
         const float dist2 = dot3(d, d), dist = sqrt(dist2);
         const float3 w = d / dist;
         const float cos_x = shading_cosine(n, ng, w);
-        float cos_y = -dot3(w, load3(target_n, t));
-        cos_y = target_sided[t] ? fabs(cos_y) : cos_y;
+        const int sky = t >= op.n_tex;
+        float cos_y;
+        if (sky) { // the cell's face: the ray leaves the box there
+            const uint k = (op.cell_of[t - op.n_tex] / (op.g * op.g)) >> 1;
+            cos_y = axis3(w, k) < 0.0f ? -axis3(w, k) : axis3(w, k);
+        } else {
+            cos_y = -dot3(w, load3(target_n, t));
+            cos_y = target_sided[t] ? fabs(cos_y) : cos_y;
+        }
         uint out = GATHER_BLACK;
         float wt = 0.0f;
         if (on && cos_x > 0.0f && cos_y > 0.0f && dist > 0.0f &&
-            // up to half the offset before the point: its own surface lies at least eps / cos_y
-            // beyond it, and a wall between it and the texel within a hair of it
-            trace_visible(nodes, tris, n_tris, CUTOUT_ARGS, org, w, 0.0f, dist - 0.5f * eps, 1)
-                    .tri < 0) {
+            // a surface: up to half the offset before the point (its own surface lies at
+            // least eps / cos_y beyond it, a wall between it and the texel within a hair of
+            // it); an opening: nothing at all in the way, to the sky
+            trace_visible(nodes, tris, n_tris, CUTOUT_ARGS, org, w, 0.0f,
+                          sky ? TRACE_INF : dist - 0.5f * eps, 1).tri < 0) {
             const float p_l = target_pdf[t] * dist2 / cos_y;
             wt = power_heuristic((float)lit_m, p_l, (float)n_dirs,
                                  gather_pdf(n, ng, w, sampling)) * cos_x / p_l;
@@ -244,14 +344,16 @@ RAY_KERNEL void lit_trace(__global const WideNode *nodes, __global const float4 
 // of the bake that set the weights; mis_lights < 0: emitters are left to the light samples).
 // vw (0: not wanted): the sample's weight for the irradiance vector per unit of its E. lit_m
 // lit-surface samples a texel, of area pdf lit_pdf over the atlas: B at the landing texel takes
-// its MIS weight against them where *g > 0 (the file comment).
+// its MIS weight against them where *g > 0 (the file comment), and a miss its weight against
+// their samples of the sky's openings (op; org: where the texel's rays leave from).
 inline float3 gather_sample(uint r, uint j, const TexelFrame *frame, float3 n, float3 ng,
                             uint n_dirs, int sampling, __global const float *dirs,
                             const EnvParams *env, __global const float *env_map,
                             __global const float *radiosity, int mis_lights, int mis_dirs,
                             __global const float *g,
                             __global const float *emission, __global const float *emit_pdf,
-                            uint lit_m, __global const float *lit_pdf, float3 *vw)
+                            uint lit_m, __global const float *lit_pdf, const Openings *op,
+                            float3 org, float3 *vw)
 {
     if (sampling == SAMPLING_GLOBAL) {
         const float3 d = load3(dirs, j), w = dot3(ng, d) >= 0.0f ? d : -d;
@@ -276,10 +378,16 @@ inline float3 gather_sample(uint r, uint j, const TexelFrame *frame, float3 n, f
     const float scale = uniform ? 4.0f * M_PI_F * cos_x : M_PI_F; // 1 / pdf, times cos
     if (vw && uniform)
         *vw = cos_x > 0.0f ? w / cos_x : (float3)(0.0f);
-    if (r == GATHER_MISS)
-        return environment_radiance(env, env_map, ray_direction(w, ng)) * scale;
-    // the pdf of the direction the ray took, as direct.cl and lit_trace weigh it
-    const float pdf_b = gather_pdf(n, ng, ray_direction(w, ng), sampling);
+    // the direction the ray took, and its pdf, as direct.cl and lit_trace weigh it
+    const float3 wr = ray_direction(w, ng);
+    const float pdf_b = gather_pdf(n, ng, wr, sampling);
+    if (r == GATHER_MISS) {
+        const float p_open = lit_m > 0u ? opening_pdf(op, org, wr) : 0.0f;
+        return environment_radiance(env, env_map, wr) *
+               (scale * (p_open > 0.0f ? power_heuristic((float)n_dirs, pdf_b, (float)lit_m,
+                                                         p_open)
+                                       : 1.0f));
+    }
     float3 radiance = load3(radiosity, r);
     if (lit)
         radiance *= power_heuristic((float)n_dirs, pdf_b, (float)lit_m, lit_pdf[r] * *g);
@@ -321,7 +429,9 @@ void gather_bounce(__global const uint *record, __global const float *shade_n,
                    __global const uint *target_texel, __global const float *cdf,
                    const uint n_targets, __global const float *frames,
                    __global const int *target_tri, __global const float *target_n,
-                   const int width, const float eps)
+                   const int width, const float eps, __global const float *box,
+                   const uint n_tex, __global const uint *cell_of,
+                   __global const float *cell_pdf)
 {
     const uint k = get_global_id(0), i = first + k; // record, e_direct and outputs at row k
     if (k >= count)
@@ -329,6 +439,8 @@ void gather_bounce(__global const uint *record, __global const float *shade_n,
     const EnvParams env = env_unpack(env_params);
     const float3 n = load3(shade_n, i), ng = load3(geo_n, i);
     const TexelFrame frame = texel_frame(seed, i, n);
+    const Openings op = openings_unpack(box, n_tex, cell_of, cell_pdf);
+    const float3 org = lit_m > 0u ? ray_origin(load3(pos, i), ng, eps) : (float3)(0.0f);
     const uint bit = pair_bit(n_dirs);
     float3 acc = (float3)(0.0f);
     IrradianceVector v = {(float3)(0.0f), (float3)(0.0f), (float3)(0.0f)};
@@ -348,7 +460,7 @@ void gather_bounce(__global const uint *record, __global const float *shade_n,
                 continue;
             const float3 y = gather_sample(r, j, &frame, n, ng, n_dirs, sampling, dirs, &env,
                                            env_map, radiosity, mis_lights, mis_dirs, geom + slot,
-                                           emission, emit_pdf, lit_m, lit_pdf,
+                                           emission, emit_pdf, lit_m, lit_pdf, &op, org,
                                            want_vec ? &vw : 0);
             acc += y;
             if (want_vec)
@@ -361,24 +473,29 @@ void gather_bounce(__global const uint *record, __global const float *shade_n,
     float3 acc_l = (float3)(0.0f);
     IrradianceVector v_l = {(float3)(0.0f), (float3)(0.0f), (float3)(0.0f)};
     PairSums sums_l = {0.0f, 0u};
-    const float3 p = want_vec ? load3(pos, i) : (float3)(0.0f);
     for (uint s0 = 0u; s0 < lit_m; s0 += 2u) {
         const uint present = lit_m - s0 >= 2u ? 2u : 1u;
         float l[2] = {0.0f, 0.0f};
         for (uint h = 0u; h < present; ++h) {
             const size_t slot = (size_t)k * lit_m + s0 + h;
             const uint t = lit_index[slot];
-            if (t == GATHER_BLACK)
+            if (t == GATHER_BLACK || (t >= n_tex && env.kind == 0))
                 continue;
-            const float3 y = load3(radiosity, target_texel[t]) * lit_weight[slot];
-            acc_l += y;
-            l[h] = luminance(y);
-            if (want_vec) { // E's weight is shading_cosine: V's, shading_vector (sampling.cl)
+            // the point again where its direction matters: the sky's radiance, and V
+            float3 w = (float3)(0.0f);
+            if (t >= n_tex || want_vec) {
                 uint t2;
                 float3 y_t;
                 lit_point(seed, i, s0 + h, lit_m, cdf, n_targets, frames, target_tri,
-                          target_texel, target_n, width, eps, &t2, &y_t);
-                const float3 w = normalize(y_t - ray_origin(p, ng, eps));
+                          target_texel, target_n, width, eps, &op, &t2, &y_t);
+                w = normalize(y_t - org);
+            }
+            const float3 y = (t >= n_tex ? environment_radiance(&env, env_map, w)
+                                         : load3(radiosity, target_texel[t])) *
+                             lit_weight[slot];
+            acc_l += y;
+            l[h] = luminance(y);
+            if (want_vec) { // E's weight is shading_cosine: V's, shading_vector (sampling.cl)
                 const float c = shading_cosine(n, ng, w);
                 if (c > 0.0f)
                     vector_add(&v_l, y, shading_vector(n, ng, w) / c);

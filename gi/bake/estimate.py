@@ -56,7 +56,8 @@ def estimate(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan) -> d
     direct = direct_rays(texels, len(scene.lights), mapped, light_samples, plan.shadows,
                          settings.shadow_samples) + \
         survey_rays(texels, surveys(plan, gather_spacing(plan, atlas)))
-    lit = lit_samples_per_texel(settings, plan, len(scene.lights))
+    lit = lit_samples_per_texel(settings, plan, len(scene.lights),
+                                not scene.environment.is_black)
     gather = gather_rays(gathered, settings.directions, plan.gather and not peel) + \
         lit_rays(gathered, lit)
     mis = weighs_emitters(plan.gather, plan.area_lights, settings.visibility, emitter_count)

@@ -101,7 +101,7 @@ def trace_lit(rt: Runtime, bvh, samples, width: int, eps: float, directions: int
     prg = get_program(rt, "gather.cl")
     index, weight = device_buffer(rt, 4 * count * m), device_buffer(rt, 4 * count * m)
     args = (*target_args(rt, lit), to_device(rt, lit.two_sided), to_device(rt, lit.pdf),
-            np.int32(width), np.uint32(m), index, weight)
+            np.int32(width), *opening_args(rt, lit), np.uint32(m), index, weight)
     for offset, n in launch_ranges(count, m, pieces=8):
         prg.lit_trace(rt.queue, *spread(n), *bvh.kernel_args(), samples.position_buf,
                       samples.geo_normal_buf, samples.normal_buf, np.uint32(first + offset),
@@ -128,6 +128,13 @@ def target_args(rt: Runtime, lit: LitSurfaces) -> tuple:
     """The kernels' lit_point arguments: cdf, count, frames, triangles, texels, normals."""
     return (to_device(rt, lit.cdf), np.uint32(lit.count), to_device(rt, lit.frames),
             to_device(rt, lit.triangle), to_device(rt, lit.texel), to_device(rt, lit.normal))
+
+
+def opening_args(rt: Runtime, lit: LitSurfaces) -> tuple:
+    """The kernels' Openings arguments (gi.bake.openings): the box, where the cells' targets
+    begin, the cells and their area pdfs."""
+    return (to_device(rt, lit.box), np.uint32(lit.texels), to_device(rt, lit.cell_of),
+            to_device(rt, lit.cell_pdf))
 
 
 def bounce(rt: Runtime, record: cl.Buffer, samples, directions: int, estimator: str,
@@ -168,10 +175,11 @@ def bounce(rt: Runtime, record: cl.Buffer, samples, directions: int, estimator: 
         cdf, targets, frames, tri, texel, normal = target_args(rt, lit.targets)
         lit_args = (to_device(rt, lit.targets.pdf_atlas), np.uint32(lit.samples), lit.index,
                     lit.weight, texel, cdf, targets, frames, tri, normal, np.int32(lit.width),
-                    np.float32(lit.eps))
+                    np.float32(lit.eps), *opening_args(rt, lit.targets))
     else:
         lit_args = (dummy, np.uint32(0), dummy, dummy, dummy, dummy, np.uint32(0), dummy,
-                    dummy, dummy, np.int32(0), np.float32(0))
+                    dummy, dummy, np.int32(0), np.float32(0),
+                    to_device(rt, np.zeros(7, np.float32)), np.uint32(0), dummy, dummy)
     prg.gather_bounce(rt.queue, *spread(count), record, samples.normal_buf,
                       samples.geo_normal_buf, np.uint32(first), np.uint32(count),
                       np.uint32(directions), np.int32(mode), np.uint32(seed),

@@ -18,12 +18,13 @@ A direction that hits the same triangle in the same texel takes that pdf for its
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gi.bake.footprint import MIN_UV_AREA, triangle_frames
+from gi.bake.openings import CELLS, Openings
 from gi.core.color import LUMINANCE
 
 if TYPE_CHECKING:  # gi.bake.settings imports the gather, which imports this
@@ -55,17 +56,25 @@ class LitSurfaces:
     tri_atlas: np.ndarray  # (H * W,) int32 the triangle over the atlas (-1 where none)
     frames: np.ndarray  # (F, 16) float32 the footprints' maps (gi.bake.footprint)
     concentration: float  # of the power over the surfaces (concentration())
+    # the sky's openings (gi.bake.openings): targets texels and on are cells cell_of of the
+    # scene's box (7 floats: lo, hi, cells a side), of area pdf cell_pdf (each cell of it)
+    texels: int = 0
+    cell_of: np.ndarray = field(default_factory=lambda: np.zeros(1, np.uint32))
+    cell_pdf: np.ndarray = field(default_factory=lambda: np.zeros(1, np.float32))
+    box: np.ndarray = field(default_factory=lambda: np.zeros(7, np.float32))
+    sky_concentration: float | None = None  # None: no openings drawn
 
     @property
     def count(self) -> int:
         return len(self.cdf)
 
 
-def lit_samples_per_texel(settings: BakeSettings, plan: Plan, lights: int) -> int:
+def lit_samples_per_texel(settings: BakeSettings, plan: Plan, lights: int, sky: bool) -> int:
     """Lit-surface samples each texel draws: BakeSettings.lit_samples, or by default one per
-    LIT_SHARE gather directions; none without a traced gather, or without direct light (no
-    `lights` and no area lights) to light a surface."""
-    if not (plan.gather and (lights or plan.area_lights) and settings.visibility == "rays"):
+    LIT_SHARE gather directions; none without a traced gather, or with nothing to aim at (no
+    `lights` or area lights to light a surface, no `sky` to see through an opening)."""
+    if not (plan.gather and (lights or plan.area_lights or sky)
+            and settings.visibility == "rays"):
         return 0
     requested = settings.lit_samples
     return settings.directions // LIT_SHARE if requested is None else requested
@@ -95,13 +104,25 @@ def concentration(power: np.ndarray, area: np.ndarray) -> float:
     return float(area[lit].sum() * np.sum(power[lit] ** 2 / area[lit]) / total ** 2)
 
 
+def morton(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The Z-order index of integer points (x, y < 2^16): the cdf lists targets in it, so that
+    a stratum of it is a compact patch of the atlas or of a face, not a run along a row."""
+    def spread(v: np.ndarray) -> np.ndarray:
+        v = np.asarray(v, np.uint64) & 0xFFFF
+        v = (v | (v << 8)) & 0x00FF00FF
+        v = (v | (v << 4)) & 0x0F0F0F0F
+        v = (v | (v << 2)) & 0x33333333
+        return (v | (v << 1)) & 0x55555555
+    return spread(x) | (spread(y) << np.uint64(1))
+
+
 def lit_surfaces(atlas: Atlas, samples: Samples, e_direct: np.ndarray, tri_pos: np.ndarray,
-                 two_sided: np.ndarray, rejected: np.ndarray | None = None
-                 ) -> LitSurfaces | None:
+                 two_sided: np.ndarray, rejected: np.ndarray | None = None,
+                 openings: Openings | None = None) -> LitSurfaces | None:
     """The targets of lit-surface samples: every texel whose B_1 = rho E_direct / pi sends
-    power (luminance x its covered area; none the leak guard `rejected`), or None where
-    nothing does or the power is spread too evenly to gain (MIN_CONCENTRATION). `two_sided`
-    (F,): per triangle."""
+    power (luminance x its covered area; none the leak guard `rejected`), and the cells of the
+    sky's `openings`, each kind only where its power is concentrated (MIN_CONCENTRATION); None
+    where neither is. `two_sided` (F,): per triangle."""
     square = square_areas(atlas, samples, tri_pos)
     covered = square * atlas.coverage.ravel()[samples.texel]
     power = (samples.albedo @ LUMINANCE) * np.maximum(e_direct @ LUMINANCE, 0.0) * covered
@@ -109,24 +130,50 @@ def lit_surfaces(atlas: Atlas, samples: Samples, e_direct: np.ndarray, tri_pos: 
         power = np.where(rejected, 0.0, power)
     power = np.where(np.isfinite(power), power, 0.0)
     c = concentration(power, covered)
-    keep = np.nonzero(power > 0)[0]
-    if len(keep) == 0 or c < MIN_CONCENTRATION:
+    keep = np.nonzero(power > 0)[0] if c >= MIN_CONCENTRATION else np.zeros(0, int)
+    w = atlas.layout.width
+    keep = keep[np.argsort(morton(samples.texel[keep] % w, samples.texel[keep] // w),
+                           kind="stable")]
+    # the sky's, over the whole box: the cells it was not seen through send nothing
+    c_sky = None if openings is None else concentration(
+        np.r_[openings.power, 0.0], np.r_[openings.area, openings.box_area - openings.area.sum()])
+    sky = c_sky is not None and c_sky >= MIN_CONCENTRATION
+    if sky:
+        g = CELLS * CELLS
+        f, ab = openings.cell // g, openings.cell % g
+        order = np.lexsort((morton(ab // CELLS, ab % CELLS), f))
+        openings = replace(openings, cell=openings.cell[order], power=openings.power[order],
+                           area=openings.area[order])
+    cells_power = openings.power if sky else np.zeros(0)
+    if len(keep) == 0 and len(cells_power) == 0:
         return None
-    cdf = np.cumsum(power[keep], dtype=np.float64)
+    # one cdf over the texels, then the cells: each target's probability is what the float32
+    # cdf draws, and a target it cannot draw goes
+    cdf = np.cumsum(np.r_[power[keep], cells_power], dtype=np.float64)
     cdf = (cdf / cdf[-1]).astype(np.float32)
     cdf[-1] = 1.0
-    # each target's probability is what the float32 cdf draws; a target it cannot draw goes
     share = np.diff(cdf.astype(np.float64), prepend=0.0)
     drawn = share > 0
-    keep, cdf, share = keep[drawn], cdf[drawn], share[drawn]
-    pdf = (share / square[keep]).astype(np.float32)
+    tex_drawn, cell_drawn = drawn[:len(keep)], drawn[len(keep):]
+    keep, cdf = keep[tex_drawn], cdf[drawn]
+    n_tex = len(keep)
+    cells = openings.cell[cell_drawn] if sky else np.zeros(0, np.uint32)
+    pdf = share[drawn] / np.r_[square[keep], openings.area[cell_drawn] if sky else []]
     tri = atlas.triangle.ravel()[samples.texel[keep]].astype(np.int32)
     texel = samples.texel[keep].astype(np.uint32)
     h, w = atlas.layout.height, atlas.layout.width
     pdf_atlas = np.zeros(h * w, np.float32)
-    pdf_atlas[texel] = pdf
+    pdf_atlas[texel] = pdf[:n_tex]
     tri_atlas = np.full(h * w, -1, np.int32)
     tri_atlas[texel] = tri
-    return LitSurfaces(cdf, texel, tri, samples.geo_normal[keep].astype(np.float32),
-                       np.ascontiguousarray(two_sided[tri], np.uint8), pdf, pdf_atlas,
-                       tri_atlas, triangle_frames(atlas.layout.uv, tri_pos), c)
+    out = LitSurfaces(cdf, texel, tri, samples.geo_normal[keep].astype(np.float32),
+                      np.ascontiguousarray(two_sided[tri], np.uint8), pdf.astype(np.float32),
+                      pdf_atlas, tri_atlas, triangle_frames(atlas.layout.uv, tri_pos), c,
+                      texels=n_tex)
+    if sky:
+        out.cell_of = cells.astype(np.uint32)
+        out.cell_pdf = np.zeros(6 * CELLS * CELLS, np.float32)
+        out.cell_pdf[cells] = pdf[n_tex:]
+        out.box = openings.box()
+    out.sky_concentration = c_sky
+    return out

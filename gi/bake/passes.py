@@ -366,7 +366,7 @@ def record_parts(record: Record) -> dict:
 def lit_key(lit: LitSurfaces) -> np.ndarray:
     """A digest of the lit-surface samples' distribution, as bytes."""
     h = hashlib.sha256()
-    for a in (lit.cdf, lit.texel, lit.pdf):
+    for a in (lit.cdf, lit.texel, lit.pdf, lit.cell_of):
         h.update(np.ascontiguousarray(a).tobytes())
     return np.frombuffer(h.digest(), np.uint8).copy()
 

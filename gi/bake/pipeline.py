@@ -30,6 +30,7 @@ from gi.bake.footprint import job_footprints
 from gi.bake.lights import lights_stage
 from gi.bake.leak_guard import BACKFACE_LIMIT, fill_rejected, hemisphere_survey, landing_mask
 from gi.bake.lit import LitSurfaces, lit_samples_per_texel, lit_surfaces
+from gi.bake.openings import sky_openings
 from gi.bake.mis import MIS, emitter_atlases, weighs_emitters
 from gi.bake.passes import (BakeJob, DevicePasses, Passes, PassesFactory, PeelPasses, Progress,
                             gather_rays, light_samples_per_texel, lit_rays)
@@ -41,8 +42,7 @@ from gi.bake.record import Record
 from gi.bake.samples import Samples, ray_offset, texel_samples
 from gi.bake.settings import BakeSettings
 from gi.bake.sparse import (InterpolatedPasses, Interpolation, atlas_interpolation,
-                             shrink_last,
-                            atlas_interpolation_bias, lattice_spacing)
+                            atlas_interpolation_bias, lattice_spacing, shrink_last)
 from gi.core.errors import GiError, SettingError
 from gi.core.runtime import Runtime
 from gi.envmap.environment import environment_params
@@ -172,7 +172,7 @@ def make_job(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan, atla
         if weighs_emitters(plan.gather, plan.area_lights, settings.visibility, len(em.rows)) \
         else None
     emission, emit_pdf = emitter_atlases(rt, atlas, em, settings.padding) if mis else (None, None)
-    lit = lit_samples_per_texel(settings, plan, len(lights))
+    lit = lit_samples_per_texel(settings, plan, len(lights), not scene.environment.is_black)
     points = None
     if maps is not None:
         tri = atlas.triangle.ravel()[geo.samples.texel]
@@ -350,8 +350,10 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
         expect("trace", gather_rays(gathered, settings.directions, True) / rate)
     with timed(timings, "trace_s"):
         rkey = record_key(scene, settings, akey, None if interp is None else interp.points)
-        lit = lit_surfaces(atlas, geo.samples, e_direct, geo.tri_pos, geo.two_sided,
-                           rejected) if job.lit_samples else None
+        lit = lit_surfaces(atlas, geo.samples, e_direct, geo.tri_pos, geo.two_sided, rejected,
+                           sky_openings(rt, geo.bvh, geo.samples, geo.tri_pos, scene.environment,
+                                        geo.eps, settings.seed, rejected)
+                           ) if job.lit_samples else None
         record, hit = record_stage(run, cache, rkey, progress, lit)
     reused += ["record"] if hit else []
     rays["gather"] = record.rays

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gi.bake.lit import MIN_CONCENTRATION, lit_samples_per_texel
 from gi.scene.model import Scene
 from gi.sh.unoccluded import SH_TOLERANCE, environment_lmax
 
@@ -188,7 +189,7 @@ def make_plan(scene: Scene, settings, all_effects: bool = False) -> Plan:
              "every albedo is 0: nothing reflects" if not reflective else
              "no surface sees another (a single convex object or a plane)")
     _plan_spacing(plan, settings)
-    _plan_lit(plan, settings, len(scene.lights))
+    _plan_lit(plan, settings, len(scene.lights), not scene.environment.is_black)
     _plan_directional(plan, settings)
     plan.probes = bool(scene.dynamic_meshes) or len(scene.probes) > 0
     plan.add("probes", plan.probes,
@@ -216,20 +217,19 @@ def _plan_spacing(plan: Plan, settings) -> None:
              "radius), interpolated within charts")
 
 
-def _plan_lit(plan: Plan, settings, lights: int) -> None:
+def _plan_lit(plan: Plan, settings, lights: int, sky: bool) -> None:
     """Lit-surface samples (gi.bake.lit) where rays gather; whether the direct light's power
     is concentrated enough to call for them is known only after the direct pass."""
     if not plan.gather:
         return
-    from gi.bake.lit import MIN_CONCENTRATION, lit_samples_per_texel
-
-    count = lit_samples_per_texel(settings, plan, lights)
+    count = lit_samples_per_texel(settings, plan, lights, sky)
     plan.add("lit-surface samples", count > 0,
-             f"{count} a texel aimed at the directly lit surfaces by power, where that power "
-             f"is concentrated (>= {MIN_CONCENTRATION:g}: decided after the direct light)"
+             f"{count} a texel aimed at the directly lit surfaces and the sky's openings by "
+             f"power, each where its power is concentrated (>= {MIN_CONCENTRATION:g}: decided "
+             "after the direct light and a survey of the sky)"
              if count else "depth separation casts no rays" if settings.visibility != "rays"
              else "--lit-samples 0" if settings.lit_samples == 0
-             else "no direct light to light a surface")
+             else "no direct light to light a surface and no sky")
 
 
 # what a directional lightmap costs, measured by scripts/bench_directional.py

@@ -92,7 +92,11 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict) -> dict:
                       # gi.bake.lit: samples of the lit surfaces a texel drew, and why
                       "lit_samples": result.job.lit_samples if result.lit is not None else 0,
                       "lit_concentration": None if result.lit is None
-                      else round(result.lit.concentration, 2)},
+                      else round(result.lit.concentration, 2),
+                      # gi.bake.openings: the sky's, where lit samples aim through them too
+                      "sky_concentration": None if result.lit is None
+                      or result.lit.sky_concentration is None
+                      else round(result.lit.sky_concentration, 2)},
             "bounces": {"ran": result.bounces_run > 0, "seconds": round(t["bounces_s"], 4),
                         "count": result.bounces_run, "converged": result.converged},
             "refine": {"ran": "refine_s" in t, "seconds": round(t.get("refine_s", 0.0), 4),

@@ -22,7 +22,7 @@ from gi.bake import BakeSettings, bake
 from gi.bake.lit import concentration, lit_surfaces
 from gi.bake.passes import DevicePasses
 from gi.core.color import LUMINANCE
-from gi.scene.model import Light, Material, Mesh, Scene
+from gi.scene.model import Environment, Light, Material, Mesh, Scene
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_accuracy import glowing_box  # noqa: E402
@@ -137,3 +137,73 @@ def test_concentration_is_the_inverse_lit_fraction():
     assert concentration(np.ones(10), area) == 1.0
     assert concentration(np.r_[np.ones(2), np.zeros(8)], area) == 5.0
     assert concentration(np.zeros(10), area) == 0.0
+
+
+HOLE = (0.4, 0.6)  # x and z of the square skylight in the ceiling of the unit box
+
+
+def facing(corners, normal) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """quad() wound counter-clockwise about `normal`."""
+    c = np.asarray(corners, float)
+    if np.dot(np.cross(c[1] - c[0], c[2] - c[0]), normal) < 0:
+        c = c[::-1]
+    return quad(c, normal)
+
+
+def skylight_scene() -> Scene:
+    """A black unit box, open to a constant sky L = 1 through a square hole in its ceiling:
+    the floor sees the sky through the hole alone, and nothing reflects."""
+    a, b = HOLE
+    sides = [facing([[0, 0, 0], [1, 0, 0], [1, 0, 1], [0, 0, 1]], [0, 1, 0])]
+    for k in range(3):  # the walls x = 0, 1 and z = 0, 1
+        for at in (0.0, 1.0):
+            if k == 1:
+                continue
+            n = np.zeros(3)
+            n[k] = 1.0 if at == 0 else -1.0
+            other = 2 - k
+            c = np.zeros((4, 3))
+            c[:, k] = at
+            c[:, 1] = [0, 1, 1, 0]
+            c[:, other] = [0, 0, 1, 1]
+            sides.append(facing(c, n))
+    for x0, x1, z0, z1 in ((0, 1, 0, a), (0, 1, b, 1), (0, a, a, b), (b, 1, a, b)):
+        sides.append(facing([[x0, 1, z0], [x1, 1, z0], [x1, 1, z1], [x0, 1, z1]], [0, -1, 0]))
+    black = Material("black", np.zeros(3), np.zeros(3))
+    return Scene("skylight", [Mesh(f"side{i}", *q, 0) for i, q in enumerate(sides)], [black],
+                 environment=Environment("constant", color=np.ones(3)))
+
+
+def floor_irradiance(p: np.ndarray) -> np.ndarray:
+    """E at floor points p (n, 3) from the sky through the hole: L integral cos_x cos_y / r^2
+    over the hole, cos_x = cos_y = (1 - p_y) / r."""
+    a, b = HOLE
+    g, w = np.polynomial.legendre.leggauss(64)
+    x = z = (a + b) / 2 + (b - a) / 2 * g
+    weight = np.outer(w, w) * (b - a) ** 2 / 4
+    dx = x[None, :, None] - p[:, 0, None, None]
+    dy = 1.0 - p[:, 1, None, None]
+    dz = z[None, None, :] - p[:, 2, None, None]
+    r2 = dx * dx + dy * dy + dz * dz
+    return (dy * dy / (r2 * r2) * weight[None]).sum(axis=(1, 2))
+
+
+def test_the_floor_sees_the_sky_through_the_skylight_as_the_integral_says(rt):
+    # the hole fills ~1.3% of the floor's cosine-weighted hemisphere: 64 directions find it
+    # less than once a texel, a relative error of about 1 / sqrt(64 x 0.013) = 1.1. The lit
+    # samples aim through its cells (gi.bake.openings), and about f = 0.6 of them see the sky
+    # (the rest fall on the rim's cells): sqrt((1 - f) / (16 f)) = 0.2, a fifth of it
+    base = BakeSettings(resolution=64, directions=64, bounces=1, indirect_spacing=1)
+    errors = {}
+    for lit_samples in (0, None):
+        r = bake(rt, skylight_scene(), replace(base, lit_samples=lit_samples))
+        floor = r.atlas.layout.mesh_ids[r.atlas.triangle.ravel()[r.samples.texel]] == 0
+        exact = floor_irradiance(r.samples.position[floor].astype(np.float64))
+        e = r.irradiance[floor] @ LUMINANCE
+        errors[lit_samples] = (np.abs(e - exact) / exact).mean()
+        if lit_samples is None:
+            # no lit surface (all black), the sky through a few cells of the box's top
+            assert r.lit is not None and r.lit.texels == 0 and r.lit.sky_concentration > 50
+            inside = np.abs(e - exact) <= r.calibration.z95 * r.std_error[floor]
+            assert inside.mean() >= 0.9, inside.mean()
+    assert errors[None] < 0.25 * errors[0], errors

@@ -14,7 +14,11 @@ the Xeon's report.json digests are dropped (bake_digests.json's `dropped`: files
 writes but has no digest of) and its other files still checked. When the gather came to draw
 lit-surface samples (issue 30, gi.bake.lit), the room's outputs changed and every report.json
 gained two keys: the EPYC re-recorded, the Xeon's room set was dropped (its cornell and glTF
-files other than report.json are unchanged, and still checked). Add a device with `python
+files other than report.json are unchanged, and still checked). When the lit samples came to
+aim through the sky's openings too (gi.bake.openings), the room's outputs changed again and
+every report.json gained a key, on a machine whose PoCL could not compile (an AMD Zen 5 that
+PoCL 3.0's LLVM 14 does not know): the EPYC's room set and report.json digests were dropped as
+the Xeon's had been. Add a device with `python
 tests/bake_digests.py --record`, and re-record only for a change that is meant to alter
 results. float32 kernels compiled for another device may round
 differently, so elsewhere only the first checks hold."""
