@@ -18,7 +18,8 @@ files other than report.json are unchanged, and still checked). When the lit sam
 aim through the sky's openings too (gi.bake.openings), the room's outputs changed again and
 every report.json gained a key, on a machine whose PoCL could not compile (an AMD Zen 5 that
 PoCL 3.0's LLVM 14 does not know): the EPYC's room set and report.json digests were dropped as
-the Xeon's had been. Add a device with `python
+the Xeon's had been, and that machine's Intel CPU runtime, on which its tests ran, recorded a
+set of its own. Add a device with `python
 tests/bake_digests.py --record`, and re-record only for a change that is meant to alter
 results. float32 kernels compiled for another device may round
 differently, so elsewhere only the first checks hold."""
