@@ -9,7 +9,11 @@
 # path, so an ICD file naming the installed library goes into .venv/etc/OpenCL/gi-vendors.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-.venv/bin/python -m pip install --quiet intel-opencl-rt intel-cmplr-lib-rt tbb
+# pinned: where the whole suite runs on it (a CPU PoCL cannot compile for, scripts/setup.sh),
+# tests/data/bake_digests.json holds its bit-exact outputs, which another release may round
+# differently
+.venv/bin/python -m pip install --quiet intel-opencl-rt==2026.2.1 intel-cmplr-lib-rt==2026.2.1 \
+  tbb==2023.2.0
 lib="$(pwd)/.venv/lib"
 [ -f "$lib/libintelocl.so" ] || { echo "intel_opencl: no $lib/libintelocl.so after install" >&2; exit 1; }
 mkdir -p .venv/etc/OpenCL/gi-vendors
