@@ -116,13 +116,30 @@ def morton(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return spread(x) | (spread(y) << np.uint64(1))
 
 
+def sky_targets(openings: Openings | None) -> tuple[Openings | None, float | None]:
+    """The openings' cells in Z-order a face, where the sky's power is concentrated over the
+    scene box's surface (the cells it was not seen through send nothing), else None; and that
+    concentration (None: no openings)."""
+    if openings is None:
+        return None, None
+    c = concentration(np.r_[openings.power, 0.0],
+                      np.r_[openings.area, openings.box_area - openings.area.sum()])
+    if c < MIN_CONCENTRATION:
+        return None, c
+    g = CELLS * CELLS
+    face, ab = openings.cell // g, openings.cell % g
+    order = np.lexsort((morton(ab // CELLS, ab % CELLS), face))
+    return replace(openings, cell=openings.cell[order], power=openings.power[order],
+                   area=openings.area[order]), c
+
+
 def lit_surfaces(atlas: Atlas, samples: Samples, e_direct: np.ndarray, tri_pos: np.ndarray,
                  two_sided: np.ndarray, rejected: np.ndarray | None = None,
                  openings: Openings | None = None) -> LitSurfaces | None:
     """The targets of lit-surface samples: every texel whose B_1 = rho E_direct / pi sends
-    power (luminance x its covered area; none the leak guard `rejected`), and the cells of the
-    sky's `openings`, each kind only where its power is concentrated (MIN_CONCENTRATION); None
-    where neither is. `two_sided` (F,): per triangle."""
+    power (luminance x its covered area; none the leak guard `rejected`), in Z-order over the
+    atlas, and the cells of the sky's `openings`, each kind only where its power is
+    concentrated (MIN_CONCENTRATION); None where neither is. `two_sided` (F,): per triangle."""
     square = square_areas(atlas, samples, tri_pos)
     covered = square * atlas.coverage.ravel()[samples.texel]
     power = (samples.albedo @ LUMINANCE) * np.maximum(e_direct @ LUMINANCE, 0.0) * covered
@@ -131,24 +148,15 @@ def lit_surfaces(atlas: Atlas, samples: Samples, e_direct: np.ndarray, tri_pos: 
     power = np.where(np.isfinite(power), power, 0.0)
     c = concentration(power, covered)
     keep = np.nonzero(power > 0)[0] if c >= MIN_CONCENTRATION else np.zeros(0, int)
-    w = atlas.layout.width
+    h, w = atlas.layout.height, atlas.layout.width
     keep = keep[np.argsort(morton(samples.texel[keep] % w, samples.texel[keep] // w),
                            kind="stable")]
-    # the sky's, over the whole box: the cells it was not seen through send nothing
-    c_sky = None if openings is None else concentration(
-        np.r_[openings.power, 0.0], np.r_[openings.area, openings.box_area - openings.area.sum()])
-    sky = c_sky is not None and c_sky >= MIN_CONCENTRATION
-    if sky:
-        g = CELLS * CELLS
-        f, ab = openings.cell // g, openings.cell % g
-        order = np.lexsort((morton(ab // CELLS, ab % CELLS), f))
-        openings = replace(openings, cell=openings.cell[order], power=openings.power[order],
-                           area=openings.area[order])
-    cells_power = openings.power if sky else np.zeros(0)
-    if len(keep) == 0 and len(cells_power) == 0:
+    sky, c_sky = sky_targets(openings)
+    if len(keep) == 0 and sky is None:
         return None
     # one cdf over the texels, then the cells: each target's probability is what the float32
     # cdf draws, and a target it cannot draw goes
+    cells_power, cells_area = (sky.power, sky.area) if sky else (np.zeros(0), np.zeros(0))
     cdf = np.cumsum(np.r_[power[keep], cells_power], dtype=np.float64)
     cdf = (cdf / cdf[-1]).astype(np.float32)
     cdf[-1] = 1.0
@@ -157,11 +165,9 @@ def lit_surfaces(atlas: Atlas, samples: Samples, e_direct: np.ndarray, tri_pos: 
     tex_drawn, cell_drawn = drawn[:len(keep)], drawn[len(keep):]
     keep, cdf = keep[tex_drawn], cdf[drawn]
     n_tex = len(keep)
-    cells = openings.cell[cell_drawn] if sky else np.zeros(0, np.uint32)
-    pdf = share[drawn] / np.r_[square[keep], openings.area[cell_drawn] if sky else []]
+    pdf = share[drawn] / np.r_[square[keep], cells_area[cell_drawn]]
     tri = atlas.triangle.ravel()[samples.texel[keep]].astype(np.int32)
     texel = samples.texel[keep].astype(np.uint32)
-    h, w = atlas.layout.height, atlas.layout.width
     pdf_atlas = np.zeros(h * w, np.float32)
     pdf_atlas[texel] = pdf[:n_tex]
     tri_atlas = np.full(h * w, -1, np.int32)
@@ -169,11 +175,11 @@ def lit_surfaces(atlas: Atlas, samples: Samples, e_direct: np.ndarray, tri_pos: 
     out = LitSurfaces(cdf, texel, tri, samples.geo_normal[keep].astype(np.float32),
                       np.ascontiguousarray(two_sided[tri], np.uint8), pdf.astype(np.float32),
                       pdf_atlas, tri_atlas, triangle_frames(atlas.layout.uv, tri_pos), c,
-                      texels=n_tex)
+                      texels=n_tex, sky_concentration=c_sky)
     if sky:
-        out.cell_of = cells.astype(np.uint32)
+        cells = sky.cell[cell_drawn].astype(np.uint32)
+        out.cell_of = cells
         out.cell_pdf = np.zeros(6 * CELLS * CELLS, np.float32)
         out.cell_pdf[cells] = pdf[n_tex:]
-        out.box = openings.box()
-    out.sky_concentration = c_sky
+        out.box = sky.box()
     return out
