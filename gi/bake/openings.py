@@ -5,7 +5,7 @@ Indoors the sky is seen through a few openings that the gather's directions find
 as they find a sun patch. The openings have no geometry, but every ray that reaches the sky
 leaves the scene's box (its triangles' bounds) through one of its faces: SURVEY_RAYS cosine
 rays from up to SURVEY_TEXELS texels mark the cells (CELLS x CELLS a face) they leave through,
-and each such cell becomes a target of the lit-surface samples: a point uniform over it, seen
+and those cells' neighbours (dilated_mean), and each such cell becomes a target of the lit-surface samples: a point uniform over it, seen
 along a ray that must reach the sky, of radiance the environment's there. Its power is the
 mean luminance of the sky the survey saw through it times its area, the same units as a
 surface's B x area, so that one cdf draws both. The cosine directions that miss take their MIS
@@ -42,7 +42,6 @@ class Openings:
     power: np.ndarray  # (K,) mean sky luminance seen through each, times its area
     area: np.ndarray  # (K,) their areas
     box_area: float  # of the box's whole surface
-    rays: int  # the survey's
 
     def box(self) -> np.ndarray:
         """(7,) float32: lo, hi and CELLS, as the kernels read them."""
@@ -143,4 +142,4 @@ def sky_openings(rt, bvh, samples, tri_pos: np.ndarray, environment: Environment
     if not keep.any():
         return None
     return Openings(lo, hi, seen[keep].astype(np.uint32), power[keep], areas[seen][keep],
-                    float(areas.sum()), len(d))
+                    float(areas.sum()))
