@@ -31,8 +31,8 @@ from bench_cycles import cycles_baseline, cycles_lines  # noqa: E402
 
 from gi.bake import BakeSettings, bake  # noqa: E402
 from gi.bake.samples import ray_offset
-from gi.core.runtime import (DEVICE_ENV, device_buffer, get_program,  # noqa: E402
-                             get_runtime, list_devices, spread)
+from gi.core.runtime import (DEVICE_ENV, cannot_compile, device_buffer,  # noqa: E402
+                             get_program, get_runtime, list_devices, spread)
 from gi.scene.builtin import load_builtin  # noqa: E402
 from gi.trace.bvh import build_bvh  # noqa: E402
 
@@ -369,8 +369,10 @@ def main() -> None:
     p.add_argument("--write")
     args = p.parse_args()
     # PoCL is gi's default; Intel's env, once loaded, lists its runtime first: pin PoCL for
-    # this process and the commands it times, unless GI_DEVICE says otherwise
-    if any("portable" in d.platform.name.lower() for d in list_devices()):
+    # this process and the commands it times, unless GI_DEVICE says otherwise or PoCL cannot
+    # compile for this CPU (gi.core.runtime.cannot_compile)
+    if any("portable" in d.platform.name.lower() and not cannot_compile(d)
+           for d in list_devices()):
         os.environ.setdefault(DEVICE_ENV, "portable")
     if args.only_command:
         rt = get_runtime()
