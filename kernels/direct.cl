@@ -11,7 +11,7 @@
 // A punctual light's shadow is the fraction of `shadow_samples` rays that reach it, each from
 // its own point of the texel's footprint (gi/bake/footprint.py: the texel's square of the atlas
 // mapped onto its triangle) and, for a directional light with a disc, toward its own point of
-// the disc: a box-filtered edge and the disc's penumbra. Four probes decide first whether the
+// the disc: a box-filtered edge and the disc's penumbra. Five probes decide first whether the
 // texel needs them (visible_fraction; Bakery's and Unity's texel supersampling, made adaptive).
 // The light's cos and falloff are those at the texel's sample point: the footprint filters
 // visibility only, so that an unshadowed texel keeps its closed form.
@@ -29,7 +29,7 @@
 #include "shadow_map.cl"
 #include "footprint.cl"
 
-#define SHADOW_PROBES 4u // gi.bake.direct.SHADOW_PROBES
+#define SHADOW_PROBES 5u // gi.bake.direct.SHADOW_PROBES: the footprint's corners and p
 #define MIN_PROBE_COSINE 0.05f // a grazing light's penumbra reach, over at most 20x
 
 // Whether a shadow ray from surface point ps reaches the light: along ws (a directional
@@ -53,9 +53,13 @@ inline int reaches(__global const WideNode *nodes, __global const float4 *tris, 
 
 // The fraction of a punctual light that reaches the texel (file comment above). Probes first:
 // rays toward the light's centre from the corners of the footprint, widened on the surface by
-// `margin` (the farthest a disc's penumbra reaches past the hard shadow's edge). A straight
-// edge of the hard shadow that misses the widened square leaves the texel wholly lit or wholly
-// dark, and the four probes then agree: the answer is exact, and *cast = 0. Else *cast of
+// `margin` (the farthest a disc's penumbra reaches past the hard shadow's edge), and from the
+// sample point p. A straight edge of the hard shadow that misses the widened square leaves the
+// texel wholly lit or wholly dark, and the probes then agree: the answer is exact, and
+// *cast = 0. The corners alone are not enough where they fall on the scene's edges (a chart's
+// border along a wall, a skylight's rim over a texel), where a ray grazes the edge: four
+// corners of a floor texel in a box lit through a hole between them (or dark on its rim)
+// agreed against the texel's inside. Else *cast of
 // n rays, over the footprint (a (0,2)-sequence, on the triangle only) and the disc (R2), give
 // the fraction; -1 if none of them fell on the triangle. F = 0: no footprint (UVs without
 // area), the sample point p alone.
@@ -72,12 +76,13 @@ inline float visible_fraction(__global const WideNode *nodes, __global const flo
         const float3 jx = F[2] * e1 + F[4] * e2, jy = F[3] * e1 + F[5] * e2;
         const float2 span = 0.5f + margin / fmax((float2)(length(jx), length(jy)), 1e-30f);
         uint lit = 0u;
-        for (uint c = 0u; c < SHADOW_PROBES; ++c) {
+        for (uint c = 0u; c < 4u; ++c) {
             float3 pc;
             footprint_point(F, centre, (float2)(c & 1u ? span.x : -span.x,
                                                 c & 2u ? span.y : -span.y), &pc);
             lit += reaches(nodes, tris, n_tris, CUTOUT_ARGS, pc, ng, eps, kind, w, lp);
         }
+        lit += reaches(nodes, tris, n_tris, CUTOUT_ARGS, p, ng, eps, kind, w, lp);
         if (lit == 0u || lit == SHADOW_PROBES)
             return (float)lit / (float)SHADOW_PROBES;
     }

@@ -19,7 +19,7 @@ from gi.scene.model import Scene, triangle_areas
 from gi.trace.shadow_map import shadow_map_args
 
 LIGHT_KIND = {"directional": 0, "point": 1, "spot": 2}
-SHADOW_PROBES = 4  # kernels/direct.cl: the rays that decide whether a texel casts more
+SHADOW_PROBES = 5  # kernels/direct.cl: the rays that decide whether a texel casts more
 
 
 def pack_lights(scene: Scene) -> np.ndarray:

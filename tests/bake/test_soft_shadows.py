@@ -13,7 +13,9 @@ Each texel must lie within 4.5 sigma of that (a chance of 7e-6 a texel, under 1e
 within 4.5 sigma / sqrt(count), which would catch a bias of a few parts in a thousand.
 """
 
+import sys
 from math import cos, pi, radians, sin, tan
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,7 +23,12 @@ from shapely.geometry import Polygon, box
 
 from gi.bake import BakeSettings, bake
 from gi.bake.footprint import texel_centres, triangle_frames
-from gi.scene.model import Light, Material, Mesh, Scene
+from gi.bake.lit import square_areas
+from gi.core.color import LUMINANCE
+from gi.scene.model import Environment, Light, Material, Mesh, Scene
+
+sys.path.insert(0, str(Path(__file__).parent))
+from test_lit import skylight_scene  # noqa: E402
 
 SUN = 2.0  # lux
 N = 1024  # shadow rays a texel on an edge
@@ -131,6 +138,31 @@ def test_a_hard_shadow_edge_is_box_filtered_over_the_texel(hard_edge):
     # texels wholly on one side: their four probes agree, so exactly lit or exactly dark
     whole = (want == 0) | (want == 1)
     assert np.allclose(e[whole], SUN * want[whole], rtol=1e-6, atol=0)
+
+
+@pytest.mark.parametrize("resolution", [16, 24])
+def test_a_skylight_smaller_than_a_texel_passes_its_power(rt, resolution):
+    # a black unit box under a hard sun straight down, open through a 0.2 m hole in its
+    # ceiling (tests/bake/test_lit.py's), atlases so coarse that a floor texel is 0.5 or 0.2 m:
+    # the box filter passes the hole's power, so the floor's area-weighted mean E is
+    # SUN x 0.04 exactly. Its sampling error is at most sqrt(sum A_i^2 / (4 N)) SUN over the
+    # floor's area 1 (f (1 - f) <= 1/4 a texel): 4.5 of it is 88% of the answer at 16 (four
+    # texels), 35% at 24. The four corner probes alone agreed against the texel: at 16 each
+    # floor texel's corners lie on the walls' edges, where a ray up grazes them, and at the
+    # hole's centre (all lit: 25x the power); at 24 on the hole's rim (all dark: none)
+    scene = skylight_scene()
+    scene.environment = Environment()
+    scene.lights = [Light("directional", np.ones(3), SUN, np.zeros(3), np.array([0, -1.0, 0]),
+                          angular_diameter=0.0)]
+    r = bake(rt, scene, BakeSettings(resolution=resolution, directions=4, bounces=0,
+                                     indirect_spacing=1, shadow_samples=N))
+    floor = r.atlas.layout.mesh_ids[r.atlas.triangle.ravel()[r.samples.texel]] == 0
+    area = (square_areas(r.atlas, r.samples, r.tri_pos)
+            * r.atlas.coverage.ravel()[r.samples.texel])[floor]
+    assert abs(area.sum() - 1.0) < 1e-4  # the floor, whole
+    mean = (r.no_bounce[floor] @ LUMINANCE * area).sum() / SUN
+    bound = 4.5 * np.sqrt((area ** 2).sum() / (4 * N))
+    assert abs(mean - 0.04) <= bound + 1 / N, (mean, bound)
 
 
 def test_one_shadow_ray_gives_the_hard_step_of_before(rt):
