@@ -27,8 +27,12 @@ export OCL_ICD_VENDORS="$work/vendors" GI_DEVICE=oclgrind GI_CACHE_DIR="$work/ca
 status=0
 check() {  # check NAME ARGS...: gi-bake ARGS under Oclgrind, clean or not
   local name=$1; shift
+  run_checked "$name" "$PY" -m gi "$@"
+}
+run_checked() {  # run_checked NAME COMMAND...: COMMAND under Oclgrind, clean or not
+  local name=$1; shift
   local t0=$SECONDS
-  "$PY" -m gi "$@" >"$work/$name.log" 2>&1
+  "$@" >"$work/$name.log" 2>&1
   local rc=$?
   local found
   local reports="^(Invalid|Uninitiali[sz]ed|Data race|Oclgrind - OpenCL runtime error|OCLGRIND)"
@@ -55,6 +59,20 @@ check sunny bake "$work/sunny.toml" --resolution 16 --directions 2 --bounces 1 -
 check methods bake "$work/sunny.toml" --resolution 16 --directions 2 --bounces 1 --no-preview \
   --quiet --shadows map --shadow-map-resolution 64 --visibility peel --peel-resolution 16 \
   --peel-layers 8 -o "$work/methods"
+# lit-surface samples aimed at a sunlit floor and through the sky's opening (gi.bake.openings):
+# tests/bake/test_lit.py's box with a skylight, under a sun straight down, its floor white
+PYTHONPATH=tests/bake:tests run_checked lit "$PY" -c "import numpy as np
+from test_lit import skylight_scene
+from gi.bake import BakeSettings, bake
+from gi.core.runtime import get_runtime
+from gi.scene.model import Light, Material
+scene = skylight_scene()
+scene.materials.append(Material('white', np.full(3, 0.8), np.zeros(3)))
+scene.meshes[0].material = 1
+scene.lights = [Light('directional', np.ones(3), 1000.0, np.zeros(3), np.array([0, -1.0, 0]))]
+r = bake(get_runtime(), scene, BakeSettings(resolution=32, directions=4, lit_samples=4,
+                                            bounces=1, indirect_spacing=1))
+assert r.lit is not None and r.lit.texels > 0 and len(r.lit.cell_of) > 1, 'both kinds drawn'"
 "$PY" -c "import sys, numpy as np; from gi.core.fileio import write_exr
 y = np.linspace(0, 1, 16)[:, None, None]
 write_exr(sys.argv[1], np.broadcast_to(np.float32(0.2) + y * [1, 0.5, 0.25], (16, 32, 3)))" \
