@@ -12,8 +12,8 @@ atlas on. Entries live in `DIR/.gi-cache/`, one file each, written atomically.
 from __future__ import annotations
 
 import hashlib
-import io
 import json
+import threading
 import zipfile
 from dataclasses import asdict
 from pathlib import Path
@@ -22,7 +22,8 @@ import numpy as np
 
 from gi.bake.plan import Plan
 from gi.bake.settings import BakeSettings
-from gi.core.fileio import write_bytes_atomic
+from gi.core.errors import GiError
+from gi.core.fileio import atomic_path
 from gi.scene.model import Scene
 
 VERSION = "gi-stage-cache-1"
@@ -118,15 +119,24 @@ def bake_key(scene: Scene, settings: BakeSettings, plan: Plan,
 
 
 class StageCache:
-    """Arrays by stage and key, in a folder (the bake's `DIR/.gi-cache`)."""
+    """Arrays by stage and key, in a folder (the bake's `DIR/.gi-cache`). An entry may be
+    written on a thread beside the bake (put's `beside`); every get and `settle` wait for it."""
 
     def __init__(self, folder: str | Path):
         self.folder = Path(folder)
+        self._writing: threading.Thread | None = None
+
+    def settle(self) -> None:
+        """Wait for the entry being written beside the bake, if any."""
+        if self._writing is not None:
+            self._writing.join()
+            self._writing = None
 
     def _path(self, stage: str, key: str) -> Path:
         return self.folder / f"{stage}-{key}.npz"
 
     def get(self, stage: str, key: str) -> dict | None:
+        self.settle()
         path = self._path(stage, key)
         if not path.is_file():
             return None
@@ -137,15 +147,24 @@ class StageCache:
             path.unlink(missing_ok=True)
             return None  # a damaged (truncated, foreign) entry is recomputed
 
-    def put(self, stage: str, key: str, arrays: dict) -> None:
+    def put(self, stage: str, key: str, arrays: dict, beside: bool = False) -> None:
         """Keep an entry; where the folder cannot be written the bake goes on uncached (the
-        outputs' own writer says why it cannot write there)."""
-        buf = io.BytesIO()
-        np.savez(buf, **arrays)
+        outputs' own writer says why it cannot write there). `beside`: on a thread, while the
+        bake goes on (the arrays must not change until `settle`)."""
+        self.settle()
+        if beside:
+            self._writing = threading.Thread(target=self._write, args=(stage, key, arrays),
+                                             name="gi-stage-cache")
+            self._writing.start()
+        else:
+            self._write(stage, key, arrays)
+
+    def _write(self, stage: str, key: str, arrays: dict) -> None:
         try:
             for old in self.folder.glob(f"{stage}-*.npz"):  # one entry per stage is enough
                 if old != self._path(stage, key):
                     old.unlink(missing_ok=True)
-            write_bytes_atomic(self._path(stage, key), buf.getvalue())
-        except OSError:
+            with atomic_path(self._path(stage, key)) as tmp:  # its name ends in .npz
+                np.savez(tmp, **arrays)
+        except (OSError, GiError):
             pass

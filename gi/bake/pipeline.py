@@ -144,8 +144,7 @@ def surveys(plan: Plan, spacing: int) -> bool:
 def survey_stage(rt: Runtime, geo: Geometry, seed: int, leak_guard: bool
                  ) -> tuple[np.ndarray | None, np.ndarray, int]:
     """(T,) bool: texels whose sample point is inside geometry (gi.bake.leak_guard; None
-    without the guard), (T,) the harmonic mean distance each texel sees (gi.bake.sparse), and
-    the rays cast."""
+    without the guard), (T,) each texel's harmonic mean distance (gi.bake.sparse), rays cast."""
     back, harmonic, rays = hemisphere_survey(rt, geo.bvh, geo.samples, geo.eps, seed=seed)
     return (back > BACKFACE_LIMIT if leak_guard else None), harmonic, rays
 
@@ -153,8 +152,7 @@ def survey_stage(rt: Runtime, geo: Geometry, seed: int, leak_guard: bool
 def sparse_stage(rt: Runtime, make: PassesFactory, run: Passes, job: BakeJob, atlas: Atlas,
                  geo: Geometry, harmonic: np.ndarray, spacing: int
                  ) -> tuple[InterpolatedPasses, Interpolation]:
-    """Passes that gather at the interpolation's points only (gi.bake.sparse), and that
-    interpolation."""
+    """Passes gathering at the interpolation's points only, and it (gi.bake.sparse)."""
     interp = atlas_interpolation(atlas, geo.samples, harmonic, spacing)
     return InterpolatedPasses(run, make(rt, job.subset(interp.points), geo.bvh, None),
                               interp), interp
@@ -235,7 +233,7 @@ def record_stage(passes: Passes, cache: StageCache | None, key: str,
     record = passes.record(progress, lit)
     host = passes.record_to_host(record) if cache else None
     if host is not None:
-        cache.put("record", key, host)
+        cache.put("record", key, host, beside=True)  # settled once the bounces are done
     return record, False
 
 
@@ -381,6 +379,8 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
             var_b = var_b + atlas_interpolation_bias(interp, atlas, geo.samples, harmonic,
                                                      *b.last.at_points) + shrunk_bias
     run.release(record)
+    if cache:
+        cache.settle()
     result = BakeResult(**common, irradiance=e, no_bounce=no_bounce, lights=e_direct,
                         irradiance_vector=vector,
                         std_error=standard_error(cal, var_direct, b.var_gather, var_b),
