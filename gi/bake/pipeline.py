@@ -30,8 +30,8 @@ from gi.bake.footprint import job_footprints
 from gi.bake.lights import lights_stage
 from gi.bake.leak_guard import BACKFACE_LIMIT, fill_rejected, hemisphere_survey, landing_mask
 from gi.bake.lit import LitSurfaces, lit_samples_per_texel, lit_surfaces
-from gi.bake.openings import sky_openings
 from gi.bake.mis import MIS, emitter_atlases, weighs_emitters
+from gi.bake.openings import sky_openings
 from gi.bake.passes import (BakeJob, DevicePasses, Passes, PassesFactory, PeelPasses, Progress,
                             gather_rays, light_samples_per_texel, lit_rays)
 from gi.bake.peel import global_directions
