@@ -44,21 +44,21 @@ MIN_CONCENTRATION = 8.0
 
 @dataclass
 class LitSurfaces:
-    """What lit-surface samples are drawn from: T target texels with power."""
+    """What lit-surface samples are drawn from: T target texels with power, then K cells of
+    the sky's openings (the cdf's and the pdf's last K entries)."""
 
-    cdf: np.ndarray  # (T,) float32 cumulative power, ending at 1
+    cdf: np.ndarray  # (T + K,) float32 cumulative power, ending at 1
     texel: np.ndarray  # (T,) uint32 their atlas texels (where B is read)
     triangle: np.ndarray  # (T,) int32 the triangle their points lie on
     normal: np.ndarray  # (T, 3) float32 its face normal, on the texel's side
     two_sided: np.ndarray  # (T,) uint8
-    pdf: np.ndarray  # (T,) float32 P_t / A_t: the area pdf of a target's points
+    pdf: np.ndarray  # (T + K,) float32 P_t / A_t: the area pdf of a target's points
     pdf_atlas: np.ndarray  # (H * W,) float32 the same over the atlas (0 where no target)
     tri_atlas: np.ndarray  # (H * W,) int32 the triangle over the atlas (-1 where none)
     frames: np.ndarray  # (F, 16) float32 the footprints' maps (gi.bake.footprint)
     concentration: float  # of the power over the surfaces (concentration())
-    # the sky's openings (gi.bake.openings): targets texels and on are cells cell_of of the
+    # the sky's openings (gi.bake.openings): targets T and on are cells cell_of of the
     # scene's box (7 floats: lo, hi, cells a side), of area pdf cell_pdf (each cell of it)
-    texels: int = 0
     cell_of: np.ndarray = field(default_factory=lambda: np.zeros(1, np.uint32))
     cell_pdf: np.ndarray = field(default_factory=lambda: np.zeros(1, np.float32))
     box: np.ndarray = field(default_factory=lambda: np.zeros(7, np.float32))
@@ -67,6 +67,11 @@ class LitSurfaces:
     @property
     def count(self) -> int:
         return len(self.cdf)
+
+    @property
+    def texels(self) -> int:
+        """T: where the cells' targets begin."""
+        return len(self.texel)
 
 
 def lit_samples_per_texel(settings: BakeSettings, plan: Plan, lights: int, sky: bool) -> int:
@@ -175,7 +180,7 @@ def lit_surfaces(atlas: Atlas, samples: Samples, e_direct: np.ndarray, tri_pos: 
     out = LitSurfaces(cdf, texel, tri, samples.geo_normal[keep].astype(np.float32),
                       np.ascontiguousarray(two_sided[tri], np.uint8), pdf.astype(np.float32),
                       pdf_atlas, tri_atlas, triangle_frames(atlas.layout.uv, tri_pos), c,
-                      texels=n_tex, sky_concentration=c_sky)
+                      sky_concentration=c_sky)
     if sky:
         cells = sky.cell[cell_drawn].astype(np.uint32)
         out.cell_of = cells
