@@ -48,7 +48,7 @@ def with_irradiance(rt, reference: BakeResult, image: np.ndarray) -> BakeResult:
     e = image.reshape(-1, 3)[s.texel].astype(np.float64)
     other = dataclasses.replace(reference, irradiance=e, no_bounce=e, lightmaps=None,
                                 irradiance_vector=None)
-    return with_lightmaps(rt, other, {})
+    return with_lightmaps(other, {})
 
 
 def cycles_baseline(rt, reference: BakeResult, fast: BakeResult, fast_seconds: float,

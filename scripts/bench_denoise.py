@@ -40,7 +40,7 @@ def main() -> None:
     truth = ref.image(ref.irradiance)
     mask = ref.atlas.mask
     chart = ref.atlas.layout.chart[np.maximum(ref.atlas.triangle, 0)]
-    denoise_lightmap(rt, truth, mask, chart, 3)  # warm-up: OIDN's device and weights
+    denoise_lightmap(truth, mask, chart, 3)  # warm-up: OIDN's device and weights
 
     def error(img):
         return float(np.abs(img - truth)[mask].mean() / truth[mask].mean())
@@ -58,7 +58,7 @@ def main() -> None:
                                                           light_samples=m))
         raw = r.image(r.irradiance, rt)
         t = time.perf_counter()
-        clean = denoise_lightmap(rt, raw, mask, chart, r.settings.padding + 1)
+        clean = denoise_lightmap(raw, mask, chart, r.settings.padding + 1)
         t_dn = time.perf_counter() - t
         t_bake = sum(r.timings[k] for k in ("direct_s", "trace_s", "bounces_s"))
         lines.append(f"| {n} / {m} | {error(raw):.4f} | {error(clean):.4f} | "

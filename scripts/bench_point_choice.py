@@ -86,7 +86,7 @@ def judged(rt, judge: FlipJudge, dense, gather, var, interp: Interpolation, work
     r = copy.copy(dense)
     r.irradiance = (dense.lights + interp.expand(points) + change).astype(np.float32)
     r.lightmaps = None
-    with_lightmaps(rt, r, dict(dense.timings))
+    with_lightmaps(r, dict(dense.timings))
     write_bake_outputs(rt, r, work, {}, None, preview=False)
     return judge.judge(work, work.name)["flip_mean"]
 

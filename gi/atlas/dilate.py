@@ -1,37 +1,81 @@
-"""Gutter dilation of atlas images (kernels/dilate.cl): fill `steps` texels around charts."""
+"""Gutter dilation of atlas images: fill `steps` texels around the charts.
+
+One step gives every empty texel that has filled 8-neighbours their mean, so that bilinear taps
+at a chart's edge never read an empty texel; `steps` steps grow the filled region that far.
+Which texels a step fills (its ring) depends on the mask alone, so `Rings` finds them once and
+a dilation is a gather over each ring in turn, a few percent of the atlas, instead of a pass
+over every texel per step: the bounces dilate B over the same mask every bounce.
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
-import pyopencl as cl
 
-from gi.core.runtime import Runtime, device_buffer, get_program, to_device
+# the 8 neighbours, in the order their values are summed (rows, then columns)
+_OFFSETS = tuple((dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx)
 
 
-def dilate(rt: Runtime, image: np.ndarray, mask: np.ndarray, steps: int) -> tuple[np.ndarray,
-                                                                                 np.ndarray]:
+@dataclass(frozen=True)
+class Rings:
+    """The texels each step of a dilation of `mask` fills, and what it fills them from."""
+
+    texels: tuple[np.ndarray, ...]  # ring r: flat indices of the texels step r + 1 fills
+    neighbours: tuple[np.ndarray, ...]  # (n_r, 8) their filled neighbours (_OFFSETS), -1: none
+    count: tuple[np.ndarray, ...]  # (n_r, 1) float32: how many there are
+    reached: np.ndarray  # (H, W) bool: filled after the steps
+
+    def spread(self, values: np.ndarray) -> np.ndarray:
+        """(H*W, C) float32 `values` with each ring's texels set to the mean of their filled
+        neighbours, ring after ring; every other texel keeps its value exactly. The sums run
+        in _OFFSETS' order in float32 (an absent neighbour adds +0, which changes no sum)."""
+        out = np.array(values, np.float32, copy=True)
+        for flat, nb, n in zip(self.texels, self.neighbours, self.count):
+            total = np.zeros((len(flat), out.shape[1]), np.float32)
+            for k in range(nb.shape[1]):
+                col = nb[:, k]
+                total += np.where((col >= 0)[:, None], out[np.maximum(col, 0)], np.float32(0))
+            out[flat] = total / n
+        return out
+
+
+
+def rings(mask: np.ndarray, steps: int) -> Rings:
+    """The rings of `steps` dilation steps of (H, W) `mask` (stopping early where nothing
+    is left to reach)."""
+    h, w = mask.shape
+    filled = np.asarray(mask, bool).copy()
+    ys, xs = np.mgrid[0:h, 0:w]
+    texels, neighbours, count = [], [], []
+    for _ in range(max(steps, 0)):
+        padded = np.pad(filled, 1)
+        seen = np.zeros((len(_OFFSETS), h, w), bool)
+        for k, (dy, dx) in enumerate(_OFFSETS):
+            seen[k] = padded[1 + dy:1 + dy + h, 1 + dx:1 + dx + w]
+        ring = ~filled & seen.any(axis=0)
+        if not ring.any():
+            break
+        flat = np.flatnonzero(ring)
+        y, x = ys.ravel()[flat], xs.ravel()[flat]
+        nb = np.stack([np.where(seen[k].ravel()[flat], (y + dy) * w + (x + dx), -1)
+                       for k, (dy, dx) in enumerate(_OFFSETS)], axis=1)
+        texels.append(flat)
+        neighbours.append(nb)
+        count.append((nb >= 0).sum(axis=1, keepdims=True).astype(np.float32))
+        filled |= ring
+    return Rings(tuple(texels), tuple(neighbours), tuple(count), filled)
+
+
+def dilate(image: np.ndarray, mask: np.ndarray, steps: int) -> tuple[np.ndarray, np.ndarray]:
     """(image, mask) with empty texels within `steps` of a filled one filled by neighbours.
 
-    `image` is (H, W, C); filled texels keep their values exactly. The kernel fills 4
-    channels at a time (every group the same way, so the channels stay one texel's).
+    `image` is (H, W, C); filled texels keep their values exactly, texels not reached are 0.
     """
-    h, w, c = image.shape
-    if c > 4:
-        groups = [dilate(rt, image[..., k:k + 4], mask, steps) for k in range(0, c, 4)]
-        return np.concatenate([g[0] for g in groups], axis=-1), groups[0][1]
-    rgba = np.zeros((h, w, 4), np.float32)
-    rgba[..., :c] = image
-    m = np.ascontiguousarray(mask, np.int32)
-    if steps <= 0 or m.all() or not m.any():
+    h, w = mask.shape
+    if steps <= 0 or mask.all() or not mask.any():
         return image.astype(np.float32), mask.astype(bool)
-    prg = get_program(rt, "dilate.cl")
-    bufs = [to_device(rt, rgba, writable=True), device_buffer(rt, rgba.nbytes)]
-    masks = [to_device(rt, m, writable=True), device_buffer(rt, m.nbytes)]
-    for i in range(steps):
-        a, b = i % 2, (i + 1) % 2
-        prg.dilate_step(rt.queue, (w, h), None, bufs[a], masks[a], bufs[b], masks[b],
-                        np.int32(w), np.int32(h))
-    last = steps % 2
-    cl.enqueue_copy(rt.queue, rgba, bufs[last])
-    cl.enqueue_copy(rt.queue, m, masks[last])
-    return rgba[..., :c], m.astype(bool)
+    r = rings(mask, steps)
+    flat = np.where(np.asarray(mask, bool).reshape(-1, 1), np.asarray(image).reshape(h * w, -1),
+                    np.float32(0))
+    return r.spread(flat).reshape(image.shape), r.reached

@@ -32,7 +32,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from gi.bake.bounces import radiosity
+from gi.bake.bounces import atlas_field, radiosity
 from gi.bake.cache import StageCache
 from gi.bake.calibrate import (REPLICATES, SEED_STRIDE, Calibration, calibrate, estimated_error,
                                pilot_texels, standard_error)
@@ -96,8 +96,8 @@ class Refiner:
         s = result.settings
         self.light_samples = result.job.light_samples
         self.gathers = result.plan.gather
-        self.b = radiosity(rt, result.atlas, result.samples, result.irradiance, s.padding,
-                           result.rejected) \
+        self.field = atlas_field(result.atlas, result.samples, s.padding, result.rejected)
+        self.b = radiosity(self.field, result.samples, result.irradiance) \
             if self.gathers else None
         count = len(result.samples.texel)
         lights = result.lights.astype(np.float64)
@@ -144,8 +144,7 @@ class Refiner:
         if self.gathers:  # later rounds gather from the refined radiosity
             t = time.perf_counter()
             r = self.result
-            self.b = radiosity(self.rt, r.atlas, r.samples, est.irradiance.astype(np.float32),
-                               r.settings.padding, r.rejected)
+            self.b = radiosity(self.field, r.samples, est.irradiance.astype(np.float32))
             self.update_s = time.perf_counter() - t
 
     def _refine(self, index: np.ndarray, n: int, m: int, seed: int) -> None:
@@ -235,15 +234,14 @@ class Refiner:
                                        "p95": float(np.percentile(err, 95)),
                                        "max": float(err.max())}}
         e = est.irradiance.astype(np.float32)
-        if r.rejected is not None:
-            e = fill_rejected(self.rt, r.atlas.mask.shape, r.atlas.mask, r.samples.texel, e,
-                              r.rejected)
+        if self.field.fill is not None:
+            e = fill_rejected(r.atlas.mask, r.samples.texel, e, r.rejected, self.field.fill)
         refined = replace(r, irradiance=e, std_error=std, calibration=cal, rays=rays,
                           timings=timings,
                           lights=est.lights.astype(np.float32),
                           var_lights=est.var_lights.astype(np.float32),
                           var_gather=est.var_gather.astype(np.float32), adaptive=info)
-        return with_lightmaps(self.rt, refined, timings)
+        return with_lightmaps(refined, timings)
 
 
 def _refinable_settings(settings: BakeSettings) -> None:

@@ -13,44 +13,60 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gi.atlas.dilate import dilate
+from gi.atlas.dilate import Rings, rings
 from gi.atlas.raster import Atlas
-from gi.bake.leak_guard import fill_rejected
+from gi.bake.leak_guard import fill_rejected, fill_rings
 from gi.bake.passes import Gathered, Passes, Progress
 from gi.bake.record import Record
 from gi.bake.samples import Samples
 from gi.core.color import LUMINANCE
-from gi.core.runtime import Runtime
 
 
-def atlas_field(rt: Runtime, atlas: Atlas, samples: Samples, values: np.ndarray,
-                padding: int, rejected: np.ndarray | None = None) -> np.ndarray:
-    """(H*W, 3) per-texel `values` (T, 3) over the atlas, as a gather reads them: gutters
-    dilated so that rays landing near a chart's edge still find a value, texels the leak guard
-    `rejected` taking their valid neighbours'."""
-    h, w = atlas.layout.height, atlas.layout.width
-    b = np.zeros((h * w, 3), np.float32)
-    b[samples.texel] = values
-    if rejected is not None:
-        b[samples.texel] = fill_rejected(rt, (h, w), atlas.mask, samples.texel,
-                                         b[samples.texel], rejected)
-    b, _ = dilate(rt, b.reshape(h, w, 3), atlas.mask, padding + 1)
-    return b.reshape(-1, 3)
+@dataclass(frozen=True)
+class AtlasField:
+    """How per-texel values become the atlas a gather reads, the dilation steps found once for
+    every bounce: texels the leak guard rejected take their valid neighbours' (None: none
+    rejected), then the gutters are dilated so that rays landing near a chart's edge still
+    find a value."""
+
+    texel: np.ndarray  # (T,) the texels' flat atlas indices
+    mask: np.ndarray  # (H, W) the atlas's texels
+    gutter: Rings  # padding + 1 steps over the mask
+    rejected: np.ndarray | None
+    fill: Rings | None  # gi.bake.leak_guard.fill_rings
 
 
-def radiosity(rt: Runtime, atlas: Atlas, samples: Samples, e: np.ndarray,
-              padding: int, rejected: np.ndarray | None = None) -> np.ndarray:
-    """(H*W, 3) B = rho E / pi over the atlas (atlas_field)."""
-    return atlas_field(rt, atlas, samples, samples.albedo * e / np.pi, padding, rejected)
+def atlas_field(atlas: Atlas, samples: Samples, padding: int,
+                rejected: np.ndarray | None = None) -> AtlasField:
+    """The AtlasField of a bake's atlas, its gutters `padding` wide, and the leak guard's
+    `rejected` texels."""
+    fill = fill_rings(atlas.mask, samples.texel, rejected) \
+        if rejected is not None and rejected.any() else None
+    return AtlasField(samples.texel, atlas.mask, rings(atlas.mask, padding + 1),
+                      rejected if fill is not None else None, fill)
 
 
-def variance_radiosity(rt: Runtime, atlas: Atlas, samples: Samples, var_e: np.ndarray,
-                       padding: int, rejected: np.ndarray | None = None) -> np.ndarray:
+def field_values(field: AtlasField, values: np.ndarray) -> np.ndarray:
+    """(H*W, 3) per-texel `values` (T, 3) over the atlas (AtlasField)."""
+    b = np.zeros((field.mask.size, 3), np.float32)
+    b[field.texel] = values
+    if field.fill is not None:
+        b[field.texel] = fill_rejected(field.mask, field.texel, b[field.texel],
+                                       field.rejected, field.fill)
+    return field.gutter.spread(b)
+
+
+def radiosity(field: AtlasField, samples: Samples, e: np.ndarray) -> np.ndarray:
+    """(H*W, 3) B = rho E / pi over the atlas (field_values)."""
+    return field_values(field, samples.albedo * e / np.pi)
+
+
+def variance_radiosity(field: AtlasField, samples: Samples, var_e: np.ndarray) -> np.ndarray:
     """(H*W, 3) Var(B) = (rho / pi)^2 Var(E) over the atlas (luminance albedo, every channel
     alike), gutters dilated as radiosity's, for the variance the bounces carry."""
     rho = samples.albedo @ LUMINANCE
     var = np.repeat((var_e * rho * rho / np.pi ** 2)[:, None], 3, axis=1).astype(np.float32)
-    return atlas_field(rt, atlas, samples, var, padding, rejected)
+    return field_values(field, var)
 
 
 def propagated_variance(passes: Passes, record: Record, var_b: np.ndarray,
@@ -74,14 +90,13 @@ class Bounced:
     last: Gathered  # the last gather (gi.bake.sparse: with its part at the gather points)
 
 
-def run_bounces(rt: Runtime, passes: Passes, record: Record, atlas: Atlas, samples: Samples,
+def run_bounces(passes: Passes, record: Record, field: AtlasField, samples: Samples,
                 e_direct: np.ndarray, bounces: int | str, max_bounces: int, tolerance: float,
-                padding: int, rejected: np.ndarray | None = None,
                 progress: Progress | None = None) -> Bounced:
     """E after `bounces` gathers over `record` (or `auto`: until the tolerance is met). A
     directional job's last gather also measures the irradiance vector: it sees every bounce
     before it through B, so it is the whole indirect light's."""
-    zero = np.zeros((atlas.layout.height * atlas.layout.width, 3), np.float32)
+    zero = np.zeros((field.mask.size, 3), np.float32)
     b_last = zero
     auto = bounces == "auto"
     limit = max_bounces if auto else bounces
@@ -89,8 +104,7 @@ def run_bounces(rt: Runtime, passes: Passes, record: Record, atlas: Atlas, sampl
 
     def gather(e_prev: np.ndarray | None, last: bool) -> Gathered:
         nonlocal b_last
-        b_last = zero if e_prev is None else radiosity(rt, atlas, samples, e_prev, padding,
-                                                       rejected)
+        b_last = zero if e_prev is None else radiosity(field, samples, e_prev)
         return passes.bounce(record, b_last, e_direct, vector=directional and last)
 
     last = gather(None, not auto and limit == 0)  # bounces = 0: direct light, the environment

@@ -15,7 +15,6 @@ import numpy as np
 
 from gi.atlas.dilate import dilate
 from gi.core.errors import GiError
-from gi.core.runtime import Runtime
 
 MARGIN = 8  # texels of context around each chart
 
@@ -29,7 +28,7 @@ def _filter(image: np.ndarray) -> np.ndarray:
                           filter_type=pyoidn.OIDN_FILTER_TYPE_RT_LIGHTMAP)
 
 
-def denoise_lightmap(rt: Runtime, image: np.ndarray, mask: np.ndarray, chart: np.ndarray,
+def denoise_lightmap(image: np.ndarray, mask: np.ndarray, chart: np.ndarray,
                      padding: int) -> np.ndarray:
     """`image` (H, W, 3) HDR lightmap denoised chart by chart; `mask` (H, W) filled texels,
     `chart` (H, W) their chart ids; gutters dilated `padding` texels afterwards."""
@@ -43,8 +42,8 @@ def denoise_lightmap(rt: Runtime, image: np.ndarray, mask: np.ndarray, chart: np
         x0, x1 = max(xs.min() - MARGIN, 0), min(xs.max() + MARGIN + 1, w)
         box_own = own[y0:y1, x0:x1]
         crop = np.where(box_own[..., None], image[y0:y1, x0:x1], 0).astype(np.float32)
-        crop, _ = dilate(rt, crop, box_own, max(crop.shape[:2]))
+        crop, _ = dilate(crop, box_own, max(crop.shape[:2]))
         crop = np.maximum(crop, 0)  # OIDN takes non-negative HDR
         filtered = _filter(crop)
         out[y0:y1, x0:x1][box_own] = filtered[box_own]
-    return dilate(rt, out, mask, padding)[0]
+    return dilate(out, mask, padding)[0]

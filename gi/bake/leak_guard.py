@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 import pyopencl as cl
 
-from gi.atlas.dilate import dilate
+from gi.atlas.dilate import Rings, rings
 from gi.core.runtime import Runtime, device_buffer, get_program, spread, to_device
 
 SURVEY_RAYS = 32
@@ -89,22 +89,27 @@ def landing_mask(shape: tuple[int, int], texel: np.ndarray,
     return valid
 
 
-def fill_rejected(rt: Runtime, shape: tuple[int, int], mask: np.ndarray, texel: np.ndarray,
-                  values: np.ndarray, rejected: np.ndarray) -> np.ndarray:
-    """`values` (T, C) at the atlas's texels with the rejected ones replaced by the mean of
-    their valid neighbours (dilated up to FILL_STEPS texels; farther ones keep their value)."""
-    if not rejected.any():
-        return values
-    h, w = shape
-    img = np.zeros((h * w,) + values.shape[1:], np.float32)
-    img[texel] = values
+def fill_rings(mask: np.ndarray, texel: np.ndarray, rejected: np.ndarray) -> Rings:
+    """The dilation steps (gi.atlas.dilate) that fill_rejected runs over the (H, W) atlas
+    `mask` less the rejected texels: found once, for every bounce."""
     valid = mask.copy().ravel()
     valid[texel[rejected]] = False
-    img = img.reshape(h, w, -1)
-    filled, reached = dilate(rt, img, valid.reshape(h, w), FILL_STEPS)
+    return rings(valid.reshape(mask.shape), FILL_STEPS)
+
+
+def fill_rejected(mask: np.ndarray, texel: np.ndarray, values: np.ndarray,
+                  rejected: np.ndarray, steps: Rings | None = None) -> np.ndarray:
+    """`values` (T, C) at the atlas's texels with the rejected ones replaced by the mean of
+    their valid neighbours (dilated up to FILL_STEPS texels; farther ones keep their value);
+    `steps`: fill_rings's, where the caller kept them."""
+    if not rejected.any():
+        return values
+    steps = steps or fill_rings(mask, texel, rejected)
+    img = np.zeros((mask.size, int(np.prod(values.shape[1:], dtype=int))), np.float32)
+    img[texel] = values.reshape(len(values), -1)
+    filled = steps.spread(img)
     out = values.copy()
     sel = texel[rejected]
-    ok = reached.ravel()[sel]
-    out[np.nonzero(rejected)[0][ok]] = filled.reshape(h * w, -1)[sel[ok]].reshape(
-        (-1,) + values.shape[1:])
+    ok = steps.reached.ravel()[sel]
+    out[np.nonzero(rejected)[0][ok]] = filled[sel[ok]].reshape((-1,) + values.shape[1:])
     return out

@@ -28,7 +28,6 @@ from gi.atlas.dilate import dilate
 from gi.atlas.raster import Atlas
 from gi.bake.direct import Emitters
 from gi.bake.gather import ESTIMATORS
-from gi.core.runtime import Runtime
 
 
 @dataclass(frozen=True)
@@ -52,7 +51,7 @@ def weighs_emitters(plan_gather: bool, area_lights: bool, visibility: str,
     return plan_gather and visibility == "rays" and emitter_count > 0 and area_lights
 
 
-def emitter_atlases(rt: Runtime, atlas: Atlas, em: Emitters, padding: int
+def emitter_atlases(atlas: Atlas, em: Emitters, padding: int
                     ) -> tuple[np.ndarray, np.ndarray]:
     """((H*W, 3) emitted radiance Le, (H*W,) a light sample's area pdf) over the atlas, gutters
     dilated as the radiosity's are (a gather sample may land in a gutter)."""
@@ -60,7 +59,7 @@ def emitter_atlases(rt: Runtime, atlas: Atlas, em: Emitters, padding: int
     mask = atlas.mask
     pdf = np.zeros((h, w, 1), np.float32)
     pdf[mask, 0] = em.tri_pdf[atlas.triangle[mask]]
-    emission = dilate(rt, atlas.emission, mask, padding + 1)[0]
-    pdf = dilate(rt, pdf, mask, padding + 1)[0]
+    emission = dilate(atlas.emission, mask, padding + 1)[0]
+    pdf = dilate(pdf, mask, padding + 1)[0]
     return (np.ascontiguousarray(emission.reshape(-1, 3), np.float32),
             np.ascontiguousarray(pdf.reshape(-1), np.float32))

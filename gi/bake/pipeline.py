@@ -22,7 +22,7 @@ import numpy as np
 
 from gi.atlas.raster import Atlas, apply_textures, build_atlases, triangle_arrays
 from gi.atlas.uv import AtlasLayout
-from gi.bake.bounces import propagated_variance, run_bounces, variance_radiosity
+from gi.bake.bounces import atlas_field, propagated_variance, run_bounces, variance_radiosity
 from gi.bake.calibrate import UNCALIBRATED, calibration_stage, pool_variance, standard_error
 from gi.bake.cache import StageCache, atlas_key, record_key
 from gi.bake.direct import direct_rays, emitters, pack_lights
@@ -169,7 +169,7 @@ def make_job(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan, atla
     mis = MIS(light_samples, settings.directions, settings.estimator) \
         if weighs_emitters(plan.gather, plan.area_lights, settings.visibility, len(em.rows)) \
         else None
-    emission, emit_pdf = emitter_atlases(rt, atlas, em, settings.padding) if mis else (None, None)
+    emission, emit_pdf = emitter_atlases(atlas, em, settings.padding) if mis else (None, None)
     lit = lit_samples_per_texel(settings, plan, len(lights), not scene.environment.is_black)
     points = None
     if maps is not None:
@@ -314,12 +314,12 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
                                   job.light_samples, plan.shadows, job.shadow_samples),
             "leak_guard": surveyed}
 
+    field = atlas_field(atlas, geo.samples, settings.padding, rejected)
+
     def fill(e: np.ndarray) -> np.ndarray:  # what the lightmap shows at rejected texels
-        if rejected is None:
-            return e
-        flat = fill_rejected(rt, (atlas.layout.height, atlas.layout.width), atlas.mask,
-                             geo.samples.texel, e.reshape(len(e), -1), rejected)
-        return flat.reshape(e.shape)
+        return e if field.fill is None else fill_rejected(
+            atlas.mask, geo.samples.texel, e.reshape(len(e), -1), rejected, field.fill
+        ).reshape(e.shape)
 
     common = dict(scene=scene, atlas=atlas, samples=geo.samples, settings=settings, plan=plan,
                   job=job, bvh=geo.bvh, two_sided=geo.two_sided, tri_pos=geo.tri_pos,
@@ -338,7 +338,7 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
                             std_error=standard_error(cal, var_direct, no_gather),
                             var_gather=no_gather, bounces_run=0, converged=None,
                             calibration=cal)
-        return with_lightmaps(rt, result, timings) if post else result
+        return with_lightmaps(result, timings) if post else result
 
     expect = getattr(progress, "expect", None)
     if expect and timings.get("leak_guard_s", 0) > 0 and settings.visibility == "rays":
@@ -356,9 +356,8 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
     reused += ["record"] if hit else []
     rays["gather"] = record.rays
     with timed(timings, "bounces_s"):
-        b = run_bounces(rt, run, record, atlas, geo.samples, e_direct, plan.bounces,
-                        settings.max_bounces, settings.tolerance, settings.padding, rejected,
-                        progress)
+        b = run_bounces(run, record, field, geo.samples, e_direct, plan.bounces,
+                        settings.max_bounces, settings.tolerance, progress)
         vector = None if vec_direct is None else fill(vec_direct + b.last.vector)
     with timed(timings, "calibrate_s"):
         # the pilot replicates gathers where the bake gathered, not where it interpolated
@@ -373,8 +372,8 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
         e, no_bounce = fill(b.irradiance), fill(b.no_bounce)
         b.var_gather = pool_variance(b.var_gather, geo.samples.texel, atlas.mask)
         var_b = propagated_variance(run, record, variance_radiosity(
-            rt, atlas, geo.samples, standard_error(cal, var_direct, b.var_gather) ** 2,
-            settings.padding, rejected), settings.directions) if b.count else 0.0
+            field, geo.samples, standard_error(cal, var_direct, b.var_gather) ** 2),
+            settings.directions) if b.count else 0.0
         if b.last.at_points is not None:
             var_b = var_b + atlas_interpolation_bias(interp, atlas, geo.samples, harmonic,
                                                      *b.last.at_points) + shrunk_bias
@@ -387,13 +386,13 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
                         var_bounces=var_b, calibration=cal,
                         var_gather=b.var_gather, bounces_run=b.count, converged=b.converged,
                         peel_overflow=record.overflow, lit=lit)
-    return with_lightmaps(rt, result, timings) if post else result
+    return with_lightmaps(result, timings) if post else result
 
 
-def with_lightmaps(rt: Runtime, result: BakeResult, timings: dict[str, float]) -> BakeResult:
+def with_lightmaps(result: BakeResult, timings: dict[str, float]) -> BakeResult:
     """`result` with its final images (gi.bake.post), their time in timings["post_s"]."""
     with timed(timings, "post_s"):
-        result.lightmaps = post_stage(rt, result.atlas, result.samples, result.settings,
+        result.lightmaps = post_stage(result.atlas, result.samples, result.settings,
                                       result.irradiance, result.no_bounce, result.std_error,
                                       result.radiance, result.tri_pos, result.tri_normal,
                                       result.scene.size, result.irradiance_vector)

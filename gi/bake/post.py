@@ -25,7 +25,6 @@ from gi.bake.denoise import denoise_lightmap
 from gi.bake.samples import Samples
 from gi.bake.settings import BakeSettings
 from gi.core.color import LUMINANCE
-from gi.core.runtime import Runtime
 from gi.envmap.preview import exposure_for
 from gi.sh.lightmap import sh_from_vector
 
@@ -77,22 +76,22 @@ def error_summary(irradiance: np.ndarray, std_error: np.ndarray) -> dict[str, fl
             "dark_texels": int((~shown).sum())}
 
 
-def atlas_image(rt: Runtime | None, atlas: Atlas, samples: Samples, values: np.ndarray,
-                padding: int) -> np.ndarray:
+def atlas_image(atlas: Atlas, samples: Samples, values: np.ndarray, padding: int,
+                dilated: bool = True) -> np.ndarray:
     """(H, W, C) atlas image of per-texel values (T, C) or (T,), gutters dilated `padding`
-    + 1 texels when a runtime is given."""
+    + 1 texels if `dilated`."""
     h, w = atlas.layout.height, atlas.layout.width
     out = np.zeros((h * w,) + values.shape[1:], np.float32)
     out[samples.texel] = values
     out = out.reshape((h, w) + values.shape[1:])
-    if rt is not None:
+    if dilated:
         img = out if out.ndim == 3 else out[..., None]
-        img, _ = dilate(rt, img, atlas.mask, padding + 1)
+        img, _ = dilate(img, atlas.mask, padding + 1)
         out = img if out.ndim == 3 else img[..., 0]
     return out
 
 
-def post_stage(rt: Runtime, atlas: Atlas, samples: Samples, settings: BakeSettings,
+def post_stage(atlas: Atlas, samples: Samples, settings: BakeSettings,
                irradiance: np.ndarray, no_bounce: np.ndarray, std_error: np.ndarray,
                radiance: np.ndarray, tri_pos: np.ndarray, tri_normal: np.ndarray,
                scene_size: float, vector: np.ndarray | None = None) -> Lightmaps:
@@ -101,17 +100,17 @@ def post_stage(rt: Runtime, atlas: Atlas, samples: Samples, settings: BakeSettin
     (F, 3, 3): the layout's triangles, where seams are found."""
     pad = settings.padding
     mask = atlas.mask
-    albedo = dilate(rt, atlas.albedo, mask, pad + 1)[0]
-    emission = dilate(rt, atlas.emission, mask, pad + 1)[0]
-    images = {"lightmap": atlas_image(rt, atlas, samples, irradiance, pad),
-              "no_bounce": atlas_image(rt, atlas, samples, no_bounce, pad)}
+    albedo = dilate(atlas.albedo, mask, pad + 1)[0]
+    emission = dilate(atlas.emission, mask, pad + 1)[0]
+    images = {"lightmap": atlas_image(atlas, samples, irradiance, pad),
+              "no_bounce": atlas_image(atlas, samples, no_bounce, pad)}
     vec = None if vector is None else \
-        atlas_image(rt, atlas, samples, vector.reshape(len(vector), 9), pad)
+        atlas_image(atlas, samples, vector.reshape(len(vector), 9), pad)
     info: dict = {}
     if settings.denoise:
         chart = atlas.layout.chart[np.maximum(atlas.triangle, 0)]
         for name in images:
-            images[name] = denoise_lightmap(rt, images[name], mask, chart, pad + 1)
+            images[name] = denoise_lightmap(images[name], mask, chart, pad + 1)
         info["denoise"] = {"ran": True}
     if settings.stitch:
         seams = find_seams(tri_pos, tri_normal, atlas.layout, scene_size)
@@ -131,10 +130,10 @@ def post_stage(rt: Runtime, atlas: Atlas, samples: Samples, settings: BakeSettin
     lightmap, bounce0 = (np.maximum(images[k], 0.0) for k in ("lightmap", "no_bounce"))
     sh = None
     if vec is not None:
-        normal = atlas_image(rt, atlas, samples, samples.normal, pad)
+        normal = atlas_image(atlas, samples, samples.normal, pad)
         normal /= np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-30)
         sh = sh_from_vector(lightmap, normal, vec.reshape(vec.shape[:2] + (3, 3)),
                             mono=settings.directional == "monosh")
     return Lightmaps(lightmap, bounce0, emission + albedo * lightmap / np.pi, albedo, emission,
-                     atlas_image(rt, atlas, samples, relative_error(irradiance, std_error), pad),
+                     atlas_image(atlas, samples, relative_error(irradiance, std_error), pad),
                      exposure_for(radiance), info, sh)

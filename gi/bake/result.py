@@ -16,7 +16,6 @@ from gi.bake.post import Lightmaps, atlas_image
 from gi.bake.samples import Samples
 from gi.bake.settings import BakeSettings
 from gi.bake.sparse import Interpolation
-from gi.core.runtime import Runtime
 from gi.scene.model import Scene
 from gi.trace.bvh import BVH
 from gi.bake.lit import LitSurfaces
@@ -68,9 +67,9 @@ class BakeResult:
     irradiance_vector: np.ndarray | None = None
     lit: LitSurfaces | None = None  # the lit-surface samples' targets (gi.bake.lit)
 
-    def image(self, values: np.ndarray, dilate_rt: Runtime | None = None) -> np.ndarray:
-        """(H, W, C) atlas image of per-texel values, gutters dilated when a runtime is given."""
-        return atlas_image(dilate_rt, self.atlas, self.samples, values, self.settings.padding)
+    def image(self, values: np.ndarray, dilated: bool = False) -> np.ndarray:
+        """(H, W, C) atlas image of per-texel values, its gutters dilated if asked."""
+        return atlas_image(self.atlas, self.samples, values, self.settings.padding, dilated)
 
     @property
     def radiance(self) -> np.ndarray:

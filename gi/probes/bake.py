@@ -51,7 +51,7 @@ def bake_probes(rt: Runtime, result: BakeResult, earlier: ProbeSet | None = None
     if not len(positions):
         return None
     capturer = Capturer(rt, result.bvh, result.atlas.layout.uv, result.two_sided,
-                        result.image(result.radiance, rt), scene.environment, size, lmax)
+                        result.image(result.radiance, dilated=True), scene.environment, size, lmax)
     keys = probe_keys(scene_key(scene, result.settings), positions, size, lmax)
     return update_probes(capturer, positions, keys, probe_cache(earlier), grid, progress)
 

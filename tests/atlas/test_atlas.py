@@ -139,7 +139,7 @@ def test_texcoord1_from_gltf_is_used(rt, tmp_path):
 
 def test_dilation_fills_the_gutter_and_keeps_texels(rt, atlases):
     _, atlas = atlases["cornell"]
-    image, mask = dilate(rt, atlas.albedo, atlas.mask, 2)
+    image, mask = dilate(atlas.albedo, atlas.mask, 2)
     assert np.array_equal(image[atlas.mask], atlas.albedo[atlas.mask])
     # every texel within 2 (chessboard distance) of a filled one is filled now
     from scipy.ndimage import binary_dilation
@@ -147,6 +147,36 @@ def test_dilation_fills_the_gutter_and_keeps_texels(rt, atlases):
     assert np.array_equal(mask, binary_dilation(atlas.mask, np.ones((3, 3)), iterations=2))
     # so each bilinear tap of a filled texel's neighbourhood reads a filled texel
     assert np.all(binary_dilation(atlas.mask, np.ones((3, 3))) <= mask)
+
+
+def test_dilation_steps_take_the_mean_of_their_filled_neighbours(atlases):
+    """Against the definition step by step over the whole image in float64: each step gives
+    every empty texel with filled 8-neighbours their mean. A float32 mean of at most 8 values
+    is within 9 x 2^-24 of the largest |value|, and a mean passes an earlier step's error on
+    without growing it: after s steps, s x 9 x 2^-24 x max |value|."""
+    _, atlas = atlases["cornell"]
+    rng = np.random.default_rng(7)
+    image = rng.normal(size=atlas.mask.shape + (3,)).astype(np.float32)
+    steps = 3
+    got, reached = dilate(image, atlas.mask, steps)
+    want = np.where(atlas.mask[..., None], image, 0).astype(np.float64)
+    filled = atlas.mask.copy()
+    h, w = filled.shape
+    for _ in range(steps):
+        total, count = np.zeros_like(want), np.zeros(filled.shape)
+        pv, pf = np.pad(want, ((1, 1), (1, 1), (0, 0))), np.pad(filled, 1)
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                if dy or dx:
+                    f = pf[1 + dy:1 + dy + h, 1 + dx:1 + dx + w]
+                    total += pv[1 + dy:1 + dy + h, 1 + dx:1 + dx + w] * f[..., None]
+                    count += f
+        ring = ~filled & (count > 0)
+        want[ring] = total[ring] / count[ring][:, None]
+        filled = filled | ring
+    assert np.array_equal(reached, filled)
+    assert np.array_equal(got[atlas.mask], image[atlas.mask])
+    assert np.abs(got - want).max() <= steps * 9 * 2.0 ** -24 * np.abs(image).max()
 
 
 def test_seams_join_the_same_3d_edge(atlases):

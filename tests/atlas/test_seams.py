@@ -29,7 +29,7 @@ def split_floor():
 def jumps(rt, scene, settings):
     r = bake(rt, scene, settings)
     seams = find_seams(r.tri_pos, r.tri_normal, r.atlas.layout, r.scene.size)
-    raw = r.image(r.irradiance, rt)
+    raw = r.image(r.irradiance, dilated=True)
     return r, seams, raw, seam_jump(raw, seams), seam_jump(stitch(raw, seams), seams)
 
 
@@ -66,7 +66,7 @@ def test_creases_are_left_alone(rt):
     seams = find_seams(r.tri_pos, r.tri_normal, r.atlas.layout, r.scene.size)
     # the box's walls meet at right angles: E jumps there for real
     assert len(seams) > 0 and not seams.smooth.any()
-    raw = r.image(r.irradiance, rt)
+    raw = r.image(r.irradiance, dilated=True)
     assert np.array_equal(stitch(raw, seams), raw)
 
 
@@ -76,7 +76,7 @@ def test_the_bake_outputs_are_stitched_and_report_it(rt):
     assert info["seams"]["smooth"] > 0
     assert info["seams"]["jump_after"] < 0.1 * info["seams"]["jump_before"]
     # the stitched lightmap changes only texels under the seams' bilinear taps
-    raw = r.image(r.irradiance, rt)
+    raw = r.image(r.irradiance, dilated=True)
     changed = np.any(r.lightmaps.lightmap != raw, axis=2)
     assert 0 < changed.mean() < 0.5
     off = bake(rt, sunlit_sphere(), BakeSettings(resolution=64, directions=4, bounces=0,

@@ -23,8 +23,8 @@ def test_denoising_lowers_the_error_against_a_converged_bake(rt):
                                          lit_samples=0))
     m = noisy.atlas.mask
     chart = noisy.atlas.layout.chart[np.maximum(noisy.atlas.triangle, 0)]
-    raw = noisy.image(noisy.irradiance, rt)
-    clean = denoise_lightmap(rt, raw, m, chart, noisy.settings.padding + 1)
+    raw = noisy.image(noisy.irradiance, dilated=True)
+    clean = denoise_lightmap(raw, m, chart, noisy.settings.padding + 1)
 
     def error(img):
         return np.abs(img - truth)[m].mean() / truth[m].mean()
@@ -46,7 +46,7 @@ def test_no_chart_bleeds_into_another(rt):
     img = np.zeros((h, w, 3), np.float32)
     img[:, :31] = rng.gamma(4.0, 0.25, (h, 31, 1))
     img[:, 31:] = 50.0
-    out = denoise_lightmap(rt, img * mask[..., None], mask, chart, 2)
+    out = denoise_lightmap(img * mask[..., None], mask, chart, 2)
     a = mask & (chart == 0)
     # one texel from the bright chart, the dim one is no brighter than in its middle
     assert out[a].mean() < 1.2

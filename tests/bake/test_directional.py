@@ -187,7 +187,7 @@ def test_the_sh_gives_the_flat_lightmap_back_at_its_own_normal(rt, mode, spec, c
                                                   directional=mode, **changes))
     sh = r.lightmaps.sh
     assert np.isfinite(sh).all()
-    normal = atlas_image(rt, r.atlas, r.samples, r.samples.normal, r.settings.padding)
+    normal = atlas_image(r.atlas, r.samples, r.samples.normal, r.settings.padding)
     normal /= np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-30)
     m = r.atlas.mask
     own = irradiance(sh[m], normal[m])

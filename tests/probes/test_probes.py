@@ -29,7 +29,7 @@ def _baked(rt, spec, **kw):
 
 def _capturer(rt, result, size=128, lmax=2):
     return Capturer(rt, result.bvh, result.atlas.layout.uv, result.two_sided,
-                    result.image(result.radiance, rt), result.scene.environment, size, lmax)
+                    result.image(result.radiance, dilated=True), result.scene.environment, size, lmax)
 
 
 def test_furnace_probe_sees_pi_l(rt):
@@ -70,7 +70,7 @@ def test_probe_matches_a_float64_ray_cast_of_the_same_scene(rt, cornell):
     cap = _capturer(rt, cornell, size)
     got = cap.capture([p]).coeffs[0]
     texels = cap.texel_radiance().astype(float)
-    radiance = cornell.image(cornell.radiance, rt)
+    radiance = cornell.image(cornell.radiance, dilated=True)
     args = (cornell.tri_pos, cornell.atlas.layout.uv, cornell.two_sided, radiance, p)
     layout = Layout("paraboloid", size)
     ref, margin = raycast_radiance(*args, directions(layout))
