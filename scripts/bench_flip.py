@@ -13,12 +13,12 @@ same scene, each variant's whole command timed from start to exit, in one run:
 - with `--before FOLDER`, the same command baked by an earlier gi (a bake folder made there);
 - one half of the reference against the other: how far two such bakes are apart.
 
-The reference: the mean of two bakes of 16x the directions (--reference-directions), every
+The reference: the mean of two bakes of 4096 directions (--reference-directions), every
 texel gathered, seeds of their own, the same bounces (so the table measures the sampling's
 error, not the bounces' truncation). A reference of 4x the directions alone is not converged:
 two of them are FLIP 0.025 apart on builtin:room 512^2, above the 0.020 that issue 30 asks for.
 
-    python scripts/bench_flip.py [--scene builtin:room] [--resolution 512] [--directions 256]
+    python scripts/bench_flip.py [--scene builtin:room] [--resolution 512] [--directions 512]
         [--bounces 3] [--reference-directions 4096] [--reference FOLDER] [--before FOLDER]
         [--write docs/bench-flip.md]
 """
@@ -35,8 +35,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from benchlib import command_line, converged_reference, publish  # noqa: E402
+from benchlib import REFERENCE_DIRECTIONS, command_line, converged_reference, publish  # noqa: E402,E501
 
+from gi.bake.settings import BakeSettings  # noqa: E402
 from gi.output.perceptual import FlipJudge  # noqa: E402
 
 
@@ -56,10 +57,10 @@ def main(argv: list[str]) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scene", default="builtin:room")
     p.add_argument("--resolution", type=int, default=512)
-    p.add_argument("--directions", type=int, default=256)
+    p.add_argument("--directions", type=int, default=BakeSettings().directions)
     p.add_argument("--bounces", default="3")
-    p.add_argument("--reference-directions", type=int, default=None,
-                   help="each half of the reference's directions (default: 16x --directions)")
+    p.add_argument("--reference-directions", type=int, default=REFERENCE_DIRECTIONS,
+                   help="each half of the reference's directions")
     p.add_argument("--before", type=Path, default=None,
                    help="a bake folder of the same command made by an earlier gi")
     p.add_argument("--reference", type=Path, default=None,
@@ -67,7 +68,7 @@ def main(argv: list[str]) -> None:
                         "run of the same command kept it")
     p.add_argument("--write", default=None)
     args = p.parse_args(argv)
-    ref_dirs = args.reference_directions or 16 * args.directions
+    ref_dirs = args.reference_directions
     base = ["--resolution", str(args.resolution), "--bounces", args.bounces]
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)

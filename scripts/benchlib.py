@@ -57,22 +57,25 @@ def publish(text: str, path: str | None) -> None:
 
 
 REFERENCE_SEEDS = (1001, 2002)
+# each half's directions: two such halves are FLIP 0.014 apart on builtin:room 512^2
+REFERENCE_DIRECTIONS = 4096
 
 
 def converged_reference(bake: Callable[[Path, list[str]], object], folder: Path,
                         directions: int) -> Path:
     """`folder`/reference: the mean (gi.output.perceptual.mean_bake) of two bakes by
-    `bake(out, flags)` at `directions` at every texel, seeds REFERENCE_SEEDS, by the
-    directions alone (no lit-surface samples: a reference independent of them), in
-    `folder`/half0 and half1. One bake of 4x a default's directions is not converged: two of
-    them are FLIP 0.025 apart on builtin:room 512² (docs/bench-flip.md). Where `folder`
-    already holds one (kept by an earlier run of the same command), it is taken as it is."""
+    `bake(out, flags)` at `directions` (and as many area-light samples) at every texel, seeds
+    REFERENCE_SEEDS, by the directions alone (no lit-surface samples: a reference independent
+    of them), in `folder`/half0 and half1. One bake of 4x a default's directions is not
+    converged: two of them are FLIP 0.025 apart on builtin:room 512² (docs/bench-flip.md).
+    Where `folder` already holds one (kept by an earlier run of the same command), it is
+    taken as it is."""
     from gi.output.perceptual import mean_bake
 
     if (folder / "reference").is_dir():
         return folder / "reference"
     halves = [folder / f"half{k}" for k in range(len(REFERENCE_SEEDS))]
     for half, seed in zip(halves, REFERENCE_SEEDS):
-        bake(half, ["--directions", str(directions), "--indirect-spacing", "1",
-                    "--lit-samples", "0", "--seed", str(seed)])
+        bake(half, ["--directions", str(directions), "--light-samples", str(directions),
+                    "--indirect-spacing", "1", "--lit-samples", "0", "--seed", str(seed)])
     return mean_bake(halves, folder / "reference")

@@ -28,7 +28,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from benchlib import GI_BAKE, converged_reference  # noqa: E402
+from benchlib import GI_BAKE, REFERENCE_DIRECTIONS, converged_reference  # noqa: E402
 
 from gi.core.fileio import write_png  # noqa: E402
 from gi.output.folder import BakeFolder  # noqa: E402
@@ -38,7 +38,6 @@ from gi.output.preview import view_command  # noqa: E402
 IMAGES = ROOT / "docs" / "images"
 ROOM = ["bake", "builtin:room", "--resolution", "512", "--bounces", "3", "--no-preview",
         "--quiet"]
-REFERENCE_DIRECTIONS = 4096  # each of the reference's two halves: bench_flip.py's default
 
 
 def gi_bake(*args: str) -> None:

@@ -25,7 +25,8 @@ from gi_cli import run_gi  # noqa: E402
 DATA = Path(__file__).parent / "data" / "bake_digests.json"
 # cases: (name, scene builder or spec, CLI flags); small so the test stays quick on 2 cores
 CASES = {
-    "cornell": ("builtin:cornell", ["--resolution", "64", "--directions", "32"]),
+    "cornell": ("builtin:cornell", ["--resolution", "64", "--directions", "32",
+                                    "--light-samples", "32"]),
     "room": ("builtin:room", ["--resolution", "64", "--directions", "32", "--bounces", "2"]),
     "gltf": ("gltf", ["--resolution", "64", "--directions", "32", "--bounces", "2"]),
 }

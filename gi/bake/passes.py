@@ -64,15 +64,22 @@ NO_ENVIRONMENT = (np.zeros(16, np.float32), np.zeros((1, 3), np.float32))
 # --- the counting rules -------------------------------------------------------------------
 
 
+LIGHT_SHARE = 4  # by default a texel draws one area-light sample per this many directions
+
+
 def light_samples_per_texel(requested: int | None, directions: int, emitter_count: int,
                             area_lights: bool) -> int:
     """Area-light samples each texel gets where the plan samples area lights and there is an
-    emitter to sample (else none): the requested number, or by default as many as gather
-    directions, so that the one knob (directions) moves the light samples' error with the
-    gather's (both estimates stratified, both falling as one budget grows)."""
+    emitter to sample (else none): the requested number, or by default one per LIGHT_SHARE
+    gather directions, so that the one knob (directions) moves the light samples' error with
+    the gather's (both estimates stratified, both falling as one budget grows). A quarter:
+    every texel draws its own light samples, the gather runs at a fifth of them and is
+    blended between, so its noise is what the eye sees (docs/bench-flip.md: on
+    builtin:cornell 512 directions and 128 light samples are 1.6x lower in FLIP than 256 and
+    256, and lower in mean error, in the same time)."""
     if not (emitter_count and area_lights):
         return 0
-    return directions if requested is None else requested
+    return max(directions // LIGHT_SHARE, 1) if requested is None else requested
 
 
 def gather_rays(texels: int, directions: int, traced: bool) -> int:

@@ -29,10 +29,11 @@ class BakeSettings:
     texel_density: float | None = None
     resolution: int = DEFAULT_RESOLUTION
     padding: int = 2
-    directions: int = 256
+    directions: int = 512
     bounces: int | str = "auto"  # auto: until the next bounce adds less than `tolerance`
     estimator: str = "cosine"  # or "uniform", the paper's eq. 11
-    light_samples: int | None = None  # area-light samples per texel; None: as many as directions
+    # area-light samples per texel; None: one per LIGHT_SHARE directions (gi.bake.passes)
+    light_samples: int | None = None
     # points of the directly lit surfaces a texel's gather draws by power (gi.bake.lit); None:
     # one per LIT_SHARE directions
     lit_samples: int | None = None

@@ -40,8 +40,8 @@ BAKE_FLAGS = (
     Flag("bounces", "--bounces", "indirect bounces, or auto"),
     Flag("estimator", "--estimator", "gather sampling: cosine-weighted, or uniform as the "
          "paper's eq. 11", choices=("cosine", "uniform")),
-    Flag("light_samples", "--light-samples", "area-light samples per texel (default: as many "
-         "as --directions)", int),
+    Flag("light_samples", "--light-samples", "area-light samples per texel (default: one per "
+         "4 --directions)", int),
     Flag("lit_samples", "--lit-samples", "points of the directly lit surfaces each texel "
          "draws by power for its gather (0: none; default: one per 4 --directions)", int),
     Flag("indirect_spacing", "--indirect-spacing", "gather every N-th texel where indirect "

@@ -142,7 +142,8 @@ def converged_settings(settings: BakeSettings, directions: int) -> BakeSettings:
     """`directions` (and as many light samples, or 4x the sweep's), bounces to convergence, a
     different seed (so its noise is independent of the bakes it judges), every texel gathered
     (no blend's bias in the reference)."""
-    ls = None if settings.light_samples is None else max(4 * settings.light_samples, directions)
+    ls = directions if settings.light_samples is None else \
+        max(4 * settings.light_samples, directions)
     return replace(settings, directions=directions, bounces="auto", light_samples=ls,
                    seed=settings.seed + 1000, tolerance=min(settings.tolerance, 1e-5),
                    indirect_spacing=1)

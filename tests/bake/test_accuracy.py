@@ -10,6 +10,7 @@ import pytest
 from gi.bake import BakeSettings, bake
 from gi.bake.calibrate import estimated_error
 from gi.bake.plan import make_plan
+from gi.bake.passes import LIGHT_SHARE
 from gi.core.color import LUMINANCE
 from gi.output.sweep import analytic_reference, errors
 from gi.scene.builtin import _box_quads, _flat_mesh, load_builtin
@@ -31,7 +32,7 @@ def test_a_glowing_closed_box_is_within_one_percent_at_every_texel(rt):
     r = bake(rt, glowing_box(), BakeSettings(resolution=48))
     exact = np.pi * 1.0 / (1 - 0.5)
     rel = np.abs(r.irradiance @ LUMINANCE - exact) / exact
-    assert r.job.mis is not None and r.job.light_samples == r.settings.directions
+    assert r.job.mis is not None and r.job.light_samples == r.settings.directions // LIGHT_SHARE
     assert rel.max() <= 0.01, f"worst texel {rel.max():.4f}"
 
 
@@ -56,7 +57,7 @@ def test_light_samples_follow_the_directions(rt):
     scene = load_builtin("builtin:cornell")
     for d in (16, 64):
         r = bake(rt, scene, BakeSettings(resolution=32, directions=d))
-        assert r.job.light_samples == d
+        assert r.job.light_samples == d // LIGHT_SHARE
     r = bake(rt, scene, BakeSettings(resolution=32, directions=64, light_samples=8))
     assert r.job.light_samples == 8  # the override
     sky = load_builtin("builtin:plane-sky?light=sun")
@@ -66,7 +67,8 @@ def test_light_samples_follow_the_directions(rt):
 @pytest.fixture(scope="module")
 def cornell_reference(rt):
     """A converged Cornell box (4096 directions and light samples, bounces to 1e-5)."""
-    s = BakeSettings(resolution=48, directions=4096, seed=1001, tolerance=1e-5)
+    s = BakeSettings(resolution=48, directions=4096, light_samples=4096, seed=1001,
+                     tolerance=1e-5)
     return bake(rt, load_builtin("builtin:cornell"), s)
 
 

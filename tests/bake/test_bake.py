@@ -202,7 +202,8 @@ def test_a_micrometre_cornell_box_bakes_as_the_metre_one(rt):
         scene = load_builtin("builtin:cornell")
         for m in scene.meshes:
             m.positions = m.positions * scale
-        by_scale.append(bake(rt, scene, BakeSettings(resolution=48, directions=32, bounces=1)))
+        by_scale.append(bake(rt, scene, BakeSettings(resolution=48, directions=32, bounces=1,
+                                                     light_samples=32)))
     a, b = by_scale
     assert np.array_equal(a.samples.texel, b.samples.texel)
     light = a.atlas.layout.mesh_ids[a.atlas.triangle.ravel()[a.samples.texel]] == 5

@@ -24,7 +24,8 @@ def test_interrupted_bake_keeps_the_previous_outputs(tmp_path, sig):
     assert first.returncode == 0, first.stderr
     before = _digests(out)
     # a bake long enough to be stopped in the middle of its trace
-    slow = subprocess.Popen(base + ["--resolution", "512", "--directions", "2048"],
+    slow = subprocess.Popen(base + ["--resolution", "512", "--directions", "2048",
+                                    "--light-samples", "2048"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(4.0)
     slow.send_signal(sig)

@@ -19,7 +19,10 @@ aim through the sky's openings too (gi.bake.openings), the room's outputs change
 every report.json gained a key, on a machine whose PoCL could not compile (an AMD Zen 5 that
 PoCL 3.0's LLVM 14 does not know): the EPYC's room set and report.json digests were dropped as
 the Xeon's had been, and that machine's Intel CPU runtime, on which its tests ran, recorded a
-set of its own. Add a device with `python
+set of its own. When the default area-light samples went from one per direction to one per
+four (issue 30), the cornell case was given `--light-samples 32` to keep its bake: only its
+report.json and scene.toml changed (they name the setting), re-recorded on that Intel runtime;
+the PoCL sets no longer check them (scene.toml joins their `dropped`). Add a device with `python
 tests/bake_digests.py --record`, and re-record only for a change that is meant to alter
 results. float32 kernels compiled for another device may round
 differently, so elsewhere only the first checks hold."""
