@@ -5,8 +5,9 @@ Indoors the sky is seen through a few openings that the gather's directions find
 as they find a sun patch. The openings have no geometry, but every ray that reaches the sky
 leaves the scene's box (its triangles' bounds) through one of its faces: SURVEY_RAYS cosine
 rays from up to SURVEY_TEXELS texels mark the cells (CELLS x CELLS a face) they leave through,
-and those cells' neighbours (dilated_mean), and each such cell becomes a target of the lit-surface samples: a point uniform over it, seen
-along a ray that must reach the sky, of radiance the environment's there. Its power is the
+and those cells' neighbours (dilated_mean), and each such cell becomes a target of the
+lit-surface samples: a point uniform over it, seen along a ray that must reach the sky, of
+radiance the environment's there. Its power is the
 mean luminance of the sky the survey saw through it times its area, the same units as a
 surface's B x area, so that one cdf draws both. The cosine directions that miss take their MIS
 weight against them from the cell they leave through (kernels/gather.cl's opening_pdf), so
@@ -109,6 +110,16 @@ def cosine_directions(normal: np.ndarray, count: int, rng: np.random.Generator) 
     z = np.sqrt(np.maximum(1 - r * r, 0))
     return ((r * np.cos(phi))[..., None] * t[:, None] + (r * np.sin(phi))[..., None] * b[:, None]
             + z[..., None] * normal[:, None])
+
+
+def survey_rays(texels: int, rejected: np.ndarray | None, environment: Environment) -> int:
+    """The rays sky_openings casts from `texels` texels, none of `rejected` (none under a
+    black sky)."""
+    candidates = texels if rejected is None else int((~rejected).sum())
+    if environment.is_black or candidates == 0:
+        return 0
+    step = max(1, -(-candidates // SURVEY_TEXELS))
+    return -(-candidates // step) * SURVEY_RAYS
 
 
 def sky_openings(rt, bvh, samples, tri_pos: np.ndarray, environment: Environment, eps: float,

@@ -31,7 +31,7 @@ from gi.bake.lights import lights_stage
 from gi.bake.leak_guard import BACKFACE_LIMIT, fill_rejected, hemisphere_survey, landing_mask
 from gi.bake.lit import LitSurfaces, lit_samples_per_texel, lit_surfaces
 from gi.bake.mis import MIS, emitter_atlases, weighs_emitters
-from gi.bake.openings import sky_openings
+from gi.bake.openings import sky_openings, survey_rays
 from gi.bake.passes import (BakeJob, DevicePasses, Passes, PassesFactory, PeelPasses, Progress,
                             gather_rays, light_samples_per_texel, lit_rays)
 from gi.bake.peel import global_directions
@@ -355,6 +355,7 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
         record, hit = record_stage(run, cache, rkey, progress, lit)
     reused += ["record"] if hit else []
     rays["gather"] = record.rays
+    rays["sky_survey"] = survey_rays(count, rejected, scene.environment) if job.lit_samples else 0
     with timed(timings, "bounces_s"):
         b = run_bounces(run, record, field, geo.samples, e_direct, plan.bounces,
                         settings.max_bounces, settings.tolerance, progress)

@@ -83,6 +83,8 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict) -> dict:
                        "lights": len(result.scene.lights)},
             "trace": {"ran": rays_gather > 0, "seconds": round(t["trace_s"], 4),
                       "rays": rays_gather,
+                      # gi.bake.openings: the survey of where the sky comes in
+                      "sky_survey_rays": int(result.rays.get("sky_survey", 0)),
                       "mrays_per_s": round(rays_gather / max(t["trace_s"], 1e-9) / 1e6, 3),
                       # gi.bake.sparse: where the gather ran, and the coarsest lattice
                       "gathered_texels": int(len(result.interpolation.points))

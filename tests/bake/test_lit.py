@@ -19,10 +19,12 @@ import numpy as np
 import pyopencl as cl
 
 from gi.bake import BakeSettings, bake
+from gi.bake import openings
 from gi.bake.lit import concentration, lit_surfaces
 from gi.bake.passes import DevicePasses
 from gi.core.color import LUMINANCE
 from gi.scene.model import Environment, Light, Material, Mesh, Scene
+from gi.trace.bvh import trace
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_accuracy import glowing_box  # noqa: E402
@@ -207,3 +209,17 @@ def test_the_floor_sees_the_sky_through_the_skylight_as_the_integral_says(rt):
             inside = np.abs(e - exact) <= r.calibration.z95 * r.std_error[floor]
             assert inside.mean() >= 0.9, inside.mean()
     assert errors[None] < 0.25 * errors[0], errors
+
+
+def test_the_sky_survey_rays_are_counted(rt, monkeypatch):
+    # report.json's rays are every ray the bake cast: the survey's, counted where they are
+    # traced, must be what the bake says it cast
+    traced = []
+
+    def counting(rt_, bvh, org, d):
+        traced.append(len(org))
+        return trace(rt_, bvh, org, d)
+
+    monkeypatch.setattr(openings, "trace", counting)
+    r = bake(rt, skylight_scene(), BakeSettings(resolution=64, directions=64, bounces=1))
+    assert traced and r.rays["sky_survey"] == sum(traced)

@@ -22,7 +22,9 @@ the Xeon's had been, and that machine's Intel CPU runtime, on which its tests ra
 set of its own. When the default area-light samples went from one per direction to one per
 four (issue 30), the cornell case was given `--light-samples 32` to keep its bake: only its
 report.json and scene.toml changed (they name the setting), re-recorded on that Intel runtime;
-the PoCL sets no longer check them (scene.toml joins their `dropped`). Add a device with `python
+the PoCL sets no longer check them (scene.toml joins their `dropped`). When report.json came
+to count the sky survey's rays (`trace.sky_survey_rays`), only report.json changed, re-recorded
+there. Add a device with `python
 tests/bake_digests.py --record`, and re-record only for a change that is meant to alter
 results. float32 kernels compiled for another device may round
 differently, so elsewhere only the first checks hold."""
