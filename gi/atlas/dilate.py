@@ -21,6 +21,7 @@ _OFFSETS = tuple((dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx)
 class Rings:
     """The texels each step of a dilation of `mask` fills, and what it fills them from."""
 
+    mask: np.ndarray  # (H, W) bool: the filled texels it starts from
     texels: tuple[np.ndarray, ...]  # ring r: flat indices of the texels step r + 1 fills
     neighbours: tuple[np.ndarray, ...]  # (n_r, 8) their filled neighbours (_OFFSETS), -1: none
     count: tuple[np.ndarray, ...]  # (n_r, 1) float32: how many there are
@@ -39,13 +40,20 @@ class Rings:
             out[flat] = total / n
         return out
 
+    def dilate(self, image: np.ndarray) -> np.ndarray:
+        """(H, W, C) `image` dilated: its mask's texels kept exactly, the rings' filled,
+        every other texel 0."""
+        flat = np.where(self.mask.reshape(-1, 1), np.asarray(image).reshape(self.mask.size, -1),
+                        np.float32(0))
+        return self.spread(flat).reshape(np.shape(image))
 
 
 def rings(mask: np.ndarray, steps: int) -> Rings:
     """The rings of `steps` dilation steps of (H, W) `mask` (stopping early where nothing
     is left to reach)."""
     h, w = mask.shape
-    filled = np.asarray(mask, bool).copy()
+    start = np.asarray(mask, bool)
+    filled = start.copy()
     ys, xs = np.mgrid[0:h, 0:w]
     texels, neighbours, count = [], [], []
     for _ in range(max(steps, 0)):
@@ -64,7 +72,14 @@ def rings(mask: np.ndarray, steps: int) -> Rings:
         neighbours.append(nb)
         count.append((nb >= 0).sum(axis=1, keepdims=True).astype(np.float32))
         filled |= ring
-    return Rings(tuple(texels), tuple(neighbours), tuple(count), filled)
+    return Rings(start, tuple(texels), tuple(neighbours), tuple(count), filled)
+
+
+def gutter_rings(mask: np.ndarray, padding: int) -> Rings:
+    """The dilation of an atlas's images and of what a gather reads: `padding` + 1 texels
+    around the charts, one more than the gutter, so that a bilinear tap of a gutter texel
+    reads a filled one too."""
+    return rings(mask, padding + 1)
 
 
 def dilate(image: np.ndarray, mask: np.ndarray, steps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -72,10 +87,7 @@ def dilate(image: np.ndarray, mask: np.ndarray, steps: int) -> tuple[np.ndarray,
 
     `image` is (H, W, C); filled texels keep their values exactly, texels not reached are 0.
     """
-    h, w = mask.shape
     if steps <= 0 or mask.all() or not mask.any():
         return image.astype(np.float32), mask.astype(bool)
     r = rings(mask, steps)
-    flat = np.where(np.asarray(mask, bool).reshape(-1, 1), np.asarray(image).reshape(h * w, -1),
-                    np.float32(0))
-    return r.spread(flat).reshape(image.shape), r.reached
+    return r.dilate(image), r.reached

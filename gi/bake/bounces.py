@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gi.atlas.dilate import Rings, rings
+from gi.atlas.dilate import Rings, gutter_rings
 from gi.atlas.raster import Atlas
 from gi.bake.leak_guard import fill_rejected, fill_rings
 from gi.bake.passes import Gathered, Passes, Progress
@@ -42,7 +42,7 @@ def atlas_field(atlas: Atlas, samples: Samples, padding: int,
     `rejected` texels."""
     fill = fill_rings(atlas.mask, samples.texel, rejected) \
         if rejected is not None and rejected.any() else None
-    return AtlasField(samples.texel, atlas.mask, rings(atlas.mask, padding + 1),
+    return AtlasField(samples.texel, atlas.mask, gutter_rings(atlas.mask, padding),
                       rejected if fill is not None else None, fill)
 
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gi.atlas.dilate import dilate
+from gi.atlas.dilate import gutter_rings
 from gi.atlas.raster import Atlas
 from gi.bake.direct import Emitters
 from gi.bake.gather import ESTIMATORS
@@ -59,7 +59,7 @@ def emitter_atlases(atlas: Atlas, em: Emitters, padding: int
     mask = atlas.mask
     pdf = np.zeros((h, w, 1), np.float32)
     pdf[mask, 0] = em.tri_pdf[atlas.triangle[mask]]
-    emission = dilate(atlas.emission, mask, padding + 1)[0]
-    pdf = dilate(pdf, mask, padding + 1)[0]
+    gutter = gutter_rings(mask, padding)
+    emission, pdf = gutter.dilate(atlas.emission), gutter.dilate(pdf)
     return (np.ascontiguousarray(emission.reshape(-1, 3), np.float32),
             np.ascontiguousarray(pdf.reshape(-1), np.float32))

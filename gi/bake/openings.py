@@ -7,11 +7,11 @@ leaves the scene's box (its triangles' bounds) through one of its faces: SURVEY_
 rays from up to SURVEY_TEXELS texels mark the cells (CELLS x CELLS a face) they leave through,
 and those cells' neighbours (dilated_mean), and each such cell becomes a target of the
 lit-surface samples: a point uniform over it, seen along a ray that must reach the sky, of
-radiance the environment's there. Its power is the
-mean luminance of the sky the survey saw through it times its area, the same units as a
-surface's B x area, so that one cdf draws both. The cosine directions that miss take their MIS
-weight against them from the cell they leave through (kernels/gather.cl's opening_pdf), so
-that the cells need not be exact: any distribution is unbiased, a good one lowers the noise.
+radiance the environment's there. Its power is the mean luminance of the sky the survey saw
+through it times its area, the same units as a surface's B x area, so that one cdf draws
+both. The cosine directions that miss take their MIS weight against them from the cell they
+leave through (kernels/gather.cl's opening_pdf), so that the cells need not be exact: any
+distribution is unbiased, a good one lowers the noise.
 Only where the sky's power is concentrated in a few cells (gi.bake.lit.MIN_CONCENTRATION):
 outdoors it leaves through every face and the directions alone see it best.
 """

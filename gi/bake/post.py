@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gi.atlas.dilate import dilate
+from gi.atlas.dilate import Rings, gutter_rings
 from gi.atlas.raster import Atlas
 from gi.atlas.seams import find_seams, seam_jump, stitch
 from gi.bake.denoise import denoise_lightmap
@@ -76,17 +76,16 @@ def error_summary(irradiance: np.ndarray, std_error: np.ndarray) -> dict[str, fl
             "dark_texels": int((~shown).sum())}
 
 
-def atlas_image(atlas: Atlas, samples: Samples, values: np.ndarray, padding: int,
-                dilated: bool = True) -> np.ndarray:
-    """(H, W, C) atlas image of per-texel values (T, C) or (T,), gutters dilated `padding`
-    + 1 texels if `dilated`."""
+def atlas_image(atlas: Atlas, samples: Samples, values: np.ndarray,
+                gutter: Rings | None = None) -> np.ndarray:
+    """(H, W, C) atlas image of per-texel values (T, C) or (T,), its gutters dilated by
+    `gutter` (gi.atlas.dilate.gutter_rings; None: left empty)."""
     h, w = atlas.layout.height, atlas.layout.width
     out = np.zeros((h * w,) + values.shape[1:], np.float32)
     out[samples.texel] = values
     out = out.reshape((h, w) + values.shape[1:])
-    if dilated:
-        img = out if out.ndim == 3 else out[..., None]
-        img, _ = dilate(img, atlas.mask, padding + 1)
+    if gutter is not None:
+        img = gutter.dilate(out if out.ndim == 3 else out[..., None])
         out = img if out.ndim == 3 else img[..., 0]
     return out
 
@@ -100,12 +99,12 @@ def post_stage(atlas: Atlas, samples: Samples, settings: BakeSettings,
     (F, 3, 3): the layout's triangles, where seams are found."""
     pad = settings.padding
     mask = atlas.mask
-    albedo = dilate(atlas.albedo, mask, pad + 1)[0]
-    emission = dilate(atlas.emission, mask, pad + 1)[0]
-    images = {"lightmap": atlas_image(atlas, samples, irradiance, pad),
-              "no_bounce": atlas_image(atlas, samples, no_bounce, pad)}
+    gutter = gutter_rings(mask, pad)  # one dilation for every image
+    albedo, emission = gutter.dilate(atlas.albedo), gutter.dilate(atlas.emission)
+    images = {"lightmap": atlas_image(atlas, samples, irradiance, gutter),
+              "no_bounce": atlas_image(atlas, samples, no_bounce, gutter)}
     vec = None if vector is None else \
-        atlas_image(atlas, samples, vector.reshape(len(vector), 9), pad)
+        atlas_image(atlas, samples, vector.reshape(len(vector), 9), gutter)
     info: dict = {}
     if settings.denoise:
         chart = atlas.layout.chart[np.maximum(atlas.triangle, 0)]
@@ -130,10 +129,10 @@ def post_stage(atlas: Atlas, samples: Samples, settings: BakeSettings,
     lightmap, bounce0 = (np.maximum(images[k], 0.0) for k in ("lightmap", "no_bounce"))
     sh = None
     if vec is not None:
-        normal = atlas_image(atlas, samples, samples.normal, pad)
+        normal = atlas_image(atlas, samples, samples.normal, gutter)
         normal /= np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-30)
         sh = sh_from_vector(lightmap, normal, vec.reshape(vec.shape[:2] + (3, 3)),
                             mono=settings.directional == "monosh")
     return Lightmaps(lightmap, bounce0, emission + albedo * lightmap / np.pi, albedo, emission,
-                     atlas_image(atlas, samples, relative_error(irradiance, std_error), pad),
+                     atlas_image(atlas, samples, relative_error(irradiance, std_error), gutter),
                      exposure_for(radiance), info, sh)

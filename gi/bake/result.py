@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gi.atlas.dilate import gutter_rings
 from gi.atlas.raster import Atlas
 from gi.bake.calibrate import UNCALIBRATED, Calibration
 from gi.bake.passes import BakeJob
@@ -69,7 +70,9 @@ class BakeResult:
 
     def image(self, values: np.ndarray, dilated: bool = False) -> np.ndarray:
         """(H, W, C) atlas image of per-texel values, its gutters dilated if asked."""
-        return atlas_image(self.atlas, self.samples, values, self.settings.padding, dilated)
+        return atlas_image(self.atlas, self.samples, values,
+                           gutter_rings(self.atlas.mask, self.settings.padding)
+                           if dilated else None)
 
     @property
     def radiance(self) -> np.ndarray:

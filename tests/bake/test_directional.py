@@ -26,6 +26,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from gi.atlas.dilate import gutter_rings
 from gi.bake import BakeSettings, bake
 from gi.bake.post import atlas_image
 from gi.output.folder import BakeFolder
@@ -187,7 +188,8 @@ def test_the_sh_gives_the_flat_lightmap_back_at_its_own_normal(rt, mode, spec, c
                                                   directional=mode, **changes))
     sh = r.lightmaps.sh
     assert np.isfinite(sh).all()
-    normal = atlas_image(r.atlas, r.samples, r.samples.normal, r.settings.padding)
+    normal = atlas_image(r.atlas, r.samples, r.samples.normal,
+                         gutter_rings(r.atlas.mask, r.settings.padding))
     normal /= np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-30)
     m = r.atlas.mask
     own = irradiance(sh[m], normal[m])
