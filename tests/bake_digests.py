@@ -31,7 +31,9 @@ CASES = {
     "gltf": ("gltf", ["--resolution", "64", "--directions", "32", "--bounces", "2"]),
 }
 TIMING_KEYS = {"seconds", "mrays_per_s", "refine_seconds"}
-RUN_KEYS = {"device", "created", "command"}  # where and when it ran, not what it made
+# where and when it ran, not what it made (`reused`: what the stage caches held, a user-level
+# one among them, gi.bake.cache.shared_cache)
+RUN_KEYS = {"device", "created", "command", "reused"}
 
 
 def gltf_scene(path: Path) -> Path:

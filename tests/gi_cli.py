@@ -1,10 +1,25 @@
 """The one way tests run gi's command lines: `gi-bake` and `gi-view` in a child process, as a
 user would, with their output captured."""
 
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 DEFAULT_TIMEOUT_S = 600  # a hang fails the test instead of stalling the suite
+
+
+def own_stage_cache(folder: Path) -> dict:
+    """An environment whose user-level stage cache (gi.bake.cache.shared_cache) is empty, in
+    `folder`, its kernel binaries and tables the tests' own (conftest.py's GI_CACHE_DIR): for
+    a test of what a bake reuses, which another test's atlas in the shared one would answer."""
+    shared = Path(os.environ["GI_CACHE_DIR"])
+    folder.mkdir(parents=True, exist_ok=True)
+    for part in ("kernels", "tables"):
+        (shared / part).mkdir(parents=True, exist_ok=True)
+        if not (folder / part).exists():  # a second bake of the same test: the same cache
+            (folder / part).symlink_to(shared / part, target_is_directory=True)
+    return dict(os.environ, GI_CACHE_DIR=str(folder))
 
 
 def run_gi(*args, timeout: float = DEFAULT_TIMEOUT_S, **kwargs) -> subprocess.CompletedProcess:

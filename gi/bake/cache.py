@@ -7,12 +7,20 @@
 Lights, the environment and albedos are in the `bake` key only, so changing a light reuses the
 atlas and the record and recomputes only the lighting; changing geometry recomputes from the
 atlas on. Entries live in `DIR/.gi-cache/`, one file each, written atomically.
+
+The atlas (the unwrap and the rasterised atlases: seconds of xatlas on a large model, 0.2 s of
+a 512² room's 2.8 s command) also goes to a user-level cache beside the kernel binaries
+(`shared_cache()`, `GI_CACHE_DIR/stages`), as Unity's GI cache keeps unwraps across scenes:
+the same geometry baked into another folder skips it. That cache keeps its most recently used
+entries within SHARED_BYTES.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import os
+from importlib import metadata
 import threading
 import zipfile
 from dataclasses import asdict
@@ -20,13 +28,17 @@ from pathlib import Path
 
 import numpy as np
 
+import gi.atlas
 from gi.bake.plan import Plan
 from gi.bake.settings import BakeSettings
 from gi.core.errors import GiError
 from gi.core.fileio import atomic_path
+from gi.core.runtime import cache_root, expand_source
 from gi.scene.model import Scene
 
 VERSION = "gi-stage-cache-1"
+SHARED_STAGES = ("atlas",)  # small beside the work they save; a record is 80 MB at 512²
+SHARED_BYTES = 1 << 30  # the user-level cache's entries, the least recently used dropped
 
 
 def _update_geometry(h, scene: Scene) -> None:
@@ -37,8 +49,21 @@ def _update_geometry(h, scene: Scene) -> None:
         h.update(b"-" if m.uv1 is None else np.ascontiguousarray(m.uv1).tobytes())
 
 
+def _update_atlas_code(h) -> None:
+    """The code that makes an atlas: gi.atlas's modules, its kernel and xatlas's version, so
+    that an entry of the user-level cache made by another gi is never taken for this one's."""
+    for path in sorted(Path(gi.atlas.__file__).parent.glob("*.py")):
+        h.update(path.read_bytes())
+    h.update(expand_source("atlas.cl").encode())
+    try:
+        h.update(metadata.version("xatlas").encode())
+    except metadata.PackageNotFoundError:
+        h.update(b"no xatlas")
+
+
 def atlas_key(scene: Scene, settings: BakeSettings) -> str:
     h = hashlib.sha256(VERSION.encode())
+    _update_atlas_code(h)
     _update_geometry(h, scene)
     h.update(json.dumps([settings.texel_density, settings.resolution, settings.padding]).encode())
     return h.hexdigest()[:32]
@@ -120,10 +145,15 @@ def bake_key(scene: Scene, settings: BakeSettings, plan: Plan,
 
 class StageCache:
     """Arrays by stage and key, in a folder (the bake's `DIR/.gi-cache`). An entry may be
-    written on a thread beside the bake (put's `beside`); every get and `settle` wait for it."""
+    written on a thread beside the bake (put's `beside`); every get and `settle` wait for it.
+    `shared`: a user-level cache (shared_cache()) that SHARED_STAGES' entries also go to and
+    come from. `budget`: the bytes this folder's entries may take, the least recently used
+    dropped first; None: one entry a stage (a bake folder's)."""
 
-    def __init__(self, folder: str | Path):
+    def __init__(self, folder: str | Path, shared: StageCache | None = None,
+                 budget: int | None = None):
         self.folder = Path(folder)
+        self.shared, self.budget = shared, budget
         self._writing: threading.Thread | None = None
 
     def settle(self) -> None:
@@ -139,10 +169,14 @@ class StageCache:
         self.settle()
         path = self._path(stage, key)
         if not path.is_file():
-            return None
+            return self.shared.get(stage, key) \
+                if self.shared is not None and stage in SHARED_STAGES else None
         try:
             with np.load(path, allow_pickle=False) as z:
-                return {k: z[k] for k in z.files}
+                arrays = {k: z[k] for k in z.files}
+            if self.budget is not None:
+                os.utime(path)  # used: the last to be dropped
+            return arrays
         except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile):
             path.unlink(missing_ok=True)
             return None  # a damaged (truncated, foreign) entry is recomputed
@@ -152,6 +186,8 @@ class StageCache:
         outputs' own writer says why it cannot write there). `beside`: on a thread, while the
         bake goes on (the arrays must not change until `settle`)."""
         self.settle()
+        if self.shared is not None and stage in SHARED_STAGES:
+            self.shared.put(stage, key, arrays)
         if beside:
             self._writing = threading.Thread(target=self._write, args=(stage, key, arrays),
                                              name="gi-stage-cache")
@@ -161,10 +197,32 @@ class StageCache:
 
     def _write(self, stage: str, key: str, arrays: dict) -> None:
         try:
-            for old in self.folder.glob(f"{stage}-*.npz"):  # one entry per stage is enough
-                if old != self._path(stage, key):
-                    old.unlink(missing_ok=True)
+            if self.budget is not None and sum(
+                    np.asarray(a).nbytes for a in arrays.values()) > self.budget:
+                return  # larger than the whole cache
+            if self.budget is None:
+                for old in self.folder.glob(f"{stage}-*.npz"):  # one entry a stage is enough
+                    if old != self._path(stage, key):
+                        old.unlink(missing_ok=True)
             with atomic_path(self._path(stage, key)) as tmp:  # its name ends in .npz
                 np.savez(tmp, **arrays)
+            if self.budget is not None:
+                self._prune()
         except (OSError, GiError):
             pass
+
+    def _prune(self) -> None:
+        """Drop the least recently used entries until the rest fit the budget."""
+        entries = sorted(((p.stat().st_mtime, p.stat().st_size, p)
+                          for p in self.folder.glob("*.npz") if not p.name.startswith(".")),
+                         reverse=True)  # (a name with a dot first is being written)
+        kept = 0
+        for _, size, path in entries:
+            kept += size
+            if kept > self.budget:
+                path.unlink(missing_ok=True)
+
+
+def shared_cache() -> StageCache:
+    """The user-level stage cache beside the kernel binaries (gi.core.runtime.cache_root)."""
+    return StageCache(cache_root() / "stages", budget=SHARED_BYTES)

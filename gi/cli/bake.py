@@ -15,7 +15,7 @@ from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
 from gi.bake.adaptive import bake_in_budget, bake_to_target, first_settings
-from gi.bake.cache import StageCache, bake_key
+from gi.bake.cache import StageCache, bake_key, shared_cache
 from gi.bake.distributed import dask_client, dask_passes
 from gi.bake.estimate import estimate
 from gi.bake.pipeline import bake
@@ -197,7 +197,7 @@ def bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> N
     with writing_bake(out) as folder, _preview(args, folder) as preview:
         # whole or not at all, one bake at a time; gi-view starts up beside the bake
         result = _bake_by_mode(goals, rt, scene, settings, plan, client,
-                               StageCache(earlier.cache_dir()), progress)
+                               StageCache(earlier.cache_dir(), shared_cache()), progress)
         result.key = key
         progress.close()
         _say_how_it_went(result, settings, progress)
@@ -278,7 +278,7 @@ def _say_how_it_went(result: BakeResult, settings, say: Console) -> None:
         say.warn(f"--visibility peel: {result.peel_overflow} layer fragments did not fit "
                  f"--peel-layers {settings.peel_layers}; raise it for exact visibility")
     if result.reused:
-        say.info(f"reused from the last bake: {', '.join(result.reused)} (inputs unchanged)")
+        say.info(f"reused from an earlier bake: {', '.join(result.reused)} (inputs unchanged)")
 
 
 def directions_text(result: BakeResult) -> str:
@@ -327,7 +327,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     progress = Console(args.quiet, args.log)
     rows, reference = sweep(get_runtime(args.device), args.scene,
                             lambda: load_scene(args.scene, allow_outside(args), lighting(args)),
-                            base, vary, args.reference, progress, StageCache(cache_dir(out)),
+                            base, vary, args.reference, progress,
+                            StageCache(cache_dir(out), shared_cache()),
                             None if args.no_flip else out / "flip")
     progress.close()
     print(table(rows))

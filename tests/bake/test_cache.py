@@ -1,10 +1,19 @@
 """The stage cache (gi.bake.cache.StageCache): an entry written on a thread beside the bake is
-what a later get reads, and a folder that cannot be written leaves the bake uncached, quietly,
-either way."""
+what a later get reads, a folder that cannot be written leaves the bake uncached, quietly,
+either way, and the user-level cache (shared_cache) serves the atlas to another folder within
+its budget."""
+
+import os
+import sys
+from pathlib import Path
 
 import numpy as np
 
 from gi.bake.cache import StageCache
+from gi.output.folder import BakeFolder
+
+sys.path.insert(0, str(Path(__file__).parent.parent))
+from gi_cli import run_gi  # noqa: E402
 
 
 def test_an_entry_written_beside_the_bake_is_read_back(tmp_path):
@@ -30,3 +39,41 @@ def test_an_unwritable_folder_leaves_the_bake_uncached(tmp_path):
         cache.put("record", "k", {"record": np.zeros(3, np.uint32)}, beside=beside)
         cache.settle()
         assert cache.get("record", "k") is None
+
+
+def test_the_shared_cache_serves_another_folder_and_drops_the_least_recently_used(tmp_path):
+    entry = {"uv": np.zeros(1000, np.float32)}  # 4,000 bytes of arrays
+    shared = StageCache(tmp_path / "shared", budget=10_000)
+    first = StageCache(tmp_path / "a" / ".gi-cache", shared)
+    first.put("atlas", "k1", entry)
+    first.put("record", "r1", {"record": np.zeros(3, np.uint32)})
+    other = StageCache(tmp_path / "b" / ".gi-cache", shared)
+    assert other.get("atlas", "k1") is not None  # from the shared cache
+    assert other.get("record", "r1") is None  # records stay in their own folder
+    shared.put("atlas", "k2", entry)
+    os.utime(shared._path("atlas", "k2"), (1, 1))  # k2 the least recently used now
+    assert other.get("atlas", "k1") is not None
+    shared.put("atlas", "k3", entry)  # three entries do not fit: the oldest goes
+    assert shared.get("atlas", "k2") is None
+    assert shared.get("atlas", "k1") is not None and shared.get("atlas", "k3") is not None
+    shared.put("atlas", "big", {"uv": np.zeros(10_000, np.float32)})  # above the whole budget
+    assert shared.get("atlas", "big") is None and shared.get("atlas", "k3") is not None
+
+
+def test_a_bake_into_a_new_folder_takes_the_atlas_from_the_shared_cache(tmp_path):
+    # the tests' GI_CACHE_DIR (conftest.py) holds the shared cache: the first bake may find
+    # the atlas there already, the second must, and bakes the same
+    import json
+
+    runs = []
+    for name in ("one", "two"):
+        out = tmp_path / name
+        r = run_gi("bake", "builtin:cornell", "-o", str(out), "--resolution", "32",
+                   "--directions", "8", "--bounces", "1", "--no-preview")
+        assert r.returncode == 0, r.stderr
+        runs.append(out)
+    report = json.loads((runs[1] / "report.json").read_text())
+    assert "atlas" in report["reused"]
+    for image in ("lightmap.exr", "chart.exr"):
+        a, b = (BakeFolder(out).image(image.removesuffix(".exr")) for out in runs)
+        assert np.array_equal(a, b)

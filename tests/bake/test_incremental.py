@@ -4,12 +4,13 @@ geometry recomputes from the atlas on."""
 
 import json
 
-from gi_cli import run_gi
+from gi_cli import own_stage_cache, run_gi
 
 
 def _bake(scene_file, out):
     r = run_gi("bake", str(scene_file), "-o", str(out), "--resolution", "64", "--directions", "16",
-               "--bounces", "1", "--light-samples", "4", "--quiet", timeout=300)
+               "--bounces", "1", "--light-samples", "4", "--quiet", timeout=300,
+               env=own_stage_cache(out.parent / "gi-cache"))
     assert r.returncode == 0, r.stderr
     return r.stderr, json.loads((out / "report.json").read_text())
 
@@ -55,7 +56,7 @@ def test_changed_light_reuses_atlas_and_record(tmp_path):
 
     lightmap = read_image(out / "lightmap.exr")
     err, second = _bake(_scene(tmp_path, sun=3000.0), out)
-    assert second["reused"] == ["atlas", "record"] and "reused from the last bake" in err
+    assert second["reused"] == ["atlas", "record"] and "reused from an earlier bake" in err
     # not a gather direction traced again; the lit-surface samples (gi.bake.lit) follow the
     # lights, so they alone are drawn anew
     trace = second["passes"]["trace"]
