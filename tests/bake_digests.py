@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from gi_cli import run_gi  # noqa: E402
+from gi_cli import own_stage_cache, run_gi  # noqa: E402
 
 DATA = Path(__file__).parent / "data" / "bake_digests.json"
 # cases: (name, scene builder or spec, CLI flags); small so the test stays quick on 2 cores
@@ -136,7 +136,8 @@ def bake_case(name: str, workdir: Path) -> Path:
     if spec == "gltf":
         spec = str(gltf_scene(workdir / "scene.gltf"))
     out = workdir / f"out-{name}"
-    r = run_gi("bake", spec, "-o", out, "--quiet", *flags)
+    r = run_gi("bake", spec, "-o", out, "--quiet", *flags,
+               env=own_stage_cache(workdir / f"cache-{name}"))
     if r.returncode != 0:
         raise RuntimeError(f"bake {name} failed: {r.stderr}")
     return out

@@ -13,7 +13,8 @@ def own_stage_cache(folder: Path) -> dict:
     """An environment whose user-level stage cache (gi.bake.cache.shared_cache) is empty, in
     `folder`, its kernel binaries and tables the tests' own (conftest.py's GI_CACHE_DIR): for
     a test of what a bake reuses, which another test's atlas in the shared one would answer."""
-    shared = Path(os.environ["GI_CACHE_DIR"])
+    shared = Path(os.environ.get("GI_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "gi"))
     folder.mkdir(parents=True, exist_ok=True)
     for part in ("kernels", "tables"):
         (shared / part).mkdir(parents=True, exist_ok=True)
@@ -42,13 +43,15 @@ def run_entry(*args, timeout: float = DEFAULT_TIMEOUT_S, **kwargs) -> subprocess
                           **kwargs)
 
 
-def run_gi_all(arg_lists, timeout: float = DEFAULT_TIMEOUT_S,
+def run_gi_all(arg_lists, timeout: float = DEFAULT_TIMEOUT_S, envs: list[dict] | None = None,
                **kwargs) -> list[subprocess.CompletedProcess]:
     """`gi-bake ARGS...` for each argument list, all at once (child processes mostly wait on
-    imports and startup; side by side they finish sooner), in order."""
+    imports and startup; side by side they finish sooner), in order; `envs`: each one's
+    environment."""
     procs = [subprocess.Popen([sys.executable, "-m", "gi", *map(str, args)],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                              **kwargs) for args in arg_lists]
+                              env=env, **kwargs)
+             for args, env in zip(arg_lists, envs or [None] * len(arg_lists))]
     out = []
     for args, p in zip(arg_lists, procs):
         stdout, stderr = p.communicate(timeout=timeout)

@@ -1,17 +1,20 @@
 """Incremental bakes: each stage's output is kept under a key that hashes its inputs.
 
 - `atlas`: static geometry (positions, faces, normals, lightmap UVs) and the UV settings;
+- `survey` (the leak guard's and Ward's distances, gi.bake.leak_guard): the atlas key, the
+  cut-outs and the seed;
 - `record` (where every gather ray lands): the atlas key, the materials' sidedness and the
   gather settings (directions, estimator, seed);
 - `bake`: everything (scene, settings, plan): an unchanged scene is not baked again at all.
 Lights, the environment and albedos are in the `bake` key only, so changing a light reuses the
-atlas and the record and recomputes only the lighting; changing geometry recomputes from the
+atlas, the survey and the record and recomputes only the lighting; changing geometry recomputes from the
 atlas on. Entries live in `DIR/.gi-cache/`, one file each, written atomically.
 
 The atlas (the unwrap and the rasterised atlases: seconds of xatlas on a large model, 0.2 s of
-a 512² room's 2.8 s command) also goes to a user-level cache beside the kernel binaries
+a 512² room's 2.8 s command) and the survey (0.2 s of its rays there) also go to a user-level
+cache beside the kernel binaries
 (`shared_cache()`, `GI_CACHE_DIR/stages`), as Unity's GI cache keeps unwraps across scenes:
-the same geometry baked into another folder skips it. That cache keeps its most recently used
+the same geometry baked into another folder skips them. That cache keeps its most recently used
 entries within SHARED_BYTES.
 """
 
@@ -37,7 +40,8 @@ from gi.core.runtime import cache_root, expand_source
 from gi.scene.model import Scene
 
 VERSION = "gi-stage-cache-1"
-SHARED_STAGES = ("atlas",)  # small beside the work they save; a record is 80 MB at 512²
+# small beside the work they save (a 512² atlas 12 MB, its survey 1.4 MB; a record 80 MB)
+SHARED_STAGES = ("atlas", "survey")
 SHARED_BYTES = 1 << 30  # the user-level cache's entries, the least recently used dropped
 
 
@@ -47,6 +51,15 @@ def _update_geometry(h, scene: Scene) -> None:
         for a in (m.positions, m.faces, m.normals):
             h.update(np.ascontiguousarray(a).tobytes())
         h.update(b"-" if m.uv1 is None else np.ascontiguousarray(m.uv1).tobytes())
+
+
+def _update_cutout(h, mat) -> None:
+    """A material's cut-out (gi.trace.cutout), which changes what every ray sees; nothing for
+    an opaque one (keys as before cut-outs)."""
+    if mat.alpha_mode != "OPAQUE":
+        h.update(repr((mat.alpha_mode, mat.alpha_cutoff, mat.alpha)).encode())
+        if mat.alpha_texture is not None:
+            h.update(hashlib.sha256(mat.alpha_texture.tobytes()).digest())
 
 
 def _update_atlas_code(h) -> None:
@@ -77,12 +90,24 @@ def record_key(scene: Scene, settings: BakeSettings, atlas: str,
         h.update(np.ascontiguousarray(points, np.int64).tobytes())
     for m in scene.static_meshes:  # which triangles reflect from both sides
         h.update(bytes([scene.materials[m.material].double_sided]))
+    for mat in scene.materials:  # the holes the rays pass through
+        _update_cutout(h, mat)
     h.update(json.dumps([settings.directions, settings.estimator, settings.seed]).encode())
     if not settings.leak_guard:  # the guard redirects samples that land on rejected texels
         h.update(b"no leak guard")
     if settings.visibility != "rays":  # keys of ray-traced records stay what they were
         h.update(json.dumps([settings.visibility, settings.peel_resolution,
                              settings.peel_layers]).encode())
+    return h.hexdigest()[:32]
+
+
+def survey_key(scene: Scene, atlas: str, seed: int, rays: int) -> str:
+    """The hemisphere survey's (gi.bake.leak_guard): the atlas key (its texels' points and
+    the geometry the rays meet), the cut-outs they pass through, its seed and rays."""
+    h = hashlib.sha256(atlas.encode())
+    for mat in scene.materials:
+        _update_cutout(h, mat)
+    h.update(json.dumps([seed, rays]).encode())
     return h.hexdigest()[:32]
 
 
@@ -102,10 +127,7 @@ def scene_key(scene: Scene, settings: BakeSettings) -> str:
         for tex in (mat.albedo_texture, mat.emission_texture):
             h.update(b"-" if tex is None else hashlib.sha256(tex.tobytes()).digest())
         h.update(bytes([mat.double_sided]))
-        if mat.alpha_mode != "OPAQUE":  # cut-outs change what every ray sees
-            h.update(repr((mat.alpha_mode, mat.alpha_cutoff, mat.alpha)).encode())
-            if mat.alpha_texture is not None:
-                h.update(hashlib.sha256(mat.alpha_texture.tobytes()).digest())
+        _update_cutout(h, mat)
         if mat.metallic or mat.metallic_texture is not None:  # (none: keys as before)
             h.update(np.float64(mat.metallic).tobytes())
             if mat.metallic_texture is not None:

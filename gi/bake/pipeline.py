@@ -24,11 +24,12 @@ from gi.atlas.raster import Atlas, apply_textures, build_atlases, triangle_array
 from gi.atlas.uv import AtlasLayout
 from gi.bake.bounces import atlas_field, propagated_variance, run_bounces, variance_radiosity
 from gi.bake.calibrate import UNCALIBRATED, calibration_stage, pool_variance, standard_error
-from gi.bake.cache import StageCache, atlas_key, record_key
+from gi.bake.cache import StageCache, atlas_key, record_key, survey_key
 from gi.bake.direct import direct_rays, emitters, pack_lights
 from gi.bake.footprint import job_footprints
 from gi.bake.lights import lights_stage
-from gi.bake.leak_guard import BACKFACE_LIMIT, fill_rejected, hemisphere_survey, landing_mask
+from gi.bake.leak_guard import (BACKFACE_LIMIT, SURVEY_RAYS, fill_rejected, hemisphere_survey,
+                                landing_mask)
 from gi.bake.lit import LitSurfaces, lit_samples_per_texel, lit_surfaces
 from gi.bake.mis import MIS, emitter_atlases, weighs_emitters
 from gi.bake.openings import sky_openings, survey_rays
@@ -43,29 +44,17 @@ from gi.bake.samples import Samples, ray_offset, texel_samples
 from gi.bake.settings import BakeSettings
 from gi.bake.sparse import (InterpolatedPasses, Interpolation, atlas_interpolation,
                             atlas_interpolation_bias, lattice_spacing, shrink_last)
-from gi.core.errors import GiError, SettingError
+from gi.core.errors import SettingError
 from gi.core.runtime import Runtime
 from gi.envmap.environment import environment_params
 from gi.scene.model import Scene
-from gi.scene.validate import check_scene
+from gi.scene.validate import check_bakeable
 from gi.trace.bvh import BVH, build_bvh
 from gi.trace.cutout import scene_cutouts
 from gi.trace.shadow_map import ShadowMaps, lookup_points, mapped_lights, shadow_maps
 
 
 # --- the stages ---------------------------------------------------------------------------
-
-
-def check_bakeable(scene: Scene) -> None:
-    """Refuse a scene that would bake nothing, only black, or values that are not finite."""
-    check_scene(scene)
-    if not scene.static_meshes:
-        raise GiError("the scene has no static meshes to bake (all are dynamic)")
-    static_emission = any(scene.materials[m.material].emits for m in scene.static_meshes)
-    if not (scene.lights or static_emission or not scene.environment.is_black):
-        raise GiError("the scene has no light: no lamps, no emissive surfaces and a black "
-                      "environment would bake a black lightmap; add a light or a sky (the "
-                      "flags --sun and --sky, or a scene file's [sun] and [environment])")
 
 
 def atlas_materials(scene: Scene, atlas: Atlas) -> None:
@@ -141,11 +130,17 @@ def surveys(plan: Plan, spacing: int) -> bool:
     return plan.leak_guard or spacing > 1
 
 
-def survey_stage(rt: Runtime, geo: Geometry, seed: int, leak_guard: bool
+def survey_stage(rt: Runtime, geo: Geometry, seed: int, leak_guard: bool,
+                 cache: StageCache | None = None, key: str = ""
                  ) -> tuple[np.ndarray | None, np.ndarray, int]:
     """(T,) bool: texels whose sample point is inside geometry (gi.bake.leak_guard; None
-    without the guard), (T,) each texel's harmonic mean distance (gi.bake.sparse), rays cast."""
-    back, harmonic, rays = hemisphere_survey(rt, geo.bvh, geo.samples, geo.eps, seed=seed)
+    without the guard), (T,) each texel's harmonic mean distance (gi.bake.sparse), rays cast:
+    none where the stage cache holds the survey under `key` (gi.bake.cache.survey_key)."""
+    hit = cache.get("survey", key) if cache else None
+    back, harmonic, rays = (hit["back"], hit["harmonic"], 0) if hit is not None else \
+        hemisphere_survey(rt, geo.bvh, geo.samples, geo.eps, seed=seed)
+    if cache and hit is None:
+        cache.put("survey", key, dict(back=back, harmonic=harmonic))
     return (back > BACKFACE_LIMIT if leak_guard else None), harmonic, rays
 
 
@@ -268,7 +263,8 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
          passes: PassesFactory | None = None, calibrated: bool = True,
          post: bool = True) -> BakeResult:
     """Bake by `plan` (make_plan of the scene by default: only the effects it has). With a
-    StageCache the atlas and the gather record are reused when their inputs are unchanged
+    StageCache the atlas, the hemisphere survey and the gather record are reused when their
+    inputs are unchanged
     (BakeResult.reused says which). `passes` makes the traced passes (gi.bake.distributed:
     on a Dask cluster); by default this device's. `calibrated`: run the pilot that calibrates
     the error estimates (gi.bake.calibrate; gi.bake.adaptive runs its own at the end).
@@ -290,8 +286,10 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
     if surveys(plan, spacing):
         with timed(timings, "leak_guard_s", progress, "leak guard" if plan.leak_guard
                    else "survey"):
-            rejected, harmonic, surveyed = survey_stage(rt, geo, settings.seed,
-                                                        plan.leak_guard)
+            rejected, harmonic, surveyed = survey_stage(
+                rt, geo, settings.seed, plan.leak_guard, cache,
+                survey_key(scene, akey, settings.seed, SURVEY_RAYS))
+        reused += [] if surveyed else ["survey"]
     maps = None
     if settings.shadows == "map" and plan.shadows:
         with timed(timings, "shadow_map_s", progress, "shadow map"):
@@ -341,7 +339,7 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
         return with_lightmaps(result, timings) if post else result
 
     expect = getattr(progress, "expect", None)
-    if expect and timings.get("leak_guard_s", 0) > 0 and settings.visibility == "rays":
+    if expect and rays["leak_guard"] > 0 and settings.visibility == "rays":
         # the plan's time for the trace: its rays at the rate the leak guard's rays just ran
         rate = rays["leak_guard"] / timings["leak_guard_s"]
         gathered = len(interp.points) if interp is not None else count

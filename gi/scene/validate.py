@@ -42,6 +42,18 @@ def check_scene(scene: Scene) -> Scene:
     return scene
 
 
+def check_bakeable(scene: Scene) -> None:
+    """Refuse a scene that would bake nothing, only black, or values that are not finite."""
+    check_scene(scene)
+    if not scene.static_meshes:
+        raise GiError("the scene has no static meshes to bake (all are dynamic)")
+    static_emission = any(scene.materials[m.material].emits for m in scene.static_meshes)
+    if not (scene.lights or static_emission or not scene.environment.is_black):
+        raise GiError("the scene has no light: no lamps, no emissive surfaces and a black "
+                      "environment would bake a black lightmap; add a light or a sky (the "
+                      "flags --sun and --sky, or a scene file's [sun] and [environment])")
+
+
 def _finite_range(value, what: str, lo: float, hi: float) -> None:
     v = np.asarray(value, float)
     if v.size and not np.isfinite(v).all():

@@ -9,6 +9,7 @@ import numpy as np
 from PIL import Image
 
 from gi.bake import BakeSettings, bake
+from gi.bake.cache import StageCache
 from gi.scene.io import load_scene_file
 
 from gltf_builder import GltfBuilder, quad
@@ -99,3 +100,19 @@ def test_an_opaque_grille_stays_solid(rt, tmp_path):
                   texture=True)
     e, _ = _floor(rt, path)
     assert np.all(e < 1e-3 * SUN)
+
+
+def test_a_changed_cut_out_is_traced_again(rt, tmp_path):
+    # the stage cache's record and survey keys hash the cut-outs (gi.bake.cache): a grille
+    # made opaque, the same geometry, must not reuse the rays that went through its holes
+    cache = StageCache(tmp_path / "cache")
+    settings = BakeSettings(resolution=32, directions=16, bounces=1, shadow_samples=1)
+    reused = []
+    for name, material in (("mask", {"alphaMode": "MASK", "alphaCutoff": 0.5}), ("opaque", {}),
+                           ("again", {})):
+        path = tmp_path / f"{name}.gltf"
+        _grille_scene(path, {**material, "pbrMetallicRoughness": {
+            "baseColorFactor": [0, 0, 0, 1]}}, texture=True)
+        reused.append(bake(rt, load_scene_file(path), settings, cache=cache).reused)
+    assert "record" not in reused[1] and "survey" not in reused[1], reused
+    assert "record" in reused[2] and "survey" in reused[2], reused  # unchanged: reused

@@ -38,7 +38,7 @@ from gi.bake import BakeSettings, bake
 from gi.scene.builtin import load_builtin
 
 import bake_digests
-from gi_cli import run_gi_all
+from gi_cli import own_stage_cache, run_gi_all
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +62,9 @@ def test_two_processes_bake_the_same_files_as_recorded(case, recorded, tmp_path)
     if spec == "gltf":
         spec = str(bake_digests.gltf_scene(tmp_path / "scene.gltf"))
     outs = [tmp_path / f"out-{k}" for k in (1, 2)]
-    runs = run_gi_all([["bake", spec, "-o", out, "--quiet", *flags] for out in outs])
+    # each with an empty user-level stage cache: what a bake cast, not what a cache held
+    runs = run_gi_all([["bake", spec, "-o", out, "--quiet", *flags] for out in outs],
+                      envs=[own_stage_cache(tmp_path / f"cache-{k}") for k in (1, 2)])
     assert all(r.returncode == 0 for r in runs), [r.stderr for r in runs]
     got, again = (bake_digests.folder_digests(out) for out in outs)
     assert got == again, [name for name in got if got[name] != again.get(name)]
