@@ -2,17 +2,17 @@
 
 - `atlas`: static geometry (positions, faces, normals, lightmap UVs) and the UV settings;
 - `survey` (the leak guard's and Ward's distances, gi.bake.leak_guard): the atlas key, the
-  cut-outs and the seed;
-- `record` (where every gather ray lands): the atlas key, the materials' sidedness and the
-  gather settings (directions, estimator, seed);
+  cut-outs and the seed; `openings` (the sky's, gi.bake.openings): those and the sky;
+- `record` (where every gather ray lands): the atlas key, the materials' sidedness and
+  cut-outs, and the gather settings (directions, estimator, seed);
 - `bake`: everything (scene, settings, plan): an unchanged scene is not baked again at all.
-Lights, the environment and albedos are in the `bake` key only, so changing a light reuses the
-atlas, the survey and the record and recomputes only the lighting; changing geometry recomputes from the
+Lights and albedos are in the `bake` key only, so changing a light reuses the atlas, the
+surveys and the record and recomputes only the lighting; changing geometry recomputes from the
 atlas on. Entries live in `DIR/.gi-cache/`, one file each, written atomically.
 
 The atlas (the unwrap and the rasterised atlases: seconds of xatlas on a large model, 0.2 s of
-a 512² room's 2.8 s command) and the survey (0.2 s of its rays there) also go to a user-level
-cache beside the kernel binaries
+a 512² room's 2.8 s command) and the surveys (0.3 s of their rays there) also go to a
+user-level cache beside the kernel binaries
 (`shared_cache()`, `GI_CACHE_DIR/stages`), as Unity's GI cache keeps unwraps across scenes:
 the same geometry baked into another folder skips them. That cache keeps its most recently used
 entries within SHARED_BYTES.
@@ -37,11 +37,11 @@ from gi.bake.settings import BakeSettings
 from gi.core.errors import GiError
 from gi.core.fileio import atomic_path
 from gi.core.runtime import cache_root, expand_source
-from gi.scene.model import Scene
+from gi.scene.model import Environment, Scene
 
 VERSION = "gi-stage-cache-1"
 # small beside the work they save (a 512² atlas 12 MB, its survey 1.4 MB; a record 80 MB)
-SHARED_STAGES = ("atlas", "survey")
+SHARED_STAGES = ("atlas", "survey", "openings")
 SHARED_BYTES = 1 << 30  # the user-level cache's entries, the least recently used dropped
 
 
@@ -111,6 +111,23 @@ def survey_key(scene: Scene, atlas: str, seed: int, rays: int) -> str:
     return h.hexdigest()[:32]
 
 
+def _update_environment(h, env: Environment) -> None:
+    h.update(json.dumps([env.kind, env.map_path, env.intensity]).encode())
+    h.update(np.concatenate([env.color, env.zenith, env.horizon, env.ground]).tobytes())
+    if env.map_path:
+        h.update(hashlib.sha256(Path(env.map_path).read_bytes()).digest())
+
+
+def openings_key(survey: str, environment: Environment, guarded: bool) -> str:
+    """The sky's openings' (gi.bake.openings): the survey key (the texels, the geometry and
+    cut-outs the rays meet, the seed), the sky they see, and whether the leak guard's rejected
+    texels stay out."""
+    h = hashlib.sha256(survey.encode())
+    _update_environment(h, environment)
+    h.update(b"guarded" if guarded else b"-")
+    return h.hexdigest()[:32]
+
+
 def scene_key(scene: Scene, settings: BakeSettings) -> str:
     """A hash of everything a probe sees: static geometry, materials, lights, environment and
     the bake settings (which shape the baked radiance). Dynamic meshes are left out."""
@@ -136,11 +153,7 @@ def scene_key(scene: Scene, settings: BakeSettings) -> str:
         h.update(json.dumps([light.kind, light.intensity, light.range, light.inner_cone,
                              light.outer_cone]).encode())
         h.update(np.concatenate([light.color, light.position, light.direction]).tobytes())
-    env = scene.environment
-    h.update(json.dumps([env.kind, env.map_path, env.intensity]).encode())
-    h.update(np.concatenate([env.color, env.zenith, env.horizon, env.ground]).tobytes())
-    if env.map_path:
-        h.update(hashlib.sha256(Path(env.map_path).read_bytes()).digest())
+    _update_environment(h, scene.environment)
     h.update(settings_json(settings))
     return h.hexdigest()
 

@@ -14,7 +14,8 @@ from gi.bake.leak_guard import survey_rays
 from gi.bake.mis import weighs_emitters
 from gi.bake.lit import lit_samples_per_texel
 from gi.bake.passes import gather_rays, light_samples_per_texel, lit_rays
-from gi.bake.pipeline import Geometry, gather_spacing, geometry_stage, survey_stage, surveys
+from gi.bake.pipeline import Geometry, gather_spacing, geometry_stage
+from gi.bake.surveys import survey_stage, surveys
 from gi.bake.plan import Plan
 from gi.bake.record import record_bytes
 from gi.bake.settings import BakeSettings

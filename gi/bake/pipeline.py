@@ -24,15 +24,13 @@ from gi.atlas.raster import Atlas, apply_textures, build_atlases, triangle_array
 from gi.atlas.uv import AtlasLayout
 from gi.bake.bounces import atlas_field, propagated_variance, run_bounces, variance_radiosity
 from gi.bake.calibrate import UNCALIBRATED, calibration_stage, pool_variance, standard_error
-from gi.bake.cache import StageCache, atlas_key, record_key, survey_key
+from gi.bake.cache import StageCache, atlas_key, openings_key, record_key, survey_key
 from gi.bake.direct import direct_rays, emitters, pack_lights
 from gi.bake.footprint import job_footprints
 from gi.bake.lights import lights_stage
-from gi.bake.leak_guard import (BACKFACE_LIMIT, SURVEY_RAYS, fill_rejected, hemisphere_survey,
-                                landing_mask)
+from gi.bake.leak_guard import SURVEY_RAYS, fill_rejected, landing_mask
 from gi.bake.lit import LitSurfaces, lit_samples_per_texel, lit_surfaces
 from gi.bake.mis import MIS, emitter_atlases, weighs_emitters
-from gi.bake.openings import sky_openings, survey_rays
 from gi.bake.passes import (BakeJob, DevicePasses, Passes, PassesFactory, PeelPasses, Progress,
                             gather_rays, light_samples_per_texel, lit_rays)
 from gi.bake.peel import global_directions
@@ -44,6 +42,7 @@ from gi.bake.samples import Samples, ray_offset, texel_samples
 from gi.bake.settings import BakeSettings
 from gi.bake.sparse import (InterpolatedPasses, Interpolation, atlas_interpolation,
                             atlas_interpolation_bias, lattice_spacing, shrink_last)
+from gi.bake.surveys import openings_stage, survey_stage, surveys
 from gi.core.errors import SettingError
 from gi.core.runtime import Runtime
 from gi.envmap.environment import environment_params
@@ -122,26 +121,6 @@ def gather_spacing(plan: Plan, atlas: Atlas) -> int:
     """The sparse gather's lattice spacing (gi.bake.sparse; 1: every texel gathers)."""
     return lattice_spacing(plan.indirect_spacing, atlas.layout.width, atlas.layout.height) \
         if plan.gather else 1
-
-
-def surveys(plan: Plan, spacing: int) -> bool:
-    """Whether the bake surveys the hemispheres: for the leak guard, or for the distances
-    the sparse gather's lattice is refined by."""
-    return plan.leak_guard or spacing > 1
-
-
-def survey_stage(rt: Runtime, geo: Geometry, seed: int, leak_guard: bool,
-                 cache: StageCache | None = None, key: str = ""
-                 ) -> tuple[np.ndarray | None, np.ndarray, int]:
-    """(T,) bool: texels whose sample point is inside geometry (gi.bake.leak_guard; None
-    without the guard), (T,) each texel's harmonic mean distance (gi.bake.sparse), rays cast:
-    none where the stage cache holds the survey under `key` (gi.bake.cache.survey_key)."""
-    hit = cache.get("survey", key) if cache else None
-    back, harmonic, rays = (hit["back"], hit["harmonic"], 0) if hit is not None else \
-        hemisphere_survey(rt, geo.bvh, geo.samples, geo.eps, seed=seed)
-    if cache and hit is None:
-        cache.put("survey", key, dict(back=back, harmonic=harmonic))
-    return (back > BACKFACE_LIMIT if leak_guard else None), harmonic, rays
 
 
 def sparse_stage(rt: Runtime, make: PassesFactory, run: Passes, job: BakeJob, atlas: Atlas,
@@ -281,14 +260,14 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
     with timed(timings, "bvh_s"):
         geo = geometry_stage(rt, scene, atlas)
     rejected, harmonic, surveyed = None, None, 0
+    skey = survey_key(scene, akey, settings.seed, SURVEY_RAYS)
     spacing = gather_spacing(plan, atlas)
     sparse = spacing > 1
     if surveys(plan, spacing):
         with timed(timings, "leak_guard_s", progress, "leak guard" if plan.leak_guard
                    else "survey"):
-            rejected, harmonic, surveyed = survey_stage(
-                rt, geo, settings.seed, plan.leak_guard, cache,
-                survey_key(scene, akey, settings.seed, SURVEY_RAYS))
+            rejected, harmonic, surveyed = survey_stage(rt, geo, settings.seed,
+                                                        plan.leak_guard, cache, skey)
         reused += [] if surveyed else ["survey"]
     maps = None
     if settings.shadows == "map" and plan.shadows:
@@ -346,14 +325,16 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
         expect("trace", gather_rays(gathered, settings.directions, True) / rate)
     with timed(timings, "trace_s"):
         rkey = record_key(scene, settings, akey, None if interp is None else interp.points)
+        sky, rays["sky_survey"], sky_hit = openings_stage(
+            rt, geo, scene.environment, settings.seed, rejected, cache,
+            openings_key(skey, scene.environment, rejected is not None)) if job.lit_samples \
+            else (None, 0, False)
+        reused += ["openings"] if sky_hit else []
         lit = lit_surfaces(atlas, geo.samples, e_direct, geo.tri_pos, geo.two_sided, rejected,
-                           sky_openings(rt, geo.bvh, geo.samples, geo.tri_pos, scene.environment,
-                                        geo.eps, settings.seed, rejected)
-                           ) if job.lit_samples else None
+                           sky) if job.lit_samples else None
         record, hit = record_stage(run, cache, rkey, progress, lit)
     reused += ["record"] if hit else []
     rays["gather"] = record.rays
-    rays["sky_survey"] = survey_rays(count, rejected, scene.environment) if job.lit_samples else 0
     with timed(timings, "bounces_s"):
         b = run_bounces(run, record, field, geo.samples, e_direct, plan.bounces,
                         settings.max_bounces, settings.tolerance, progress)

@@ -20,6 +20,7 @@ import pyopencl as cl
 
 from gi.bake import BakeSettings, bake
 from gi.bake import openings
+from gi.bake.cache import StageCache
 from gi.bake.lit import concentration, lit_surfaces
 from gi.bake.passes import DevicePasses
 from gi.core.color import LUMINANCE
@@ -223,3 +224,15 @@ def test_the_sky_survey_rays_are_counted(rt, monkeypatch):
     monkeypatch.setattr(openings, "trace", counting)
     r = bake(rt, skylight_scene(), BakeSettings(resolution=64, directions=64, bounces=1))
     assert traced and r.rays["sky_survey"] == sum(traced)
+
+
+def test_the_sky_openings_come_from_the_stage_cache_as_they_were(rt, tmp_path):
+    # the openings depend on the geometry, the seed and the sky, not on the lights
+    # (gi.bake.surveys): a second bake reads them back and bakes the same, casting none
+    cache = StageCache(tmp_path / "cache")
+    settings = BakeSettings(resolution=32, directions=32, bounces=1)
+    first, again = (bake(rt, skylight_scene(), settings, cache=cache) for _ in range(2))
+    assert "openings" not in first.reused and "openings" in again.reused
+    assert again.rays["sky_survey"] == 0 < first.rays["sky_survey"]
+    assert again.lit is not None and again.lit.sky_concentration == first.lit.sky_concentration
+    np.testing.assert_array_equal(again.irradiance, first.irradiance)
