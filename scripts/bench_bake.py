@@ -230,8 +230,14 @@ def whole_command(rt, directions: int, bounces: int, sample_rays: int,
     `seconds`) and its passes; the start-up of `gi-bake` alone (importing its command line);
     and embree on all cores tracing `directions` gather rays from every texel, on the bake's
     own rays. The three are measured in turn, `repeats` rounds, each the best of its rounds:
-    this machine's load drifts over a minute, and a ratio of two moments would carry it."""
+    this machine's load drifts over a minute, and a ratio of two moments would carry it. The
+    runs after the first find the atlas and the surveys in the user-level stage cache
+    (gi.bake.cache.shared_cache), as a user's second bake of a scene does; `cold` runs each
+    find it empty (the kernel binaries still cached), as a scene's first bake does."""
+    import os
     import tempfile
+
+    from gi.core.runtime import cache_root
 
     from gi.output.folder import BakeFolder
 
@@ -244,12 +250,20 @@ def whole_command(rt, directions: int, bounces: int, sample_rays: int,
                startup=min(_wall(start) for _ in range(repeats)))
     for _ in range(repeats):
         out["em_all"] = max(out["em_all"], ratio_to_embree(rt, result, sample_rays)[2])
-        for mode, extra in (("preview", []), ("no_preview", ["--no-preview"])):
+        for mode, extra in (("preview", []), ("no_preview", ["--no-preview"]),
+                            ("cold", ["--no-preview"])):
             with tempfile.TemporaryDirectory() as tmp:
                 cmd = [*GI_BAKE, "bake", spec,
                        "--resolution", str(res), "--directions", str(directions),
                        "--bounces", str(bounces), "-o", f"{tmp}/bake", "--quiet", *extra]
-                wall = _wall(cmd)
+                env = None
+                if mode == "cold":  # an empty stage cache beside the same kernel binaries
+                    (Path(tmp) / "gi").mkdir()
+                    for part in ("kernels", "tables"):
+                        (cache_root() / part).mkdir(parents=True, exist_ok=True)
+                        (Path(tmp) / "gi" / part).symlink_to(cache_root() / part)
+                    env = dict(os.environ, GI_CACHE_DIR=f"{tmp}/gi")
+                wall = _wall(cmd, env)
                 rep = BakeFolder(Path(tmp) / "bake").report()
             run = dict(wall=wall, bake=rep["seconds"],
                        passes={k: v["seconds"] for k, v in rep["passes"].items()})
@@ -259,16 +273,16 @@ def whole_command(rt, directions: int, bounces: int, sample_rays: int,
     return out
 
 
-def _wall(cmd: list[str]) -> float:
+def _wall(cmd: list[str], env: dict | None = None) -> float:
     import subprocess
 
     t = time.perf_counter()
-    subprocess.run(cmd, check=True, capture_output=True)
+    subprocess.run(cmd, check=True, capture_output=True, env=env)
     return time.perf_counter() - t
 
 
 def command_lines(c: dict, directions: int, bounces: int) -> list[str]:
-    p, n = c["preview"], c["no_preview"]
+    p, n, cold = c["preview"], c["no_preview"], c["cold"]
     passes = ", ".join(f"{k} {v:.2f}" for k, v in p["passes"].items() if v > 0)
     return [
         "## The whole command", "",
@@ -285,6 +299,8 @@ def command_lines(c: dict, directions: int, bounces: int) -> list[str]:
         f"{p['wall'] / c['em_whole']:.2f} |",
         f"| `--no-preview` | {n['wall']:.2f} | {n['bake']:.2f} | "
         f"{n['wall'] / c['em_whole']:.2f} |",
+        f"| `--no-preview`, the scene's first bake (an empty user-level stage cache) | "
+        f"{cold['wall']:.2f} | {cold['bake']:.2f} | {cold['wall'] / c['em_whole']:.2f} |",
         f"| embree, all cores, whole | {c['em_whole']:.2f} | | 1 |", "",
         f"Start-up (importing gi-bake's command line): {c['startup']:.2f} s. The passes of the "
         f"run with the preview, s: {passes}."]
