@@ -12,10 +12,9 @@ atlas on. Entries live in `DIR/.gi-cache/`, one file each, written atomically.
 
 The atlas (the unwrap and the rasterised atlases: seconds of xatlas on a large model, 0.2 s of
 a 512² room's 2.8 s command) and the surveys (0.3 s of their rays there) also go to a
-user-level cache beside the kernel binaries
-(`shared_cache()`, `GI_CACHE_DIR/stages`), as Unity's GI cache keeps unwraps across scenes:
-the same geometry baked into another folder skips them. That cache keeps its most recently used
-entries within SHARED_BYTES.
+user-level cache beside the kernel binaries (`shared_cache()`, `GI_CACHE_DIR/stages`), as
+Unity's GI cache keeps unwraps across scenes: the same geometry baked into another folder
+skips them. That cache keeps its most recently used entries within SHARED_BYTES.
 """
 
 from __future__ import annotations
@@ -23,10 +22,10 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from importlib import metadata
 import threading
 import zipfile
 from dataclasses import asdict
+from importlib import metadata
 from pathlib import Path
 
 import numpy as np
