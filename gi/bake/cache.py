@@ -208,12 +208,15 @@ class StageCache:
         try:
             with np.load(path, allow_pickle=False) as z:
                 arrays = {k: z[k] for k in z.files}
-            if self.budget is not None:
-                os.utime(path)  # used: the last to be dropped
-            return arrays
         except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile):
-            path.unlink(missing_ok=True)
+            _remove(path)
             return None  # a damaged (truncated, foreign) entry is recomputed
+        if self.budget is not None:
+            try:
+                os.utime(path)  # used: the last to be dropped
+            except OSError:
+                pass  # a read-only cache: its order stays the writes'
+        return arrays
 
     def put(self, stage: str, key: str, arrays: dict, beside: bool = False) -> None:
         """Keep an entry; where the folder cannot be written the bake goes on uncached (the
@@ -254,7 +257,14 @@ class StageCache:
         for _, size, path in entries:
             kept += size
             if kept > self.budget:
-                path.unlink(missing_ok=True)
+                _remove(path)
+
+
+def _remove(path: Path) -> None:
+    try:
+        path.unlink(missing_ok=True)
+    except OSError:
+        pass  # a read-only cache keeps it; the bake recomputes what it cannot read
 
 
 def shared_cache() -> StageCache:

@@ -77,3 +77,21 @@ def test_a_bake_into_a_new_folder_takes_the_atlas_from_the_shared_cache(tmp_path
     for image in ("lightmap.exr", "chart.exr"):
         a, b = (BakeFolder(out).image(image.removesuffix(".exr")) for out in runs)
         assert np.array_equal(a, b)
+
+
+def test_a_cache_that_cannot_be_changed_still_serves(tmp_path, monkeypatch):
+    # a read-only cache (another user's, a mounted image): no entry can be removed, no read
+    # recorded; a get serves what it can read and a damaged entry is recomputed, never raised
+    shared = StageCache(tmp_path / "shared", budget=1 << 20)
+    shared.put("atlas", "k", {"uv": np.arange(10, dtype=np.float32)})
+    (tmp_path / "shared" / "atlas-damaged.npz").write_bytes(b"not a zip")
+
+    def refuse(*args, **kwargs):
+        raise PermissionError("read-only")
+
+    monkeypatch.setattr(Path, "unlink", refuse)
+    monkeypatch.setattr(os, "utime", refuse)
+    assert np.array_equal(shared.get("atlas", "k")["uv"], np.arange(10))
+    assert shared.get("atlas", "damaged") is None
+    shared.put("atlas", "k2", {"uv": np.zeros(3, np.float32)})  # prunes nothing, quietly
+    assert shared.get("atlas", "k2") is not None
