@@ -33,7 +33,8 @@ sys.path.insert(0, str(ROOT))
 from bench_flip import run_bake  # noqa: E402
 from benchlib import command_line, publish  # noqa: E402
 
-from gi.bake.pipeline import bake, geometry_stage, survey_stage, with_lightmaps  # noqa: E402
+from gi.bake.pipeline import bake, geometry_stage, with_lightmaps  # noqa: E402
+from gi.bake.surveys import survey_stage  # noqa: E402
 from gi.bake.settings import BakeSettings  # noqa: E402
 from gi.bake.sparse import (Interpolation, atlas_interpolation,  # noqa: E402
                             atlas_interpolation_bias, interpolation, point_smoothing,

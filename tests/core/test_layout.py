@@ -13,9 +13,10 @@ from gi.atlas.uv import UVSettings
 from gi.bake.distributed import DaskPasses
 from gi.bake.passes import DevicePasses, PeelPasses
 from gi.bake.peel import PeelSettings
-from gi.bake.pipeline import device_passes, sparse_stage, survey_stage
+from gi.bake.pipeline import device_passes, sparse_stage
 from gi.bake.settings import BakeSettings
 from gi.bake.sparse import InterpolatedPasses
+from gi.bake.surveys import survey_stage
 from gi.cli.options import BAKE_FLAGS, FLAGS, in_flags
 from gi.core.errors import GiError, SettingError
 from gi.scene.file import BAKE_KEYS
