@@ -242,8 +242,8 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
          passes: PassesFactory | None = None, calibrated: bool = True,
          post: bool = True) -> BakeResult:
     """Bake by `plan` (make_plan of the scene by default: only the effects it has). With a
-    StageCache the atlas, the hemisphere survey and the gather record are reused when their
-    inputs are unchanged
+    StageCache the atlas, the surveys (gi.bake.surveys) and the gather record are reused when
+    their inputs are unchanged
     (BakeResult.reused says which). `passes` makes the traced passes (gi.bake.distributed:
     on a Dask cluster); by default this device's. `calibrated`: run the pilot that calibrates
     the error estimates (gi.bake.calibrate; gi.bake.adaptive runs its own at the end).
@@ -268,7 +268,7 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
                    else "survey"):
             rejected, harmonic, surveyed = survey_stage(rt, geo, settings.seed,
                                                         plan.leak_guard, cache, skey)
-        reused += [] if surveyed else ["survey"]
+        reused += ["survey"] if not surveyed else []
     maps = None
     if settings.shadows == "map" and plan.shadows:
         with timed(timings, "shadow_map_s", progress, "shadow map"):
