@@ -1,6 +1,7 @@
 """Incremental bakes: each stage's output is kept under a key that hashes its inputs.
 
 - `atlas`: static geometry (positions, faces, normals, lightmap UVs) and the UV settings;
+  `bvh` (gi.trace.bvh) under the same key;
 - `survey` (the leak guard's and Ward's distances, gi.bake.leak_guard): the atlas key, the
   cut-outs and the seed; `openings` (the sky's, gi.bake.openings): those and the sky;
 - `record` (where every gather ray lands): the atlas key, the materials' sidedness and
@@ -40,7 +41,7 @@ from gi.scene.model import Environment, Scene
 
 VERSION = "gi-stage-cache-1"
 # small beside the work they save (a 512² atlas 12 MB, its survey 1.4 MB; a record 80 MB)
-SHARED_STAGES = ("atlas", "survey", "openings")
+SHARED_STAGES = ("atlas", "bvh", "survey", "openings")
 SHARED_BYTES = 1 << 30  # the user-level cache's entries, the least recently used dropped
 
 

@@ -48,7 +48,7 @@ from gi.core.runtime import Runtime
 from gi.envmap.environment import environment_params
 from gi.scene.model import Scene
 from gi.scene.validate import check_bakeable
-from gi.trace.bvh import BVH, build_bvh
+from gi.trace.bvh import BVH, BVHArrays, build_bvh, bvh_to_device, bvh_to_host
 from gi.trace.cutout import scene_cutouts
 from gi.trace.shadow_map import ShadowMaps, lookup_points, mapped_lights, shadow_maps
 
@@ -107,11 +107,19 @@ class Geometry:
     eps: float  # the ray offset
 
 
-def geometry_stage(rt: Runtime, scene: Scene, atlas: Atlas) -> Geometry:
+def geometry_stage(rt: Runtime, scene: Scene, atlas: Atlas, cache: StageCache | None = None,
+                   key: str = "") -> Geometry:
+    """The static scene as the traced stages read it; the BVH from the stage cache where it
+    holds the tree under `key` (the atlas's: its triangles in the layout's order)."""
     tri_pos, tri_normal, tri_mat = triangle_arrays(scene, atlas.layout)
     samples = texel_samples(rt, atlas, tri_pos)
-    bvh = build_bvh(rt, tri_pos, scene_cutouts(scene, atlas.layout.mesh_ids,
-                                               atlas.layout.face_ids))
+    cutouts = scene_cutouts(scene, atlas.layout.mesh_ids, atlas.layout.face_ids)
+    hit = cache.get("bvh", key) if cache else None
+    bvh = bvh_to_device(rt, BVHArrays(hit["nodes"], hit["tris"], len(hit["tris"]), cutouts)) \
+        if hit is not None else build_bvh(rt, tri_pos, cutouts)
+    if cache and hit is None:
+        tree = bvh_to_host(rt, bvh)
+        cache.put("bvh", key, dict(nodes=tree.nodes, tris=tree.tris))
     two_sided = np.array([m.double_sided for m in scene.materials], np.uint8)[tri_mat]
     return Geometry(tri_pos, tri_normal, tri_mat, two_sided, samples, bvh,
                     ray_offset(scene, samples))
@@ -258,7 +266,8 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
         atlas, akey, hit = atlas_stage(rt, scene, settings, cache)
     reused += ["atlas"] if hit else []
     with timed(timings, "bvh_s"):
-        geo = geometry_stage(rt, scene, atlas)
+        geo = geometry_stage(rt, scene, atlas, cache, akey)
+    reused += ["bvh"] if geo.bvh.seconds == 0.0 else []  # not built: from the cache
     rejected, harmonic, surveyed = None, None, 0
     skey = survey_key(scene, akey, settings.seed, SURVEY_RAYS)
     spacing = gather_spacing(plan, atlas)

@@ -56,7 +56,7 @@ def test_changed_light_reuses_atlas_and_record(tmp_path):
 
     lightmap = read_image(out / "lightmap.exr")
     err, second = _bake(_scene(tmp_path, sun=3000.0), out)
-    assert second["reused"] == ["atlas", "survey", "record"]
+    assert second["reused"] == ["atlas", "bvh", "survey", "record"]
     assert "reused from an earlier bake" in err
     # not a gather direction traced again; the lit-surface samples (gi.bake.lit) follow the
     # lights, so they alone are drawn anew
