@@ -107,22 +107,24 @@ class Geometry:
     eps: float  # the ray offset
 
 
-def geometry_stage(rt: Runtime, scene: Scene, atlas: Atlas, cache: StageCache | None = None,
-                   key: str = "") -> Geometry:
-    """The static scene as the traced stages read it; the BVH from the stage cache where it
-    holds the tree under `key` (the atlas's: its triangles in the layout's order)."""
+def geometry_stage(rt: Runtime, scene: Scene, atlas: Atlas, tree: dict | None = None
+                   ) -> Geometry:
+    """The static scene as the traced stages read it; `tree`: its BVH as the stage cache keeps
+    it (bvh_entry), uploaded instead of built."""
     tri_pos, tri_normal, tri_mat = triangle_arrays(scene, atlas.layout)
     samples = texel_samples(rt, atlas, tri_pos)
     cutouts = scene_cutouts(scene, atlas.layout.mesh_ids, atlas.layout.face_ids)
-    hit = cache.get("bvh", key) if cache else None
-    bvh = bvh_to_device(rt, BVHArrays(hit["nodes"], hit["tris"], len(hit["tris"]), cutouts)) \
-        if hit is not None else build_bvh(rt, tri_pos, cutouts)
-    if cache and hit is None:
-        tree = bvh_to_host(rt, bvh)
-        cache.put("bvh", key, dict(nodes=tree.nodes, tris=tree.tris))
+    bvh = build_bvh(rt, tri_pos, cutouts) if tree is None else bvh_to_device(
+        rt, BVHArrays(tree["nodes"], tree["tris"], len(tree["tris"]), cutouts))
     two_sided = np.array([m.double_sided for m in scene.materials], np.uint8)[tri_mat]
     return Geometry(tri_pos, tri_normal, tri_mat, two_sided, samples, bvh,
                     ray_offset(scene, samples))
+
+
+def bvh_entry(rt: Runtime, bvh: BVH) -> dict:
+    """A BVH as the stage cache keeps it (the cut-outs are the scene's, read anew)."""
+    arrays = bvh_to_host(rt, bvh)
+    return dict(nodes=arrays.nodes, tris=arrays.tris)
 
 
 def gather_spacing(plan: Plan, atlas: Atlas) -> int:
@@ -265,9 +267,12 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
     with timed(timings, "atlas_s", progress, "atlas"):
         atlas, akey, hit = atlas_stage(rt, scene, settings, cache)
     reused += ["atlas"] if hit else []
-    with timed(timings, "bvh_s"):
-        geo = geometry_stage(rt, scene, atlas, cache, akey)
-    reused += ["bvh"] if geo.bvh.seconds == 0.0 else []  # not built: from the cache
+    with timed(timings, "bvh_s"):  # the tree over the atlas's triangles: the atlas's key
+        tree = cache.get("bvh", akey) if cache else None
+        geo = geometry_stage(rt, scene, atlas, tree)
+        if cache and tree is None:
+            cache.put("bvh", akey, bvh_entry(rt, geo.bvh))
+    reused += ["bvh"] if tree is not None else []
     rejected, harmonic, surveyed = None, None, 0
     skey = survey_key(scene, akey, settings.seed, SURVEY_RAYS)
     spacing = gather_spacing(plan, atlas)
