@@ -53,6 +53,11 @@ def _update_geometry(h, scene: Scene) -> None:
         h.update(b"-" if m.uv1 is None else np.ascontiguousarray(m.uv1).tobytes())
 
 
+def _update_cutouts(h, scene: Scene) -> None:
+    for mat in scene.materials:  # the holes the rays pass through
+        _update_cutout(h, mat)
+
+
 def _update_cutout(h, mat) -> None:
     """A material's cut-out (gi.trace.cutout), which changes what every ray sees; nothing for
     an opaque one (keys as before cut-outs)."""
@@ -90,8 +95,7 @@ def record_key(scene: Scene, settings: BakeSettings, atlas: str,
         h.update(np.ascontiguousarray(points, np.int64).tobytes())
     for m in scene.static_meshes:  # which triangles reflect from both sides
         h.update(bytes([scene.materials[m.material].double_sided]))
-    for mat in scene.materials:  # the holes the rays pass through
-        _update_cutout(h, mat)
+    _update_cutouts(h, scene)
     h.update(json.dumps([settings.directions, settings.estimator, settings.seed]).encode())
     if not settings.leak_guard:  # the guard redirects samples that land on rejected texels
         h.update(b"no leak guard")
@@ -105,8 +109,7 @@ def survey_key(scene: Scene, atlas: str, seed: int, rays: int) -> str:
     """The hemisphere survey's (gi.bake.leak_guard): the atlas key (its texels' points and
     the geometry the rays meet), the cut-outs they pass through, its seed and rays."""
     h = hashlib.sha256(atlas.encode())
-    for mat in scene.materials:
-        _update_cutout(h, mat)
+    _update_cutouts(h, scene)
     h.update(json.dumps([seed, rays]).encode())
     return h.hexdigest()[:32]
 
@@ -251,9 +254,10 @@ class StageCache:
 
     def _prune(self) -> None:
         """Drop the least recently used entries until the rest fit the budget."""
-        entries = sorted(((p.stat().st_mtime, p.stat().st_size, p)
-                          for p in self.folder.glob("*.npz") if not p.name.startswith(".")),
-                         reverse=True)  # (a name with a dot first is being written)
+        entries = sorted(((st.st_mtime, st.st_size, p) for p, st in
+                          ((p, p.stat()) for p in self.folder.glob("*.npz")
+                           if not p.name.startswith("."))),  # a dot first: being written
+                         reverse=True)
         kept = 0
         for _, size, path in entries:
             kept += size

@@ -112,14 +112,17 @@ def cosine_directions(normal: np.ndarray, count: int, rng: np.random.Generator) 
             + z[..., None] * normal[:, None])
 
 
+def survey_texels(texels: int, rejected: np.ndarray | None) -> np.ndarray:
+    """The texels the survey leaves from: of `texels`, none of `rejected`, at most
+    SURVEY_TEXELS evenly spread."""
+    index = np.arange(texels) if rejected is None else np.nonzero(~rejected)[0]
+    return index[::max(1, -(-len(index) // SURVEY_TEXELS))]
+
+
 def survey_rays(texels: int, rejected: np.ndarray | None, environment: Environment) -> int:
     """The rays sky_openings casts from `texels` texels, none of `rejected` (none under a
     black sky)."""
-    candidates = texels if rejected is None else int((~rejected).sum())
-    if environment.is_black or candidates == 0:
-        return 0
-    step = max(1, -(-candidates // SURVEY_TEXELS))
-    return -(-candidates // step) * SURVEY_RAYS
+    return 0 if environment.is_black else len(survey_texels(texels, rejected)) * SURVEY_RAYS
 
 
 def sky_openings(rt, bvh, samples, tri_pos: np.ndarray, environment: Environment, eps: float,
@@ -133,8 +136,7 @@ def sky_openings(rt, bvh, samples, tri_pos: np.ndarray, environment: Environment
     # every ray origin (eps off its surface) inside the box
     margin = max(BOX_MARGIN * float((pos.max(0) - pos.min(0)).max()), 4.0 * eps, 1e-30)
     lo, hi = pos.min(0) - margin, pos.max(0) + margin
-    index = np.arange(len(samples.texel)) if rejected is None else np.nonzero(~rejected)[0]
-    index = index[::max(1, -(-len(index) // SURVEY_TEXELS))]
+    index = survey_texels(len(samples.texel), rejected)
     normal = samples.normal[index].astype(np.float64)
     org = samples.position[index] + eps * samples.geo_normal[index].astype(np.float64)
     d = cosine_directions(normal, SURVEY_RAYS, np.random.default_rng(seed)).reshape(-1, 3)
