@@ -8,7 +8,9 @@ import numpy as np
 
 WARD_A = 0.25  # the first-order relative change of E a gather point may stand in for
 COS_NORMAL = 0.95  # normals within ~18 degrees
-MIN_COVER = 0.25  # of a cell's bilinear weight on corners that stand in: less is extrapolation
+# a cell of spacing 2 may blend without a corner that is missing or on another chart (one
+# texel of flat extrapolation at most) where the corners that stand in hold this much weight
+MIN_COVER = 0.25
 
 
 def cell_corners(x: np.ndarray, y: np.ndarray, s: int) -> tuple[np.ndarray, np.ndarray,
@@ -41,15 +43,18 @@ def standing_corners(x: np.ndarray, y: np.ndarray, s: int, index: np.ndarray,
     """For texels `sub` at atlas (x, y): their cell's corners at spacing s as texel-sample
     indices (n, 4; -1 where `index`, the atlas's map to samples, has none), the bilinear
     weights, which corners may stand in (same chart, normals within COS_NORMAL, within Ward's
-    radius), and whether the cell may blend at all: no corner of the texel's own chart fails
-    the test and the standing ones hold at least MIN_COVER of the weight."""
+    radius), and whether the cell may blend at all: every corner that weighs in stands in
+    (none is missing, on another chart or failing the test; gi.bake.sparse says why), or, at
+    spacing 2, none of the texel's own chart fails and those standing hold MIN_COVER."""
     h, w = shape
     cx, cy, bw = cell_corners(x, y, s)
     inside = (cx < w) & (cy < h)
     c = np.where(inside, index[np.minimum(cy, h - 1) * w + np.minimum(cx, w - 1)], -1)
     cc = np.maximum(c, 0)
-    own = (c >= 0) & (chart[cc] == chart[sub][:, None]) & (bw > 0)
-    ok = own & stands_in(cc, sub[:, None], chart, position, normal, radius)
+    ok = (c >= 0) & (bw > 0) & stands_in(cc, sub[:, None], chart, position, normal, radius)
+    if s > 2:
+        return c, bw, ok, ~((bw > 0) & ~ok).any(axis=1)
+    own = (c >= 0) & (bw > 0) & (chart[cc] == chart[sub][:, None])
     blends = ~(own & ~ok).any(axis=1) & (np.where(ok, bw, 0.0).sum(axis=1) >= MIN_COVER)
     return c, bw, ok, blends
 

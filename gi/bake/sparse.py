@@ -15,10 +15,20 @@ agree (n_t . n_g >= COS_NORMAL), and their distance is within Ward's radius (War
 Clear 1988, the translational term of their error bound: irradiance changes by about
 |x_t - x_g| / R over a distance, R the harmonic mean distance of what the texel sees, so keeping
 |x_t - x_g| <= A R holds that first-order change to A): |x_t - x_g| <= WARD_A min(R_t, R_g). A
-cell where a corner of t's own chart fails the test, or whose standing corners hold under
-MIN_COVER of its weight, is split: the texel tries the lattice of spacing s/2, then s/4, down
-to 1 (the texel is a gather point itself). So near a contact (R small) every texel is gathered,
-on an open wall one in s^2.
+cell blends only where every corner that weighs in stands in: one that fails the test, lies
+on another chart or outside the atlas, splits it, and the texel tries the lattice of spacing
+s/2, then s/4, down to 1 (the texel is a gather point itself). So near a contact (R small)
+every texel is gathered, on an open wall one in s^2, and along a chart's border the cells
+shrink to spacing 2: a bilinear blend over all four corners reproduces a linear E, while one
+renormalised over the corners present extrapolates E flat across up to s - 1 texels. A cell
+of spacing 2 may still renormalise (a missing or other chart's corner dropped, one texel of
+extrapolation) where its standing corners hold MIN_COVER of the weight and none of the
+texel's own chart fails. Measured on builtin:cornell 512² at defaults, two seeds: the flat
+extrapolation from spacing 4 was the largest error of the border texels, a 1.9% rms part
+common to both seeds, three times their noise; cells shrunk to the border, to 2 (this rule)
+or to 1: FLIP 0.0033 -> 0.0032 or 0.0031 for 6% or 14% more points; builtin:room 512²
+(3 bounces): 0.0253 -> 0.0238 or 0.0245 for 7% or 16% more (a border texel gathered alone
+is noisier than a blend of two).
 
 Where the lattice refines, a texel also adds what the finer points inside its cell know
 beyond its own cell's corners (`gi.bake.surplus`, hierarchical-basis interpolation), so the

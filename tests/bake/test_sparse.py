@@ -47,17 +47,26 @@ def test_no_texel_blends_a_point_of_another_chart():
     used = it.corner >= 0
     corner_chart = chart[it.points[np.maximum(it.corner, 0)]]
     assert np.all(corner_chart[used] == np.repeat(chart[:, None], 4, axis=1)[used])
-    # the second chart's first column has no lattice point of its own chart to its left:
-    # it takes the ones to its right (renormalised), never the first chart's at x = 8
-    f = np.where(chart == 1, 5.0, 1.0)
-    assert np.array_equal(it.expand(f[it.points]), f)
+    # a plane on each chart, a step between them: the second chart's first columns have no
+    # lattice point of their own chart to their left, so their cells shrink toward their
+    # border, to spacing 2, and blend their own plane exactly, as bilinear does inside a
+    # chart, but for the texels beside a border (x = 13, and the atlas's last column and
+    # row, whose 2-cells' far corners lie outside it), which may take their inner neighbours
+    # alone: one texel of flat extrapolation, at most 3.0 x 0.1 + 1.5 x 0.1 off.
+    # (Renormalising at spacing 8 extrapolated x = 13..15 from x = 16: 0.9 off.)
+    f = np.where(chart == 1, 5.0, 1.0) + 3.0 * pos[:, 0] - 1.5 * pos[:, 1]
+    got = it.expand(f[it.points])
+    x, y = texel % 32, texel // 32
+    edge = (x == 13) | (x == 31) | (y == 15)
+    assert np.allclose(got[~edge], f[~edge], atol=1e-12)
+    assert np.all(np.abs(got[edge] - f[edge]) <= (3.0 + 1.5) * 0.1 + 1e-12)
 
 
 def test_a_short_harmonic_distance_makes_texels_gather_themselves():
-    texel, chart, pos, normal, radius = _plane(32, 32)
+    texel, chart, pos, normal, radius = _plane(33, 33)  # the 8-lattice's last corners inside
     near = pos[:, 0] < 0.5  # a wall stands at x = 0: what these texels see is close
     radius = np.where(near, pos[:, 0] + 0.05, 1e9)
-    it = interpolation((32, 32), texel, chart, pos, normal, radius, 8)
+    it = interpolation((33, 33), texel, chart, pos, normal, radius, 8)
     # Ward's test: a point stands in only within WARD_A x R, which near the wall is below a
     # texel; so every texel there is a gather point
     assert np.all(it.level[near & (pos[:, 0] < 0.3)] == 1)
