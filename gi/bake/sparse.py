@@ -35,10 +35,10 @@ beyond its own cell's corners (`gi.bake.surplus`, hierarchical-basis interpolati
 blend does not step where two spacings meet.
 
 After the bounces the last gather's points are shrunk toward their neighbours where that lowers
-their expected squared error (`Interpolation.shrink`): G' = G + a (S G - G), S a 5 x 5
-binomial (SMOOTH_TAPS, 1 4 6 4 1 each way) over the neighbours on the point's own lattice that
-pass the same test as a blend's corners (so never across a chart, a crease or a contact),
-a = n / (n + b^2) from the noise n it takes away (the pilot's calibrated variance,
+their expected squared error (`Interpolation.shrink`): G' = G + a (S G - G), S the local
+linear fit under a 5 x 5 binomial (gi.bake.smoothing) over the neighbours on the point's own
+lattice that pass the same test as a blend's corners (so never across a chart, a crease or a
+contact), a = n / (n + b^2) from the noise n it takes away (the pilot's calibrated variance,
 gi.bake.calibrate) and the bias b^2 it may bring (the squared difference less its noise,
 pooled over the neighbours). The blotches
 a point's noise makes over its cells are what the eye sees of the sparse gather: on
@@ -64,11 +64,12 @@ import numpy as np
 
 from gi.atlas.raster import Atlas
 from gi.bake.bounces import Bounced
-from gi.bake.lattice import point_levels, standing_corners, stands_in
+from gi.bake.lattice import standing_corners
 from gi.bake.lit import LitSurfaces
 from gi.bake.passes import BakeJob, Direct, Gathered, Passes, Progress
 from gi.bake.record import Record
 from gi.bake.samples import Samples
+from gi.bake.smoothing import point_smoothing
 from gi.bake.surplus import level_surplus
 from gi.core.color import LUMINANCE
 
@@ -86,11 +87,6 @@ MAX_SPACING = 16
 # room 512², and halves the blotches of the open walls.)
 AUTO_CELLS = 128
 AUTO_MAX = 8
-# the shrinkage's binomial over a point's lattice neighbours, 5 x 5: measured on builtin:room
-# 512² (256 directions, 3 bounces, 3 seeds, against bench_flip's reference) FLIP 0.0405 (3 x 3)
-# -> 0.0387, mean error 1.61% -> 1.56%, +0.1 s of the host's sparse algebra; 7 x 7 0.0382 for
-# +0.2 s; the Cornell box 512² at 256 and 1024 directions the same (0.0041, 0.0027)
-SMOOTH_TAPS = (1, 4, 6, 4, 1)
 
 
 def lattice_spacing(chosen: int | str, width: int, height: int) -> int:
@@ -114,9 +110,11 @@ class Interpolation:
     weight: np.ndarray  # (T, 4) float64, each row sums to 1
     level: np.ndarray  # (T,) the lattice spacing each texel was interpolated at (1: gathered)
 
-    # (G, G) the binomial over each point's neighbours that may stand in for it
-    # (point_smoothing); None: the points' gathers are blended as they are
+    # (G, G) the local linear filter over each point's neighbours that may stand in for it,
+    # and the binomial over them that pools the shrinkage's bias estimate
+    # (gi.bake.smoothing); None: the points' gathers are blended as they are
     smooth: csr_matrix | None = None
+    pool: csr_matrix | None = None
     # (T, G) what each texel adds from the points of finer lattices inside its cell
     # (level_surplus); None: its cell's corners alone
     surplus: csr_matrix | None = None
@@ -169,7 +167,7 @@ class Interpolation:
         noise = np.maximum(true_var - s.power(2) @ true_var, 0.0)
         # pooled over the neighbourhood S spans: one point's estimate is as noisy as the
         # noise it weighs against, and a bias is a smooth field
-        bias2 = s @ np.maximum((off @ g) ** 2 - off.power(2) @ true_var, 0.0)
+        bias2 = self.pool @ np.maximum((off @ g) ** 2 - off.power(2) @ true_var, 0.0)
         a = np.where(noise > 0, noise / np.maximum(noise + bias2, 1e-300), 0.0)
         m = (eye + csr_matrix(off.multiply(a[:, None]))).tocsr()
         change = self.expand((m @ gather.astype(np.float64) - gather).astype(np.float32))
@@ -226,43 +224,9 @@ def atlas_interpolation(atlas: Atlas, samples: Samples, radius: np.ndarray,
     interp = interpolation(*geometry)
     if spacing == 1:
         return interp
+    smooth, pool = point_smoothing(interp.points, *geometry)
     return replace(interp, surplus=level_surplus(interp.points, interp.level, *geometry),
-                   smooth=point_smoothing(interp, *geometry))
-
-
-def point_smoothing(interp: Interpolation, shape: tuple[int, int], texel: np.ndarray,
-                    chart: np.ndarray, position: np.ndarray, normal: np.ndarray,
-                    radius: np.ndarray, spacing: int) -> csr_matrix:
-    """(G, G) a binomial filter (SMOOTH_TAPS by SMOOTH_TAPS) over each gather point's
-    neighbours on its own lattice (the largest spacing whose lattice it is on) that may stand
-    in for it (the blend's test: same chart, normals, Ward's radius), renormalised over those
-    present."""
-    from scipy.sparse import csr_matrix
-
-    h, w = shape
-    pts = interp.points
-    g = len(pts)
-    xg, yg = texel[pts] % w, texel[pts] // w
-    at = np.full(h * w, -1, np.int64)
-    at[texel[pts]] = np.arange(g)
-    r = point_levels(xg, yg, spacing)
-    reach = len(SMOOTH_TAPS) // 2
-    rows, cols, vals = [], [], []
-    for dy in range(-reach, reach + 1):
-        for dx in range(-reach, reach + 1):
-            nx, ny = xg + dx * r, yg + dy * r
-            inside = (nx >= 0) & (nx < w) & (ny >= 0) & (ny < h)
-            n = np.where(inside, at[np.clip(ny, 0, h - 1) * w + np.clip(nx, 0, w - 1)], -1)
-            ok = (n >= 0) if dx == dy == 0 else (n >= 0) & stands_in(  # itself: always
-                pts[np.maximum(n, 0)], pts, chart, position, normal, radius)
-            rows.append(np.nonzero(ok)[0])
-            cols.append(n[ok])
-            vals.append(np.full(int(ok.sum()), float(SMOOTH_TAPS[dx + reach]
-                                                     * SMOOTH_TAPS[dy + reach])))
-    m = csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                   shape=(g, g))
-    total = np.asarray(m.sum(axis=1)).ravel()
-    return csr_matrix(m.multiply(1.0 / total[:, None]))
+                   smooth=smooth, pool=pool)
 
 
 def atlas_interpolation_bias(interp: Interpolation, atlas: Atlas, samples: Samples,

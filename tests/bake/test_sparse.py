@@ -10,7 +10,8 @@ from gi.bake.calibrate import Z_NORMAL
 from gi.bake.estimate import estimate
 from gi.bake.plan import make_plan
 from gi.bake.lattice import cell_corners, point_levels
-from gi.bake.sparse import SMOOTH_TAPS, interpolation, lattice_spacing, point_smoothing
+from gi.bake.smoothing import SMOOTH_TAPS, point_smoothing
+from gi.bake.sparse import interpolation, lattice_spacing
 from gi.bake.surplus import level_surplus
 from gi.core.color import LUMINANCE
 from gi.core.errors import SettingError
@@ -77,26 +78,33 @@ def test_a_short_harmonic_distance_makes_texels_gather_themselves():
 def _smoothing(w, h, spacing, chart_split=None, radius=1e9):
     texel, chart, pos, normal, rad = _plane(w, h, chart_split, radius)
     it = interpolation((h, w), texel, chart, pos, normal, rad, spacing)
-    return it, point_smoothing(it, (h, w), texel, chart, pos, normal, rad, spacing), pos, chart
+    smooth, pool = point_smoothing(it.points, (h, w), texel, chart, pos, normal, rad, spacing)
+    return it, smooth, pool, pos, chart
 
 
 def test_the_points_smoothing_keeps_constants_planes_and_charts():
-    # rows sum to 1 (a constant stays); a plane stays at every point whose neighbours are
-    # all there (the binomial is symmetric), and moves by less than its reach's slope at the
-    # lattice's edge, where the filter is one-sided
-    it, smooth, pos, chart = _smoothing(65, 65, 8)
-    assert np.allclose(np.asarray(smooth.sum(axis=1)).ravel(), 1.0)
+    # rows sum to 1 (a constant stays), and a plane stays a plane at every point: inside,
+    # where a point's neighbours are all there, the filter is the binomial itself; at the
+    # lattice's edges and corners, where they lie on one side (the binomial's mean moved the
+    # plane there by up to 2.0 here, 1.4 beside the chart border below), the local linear fit
+    # holds it too
+    it, smooth, pool, pos, chart = _smoothing(65, 65, 8)
+    for m in (smooth, pool):
+        assert np.allclose(np.asarray(m.sum(axis=1)).ravel(), 1.0)
+    assert pool.min() >= 0.0
     f = 2.0 + 3.0 * pos[:, 0] - 1.5 * pos[:, 1]
     g = f[it.points]
     taps, reach = len(SMOOTH_TAPS), len(SMOOTH_TAPS) // 2
-    inner = np.asarray((smooth > 0).sum(axis=1)).ravel() == taps * taps
+    inner = np.asarray((pool > 0).sum(axis=1)).ravel() == taps * taps
     assert inner.sum() == (9 - 2 * reach) ** 2  # the 9 x 9 lattice's points `reach` inside
-    assert np.allclose((smooth @ g)[inner], g[inner], atol=1e-12)
-    assert np.all(np.abs(smooth @ g - g) <= reach * 8 * 0.1 * (3.0 + 1.5))
-    # a point smooths with points of its own chart only
-    it, smooth, pos, chart = _smoothing(32, 16, 8, chart_split=13)
+    assert abs(smooth[inner] - pool[inner]).max() <= 1e-12
+    assert np.abs(smooth @ g - g).max() <= 1e-9 * np.abs(g).max()
+    # a point smooths with points of its own chart only, and there too a plane stays
+    it, smooth, pool, pos, chart = _smoothing(32, 16, 8, chart_split=13)
     rows, cols = smooth.nonzero()
     assert np.all(chart[it.points[rows]] == chart[it.points[cols]])
+    g = (2.0 + 3.0 * pos[:, 0] - 1.5 * pos[:, 1])[it.points]
+    assert np.abs(smooth @ g - g).max() <= 1e-9 * np.abs(g).max()
 
 
 def test_the_points_smoothing_never_reaches_across_a_contact():
@@ -105,7 +113,7 @@ def test_the_points_smoothing_never_reaches_across_a_contact():
     texel, chart, pos, normal, _ = _plane(32, 32)
     radius = np.where(pos[:, 0] < 0.5, pos[:, 0] + 0.05, 1e9)
     it = interpolation((32, 32), texel, chart, pos, normal, radius, 8)
-    smooth = point_smoothing(it, (32, 32), texel, chart, pos, normal, radius, 8)
+    smooth, _ = point_smoothing(it.points, (32, 32), texel, chart, pos, normal, radius, 8)
     near = pos[it.points, 0] < 0.3
     rows, cols = smooth.nonzero()
     assert np.all((rows == cols) | ~near[rows])  # a point by the wall: itself alone
@@ -224,8 +232,8 @@ def test_the_bake_and_its_estimate_gather_at_a_hand_counted_lattice(rt):
 
 
 def test_shrinkage_takes_noise_away_and_leaves_a_gradient_alone():
-    it, smooth, pos, chart = _smoothing(33, 33, 8)
-    it.smooth = smooth
+    it, smooth, pool, pos, chart = _smoothing(33, 33, 8)
+    it.smooth, it.pool = smooth, pool
     g_pts = len(it.points)
     rng = np.random.default_rng(3)
     # noise about a constant, 400 draws: the shrunk blend's squared error, measured, against
