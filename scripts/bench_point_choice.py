@@ -36,9 +36,9 @@ from benchlib import command_line, publish  # noqa: E402
 from gi.bake.pipeline import bake, geometry_stage, with_lightmaps  # noqa: E402
 from gi.bake.surveys import survey_stage  # noqa: E402
 from gi.bake.settings import BakeSettings  # noqa: E402
+from gi.bake.smoothing import point_smoothing  # noqa: E402
 from gi.bake.sparse import (Interpolation, atlas_interpolation,  # noqa: E402
-                            atlas_interpolation_bias, interpolation, point_smoothing,
-                            texel_charts)
+                            atlas_interpolation_bias, interpolation, texel_charts)
 from gi.bake.surplus import level_surplus  # noqa: E402
 from gi.core.runtime import get_runtime  # noqa: E402
 from gi.output.perceptual import FlipJudge  # noqa: E402
@@ -61,7 +61,8 @@ def blends(rt, seed: int):
     def whole(interp: Interpolation) -> Interpolation:
         interp = dataclasses.replace(interp, surplus=level_surplus(
             interp.points, interp.level, *geometry, SPACING))
-        return dataclasses.replace(interp, smooth=point_smoothing(interp, *geometry, SPACING))
+        smooth, pool = point_smoothing(interp.points, *geometry, SPACING)
+        return dataclasses.replace(interp, smooth=smooth, pool=pool)
 
     base = atlas_interpolation(a, s, harmonic, SPACING)
     gather = (dense.irradiance - dense.lights).astype(np.float64)
