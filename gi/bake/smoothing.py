@@ -15,7 +15,8 @@ its pseudo-inverse C^+ taken over the eigenvalues of at least MIN_SPREAD (a dire
 which the neighbours barely spread carries no slope). Where the neighbourhood is whole and
 symmetric dbar = 0 and h is the binomial itself; at a chart border, a contact or where the
 lattice changes spacing, the weighted mean would pull a point toward the side its neighbours
-lie on by the slope times dbar, and this does not: a plane stays a plane everywhere.
+lie on by the slope times dbar, and this does not: a plane stays a plane wherever the
+neighbours spread at least MIN_SPREAD, or not at all, in each direction.
 
 h can be negative there, so the shrinkage pools its bias estimate with the binomial's
 weights (`pool`), which are not.

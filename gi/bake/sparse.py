@@ -165,8 +165,9 @@ class Interpolation:
         off = s - eye
         true_var = calibration * var
         noise = np.maximum(true_var - s.power(2) @ true_var, 0.0)
-        # pooled over the neighbourhood S spans: one point's estimate is as noisy as the
-        # noise it weighs against, and a bias is a smooth field
+        # pooled by the binomial over the neighbourhood S spans (`pool`, never negative):
+        # one point's estimate is as noisy as the noise it weighs against, and a bias is a
+        # smooth field
         bias2 = self.pool @ np.maximum((off @ g) ** 2 - off.power(2) @ true_var, 0.0)
         a = np.where(noise > 0, noise / np.maximum(noise + bias2, 1e-300), 0.0)
         m = (eye + csr_matrix(off.multiply(a[:, None]))).tocsr()
