@@ -78,12 +78,13 @@ def point_smoothing(points: np.ndarray, shape: tuple[int, int], texel: np.ndarra
     col = np.stack(cols, axis=1)
     d = np.asarray(offsets, float)  # (K, 2)
     dbar = wq @ d  # (G, 2)
-    centred = d[None, :, :] - dbar[:, None, :]  # (G, K, 2)
-    spread = np.einsum("gk,gki,gkj->gij", wq, centred, centred)
+    # C from the raw moments (offsets of at most `reach`: nothing cancels badly), so that no
+    # (G, K, 2) array is made: a 4096² atlas has millions of points
+    spread = np.einsum("gk,ki,kj->gij", wq, d, d) - dbar[:, :, None] * dbar[:, None, :]
     lam, vec = np.linalg.eigh(spread)
     inv = np.where(lam >= MIN_SPREAD, 1.0 / np.maximum(lam, MIN_SPREAD), 0.0)
-    c_plus = np.einsum("gik,gk,gjk->gij", vec, inv, vec)
-    slope = np.einsum("gi,gij,gkj->gk", dbar, c_plus, centred)
+    u = np.einsum("gik,gk,gjk,gj->gi", vec, inv, vec, dbar)  # C^+ dbar
+    slope = u @ d.T - np.sum(u * dbar, axis=1, keepdims=True)  # dbar^T C^+ (d_q - dbar)
     hat = wq * (1.0 - slope)
     rows = np.broadcast_to(np.arange(g)[:, None], col.shape)
     used = col >= 0
