@@ -51,10 +51,11 @@ def standing_corners(x: np.ndarray, y: np.ndarray, s: int, index: np.ndarray,
     inside = (cx < w) & (cy < h)
     c = np.where(inside, index[np.minimum(cy, h - 1) * w + np.minimum(cx, w - 1)], -1)
     cc = np.maximum(c, 0)
-    ok = (c >= 0) & (bw > 0) & stands_in(cc, sub[:, None], chart, position, normal, radius)
+    weighs = (c >= 0) & (bw > 0)
+    ok = weighs & stands_in(cc, sub[:, None], chart, position, normal, radius)
     if s > 2:
         return c, bw, ok, ~((bw > 0) & ~ok).any(axis=1)
-    own = (c >= 0) & (bw > 0) & (chart[cc] == chart[sub][:, None])
+    own = weighs & (chart[cc] == chart[sub][:, None])
     blends = ~(own & ~ok).any(axis=1) & (np.where(ok, bw, 0.0).sum(axis=1) >= MIN_COVER)
     return c, bw, ok, blends
 
