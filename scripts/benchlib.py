@@ -64,12 +64,16 @@ REFERENCE_DIRECTIONS = 4096
 def converged_reference(bake: Callable[[Path, list[str]], object], folder: Path,
                         directions: int) -> Path:
     """`folder`/reference: the mean (gi.output.perceptual.mean_bake) of two bakes by
-    `bake(out, flags)` at `directions` (and as many area-light samples) at every texel, seeds
-    REFERENCE_SEEDS, by the directions alone (no lit-surface samples: a reference independent
-    of them), in `folder`/half0 and half1. One bake of 4x a default's directions is not
-    converged: two of them are FLIP 0.025 apart on builtin:room 512² (docs/bench-flip.md).
+    `bake(out, flags)` at `directions` (and as many area-light samples, and shadow rays over
+    each texel and the sun's disc) at every texel, seeds REFERENCE_SEEDS, by the directions
+    alone (no lit-surface samples: a reference independent of them), in `folder`/half0 and
+    half1. The default 32 shadow rays leave both halves' sun edges a few percent apart, which
+    every bake judged against them would read as its own error. One bake of 4x a default's
+    directions is not converged: two of them are FLIP 0.025 apart on builtin:room 512²
+    (docs/bench-flip.md).
     Where `folder` already holds one (kept by an earlier run of the same command), it is
     taken as it is."""
+    from gi.bake.settings import MAX_SHADOW_SAMPLES
     from gi.output.perceptual import mean_bake
 
     if (folder / "reference").is_dir():
@@ -77,5 +81,6 @@ def converged_reference(bake: Callable[[Path, list[str]], object], folder: Path,
     halves = [folder / f"half{k}" for k in range(len(REFERENCE_SEEDS))]
     for half, seed in zip(halves, REFERENCE_SEEDS):
         bake(half, ["--directions", str(directions), "--light-samples", str(directions),
+                    "--shadow-samples", str(min(directions, MAX_SHADOW_SAMPLES)),
                     "--indirect-spacing", "1", "--lit-samples", "0", "--seed", str(seed)])
     return mean_bake(halves, folder / "reference")

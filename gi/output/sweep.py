@@ -27,7 +27,7 @@ from gi.bake.calibrate import FLOOR, Z_NORMAL
 from gi.bake.cache import bake_key
 from gi.bake.pipeline import bake
 from gi.bake.plan import make_plan
-from gi.bake.settings import MAX_DIRECTIONS, BakeSettings
+from gi.bake.settings import MAX_DIRECTIONS, MAX_SHADOW_SAMPLES, BakeSettings
 from gi.core.color import LUMINANCE
 from gi.core.errors import GiError, SettingError
 from gi.core.fileio import write_bytes_atomic, write_json_atomic, write_text_atomic
@@ -141,10 +141,15 @@ REFERENCE_DIRECTIONS = 4096  # at least, and 4x the most a sweep asks for
 def converged_settings(settings: BakeSettings, directions: int) -> BakeSettings:
     """`directions` (and as many light samples, or 4x the sweep's), bounces to convergence, a
     different seed (so its noise is independent of the bakes it judges), every texel gathered
-    (no blend's bias in the reference)."""
+    (no blend's bias in the reference), and as many shadow rays over each texel and the sun's
+    disc (at most MAX_SHADOW_SAMPLES; the default 32 leave a sun's edge texels a few percent
+    off). One shadow ray (a hard, point-sampled edge) stays one: it is another estimand."""
     ls = directions if settings.light_samples is None else \
         max(4 * settings.light_samples, directions)
+    shadow = settings.shadow_samples if settings.shadow_samples == 1 else \
+        min(MAX_SHADOW_SAMPLES, max(4 * settings.shadow_samples, directions))
     return replace(settings, directions=directions, bounces="auto", light_samples=ls,
+                   shadow_samples=shadow,
                    seed=settings.seed + 1000, tolerance=min(settings.tolerance, 1e-5),
                    indirect_spacing=1)
 

@@ -10,7 +10,7 @@ import pytest
 from gi.bake import BakeSettings, bake
 from gi.bake.plan import make_plan
 from gi.core.errors import GiError
-from gi.output.sweep import analytic_reference, errors, pareto, parse_vary
+from gi.output.sweep import analytic_reference, converged_settings, errors, pareto, parse_vary
 from gi.scene.builtin import load_builtin
 
 from gi_cli import run_gi
@@ -55,6 +55,17 @@ def test_sweep_of_the_shadow_method(tmp_path):
     bad = run_gi("sweep", "builtin:cornell", "--vary", "shadows=rays,stencil", "-o",
                  str(tmp_path / "x"), timeout=300)
     assert bad.returncode != 0 and "stencil" in bad.stderr
+
+
+def test_the_reference_converges_in_every_sampled_dimension():
+    # a reference bake with the default 32 shadow rays a texel carries a sun edge's sampling
+    # error as large as the bakes it judges; it takes 4x theirs (or the directions), and one
+    # ray (a point-sampled hard edge, another quantity) stays one
+    base = BakeSettings(light_samples=16)
+    strong = converged_settings(base, 4096)
+    assert (strong.directions, strong.light_samples, strong.shadow_samples) == (4096, 4096, 4096)
+    assert converged_settings(BakeSettings(shadow_samples=1024), 64).shadow_samples == 4096
+    assert converged_settings(BakeSettings(shadow_samples=1), 4096).shadow_samples == 1
 
 
 def test_pareto_front():
