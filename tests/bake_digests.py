@@ -2,8 +2,9 @@
 
 A digest hashes what a file *says*, not its container's incidental bytes: an EXR its channel
 names and float pixels, an .npz its arrays by name (a zip stores write times), report.json
-without the measured times (and the device: each device's digests are kept apart), PNG/GLB/other
-JSON byte for byte. This module imports nothing from gi, so it outlives any move of gi's code.
+without the measured times (and the device: each device's digests are kept apart), report.json
+and probes.json without the keys that hash the bake's inputs and gi's code, PNG/GLB/other JSON
+byte for byte. This module imports nothing from gi, so it outlives any move of gi's code.
 
     python tests/bake_digests.py --record    # this device's digests, into tests/data/bake_digests.json
 """
@@ -34,6 +35,9 @@ TIMING_KEYS = {"seconds", "mrays_per_s", "refine_seconds"}
 # where and when it ran, not what it made (`reused`: what the stage caches held, a user-level
 # one among them, gi.bake.cache.shared_cache)
 RUN_KEYS = {"device", "created", "command", "reused"}
+# hashes of what a bake was made from, gi's own code among them (gi.bake.cache.code_digest), so
+# every commit changes them: report.json's and each probe's (probes.json) key
+INPUT_KEYS = {"bake_key", "key"}
 
 
 def gltf_scene(path: Path) -> Path:
@@ -94,7 +98,7 @@ def _npz_digest(data: bytes) -> str:
 def _drop_times(obj):
     if isinstance(obj, dict):
         return {k: _drop_times(v) for k, v in obj.items()
-                if k not in TIMING_KEYS and k not in RUN_KEYS}
+                if k not in TIMING_KEYS | RUN_KEYS | INPUT_KEYS}
     if isinstance(obj, list):
         return [_drop_times(v) for v in obj]
     return obj
@@ -120,7 +124,7 @@ def file_digest(path: Path) -> str:
         return _exr_digest(path)
     if path.suffix == ".npz" and zipfile.is_zipfile(io.BytesIO(data)):
         return _npz_digest(data)
-    if path.name == "report.json":
+    if path.name in ("report.json", "probes.json"):
         data = json.dumps(_drop_times(json.loads(data)), sort_keys=True).encode()
     return hashlib.sha256(data).hexdigest()
 

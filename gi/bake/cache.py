@@ -20,6 +20,7 @@ skips them. That cache keeps its most recently used entries within SHARED_BYTES.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -31,12 +32,12 @@ from pathlib import Path
 
 import numpy as np
 
-import gi.atlas
+import gi
 from gi.bake.plan import Plan
 from gi.bake.settings import BakeSettings
 from gi.core.errors import GiError
 from gi.core.fileio import atomic_path
-from gi.core.runtime import cache_root, expand_source
+from gi.core.runtime import cache_root, kernel_dir
 from gi.scene.model import Environment, Scene
 
 VERSION = "gi-stage-cache-1"
@@ -67,21 +68,29 @@ def _update_cutout(h, mat) -> None:
             h.update(hashlib.sha256(mat.alpha_texture.tobytes()).digest())
 
 
-def _update_atlas_code(h) -> None:
-    """The code that makes an atlas: gi.atlas's modules, its kernel and xatlas's version, so
-    that an entry of the user-level cache made by another gi is never taken for this one's."""
-    for path in sorted(Path(gi.atlas.__file__).parent.glob("*.py")):
-        h.update(path.read_bytes())
-    h.update(expand_source("atlas.cl").encode())
-    try:
-        h.update(metadata.version("xatlas").encode())
-    except metadata.PackageNotFoundError:
-        h.update(b"no xatlas")
+@functools.cache
+def code_digest() -> str:
+    """A hash of the code that makes a bake: every module of gi and every kernel, as installed.
+    Each stage key derives from the atlas key or the scene key, which both take it, so that
+    neither a bake folder nor an entry of the user-level cache made by another gi (an upgrade,
+    a checkout of another commit) is taken for this one's."""
+    h = hashlib.sha256()
+    root = Path(gi.__file__).parent
+    sources = [(p.relative_to(root).as_posix(), p) for p in root.rglob("*.py")]
+    sources += [(f"kernels/{p.name}", p) for p in kernel_dir().glob("*.cl")]
+    for name, path in sorted(sources):
+        h.update(name.encode() + b"\0")
+        h.update(hashlib.sha256(path.read_bytes()).digest())
+    return h.hexdigest()
 
 
 def atlas_key(scene: Scene, settings: BakeSettings) -> str:
     h = hashlib.sha256(VERSION.encode())
-    _update_atlas_code(h)
+    h.update(code_digest().encode())
+    try:
+        h.update(metadata.version("xatlas").encode())
+    except metadata.PackageNotFoundError:
+        h.update(b"no xatlas")
     _update_geometry(h, scene)
     h.update(json.dumps([settings.texel_density, settings.resolution, settings.padding]).encode())
     return h.hexdigest()[:32]
@@ -133,8 +142,9 @@ def openings_key(survey: str, environment: Environment, guarded: bool) -> str:
 
 def scene_key(scene: Scene, settings: BakeSettings) -> str:
     """A hash of everything a probe sees: static geometry, materials, lights, environment and
-    the bake settings (which shape the baked radiance). Dynamic meshes are left out."""
-    h = hashlib.sha256()
+    the bake settings (which shape the baked radiance), and the code (code_digest). Dynamic
+    meshes are left out."""
+    h = hashlib.sha256(code_digest().encode())
     for m in scene.static_meshes:
         h.update(m.name.encode())
         h.update(np.ascontiguousarray(m.positions, np.float64).tobytes())
@@ -154,7 +164,7 @@ def scene_key(scene: Scene, settings: BakeSettings) -> str:
                 h.update(hashlib.sha256(mat.metallic_texture.tobytes()).digest())
     for light in scene.lights:
         h.update(json.dumps([light.kind, light.intensity, light.range, light.inner_cone,
-                             light.outer_cone]).encode())
+                             light.outer_cone, light.angular_diameter]).encode())
         h.update(np.concatenate([light.color, light.position, light.direction]).tobytes())
     _update_environment(h, scene.environment)
     h.update(settings_json(settings))

@@ -95,3 +95,23 @@ def test_a_cache_that_cannot_be_changed_still_serves(tmp_path, monkeypatch):
     assert shared.get("atlas", "damaged") is None
     shared.put("atlas", "k2", {"uv": np.zeros(3, np.float32)})  # prunes nothing, quietly
     assert shared.get("atlas", "k2") is not None
+
+
+def test_keys_change_with_the_code(monkeypatch):
+    # a bake folder or a user-level entry made by another gi's code (an upgrade) is not this
+    # one's: the atlas key (which every stage key derives from) and the scene key (the bake's
+    # and the probes') both take gi.bake.cache.code_digest
+    from gi.bake import BakeSettings
+    from gi.bake import cache
+    from gi.bake.plan import make_plan
+    from gi.scene.builtin import load_builtin
+
+    scene, settings = load_builtin("builtin:cornell"), BakeSettings(resolution=64)
+    plan = make_plan(scene, settings)
+    keys = (cache.atlas_key(scene, settings), cache.scene_key(scene, settings),
+            cache.bake_key(scene, settings, plan))
+    assert len(cache.code_digest()) == 64
+    monkeypatch.setattr(cache, "code_digest", lambda: "another gi")
+    other = (cache.atlas_key(scene, settings), cache.scene_key(scene, settings),
+             cache.bake_key(scene, settings, plan))
+    assert all(a != b for a, b in zip(keys, other))

@@ -15,11 +15,11 @@ def _bake(scene_file, out):
     return r.stderr, json.loads((out / "report.json").read_text())
 
 
-def _scene(tmp_path, sun=1000.0):
+def _scene(tmp_path, sun=1000.0, disc=0.53):
     path = tmp_path / "scene.toml"
     # the sun comes in through the box's open front (azimuth 180: travelling towards +z)
     path.write_text(f'scene = "builtin:cornell"\n[sun]\nelevation = 30\nazimuth = 180\n'
-                    f'irradiance = {sun}\n')
+                    f'irradiance = {sun}\nangular_diameter = {disc}\n')
     return path
 
 
@@ -46,6 +46,15 @@ def test_unchanged_scene_does_nothing(tmp_path):
     err, _ = _bake(_scene(tmp_path), out)
     assert "up to date" in err and "nothing to do" in err
     assert {p.name: p.stat().st_mtime_ns for p in out.iterdir() if p.is_file()} == stamps
+
+
+def test_a_wider_sun_disc_bakes_again(tmp_path):
+    # the disc widens every penumbra (kernels/direct.cl): the folder is no longer current
+    out = tmp_path / "bake"
+    _, first = _bake(_scene(tmp_path, disc=0.53), out)
+    err, second = _bake(_scene(tmp_path, disc=5.0), out)
+    assert "up to date" not in err and second["bake_key"] != first["bake_key"]
+    assert second["reused"] == ["atlas", "bvh", "survey", "record"]
 
 
 def test_changed_light_reuses_atlas_and_record(tmp_path):

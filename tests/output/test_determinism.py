@@ -24,7 +24,9 @@ four (issue 30), the cornell case was given `--light-samples 32` to keep its bak
 report.json and scene.toml changed (they name the setting), re-recorded on that Intel runtime;
 the PoCL sets no longer check them (scene.toml joins their `dropped`). When report.json came
 to count the sky survey's rays (`trace.sky_survey_rays`), only report.json changed, re-recorded
-there. Add a device with `python
+there. When the keys came to hash gi's own code (gi.bake.cache.code_digest), so that every commit
+changes them, the digests left report.json's and probes.json's keys out: that Intel runtime's
+set was re-recorded (the PoCL sets check neither file). Add a device with `python
 tests/bake_digests.py --record`, and re-record only for a change that is meant to alter
 results. float32 kernels compiled for another device may round
 differently, so elsewhere only the first checks hold."""
