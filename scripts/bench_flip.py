@@ -13,8 +13,9 @@ same scene, each variant's whole command timed from start to exit, in one run:
 - with `--before FOLDER`, the same command baked by an earlier gi (a bake folder made there);
 - one half of the reference against the other: how far two such bakes are apart.
 
-The reference: the mean of two bakes of 4096 directions (--reference-directions), every
-texel gathered, seeds of their own, the same bounces (so the table measures the sampling's
+The reference: the mean of two bakes of 4096 directions (--reference-directions), as many
+area-light samples and shadow rays over each texel and the sun's disc, every texel gathered,
+seeds of their own, the same bounces (so the table measures the sampling's
 error, not the bounces' truncation). A reference of 4x the directions alone is not converged:
 two of them are FLIP 0.025 apart on builtin:room 512^2, above the 0.020 that issue 30 asks for.
 
@@ -114,7 +115,8 @@ def main(argv: list[str]) -> None:
             "timed from start to exit (without its preview), and NVIDIA's FLIP between two "
             "views of it and of the reference as gi-view renders them (the reference's camera "
             "panned ±30°, its exposure; 0: the same image). The reference: the mean of two "
-            f"bakes of {ref_dirs} directions at every texel without lit-surface samples, "
+            f"bakes of {ref_dirs} directions (and as many area-light samples and shadow rays) "
+            "at every texel without lit-surface samples, "
             "seeds of their own (" + ("kept from an earlier run" if kept else
                                       f"{ref_seconds:.0f} s in all") +
             "). One run on this machine; compare within the table.", "",
