@@ -73,14 +73,16 @@ def converged_reference(bake: Callable[[Path, list[str]], object], folder: Path,
     (docs/bench-flip.md).
     Where `folder` already holds one (kept by an earlier run of the same command), it is
     taken as it is."""
-    from gi.bake.settings import MAX_SHADOW_SAMPLES
+    from gi.bake.settings import BakeSettings
     from gi.output.perceptual import mean_bake
+    from gi.output.sweep import converged_settings
 
     if (folder / "reference").is_dir():
         return folder / "reference"
+    strong = converged_settings(BakeSettings(), directions)  # the sweep's sample counts
     halves = [folder / f"half{k}" for k in range(len(REFERENCE_SEEDS))]
     for half, seed in zip(halves, REFERENCE_SEEDS):
-        bake(half, ["--directions", str(directions), "--light-samples", str(directions),
-                    "--shadow-samples", str(min(directions, MAX_SHADOW_SAMPLES)),
+        bake(half, ["--directions", str(directions), "--light-samples", str(strong.light_samples),
+                    "--shadow-samples", str(strong.shadow_samples),
                     "--indirect-spacing", "1", "--lit-samples", "0", "--seed", str(seed)])
     return mean_bake(halves, folder / "reference")

@@ -95,12 +95,13 @@ def _npz_digest(data: bytes) -> str:
     return h.hexdigest()
 
 
-def _drop_times(obj):
+def _drop_incidental(obj):
+    """A JSON value without its times, where it ran and the keys of its inputs."""
     if isinstance(obj, dict):
-        return {k: _drop_times(v) for k, v in obj.items()
+        return {k: _drop_incidental(v) for k, v in obj.items()
                 if k not in TIMING_KEYS | RUN_KEYS | INPUT_KEYS}
     if isinstance(obj, list):
-        return [_drop_times(v) for v in obj]
+        return [_drop_incidental(v) for v in obj]
     return obj
 
 
@@ -125,7 +126,7 @@ def file_digest(path: Path) -> str:
     if path.suffix == ".npz" and zipfile.is_zipfile(io.BytesIO(data)):
         return _npz_digest(data)
     if path.name in ("report.json", "probes.json"):
-        data = json.dumps(_drop_times(json.loads(data)), sort_keys=True).encode()
+        data = json.dumps(_drop_incidental(json.loads(data)), sort_keys=True).encode()
     return hashlib.sha256(data).hexdigest()
 
 

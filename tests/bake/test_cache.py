@@ -9,8 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
+from gi.bake import BakeSettings, cache
 from gi.bake.cache import StageCache
+from gi.bake.plan import make_plan
 from gi.output.folder import BakeFolder
+from gi.scene.builtin import load_builtin
 
 sys.path.insert(0, str(Path(__file__).parent.parent))
 from gi_cli import run_gi  # noqa: E402
@@ -101,11 +104,6 @@ def test_keys_change_with_the_code(monkeypatch):
     # a bake folder or a user-level entry made by another gi's code (an upgrade) is not this
     # one's: the atlas key (which every stage key derives from) and the scene key (the bake's
     # and the probes') both take gi.bake.cache.code_digest
-    from gi.bake import BakeSettings
-    from gi.bake import cache
-    from gi.bake.plan import make_plan
-    from gi.scene.builtin import load_builtin
-
     scene, settings = load_builtin("builtin:cornell"), BakeSettings(resolution=64)
     plan = make_plan(scene, settings)
     keys = (cache.atlas_key(scene, settings), cache.scene_key(scene, settings),
