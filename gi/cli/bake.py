@@ -35,6 +35,7 @@ from gi.output.sweep import parse_vary, sweep, table, write_sweep
 from gi.output.preview import PreviewRender
 from gi.output.write import write_bake_outputs
 from gi.probes.bake import bake_probes
+from gi.probes.grid import ProbeSet
 from gi.scene.file import load_scene
 from gi.scene.model import Scene
 from gi.output.recipe import recipe_toml
@@ -201,20 +202,22 @@ def bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> N
         result.key = key
         progress.close()
         _say_how_it_went(result, settings, progress)
-        t_probes = time.perf_counter()
-        probes = bake_probes(rt, result, earlier.earlier_probes(), progress=progress) \
-            if plan.probes else None
-        progress.close()
-        extra = {"load": load_s}
         folder.write_recipe(recipe)
-        if probes is not None:
-            folder.write_probes(probes)
-            extra["probes"] = time.perf_counter() - t_probes
-            inside = int(probes.inside.sum())
-            progress.info(f"probes: {len(probes.keys)} ({len(probes.recomputed)} captured, "
-                          f"{len(probes.keys) - len(probes.recomputed)} unchanged and reused"
+        captured: list[ProbeSet | None] = []
+
+        def probes() -> ProbeSet | None:  # on the writer's thread for them (gi.output.write)
+            captured.append(bake_probes(rt, result, earlier.earlier_probes(), progress=progress))
+            return captured[-1]
+
+        write_bake_outputs(rt, result, folder, {"load": load_s}, progress.warn,
+                           preview=preview, probes=probes if plan.probes else None)
+        progress.close()
+        if captured and captured[0] is not None:
+            p = captured[0]
+            inside = int(p.inside.sum())
+            progress.info(f"probes: {len(p.keys)} ({len(p.recomputed)} captured, "
+                          f"{len(p.keys) - len(p.recomputed)} unchanged and reused"
                           f"{f', {inside} inside geometry' if inside else ''})")
-        write_bake_outputs(rt, result, folder, extra, progress.warn, preview=preview)
     t = result.timings
     lay = result.atlas.layout
     pages = f" on {lay.pages} pages" if lay.pages > 1 else ""

@@ -12,7 +12,8 @@ import json
 import shlex
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -27,7 +28,7 @@ from gi.core.fileio import fits_half
 from gi.output.folder import (PROBES, SH_IMAGE, VIEWED, BakeFolder, DynamicMesh, Texels, sh_pixels,
                               writing_bake)
 from gi.output.preview import PreviewRender
-from gi.probes.grid import PROBE_LMAX
+from gi.probes.grid import PROBE_LMAX, ProbeSet
 from gi.scene.gltf_export import Primitive, baked_glb, unlit_glb
 from gi.scene.rgbm import coefficient_texture, lightmap_texture
 from gi.scene.model import Scene
@@ -48,15 +49,22 @@ def variance_share(result: BakeResult) -> dict[str, float]:
             for k, v in parts.items()}
 
 
+# passes that run beside another, inside its time: the probes are captured while the outputs
+# are written (write_bake_outputs)
+BESIDE = {"probes": "outputs"}
+
+
 def report(result: BakeResult, rt: Runtime, extra_timings: dict) -> dict:
     """report.json. Its `outputs` pass is the post stage's time and the writing's (the schema
-    of the time when the post-processes ran as the outputs were written)."""
+    of the time when the post-processes ran as the outputs were written), the probes' capture
+    beside the writing included (BESIDE): `seconds` counts each moment once."""
     t = {k: v for k, v in result.timings.items() if k != "post_s"}  # counted in outputs
     lightmaps = final_images(result)
     rays_gather, rays_direct = result.rays["gather"], result.rays["direct"]
     layout = result.atlas.layout
     s = result.settings
-    seconds = [v for k, v in t.items() if k.endswith("_s")] + list(extra_timings.values())
+    seconds = [v for k, v in t.items() if k.endswith("_s")] + [
+        v for k, v in extra_timings.items() if BESIDE.get(k) not in extra_timings]
     return {
         "scene": result.scene.name,
         "gi_version": __version__,
@@ -77,6 +85,8 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict) -> dict:
             "leak_guard": {"ran": "leak_guard_s" in t,
                            "seconds": round(t.get("leak_guard_s", 0.0), 4),
                            "rays": int(result.rays.get("leak_guard", 0))},
+            # gi.bake.sparse: the gather points and the blend's weights
+            "sparse": {"ran": "sparse_s" in t, "seconds": round(t.get("sparse_s", 0.0), 4)},
             "shadow_map": {"ran": "shadow_map_s" in t,
                            "seconds": round(t.get("shadow_map_s", 0.0), 4)},
             "direct": {"ran": True, "seconds": round(t["direct_s"], 4), "rays": rays_direct,
@@ -101,6 +111,10 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict) -> dict:
                       else round(result.lit.sky_concentration, 2)},
             "bounces": {"ran": result.bounces_run > 0, "seconds": round(t["bounces_s"], 4),
                         "count": result.bounces_run, "converged": result.converged},
+            # gi.bake.calibrate's pilot, the points' shrinkage toward their neighbours and
+            # the error estimate's parts
+            "calibrate": {"ran": "calibrate_s" in t,
+                          "seconds": round(t.get("calibrate_s", 0.0), 4)},
             "refine": {"ran": "refine_s" in t, "seconds": round(t.get("refine_s", 0.0), 4),
                        "rays": int(result.rays.get("refine", 0))},
             **{k: {"ran": True, "seconds": round(v, 4)} for k, v in extra_timings.items()},
@@ -188,47 +202,70 @@ def final_images(result: BakeResult) -> Lightmaps:
 
 def write_bake_outputs(rt: Runtime, result: BakeResult, out: str | Path | BakeFolder,
                        timings: dict | None = None, warn=None,
-                       preview: bool | PreviewRender = True) -> list[Path]:
+                       preview: bool | PreviewRender = True,
+                       probes: Callable[[], ProbeSet | None] | None = None) -> list[Path]:
     """Every output of a bake. A path is written whole (gi.output.folder.writing_bake); a
     BakeFolder is written into as it is (the caller's writing_bake gave it). `preview`:
     preview.png rendered by gi-view (a PreviewRender started earlier into this folder, or
     True: started now), else (False) the tone-mapped radiance atlas. The files gi-view reads
-    come first: the preview draws while the rest and the glTF files are written."""
+    come first: the preview draws while the rest and the glTF files are written. `probes`
+    (gi.probes.bake.bake_probes of this result, or None): captured on a thread of their own
+    while the images are written (the device traces while the host encodes), and written as
+    probes.json before the viewer is told to draw; its time is the report's `probes` pass."""
     if not isinstance(out, BakeFolder):
         with writing_bake(out) as folder:
-            written = write_bake_outputs(rt, result, folder, timings, warn, preview)
+            written = write_bake_outputs(rt, result, folder, timings, warn, preview, probes)
         return [Path(out) / p.name for p in written]
     folder = out
     render = PreviewRender(folder.path, folder.preview_file()) if preview is True else preview
     try:
-        return _write_outputs(rt, result, folder, dict(timings or {}), warn, render)
+        return _write_outputs(rt, result, folder, dict(timings or {}), warn, render, probes)
     finally:
         if render:
             render.cancel()  # the outputs failed before it rendered: it leaves, or is waited for
 
 
+def _timed_probes(probes: Callable[[], ProbeSet | None], extra: dict) -> ProbeSet | None:
+    t = time.perf_counter()
+    found = probes()
+    if found is not None:
+        extra["probes"] = time.perf_counter() - t
+    return found
+
+
 def _write_outputs(rt: Runtime, result: BakeResult, folder: BakeFolder, extra: dict, warn,
-                   render: PreviewRender | bool) -> list[Path]:
+                   render: PreviewRender | bool,
+                   probes: Callable[[], ProbeSet | None] | None) -> list[Path]:
     t0 = time.perf_counter()
     images = final_images(result)
     pages = result.atlas.layout.pages
     radiance8 = tonemap(images.radiance, images.exposure)
     prims = glb_primitives(result, result.tri_pos, result.tri_normal)
+    # the probes' thread is the only other one to use the device from here on, so the A_lm
+    # table is made before it starts
+    alm = pack_rgba(alm_table_analytic(rt, ALM_SIZE, PROBE_LMAX), ALM_SIZE)
     # the glTF files' PNGs (zlib: 0.2 s at 512^2) are encoded on a second thread while the
     # EXRs are written (both release the GIL); the same bytes on whichever thread
-    with ThreadPoolExecutor(1, thread_name_prefix="gi-png") as pool:
-        textures = pool.submit(lambda: [lightmap_texture(p, images.exposure)
-                                        for p in np.split(images.lightmap, pages)])
-        unlit = pool.submit(unlit_glb, prims, np.split(radiance8, pages))
-        written = _write_folder(rt, result, folder, extra, images, render)
-        directional = None if images.sh is None else (result.settings.directional, [
-            [coefficient_texture(name, values)
-             for name, values in coefficient_groups(p, result.settings.directional)]
-            for p in np.split(images.sh, pages)])
-        glb, glb_warnings = baked_glb(result.scene, prims, textures.result(),
-                                      PROBES if folder.has_probes() else None, directional)
-        written.append(folder.write_baked_glb(glb))
-        written.append(folder.write_unlit_glb(unlit.result()))
+    with ThreadPoolExecutor(1, thread_name_prefix="gi-probes") as capture, \
+            ThreadPoolExecutor(1, thread_name_prefix="gi-png") as pool:
+        probe_set = capture.submit(_timed_probes, probes, extra) if probes else None
+        try:
+            textures = pool.submit(lambda: [lightmap_texture(p, images.exposure)
+                                            for p in np.split(images.lightmap, pages)])
+            unlit = pool.submit(unlit_glb, prims, np.split(radiance8, pages))
+            written = _write_folder(rt, result, folder, extra, images, render, alm, probe_set)
+            directional = None if images.sh is None else (result.settings.directional, [
+                [coefficient_texture(name, values)
+                 for name, values in coefficient_groups(p, result.settings.directional)]
+                for p in np.split(images.sh, pages)])
+            glb, glb_warnings = baked_glb(result.scene, prims, textures.result(),
+                                          PROBES if folder.has_probes() else None, directional)
+            written.append(folder.write_baked_glb(glb))
+            written.append(folder.write_unlit_glb(unlit.result()))
+        except BaseException:
+            if probe_set is not None:
+                probe_set.cancel()  # not begun yet: never begins (a begun one runs to its end)
+            raise
     for text in glb_warnings:
         result.scene.warnings.append(text)
         if warn:
@@ -250,16 +287,18 @@ def _write_outputs(rt: Runtime, result: BakeResult, folder: BakeFolder, extra: d
 
 
 def _write_folder(rt: Runtime, result: BakeResult, folder: BakeFolder, extra: dict,
-                  images: Lightmaps, render: PreviewRender | bool) -> list[Path]:
-    """The images, the texels and the dynamic meshes: first what gi-view reads, then, for a
-    preview, the report and word to gi-view that all it reads is there, then the rest."""
+                  images: Lightmaps, render: PreviewRender | bool, alm: np.ndarray,
+                  probe_set: Future | None) -> list[Path]:
+    """The images, the texels, the dynamic meshes and the probes: first what gi-view reads,
+    then, for a preview, the report and word to gi-view that all it reads is there, then the
+    rest."""
     layout = result.atlas.layout
     mask = result.atlas.mask
     chart = np.where(mask, layout.chart[np.maximum(result.atlas.triangle, 0)], -1)
     files = {"lightmap": images.lightmap, "direct": images.no_bounce,
              "radiance": images.radiance, "error": images.error, "albedo": images.albedo,
              "emission": images.emission, "chart": chart.astype(np.float32),
-             "alm_rgba": pack_rgba(alm_table_analytic(rt, ALM_SIZE, PROBE_LMAX), ALM_SIZE)}
+             "alm_rgba": alm}
     about = {"gi:version": __version__, "gi:scene": result.scene.name,
              "gi:settings": json.dumps(dataclasses.asdict(result.settings), default=str)}
     written = [folder.write_image(name, files[name], about) for name in VIEWED]
@@ -270,6 +309,9 @@ def _write_folder(rt: Runtime, result: BakeResult, folder: BakeFolder, extra: di
         result.tri_pos.astype(np.float32), result.rejected if result.rejected is not None
         else np.zeros(len(samples.texel), bool), layout.pages)))
     written.append(folder.write_dynamic_meshes(dynamic_meshes(result.scene)))
+    found = probe_set.result() if probe_set is not None else None
+    if found is not None:
+        written += folder.write_probes(found)
     if render:
         folder.write_report(report(result, rt, extra))
         render.tell()

@@ -8,12 +8,15 @@ import pytest
 
 from gi.bake import BakeSettings, bake
 from gi.bake.cache import scene_key
+from gi.core.errors import GiError
 from gi.envmap.layout import Layout, directions, solid_angles
 from gi.output.folder import BakeFolder
+from gi.output.write import write_bake_outputs
 from gi.probes.capture import Capturer
 from gi.probes.bake import bake_probes, probe_keys, update_probes
 from gi.probes.grid import ProbeGrid, ProbeSet
 from gi.scene.builtin import load_builtin
+from gi.scene.glb import split_glb
 from gi.sh.basis import basis_f64
 from gi.sh.irradiance import irradiance_f64
 from gi.sh.window import fibonacci_sphere
@@ -161,3 +164,34 @@ def test_only_what_changed_is_recaptured(rt, tmp_path):
     assert data["grid"]["shape"] == list(first.grid.shape) and data["lmax"] == 2
     three = json.loads((tmp_path / "probes_threejs.json").read_text())
     assert three[0]["type"] == "LightProbe" and len(three[0]["sh"]) == 27
+
+
+def test_probes_captured_beside_the_outputs_are_the_same_and_counted_once(rt, tmp_path):
+    """The outputs' writer captures the probes on a thread of its own while it writes the
+    images: the probes are those of a capture on the caller's thread, bit for bit; baked.glb
+    names them; report.json's total counts their time once, inside the outputs' pass; a
+    capture that fails writes nothing."""
+    r = bake(rt, load_builtin("builtin:room"), BakeSettings(resolution=64, directions=16,
+                                                            bounces=1))
+    alone = bake_probes(rt, r, size=32)
+    write_bake_outputs(rt, r, tmp_path / "a", preview=False,
+                       probes=lambda: bake_probes(rt, r, size=32))
+    folder = BakeFolder(tmp_path / "a")
+    beside = folder.probes()
+    assert beside.keys == alone.keys
+    assert np.array_equal(beside.coeffs.astype(np.float32), alone.coeffs.astype(np.float32))
+    gltf, _ = split_glb((tmp_path / "a" / "baked.glb").read_bytes())
+    assert gltf["extras"]["gi"]["probes"] == "probes.json"
+    report = folder.report()
+    passes = {k: v["seconds"] for k, v in report["passes"].items()}
+    assert passes["probes"] > 0
+    # each pass is rounded to 1e-4 s and the total to 1e-3 s
+    assert report["seconds"] == pytest.approx(sum(passes.values()) - passes["probes"],
+                                              abs=5e-4 + 5e-5 * len(passes))
+
+    def broken():
+        raise GiError("no device left")
+
+    with pytest.raises(GiError, match="no device left"):
+        write_bake_outputs(rt, r, tmp_path / "b", preview=False, probes=broken)
+    assert not (tmp_path / "b").exists()
