@@ -38,6 +38,7 @@ from gi.bake.plan import Plan, make_plan
 from gi.bake.post import post_stage
 from gi.bake.result import BakeResult
 from gi.bake.record import Record
+from gi.bake.regather import regather
 from gi.bake.samples import Samples, ray_offset, texel_samples
 from gi.bake.settings import BakeSettings
 from gi.bake.sparse import (InterpolatedPasses, Interpolation, atlas_interpolation,
@@ -253,11 +254,10 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
          post: bool = True) -> BakeResult:
     """Bake by `plan` (make_plan of the scene by default: only the effects it has). With a
     StageCache the atlas, the surveys (gi.bake.surveys) and the gather record are reused when
-    their inputs are unchanged
-    (BakeResult.reused says which). `passes` makes the traced passes (gi.bake.distributed:
-    on a Dask cluster); by default this device's. `calibrated`: run the pilot that calibrates
-    the error estimates (gi.bake.calibrate; gi.bake.adaptive runs its own at the end).
-    `post`: make the final images (gi.bake.post; gi.bake.adaptive makes them at its end)."""
+    their inputs are unchanged (BakeResult.reused says which). `passes` makes the traced
+    passes (gi.bake.distributed: on a Dask cluster); by default this device's. `calibrated`:
+    run the pilot that calibrates the error estimates (gi.bake.calibrate; gi.bake.adaptive
+    runs its own at the end). `post`: make the final images (gi.bake.post; likewise)."""
     settings.check()
     check_bakeable(scene)
     plan = plan or make_plan(scene, settings)
@@ -353,6 +353,9 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
         b = run_bounces(run, record, field, geo.samples, e_direct, plan.bounces,
                         settings.max_bounces, settings.tolerance, progress)
         vector = None if vec_direct is None else fill(vec_direct + b.last.vector)
+        # the texels whose cells' corners disagree, gathered at themselves (gi.bake.regather)
+        found = regather(rt, make, job, geo.bvh, interp, b, e_direct, lit, rejected)
+        rays["gather"] += found.rays if found is not None else 0
     with timed(timings, "calibrate_s"):
         # the pilot replicates gathers where the bake gathered, not where it interpolated
         skip = rejected if interp is None else np.isin(
@@ -369,8 +372,11 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
             field, geo.samples, standard_error(cal, var_direct, b.var_gather) ** 2),
             settings.directions) if b.count else 0.0
         if b.last.at_points is not None:
-            var_b = var_b + atlas_interpolation_bias(interp, atlas, geo.samples, harmonic,
-                                                     *b.last.at_points) + shrunk_bias
+            bias = atlas_interpolation_bias(interp, atlas, geo.samples, harmonic,
+                                            *b.last.at_points) + shrunk_bias
+            if found is not None:  # gathered at themselves, in place of their blend
+                found.into(e, no_bounce, b.var_gather, bias, vector, vec_direct)
+            var_b = var_b + bias
     run.release(record)
     if cache:
         cache.settle()
@@ -379,7 +385,8 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
                         std_error=standard_error(cal, var_direct, b.var_gather, var_b),
                         var_bounces=var_b, calibration=cal,
                         var_gather=b.var_gather, bounces_run=b.count, converged=b.converged,
-                        peel_overflow=record.overflow, lit=lit)
+                        peel_overflow=record.overflow, lit=lit,
+                        regathered=None if found is None else found.texels)
     return with_lightmaps(result, timings) if post else result
 
 

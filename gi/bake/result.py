@@ -62,6 +62,9 @@ class BakeResult:
     adaptive: dict | None = None  # what gi.bake.adaptive did, for the report
     key: str | None = None  # the stage cache's key of the whole bake (gi.bake.cache.bake_key)
     interpolation: Interpolation | None = None  # where the gather ran (gi.bake.sparse)
+    # (n,) texel-sample indices of blended texels gathered at themselves after all
+    # (gi.bake.regather); None where none was
+    regathered: np.ndarray | None = None
     lightmaps: Lightmaps | None = None  # the final images (None: bake(post=False))
     # directional bakes: (T, 3, 3) the irradiance vector integral L w dw (axis, colour) of
     # `irradiance` (gi.sh.lightmap)

@@ -63,6 +63,7 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict) -> dict:
     rays_gather, rays_direct = result.rays["gather"], result.rays["direct"]
     layout = result.atlas.layout
     s = result.settings
+    regathered = 0 if result.regathered is None else int(len(result.regathered))
     seconds = [v for k, v in t.items() if k.endswith("_s")] + [
         v for k, v in extra_timings.items() if BESIDE.get(k) not in extra_timings]
     return {
@@ -97,8 +98,10 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict) -> dict:
                       "sky_survey_rays": int(result.rays.get("sky_survey", 0)),
                       "mrays_per_s": round(rays_gather / max(t["trace_s"], 1e-9) / 1e6, 3),
                       # gi.bake.sparse: where the gather ran, and the coarsest lattice
-                      "gathered_texels": int(len(result.interpolation.points))
+                      "gathered_texels": int(len(result.interpolation.points) + regathered)
                       if result.interpolation is not None else int(len(result.samples.texel)),
+                      # gi.bake.regather: of those, blended texels gathered after all
+                      "regathered_texels": regathered,
                       "lattice_spacing": int(result.interpolation.level.max())
                       if result.interpolation is not None else 1,
                       # gi.bake.lit: samples of the lit surfaces a texel drew, and why
