@@ -1,17 +1,17 @@
 """Texels the sparse gather's blend cannot serve, gathered at themselves after the bounces.
 
 The blend (gi.bake.sparse) takes E as near-linear over a cell where Ward's test says so from
-the geometry. That test sees distances, not the occlusion of a bright source: at the mouth of
-the 10 cm gap behind builtin:room's sofa, the wall's first row inside the gap (a cell of
-spacing 2, 3 cm tall) blended the open wall above it (E 900) with the gap below (E 205) and
-read 550, against 341 in the converged bake and 342 gathered at every texel: the bright line
-along the sofa's top in its FLIP map. Such a cell shows itself once its corners are gathered:
-their gathers' luminance is more than RATIO apart, and apart by more than Z of their standard
-deviations (so noise alone, in a dark corner, seldom flags one). Each blended texel of such a
-cell is then gathered at itself, with the bake's directions, over the radiosity the last
-bounce read (and over none, for the no-bounce E of direct.exr), and takes that in place of
-the blend, the auto bounces' geometric tail (gi.bake.bounces) kept. Its error estimate is its
-own gather's, without the blend's bias.
+the geometry. That test sees distances, not the occlusion of a bright source: at the mouth
+of the 10 cm gap behind builtin:room's sofa, the wall's first row inside the gap (a cell of
+spacing 2, its corners 3 cm above and below) blended the open wall above (E 900) with the
+gap (205) and read 550, against 341 in the converged bake and 342 gathered at every texel:
+the bright line along the sofa's top in its FLIP map. Such a cell shows itself once its
+corners are gathered: their gathers' luminance is more than RATIO apart, and apart by more
+than Z of their standard deviations (so noise alone, in a dark corner, seldom flags one).
+Each blended texel of such a cell is then gathered at itself, with the bake's directions,
+over the radiosity the last bounce read (and over none, for the no-bounce E of direct.exr),
+and takes that in place of the blend, the auto bounces' geometric tail (gi.bake.bounces)
+kept. Its error estimate is its own gather's, without the blend's bias.
 """
 
 from __future__ import annotations
