@@ -11,7 +11,7 @@ from gi.bake.cache import scene_key
 from gi.core.errors import GiError
 from gi.envmap.layout import Layout, directions, solid_angles
 from gi.output.folder import BakeFolder
-from gi.output.write import write_bake_outputs
+from gi.output.write import report, write_bake_outputs
 from gi.probes.capture import Capturer
 from gi.probes.bake import bake_probes, probe_keys, update_probes
 from gi.probes.grid import ProbeGrid, ProbeSet
@@ -182,12 +182,14 @@ def test_probes_captured_beside_the_outputs_are_the_same_and_counted_once(rt, tm
     assert np.array_equal(beside.coeffs.astype(np.float32), alone.coeffs.astype(np.float32))
     gltf, _ = split_glb((tmp_path / "a" / "baked.glb").read_bytes())
     assert gltf["extras"]["gi"]["probes"] == "probes.json"
-    report = folder.report()
-    passes = {k: v["seconds"] for k, v in report["passes"].items()}
-    assert passes["probes"] > 0
-    # each pass is rounded to 1e-4 s and the total to 1e-3 s
-    assert report["seconds"] == pytest.approx(sum(passes.values()) - passes["probes"],
-                                              abs=5e-4 + 5e-5 * len(passes))
+    assert "probes" in folder.report()["passes"]
+    # the total counts the probes once: inside the outputs' pass where that is there (made-up
+    # durations, so that the sums are exact)
+    alone = report(r, rt, {"load": 0.5, "outputs": 3.0})
+    beside = report(r, rt, {"load": 0.5, "probes": 2.0, "outputs": 3.0})
+    assert beside["seconds"] == alone["seconds"] and beside["passes"]["probes"]["seconds"] == 2.0
+    assert report(r, rt, {"load": 0.5, "probes": 2.0})["seconds"] == pytest.approx(
+        report(r, rt, {"load": 0.5})["seconds"] + 2.0, abs=1e-3)
 
     def broken():
         raise GiError("no device left")
