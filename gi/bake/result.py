@@ -78,6 +78,15 @@ class BakeResult:
                            if dilated else None)
 
     @property
+    def gathered_texels(self) -> int:
+        """How many texels took their own gather: every one, or the sparse gather's points
+        and the texels gathered again after the bounces (gi.bake.regather)."""
+        if self.interpolation is None:
+            return len(self.samples.texel)
+        return len(self.interpolation.points) + \
+            (0 if self.regathered is None else len(self.regathered))
+
+    @property
     def radiance(self) -> np.ndarray:
         """(T, 3) outgoing radiance Le + rho E / pi."""
         return self.samples.emission + self.samples.albedo * self.irradiance / np.pi

@@ -219,13 +219,11 @@ def bake_scene(args: argparse.Namespace, spec: str, out: Path, client=None) -> N
                           f"{len(p.keys) - len(p.recomputed)} unchanged and reused"
                           f"{f', {inside} inside geometry' if inside else ''})")
     t = result.timings
-    regathered = result.regathered if result.regathered is not None else ()
     lay = result.atlas.layout
     pages = f" on {lay.pages} pages" if lay.pages > 1 else ""
     progress.info(f"baked {scene.name}: {lay.width}x{lay.page_height} atlas{pages}, "
          f"{len(result.samples.texel)} texels"
-         + (f" (the gather at {len(result.interpolation.points) + len(regathered)}, "
-            "blended between)"
+         + (f" (the gather at {result.gathered_texels}, blended between)"
             if result.interpolation is not None else "")
          + f", {directions_text(result)} directions, "
          f"{result.bounces_run} bounces in {time.perf_counter() - t0:.1f} s ("

@@ -98,8 +98,7 @@ def report(result: BakeResult, rt: Runtime, extra_timings: dict) -> dict:
                       "sky_survey_rays": int(result.rays.get("sky_survey", 0)),
                       "mrays_per_s": round(rays_gather / max(t["trace_s"], 1e-9) / 1e6, 3),
                       # gi.bake.sparse: where the gather ran, and the coarsest lattice
-                      "gathered_texels": int(len(result.interpolation.points) + regathered)
-                      if result.interpolation is not None else int(len(result.samples.texel)),
+                      "gathered_texels": int(result.gathered_texels),
                       # gi.bake.regather: of those, blended texels gathered after all
                       "regathered_texels": regathered,
                       "lattice_spacing": int(result.interpolation.level.max())
