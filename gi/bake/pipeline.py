@@ -276,7 +276,6 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
     rejected, harmonic, surveyed = None, None, 0
     skey = survey_key(scene, akey, settings.seed, SURVEY_RAYS)
     spacing = gather_spacing(plan, atlas)
-    sparse = spacing > 1
     if surveys(plan, spacing):
         with timed(timings, "leak_guard_s", progress, "leak guard" if plan.leak_guard
                    else "survey"):
@@ -292,7 +291,7 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
     make = passes or device_passes(settings, geo)
     run = make(rt, job, geo.bvh, geo.samples)
     interp = None
-    if sparse:
+    if spacing > 1:  # the sparse gather
         with timed(timings, "sparse_s"):
             run, interp = sparse_stage(rt, make, run, job, atlas, geo, harmonic, spacing)
     check_work(job, settings, plan, None if interp is None else len(interp.points), surveyed)
@@ -366,6 +365,8 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
                                 skip, lit) if calibrated else UNCALIBRATED
         # then the points shrunk toward their neighbours by their calibrated noise
         shrunk_bias = shrink_last(interp, b, cal.gather) if interp else 0.0
+        if found is not None:  # in place of their blend, before the fill reads them
+            found.into(b, vector, vec_direct)
         e, no_bounce = fill(b.irradiance), fill(b.no_bounce)
         b.var_gather = pool_variance(b.var_gather, geo.samples.texel, atlas.mask)
         var_b = propagated_variance(run, record, variance_radiosity(
@@ -374,16 +375,15 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
         if b.last.at_points is not None:
             bias = atlas_interpolation_bias(interp, atlas, geo.samples, harmonic,
                                             *b.last.at_points) + shrunk_bias
-            if found is not None:  # gathered at themselves, in place of their blend
-                found.into(e, no_bounce, b.var_gather, bias, vector, vec_direct)
+            if found is not None:
+                bias[found.texels] = 0.0  # gathered at themselves, not blended
             var_b = var_b + bias
     run.release(record)
     if cache:
         cache.settle()
     result = BakeResult(**common, irradiance=e, no_bounce=no_bounce, lights=e_direct,
-                        irradiance_vector=vector,
+                        irradiance_vector=vector, var_bounces=var_b, calibration=cal,
                         std_error=standard_error(cal, var_direct, b.var_gather, var_b),
-                        var_bounces=var_b, calibration=cal,
                         var_gather=b.var_gather, bounces_run=b.count, converged=b.converged,
                         peel_overflow=record.overflow, lit=lit,
                         regathered=None if found is None else found.texels)

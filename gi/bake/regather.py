@@ -72,15 +72,14 @@ class Regathered:
     vector: np.ndarray | None  # (n, 3, 3) the last gather's part of the irradiance vector
     rays: int
 
-    def into(self, e: np.ndarray, no_bounce: np.ndarray, var_gather: np.ndarray,
-             bias: np.ndarray, vector: np.ndarray | None, vec_direct: np.ndarray | None
+    def into(self, b: Bounced, vector: np.ndarray | None, vec_direct: np.ndarray | None
              ) -> None:
-        """Put these texels' values into a bake's per-texel arrays, in place: E, its
-        no-bounce E, the gather's variance, the blend's squared bias (none: not blended) and
-        the irradiance vector (the lights' `vec_direct` plus the gather's)."""
+        """Put these texels' values into the bounces' E, no-bounce E and gather variance,
+        and into the irradiance `vector` (the lights' `vec_direct` plus the gather's), in
+        place."""
         t = self.texels
-        e[t], no_bounce[t], var_gather[t], bias[t] = \
-            self.irradiance, self.no_bounce, self.variance, 0.0
+        b.irradiance[t], b.no_bounce[t], b.var_gather[t] = \
+            self.irradiance, self.no_bounce, self.variance
         if vector is not None and self.vector is not None:
             vector[t] = vec_direct[t] + self.vector
 
