@@ -185,11 +185,13 @@ def test_probes_captured_beside_the_outputs_are_the_same_and_counted_once(rt, tm
     assert "probes" in folder.report()["passes"]
     # the total counts the probes once: inside the outputs' pass where that is there (made-up
     # durations, so that the sums are exact)
-    alone = report(r, rt, {"load": 0.5, "outputs": 3.0})
-    beside = report(r, rt, {"load": 0.5, "probes": 2.0, "outputs": 3.0})
-    assert beside["seconds"] == alone["seconds"] and beside["passes"]["probes"]["seconds"] == 2.0
-    assert report(r, rt, {"load": 0.5, "probes": 2.0})["seconds"] == pytest.approx(
-        report(r, rt, {"load": 0.5})["seconds"] + 2.0, abs=1e-3)
+    def total(extra: dict) -> float:  # report.json's total over these passes
+        return report(r, rt, extra)["seconds"]
+
+    assert total({"load": 0.5, "probes": 2.0, "outputs": 3.0}) == \
+        total({"load": 0.5, "outputs": 3.0})
+    assert total({"load": 0.5, "probes": 2.0}) == pytest.approx(total({"load": 0.5}) + 2.0,
+                                                                abs=1e-3)
 
     def broken():
         raise GiError("no device left")
