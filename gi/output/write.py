@@ -255,6 +255,8 @@ def _write_outputs(rt: Runtime, result: BakeResult, folder: BakeFolder, extra: d
             textures = pool.submit(lambda: [lightmap_texture(p, images.exposure)
                                             for p in np.split(images.lightmap, pages)])
             unlit = pool.submit(unlit_glb, prims, np.split(radiance8, pages))
+            # without gi-view, preview.png is the radiance atlas: encoded there too
+            atlas_preview = pool.submit(folder.write_preview, radiance8) if not render else None
             written = _write_folder(rt, result, folder, extra, images, render, alm, probe_set)
             directional = None if images.sh is None else (result.settings.directional, [
                 [coefficient_texture(name, values)
@@ -264,6 +266,8 @@ def _write_outputs(rt: Runtime, result: BakeResult, folder: BakeFolder, extra: d
                                           PROBES if folder.has_probes() else None, directional)
             written.append(folder.write_baked_glb(glb))
             written.append(folder.write_unlit_glb(unlit.result()))
+            if atlas_preview is not None:
+                atlas_preview.result()
         except BaseException:
             if probe_set is not None:
                 probe_set.cancel()  # not begun yet: never begins (a begun one runs to its end)
@@ -274,9 +278,7 @@ def _write_outputs(rt: Runtime, result: BakeResult, folder: BakeFolder, extra: d
             warn(text)
     t1 = time.perf_counter()
     extra["outputs"] = result.timings.get("post_s", 0.0) + t1 - t0
-    if not render:
-        folder.write_preview(radiance8)
-    else:
+    if render:
         try:
             render.render()
         except Exception as err:  # no EGL: show the radiance atlas instead of a rendered view
