@@ -251,27 +251,22 @@ def _write_outputs(rt: Runtime, result: BakeResult, folder: BakeFolder, extra: d
     with ThreadPoolExecutor(1, thread_name_prefix="gi-probes") as capture, \
             ThreadPoolExecutor(1, thread_name_prefix="gi-png") as pool:
         probe_set = capture.submit(_timed_probes, probes, extra) if probes else None
-        try:
-            textures = pool.submit(lambda: [lightmap_texture(p, images.exposure)
-                                            for p in np.split(images.lightmap, pages)])
-            unlit = pool.submit(unlit_glb, prims, np.split(radiance8, pages))
-            # without gi-view, preview.png is the radiance atlas: encoded there too
-            atlas_preview = pool.submit(folder.write_preview, radiance8) if not render else None
-            written = _write_folder(rt, result, folder, extra, images, render, alm, probe_set)
-            directional = None if images.sh is None else (result.settings.directional, [
-                [coefficient_texture(name, values)
-                 for name, values in coefficient_groups(p, result.settings.directional)]
-                for p in np.split(images.sh, pages)])
-            glb, glb_warnings = baked_glb(result.scene, prims, textures.result(),
-                                          PROBES if folder.has_probes() else None, directional)
-            written.append(folder.write_baked_glb(glb))
-            written.append(folder.write_unlit_glb(unlit.result()))
-            if atlas_preview is not None:
-                atlas_preview.result()
-        except BaseException:
-            if probe_set is not None:
-                probe_set.cancel()  # not begun yet: never begins (a begun one runs to its end)
-            raise
+        textures = pool.submit(lambda: [lightmap_texture(p, images.exposure)
+                                        for p in np.split(images.lightmap, pages)])
+        unlit = pool.submit(unlit_glb, prims, np.split(radiance8, pages))
+        # without gi-view, preview.png is the radiance atlas: encoded there too
+        atlas_preview = pool.submit(folder.write_preview, radiance8) if not render else None
+        written = _write_folder(rt, result, folder, extra, images, render, alm, probe_set)
+        directional = None if images.sh is None else (result.settings.directional, [
+            [coefficient_texture(name, values)
+             for name, values in coefficient_groups(p, result.settings.directional)]
+            for p in np.split(images.sh, pages)])
+        glb, glb_warnings = baked_glb(result.scene, prims, textures.result(),
+                                      PROBES if folder.has_probes() else None, directional)
+        written.append(folder.write_baked_glb(glb))
+        written.append(folder.write_unlit_glb(unlit.result()))
+        if atlas_preview is not None:
+            atlas_preview.result()
     for text in glb_warnings:
         result.scene.warnings.append(text)
         if warn:
