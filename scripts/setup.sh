@@ -16,15 +16,24 @@ if [ ! -f "$stamp" ]; then
   [ -x .venv/bin/python ] || "$PY" -m venv .venv
   .venv/bin/python -m pip install --quiet --upgrade pip
   .venv/bin/python -m pip install --quiet -e ".[test]"
-  rm -f .venv/.gi-installed-* .venv/.gi-pocl-unusable
-  # PoCL 3.0's LLVM 14 cannot compile for an x86 CPU newer than it (AMD's Zen 5): there Intel's
-  # CPU runtime, from the package registry, stands in (scripts/demo.sh and test.sh read the mark)
+  rm -f .venv/.gi-installed-* .venv/.gi-cpu-*
+  touch "$stamp"
+fi
+# PoCL 3.0's LLVM 14 cannot compile for an x86 CPU newer than it (AMD's Zen 5): there Intel's
+# CPU runtime, from the package registry, stands in (scripts/demo.sh and test.sh read the mark).
+# Checked once per CPU, not per install: a .venv kept between machines (a CI cache) meets new CPUs
+cpu="$( { uname -m; grep -E '^(vendor_id|cpu family|model|model name)[[:space:]]*:' /proc/cpuinfo \
+  2>/dev/null | sort -u || true; } | sha256sum | cut -c1-16)"
+if [ ! -f ".venv/.gi-cpu-$cpu" ]; then
+  rm -f .venv/.gi-cpu-* .venv/.gi-pocl-unusable
   if .venv/bin/python -c 'import sys; from gi.core.runtime import cannot_compile, list_devices
 sys.exit(not all(cannot_compile(d) for d in list_devices()))' 2>/dev/null; then
     echo "gi setup: PoCL cannot compile for this CPU: installing Intel's CPU OpenCL runtime" >&2
-    bash scripts/intel_opencl.sh && touch .venv/.gi-pocl-unusable
+    # a failed install is tried again on the next run
+    bash scripts/intel_opencl.sh && touch .venv/.gi-pocl-unusable ".venv/.gi-cpu-$cpu"
+  else
+    touch ".venv/.gi-cpu-$cpu"
   fi
-  touch "$stamp"
 fi
 # gi's own modules compiled to bytecode, as pip does for a wheel: where PYTHONDONTWRITEBYTECODE is
 # set (CI images, this workplace) every command would compile all of them again (0.14 s a start);
