@@ -24,12 +24,16 @@ sys.path.insert(0, str(Path(__file__).parent))
 from gi_cli import own_stage_cache, run_gi  # noqa: E402
 
 DATA = Path(__file__).parent / "data" / "bake_digests.json"
-# cases: (name, scene builder or spec, CLI flags); small so the test stays quick on 2 cores
+# cases: (name, scene builder or spec, CLI flags); small so the test stays quick on 2 cores.
+# Each pins the shadow rays at the default they were recorded with (scene.toml lists every
+# setting), so the digest sets of devices this machine cannot run stay valid
+PINNED = ["--shadow-samples", "32"]
 CASES = {
     "cornell": ("builtin:cornell", ["--resolution", "64", "--directions", "32",
-                                    "--light-samples", "32"]),
-    "room": ("builtin:room", ["--resolution", "64", "--directions", "32", "--bounces", "2"]),
-    "gltf": ("gltf", ["--resolution", "64", "--directions", "32", "--bounces", "2"]),
+                                    "--light-samples", "32", *PINNED]),
+    "room": ("builtin:room", ["--resolution", "64", "--directions", "32", "--bounces", "2",
+                              *PINNED]),
+    "gltf": ("gltf", ["--resolution", "64", "--directions", "32", "--bounces", "2", *PINNED]),
 }
 TIMING_KEYS = {"seconds", "mrays_per_s", "refine_seconds"}
 # where and when it ran, not what it made (`reused`: what the stage caches held, a user-level

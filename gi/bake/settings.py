@@ -46,8 +46,11 @@ class BakeSettings:
     env_lmax: int | None = None  # SH band limit of an unoccluded environment (None: the plan's)
     shadows: str = "rays"  # or "map": directional lights through a depth-buffer shadow map
     # shadow rays per punctual light over each texel's footprint (and a sun's disc), where its
-    # first SHADOW_PROBES disagree; 1: one ray from the sample point (a stepped, hard edge)
-    shadow_samples: int = 32
+    # first SHADOW_PROBES disagree; 1: one ray from the sample point (a stepped, hard edge).
+    # 128, not 32: on builtin:room 512² the sun patch's edge texels read 1.8% rms of the sun
+    # off a bake of 4096 (the dashes along its edges), 0.82% at 128, for +0.05 s of its
+    # direct pass (only edge texels cast them; docs/bench-flip.md)
+    shadow_samples: int = 128
     shadow_map_resolution: int = 2048
     shadow_bias: float = 0.5  # map pixels
     shadow_pcf: int = 1  # filter radius in map pixels

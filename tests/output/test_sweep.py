@@ -58,7 +58,7 @@ def test_sweep_of_the_shadow_method(tmp_path):
 
 
 def test_the_reference_converges_in_every_sampled_dimension():
-    # a reference bake with the default 32 shadow rays a texel carries a sun edge's sampling
+    # a reference bake with a bake's own shadow rays a texel carries a sun edge's sampling
     # error as large as the bakes it judges; it takes 4x theirs (or the directions), and one
     # ray (a point-sampled hard edge, another quantity) stays one
     base = BakeSettings(light_samples=16)
