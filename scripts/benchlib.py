@@ -67,10 +67,10 @@ def converged_reference(bake: Callable[[Path, list[str]], object], folder: Path,
     `bake(out, flags)` at `directions` (and as many area-light samples, and shadow rays over
     each texel and the sun's disc) at every texel, seeds REFERENCE_SEEDS, by the directions
     alone (no lit-surface samples: a reference independent of them), in `folder`/half0 and
-    half1. 32 shadow rays (the default then) left both halves' sun edges a few percent apart, which
-    every bake judged against them would read as its own error. One bake of 4x a default's
-    directions is not converged: two of them are FLIP 0.025 apart on builtin:room 512²
-    (docs/bench-flip.md).
+    half1. 32 shadow rays (the default then) left both halves' sun edges a few percent
+    apart, which every bake judged against them would read as its own error. One bake of 4x
+    a default's directions is not converged: two of them are FLIP 0.025 apart on
+    builtin:room 512² (docs/bench-flip.md).
     Where `folder` already holds one (kept by an earlier run of the same command), it is
     taken as it is."""
     from gi.bake.settings import BakeSettings
