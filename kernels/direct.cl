@@ -6,7 +6,8 @@
 // The environment's direct light comes through the gather's misses (gather.cl). With
 // shadows = 0 (the plan proved nothing can occlude) no shadow ray is cast. A directional light
 // with a shadow map (sm_index[l] >= 0; shadow_map.cl) looks it up instead of casting a ray, at
-// sm_pos: the texel's sample point drawn a little into its own triangle (gi.trace.shadow_map).
+// sm_pos: the texel's sample point drawn a little into its own triangle (gi.trace.shadow_map),
+// and with shadow_samples > 1 over the texel's footprint and the disc as the rays (map_fraction).
 //
 // A punctual light's shadow is the fraction of `shadow_samples` rays that reach it, each from
 // its own point of the texel's footprint (gi/bake/footprint.py: the texel's square of the atlas
@@ -99,6 +100,74 @@ inline float visible_fraction(__global const WideNode *nodes, __global const flo
     return *cast > 0u ? (float)reached / (float)*cast : -1.0f;
 }
 
+// A directional light's lit fraction through its shadow map (shadow_map.cl), filtered as
+// visible_fraction's rays are: n taps, tap j at its own point of the texel's footprint (the
+// same (0,2)-sequence, on the triangle only) and toward its own point of the disc (the same
+// R2 points, uniform over it). A tap tests the map where the ray from its footprint point
+// toward its disc point crosses the blockers' depth: dz tan(angle) from the point's own pixel
+// for a blocker dz nearer the light (dz: blocker_search's mean around the texel, one depth for
+// the texel, percentage-closer soft shadows' assumption, Fernando 2005), at least `pcf` map
+// pixels out (the map's own aliasing). Footprint points are moved as the texel's lookup point
+// `at` was moved from its sample point p (gi.trace.shadow_map.lookup_points: a point on the
+// seam of two surfaces cannot be told in front from behind). F = 0: the lookup point alone.
+// *cast: the taps that had a say (0 where the probes decided).
+inline float map_fraction(__global const float *frame, __global const uint *depth, float3 at,
+                          float3 p, float3 ng, float bias, int pcf, float tan_a, float reach,
+                          __global const float *F, float2 centre, uint n, uint sx, uint sy,
+                          float2 shift, uint *cast)
+{
+    *cast = 0u;
+    const OrthoFrame f = ortho_unpack(frame);
+    const float2 slope = receiver_slope(&f, ng);
+    const float3 q = ortho_project(&f, at);
+    float width = 0.0f; // the footprint's reach from its centre, in map pixels at most
+    if (F) {
+        const float3 e1 = (float3)(F[9], F[10], F[11]), e2 = (float3)(F[12], F[13], F[14]);
+        width = 0.5f * (length(F[2] * e1 + F[4] * e2) + length(F[3] * e1 + F[5] * e2)) / f.s;
+    }
+    // probes first, as visible_fraction's: the map at the texel's point and at the corners of
+    // a square about it, in map pixels, wide enough to hold the footprint, the penumbra's
+    // reach and the taps' spread; where they agree, a straight edge misses the texel
+    const float span = width + (tan_a > 0.0f ? reach / f.s : 0.0f) + (float)pcf + 1.0f;
+    float occluder;
+    int said = 0, lit = 0;
+    for (uint c = 0u; c < SHADOW_PROBES; ++c) {
+        const float2 o = c < 4u ? q.xy + span * (float2)(c & 1u ? 1.0f : -1.0f,
+                                                          c & 2u ? 1.0f : -1.0f) : q.xy;
+        const int t = map_tap(&f, depth, q, slope, bias * f.s, (int)floor(o.x),
+                              (int)floor(o.y), &occluder);
+        said += t >= 0;
+        lit += t > 0;
+    }
+    if (said > 0 && (lit == 0 || lit == said))
+        return lit ? 1.0f : 0.0f;
+    float radius = (float)pcf, near;
+    if (tan_a > 0.0f && blocker_search(&f, depth, q, slope, bias * f.s,
+                                       fmax(reach / f.s, 1.0f) + width, &near) > 0.0f)
+        radius = fmax(radius, fmax(q.z - near, 0.0f) * tan_a / f.s);
+    const float3 moved = at - p;
+    int taps = 0;
+    lit = 0;
+    for (uint j = 0u; j < n; ++j) {
+        float3 ps = at;
+        if (F) {
+            if (!footprint_point(F, centre, sobol02(j, (uint2)(sx, sy)) - 0.5f, &ps))
+                continue;
+            ps += moved;
+        }
+        const float3 qs = ortho_project(&f, ps);
+        const float2 u = r2_point(j, shift);
+        const float r = radius * sqrt(u.x), phi = 6.2831853f * u.y;
+        const float2 o = qs.xy + (float2)(r * cos(phi), r * sin(phi));
+        const int t = map_tap(&f, depth, qs, slope, bias * f.s, (int)floor(o.x),
+                              (int)floor(o.y), &occluder);
+        taps += t >= 0;
+        lit += t > 0;
+    }
+    *cast = (uint)taps;
+    return taps ? (float)lit / (float)taps : 1.0f; // nothing there at all: lit
+}
+
 // lights: 16 floats each: kind (0 directional, 1 point, 2 spot), rgb = colour x intensity,
 // position, direction (the way light travels), cos inner, cos outer, range (<= 0: none),
 // sin(a / 2) of a directional light's disc of angular radius a (0: a hard sun), and how far
@@ -174,8 +243,24 @@ RAY_KERNEL void direct_light(__global const WideNode *nodes, __global const floa
         float visible = 1.0f;
         uint cast = 0u;
         if (shadows && m >= 0) {
-            visible = shadow_lookup(sm_frames + 16 * m, sm_depth + (size_t)m * sm_res * sm_res,
-                                    vload3(i, sm_pos), ng, sm_bias, sm_pcf);
+            __global const float *sm_frame = sm_frames + 16 * m;
+            __global const uint *sm_map = sm_depth + (size_t)m * sm_res * sm_res;
+            if (shadow_samples > 1) // the disc's angular radius a from sin(a / 2)
+                visible = map_fraction(sm_frame, sm_map, vload3(i, sm_pos), p, ng, sm_bias,
+                                       sm_pcf, sin_half > 0.0f ? tan(2.0f * asin(sin_half))
+                                       : 0.0f, L[14], footprint ? frame : 0, centre,
+                                       (uint)shadow_samples,
+                                       hash3(seed, i, 0x2C1B3C6Du + (uint)l),
+                                       hash3(seed, i, 0x297A2D39u + (uint)l),
+                                       texel_shift(seed, i, 0x6A09E667u + (uint)l,
+                                                   0x3C6EF372u + (uint)l), &cast);
+            else
+                visible = shadow_lookup(sm_frame, sm_map, vload3(i, sm_pos), ng, sm_bias,
+                                        sm_pcf);
+            if (cast > 0u) { // as the rays' (below)
+                const float y = luminance(rgb) * cos_x * falloff;
+                var_shadow += y * y * visible * (1.0f - visible) / (float)cast;
+            }
         } else if (shadows && shadow_samples > 1 && (footprint || sin_half > 0.0f)) {
             visible = visible_fraction(nodes, tris, n_tris, CUTOUT_ARGS, p, ng, eps, kind, w,
                                        lp, sin_half, L[14] / fmax(cos_x, MIN_PROBE_COSINE),

@@ -175,7 +175,7 @@ def make_job(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan, atla
                    else None,
                    **job_footprints(atlas, geo.samples.texel, geo.tri_pos,
                                     settings.shadow_samples > 1 and plan.shadows and
-                                    len(lights) > mapped_lights(maps)))
+                                    len(lights) > 0))
 
 
 def work_rays(job: BakeJob, settings: BakeSettings, plan: Plan, gathered: int | None = None,

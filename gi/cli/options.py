@@ -58,7 +58,8 @@ BAKE_FLAGS = (
     Flag("shadow_map_resolution", "--shadow-map-resolution", "shadow map pixels per side", int),
     Flag("shadow_bias", "--shadow-bias", "shadow map depth bias in map pixels", float),
     Flag("shadow_pcf", "--shadow-pcf", "percentage-closer filter radius in map pixels "
-         "(1: 3x3 taps)", int),
+         "(1: 3x3 taps; with --shadow-samples > 1, the least spread of its taps about each "
+         "point of the texel)", int),
     Flag("visibility", "--visibility", "what the gather sees: ray casting, or depth separation "
          "along global directions (paper §6.3)", choices=("rays", "peel")),
     Flag("peel_resolution", "--peel-resolution", "pixels per side of each direction's "

@@ -4,8 +4,10 @@
 static triangles rasterised orthographically along the light, one depth per pixel. Its errors
 are the classic three, each tied to a setting: acne (a surface shadowing itself: `bias` too
 small), peter-panning (shadows detached from their casters: `bias` too large) and aliasing
-(jagged, misplaced edges: `resolution` too low; `pcf` softens them). Point, spot and area
-lights keep their shadow rays.
+(jagged, misplaced edges: `resolution` too low; `pcf` softens them). A sun with a disc gets
+percentage-closer soft shadows with the disc's own kernel, its width from the blockers' mean
+depth (kernels/shadow_map.cl; docs/methods.md). Point, spot and area lights keep their shadow
+rays.
 """
 
 from __future__ import annotations
@@ -37,13 +39,15 @@ class ShadowMapSettings:
             raise SettingError("ShadowMapSettings.bias", self.bias,
                                "a finite number of map pixels >= 0")
         if not 0 <= self.pcf <= 8:
-            raise SettingError("ShadowMapSettings.pcf", self.pcf, "a filter radius of 0 .. 8 pixels")
+            raise SettingError("ShadowMapSettings.pcf", self.pcf,
+                               "a filter radius of 0 .. 8 pixels")
         return self
 
 
 @dataclass
 class ShadowMaps:
-    """One map per directional light, as plain arrays (they travel with a gi.bake.passes.BakeJob)."""
+    """One map per directional light, as plain arrays (they travel with a
+    gi.bake.passes.BakeJob)."""
 
     frames: np.ndarray  # (M, 16) float32 ortho.cl frames
     depth: np.ndarray  # (M, res * res) uint32: float bits of the nearest depth

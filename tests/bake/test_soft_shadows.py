@@ -26,6 +26,7 @@ from gi.bake.footprint import texel_centres, triangle_frames
 from gi.bake.lit import square_areas
 from gi.core.color import LUMINANCE
 from gi.scene.model import Environment, Light, Material, Mesh, Scene
+from gi.trace.shadow_map import lookup_points
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_lit import skylight_scene  # noqa: E402
@@ -59,9 +60,9 @@ def edge_scene(height: float, angle: float, diameter: float) -> Scene:
                           Mesh("blocker", block_p, block_f, block_n, 0)], [black], [sun])
 
 
-def floor_texels(r):
-    """The floor's texels whose whole square lies inside their triangle: (E, corners of the
-    square mapped to the floor (T, 4, 3), the map (origin, Jx, Jy) of each square)."""
+def floor_texels(r, index: bool = False):
+    """The floor's texels whose whole square lies inside their triangle: (E, the map (origin,
+    Jx, Jy) of each square onto the floor), and with `index` their sample indices."""
     layout = r.atlas.layout
     tri = r.atlas.triangle.ravel()[r.samples.texel]
     frames = triangle_frames(layout.uv, r.tri_pos).astype(np.float64)[tri]
@@ -82,7 +83,8 @@ def floor_texels(r):
     keep = (layout.mesh_ids[tri] == 0) & inside & (frames[:, 15] == 0)
     origin = point(centre)
     jx, jy = point(centre + [1.0, 0.0]) - origin, point(centre + [0.0, 1.0]) - origin
-    return r.irradiance[keep, 0].astype(np.float64), origin[keep], jx[keep], jy[keep]
+    out = r.irradiance[keep, 0].astype(np.float64), origin[keep], jx[keep], jy[keep]
+    return (*out, np.nonzero(keep)[0]) if index else out
 
 
 def lit_part_of_square(s0: np.ndarray, sx: np.ndarray, sy: np.ndarray) -> np.ndarray:
@@ -112,14 +114,16 @@ def disc_visible(s: np.ndarray, d: float, alpha: float) -> np.ndarray:
     return np.where(s >= 0, 1 - far, far)
 
 
-def check_fractions(got: np.ndarray, want: np.ndarray, n: int) -> None:
+def check_fractions(got: np.ndarray, want: np.ndarray, n: int, extra: float = 0.0) -> None:
+    """Each texel within 4.5 sigma + 1/n (+ `extra`, a bound on an estimator's bias) of
+    `want`, and their mean within 4.5 sigma / sqrt(count) (+ extra)."""
     sigma = np.sqrt(np.maximum(want * (1 - want), 1.0 / n) / n)
     edge = (want > 0) & (want < 1)
     assert edge.sum() > 100, "the edge crosses too few texels to test"
-    worst = np.max(np.abs(got - want)[edge] - 4.5 * sigma[edge] - 1.0 / n)
+    worst = np.max(np.abs(got - want)[edge] - 4.5 * sigma[edge] - 1.0 / n - extra)
     assert worst <= 0, f"a texel {worst:.3g} past its bound"
     mean = np.mean((got - want)[edge])
-    assert abs(mean) <= 4.5 * np.sqrt(np.mean(sigma[edge] ** 2) / edge.sum()), mean
+    assert abs(mean) <= 4.5 * np.sqrt(np.mean(sigma[edge] ** 2) / edge.sum()) + extra, mean
 
 
 @pytest.fixture(scope="module")
@@ -173,25 +177,48 @@ def test_one_shadow_ray_gives_the_hard_step_of_before(rt):
     assert np.all((e == 0) | np.isclose(e, SUN, rtol=1e-6, atol=0))
 
 
-@pytest.mark.parametrize("diameter_deg", [8.0, 0.53])
-def test_a_disc_sun_casts_the_closed_form_penumbra(rt, diameter_deg):
+@pytest.mark.parametrize("shadows,diameter_deg", [("rays", 8.0), ("rays", 0.53), ("map", 8.0)])
+def test_a_disc_sun_casts_the_closed_form_penumbra(rt, shadows, diameter_deg):
     # the penumbra behind a straight edge at d is 2 d tan(a) = d tan(diameter) wide (to
     # O(a^2)), and follows the cap-cut profile; 0.53 degrees (the default sun) at d = 1 m is
-    # 9 mm wide, under a texel, where the test is the box filter of a ramp
+    # 9 mm wide, under a texel, where the test is the box filter of a ramp.
+    # --shadows map filters as the rays do (kernels/direct.cl's map_fraction): N taps over
+    # the footprint (moved as the texel's lookup point was, gi.trace.shadow_map) and the disc,
+    # each testing the map where its ray crosses the blockers' depth, so the rays' sampling
+    # bound holds, plus two biases of the map's own: a tap reads the pixel it falls in, at
+    # most 1/sqrt(2) pixel p from its point, which shifts the profile by at most its steepest
+    # slope, 2 / (pi R) for the disc of radius R = d tan(a) it is cut from, times that; and
+    # its taps spread over a plane disc of radius R, not the cap, O(a^2). Texels whose taps
+    # reach past the floor are left out: a tap that sees no surface there has no say (it
+    # would let a sun behind a wall in at a scene's silhouette), so the rim reads darker
     d, alpha = 1.0, radians(diameter_deg) / 2
     r = bake(rt, edge_scene(d, radians(30), radians(diameter_deg)),
-             BakeSettings(resolution=256, directions=4, bounces=0, shadow_samples=N))
-    e, origin, jx, jy = floor_texels(r)
+             BakeSettings(resolution=256, directions=4, bounces=0, shadow_samples=N,
+                          shadows=shadows))
+    e, origin, jx, jy, texel = floor_texels(r, index=True)
+    extra = 0.0
+    if shadows == "map":
+        tri = r.atlas.triangle.ravel()[r.samples.texel[texel]]
+        at = lookup_points(r.shadow_maps, r.tri_pos[tri],
+                           r.atlas.bary.reshape(-1, 3)[r.samples.texel[texel]])
+        origin = origin + (at - r.samples.position[texel])
+        pixel = float(r.shadow_maps.frames[0, 12])
+        extra = 2 / (pi * d * tan(alpha)) * pixel / 2 ** 0.5 + alpha ** 2
+        rim = d * tan(alpha) + 0.5 * (np.linalg.norm(jx, axis=1) + np.linalg.norm(jy, axis=1)) \
+            + pixel
+        keep = (np.abs(origin[:, [0, 2]]).max(axis=1) < 1 - rim)
+        e, origin, jx, jy = e[keep], origin[keep], jx[keep], jy[keep]
     m = np.array([cos(radians(30)), 0.0, sin(radians(30))])
     k = 16  # the profile averaged over each texel's square, k x k points
     u = (np.arange(k) + 0.5) / k - 0.5
     s = (origin @ m)[:, None, None] + (jx @ m)[:, None, None] * u[None, :, None] + \
         (jy @ m)[:, None, None] * u[None, None, :]
     want = disc_visible(s, d, alpha).mean(axis=(1, 2))
-    check_fractions(e / SUN, want, N)
-    # outside the penumbra by more than a texel the probes agree: exactly lit or dark
+    check_fractions(e / SUN, want, N, extra)
+    # outside the penumbra by more than a texel (and, for the map, a pixel) exactly lit or
+    # dark: the rays' probes agree, the map's taps all fall on one side
     reach = np.abs(origin @ m) - np.hypot(jx @ m, jy @ m)
-    far = reach > d * tan(alpha) * 1.001
+    far = reach > d * tan(alpha) * 1.001 + (pixel if shadows == "map" else 0.0)
     assert far.sum() > 1000
     assert np.allclose(e[far], SUN * (origin @ m > 0)[far], rtol=1e-6, atol=0)
 

@@ -20,9 +20,9 @@ from gi.scene.model import Light, Material, Scene
 from gi.trace.ortho import bounding_sphere, tangent_frame
 
 SUN = np.array([0.3, -1.0, 0.2]) / np.linalg.norm([0.3, -1.0, 0.2])
-# the map point-samples a hard shadow at each texel's sample point: the rays it is held to
-# are one shadow ray from that point too (by default rays filter the texel and the sun's
-# disc, which the map does not yet: tests/bake/test_soft_shadows.py)
+# one shadow ray a texel: the map looks each texel up at one point (its PCF), and the rays
+# it is held to are one shadow ray from that point too (with more, both filter the texel's
+# footprint and the sun's disc: below, and tests/bake/test_soft_shadows.py)
 BASE = dict(resolution=256, directions=4, bounces=0, shadow_samples=1)
 
 
@@ -141,6 +141,22 @@ def test_the_room_map_converges_to_its_rays(rt):
     # at any resolution (the map's error stalled at 0.4 of the mean). Looked up inside their
     # triangle, the map's error falls as its pixels shrink, towards the rays' (0).
     base = dict(resolution=96, directions=16, bounces=0, shadow_samples=1)
+    rays = bake(rt, load_builtin("builtin:room"), BakeSettings(**base)).no_bounce[:, 0]
+    errors = []
+    for res in (256, 1024, 4096):
+        m = bake(rt, load_builtin("builtin:room"),
+                 BakeSettings(**base, shadows="map", shadow_map_resolution=res))
+        errors.append(np.abs(m.no_bounce[:, 0] - rays).mean() / rays.mean())
+    assert errors[0] > errors[1] > errors[2], errors
+    assert errors[2] < errors[0] / 2, errors
+
+
+def test_the_filtered_map_converges_to_the_filtered_rays(rt):
+    # With shadow_samples > 1 the map's taps spread over each texel's footprint and the sun's
+    # disc as the rays do (kernels/direct.cl's map_fraction), so what is left between them is
+    # the map's pixel, which shrinks with its resolution: a point lookup against rays that
+    # filter the texel read 0.091, 0.092 and 0.104 of the mean here (0.088, 0.053, 0.026 now)
+    base = dict(resolution=96, directions=16, bounces=0, shadow_samples=64)
     rays = bake(rt, load_builtin("builtin:room"), BakeSettings(**base)).no_bounce[:, 0]
     errors = []
     for res in (256, 1024, 4096):
