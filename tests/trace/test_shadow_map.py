@@ -135,28 +135,17 @@ def test_point_lights_keep_their_rays_and_no_light_no_map(rt):
     assert np.mean(np.abs(lamp_only)) < 0.01 * rays.no_bounce[:, 0].mean()
 
 
-def test_the_room_map_converges_to_its_rays(rt):
+@pytest.mark.parametrize("samples", [1, 64])
+def test_the_room_map_converges_to_its_rays(rt, samples):
     # The room's sun enters by a window through walls that meet at corners: texels whose
     # sample point lies on a corner line used to read the other wall's own depth and stay lit
     # at any resolution (the map's error stalled at 0.4 of the mean). Looked up inside their
-    # triangle, the map's error falls as its pixels shrink, towards the rays' (0).
-    base = dict(resolution=96, directions=16, bounces=0, shadow_samples=1)
-    rays = bake(rt, load_builtin("builtin:room"), BakeSettings(**base)).no_bounce[:, 0]
-    errors = []
-    for res in (256, 1024, 4096):
-        m = bake(rt, load_builtin("builtin:room"),
-                 BakeSettings(**base, shadows="map", shadow_map_resolution=res))
-        errors.append(np.abs(m.no_bounce[:, 0] - rays).mean() / rays.mean())
-    assert errors[0] > errors[1] > errors[2], errors
-    assert errors[2] < errors[0] / 2, errors
-
-
-def test_the_filtered_map_converges_to_the_filtered_rays(rt):
-    # With shadow_samples > 1 the map's taps spread over each texel's footprint and the sun's
-    # disc as the rays do (kernels/direct.cl's map_fraction), so what is left between them is
-    # the map's pixel, which shrinks with its resolution: a point lookup against rays that
-    # filter the texel read 0.091, 0.092 and 0.104 of the mean here (0.088, 0.053, 0.026 now)
-    base = dict(resolution=96, directions=16, bounces=0, shadow_samples=64)
+    # triangle, the map's error falls as its pixels shrink, towards the rays' (0). With more
+    # than one sample the map's taps spread over each texel's footprint and the sun's disc as
+    # the rays do (kernels/direct.cl's map_fraction), so what is left between them is the
+    # map's pixel again: a point lookup against rays that filter the texel read 0.091, 0.092
+    # and 0.104 of the mean here (0.088, 0.053, 0.026 filtered)
+    base = dict(resolution=96, directions=16, bounces=0, shadow_samples=samples)
     rays = bake(rt, load_builtin("builtin:room"), BakeSettings(**base)).no_bounce[:, 0]
     errors = []
     for res in (256, 1024, 4096):
