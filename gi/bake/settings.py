@@ -45,8 +45,9 @@ class BakeSettings:
     max_bounces: int = 1000  # auto: albedo 0.99 needs ~230 to meet 1e-3
     env_lmax: int | None = None  # SH band limit of an unoccluded environment (None: the plan's)
     shadows: str = "rays"  # or "map": directional lights through a depth-buffer shadow map
-    # shadow rays per punctual light over each texel's footprint (and a sun's disc), where its
-    # first SHADOW_PROBES disagree; 1: one ray from the sample point (a stepped, hard edge).
+    # shadow rays (or shadow-map taps) per punctual light over each texel's footprint (and a
+    # sun's disc), where its first SHADOW_PROBES disagree; 1: one ray from the sample point, or
+    # one lookup (a stepped, hard edge).
     # 128, not 32: on builtin:room 512² the sun patch's edge texels read 1.8% rms of the sun
     # off a bake of 4096 (the dashes along its edges), 0.82% at 128, for +0.05 s of its
     # direct pass (only edge texels cast them; docs/bench-flip.md)

@@ -52,9 +52,9 @@ BAKE_FLAGS = (
          "planner's)", int),
     Flag("shadows", "--shadows", "directional lights' shadows: ray-traced, or a depth-buffer "
          "shadow map (paper §6.2)", choices=("rays", "map")),
-    Flag("shadow_samples", "--shadow-samples", "shadow rays per light over each texel and a "
-         "sun's disc where its first 5 probes (the footprint's corners and its sample point) "
-         "disagree (1: one ray, a hard stepped edge)", int),
+    Flag("shadow_samples", "--shadow-samples", "shadow rays (or shadow-map taps) per light "
+         "over each texel and a sun's disc where its first 5 probes (the footprint's corners "
+         "and its sample point) disagree (1: one ray or lookup, a hard stepped edge)", int),
     Flag("shadow_map_resolution", "--shadow-map-resolution", "shadow map pixels per side", int),
     Flag("shadow_bias", "--shadow-bias", "shadow map depth bias in map pixels", float),
     Flag("shadow_pcf", "--shadow-pcf", "percentage-closer filter radius in map pixels "

@@ -4,10 +4,11 @@
 static triangles rasterised orthographically along the light, one depth per pixel. Its errors
 are the classic three, each tied to a setting: acne (a surface shadowing itself: `bias` too
 small), peter-panning (shadows detached from their casters: `bias` too large) and aliasing
-(jagged, misplaced edges: `resolution` too low; `pcf` softens them). A sun with a disc gets
-percentage-closer soft shadows with the disc's own kernel, its width from the blockers' mean
-depth (kernels/shadow_map.cl; docs/methods.md). Point, spot and area lights keep their shadow
-rays.
+(jagged, misplaced edges: `resolution` too low; `pcf` softens them). With more than one
+shadow sample a texel, the taps spread over the texel's footprint and a sun's disc as the
+rays do, the disc's width from the blockers' mean depth (percentage-closer soft shadows;
+kernels/direct.cl's map_fraction, docs/methods.md). Point, spot and area lights keep their
+shadow rays.
 """
 
 from __future__ import annotations
