@@ -34,9 +34,10 @@
 #define MIN_PROBE_COSINE 0.05f // a grazing light's penumbra reach, over at most 20x
 
 // Whether a shadow ray from surface point ps reaches the light: along ws (a directional
-// light), else toward its position lp.
+// light), else toward its position lp; *rays counts the ray where one is cast.
 inline int reaches(__global const WideNode *nodes, __global const float4 *tris, const int n_tris,
-                   CUTOUT_PARAMS, float3 ps, float3 ng, float eps, int kind, float3 ws, float3 lp)
+                   CUTOUT_PARAMS, float3 ps, float3 ng, float eps, int kind, float3 ws, float3 lp,
+                   uint *rays)
 {
     const float3 os = ray_origin(ps, ng, eps);
     float reach = TRACE_INF;
@@ -48,8 +49,10 @@ inline int reaches(__global const WideNode *nodes, __global const float4 *tris, 
         ws = to / reach;
         reach *= 1.0f - 1e-5f;
     }
-    return dot3(ws, ng) > 0.0f &&
-           trace_visible(nodes, tris, n_tris, CUTOUT_ARGS, os, ws, 0.0f, reach, 1).tri < 0;
+    if (!(dot3(ws, ng) > 0.0f))
+        return 0;
+    ++*rays;
+    return trace_visible(nodes, tris, n_tris, CUTOUT_ARGS, os, ws, 0.0f, reach, 1).tri < 0;
 }
 
 // The fraction of a punctual light that reaches the texel (file comment above). Probes first:
@@ -63,12 +66,12 @@ inline int reaches(__global const WideNode *nodes, __global const float4 *tris, 
 // agreed against the texel's inside. Else *cast of
 // n rays, over the footprint (a (0,2)-sequence, on the triangle only) and the disc (R2), give
 // the fraction; -1 if none of them fell on the triangle. F = 0: no footprint (UVs without
-// area), the sample point p alone.
+// area), the sample point p alone. *rays counts every ray cast, the probes' too.
 inline float visible_fraction(__global const WideNode *nodes, __global const float4 *tris,
                               const int n_tris, CUTOUT_PARAMS, float3 p, float3 ng, float eps,
                               int kind, float3 w, float3 lp, float sin_half, float margin,
                               __global const float *F, float2 centre, uint n, uint sx, uint sy,
-                              float2 shift, uint *cast)
+                              float2 shift, uint *cast, uint *rays)
 {
     *cast = 0u;
     if (F) {
@@ -81,9 +84,9 @@ inline float visible_fraction(__global const WideNode *nodes, __global const flo
             float3 pc;
             footprint_point(F, centre, (float2)(c & 1u ? span.x : -span.x,
                                                 c & 2u ? span.y : -span.y), &pc);
-            lit += reaches(nodes, tris, n_tris, CUTOUT_ARGS, pc, ng, eps, kind, w, lp);
+            lit += reaches(nodes, tris, n_tris, CUTOUT_ARGS, pc, ng, eps, kind, w, lp, rays);
         }
-        lit += reaches(nodes, tris, n_tris, CUTOUT_ARGS, p, ng, eps, kind, w, lp);
+        lit += reaches(nodes, tris, n_tris, CUTOUT_ARGS, p, ng, eps, kind, w, lp, rays);
         if (lit == 0u || lit == SHADOW_PROBES)
             return (float)lit / (float)SHADOW_PROBES;
     }
@@ -95,7 +98,7 @@ inline float visible_fraction(__global const WideNode *nodes, __global const flo
         const float3 ws = kind == 0 && sin_half > 0.0f
                           ? cone_direction(r2_point(j, shift), w, sin_half) : w;
         ++*cast;
-        reached += reaches(nodes, tris, n_tris, CUTOUT_ARGS, ps, ng, eps, kind, ws, lp);
+        reached += reaches(nodes, tris, n_tris, CUTOUT_ARGS, ps, ng, eps, kind, ws, lp, rays);
     }
     return *cast > 0u ? (float)reached / (float)*cast : -1.0f;
 }
@@ -181,6 +184,7 @@ inline float map_fraction(__global const float *frame, __global const uint *dept
 // want_vec: also the irradiance vector V = integral L w dw (gather.cl), each light's or light
 // sample's E on its direction (shading_vector / shading_cosine: w, and its mirror image where
 // interpolated normals fold it), 9 floats a texel (x, y, z, each rgb) in vec_out.
+// rays_out: the shadow rays each texel cast (probes, the rays near an edge, area-light samples').
 RAY_KERNEL void direct_light(__global const WideNode *nodes, __global const float4 *tris,
                              const int n_tris, CUTOUT_PARAMS, __global const float *pos,
                              __global const float *geo_n,
@@ -197,7 +201,8 @@ RAY_KERNEL void direct_light(__global const WideNode *nodes, __global const floa
                              __global const float *frames, const int n_frames,
                              __global const int *texel_tri, __global const float *texel_centre,
                              const uint seed, __global float *e_out, __global float *var_out,
-                             const int want_vec, __global float *vec_out)
+                             const int want_vec, __global float *vec_out,
+                             __global uint *rays_out)
 {
     const uint k = get_global_id(0), i = first + k; // texels first .. first + count - 1
     if (k >= count)
@@ -211,6 +216,7 @@ RAY_KERNEL void direct_light(__global const WideNode *nodes, __global const floa
     float3 e = (float3)(0.0f);
     IrradianceVector v = {(float3)(0.0f), (float3)(0.0f), (float3)(0.0f)};
     float var_shadow = 0.0f; // of the visible fractions' estimates (luminance)
+    uint rays = 0u; // shadow rays cast (rays_out: the report's count)
     for (int l = 0; l < n_lights; ++l) {
         __global const float *L = lights + 16 * l;
         const int kind = (int)L[0];
@@ -268,16 +274,18 @@ RAY_KERNEL void direct_light(__global const WideNode *nodes, __global const floa
                                        hash3(seed, i, 0x2C1B3C6Du + (uint)l),
                                        hash3(seed, i, 0x297A2D39u + (uint)l),
                                        texel_shift(seed, i, 0x6A09E667u + (uint)l,
-                                                   0x3C6EF372u + (uint)l), &cast);
+                                                   0x3C6EF372u + (uint)l), &cast, &rays);
             if (cast > 0u) { // a binomial fraction's variance: above the stratified one's
                 const float y = luminance(rgb) * cos_x * falloff;
                 var_shadow += y * y * visible * (1.0f - visible) / (float)cast;
             } else if (visible < 0.0f) { // no point of the footprint on its triangle
+                ++rays;
                 visible = trace_visible(nodes, tris, n_tris, CUTOUT_ARGS, org, w, 0.0f,
                                         kind == 0 ? TRACE_INF : dist * (1.0f - 1e-5f),
                                         1).tri < 0 ? 1.0f : 0.0f;
             }
         } else if (shadows) {
+            ++rays;
             visible = trace_visible(nodes, tris, n_tris, CUTOUT_ARGS, org, w, 0.0f,
                                     kind == 0 ? TRACE_INF : dist * (1.0f - 1e-5f),
                                     1).tri < 0 ? 1.0f : 0.0f;
@@ -343,6 +351,7 @@ RAY_KERNEL void direct_light(__global const WideNode *nodes, __global const floa
                 continue;
             const float3 so = y - org;
             const float sd = sqrt(dot3(so, so));
+            rays += shadows ? 1u : 0u;
             if (shadows && trace_visible(nodes, tris, n_tris, CUTOUT_ARGS, org, so / sd, 0.0f,
                                          sd * (1.0f - 1e-4f), 1).tri >= 0)
                 continue;
@@ -372,4 +381,5 @@ RAY_KERNEL void direct_light(__global const WideNode *nodes, __global const floa
         vector_store(&v, 1.0f, k, vec_out);
     var_out[k] = var_shadow +
                  (n_emitters > 0 ? pair_variance(sums.d2, sums.pairs, (uint)samples) : 0.0f);
+    rays_out[k] = rays;
 }

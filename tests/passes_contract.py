@@ -73,9 +73,12 @@ def check_passes(passes: Passes, atlas_texels: int, exact: bool) -> None:
     cosine estimator over every texel, which the closed form holds to rounding."""
     job = passes.job
     t = job.texels
-    e, var, vec = passes.direct()
+    e, var, vec, rays = passes.direct()
     assert e.shape == (t, 3) and var.shape == (t,)
     assert np.isfinite(e).all() and (var >= 0).all()
+    # at most the probes and the shadow samples of every light and the area-light samples
+    lights = len(job.lights) * max(job.shadow_samples + 5, 1)
+    assert isinstance(rays, int) and 0 <= rays <= t * (lights + job.light_samples)
     check_vector(job, vec, e)
     seen = []
     record = passes.record(lambda what, done, total: seen.append((what, done, total)))

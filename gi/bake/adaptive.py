@@ -155,10 +155,9 @@ class Refiner:
                            directional=False)  # E's refinement: the first bake's V stands
         passes = self.make(self.rt, job, r.bvh, None)
         if self.light_samples:
-            e, v, _ = lights_stage(passes, r.scene, r.plan, job.normal)
+            e, v, _, cast = lights_stage(passes, r.scene, r.plan, job.normal)
             merge(est.lights, est.var_lights, est.light_count, index, e, v, m)
-            est.rays += direct_rays(len(index), len(r.scene.lights), 0, m, r.plan.shadows,
-                                    job.shadow_samples)
+            est.rays += cast
         if self.gathers and n > 0:
             record = passes.record(lit=r.lit)
             g = passes.bounce(record, self.b, np.zeros((len(index), 3), np.float32))
@@ -205,7 +204,7 @@ class Refiner:
                     passes = self.make(self.rt, job, r.bvh, None)
                     rows = np.arange(len(sel))
                     if self.light_samples or t == 0:
-                        e, v, _ = lights_stage(passes, r.scene, r.plan, job.normal)
+                        e, v, *_ = lights_stage(passes, r.scene, r.plan, job.normal)
                         merge(rl.lights, rl.var_lights, rl.light_count, rows, e, v, m)
                     if self.gathers:
                         record = passes.record(lit=r.lit)

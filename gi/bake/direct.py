@@ -48,7 +48,9 @@ def direct_rays(texels: int, lights: int, mapped: int, light_samples: int,
     """Shadow rays of the direct pass: for each punctual light not served by a shadow map
     (`mapped`), the probes of its shadow (SHADOW_PROBES, or the one ray of shadow_samples = 1;
     texels near a shadow's edge cast shadow_samples more, not counted here), plus the
-    area-light samples; none where the plan proves nothing occludes."""
+    area-light samples; none where the plan proves nothing occludes. What a plan expects:
+    direct_light counts the rays it cast (fewer where a light is behind the surface, more
+    near edges)."""
     per_light = min(SHADOW_PROBES, shadow_samples)
     return texels * ((lights - mapped) * per_light + light_samples) if shadows else 0
 
@@ -98,9 +100,9 @@ def direct_light(rt: Runtime, bvh, samples, eps: float, lights: np.ndarray, em: 
                  mis_lights: int = 0, mis_directions: int = 0,
                  mis_sampling: int = 0, shadow_samples: int = 1,
                  footprints: tuple | None = None, want_vector: bool = False
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """(E (n, 3), variance (n,), irradiance vector (n, 3, 3) or None) of the direct light at
-    the texel samples [first, first + n)
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, int]:
+    """(E (n, 3), variance (n,), irradiance vector (n, 3, 3) or None, the shadow rays cast)
+    of the direct light at the texel samples [first, first + n)
     (`texels`; default all); `lights`: pack_lights of the scene; `maps`: shadow_map_args of the
     shadow maps that replace the directional lights' shadow rays (gi.trace.shadow_map; None:
     every light casts rays). `mis_directions` > 0: area-light samples
@@ -119,6 +121,8 @@ def direct_light(rt: Runtime, bvh, samples, eps: float, lights: np.ndarray, em: 
     e_buf, v_buf = device_buffer(rt, e.nbytes), device_buffer(rt, var.nbytes)
     vec = np.empty((count, 3, 3), np.float32) if want_vector else None
     vec_buf = device_buffer(rt, vec.nbytes if want_vector else 16)
+    cast = np.empty(count, np.uint32)
+    cast_buf = device_buffer(rt, cast.nbytes)
     dummy = np.zeros(16, np.float32)
     light_buf = to_device(rt, lights if len(lights) else dummy)
     rows, cdf = (to_device(rt, em.rows if len(em.rows) else dummy),
@@ -137,9 +141,10 @@ def direct_light(rt: Runtime, bvh, samples, eps: float, lights: np.ndarray, em: 
                          np.int32(mis_directions), np.int32(mis_sampling),
                          np.int32(shadow_samples), frames, np.int32(n_frames), texel_tri,
                          texel_centre, np.uint32(seed), e_buf, v_buf, np.int32(want_vector),
-                         vec_buf)
+                         vec_buf, cast_buf)
         cl.enqueue_copy(rt.queue, e[offset:offset + n], e_buf)  # blocking: Ctrl-C answered
         cl.enqueue_copy(rt.queue, var[offset:offset + n], v_buf)
+        cl.enqueue_copy(rt.queue, cast[offset:offset + n], cast_buf)
         if want_vector:
             cl.enqueue_copy(rt.queue, vec[offset:offset + n], vec_buf)
-    return e, var, vec
+    return e, var, vec, int(cast.sum(dtype=np.int64))

@@ -145,7 +145,7 @@ class DaskPasses:
                                       key=self._key("direct", first)) for first, n in self.tiles]
         parts = self._gather(futures, "direct")
         return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
-                joined([p[2] for p in parts]))
+                joined([p[2] for p in parts]), sum(p[3] for p in parts))
 
     def record(self, progress: Progress | None = None,
                lit: LitSurfaces | None = None) -> Record:

@@ -24,7 +24,8 @@ def unoccluded_environment(scene: Scene, plan: Plan, normals: np.ndarray) -> np.
 
 
 def lights_stage(passes: Passes, scene: Scene, plan: Plan, normals: np.ndarray) -> Direct:
-    """(E of the lights and of an unoccluded environment, its variance, and the lights'
-    irradiance vector for a directional bake, whose plan samples the environment instead)."""
-    e, var, vector = passes.direct()
-    return e + unoccluded_environment(scene, plan, normals), var, vector
+    """(E of the lights and of an unoccluded environment, its variance, the lights'
+    irradiance vector for a directional bake, whose plan samples the environment instead, and
+    the shadow rays cast)."""
+    e, var, vector, rays = passes.direct()
+    return e + unoccluded_environment(scene, plan, normals), var, vector, rays

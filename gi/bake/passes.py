@@ -184,8 +184,9 @@ class Gathered:
     vector: np.ndarray | None = None
 
 
-# direct(): (E (T, 3), its variance (T,), its irradiance vector (T, 3, 3) or None)
-Direct = tuple[np.ndarray, np.ndarray, "np.ndarray | None"]
+# direct(): (E (T, 3), its variance (T,), its irradiance vector (T, 3, 3) or None, the shadow
+# rays cast)
+Direct = tuple[np.ndarray, np.ndarray, "np.ndarray | None", int]
 
 
 class Passes(Protocol):

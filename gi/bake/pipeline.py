@@ -297,12 +297,11 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
     check_work(job, settings, plan, None if interp is None else len(interp.points), surveyed)
 
     with timed(timings, "direct_s", progress, "direct"):
-        e_direct, var_direct, vec_direct = lights_stage(run, scene, plan, geo.samples.normal)
+        e_direct, var_direct, vec_direct, cast = lights_stage(run, scene, plan,
+                                                              geo.samples.normal)
         var_direct = pool_variance(var_direct, geo.samples.texel, atlas.mask)
     count = len(geo.samples.texel)
-    rays = {"direct": direct_rays(count, len(scene.lights), mapped_lights(maps),
-                                  job.light_samples, plan.shadows, job.shadow_samples),
-            "leak_guard": surveyed}
+    rays = {"direct": cast, "leak_guard": surveyed}
 
     field = atlas_field(atlas, geo.samples, settings.padding, rejected)
 

@@ -177,6 +177,27 @@ def test_one_shadow_ray_gives_the_hard_step_of_before(rt):
     assert np.all((e == 0) | np.isclose(e, SUN, rtol=1e-6, atol=0))
 
 
+def test_the_report_counts_the_shadow_rays_cast(rt, hard_edge):
+    # report.json's rays.direct is what the kernel cast, not what a plan expects. One ray a
+    # texel: every floor texel casts one (the sun is straight above it), the blocker's
+    # none (the sun is behind its face, toward the floor): the floor's texel count exactly,
+    # where counting every texel would add the blocker's
+    r = bake(rt, edge_scene(0.5, radians(30), 0.0),
+             BakeSettings(resolution=64, directions=4, bounces=0, shadow_samples=1))
+    floor = r.atlas.layout.mesh_ids[r.atlas.triangle.ravel()[r.samples.texel]] == 0
+    assert 0 < floor.sum() < len(floor)
+    assert r.rays["direct"] == floor.sum()
+    # N rays a texel near the edge: five probes at every floor texel, and N more at each
+    # texel the edge crosses whose square lies inside its triangle (every footprint point on
+    # it); at most N + 1 more at any other
+    floor = hard_edge.atlas.layout.mesh_ids[
+        hard_edge.atlas.triangle.ravel()[hard_edge.samples.texel]] == 0
+    e, *_ = floor_texels(hard_edge)
+    crossed = ((e > 0) & (e < SUN)).sum()
+    low = 5 * floor.sum() + N * crossed
+    assert low <= hard_edge.rays["direct"] <= low + (N + 1) * (floor.sum() - len(e))
+
+
 @pytest.mark.parametrize("shadows,diameter_deg", [("rays", 8.0), ("rays", 0.53), ("map", 8.0)])
 def test_a_disc_sun_casts_the_closed_form_penumbra(rt, shadows, diameter_deg):
     # the penumbra behind a straight edge at d is 2 d tan(a) = d tan(diameter) wide (to
