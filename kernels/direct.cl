@@ -246,6 +246,11 @@ RAY_KERNEL void direct_light(__global const WideNode *nodes, __global const floa
             continue;
         const int m = sm_index[l];
         const float sin_half = kind == 0 ? L[13] : 0.0f;
+        // the light's own scrambles of the footprint's (0,2)-sequence and of the disc's points
+        const uint sx = hash3(seed, i, 0x2C1B3C6Du + (uint)l);
+        const uint sy = hash3(seed, i, 0x297A2D39u + (uint)l);
+        const float2 shift = texel_shift(seed, i, 0x6A09E667u + (uint)l, 0x3C6EF372u + (uint)l);
+        __global const float *F = footprint ? frame : 0;
         float visible = 1.0f;
         uint cast = 0u;
         if (shadows && m >= 0) {
@@ -254,41 +259,29 @@ RAY_KERNEL void direct_light(__global const WideNode *nodes, __global const floa
             if (shadow_samples > 1) // the disc's angular radius a from sin(a / 2)
                 visible = map_fraction(sm_frame, sm_map, vload3(i, sm_pos), p, ng, sm_bias,
                                        sm_pcf, sin_half > 0.0f ? tan(2.0f * asin(sin_half))
-                                       : 0.0f, L[14], footprint ? frame : 0, centre,
-                                       (uint)shadow_samples,
-                                       hash3(seed, i, 0x2C1B3C6Du + (uint)l),
-                                       hash3(seed, i, 0x297A2D39u + (uint)l),
-                                       texel_shift(seed, i, 0x6A09E667u + (uint)l,
-                                                   0x3C6EF372u + (uint)l), &cast);
+                                       : 0.0f, L[14], F, centre, (uint)shadow_samples, sx,
+                                       sy, shift, &cast);
             else
                 visible = shadow_lookup(sm_frame, sm_map, vload3(i, sm_pos), ng, sm_bias,
                                         sm_pcf);
-            if (cast > 0u) { // as the rays' (below)
-                const float y = luminance(rgb) * cos_x * falloff;
-                var_shadow += y * y * visible * (1.0f - visible) / (float)cast;
-            }
-        } else if (shadows && shadow_samples > 1 && (footprint || sin_half > 0.0f)) {
-            visible = visible_fraction(nodes, tris, n_tris, CUTOUT_ARGS, p, ng, eps, kind, w,
-                                       lp, sin_half, L[14] / fmax(cos_x, MIN_PROBE_COSINE),
-                                       footprint ? frame : 0, centre, (uint)shadow_samples,
-                                       hash3(seed, i, 0x2C1B3C6Du + (uint)l),
-                                       hash3(seed, i, 0x297A2D39u + (uint)l),
-                                       texel_shift(seed, i, 0x6A09E667u + (uint)l,
-                                                   0x3C6EF372u + (uint)l), &cast, &rays);
-            if (cast > 0u) { // a binomial fraction's variance: above the stratified one's
-                const float y = luminance(rgb) * cos_x * falloff;
-                var_shadow += y * y * visible * (1.0f - visible) / (float)cast;
-            } else if (visible < 0.0f) { // no point of the footprint on its triangle
+        } else if (shadows) {
+            visible = shadow_samples > 1 && (footprint || sin_half > 0.0f)
+                ? visible_fraction(nodes, tris, n_tris, CUTOUT_ARGS, p, ng, eps, kind, w, lp,
+                                   sin_half, L[14] / fmax(cos_x, MIN_PROBE_COSINE), F, centre,
+                                   (uint)shadow_samples, sx, sy, shift, &cast, &rays)
+                : -1.0f;
+            // one ray from the sample point: the light's only one, or where no point of the
+            // footprint lies on its triangle
+            if (visible < 0.0f) {
                 ++rays;
                 visible = trace_visible(nodes, tris, n_tris, CUTOUT_ARGS, org, w, 0.0f,
                                         kind == 0 ? TRACE_INF : dist * (1.0f - 1e-5f),
                                         1).tri < 0 ? 1.0f : 0.0f;
             }
-        } else if (shadows) {
-            ++rays;
-            visible = trace_visible(nodes, tris, n_tris, CUTOUT_ARGS, org, w, 0.0f,
-                                    kind == 0 ? TRACE_INF : dist * (1.0f - 1e-5f),
-                                    1).tri < 0 ? 1.0f : 0.0f;
+        }
+        if (cast > 0u) { // a binomial fraction's variance: above the stratified one's
+            const float y = luminance(rgb) * cos_x * falloff;
+            var_shadow += y * y * visible * (1.0f - visible) / (float)cast;
         }
         if (visible > 0.0f) {
             const float3 y = rgb * (cos_x * falloff * visible);
