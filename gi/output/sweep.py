@@ -142,8 +142,9 @@ def converged_settings(settings: BakeSettings, directions: int) -> BakeSettings:
     """`directions` (and as many light samples, or 4x the sweep's), bounces to convergence, a
     different seed (so its noise is independent of the bakes it judges), every texel gathered
     (no blend's bias in the reference), and as many shadow rays over each texel and the sun's
-    disc (at most MAX_SHADOW_SAMPLES; the default 32 leave a sun's edge texels a few percent
-    off). One shadow ray (a hard, point-sampled edge) stays one: it is another estimand."""
+    disc (at most MAX_SHADOW_SAMPLES; 32 left a sun's edge texels a few percent off, the
+    default 128 about 1%). One shadow ray (a hard, point-sampled edge) stays one: it is another
+    estimand."""
     ls = directions if settings.light_samples is None else \
         max(4 * settings.light_samples, directions)
     shadow = settings.shadow_samples if settings.shadow_samples == 1 else \
