@@ -167,8 +167,13 @@ class Interpolation:
         noise = np.maximum(true_var - s.power(2) @ true_var, 0.0)
         # pooled by the binomial over the neighbourhood S spans (`pool`, never negative):
         # one point's estimate is as noisy as the noise it weighs against, and a bias is a
-        # smooth field
-        bias2 = self.pool @ np.maximum((off @ g) ** 2 - off.power(2) @ true_var, 0.0)
+        # smooth field. Clipped at 0 once pooled, not point by point: each point's estimate
+        # is unbiased, its positive part is not (E max(X, 0) > b^2 where b^2 ~ 0, which held
+        # back the shrinkage where there was nothing to fear). Measured at defaults, FLIP
+        # against the converged references, whole commands: builtin:room 512² (3 bounces)
+        # 0.0232 -> 0.0226, mean error 1.48% -> 1.43%; the Cornell box 0.00291 -> 0.00290;
+        # calibration kept (sweep at 256 and 512 directions: inside_95 0.97 and 0.93)
+        bias2 = np.maximum(self.pool @ ((off @ g) ** 2 - off.power(2) @ true_var), 0.0)
         a = np.where(noise > 0, noise / np.maximum(noise + bias2, 1e-300), 0.0)
         m = (eye + csr_matrix(off.multiply(a[:, None]))).tocsr()
         change = self.expand((m @ gather.astype(np.float64) - gather).astype(np.float32))
