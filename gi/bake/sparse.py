@@ -154,7 +154,8 @@ class Interpolation:
         gi.bake.calibrate: a point with plenty of directions, or on a gradient, keeps its
         own). Returns (every texel's change of E, of the blend of G' less that of G (T, 3);
         the blend's variance (T,), the points' correlations through the shrinkage included;
-        each texel's squared bias estimate, the blend of the points' a^2 b^2)."""
+        each texel's squared bias estimate, the blend of the points' a^2 b^2, b^2's upper
+        estimate there)."""
         from scipy.sparse import csr_matrix, identity
 
         if self.smooth is None:
@@ -171,14 +172,19 @@ class Interpolation:
         # is unbiased, its positive part is not (E max(X, 0) > b^2 where b^2 ~ 0, which held
         # back the shrinkage where there was nothing to fear). Measured at defaults, FLIP
         # against the converged references, whole commands: builtin:room 512² (3 bounces)
-        # 0.0232 -> 0.0226, mean error 1.48% -> 1.43%; the Cornell box 0.00291 -> 0.00290;
-        # calibration kept (sweep at 256 and 512 directions: inside_95 0.97 and 0.93)
-        bias2 = np.maximum(self.pool @ ((off @ g) ** 2 - off.power(2) @ true_var), 0.0)
+        # 0.0232 -> 0.0226, mean error 1.48% -> 1.43%; the Cornell box 0.00291 -> 0.00290.
+        # The error estimate keeps the positive parts' pool, an upper estimate of b^2: with
+        # the unbiased one there too, the Cornell box 256² at 512 directions read inside_95
+        # 0.913 (0.942 before), under the error where the smoothing's bias is real; with the
+        # upper one 0.944 (and 0.966 at 512², the room 0.979)
+        excess = (off @ g) ** 2 - off.power(2) @ true_var
+        bias2 = np.maximum(self.pool @ excess, 0.0)
         a = np.where(noise > 0, noise / np.maximum(noise + bias2, 1e-300), 0.0)
         m = (eye + csr_matrix(off.multiply(a[:, None]))).tocsr()
         change = self.expand((m @ gather.astype(np.float64) - gather).astype(np.float32))
         blend = (self._blend @ m).tocsr()
-        return change, blend.power(2) @ var, self._blend @ (a ** 2 * bias2)
+        bias2_upper = self.pool @ np.maximum(excess, 0.0)
+        return change, blend.power(2) @ var, self._blend @ (a ** 2 * bias2_upper)
 
 
 def interpolation(shape: tuple[int, int], texel: np.ndarray, chart: np.ndarray,
