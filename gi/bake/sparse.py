@@ -178,7 +178,10 @@ class Interpolation:
         # 0.913 (0.942 before), under the error where the smoothing's bias is real; with the
         # upper one 0.944 (and 0.966 at 512², the room 0.979)
         excess = (off @ g) ** 2 - off.power(2) @ true_var
-        bias2 = np.maximum(self.pool @ excess, 0.0)
+        # pooled twice, over the neighbours' neighbours (a smooth field, its estimate the less
+        # noisy): room 0.0226 -> 0.0224 (seed 7: 0.0231 -> 0.0230, 256 directions 0.0276 ->
+        # 0.0273), the Cornell box 0.00290 -> 0.00288
+        bias2 = np.maximum(self.pool @ (self.pool @ excess), 0.0)
         a = np.where(noise > 0, noise / np.maximum(noise + bias2, 1e-300), 0.0)
         m = (eye + csr_matrix(off.multiply(a[:, None]))).tocsr()
         change = self.expand((m @ gather.astype(np.float64) - gather).astype(np.float32))
