@@ -9,6 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from gi.bake.direct import SHADOW_PROBES
 from gi.bake.passes import Gathered, Passes
 from gi.bake.pipeline import atlas_stage, geometry_stage, make_job
 from gi.bake.plan import make_plan
@@ -76,8 +77,8 @@ def check_passes(passes: Passes, atlas_texels: int, exact: bool) -> None:
     e, var, vec, rays = passes.direct()
     assert e.shape == (t, 3) and var.shape == (t,)
     assert np.isfinite(e).all() and (var >= 0).all()
-    # at most the probes and the shadow samples of every light and the area-light samples
-    lights = len(job.lights) * max(job.shadow_samples + 5, 1)
+    # at most every light's probes and shadow samples, and the area-light samples
+    lights = len(job.lights) * (SHADOW_PROBES + job.shadow_samples)
     assert isinstance(rays, int) and 0 <= rays <= t * (lights + job.light_samples)
     check_vector(job, vec, e)
     seen = []

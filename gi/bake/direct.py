@@ -121,7 +121,7 @@ def direct_light(rt: Runtime, bvh, samples, eps: float, lights: np.ndarray, em: 
     e_buf, v_buf = device_buffer(rt, e.nbytes), device_buffer(rt, var.nbytes)
     vec = np.empty((count, 3, 3), np.float32) if want_vector else None
     vec_buf = device_buffer(rt, vec.nbytes if want_vector else 16)
-    cast = np.empty(count, np.uint32)
+    cast = np.empty(count, np.uint32)  # the shadow rays each texel cast
     cast_buf = device_buffer(rt, cast.nbytes)
     dummy = np.zeros(16, np.float32)
     light_buf = to_device(rt, lights if len(lights) else dummy)
