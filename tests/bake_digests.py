@@ -6,7 +6,8 @@ without the measured times (and the device: each device's digests are kept apart
 and probes.json without the keys that hash the bake's inputs and gi's code, PNG/GLB/other JSON
 byte for byte. This module imports nothing from gi, so it outlives any move of gi's code.
 
-    python tests/bake_digests.py --record    # this device's digests, into tests/data/bake_digests.json
+    # this device's digests, into tests/data/bake_digests.json:
+    python tests/bake_digests.py --record
 """
 
 from __future__ import annotations

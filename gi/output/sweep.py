@@ -43,7 +43,8 @@ SETTING_NAME = {"lmax": "env_lmax"}  # --vary name -> BakeSettings field
 
 
 def parse_vary(items: list[str]) -> dict[str, list]:
-    """['directions=16,64', 'bounces=0,auto'] -> {'directions': [16, 64], 'bounces': [0, 'auto']}"""
+    """['directions=16,64', 'bounces=0,auto'] ->
+    {'directions': [16, 64], 'bounces': [0, 'auto']}"""
     out: dict[str, list] = {}
     for item in items:
         key, _, values = item.partition("=")

@@ -32,7 +32,8 @@ def _baked(rt, spec, **kw):
 
 def _capturer(rt, result, size=128, lmax=2):
     return Capturer(rt, result.bvh, result.atlas.layout.uv, result.two_sided,
-                    result.image(result.radiance, dilated=True), result.scene.environment, size, lmax)
+                    result.image(result.radiance, dilated=True), result.scene.environment, size,
+                    lmax)
 
 
 def test_furnace_probe_sees_pi_l(rt):
