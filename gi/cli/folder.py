@@ -34,7 +34,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
 def cmd_sample(args: argparse.Namespace) -> int:
     folder = BakeFolder(args.folder)
-    rows, got = sample_points(folder, Path(args.points))
+    rows, got, lines = sample_points(folder, Path(args.points))
     normals = rows.shape[1] == 9
     if normals and not got.for_normals:
         warn(f"{folder.path} has no directional lightmap (bake it with --directional sh): E is "
@@ -46,7 +46,7 @@ def cmd_sample(args: argparse.Namespace) -> int:
     far = np.flatnonzero(gap > OFF_SURFACE_TEXELS)
     if len(far):
         warn(f"{len(far)} of {len(rows)} points lie off every baked surface (the first, "
-             f"row {far[0] + 1}, {gap[far[0]]:.3g} texels from the nearest): their E is that "
+             f"line {lines[far[0]]}, {gap[far[0]]:.3g} texels from the nearest): their E is that "
              "surface's")
     return 0
 

@@ -28,12 +28,13 @@ CANDIDATES = 8  # nearest texel samples whose triangles a point is tried against
 HEADER = ("x", "y", "z", "nx", "ny", "nz")  # the points file's columns (the normals optional)
 
 
-def read_points(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
-    """(points (n, 3), unit normals (n, 3) or None) from CSV rows x,y,z or x,y,z,nx,ny,nz (every
-    row the same; an optional header of those names)."""
+def read_points(path: Path) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """(points (n, 3), unit normals (n, 3) or None, each point's line in the file (n,)) from CSV
+    rows x,y,z or x,y,z,nx,ny,nz (every row the same; an optional header of those names; blank
+    lines skipped)."""
     if not path.is_file():
         raise GiError(f"{path}: no such file")
-    rows = []
+    rows, lines = [], []
     try:
         text = path.read_bytes().decode("utf-8-sig")
     except UnicodeDecodeError:
@@ -54,6 +55,7 @@ def read_points(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
                 if len(cells) not in (3, 6) or len(cells) != width:
                     raise ValueError
                 rows.append([float(v) for v in cells])
+                lines.append(n)
             except ValueError:
                 want = {3: "x,y,z", 6: "x,y,z,nx,ny,nz"}.get(width, "x,y,z or x,y,z,nx,ny,nz")
                 raise GiError(f"{path}:{n}: expected {want} numbers, got {','.join(row)!r}") \
@@ -61,17 +63,17 @@ def read_points(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
     data = np.array(rows, float).reshape(len(rows), -1 if rows else 3)
     if not np.all(np.isfinite(data)):
         raise GiError(f"{path}: points and normals must be finite")
-    pts = data[:, :3]
+    pts, lines = data[:, :3], np.array(lines, int)
     if len(pts) and np.abs(pts).max() > MAX_COORDINATE:
         raise GiError(f"{path}: a point lies {np.abs(pts).max():.3g} m out; gi works within "
                       f"{MAX_COORDINATE:.0e} m")
     if data.shape[1] == 3:
-        return pts, None
+        return pts, None, lines
     length = np.linalg.norm(data[:, 3:], axis=1)
     if np.any(length < 1e-6):
-        row = int(np.argmax(length < 1e-6)) + 1
-        raise GiError(f"{path}: point {row}'s normal is zero: give a direction nx,ny,nz")
-    return pts, data[:, 3:] / length[:, None]
+        line = lines[int(np.argmax(length < 1e-6))]
+        raise GiError(f"{path}:{line}: the normal is zero: give a direction nx,ny,nz")
+    return pts, data[:, 3:] / length[:, None], lines
 
 
 def bilinear(image: np.ndarray, xy: np.ndarray, skip: np.ndarray | None = None) -> np.ndarray:
@@ -148,13 +150,14 @@ def irradiance_at(folder: BakeFolder | str | Path, points: np.ndarray,
     return Irradiance(e, gap / max(texel_size(texels), 1e-300), directional)
 
 
-def sample_points(folder: BakeFolder, points_csv: Path) -> tuple[np.ndarray, Irradiance]:
+def sample_points(folder: BakeFolder, points_csv: Path
+                  ) -> tuple[np.ndarray, Irradiance, np.ndarray]:
     """(n, 6 or 9) rows x, y, z[, nx, ny, nz], E_r, E_g, E_b of the points (and normals) in a
-    CSV file, and what `irradiance_at` said of them."""
-    pts, normals = read_points(points_csv)
+    CSV file, what `irradiance_at` said of them, and each point's line in the file."""
+    pts, normals, lines = read_points(points_csv)
     got = irradiance_at(folder, pts, normals)
     given = [pts] if normals is None else [pts, normals]
-    return np.concatenate(given + [got.e], axis=1), got
+    return np.concatenate(given + [got.e], axis=1), got, lines
 
 
 def sample_image(folder: BakeFolder, pts: np.ndarray, name: str,

@@ -144,7 +144,8 @@ def test_sample_refuses_bad_points_and_damaged_folders(tmp_path, small_bake):
 
 def test_sample_says_when_a_point_is_off_every_surface(tmp_path, small_bake):
     out = small_bake
-    (tmp_path / "p.csv").write_text("0.2,0.0,0.2\n0.3,3.0,0.3\n40,0,0\n")  # floor, above, away
+    # floor, above, away; the warning names the first far point by its line in the file
+    (tmp_path / "p.csv").write_text("x,y,z\n0.2,0.0,0.2\n\n0.3,3.0,0.3\n40,0,0\n")
     r = run_gi("sample", out, "--points", tmp_path / "p.csv")
     assert r.returncode == 0 and len(r.stdout.splitlines()) == 4, r.stderr
-    assert "2 of 3 points lie off every baked surface" in r.stderr and "row 2" in r.stderr
+    assert "2 of 3 points lie off every baked surface" in r.stderr and "line 4," in r.stderr
