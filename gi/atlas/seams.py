@@ -142,14 +142,21 @@ def stitch(image: np.ndarray, seams: Seams, weight: float = STITCH_WEIGHT) -> np
     """`image` (H, W, C) with the smooth seams' two sides made to agree: the least-squares
     x minimising |x - x0|^2 + weight sum_points |bilinear_a(x) - bilinear_b(x)|^2 over the
     texels the seams' taps read (every other texel keeps its value)."""
+    return stitch_images([image], seams, weight)[0]
+
+
+def stitch_images(images: list[np.ndarray], seams: Seams,
+                  weight: float = STITCH_WEIGHT) -> list[np.ndarray]:
+    """`stitch` of images (H, W, C_i) of one atlas, by one system built once for them all
+    (each image's solution the same bits as on its own)."""
     from scipy.sparse import csr_matrix, identity
     from scipy.sparse.linalg import spsolve
 
     sel = Seams(seams.uv_a[seams.smooth], seams.uv_b[seams.smooth], seams.tri_a[seams.smooth],
                 seams.tri_b[seams.smooth], seams.smooth[seams.smooth])
-    if not len(sel):
-        return image
-    h, w = image.shape[:2]
+    if not len(sel) or not images:
+        return list(images)
+    h, w = images[0].shape[:2]
     pa, pb, _ = _points(sel)
     ia, wa = _bilinear(pa, (h, w))
     ib, wb = _bilinear(pb, (h, w))
@@ -158,13 +165,15 @@ def stitch(image: np.ndarray, seams: Seams, weight: float = STITCH_WEIGHT) -> np
     touched, local = np.unique(cols, return_inverse=True)
     rows = np.repeat(np.arange(len(pa)), 8)
     m = csr_matrix((vals.ravel(), (rows, local.ravel())), shape=(len(pa), len(touched)))
-    flat = image.reshape(h * w, -1).astype(np.float64)
-    x0 = flat[touched]
     a = (identity(len(touched)) + weight * (m.T @ m)).tocsc()
+    flats = [image.reshape(h * w, -1).astype(np.float64) for image in images]
+    x0s = [flat[touched] for flat in flats]
     if len(touched) <= DIRECT_SOLVE_TEXELS:
-        x = spsolve(a, x0).reshape(x0.shape)
+        xs = [spsolve(a, x0).reshape(x0.shape) for x0 in x0s]
     else:  # SuperLU's fill-in grows past this (128k texels of 86k seams: 320 s, CG 20 s)
-        x = np.stack([conjugate_gradient(a, b) for b in x0.T], axis=1)
-    out = flat.copy()
-    out[touched] = x
-    return out.reshape(image.shape).astype(image.dtype)
+        xs = [np.stack([conjugate_gradient(a, b) for b in x0.T], axis=1) for x0 in x0s]
+    out = []
+    for image, flat, x in zip(images, flats, xs):
+        flat[touched] = x
+        out.append(flat.reshape(image.shape).astype(image.dtype))
+    return out

@@ -2,7 +2,8 @@
 
     scene -> plan -> atlas (gi.atlas) -> geometry: samples, BVH (gi.trace)
           -> hemisphere survey (the leak guard, Ward's distances) -> shadow maps -> job
-          -> the work checked -> direct light (gi.bake.lights, gi.bake.direct)
+          -> the sparse gather's points (gi.bake.sparse), beside them direct light
+             (gi.bake.lights, gi.bake.direct) -> the work checked (gi.bake.work)
           -> gather record, made once (gi.bake.gather or gi.bake.peel)
           -> bounces over the record (gi.bake.bounces) -> calibration (gi.bake.calibrate)
           -> post-process: the final images (gi.bake.post) -> BakeResult
@@ -15,6 +16,7 @@ Le + rho E / pi. Each stage is a function of plain inputs; the traced passes run
 from __future__ import annotations
 
 import time
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
 
@@ -25,14 +27,14 @@ from gi.atlas.uv import AtlasLayout
 from gi.bake.bounces import atlas_field, propagated_variance, run_bounces, variance_radiosity
 from gi.bake.calibrate import UNCALIBRATED, calibration_stage, pool_variance, standard_error
 from gi.bake.cache import StageCache, atlas_key, openings_key, record_key, survey_key
-from gi.bake.direct import direct_rays, emitters, pack_lights
+from gi.bake.direct import emitters, pack_lights
 from gi.bake.footprint import job_footprints
 from gi.bake.lights import lights_stage
 from gi.bake.leak_guard import SURVEY_RAYS, fill_rejected, landing_mask
 from gi.bake.lit import LitSurfaces, lit_samples_per_texel, lit_surfaces
 from gi.bake.mis import MIS, emitter_atlases, weighs_emitters
 from gi.bake.passes import (BakeJob, DevicePasses, Passes, PassesFactory, PeelPasses, Progress,
-                            gather_rays, light_samples_per_texel, lit_rays)
+                            gather_rays, light_samples_per_texel)
 from gi.bake.peel import global_directions
 from gi.bake.plan import Plan, make_plan
 from gi.bake.post import post_stage
@@ -44,14 +46,14 @@ from gi.bake.settings import BakeSettings
 from gi.bake.sparse import (InterpolatedPasses, Interpolation, atlas_interpolation,
                             atlas_interpolation_bias, lattice_spacing, shrink_last)
 from gi.bake.surveys import openings_stage, survey_stage, surveys
-from gi.core.errors import SettingError
+from gi.bake.work import check_work, work_rays
 from gi.core.runtime import Runtime
 from gi.envmap.environment import environment_params
 from gi.scene.model import Scene
 from gi.scene.validate import check_bakeable
 from gi.trace.bvh import BVH, BVHArrays, build_bvh, bvh_to_device, bvh_to_host
 from gi.trace.cutout import scene_cutouts
-from gi.trace.shadow_map import ShadowMaps, lookup_points, mapped_lights, shadow_maps
+from gi.trace.shadow_map import ShadowMaps, lookup_points, shadow_maps
 
 
 # --- the stages ---------------------------------------------------------------------------
@@ -178,33 +180,6 @@ def make_job(rt: Runtime, scene: Scene, settings: BakeSettings, plan: Plan, atla
                                     len(lights) > 0))
 
 
-def work_rays(job: BakeJob, settings: BakeSettings, plan: Plan, gathered: int | None = None,
-              survey: int = 0) -> int:
-    """The rays of a bake of `job` by gi.bake.passes' counting rules: the direct pass's, the
-    gather's at `gathered` texels (default all), and `survey`, the hemisphere survey's."""
-    texels = len(job.position)
-    return direct_rays(texels, len(job.lights), mapped_lights(job.shadow_maps),
-                       job.light_samples, job.shadows, job.shadow_samples) + survey + \
-        gather_rays(texels if gathered is None else gathered, job.directions,
-                    plan.gather and settings.visibility == "rays") + \
-        lit_rays(texels if gathered is None else gathered, job.lit_samples)
-
-
-def check_work(job: BakeJob, settings: BakeSettings, plan: Plan, gathered: int | None = None,
-               survey: int = 0) -> None:
-    """Refuse absurd work before the traced passes run (direct light, the gather and its
-    bounces: all but the survey's rays, whose count is linear in the texels): the bake's
-    `work_rays` against BakeSettings.max_rays. The atlas, the BVH, the survey and the shadow
-    maps have run by then: they decide how many texels gather."""
-    rays = work_rays(job, settings, plan, gathered, survey)
-    if rays > settings.max_rays:
-        raise SettingError("BakeSettings.max_rays", settings.max_rays,
-                           f"this bake would cast {rays:.3g} rays ({len(job.position)} texels "
-                           f"x {job.directions} directions and {job.light_samples} light "
-                           "samples): lower the directions or the resolution, or raise the "
-                           "limit")
-
-
 def record_stage(passes: Passes, cache: StageCache | None, key: str,
                  progress: Progress | None, lit: LitSurfaces | None) -> tuple[Record, bool]:
     """The gather record (with lit-surface samples of `lit`): from the stage cache when its
@@ -290,16 +265,25 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
     job = make_job(rt, scene, settings, plan, atlas, geo, maps, rejected)
     make = passes or device_passes(settings, geo)
     run = make(rt, job, geo.bvh, geo.samples)
-    interp = None
-    if spacing > 1:  # the sparse gather
-        with timed(timings, "sparse_s"):
-            run, interp = sparse_stage(rt, make, run, job, atlas, geo, harmonic, spacing)
-    check_work(job, settings, plan, None if interp is None else len(interp.points), surveyed)
 
-    with timed(timings, "direct_s", progress, "direct"):
-        e_direct, var_direct, vec_direct, cast = lights_stage(run, scene, plan,
-                                                              geo.samples.normal)
-        var_direct = pool_variance(var_direct, geo.samples.texel, atlas.mask)
+    def direct(full: Passes) -> tuple:
+        with timed(timings, "direct_s", progress, "direct"):
+            e, var, vec, cast = lights_stage(full, scene, plan, geo.samples.normal)
+            return e, pool_variance(var, geo.samples.texel, atlas.mask), vec, cast
+
+    interp = None
+    with ThreadPoolExecutor(1, thread_name_prefix="gi-direct") as beside:
+        # this device's direct light reads neither the sparse gather's points nor their blend:
+        # it runs while the host finds them (10 s of a 2048² atlas), where no count of the
+        # points could refuse the bake (check_work at every texel passes)
+        lights = beside.submit(direct, run) if spacing > 1 and passes is None and work_rays(
+            job, settings, plan, None, surveyed) <= settings.max_rays else None
+        if spacing > 1:  # the sparse gather
+            with timed(timings, "sparse_s"):
+                run, interp = sparse_stage(rt, make, run, job, atlas, geo, harmonic, spacing)
+        check_work(job, settings, plan, None if interp is None else len(interp.points),
+                   surveyed)
+        e_direct, var_direct, vec_direct, cast = lights.result() if lights else direct(run)
     count = len(geo.samples.texel)
     rays = {"direct": cast, "leak_guard": surveyed}
 

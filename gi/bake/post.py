@@ -20,7 +20,7 @@ import numpy as np
 
 from gi.atlas.dilate import Rings, gutter_rings
 from gi.atlas.raster import Atlas
-from gi.atlas.seams import find_seams, seam_jump, stitch
+from gi.atlas.seams import find_seams, seam_jump, stitch_images
 from gi.bake.denoise import denoise_lightmap
 from gi.bake.samples import Samples
 from gi.bake.settings import BakeSettings
@@ -114,10 +114,11 @@ def post_stage(atlas: Atlas, samples: Samples, settings: BakeSettings,
     if settings.stitch:
         seams = find_seams(tri_pos, tri_normal, atlas.layout, scene_size)
         before = seam_jump(images["lightmap"], seams)
-        for name in images:
-            images[name] = stitch(images[name], seams)
-        if vec is not None:
-            vec = stitch(vec, seams)
+        names = list(images)
+        stitched = stitch_images([images[n] for n in names] + ([vec] if vec is not None
+                                                               else []), seams)
+        images = dict(zip(names, stitched))
+        vec = stitched[-1] if vec is not None else None
         after = seam_jump(images["lightmap"], seams)
         scale = float(np.abs(irradiance).mean()) or 1.0
         smooth = seams.smooth
