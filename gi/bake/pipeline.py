@@ -16,7 +16,6 @@ Le + rho E / pi. Each stage is a function of plain inputs; the traced passes run
 from __future__ import annotations
 
 import time
-from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
 
@@ -47,6 +46,7 @@ from gi.bake.sparse import (InterpolatedPasses, Interpolation, atlas_interpolati
                             atlas_interpolation_bias, lattice_spacing, shrink_last)
 from gi.bake.surveys import openings_stage, survey_stage, surveys
 from gi.bake.work import check_work, work_rays
+from gi.core.beside import beside
 from gi.core.runtime import Runtime
 from gi.envmap.environment import environment_params
 from gi.scene.model import Scene
@@ -272,18 +272,16 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
             return e, pool_variance(var, geo.samples.texel, atlas.mask), vec, cast
 
     interp = None
-    with ThreadPoolExecutor(1, thread_name_prefix="gi-direct") as beside:
-        # this device's direct light reads neither the sparse gather's points nor their blend:
-        # it runs while the host finds them (10 s of a 2048² atlas), where no count of the
-        # points could refuse the bake (check_work at every texel passes)
-        lights = beside.submit(direct, run) if spacing > 1 and passes is None and work_rays(
-            job, settings, plan, None, surveyed) <= settings.max_rays else None
-        if spacing > 1:  # the sparse gather
-            with timed(timings, "sparse_s"):
-                run, interp = sparse_stage(rt, make, run, job, atlas, geo, harmonic, spacing)
-        check_work(job, settings, plan, None if interp is None else len(interp.points),
-                   surveyed)
-        e_direct, var_direct, vec_direct, cast = lights.result() if lights else direct(run)
+    # this device's direct light reads neither the sparse gather's points nor their blend: it
+    # runs while the host finds them (10 s of a 2048² atlas), where no count of the points
+    # could refuse the bake (check_work at every texel passes)
+    lights = beside(direct, run) if spacing > 1 and passes is None and work_rays(
+        job, settings, plan, None, surveyed) <= settings.max_rays else None
+    if spacing > 1:  # the sparse gather
+        with timed(timings, "sparse_s"):
+            run, interp = sparse_stage(rt, make, run, job, atlas, geo, harmonic, spacing)
+    check_work(job, settings, plan, None if interp is None else len(interp.points), surveyed)
+    e_direct, var_direct, vec_direct, cast = lights() if lights else direct(run)
     count = len(geo.samples.texel)
     rays = {"direct": cast, "leak_guard": surveyed}
 
