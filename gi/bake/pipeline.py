@@ -275,13 +275,13 @@ def bake(rt: Runtime, scene: Scene, settings: BakeSettings, *, plan: Plan | None
     # this device's direct light reads neither the sparse gather's points nor their blend: it
     # runs while the host finds them (10 s of a 2048² atlas), where no count of the points
     # could refuse the bake (check_work at every texel passes)
-    lights = beside(direct, run) if spacing > 1 and passes is None and work_rays(
+    direct_beside = beside(direct, run) if spacing > 1 and passes is None and work_rays(
         job, settings, plan, None, surveyed) <= settings.max_rays else None
     if spacing > 1:  # the sparse gather
         with timed(timings, "sparse_s"):
             run, interp = sparse_stage(rt, make, run, job, atlas, geo, harmonic, spacing)
     check_work(job, settings, plan, None if interp is None else len(interp.points), surveyed)
-    e_direct, var_direct, vec_direct, cast = lights() if lights else direct(run)
+    e_direct, var_direct, vec_direct, cast = direct_beside() if direct_beside else direct(run)
     count = len(geo.samples.texel)
     rays = {"direct": cast, "leak_guard": surveyed}
 
