@@ -8,8 +8,8 @@ what a change did to the time a user waits, measured as this shared, noisy machi
         --resolution 512 --directions 256 --bounces 3 --no-preview
 
 Each tree runs as `python -m gi bake ARGS -o DIR --quiet` with its own sources first on the
-path (the kernels of its own `kernels/`, through its `gi/kernels` link, made here where it is
-missing), and its own user-level stage cache (the code's hash keys its entries, so two trees
+path (the kernels of its own `kernels/`, through a `gi/kernels` link made for the runs where
+it has none), and its own user-level stage cache (the code's hash keys its entries, so two trees
 sharing one would evict each other's large ones) beside the shared kernel binaries and
 tables. The first round fills those caches and is left out where there are more than two.
 Prints each run's wall time and passes (report.json), then each tree's best and median.
@@ -34,11 +34,13 @@ from gi.core.runtime import cache_root  # noqa: E402
 from gi.output.folder import BakeFolder  # noqa: E402
 
 
-def prepared(tree: Path, cache: Path) -> dict:
-    """The environment that runs `tree`'s gi with `cache` as its user-level cache."""
+def prepared(tree: Path, cache: Path, made: list[Path]) -> dict:
+    """The environment that runs `tree`'s gi with `cache` as its user-level cache; a
+    `gi/kernels` link made for it goes into `made` (removed when the runs end)."""
     link = tree / "gi" / "kernels"
     if not link.exists():  # a source checkout's kernels live beside gi/, as the wheel maps them
         link.symlink_to(tree / "kernels")
+        made.append(link)
     cache.mkdir(parents=True, exist_ok=True)
     for part in ("kernels", "tables"):
         (cache_root() / part).mkdir(parents=True, exist_ok=True)
@@ -70,13 +72,18 @@ def main() -> None:
     a, args = p.parse_args(argv[:split]), argv[split + 1:]
     trees = {"before": a.before.resolve(), "after": a.after.resolve()}
     walls: dict[str, list[float]] = {k: [] for k in trees}
+    made: list[Path] = []
     with tempfile.TemporaryDirectory(prefix="gi-ab-") as tmp:
-        envs = {k: prepared(t, Path(tmp) / f"cache-{k}") for k, t in trees.items()}
-        for r in range(a.rounds):
-            for name, tree in trees.items():
-                wall, passes = run_once(tree, envs[name], args, Path(tmp) / f"bake-{name}")
-                walls[name].append(wall)
-                print(f"round {r + 1} {name:6s} {wall:6.2f} s  {passes}", flush=True)
+        try:
+            envs = {k: prepared(t, Path(tmp) / f"cache-{k}", made) for k, t in trees.items()}
+            for r in range(a.rounds):
+                for name, tree in trees.items():
+                    wall, passes = run_once(tree, envs[name], args, Path(tmp) / f"bake-{name}")
+                    walls[name].append(wall)
+                    print(f"round {r + 1} {name:6s} {wall:6.2f} s  {passes}", flush=True)
+        finally:
+            for link in made:
+                link.unlink()
     skip = 1 if a.rounds > 2 else 0
     for name, w in walls.items():
         kept = w[skip:]
