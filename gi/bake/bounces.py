@@ -47,8 +47,8 @@ def atlas_field(atlas: Atlas, samples: Samples, padding: int,
 
 
 def field_values(field: AtlasField, values: np.ndarray) -> np.ndarray:
-    """(H*W, 3) per-texel `values` (T, 3) over the atlas (AtlasField)."""
-    b = np.zeros((field.mask.size, 3), np.float32)
+    """(H*W, C) per-texel `values` (T, C) over the atlas (AtlasField)."""
+    b = np.zeros((field.mask.size, values.shape[1]), np.float32)
     b[field.texel] = values
     if field.fill is not None:
         b[field.texel] = fill_rejected(field.mask, field.texel, b[field.texel],
@@ -65,8 +65,9 @@ def variance_radiosity(field: AtlasField, samples: Samples, var_e: np.ndarray) -
     """(H*W, 3) Var(B) = (rho / pi)^2 Var(E) over the atlas (luminance albedo, every channel
     alike), gutters dilated as radiosity's, for the variance the bounces carry."""
     rho = samples.albedo @ LUMINANCE
-    var = np.repeat((var_e * rho * rho / np.pi ** 2)[:, None], 3, axis=1).astype(np.float32)
-    return field_values(field, var)
+    var = (var_e * rho * rho / np.pi ** 2)[:, None].astype(np.float32)
+    # one channel dilated, then repeated: each channel's texels are the same numbers
+    return np.repeat(field_values(field, var), 3, axis=1)
 
 
 def propagated_variance(passes: Passes, record: Record, var_b: np.ndarray,
