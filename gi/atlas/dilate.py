@@ -33,10 +33,11 @@ class Rings:
         in _OFFSETS' order in float32 (an absent neighbour adds +0, which changes no sum)."""
         out = np.array(values, np.float32, copy=True)
         for flat, nb, n in zip(self.texels, self.neighbours, self.count):
+            near = np.take(out, np.maximum(nb, 0), axis=0)  # (n_r, 8, C), one gather
+            near[nb < 0] = 0.0
             total = np.zeros((len(flat), out.shape[1]), np.float32)
             for k in range(nb.shape[1]):
-                col = nb[:, k]
-                total += np.where((col >= 0)[:, None], out[np.maximum(col, 0)], np.float32(0))
+                total += near[:, k]
             out[flat] = total / n
         return out
 
