@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+# ring texels gathered at once: (this, 8, C) float32, 32 MB a channel
+SPREAD_CHUNK = 1 << 20
 # the 8 neighbours, in the order their values are summed (rows, then columns)
 _OFFSETS = tuple((dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx)
 
@@ -33,12 +35,15 @@ class Rings:
         in _OFFSETS' order in float32 (an absent neighbour adds +0, which changes no sum)."""
         out = np.array(values, np.float32, copy=True)
         for flat, nb, n in zip(self.texels, self.neighbours, self.count):
-            near = np.take(out, np.maximum(nb, 0), axis=0)  # (n_r, 8, C), one gather
-            near[nb < 0] = 0.0
-            total = np.zeros((len(flat), out.shape[1]), np.float32)
-            for k in range(nb.shape[1]):
-                total += near[:, k]
-            out[flat] = total / n
+            # a ring's texels read only texels filled before it, so it goes in pieces
+            for at in range(0, len(flat), SPREAD_CHUNK):
+                part = slice(at, at + SPREAD_CHUNK)
+                near = np.take(out, np.maximum(nb[part], 0), axis=0)  # (n, 8, C): one gather
+                near[nb[part] < 0] = 0.0
+                total = np.zeros((len(near), out.shape[1]), np.float32)
+                for k in range(nb.shape[1]):
+                    total += near[:, k]
+                out[flat[part]] = total / n[part]
         return out
 
     def dilate(self, image: np.ndarray) -> np.ndarray:

@@ -149,11 +149,17 @@ def test_dilation_fills_the_gutter_and_keeps_texels(rt, atlases):
     assert np.all(binary_dilation(atlas.mask, np.ones((3, 3))) <= mask)
 
 
-def test_dilation_steps_take_the_mean_of_their_filled_neighbours(atlases):
+@pytest.mark.parametrize("chunk", [None, 7])
+def test_dilation_steps_take_the_mean_of_their_filled_neighbours(atlases, monkeypatch, chunk):
     """Against the definition step by step over the whole image in float64: each step gives
     every empty texel with filled 8-neighbours their mean. A float32 mean of at most 8 values
     is within 9 x 2^-24 of the largest |value|, and a mean passes an earlier step's error on
-    without growing it: after s steps, s x 9 x 2^-24 x max |value|."""
+    without growing it: after s steps, s x 9 x 2^-24 x max |value|. `chunk`: a ring's texels
+    gathered 7 at a time (a big atlas's rings go in pieces), the same images bit for bit."""
+    import gi.atlas.dilate as dilate_module
+
+    if chunk:
+        monkeypatch.setattr(dilate_module, "SPREAD_CHUNK", chunk)
     _, atlas = atlases["cornell"]
     rng = np.random.default_rng(7)
     image = rng.normal(size=atlas.mask.shape + (3,)).astype(np.float32)
@@ -177,6 +183,9 @@ def test_dilation_steps_take_the_mean_of_their_filled_neighbours(atlases):
     assert np.array_equal(reached, filled)
     assert np.array_equal(got[atlas.mask], image[atlas.mask])
     assert np.abs(got - want).max() <= steps * 9 * 2.0 ** -24 * np.abs(image).max()
+    if chunk:
+        monkeypatch.undo()
+        assert np.array_equal(got, dilate(image, atlas.mask, steps)[0])
 
 
 def test_seams_join_the_same_3d_edge(atlases):
